@@ -1,0 +1,210 @@
+"""Robot and task configuration: frozen dataclasses read from a TOML file.
+
+The TOML file sits beside the URDF (``urdf/default_robot.toml``) and holds what a URDF
+cannot: the drives (MODEL.md section 2-3, paper Table 2) and the task (section 7).
+It is read with the standard library's :mod:`tomllib`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from cable_robot.errors import ParameterError, RobotDescriptionError
+
+BUNDLED_DIR = Path(__file__).resolve().parent.parent / "urdf"
+
+
+def _bundled_dir() -> Path:
+    """Directory of the bundled robots: the installed ``cable_robot/robots`` (a copy of
+    the repository's ``urdf/``), else the repository's ``urdf/`` itself."""
+    installed = Path(__file__).resolve().parent / "robots"
+    if (installed / "default_robot.toml").is_file():
+        return installed
+    return BUNDLED_DIR
+
+
+def default_robot_path() -> Path:
+    """Path of the default robot's TOML file (MODEL.md section 7)."""
+    return _bundled_dir() / "default_robot.toml"
+
+
+def bundled_robot_path(name: str) -> Path:
+    """Path of a bundled robot's TOML file, e.g. ``"wide_robot"``."""
+    path = _bundled_dir() / f"{name}.toml"
+    if not path.exists():
+        choices = sorted(p.stem for p in _bundled_dir().glob("*.toml"))
+        raise RobotDescriptionError(f"No bundled robot named {name!r}; choose one of {choices}")
+    return path
+
+
+def _vector(value: Any, n: int, what: str, source: str, *, positive: bool = True) -> tuple[float, ...]:
+    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    if arr.size == 1:
+        arr = np.full(n, float(arr[0]))
+    if arr.shape != (n,):
+        raise ParameterError(f"{source}: {what} must be one number or {n} numbers (one per cable), "
+                             f"got {list(np.atleast_1d(value))}")
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(f"{source}: {what} must be finite, got {arr.tolist()}")
+    if positive and np.any(arr <= 0):
+        raise ParameterError(f"{source}: {what} must be > 0 for every cable, got {arr.tolist()}; "
+                             "fix the value in the [drives] table")
+    return tuple(float(a) for a in arr)
+
+
+@dataclasses.dataclass(frozen=True)
+class DriveParameters:
+    """Per-cable drive parameters (MODEL.md sections 2-3, paper Table 2).
+
+    Attributes:
+        pulley_radius: r [m].
+        pulley_inertia: j [kg m^2].
+        motor_inertia: j' [kg m^2].
+        stiffness: K [N m/rad], the default of the flexible model (a runtime parameter).
+        stall_torque: tau_s [N m].
+        no_load_speed: omega_m [rad/s].
+    """
+
+    pulley_radius: tuple[float, ...]
+    pulley_inertia: tuple[float, ...]
+    motor_inertia: tuple[float, ...]
+    stiffness: tuple[float, ...]
+    stall_torque: tuple[float, ...]
+    no_load_speed: tuple[float, ...]
+
+    FIELDS = ("pulley_radius", "pulley_inertia", "motor_inertia", "stiffness", "stall_torque",
+              "no_load_speed")
+
+    @classmethod
+    def from_mapping(cls, data: dict, n: int, source: str = "drives") -> "DriveParameters":
+        """Build from a mapping of scalars or per-cable lists, validating every value.
+
+        Raises:
+            ParameterError: A value is missing, has the wrong length or is not > 0.
+        """
+        unknown = set(data) - set(cls.FIELDS)
+        if unknown:
+            raise RobotDescriptionError(f"{source}: unknown drive parameter(s) {sorted(unknown)}; "
+                                        f"expected {list(cls.FIELDS)}")
+        missing = [f for f in cls.FIELDS if f not in data]
+        if missing:
+            raise RobotDescriptionError(f"{source}: missing drive parameter(s) {missing}")
+        return cls(**{f: _vector(data[f], n, f, source) for f in cls.FIELDS})
+
+    @property
+    def n(self) -> int:
+        """Number of cables."""
+        return len(self.pulley_radius)
+
+    def array(self, name: str) -> np.ndarray:
+        """One field as a NumPy array of shape (n,)."""
+        return np.asarray(getattr(self, name), dtype=float)
+
+    def with_stiffness(self, stiffness: float | Sequence[float]) -> "DriveParameters":
+        """A copy with another stiffness K [N m/rad] (scalar or per cable)."""
+        return dataclasses.replace(self, stiffness=_vector(stiffness, self.n, "stiffness", "stiffness"))
+
+
+@dataclasses.dataclass(frozen=True)
+class Task:
+    """A point-to-point task (MODEL.md sections 5, 7).
+
+    Attributes:
+        x0: Initial pose X(0) = [x, y, z, psi, theta, phi] [m, rad].
+        xf: Final pose X(tf) [m, rad].
+        tf: Duration [s].
+        payload: Payload mass of the nominal study [kg].
+    """
+
+    x0: tuple[float, ...]
+    xf: tuple[float, ...]
+    tf: float
+    payload: float = 0.0
+
+    def __post_init__(self) -> None:
+        if len(self.x0) != len(self.xf):
+            raise ParameterError(f"task: x0 has {len(self.x0)} entries but xf has {len(self.xf)}")
+        if not (math.isfinite(self.tf) and self.tf > 0):
+            raise ParameterError(f"task: tf must be a positive duration in seconds, got {self.tf}")
+        if not (math.isfinite(self.payload) and self.payload >= 0):
+            raise ParameterError(f"task: payload must be >= 0 kg, got {self.payload}")
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotConfig:
+    """Everything that describes one robot: URDF, frame names, drives and task.
+
+    Attributes:
+        urdf: Path of the URDF.
+        drives: Drive parameters, one entry per cable.
+        task: The nominal task.
+        base_frame: Name of the base frame (z down, MODEL.md section 1).
+        platform_frame: Name of the platform frame.
+        payload_frame: Name of the frame holding the point payload.
+        source: The TOML file it was read from.
+    """
+
+    urdf: Path
+    drives: DriveParameters
+    task: Task
+    base_frame: str = "base"
+    platform_frame: str = "platform"
+    payload_frame: str = "payload"
+    source: Path | None = None
+
+
+def read_toml(path: Path) -> dict:
+    """Read a TOML file, turning syntax errors into :class:`RobotDescriptionError`."""
+    path = Path(path)
+    if not path.is_file():
+        raise RobotDescriptionError(f"Robot file {path} does not exist; pass a robot .toml or .urdf path")
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise RobotDescriptionError(f"{path}: invalid TOML ({exc}); fix the syntax") from exc
+
+
+def load_config(path: str | Path, n_cables: int) -> RobotConfig:
+    """Read a robot's TOML file (or the TOML beside a URDF of the same stem).
+
+    Args:
+        path: ``*.toml`` file, or a ``*.urdf`` with a ``*.toml`` of the same stem beside it.
+        n_cables: Number of cables the URDF defines (drive lists must match it).
+
+    Raises:
+        RobotDescriptionError: Missing file, invalid TOML, missing table or key.
+        ParameterError: A non-positive or mis-sized parameter.
+    """
+    path = Path(path)
+    toml_path = path.with_suffix(".toml") if path.suffix == ".urdf" else path
+    data = read_toml(toml_path)
+    for table in ("drives", "task"):
+        if table not in data:
+            raise RobotDescriptionError(f"{toml_path}: missing [{table}] table")
+    urdf = toml_path.parent / data.get("urdf", toml_path.with_suffix(".urdf").name)
+    t = data["task"]
+    try:
+        task = Task(x0=tuple(float(v) for v in t["x0"]), xf=tuple(float(v) for v in t["xf"]),
+                    tf=float(t["tf"]), payload=float(t.get("payload", 0.0)))
+    except KeyError as exc:
+        raise RobotDescriptionError(f"{toml_path}: [task] needs x0, xf and tf; missing {exc}") from exc
+    drives = DriveParameters.from_mapping(data["drives"], n_cables, f"{toml_path} [drives]")
+    return RobotConfig(urdf=urdf, drives=drives, task=task,
+                       base_frame=data.get("base_frame", "base"),
+                       platform_frame=data.get("platform_frame", "platform"),
+                       payload_frame=data.get("payload_frame", "payload"), source=toml_path)
+
+
+def urdf_path_of(path: str | Path) -> Path:
+    """The URDF a robot path refers to (the TOML's ``urdf`` key, or the path itself)."""
+    path = Path(path)
+    if path.suffix == ".urdf":
+        return path
+    data = read_toml(path)
+    return path.parent / data.get("urdf", path.with_suffix(".urdf").name)

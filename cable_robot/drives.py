@@ -1,0 +1,160 @@
+"""State equations of the rigid and flexible drive models (MODEL.md sections 2-3).
+
+Notation (all diagonal n x n): r pulley radius [m], j pulley inertia [kg m^2], j'
+motor inertia [kg m^2], K torsional stiffness [N m/rad]. Platform dynamics
+D Xdd + C + G = -J^T T (paper Eq. 1), drum angle beta(X) = beta_0 - (q(X) - q_0)/r and
+betadd = -(J Xdd + Jd Xd) / r (Eq. 4).
+
+Rigid, 12 states x = [X, Xd]:
+
+.. math::
+    (D + J^T r^{-1} (j + j') r^{-1} J) \\ddot X
+      = -J^T r^{-1} \\tau - C - G - J^T r^{-1} (j + j') r^{-1} \\dot J \\dot X
+
+Flexible, 24 states x = [X, Xd, beta', beta'd] (paper Eqs. 5-9, Eq. 7 with the
+Jd Xd term that the paper drops, kept by default):
+
+.. math::
+    (D + J^T r^{-1} j r^{-1} J) \\ddot X
+      = J^T r^{-1} K (\\beta(X) - \\beta') - C - G - J^T r^{-1} j r^{-1} \\dot J \\dot X
+
+    \\ddot\\beta' = j'^{-1} (\\tau + K (\\beta(X) - \\beta'))
+
+Tensions: T = r^-1 (K (beta' - beta) - j betadd) (flexible), T = r^-1 (tau - (j + j')
+betadd) (rigid). Actuator bounds (section 3, paper Eqs. 13-14 corrected):
+U+ = tau_s - (tau_s/omega_m) w, U- = -tau_s - (tau_s/omega_m) w, w the motor speed,
+and tau >= 0 for pull-only drives.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import casadi as ca
+import numpy as np
+
+from cable_robot.config import DriveParameters
+from cable_robot.kinematics import CableKinematics
+
+
+@dataclasses.dataclass(frozen=True)
+class DriveModel:
+    """Named CasADi Functions of one drive model.
+
+    Attributes:
+        kind: ``"rigid"`` or ``"flexible"``.
+        nx: Number of states (12 or 24).
+        n: Number of cables (controls).
+        ode: ``f(x, tau, m_p, K, beta0, q0) -> xdot``. The rigid model ignores K, beta0, q0
+            but takes them so that both models share one signature.
+        tension: ``tension(x, tau, m_p, K, beta0, q0) -> T[n]`` [N].
+        motor_speed: ``motor_speed(x) -> w[n]`` [rad/s].
+        bounds: ``bounds(x, pull_only) -> (upper[n], lower[n])`` [N m]; lower is
+            max(U-, 0) when ``pull_only`` is 1 and U- when it is 0.
+        energy: ``energy(x, m_p, K, beta0, q0) -> E`` [J]: kinetic energy of platform,
+            pulleys and motors plus spring energy, without gravitational potential. It is
+            conserved when tau = 0 and the model is built with ``gravity=False``.
+        gravity: Whether G is included.
+        include_jdot: Whether the Jd Xd term is included.
+    """
+
+    kind: str
+    nx: int
+    n: int
+    ode: ca.Function
+    tension: ca.Function
+    motor_speed: ca.Function
+    bounds: ca.Function
+    energy: ca.Function
+    gravity: bool
+    include_jdot: bool
+
+    PARAMS = ("m_p", "K", "beta0", "q0")
+
+
+def build_drive_model(kind: str, pin_fun: ca.Function, kin: CableKinematics, drives: DriveParameters,
+                      *, gravity: bool = True, include_jdot: bool = True) -> DriveModel:
+    """Build the state equation, tension, motor speed, bounds and energy of a drive model.
+
+    Args:
+        kind: ``"rigid"`` (12 states) or ``"flexible"`` (24 states).
+        pin_fun: The ``pinocchio_dynamics`` Function (D, nle, G with symbolic m_p).
+        kin: The cable kinematics.
+        drives: Drive parameters (r, j, j', tau_s, omega_m; K is a runtime input).
+        gravity: Include G(X) (turn off for energy-conservation checks).
+        include_jdot: Include the Jd Xd term (the paper's Eq. 7 drops it).
+
+    Raises:
+        ValueError: ``kind`` is not ``"rigid"`` or ``"flexible"``.
+    """
+    if kind not in ("rigid", "flexible"):
+        raise ValueError(f"drive model kind must be 'rigid' or 'flexible', got {kind!r}")
+    n, m = kin.n, kin.nx
+    r = ca.DM(drives.array("pulley_radius"))
+    jp = ca.DM(drives.array("pulley_inertia"))
+    jm = ca.DM(drives.array("motor_inertia"))
+    tau_s = ca.DM(drives.array("stall_torque"))
+    w_m = ca.DM(drives.array("no_load_speed"))
+
+    nx = 2 * m if kind == "rigid" else 2 * m + 2 * n
+    x = ca.SX.sym("x", nx)
+    tau = ca.SX.sym("tau", n)
+    m_p = ca.SX.sym("m_p")
+    K = ca.SX.sym("K", n)
+    beta0 = ca.SX.sym("beta0", n)
+    q0 = ca.SX.sym("q0", n)
+    pull_only = ca.SX.sym("pull_only")
+    X, Xd = x[:m], x[m:2 * m]
+
+    dyn = pin_fun(q=X, v=Xd, m_p=m_p)
+    D, nle, G = dyn["D"], dyn["nle"], dyn["G"]
+    if not gravity:
+        nle = nle - G
+    J = kin.jacobian(X)
+    jdxd = kin.jdot_xdot(X, Xd) if include_jdot else ca.SX.zeros(n)
+    beta = kin.drum_angles(X, beta0, q0)
+    betad = kin.drum_speeds(X, Xd)
+
+    if kind == "rigid":
+        jj = jp + jm
+        A = D + ca.mtimes([J.T, ca.diag(jj / r**2), J])
+        b = -ca.mtimes(J.T, tau / r) - nle - ca.mtimes(J.T, jj / r**2 * jdxd)
+        Xdd = ca.solve(A, b)
+        xdot = ca.vertcat(Xd, Xdd)
+        betadd = -(ca.mtimes(J, Xdd) + jdxd) / r
+        T = (tau - jj * betadd) / r
+        w = betad
+        kinetic = 0.5 * ca.dot(Xd, ca.mtimes(D, Xd)) + 0.5 * ca.sum1(jj * betad**2)
+        spring = 0
+    else:
+        bm, bmd = x[2 * m:2 * m + n], x[2 * m + n:]
+        A = D + ca.mtimes([J.T, ca.diag(jp / r**2), J])
+        b = ca.mtimes(J.T, K * (beta - bm) / r) - nle - ca.mtimes(J.T, jp / r**2 * jdxd)
+        Xdd = ca.solve(A, b)
+        bmdd = (tau + K * (beta - bm)) / jm
+        xdot = ca.vertcat(Xd, Xdd, bmd, bmdd)
+        betadd = -(ca.mtimes(J, Xdd) + jdxd) / r
+        T = (K * (bm - beta) - jp * betadd) / r
+        w = bmd
+        kinetic = (0.5 * ca.dot(Xd, ca.mtimes(D, Xd)) + 0.5 * ca.sum1(jp * betad**2)
+                   + 0.5 * ca.sum1(jm * bmd**2))
+        spring = 0.5 * ca.sum1(K * (beta - bm) ** 2)
+
+    energy = kinetic + spring
+    upper = tau_s - tau_s / w_m * w
+    u_minus = -tau_s - tau_s / w_m * w
+    lower = pull_only * ca.fmax(u_minus, 0) + (1 - pull_only) * u_minus
+
+    args = [x, tau, m_p, K, beta0, q0]
+    names = ["x", "tau", "m_p", "K", "beta0", "q0"]
+    return DriveModel(
+        kind=kind, nx=nx, n=n,
+        ode=ca.Function(f"{kind}_ode", args, [xdot], names, ["xdot"]),
+        tension=ca.Function(f"{kind}_tension", args, [T], names, ["T"]),
+        motor_speed=ca.Function(f"{kind}_motor_speed", [x], [w], ["x"], ["w"]),
+        bounds=ca.Function(f"{kind}_bounds", [x, pull_only], [upper, lower], ["x", "pull_only"],
+                           ["upper", "lower"]),
+        energy=ca.Function(f"{kind}_energy", [x, m_p, K, beta0, q0], [energy],
+                           ["x", "m_p", "K", "beta0", "q0"], ["E"]),
+        gravity=gravity, include_jdot=include_jdot,
+    )

@@ -1,0 +1,226 @@
+"""The robot: URDF + drives + task, with its symbolic dynamics and kinematics.
+
+:func:`load_robot` validates the URDF (:mod:`cable_robot.urdf_model`), reads the drive
+and task file (:mod:`cable_robot.config`), obtains D, C, G and the anchor kinematics
+from Pinocchio through CasADi (:mod:`codegen.dynamics`) and layers the cable
+kinematics (:mod:`cable_robot.kinematics`) and drive models (:mod:`cable_robot.drives`)
+on top. Swapping the robot file swaps the robot; no code changes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+from cable_robot.config import RobotConfig, default_robot_path, load_config, urdf_path_of
+from cable_robot.drives import DriveModel, build_drive_model
+from cable_robot.errors import ParameterError
+from cable_robot.kinematics import CableKinematics, build_kinematics
+from cable_robot.statics import check_pose, static_tensions
+from cable_robot.urdf_model import UrdfStructure, load_urdf
+
+
+@dataclasses.dataclass(frozen=True)
+class RigidBodyDynamics:
+    """Named CasADi Functions of the platform dynamics (paper Eq. 1).
+
+    Attributes:
+        D: ``D(X, m_p) -> D[6 x 6]`` inertia matrix [kg, kg m, kg m^2].
+        C: ``C(X, Xd, m_p) -> C[6]`` Coriolis and centrifugal terms C(X, Xd) Xd [N, N m].
+        G: ``G(X, m_p) -> G[6]`` generalized gravity [N, N m] (D Xdd + C + G = forces).
+    """
+
+    D: ca.Function
+    C: ca.Function
+    G: ca.Function
+
+
+def _rigid_body_dynamics(pin_fun: ca.Function) -> RigidBodyDynamics:
+    nx = pin_fun.size1_in(0)
+    X, Xd, m_p = ca.SX.sym("X", nx), ca.SX.sym("Xd", nx), ca.SX.sym("m_p")
+    out = pin_fun(q=X, v=Xd, m_p=m_p)
+    return RigidBodyDynamics(
+        D=ca.Function("D", [X, m_p], [out["D"]], ["X", "m_p"], ["D"]),
+        C=ca.Function("C", [X, Xd, m_p], [out["nle"] - out["G"]], ["X", "Xd", "m_p"], ["C"]),
+        G=ca.Function("G", [X, m_p], [out["G"]], ["X", "m_p"], ["G"]),
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class Robot:
+    """A loaded cable robot.
+
+    Attributes:
+        config: Drives, task and frame names.
+        structure: What the URDF defines (anchors, chain joints, platform mass).
+        pin_function: The ``pinocchio_dynamics`` CasADi Function.
+        dynamics: D, C, G as named Functions.
+        kinematics: Cable kinematics as named Functions.
+    """
+
+    config: RobotConfig
+    structure: UrdfStructure
+    pin_function: ca.Function
+    dynamics: RigidBodyDynamics
+    kinematics: CableKinematics
+    _models: dict = dataclasses.field(default_factory=dict, compare=False, repr=False)
+
+    @property
+    def n(self) -> int:
+        """Number of cables."""
+        return self.structure.n_cables
+
+    @property
+    def name(self) -> str:
+        """Robot name from the URDF."""
+        return self.structure.name
+
+    @property
+    def drives(self):
+        """The :class:`~cable_robot.config.DriveParameters`."""
+        return self.config.drives
+
+    @property
+    def task(self):
+        """The nominal :class:`~cable_robot.config.Task`."""
+        return self.config.task
+
+    def drive_model(self, kind: str, *, gravity: bool = True, include_jdot: bool = True) -> DriveModel:
+        """The rigid (12 states) or flexible (24 states) model, built once and cached.
+
+        Args:
+            kind: ``"rigid"`` or ``"flexible"``.
+            gravity: Include gravity.
+            include_jdot: Include the Jd Xd term (MODEL.md section 2; the paper drops it).
+        """
+        key = (kind, gravity, include_jdot)
+        if key not in self._models:
+            self._models[key] = build_drive_model(kind, self.pin_function, self.kinematics, self.drives,
+                                                  gravity=gravity, include_jdot=include_jdot)
+        return self._models[key]
+
+    # ---- numeric helpers -------------------------------------------------------------
+    def _pose(self, X) -> np.ndarray:
+        return check_pose(X, self.kinematics.nx)
+
+    def cable_lengths(self, X) -> np.ndarray:
+        """Cable lengths q(X) [m]."""
+        return np.asarray(self.kinematics.lengths(self._pose(X))).ravel()
+
+    def jacobian(self, X) -> np.ndarray:
+        """Cable Jacobian J(X) = dq/dX (n x 6)."""
+        return np.asarray(self.kinematics.jacobian(self._pose(X)))
+
+    def static_tensions(self, X, payload: float, *, check_sign: bool = True) -> np.ndarray:
+        """Static tensions T_s solving J^T T_s = -G(X; m_p) [N] (MODEL.md section 5).
+
+        Raises:
+            SingularPoseError: J(X) is singular.
+            NegativeTensionError: A tension is negative (if ``check_sign``).
+        """
+        X = self._pose(X)
+        payload = _check_payload(payload)
+        G = np.asarray(self.dynamics.G(X, payload)).ravel()
+        return static_tensions(self.jacobian(X), G, X=X, check_sign=check_sign)
+
+    def holding_torques(self, X, payload: float) -> np.ndarray:
+        """Motor torques that hold the platform at rest, tau = r T_s [N m]."""
+        return self.drives.array("pulley_radius") * self.static_tensions(X, payload)
+
+    def flexible_parameters(self, payload: float, stiffness, X0=None) -> dict[str, np.ndarray]:
+        """Runtime parameters of the flexible model for a task starting at X0.
+
+        beta'(0) = 0 with the springs in static equilibrium fixes
+        beta_0 = -r T_s(X0) / K and q_0 = q(X0) (MODEL.md section 5).
+
+        Returns:
+            ``{"m_p", "K", "beta0", "q0"}`` as arrays.
+        """
+        X0 = self._pose(self.task.x0 if X0 is None else X0)
+        K = _check_stiffness(stiffness, self.n)
+        r = self.drives.array("pulley_radius")
+        Ts = self.static_tensions(X0, payload)
+        return {"m_p": np.array(float(payload)), "K": K, "beta0": -r * Ts / K,
+                "q0": self.cable_lengths(X0)}
+
+    def boundary_states(self, kind: str, payload: float, stiffness=None, X0=None, Xf=None):
+        """States at both ends for the `rest` boundary conditions (MODEL.md section 5).
+
+        Rigid: x = [X, 0]. Flexible: x = [X, 0, beta', 0] with beta'(0) = 0 and
+        beta'(tf) = beta(Xf) + r T_s(Xf) / K.
+
+        Returns:
+            ``(x0, xf, params)``: the two state vectors and the runtime parameters
+            (``m_p``, ``K``, ``beta0``, ``q0``; K, beta0 and q0 are unused by the rigid model).
+        """
+        X0 = self._pose(self.task.x0 if X0 is None else X0)
+        Xf = self._pose(self.task.xf if Xf is None else Xf)
+        z = np.zeros(self.kinematics.nx)
+        K = self.drives.array("stiffness") if stiffness is None else stiffness
+        params = self.flexible_parameters(payload, K, X0)
+        if kind == "rigid":
+            self.static_tensions(Xf, payload)  # validates the end pose
+            return np.r_[X0, z], np.r_[Xf, z], params
+        if kind != "flexible":
+            raise ValueError(f"kind must be 'rigid' or 'flexible', got {kind!r}")
+        r = self.drives.array("pulley_radius")
+        beta_f = np.asarray(self.kinematics.drum_angles(Xf, params["beta0"], params["q0"])).ravel()
+        bm_f = beta_f + r * self.static_tensions(Xf, payload) / params["K"]
+        zn = np.zeros(self.n)
+        return np.r_[X0, z, zn, zn], np.r_[Xf, z, bm_f, zn], params
+
+
+def _check_payload(payload: float) -> float:
+    p = float(payload)
+    if not np.isfinite(p) or p < 0:
+        raise ParameterError(f"payload must be a mass >= 0 kg, got {payload!r}")
+    return p
+
+
+def _check_stiffness(stiffness, n: int) -> np.ndarray:
+    K = np.atleast_1d(np.asarray(stiffness, dtype=float))
+    if K.size == 1:
+        K = np.full(n, float(K[0]))
+    if K.shape != (n,) or not np.all(np.isfinite(K)) or np.any(K <= 0):
+        raise ParameterError(f"stiffness K must be > 0 [N m/rad], one value or {n}; got {np.ravel(stiffness).tolist()}")
+    return K
+
+
+def load_robot(path: str | Path | None = None, *, cache: Path | None = None,
+               progress: Callable[[str], None] | None = None) -> Robot:
+    """Load a robot from its TOML file (or its URDF with a TOML of the same stem beside it).
+
+    Args:
+        path: Robot file; the bundled default robot (MODEL.md section 7) when None.
+        cache: Cache directory for the compiled Pinocchio bridge.
+        progress: Message sink for slow steps (default: stderr).
+
+    Raises:
+        RobotDescriptionError: The URDF or TOML is malformed or breaks a convention.
+        ParameterError: A drive parameter is not positive or has the wrong length.
+        BuildError: The Pinocchio bridge could not be built.
+    """
+    from codegen.dynamics import pinocchio_function
+
+    path = Path(path) if path is not None else default_robot_path()
+    urdf = urdf_path_of(path)
+    # frame names come from the TOML if present; validate the URDF with them
+    from cable_robot.config import read_toml
+
+    toml = path.with_suffix(".toml") if path.suffix == ".urdf" else path
+    data = read_toml(toml)
+    frames = {k: data.get(f"{k}_frame", k) for k in ("base", "platform", "payload")}
+    structure = load_urdf(urdf, base_frame=frames["base"], platform_frame=frames["platform"],
+                          payload_frame=frames["payload"])
+    config = load_config(toml, structure.n_cables)
+    pin_fun = pinocchio_function(
+        urdf, config.base_frame, config.payload_frame,
+        [*structure.base_anchors, *structure.platform_anchors, config.payload_frame, config.platform_frame],
+        cache=cache, progress=progress)
+    kin = build_kinematics(pin_fun, structure.n_cables, config.drives.array("pulley_radius"))
+    return Robot(config=config, structure=structure, pin_function=pin_fun,
+                 dynamics=_rigid_body_dynamics(pin_fun), kinematics=kin)

@@ -1,0 +1,61 @@
+"""Statics: static tensions, holding torques and equilibrium boundary states.
+
+MODEL.md section 5 (paper Eq. 1 at rest): the static tensions solve
+J(X)^T T_s = -G(X). For n = 6 the solution is unique where J is regular. A pose is
+rejected when J is singular (condition number above ``max_condition``) or when T_s
+has a negative entry (a cable would have to push).
+
+Holding torques: at rest betadd = 0, so tau_s = r T_s for both drive models; for the
+flexible drive the spring carries it, K (beta' - beta) = r T_s.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cable_robot.errors import NegativeTensionError, PoseError, SingularPoseError
+
+#: Condition number of J above which a pose counts as singular.
+MAX_CONDITION = 1e8
+
+
+def check_pose(X, nx: int) -> np.ndarray:
+    """Return X as a float array of shape (nx,), or raise :class:`PoseError`."""
+    arr = np.asarray(X, dtype=float).reshape(-1)
+    if arr.shape != (nx,) or not np.all(np.isfinite(arr)):
+        raise PoseError(f"pose must be {nx} finite numbers [x, y, z, psi, theta, phi] [m, rad], "
+                        f"got {np.asarray(X).tolist()}")
+    return arr
+
+
+def static_tensions(J: np.ndarray, G: np.ndarray, *, X=None, check_sign: bool = True,
+                    max_condition: float = MAX_CONDITION) -> np.ndarray:
+    """Solve J^T T_s = -G for the static tensions [N].
+
+    Args:
+        J: Cable Jacobian at the pose, (n x 6).
+        G: Generalized gravity at the pose (6,) [N, N m].
+        X: The pose, only for the error messages.
+        check_sign: Raise if a tension is negative.
+        max_condition: Condition number of J treated as singular.
+
+    Raises:
+        SingularPoseError: J is singular or not square.
+        NegativeTensionError: A static tension is negative (and ``check_sign``).
+    """
+    J = np.asarray(J, dtype=float)
+    where = "" if X is None else f" at X = {np.round(np.asarray(X, float), 6).tolist()}"
+    if J.shape[0] != J.shape[1]:
+        raise SingularPoseError(f"static tensions need a square J; got {J.shape}{where}")
+    cond = np.linalg.cond(J)
+    if not np.isfinite(cond) or cond > max_condition:
+        raise SingularPoseError(
+            f"cable Jacobian is singular{where} (condition number {cond:.3g} > {max_condition:.0e}); "
+            "choose a pose away from the singularity (e.g. platform not in the anchor plane)")
+    T = np.linalg.solve(J.T, -np.asarray(G, dtype=float))
+    if check_sign and np.any(T < 0):
+        bad = {int(i): round(float(T[i]), 6) for i in np.flatnonzero(T < 0)}
+        raise NegativeTensionError(
+            f"static tensions{where} are negative for cables {bad} [N]: the robot cannot hold "
+            "this pose with cables that only pull; move the pose inside the static workspace")
+    return T

@@ -1,0 +1,209 @@
+"""Load a cable-robot URDF and validate the structure the package relies on.
+
+Conventions (README.md "Robot description", MODEL.md section 1):
+
+- a ``world`` link and a fixed joint ``world`` -> ``base`` (rpy = (pi, 0, 0) makes z_B
+  point down, so Pinocchio's default gravity is +9.81 m/s^2 along z_B);
+- one serial chain of exactly six 1-DOF joints (prismatic or revolute) from
+  ``base`` to ``platform``; their values, in chain order, are the generalized
+  coordinates X;
+- links ``base_anchor_<i>`` rigidly attached (fixed joints only) to ``base`` and
+  ``platform_anchor_<i>`` rigidly attached to ``platform``, i = 0..n-1; cable i joins them;
+- a ``payload`` link rigidly attached to ``platform``;
+- the platform (with anything fixed to it) has a positive mass.
+
+Every error names the file, the element and the fix.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import io
+import re
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from cable_robot.errors import RobotDescriptionError
+
+#: The number of cables this version supports (one per platform DOF, MODEL.md section 5).
+SUPPORTED_CABLES = 6
+
+_MOVING = ("prismatic", "revolute")
+_ANCHOR_RE = re.compile(r"^(base|platform)_anchor_(\d+)$")
+
+
+@dataclasses.dataclass(frozen=True)
+class UrdfStructure:
+    """What the loader found in a valid URDF.
+
+    Attributes:
+        path: The URDF file.
+        name: The robot name.
+        joint_names: The six chain joints base -> platform, in order (the coordinates X).
+        joint_types: Their types.
+        base_anchors: ``base_anchor_<i>`` link names, i = 0..n-1.
+        platform_anchors: ``platform_anchor_<i>`` link names.
+        base_anchor_positions: Anchor positions in the base frame [m], shape (n, 3).
+        platform_anchor_positions: Anchor positions in the platform frame [m], shape (n, 3).
+        platform_mass: Mass of the platform link [kg].
+    """
+
+    path: Path
+    name: str
+    joint_names: tuple[str, ...]
+    joint_types: tuple[str, ...]
+    base_anchors: tuple[str, ...]
+    platform_anchors: tuple[str, ...]
+    base_anchor_positions: np.ndarray
+    platform_anchor_positions: np.ndarray
+    platform_mass: float
+
+    @property
+    def n_cables(self) -> int:
+        """Number of cables n."""
+        return len(self.base_anchors)
+
+
+def _err(path: Path, element: str, problem: str, fix: str) -> RobotDescriptionError:
+    return RobotDescriptionError(f"{path}: {element}: {problem}. Fix: {fix}")
+
+
+def _fixed_transform_to(urdf, path: Path, link: str, ancestor: str) -> np.ndarray:
+    """4x4 transform ancestor <- link through fixed joints only."""
+    T = np.eye(4)
+    child_to_joint = {j.child: j for j in urdf.robot.joints}
+    cur = link
+    while cur != ancestor:
+        joint = child_to_joint.get(cur)
+        if joint is None:
+            raise _err(path, f"link '{link}'", f"is not attached to '{ancestor}'",
+                       f"add a fixed joint with parent '{ancestor}' and child '{link}'")
+        if joint.type != "fixed":
+            raise _err(path, f"joint '{joint.name}'",
+                       f"'{link}' must be rigidly fixed to '{ancestor}', but joint type is '{joint.type}'",
+                       "make every joint between them type=\"fixed\"")
+        origin = joint.origin if joint.origin is not None else np.eye(4)
+        T = origin @ T
+        cur = joint.parent
+    return T
+
+
+def load_urdf(path: str | Path, *, base_frame: str = "base", platform_frame: str = "platform",
+              payload_frame: str = "payload",
+              supported_cables: int = SUPPORTED_CABLES) -> UrdfStructure:
+    """Parse and validate a cable-robot URDF.
+
+    Args:
+        path: URDF file.
+        base_frame: Name of the base link.
+        platform_frame: Name of the platform link.
+        payload_frame: Name of the payload link.
+        supported_cables: Required number of cables (6 in this version).
+
+    Returns:
+        The validated :class:`UrdfStructure`.
+
+    Raises:
+        RobotDescriptionError: The file is missing, malformed, or breaks a convention.
+    """
+    import yourdfpy
+
+    path = Path(path)
+    if not path.is_file():
+        raise RobotDescriptionError(f"URDF file {path} does not exist; pass the path of a .urdf file")
+    try:
+        ET.parse(path)
+    except ET.ParseError as exc:
+        raise _err(path, "XML", f"malformed ({exc})", "repair the XML syntax at that line") from exc
+    try:
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            urdf = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
+                                      build_collision_scene_graph=False, load_collision_meshes=False)
+    except Exception as exc:
+        raise _err(path, "robot", f"yourdfpy cannot read it ({type(exc).__name__}: {exc})",
+                   "check that every <link>, <joint>, <parent> and <child> has a name/link attribute") from exc
+    links = set(urdf.link_map)
+    for j in urdf.robot.joints:
+        for role, ln in (("parent", j.parent), ("child", j.child)):
+            if ln not in links:
+                raise _err(path, f"joint '{j.name}'", f"its {role} link '{ln}' is not defined",
+                           f"add <link name=\"{ln}\"/> or correct the {role} link name")
+    for name, role in ((base_frame, "base"), (platform_frame, "platform"), (payload_frame, "payload")):
+        if name not in links:
+            raise _err(path, f"link '{name}'", f"the {role} link is missing",
+                       f"add a <link name=\"{name}\"/> (see README.md, Robot description)")
+
+    child_to_joint = {j.child: j for j in urdf.robot.joints}
+    base_joint = child_to_joint.get(base_frame)
+    if base_joint is None or base_joint.type != "fixed":
+        raise _err(path, f"link '{base_frame}'", "must hang from 'world' by a fixed joint",
+                   f"add <joint type=\"fixed\"> with parent 'world', child '{base_frame}', rpy=\"3.14159 0 0\"")
+
+    # Walk the chain platform -> base.
+    chain = []
+    cur = platform_frame
+    while cur != base_frame:
+        joint = child_to_joint.get(cur)
+        if joint is None:
+            raise _err(path, f"link '{platform_frame}'", f"is not connected to '{base_frame}'",
+                       "connect base -> platform by a serial chain of six 1-DOF joints")
+        if joint.type not in _MOVING + ("fixed",):
+            raise _err(path, f"joint '{joint.name}'", f"type '{joint.type}' is not supported in the chain",
+                       "use prismatic or revolute joints (a continuous joint has two configuration "
+                       "variables in Pinocchio; give it type=\"revolute\" with wide limits)")
+        if joint.type != "fixed":
+            chain.append(joint)
+        cur = joint.parent
+    chain.reverse()
+    moving = [j for j in urdf.robot.joints if j.type not in ("fixed",)]
+    extra = sorted({j.name for j in moving} - {j.name for j in chain})
+    if extra:
+        raise _err(path, f"joints {extra}", "move but are not on the base -> platform chain",
+                   "make them fixed or remove them; only the platform moves")
+    if len(chain) != 6:
+        raise _err(path, f"chain {base_frame} -> {platform_frame}",
+                   f"has {len(chain)} moving joints ({[j.name for j in chain]})",
+                   "use exactly six 1-DOF joints, e.g. prismatic x, y, z then revolute z, y, x")
+
+    found: dict[str, dict[int, str]] = {"base": {}, "platform": {}}
+    for ln in links:
+        m = _ANCHOR_RE.match(ln)
+        if m:
+            found[m.group(1)][int(m.group(2))] = ln
+    nb, npf = len(found["base"]), len(found["platform"])
+    for side, other in (("base", "platform"), ("platform", "base")):
+        missing = sorted(set(found[other]) - set(found[side]))
+        if missing:
+            raise _err(path, f"link '{side}_anchor_{missing[0]}'",
+                       f"is missing: cable {missing[0]} has a {other} anchor but no {side} anchor",
+                       f"add a link '{side}_anchor_{missing[0]}' fixed to '{side}'")
+    if nb == 0:
+        raise _err(path, "anchors", "no base_anchor_<i> / platform_anchor_<i> links found",
+                   "add one pair of anchor links per cable (README.md, Robot description)")
+    idx = sorted(found["base"])
+    if idx != list(range(nb)):
+        raise _err(path, "anchors", f"cable indices must be 0..{nb - 1} without gaps, found {idx}",
+                   "renumber the anchor links consecutively from 0")
+    if nb != supported_cables:
+        raise _err(path, "anchors", f"defines {nb} cables",
+                   f"this version supports exactly {supported_cables} cables (one per platform DOF); "
+                   f"use a {supported_cables}-cable robot")
+
+    base_names = tuple(found["base"][i] for i in range(nb))
+    plat_names = tuple(found["platform"][i] for i in range(nb))
+    a = np.array([_fixed_transform_to(urdf, path, ln, base_frame)[:3, 3] for ln in base_names])
+    c = np.array([_fixed_transform_to(urdf, path, ln, platform_frame)[:3, 3] for ln in plat_names])
+    _fixed_transform_to(urdf, path, payload_frame, platform_frame)
+
+    plat = urdf.link_map[platform_frame]
+    mass = float(plat.inertial.mass) if plat.inertial is not None and plat.inertial.mass is not None else 0.0
+    if not mass > 0:
+        raise _err(path, f"link '{platform_frame}'", f"mass is {mass}",
+                   "give the platform an <inertial> with a positive <mass value=...>")
+    return UrdfStructure(path=path, name=urdf.robot.name, joint_names=tuple(j.name for j in chain),
+                         joint_types=tuple(j.type for j in chain), base_anchors=base_names,
+                         platform_anchors=plat_names, base_anchor_positions=a,
+                         platform_anchor_positions=c, platform_mass=mass)

@@ -1,0 +1,181 @@
+"""Symbolic rigid-body dynamics D, C, G and frame kinematics from a URDF via Pinocchio.
+
+MODEL.md sections 1-2, paper Eq. 1: D(X) Xdd + C(X, Xd) + G(X) = -J^T T.
+
+Pinocchio's CasADi interface is used to cast the URDF model to ``casadi::SX``. The pip
+wheels of ``pin`` ship no ``pinocchio.casadi`` Python module, so by default a small C++
+program (``pinocchio_bridge.cpp``) is compiled once per environment against the wheels'
+headers (see DEVELOPERS.md) and run once per URDF; it saves a serialized
+``casadi.Function``. Where ``pinocchio.casadi`` imports (conda installs), it is used
+instead and no compiler is needed.
+
+Both artefacts (the bridge executable and the per-URDF Function) live in the cache of
+:mod:`codegen.compiler` and are written atomically.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import warnings
+from pathlib import Path
+from typing import Callable, Sequence
+
+import casadi as ca
+
+from cable_robot.errors import BuildError, RobotDescriptionError
+from codegen.compiler import BuildSpec, cache_dir, compile_cached
+
+BRIDGE_SOURCE = Path(__file__).with_name("pinocchio_bridge.cpp")
+
+_BRIDGE_DEFINES = (
+    "BOOST_MPL_LIMIT_LIST_SIZE=30",
+    "BOOST_MPL_LIMIT_VECTOR_SIZE=30",
+    "BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS",
+    "BOOST_FUSION_INVOKE_MAX_ARITY=12",
+    "PINOCCHIO_WITH_URDFDOM",
+    "PINOCCHIO_URDFDOM_HEADERS_MAJOR_VERSION=3",
+    "PINOCCHIO_URDFDOM_HEADERS_MINOR_VERSION=0",
+    "PINOCCHIO_URDFDOM_HEADERS_PATCH_VERSION=0",
+)
+
+
+def _site_dirs() -> list[Path]:
+    paths = {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}
+    import casadi  # noqa: F401  (locate the wheel that is actually imported)
+    paths.add(str(Path(ca.__file__).resolve().parent.parent))
+    return [Path(p) for p in paths]
+
+
+def _find_dir(rel: str) -> Path:
+    for site in _site_dirs():
+        cand = site / rel
+        if cand.exists():
+            return cand
+    raise BuildError(
+        f"Cannot find '{rel}' in site-packages ({[str(s) for s in _site_dirs()]}). "
+        "Install the runtime dependencies: `pip install pin casadi cmeel-urdfdom-headers`."
+    )
+
+
+def bridge_spec() -> BuildSpec:
+    """The build specification of the Pinocchio-CasADi bridge executable."""
+    cmeel = _find_dir("cmeel.prefix")
+    casadi_dir = Path(ca.__file__).resolve().parent
+    headers = cmeel / "include" / "urdfdom_headers"
+    if not (headers / "urdf_model").exists():
+        raise BuildError(
+            f"urdfdom headers not found under {headers}. Install them: `pip install cmeel-urdfdom-headers`."
+        )
+    return BuildSpec(
+        name="pinocchio_bridge",
+        sources=(BRIDGE_SOURCE,),
+        kind="executable",
+        language="c++",
+        include_dirs=(cmeel / "include", casadi_dir / "include",
+                      casadi_dir / "include" / "eigen3", headers),
+        library_dirs=(cmeel / "lib", casadi_dir),
+        libraries=("pinocchio_parsers", "pinocchio_default", "casadi"),
+        defines=_BRIDGE_DEFINES,
+        flags=("-O1", "-w"),
+    )
+
+
+def _have_pinocchio_casadi() -> bool:
+    try:
+        import pinocchio.casadi  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _function_via_pinocchio_casadi(urdf: Path, base: str, payload: str, frames: Sequence[str]) -> ca.Function:
+    """Same Function as the C++ bridge, through the ``pinocchio.casadi`` Python module."""
+    import numpy as np
+    import pinocchio as pin
+    import pinocchio.casadi as cpin
+
+    model = pin.buildModelFromUrdf(str(urdf))
+    cmodel = cpin.Model(model)
+    m_p = ca.SX.sym("m_p")
+    pf = model.frames[model.getFrameId(payload)]
+    cmodel.inertias[pf.parentJoint] += cpin.Inertia(
+        m_p, ca.SX(pf.placement.translation), ca.SX(np.zeros((3, 3))))
+    cdata = cmodel.createData()
+    q = ca.SX.sym("q", model.nq)
+    v = ca.SX.sym("v", model.nv)
+    D = cpin.crba(cmodel, cdata, q)
+    D = ca.triu(D) + ca.triu(D, False).T
+    nle = cpin.nonLinearEffects(cmodel, cdata, q, v)
+    G = cpin.computeGeneralizedGravity(cmodel, cdata, q)
+    cpin.framesForwardKinematics(cmodel, cdata, q)
+    base_inv = cdata.oMf[model.getFrameId(base)].inverse()
+    P, Rs = [], []
+    for name in frames:
+        bMf = base_inv * cdata.oMf[model.getFrameId(name)]
+        P.append(bMf.translation)
+        Rs.append(bMf.rotation)
+    return ca.Function("pinocchio_dynamics", [q, v, m_p], [D, nle, G, ca.horzcat(*P), ca.horzcat(*Rs)],
+                       ["q", "v", "m_p"], ["D", "nle", "G", "frame_positions", "frame_rotations"])
+
+
+def pinocchio_function(
+    urdf: Path,
+    base_frame: str,
+    payload_frame: str,
+    frames: Sequence[str],
+    *,
+    cache: Path | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> ca.Function:
+    """Return the symbolic Pinocchio model of a URDF as one CasADi Function.
+
+    The Function ``pinocchio_dynamics(q[nq], v[nv], m_p) -> (D, nle, G,
+    frame_positions[3 x nf], frame_rotations[3 x 3nf])`` gives the joint-space inertia
+    D(q; m_p) [kg, kg m, kg m^2], the nonlinear effects C(q, v) + G(q) [N, N m], the
+    generalized gravity G(q) and the placement of each frame in ``frames`` relative to
+    ``base_frame``. The payload is a point mass m_p [kg] at ``payload_frame``.
+
+    Args:
+        urdf: Path of the URDF file.
+        base_frame: Frame the positions are expressed in (``base``).
+        payload_frame: Frame where the point payload sits.
+        frames: Frames whose placements are returned, in order.
+        cache: Cache directory (default :func:`codegen.compiler.cache_dir`).
+        progress: Message sink for slow steps (default: stderr).
+
+    Raises:
+        BuildError: The bridge could not be compiled or failed on this URDF.
+        CompilerNotFoundError: No C++ compiler and no ``pinocchio.casadi``.
+    """
+    urdf = Path(urdf)
+    if _have_pinocchio_casadi():
+        try:
+            return _function_via_pinocchio_casadi(urdf, base_frame, payload_frame, frames)
+        except Exception as exc:  # pragma: no cover - depends on the install
+            warnings.warn(f"pinocchio.casadi failed ({exc}); falling back to the compiled bridge")
+    cache = Path(cache) if cache is not None else cache_dir()
+    exe = compile_cached(bridge_spec(), cache=cache, progress=progress)
+    h = hashlib.sha256()
+    h.update(urdf.read_bytes())
+    h.update("\0".join([exe.name, base_frame, payload_frame, *frames]).encode())
+    target = cache / "models" / f"{urdf.stem}-{h.hexdigest()[:16]}.casadi"
+    if not target.exists():
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".casadi", dir=target.parent)
+        os.close(fd)
+        try:
+            proc = subprocess.run([str(exe), str(urdf), tmp, base_frame, payload_frame, *frames],
+                                  capture_output=True, text=True)
+            if proc.returncode != 0:
+                msg = (proc.stderr or proc.stdout).strip()
+                raise RobotDescriptionError(f"Pinocchio could not build a model from {urdf}: {msg}")
+            os.replace(tmp, target)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+    return ca.Function.load(str(target))

@@ -1,0 +1,186 @@
+#!/usr/bin/env python3
+"""Generate the bundled robot URDFs reproducibly from their parameters.
+
+Run ``python urdf/generate.py`` from the repository root; it rewrites
+``urdf/default_robot.urdf`` (MODEL.md section 7, paper Table 2) and
+``urdf/wide_robot.urdf`` (a second, clearly different geometry). The files are
+committed; ``tests/test_urdf_generate.py`` checks they match this script.
+
+URDF conventions (README.md, "Robot description"):
+- ``world`` -> ``base`` fixed joint with rpy = (pi, 0, 0): the base frame B has z down.
+- One 6-DOF serial chain ``base`` -> prismatic x, y, z -> revolute z, y, x ->
+  ``platform`` through massless links; its joint values are X = [x, y, z, psi, theta, phi].
+- Links ``base_anchor_<i>`` fixed to ``base`` and ``platform_anchor_<i>`` fixed to
+  ``platform``: cable i joins the two.
+- A ``payload`` link fixed to the platform, where the point payload sits.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+@dataclasses.dataclass(frozen=True)
+class PlateRobot:
+    """Parameters of an octahedral (RoboCrane-like) robot with a triangular plate.
+
+    Attributes:
+        name: Robot name.
+        base_radius: Radius of the circle of anchor-pair centres [m].
+        pair_half_gap: Half the distance a between the two anchors of a pair [m].
+        pair_angles_deg: Angles of the pair centres on the base circle [deg].
+        half_side: Half side b of the equilateral plate [m].
+        thickness: Plate thickness t [m].
+        density: Plate density rho [kg/m^3].
+        vertex_angles_deg: Angles of the plate vertices [deg].
+    """
+
+    name: str
+    base_radius: float = 1.0
+    pair_half_gap: float = 0.3
+    pair_angles_deg: tuple[float, float, float] = (90.0, 210.0, 330.0)
+    half_side: float = 0.3
+    thickness: float = 0.01
+    density: float = 2700.0
+    vertex_angles_deg: tuple[float, float, float] = (30.0, 150.0, 270.0)
+
+    @property
+    def mass(self) -> float:
+        """Plate mass rho sqrt(3) b^2 t [kg] (paper Table 2)."""
+        b, t, rho = self.half_side, self.thickness, self.density
+        return rho * math.sqrt(3.0) * b**2 * t
+
+    @property
+    def inertia(self) -> tuple[float, float, float]:
+        """(Ixx, Iyy, Izz) [kg m^2] of the plate about its centroid (paper Table 2)."""
+        b, t, rho = self.half_side, self.thickness, self.density
+        ixx = rho * b**4 * t / (2 * math.sqrt(3)) + rho * b**2 * t**3 / (4 * math.sqrt(3))
+        return ixx, ixx, rho * b**4 * t / math.sqrt(3)
+
+    def vertices(self) -> list[tuple[float, float, float]]:
+        """Plate vertices in the platform frame, on the circle of radius 2b/sqrt(3) [m]."""
+        rad = 2 * self.half_side / math.sqrt(3)
+        return [(rad * math.cos(math.radians(a)), rad * math.sin(math.radians(a)), 0.0)
+                for a in self.vertex_angles_deg]
+
+    def base_anchors(self) -> list[tuple[float, float, float]]:
+        """Base anchors, two per pair, along the tangent of the base circle [m]."""
+        out = []
+        for ang in self.pair_angles_deg:
+            th = math.radians(ang)
+            cx, cy = self.base_radius * math.cos(th), self.base_radius * math.sin(th)
+            tx, ty = -math.sin(th), math.cos(th)
+            for s in (-1.0, 1.0):
+                out.append((cx + s * self.pair_half_gap * tx, cy + s * self.pair_half_gap * ty, 0.0))
+        return out
+
+    def cables(self) -> list[tuple[tuple[float, float, float], tuple[float, float, float]]]:
+        """(base anchor, platform anchor) per cable: each anchor goes to the nearest vertex."""
+        verts = self.vertices()
+        pairs = []
+        for a in self.base_anchors():
+            v = min(verts, key=lambda c: math.dist(a[:2], c[:2]))
+            pairs.append((a, v))
+        counts = [sum(1 for _, v in pairs if v == c) for c in verts]
+        if counts != [2, 2, 2]:
+            raise ValueError(f"{self.name}: each vertex must carry two cables, got {counts}")
+        return pairs
+
+
+DEFAULT = PlateRobot(name="default_robot")
+WIDE = PlateRobot(name="wide_robot", base_radius=1.4, pair_half_gap=0.2, half_side=0.25,
+                  thickness=0.02, pair_angles_deg=(60.0, 180.0, 300.0),
+                  vertex_angles_deg=(0.0, 120.0, 240.0))
+
+
+def _fmt(v: tuple[float, ...]) -> str:
+    return " ".join(f"{x:.17g}" for x in v)
+
+
+def _fixed(robot: ET.Element, name: str, parent: str, child: str, xyz=(0.0, 0.0, 0.0),
+           rpy=(0.0, 0.0, 0.0)) -> None:
+    j = ET.SubElement(robot, "joint", name=name, type="fixed")
+    ET.SubElement(j, "parent", link=parent)
+    ET.SubElement(j, "child", link=child)
+    ET.SubElement(j, "origin", xyz=_fmt(xyz), rpy=_fmt(rpy))
+
+
+def build_urdf(p: PlateRobot) -> str:
+    """Return the URDF text of robot ``p``."""
+    robot = ET.Element("robot", name=p.name)
+    robot.append(ET.Comment(
+        f" Generated by urdf/generate.py from {p!r}. Do not edit by hand. "))
+    ET.SubElement(robot, "link", name="world")
+    _fixed(robot, "world_to_base", "world", "base", rpy=(math.pi, 0.0, 0.0))
+    ET.SubElement(robot, "link", name="base")
+    chain = [("x", "prismatic", (1, 0, 0)), ("y", "prismatic", (0, 1, 0)),
+             ("z", "prismatic", (0, 0, 1)), ("psi", "revolute", (0, 0, 1)),
+             ("theta", "revolute", (0, 1, 0)), ("phi", "revolute", (1, 0, 0))]
+    parent = "base"
+    for k, (name, kind, axis) in enumerate(chain):
+        child = "platform" if k == len(chain) - 1 else f"link_{name}"
+        j = ET.SubElement(robot, "joint", name=f"joint_{name}", type=kind)
+        ET.SubElement(j, "parent", link=parent)
+        ET.SubElement(j, "child", link=child)
+        ET.SubElement(j, "origin", xyz="0 0 0", rpy="0 0 0")
+        ET.SubElement(j, "axis", xyz=_fmt(axis))
+        lim = 5.0 if kind == "prismatic" else math.pi
+        ET.SubElement(j, "limit", lower=f"{-lim:.12g}", upper=f"{lim:.12g}", effort="0", velocity="0")
+        if child != "platform":
+            ET.SubElement(robot, "link", name=child)
+        parent = child
+    plat = ET.SubElement(robot, "link", name="platform")
+    inertial = ET.SubElement(plat, "inertial")
+    ET.SubElement(inertial, "origin", xyz="0 0 0", rpy="0 0 0")
+    ET.SubElement(inertial, "mass", value=f"{p.mass:.12g}")
+    ixx, iyy, izz = p.inertia
+    ET.SubElement(inertial, "inertia", ixx=f"{ixx:.12g}", iyy=f"{iyy:.12g}", izz=f"{izz:.12g}",
+                  ixy="0", ixz="0", iyz="0")
+    visual = ET.SubElement(plat, "visual")
+    ET.SubElement(visual, "origin", xyz="0 0 0", rpy="0 0 0")
+    geom = ET.SubElement(visual, "geometry")
+    ET.SubElement(geom, "cylinder", radius=f"{2 * p.half_side / math.sqrt(3):.12g}",
+                  length=f"{p.thickness:.12g}")
+    for i, (a, c) in enumerate(p.cables()):
+        ET.SubElement(robot, "link", name=f"base_anchor_{i}")
+        _fixed(robot, f"base_anchor_{i}_joint", "base", f"base_anchor_{i}", xyz=a)
+        ET.SubElement(robot, "link", name=f"platform_anchor_{i}")
+        _fixed(robot, f"platform_anchor_{i}_joint", "platform", f"platform_anchor_{i}", xyz=c)
+    ET.SubElement(robot, "link", name="payload")
+    _fixed(robot, "payload_joint", "platform", "payload")
+    ET.indent(robot, space="  ")
+    return '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding="unicode") + "\n"
+
+
+ROBOTS = (DEFAULT, WIDE)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Write every bundled URDF next to this script, or check them with ``--check``."""
+    args = sys.argv[1:] if argv is None else argv
+    stale = []
+    for robot in ROBOTS:
+        path = HERE / f"{robot.name}.urdf"
+        text = build_urdf(robot)
+        if "--check" in args:
+            if not path.exists() or path.read_text() != text:
+                stale.append(path.name)
+        else:
+            tmp = path.with_suffix(".urdf.tmp")
+            tmp.write_text(text)
+            tmp.replace(path)
+            print(f"wrote {path}")
+    if stale:
+        print(f"stale URDFs: {stale}; run python urdf/generate.py", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
