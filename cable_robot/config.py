@@ -181,7 +181,7 @@ def load_config(path: str | Path, n_cables: int) -> RobotConfig:
         RobotDescriptionError: Missing file, invalid TOML, missing table or key.
         ParameterError: A non-positive or mis-sized parameter.
     """
-    path = Path(path)
+    path = Path(path).resolve()
     toml_path = path.with_suffix(".toml") if path.suffix == ".urdf" else path
     data = read_toml(toml_path)
     for table in ("drives", "task"):
@@ -203,7 +203,7 @@ def load_config(path: str | Path, n_cables: int) -> RobotConfig:
 
 def urdf_path_of(path: str | Path) -> Path:
     """The URDF a robot path refers to (the TOML's ``urdf`` key, or the path itself)."""
-    path = Path(path)
+    path = Path(path).resolve()
     if path.suffix == ".urdf":
         return path
     data = read_toml(path)

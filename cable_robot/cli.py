@@ -1,0 +1,123 @@
+"""The ``cable-robot`` command line.
+
+Subcommands:
+    info    Load a robot and print its cables, masses, and the static tensions and
+            holding torques at the task endpoints (MODEL.md sections 5, 7).
+
+Progress goes to stderr (silenced by ``--quiet``); ``--json`` prints one JSON object on
+stdout. Errors from bad input exit with status 2 and a message saying what to fix.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from cable_robot.errors import CableRobotError
+
+
+def _progress(quiet: bool):
+    if quiet:
+        return lambda msg: None
+    return lambda msg: print(msg, file=sys.stderr, flush=True)
+
+
+def _add_common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--robot", type=Path, default=None,
+                   help="robot .toml (or .urdf with a .toml beside it); default: the bundled robot")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``cable-robot``."""
+    parser = argparse.ArgumentParser(prog="cable-robot", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("info", help="print the robot's cables, masses and static tensions/torques")
+    _add_common(p)
+    p.add_argument("--payload", type=float, default=None, help="payload [kg]; default: the task's")
+    return parser
+
+
+def info_data(robot, payload: float) -> dict:
+    """Everything ``cable-robot info`` reports, as a JSON-serialisable dict."""
+    task = robot.task
+    r = robot.drives.array("pulley_radius")
+    tau_s = robot.drives.array("stall_torque")
+    a = robot.structure.base_anchor_positions
+    c = robot.structure.platform_anchor_positions
+    ends = {}
+    for label, X in (("x0", task.x0), ("xf", task.xf)):
+        T = robot.static_tensions(X, payload)
+        ends[label] = {"pose": list(X), "cable_lengths_m": robot.cable_lengths(X).tolist(),
+                       "static_tensions_N": T.tolist(), "holding_torques_Nm": (r * T).tolist(),
+                       "torque_over_stall": (r * T / tau_s).tolist()}
+    return {
+        "robot": robot.name,
+        "urdf": str(robot.config.urdf),
+        "n_cables": robot.n,
+        "platform_mass_kg": robot.structure.platform_mass,
+        "payload_kg": payload,
+        "task": {"x0": list(task.x0), "xf": list(task.xf), "tf_s": task.tf},
+        "cables": [{"index": i, "base_anchor_m": a[i].tolist(), "platform_anchor_m": c[i].tolist(),
+                    "pulley_radius_m": float(r[i]), "stall_torque_Nm": float(tau_s[i])}
+                   for i in range(robot.n)],
+        "drives": {f: list(getattr(robot.drives, f)) for f in robot.drives.FIELDS},
+        "ends": ends,
+    }
+
+
+def _print_info(d: dict) -> None:
+    print(f"robot {d['robot']}  ({d['urdf']})")
+    print(f"  cables {d['n_cables']}, platform mass {d['platform_mass_kg']:.3f} kg, "
+          f"payload {d['payload_kg']:.3f} kg, total {d['platform_mass_kg'] + d['payload_kg']:.3f} kg")
+    t = d["task"]
+    print(f"  task  X0 = {t['x0']}  ->  Xf = {t['xf']}  in {t['tf_s']} s")
+    print("  cable  base anchor [m]              platform anchor [m]          r [m]  tau_s [N m]")
+    for cab in d["cables"]:
+        fa = " ".join(f"{v:7.3f}" for v in cab["base_anchor_m"])
+        fc = " ".join(f"{v:7.3f}" for v in cab["platform_anchor_m"])
+        print(f"  {cab['index']:>5}  {fa}      {fc}      {cab['pulley_radius_m']:.3f}  {cab['stall_torque_Nm']:.3f}")
+    for label, e in d["ends"].items():
+        print(f"  at {label} = {e['pose']}:")
+        print("  cable  length [m]  T_s [N]  holding torque [N m]  torque/stall")
+        for i in range(d["n_cables"]):
+            print(f"  {i:>5}  {e['cable_lengths_m'][i]:10.4f}  {e['static_tensions_N'][i]:7.2f}"
+                  f"  {e['holding_torques_Nm'][i]:20.4f}  {e['torque_over_stall'][i]:12.3f}")
+
+
+def _cmd_info(args) -> int:
+    from cable_robot.robot import load_robot
+
+    robot = load_robot(args.robot, progress=_progress(args.quiet))
+    payload = robot.task.payload if args.payload is None else args.payload
+    d = info_data(robot, payload)
+    if args.json:
+        print(json.dumps(d))
+    else:
+        _print_info(d)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``cable-robot``; returns the exit status.
+
+    Args:
+        argv: Arguments without the program name; ``sys.argv[1:]`` when None.
+    """
+    args = build_parser().parse_args(argv)
+    handlers = {"info": _cmd_info}
+    try:
+        return handlers[args.command](args)
+    except CableRobotError as exc:
+        print(f"cable-robot {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

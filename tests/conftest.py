@@ -1,0 +1,59 @@
+"""Shared fixtures of the robot-model tests.
+
+``CABLE_ROBOT_CACHE`` decides where the compiled Pinocchio bridge (about 80 s to build)
+and the per-URDF CasADi models are cached (codegen/compiler.py). If it is not set, the
+tests use a persistent directory (``$XDG_CACHE_HOME/cable_robot`` or
+``~/.cache/cable_robot``) so that the bridge is compiled once, not once per session or
+per temporary directory. A value that is already set is left alone.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+
+def _persistent_cache() -> Path:
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path.home() / ".cache") / "cable_robot"
+
+
+@pytest.fixture(scope="session", autouse=True)
+def cable_robot_cache():
+    """Default CABLE_ROBOT_CACHE to a persistent directory for the whole session."""
+    preset = os.environ.get("CABLE_ROBOT_CACHE")
+    if preset:
+        yield Path(preset)
+        return
+    path = _persistent_cache()
+    path.mkdir(parents=True, exist_ok=True)
+    os.environ["CABLE_ROBOT_CACHE"] = str(path)
+    try:
+        yield path
+    finally:
+        os.environ.pop("CABLE_ROBOT_CACHE", None)
+
+
+@pytest.fixture(scope="session")
+def robot(cable_robot_cache):
+    """The default robot (MODEL.md section 7)."""
+    import cable_robot
+
+    return cable_robot.load_robot()
+
+
+@pytest.fixture(scope="session")
+def wide_robot(cable_robot_cache):
+    """The second bundled robot (wider base, smaller and thicker plate, larger pulleys)."""
+    import cable_robot
+    import cable_robot.config
+
+    return cable_robot.load_robot(cable_robot.config.bundled_robot_path("wide_robot"))
+
+
+@pytest.fixture(scope="session")
+def repo_root() -> Path:
+    """The repository root (the directory holding ``cable_robot/`` and ``urdf/``)."""
+    return Path(__file__).resolve().parent.parent
