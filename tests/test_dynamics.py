@@ -142,7 +142,7 @@ def test_offset_payload_matches_numeric_pinocchio(robot, tmp_path):
     toml = robot.config.source.read_text().replace('"default_robot.urdf"', '"offset_robot.urdf"')
     (tmp_path / "offset_robot.toml").write_text(toml)
     rob = cable_robot.load_robot(tmp_path / "offset_robot.toml")
-    assert rob.config.urdf == tmp_path / "offset_robot.urdf"
+    assert rob.config.urdf.resolve() == (tmp_path / "offset_robot.urdf").resolve()
     for k, (X, Xd) in enumerate(random_states(6, 8)):
         for m_p in PAYLOADS:
             model, data = numeric_model(rob.config.urdf, m_p)

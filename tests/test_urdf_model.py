@@ -1,0 +1,186 @@
+"""URDF loading and validation (cable_robot.urdf_model; MODEL.md sections 1, 2, 7).
+
+The error cases are modified copies of ``urdf/default_robot.urdf`` written to tmp_path;
+each must raise RobotDescriptionError (a ValueError) whose message names the file and
+the offending element.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import cable_robot
+from cable_robot import RobotDescriptionError
+from cable_robot.urdf_model import load_urdf
+
+URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
+DEFAULT_URDF = URDF_DIR / "default_robot.urdf"
+CHAIN = ("joint_x", "joint_y", "joint_z", "joint_psi", "joint_theta", "joint_phi")
+CHAIN_TYPES = ("prismatic",) * 3 + ("revolute",) * 3
+
+
+# ---- helpers -----------------------------------------------------------------------------
+def _edit(tmp_path: Path, name: str, edit) -> Path:
+    """Write a copy of the default URDF, modified by ``edit(root)``, to tmp_path."""
+    tree = ET.parse(DEFAULT_URDF)
+    edit(tree.getroot())
+    path = tmp_path / f"{name}.urdf"
+    tree.write(path, encoding="unicode", xml_declaration=True)
+    return path
+
+
+def _remove_link(root: ET.Element, link: str) -> None:
+    """Remove a link and the joint(s) whose child it is."""
+    hits = [el for el in root.findall("link") if el.get("name") == link]
+    hits += [j for j in root.findall("joint") if j.find("child").get("link") == link]
+    assert len(hits) == 2, f"expected one link and one joint for {link}"
+    for el in hits:
+        root.remove(el)
+
+
+def _joint(root: ET.Element, name: str) -> ET.Element:
+    (j,) = [j for j in root.findall("joint") if j.get("name") == name]
+    return j
+
+
+def _raises(path: Path, *fragments: str) -> RobotDescriptionError:
+    with pytest.raises(RobotDescriptionError) as info:
+        load_urdf(path)
+    msg = str(info.value)
+    assert isinstance(info.value, ValueError)
+    assert str(path) in msg, msg
+    for frag in fragments:
+        assert frag in msg, f"{frag!r} not in {msg!r}"
+    return info.value
+
+
+# ---- the bundled URDFs -------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["default_robot", "wide_robot"])
+def test_bundled_urdfs_load(name):
+    s = load_urdf(URDF_DIR / f"{name}.urdf")
+    assert s.name == name
+    assert s.n_cables == 6
+    assert s.joint_names == CHAIN
+    assert s.joint_types == CHAIN_TYPES
+    assert s.base_anchors == tuple(f"base_anchor_{i}" for i in range(6))
+    assert s.platform_anchors == tuple(f"platform_anchor_{i}" for i in range(6))
+    assert s.base_anchor_positions.shape == (6, 3) and s.platform_anchor_positions.shape == (6, 3)
+    # base anchors in the anchor plane z = 0, platform anchors in the plate plane
+    np.testing.assert_allclose(s.base_anchor_positions[:, 2], 0.0, atol=1e-15)
+    np.testing.assert_allclose(s.platform_anchor_positions[:, 2], 0.0, atol=1e-15)
+    assert s.platform_mass > 0
+
+
+def test_default_geometry_matches_model_md():
+    """MODEL.md section 7: pair centres at 90/210/330 deg on a 1 m circle, pairs 0.6 m apart
+    along the tangent; vertices at 30/150/270 deg on radius 2b/sqrt(3), b = 0.3 m; each
+    anchor goes to the nearest vertex; plate mass rho sqrt(3) b^2 t (4.21 kg)."""
+    s = load_urdf(DEFAULT_URDF)
+    a, c = s.base_anchor_positions, s.platform_anchor_positions
+    np.testing.assert_allclose(np.linalg.norm(a[:, :2], axis=1), math.hypot(1.0, 0.3), atol=1e-12)
+    centres = []
+    for k in range(3):
+        pair = a[2 * k:2 * k + 2]
+        assert np.linalg.norm(pair[0] - pair[1]) == pytest.approx(0.6, abs=1e-12)
+        centres.append(pair.mean(axis=0))
+    angles = sorted(math.degrees(math.atan2(p[1], p[0])) % 360 for p in centres)
+    np.testing.assert_allclose(angles, [90.0, 210.0, 330.0], atol=1e-9)
+    b = 0.3
+    verts = np.array([[2 * b / math.sqrt(3) * math.cos(math.radians(t)),
+                       2 * b / math.sqrt(3) * math.sin(math.radians(t)), 0.0] for t in (30, 150, 270)])
+    for i in range(6):
+        nearest = verts[np.argmin(np.linalg.norm(verts - a[i], axis=1))]
+        np.testing.assert_allclose(c[i], nearest, atol=1e-12)
+    for v in verts:  # two cables per vertex, from two different pairs
+        users = [i for i in range(6) if np.allclose(c[i], v)]
+        assert len(users) == 2 and users[0] // 2 != users[1] // 2
+    assert s.platform_mass == pytest.approx(2700 * math.sqrt(3) * b**2 * 0.01, rel=1e-10)
+
+
+# ---- error cases -------------------------------------------------------------------------
+def test_missing_anchor(tmp_path):
+    path = _edit(tmp_path, "missing_anchor", lambda r: _remove_link(r, "base_anchor_3"))
+    _raises(path, "base_anchor_3", "missing")
+
+
+def test_five_cables(tmp_path):
+    def edit(root):
+        _remove_link(root, "base_anchor_5")
+        _remove_link(root, "platform_anchor_5")
+
+    path = _edit(tmp_path, "five_cables", edit)
+    _raises(path, "5 cables", "6")
+
+
+def test_malformed_xml(tmp_path):
+    text = DEFAULT_URDF.read_text()
+    path = tmp_path / "truncated.urdf"
+    path.write_text(text[: len(text) // 2])
+    _raises(path, "XML", "malformed")
+
+
+def test_missing_platform_link(tmp_path):
+    def edit(root):
+        (plat,) = [el for el in root.findall("link") if el.get("name") == "platform"]
+        root.remove(plat)
+
+    path = _edit(tmp_path, "no_platform", edit)
+    _raises(path, "'platform'", "not defined")
+
+
+def test_platform_link_renamed(tmp_path):
+    """No link called 'platform' at all (every reference renamed): the loader names the
+    missing platform link."""
+    text = DEFAULT_URDF.read_text().replace('"platform"', '"plate"')
+    path = tmp_path / "renamed_platform.urdf"
+    path.write_text(text)
+    _raises(path, "link 'platform'", "platform link is missing")
+
+
+def test_chain_with_five_moving_joints(tmp_path):
+    def edit(root):
+        j = _joint(root, "joint_phi")
+        j.set("type", "fixed")
+        for tag in ("axis", "limit"):
+            j.remove(j.find(tag))
+
+    path = _edit(tmp_path, "five_joints", edit)
+    _raises(path, "5 moving joints", "joint_theta", "six")
+
+
+def test_continuous_joint_in_chain(tmp_path):
+    path = _edit(tmp_path, "continuous", lambda r: _joint(r, "joint_phi").set("type", "continuous"))
+    _raises(path, "joint_phi", "continuous")
+
+
+def test_anchor_not_rigidly_attached(tmp_path):
+    path = _edit(tmp_path, "loose_anchor",
+                 lambda r: _joint(r, "base_anchor_0_joint").find("parent").set("link", "link_x"))
+    _raises(path, "base_anchor_0", "fixed")
+
+
+def test_platform_without_mass(tmp_path):
+    def edit(root):
+        (plat,) = [el for el in root.findall("link") if el.get("name") == "platform"]
+        plat.remove(plat.find("inertial"))
+
+    path = _edit(tmp_path, "massless", edit)
+    _raises(path, "link 'platform'", "mass")
+
+
+def test_missing_file(tmp_path):
+    path = tmp_path / "nowhere.urdf"
+    _raises(path, "does not exist")
+
+
+def test_load_robot_propagates_urdf_errors(tmp_path):
+    """load_robot validates the URDF before anything is compiled or run."""
+    _edit(tmp_path, "default_robot", lambda r: _remove_link(r, "base_anchor_3"))
+    (tmp_path / "default_robot.toml").write_text((URDF_DIR / "default_robot.toml").read_text())
+    with pytest.raises(RobotDescriptionError, match="base_anchor_3"):
+        cable_robot.load_robot(tmp_path / "default_robot.toml")
