@@ -43,19 +43,73 @@ def bundled_robot_path(name: str) -> Path:
     return path
 
 
+def _shown(value: Any) -> str:
+    """A value for an error message, also when it is ragged or not numeric."""
+    try:
+        return str(np.asarray(value).tolist())
+    except Exception:  # noqa: BLE001 - only for the message
+        return repr(value)
+
+
+def _not_numeric(value: Any) -> bool:
+    """True if value is, or contains, a bool (TOML true/false) or text: float() would
+    accept True as 1.0 and "0.05" as 0.05, which hides a typo in the file."""
+    if isinstance(value, (bool, np.bool_, str, bytes)):
+        return True
+    if isinstance(value, np.ndarray):
+        return value.dtype.kind in "bUS" or (value.dtype.kind == "O"
+                                             and any(_not_numeric(v) for v in value.ravel()))
+    if isinstance(value, (list, tuple)):
+        return any(_not_numeric(v) for v in value)
+    return False
+
+
 def _vector(value: Any, n: int, what: str, source: str, *, positive: bool = True) -> tuple[float, ...]:
-    arr = np.atleast_1d(np.asarray(value, dtype=float))
-    if arr.size == 1:
+    if _not_numeric(value):
+        raise ParameterError(f"{source}: {what} must be one number or {n} numbers (one per cable), "
+                             f"not a boolean or text; got {_shown(value)}")
+    try:
+        arr = np.atleast_1d(np.asarray(value, dtype=float))
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"{source}: {what} must be one number or {n} numbers (one per cable), "
+                             f"got {_shown(value)} ({exc})") from exc
+    if arr.size == 1 and arr.ndim == 1:
         arr = np.full(n, float(arr[0]))
     if arr.shape != (n,):
         raise ParameterError(f"{source}: {what} must be one number or {n} numbers (one per cable), "
-                             f"got {list(np.atleast_1d(value))}")
+                             f"got {_shown(value)}")
     if not np.all(np.isfinite(arr)):
         raise ParameterError(f"{source}: {what} must be finite, got {arr.tolist()}")
     if positive and np.any(arr <= 0):
         raise ParameterError(f"{source}: {what} must be > 0 for every cable, got {arr.tolist()}; "
                              "fix the value in the [drives] table")
     return tuple(float(a) for a in arr)
+
+
+def _pose_numbers(value: Any, what: str) -> tuple[float, ...]:
+    """A task pose as a tuple of finite floats, or :class:`ParameterError`."""
+    msg = f"task: {what} must be a list of finite numbers [x, y, z, psi, theta, phi] [m, rad]"
+    if _not_numeric(value):
+        raise ParameterError(f"{msg}, not a boolean or text; got {_shown(value)}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"{msg}, got {_shown(value)} ({exc})") from exc
+    if arr.ndim != 1:
+        raise ParameterError(f"{msg}, got {_shown(value)} (shape {arr.shape})")
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(f"{msg}, got {arr.tolist()}")
+    return tuple(float(v) for v in arr)
+
+
+def _number(value: Any, what: str) -> float:
+    """A task scalar as a float, or :class:`ParameterError` (bools and text rejected)."""
+    if _not_numeric(value):
+        raise ParameterError(f"task: {what} must be a number, not a boolean or text; got {value!r}")
+    try:
+        return float(value)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"task: {what} must be a number, got {value!r}") from exc
 
 
 @dataclasses.dataclass(frozen=True)
@@ -128,6 +182,11 @@ class Task:
     payload: float = 0.0
 
     def __post_init__(self) -> None:
+        # Normalize to floats (frozen: object.__setattr__); the robot checks the length 6.
+        object.__setattr__(self, "x0", _pose_numbers(self.x0, "x0"))
+        object.__setattr__(self, "xf", _pose_numbers(self.xf, "xf"))
+        object.__setattr__(self, "tf", _number(self.tf, "tf"))
+        object.__setattr__(self, "payload", _number(self.payload, "payload"))
         if len(self.x0) != len(self.xf):
             raise ParameterError(f"task: x0 has {len(self.x0)} entries but xf has {len(self.xf)}")
         if not (math.isfinite(self.tf) and self.tf > 0):
@@ -190,10 +249,11 @@ def load_config(path: str | Path, n_cables: int) -> RobotConfig:
     urdf = toml_path.parent / data.get("urdf", toml_path.with_suffix(".urdf").name)
     t = data["task"]
     try:
-        task = Task(x0=tuple(float(v) for v in t["x0"]), xf=tuple(float(v) for v in t["xf"]),
-                    tf=float(t["tf"]), payload=float(t.get("payload", 0.0)))
+        task = Task(x0=t["x0"], xf=t["xf"], tf=t["tf"], payload=t.get("payload", 0.0))
     except KeyError as exc:
         raise RobotDescriptionError(f"{toml_path}: [task] needs x0, xf and tf; missing {exc}") from exc
+    except ParameterError as exc:
+        raise ParameterError(f"{toml_path} [task]: {str(exc).removeprefix('task: ')}") from exc
     drives = DriveParameters.from_mapping(data["drives"], n_cables, f"{toml_path} [drives]")
     return RobotConfig(urdf=urdf, drives=drives, task=task,
                        base_frame=data.get("base_frame", "base"),

@@ -19,12 +19,39 @@ from cable_robot.errors import NegativeTensionError, PoseError, SingularPoseErro
 MAX_CONDITION = 1e8
 
 
+def _shown(X) -> str:
+    """X for an error message, also when it is not an array (ragged list, object)."""
+    try:
+        return str(np.asarray(X).tolist())
+    except Exception:  # noqa: BLE001 - only for the message
+        return repr(X)
+
+
 def check_pose(X, nx: int) -> np.ndarray:
-    """Return X as a float array of shape (nx,), or raise :class:`PoseError`."""
-    arr = np.asarray(X, dtype=float).reshape(-1)
-    if arr.shape != (nx,) or not np.all(np.isfinite(arr)):
-        raise PoseError(f"pose must be {nx} finite numbers [x, y, z, psi, theta, phi] [m, rad], "
-                        f"got {np.asarray(X).tolist()}")
+    """Return X as a float array of shape (nx,), or raise :class:`PoseError`.
+
+    Accepted: nx finite real numbers as a sequence or an array of shape (nx,), (nx, 1)
+    or (1, nx). Rejected: other shapes (e.g. (2, 3) for nx = 6), ragged sequences, text
+    and non-numeric or complex entries.
+    """
+    def bad(why: str) -> PoseError:
+        return PoseError(f"pose must be {nx} finite numbers [x, y, z, psi, theta, phi] [m, rad]"
+                         f"{why}, got {_shown(X)}")
+
+    if isinstance(X, (str, bytes)):
+        raise bad(" (not text)")
+    try:
+        raw = np.asarray(X)
+        arr = np.asarray(X, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise bad(f" ({exc})") from exc
+    if raw.dtype.kind in "USO" and any(isinstance(v, (str, bytes)) for v in raw.ravel()):
+        raise bad(" (not text)")
+    if arr.shape not in ((nx,), (nx, 1), (1, nx)):
+        raise bad(f" as shape ({nx},), ({nx}, 1) or (1, {nx}) (got shape {arr.shape})")
+    arr = arr.reshape(nx)
+    if not np.all(np.isfinite(arr)):
+        raise bad("")
     return arr
 
 

@@ -54,6 +54,65 @@ def test_wrong_length_per_cable_list(tmp_path, value):
     assert "6" in str(info.value)
 
 
+@pytest.mark.parametrize("value", ["true", "false", "[true, 0.05, 0.05, 0.05, 0.05, 0.05]", '"0.05"',
+                                   '["0.05", 0.05, 0.05, 0.05, 0.05, 0.05]', "[[0.05, 0.05], [0.05]]",
+                                   "[[0.05]]", "{ r = 0.05 }"])
+def test_drive_value_of_wrong_type(tmp_path, value):
+    """TOML booleans, strings, nested lists and tables are ParameterErrors naming the key,
+    not a silent 1.0 / 0.05 or NumPy's TypeError/ValueError."""
+    path = _copy(tmp_path, ("pulley_radius = 0.05", f"pulley_radius = {value}"))
+    with pytest.raises(ParameterError, match="pulley_radius") as info:
+        cable_robot.load_robot(path)
+    assert str(path) in str(info.value)
+
+
+@pytest.mark.parametrize("value", [True, "20", [20.0] * 5 + [False], {"k": 20.0}])
+def test_with_stiffness_rejects_wrong_types(robot, value):
+    with pytest.raises(ParameterError, match="stiffness"):
+        robot.drives.with_stiffness(value)
+
+
+@pytest.mark.parametrize("old, new", [
+    ("x0 = [-0.1, -0.1, 1.5, 0.0, 0.0, 0.0]", "x0 = [-0.1, -0.1, nan, 0.0, 0.0, 0.0]"),
+    ("xf = [0.1, 0.1, 1.8, 0.0, 0.0, 0.0]", "xf = [0.1, 0.1, 1.8, 0.0, inf, 0.0]"),
+    ("xf = [0.1, 0.1, 1.8, 0.0, 0.0, 0.0]", "xf = [0.1, 0.1, 1.8, 0.0, 0.0]"),
+    ("x0 = [-0.1, -0.1, 1.5, 0.0, 0.0, 0.0]", "x0 = [-0.1, -0.1, 1.5, 0.0, 0.0, true]"),
+    ("x0 = [-0.1, -0.1, 1.5, 0.0, 0.0, 0.0]", 'x0 = [-0.1, -0.1, "1.5", 0.0, 0.0, 0.0]'),
+    ("x0 = [-0.1, -0.1, 1.5, 0.0, 0.0, 0.0]", "x0 = 1.5"),
+    ("x0 = [-0.1, -0.1, 1.5, 0.0, 0.0, 0.0]", "x0 = [[-0.1, -0.1, 1.5], [0.0, 0.0, 0.0]]"),
+    ("tf = 1.0", "tf = true"),
+    ("tf = 1.0", 'tf = "1.0"'),
+    ("payload = 13.0", "payload = [13.0]"),
+])
+def test_task_values_of_wrong_type_or_not_finite(tmp_path, old, new):
+    key = new.split()[0]
+    path = _copy(tmp_path, (old, new))
+    with pytest.raises(ParameterError, match=key) as info:
+        cable_robot.load_robot(path)
+    assert str(path) in str(info.value) and "[task]" in str(info.value)
+
+
+@pytest.mark.parametrize("kwargs, key", [
+    (dict(x0=(0.0, 0.0, float("nan"), 0.0, 0.0, 0.0)), "x0"),
+    (dict(xf=(0.0, 0.0, 1.5, float("-inf"), 0.0, 0.0)), "xf"),
+    (dict(xf=(0.0,) * 7), "xf"),
+    (dict(x0=[True] * 6), "x0"),
+    (dict(tf=True), "tf"),
+    (dict(payload="13"), "payload"),
+])
+def test_task_constructor_validates(kwargs, key):
+    args = dict(x0=(0.0, 0.0, 1.5, 0.0, 0.0, 0.0), xf=(0.0, 0.0, 1.8, 0.0, 0.0, 0.0), tf=1.0) | kwargs
+    with pytest.raises(ParameterError, match=key):
+        cable_robot.Task(**args)
+
+
+def test_task_constructor_normalizes_to_float_tuples():
+    task = cable_robot.Task(x0=np.array([0, 0, 1.5, 0, 0, 0]), xf=[0, 0, 2, 0, 0, 0], tf=1, payload=np.float64(2))
+    assert task.x0 == (0.0, 0.0, 1.5, 0.0, 0.0, 0.0) and task.xf == (0.0, 0.0, 2.0, 0.0, 0.0, 0.0)
+    assert all(type(v) is float for v in task.x0 + task.xf + (task.tf, task.payload))
+    hash(task)
+
+
 def test_missing_task_table(tmp_path):
     text = (URDF_DIR / "default_robot.toml").read_text()
     head, sep, _ = text.partition("[task]")

@@ -8,6 +8,7 @@ import pytest
 
 import cable_robot
 from cable_robot import NegativeTensionError, ParameterError, PoseError, SingularPoseError
+from cable_robot.statics import check_pose
 
 PAYLOADS = (0.0, 5.0, 13.0, 25.0)
 
@@ -109,6 +110,37 @@ def test_bad_pose_raises_pose_error(robot, X):
         robot.cable_lengths(X)
     with pytest.raises(PoseError):
         robot.jacobian(X)
+
+
+@pytest.mark.parametrize("X", [np.zeros((2, 3)),
+                               np.zeros((3, 2)),
+                               np.zeros((1, 1, 6)),
+                               [[0.0, 0.0, 1.5], [0.0, 0.0]],
+                               [0.0, 0.0, [1.5], 0.0, 0.0, 0.0],
+                               "0 0 1.5 0 0 0",
+                               "1.5",
+                               ["0", "0", "1.5", "0", "0", "0"],
+                               {"z": 1.5},
+                               [0.0, 0.0, 1.5j, 0.0, 0.0, 0.0],
+                               None])
+def test_malformed_pose_raises_pose_error(robot, X):
+    """Wrong shapes, ragged lists, text and non-numeric entries are PoseErrors, not
+    NumPy's TypeError/ValueError or a silently flattened pose."""
+    with pytest.raises(PoseError, match="pose must be 6"):
+        check_pose(X, 6)
+    with pytest.raises(PoseError, match="pose must be 6"):
+        robot.cable_lengths(X)
+    with pytest.raises(PoseError, match="pose must be 6"):
+        robot.static_tensions(X, 13.0)
+
+
+@pytest.mark.parametrize("shape", [(6,), (6, 1), (1, 6)])
+def test_pose_column_and_row_vectors_accepted(robot, shape):
+    X = np.asarray(robot.task.x0, dtype=float)
+    got = check_pose(X.reshape(shape), 6)
+    assert got.shape == (6,) and got.dtype == float
+    np.testing.assert_array_equal(got, X)
+    np.testing.assert_allclose(robot.cable_lengths(X.reshape(shape)), robot.cable_lengths(X))
 
 
 @pytest.mark.parametrize("m_p", [-1.0, -1e-9, float("nan"), float("inf")])

@@ -184,3 +184,23 @@ def test_load_robot_propagates_urdf_errors(tmp_path):
     (tmp_path / "default_robot.toml").write_text((URDF_DIR / "default_robot.toml").read_text())
     with pytest.raises(RobotDescriptionError, match="base_anchor_3"):
         cable_robot.load_robot(tmp_path / "default_robot.toml")
+
+
+@pytest.mark.parametrize("rpy", ["0 0 0", "1.5707963267948966 0 0", "0 1.5707963267948966 0"])
+def test_base_z_not_down(tmp_path, rpy):
+    """MODEL.md section 1: gravity is +z of the base frame; a world -> base joint that does
+    not turn z down is rejected."""
+    path = _edit(tmp_path, "base_z_up",
+                 lambda r: _joint(r, "world_to_base").find("origin").set("rpy", rpy))
+    _raises(path, "world_to_base", "gravity", "+z of 'base'")
+
+
+def test_base_z_down_with_yaw_and_offset(tmp_path):
+    """A yaw about the vertical and a translation of the base keep gravity along +z_B."""
+    def edit(root):
+        o = _joint(root, "world_to_base").find("origin")
+        o.set("rpy", "3.141592653589793 0 0.7")
+        o.set("xyz", "1 2 3")
+
+    s = load_urdf(_edit(tmp_path, "base_yawed", edit))
+    assert s.n_cables == 6
