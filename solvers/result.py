@@ -1,0 +1,144 @@
+"""Result objects of the optimal-control solvers, with atomic save and load.
+
+A :class:`TrajectoryResult` carries the time grid, states, costates, torques, their
+bounds, tensions, cable lengths and motor speeds, and the outcome (``success``,
+``status`` (:class:`SolveStatus`) and ``message``, as scipy's ``solve_bvp`` reports them),
+plus statistics. :meth:`TrajectoryResult.save` writes ``<stem>.npz`` then
+``<stem>.json``, each to a temporary file renamed into place, so an interrupted run
+never leaves a half-written result; :func:`load_result` requires both.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+
+class SolveStatus(enum.Enum):
+    """Outcome of a solve (the first four mirror ``solve_bvp``'s status codes)."""
+
+    SUCCESS = 0
+    MAX_NODES = 1
+    SINGULAR_JACOBIAN = 2
+    TOLERANCE_NOT_MET = 3
+    ACCURACY_NOT_MET = 4
+    BOUNDS_VIOLATED = 5
+    TIME_LIMIT = 6
+
+
+ARRAYS = ("t", "x", "psi", "tau", "upper", "lower", "tension", "cable_lengths", "motor_speed")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrajectoryResult:
+    """An optimal trajectory for one payload (MODEL.md sections 4-5).
+
+    Attributes:
+        model: ``"rigid"`` or ``"flexible"``.
+        payload: m_p [kg].
+        stiffness: K [N m/rad] (None for rigid).
+        boundary: ``"rest"`` or ``"hold"``.
+        t: Time grid [s], (N,).
+        x: States, (nx, N).
+        psi: Costates, (nx, N).
+        tau: Motor torques [N m], (n, N).
+        upper: Upper torque bound U+ [N m], (n, N).
+        lower: Lower torque bound max(U-, 0) (pull-only) or U- [N m], (n, N).
+        tension: Cable tensions T [N], (n, N).
+        cable_lengths: q [m], (n, N).
+        motor_speed: w [rad/s], (n, N).
+        success: Converged, with accuracy and bounds satisfied.
+        status: A :class:`SolveStatus`.
+        message: Human-readable outcome.
+        accuracy: Eq. 18, 1/2 |x(tf) - xf|^2 after integrating the Hamiltonian system
+            from the solution's initial state and costate.
+        max_residual: Largest relative collocation residual of solve_bvp.
+        cost: J0 [N^2 m^2 s] (integral of the running cost).
+        stats: Newton iterations, nodes, wall time, continuation steps, back end.
+    """
+
+    model: str
+    payload: float
+    stiffness: float | None
+    boundary: str
+    t: np.ndarray
+    x: np.ndarray
+    psi: np.ndarray
+    tau: np.ndarray
+    upper: np.ndarray
+    lower: np.ndarray
+    tension: np.ndarray
+    cable_lengths: np.ndarray
+    motor_speed: np.ndarray
+    success: bool
+    status: SolveStatus
+    message: str
+    accuracy: float
+    max_residual: float
+    cost: float
+    stats: dict
+
+    @property
+    def peak_torque_ratio(self) -> float:
+        """max over cables and nodes of tau / U+."""
+        return float(np.max(self.tau / self.upper))
+
+    @property
+    def min_tension(self) -> float:
+        """Smallest cable tension along the path [N]."""
+        return float(np.min(self.tension))
+
+    def summary(self) -> dict:
+        """The scalar fields, JSON-serialisable."""
+        return {"model": self.model, "stiffness": self.stiffness, "payload_kg": self.payload,
+                "boundary": self.boundary, "success": self.success, "status": self.status.name,
+                "message": self.message, "accuracy": self.accuracy, "max_residual": self.max_residual,
+                "cost": self.cost, "peak_torque_ratio": self.peak_torque_ratio,
+                "min_tension_N": self.min_tension, "solve_time_s": self.stats.get("wall_time_s"),
+                "stats": self.stats}
+
+    def save(self, directory: str | Path, stem: str = "result") -> Path:
+        """Write ``<stem>.npz`` and ``<stem>.json`` atomically into ``directory``.
+
+        Returns:
+            The JSON path.
+        """
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        arrays = {k: getattr(self, k) for k in ARRAYS}
+        _atomic_write(directory / f"{stem}.npz", lambda f: np.savez(f, **arrays))
+        meta = self.summary()
+        _atomic_write(directory / f"{stem}.json", lambda f: f.write(json.dumps(meta, indent=2).encode()))
+        return directory / f"{stem}.json"
+
+
+def _atomic_write(path: Path, writer) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            writer(f)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def load_result(path: str | Path) -> TrajectoryResult:
+    """Load a result saved by :meth:`TrajectoryResult.save` (give the .json or .npz path)."""
+    path = Path(path)
+    stem = path.with_suffix("")
+    meta = json.loads(stem.with_suffix(".json").read_text())
+    with np.load(stem.with_suffix(".npz")) as data:
+        arrays = {k: np.array(data[k]) for k in ARRAYS}
+    return TrajectoryResult(model=meta["model"], payload=meta["payload_kg"], stiffness=meta["stiffness"],
+                            boundary=meta["boundary"], success=meta["success"],
+                            status=SolveStatus[meta["status"]], message=meta["message"],
+                            accuracy=meta["accuracy"], max_residual=meta["max_residual"],
+                            cost=meta["cost"], stats=meta["stats"], **arrays)

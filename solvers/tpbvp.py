@@ -1,0 +1,306 @@
+"""The indirect method: the TPBVP of Pontryagin's minimum principle for one payload.
+
+MODEL.md sections 4-5, paper Eqs. 10-18 and the first algorithm of Fig. 2. The 2 nx
+Hamiltonian ODE (:mod:`solvers.hamiltonian`) with x(0) = x0 and x(tf) = xf (``rest``
+boundary conditions, section 5) is solved by collocation with
+``scipy.integrate.solve_bvp`` (the counterpart of the paper's bvp4c), using the analytic
+ODE Jacobian and the analytic boundary-condition Jacobian.
+
+Continuation that makes it converge:
+
+1. without a guess, a quintic rest-to-rest path with zero costates seeds the problem
+   with the bounds off (an unconstrained minimum-effort problem);
+2. the bounds are switched on through a smoothed clip whose width epsilon shrinks
+   step by step to the exact clip (skipped when no node is near a bound);
+3. the flexible model is seeded by the rigid solution, as the paper does;
+4. a warm start that fails is retried through the smoothing schedule.
+
+Accuracy (Eq. 18): the Hamiltonian system is integrated from the solution's initial
+state and costate and 1/2 |x(tf) - xf|^2 is reported, with the largest collocation
+residual.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Callable
+
+import numpy as np
+from scipy.integrate import solve_bvp, solve_ivp
+
+from cable_robot.robot import Robot
+from solvers.evaluator import MeshEvaluator
+from solvers.hamiltonian import build_hamiltonian
+from solvers.result import SolveStatus, TrajectoryResult
+
+_BVP_STATUS = {0: SolveStatus.SUCCESS, 1: SolveStatus.MAX_NODES, 2: SolveStatus.SINGULAR_JACOBIAN,
+               3: SolveStatus.TOLERANCE_NOT_MET}
+
+
+@dataclasses.dataclass(frozen=True)
+class TPBVPOptions:
+    """Options of the indirect solver.
+
+    Attributes:
+        tol: solve_bvp's relative residual tolerance. 1e-4 meets the Eq. 18 accuracy 1e-6 on
+            the default robot; 1e-6 needs about 10,000 nodes for the flexible model.
+        bc_tol: Boundary-condition tolerance.
+        max_nodes: Node cap of solve_bvp.
+        accuracy: epsilon of Eq. 18.
+        smoothing: Schedule of clip widths epsilon [N m]; 0 is the exact clip and must be last.
+        initial_nodes: Nodes of a fresh (or re-meshed warm-start) grid.
+        backend: ``"c"`` (generated C) or ``"vm"`` (CasADi virtual machine).
+        costate: ``"minimized"`` (dH*/dx) or ``"paper"`` (dH/dx at fixed tau).
+        W: Diagonal state weights (nx,), default 0.
+        R: Diagonal torque weights (n,), default 1.
+        pull_only: Enforce tau >= 0.
+        bounds: Enforce the motor speed-torque line.
+        include_jdot: Keep the Jd Xd term of the flexible model.
+        bound_tol: Allowed bound violation [N m] when checking a result.
+        time_limit: Wall-time cap per solve [s] (None = none); checked between stages.
+    """
+
+    tol: float = 1e-4
+    bc_tol: float = 1e-9
+    max_nodes: int = 5000
+    accuracy: float = 1e-6
+    smoothing: tuple[float, ...] = (1.0, 0.3, 0.1, 0.03, 0.01, 0.0)
+    initial_nodes: int = 51
+    backend: str = "c"
+    costate: str = "minimized"
+    W: tuple[float, ...] | None = None
+    R: tuple[float, ...] | None = None
+    pull_only: bool = True
+    bounds: bool = True
+    include_jdot: bool = True
+    bound_tol: float = 1e-6
+    time_limit: float | None = None
+
+    def __post_init__(self) -> None:
+        if not self.smoothing or self.smoothing[-1] != 0.0:
+            raise ValueError(f"smoothing schedule must end with 0 (the exact clip), got {self.smoothing}")
+
+
+def quintic_guess(x0: np.ndarray, xf: np.ndarray, m: int, t: np.ndarray) -> np.ndarray:
+    """Rest-to-rest quintic path for the platform coordinates (first 2m rows of x)."""
+    tf = t[-1]
+    s = t / tf
+    h = 10 * s**3 - 15 * s**4 + 6 * s**5
+    hd = (30 * s**2 - 60 * s**3 + 30 * s**4) / tf
+    dX = (xf[:m] - x0[:m])[:, None]
+    return np.vstack([x0[:m, None] + dX * h, dX * hd])
+
+
+class TPBVPSolver:
+    """Solve the optimal-control TPBVP of one robot and drive model for given payloads.
+
+    Args:
+        robot: The robot.
+        kind: ``"rigid"`` or ``"flexible"``.
+        options: Solver options.
+        progress: Message sink (e.g. stderr printer), or None for silence.
+    """
+
+    def __init__(self, robot: Robot, kind: str, options: TPBVPOptions | None = None,
+                 progress: Callable[[str], None] | None = None) -> None:
+        self.robot = robot
+        self.kind = kind
+        self.options = options or TPBVPOptions()
+        self.progress = progress or (lambda msg: None)
+        model = robot.drive_model(kind, include_jdot=self.options.include_jdot)
+        self.model = model
+        self.system = build_hamiltonian(model, costate=self.options.costate)
+        self.evaluator = MeshEvaluator(self.system, self.options.backend, progress=self.progress)
+        self.nx = model.nx
+        self._rigid: TPBVPSolver | None = None
+
+    # ------------------------------------------------------------------ helpers
+    def _params(self, params: dict, bounds_on: float, smoothing: float) -> np.ndarray:
+        o = self.options
+        return self.system.layout.pack(m_p=params["m_p"], K=params["K"], beta0=params["beta0"],
+                                       q0=params["q0"], W=o.W, R=o.R, pull_only=float(o.pull_only),
+                                       bounds_on=bounds_on, smoothing=smoothing)
+
+    def _flexible_from_rigid(self, rig: TrajectoryResult, params: dict) -> tuple[np.ndarray, np.ndarray]:
+        """Seed the flexible model from a rigid solution (the paper's approach)."""
+        robot, n, m = self.robot, self.robot.n, self.robot.kinematics.nx
+        t = rig.t
+        r = robot.drives.array("pulley_radius")
+        jm = robot.drives.array("motor_inertia")
+        K = params["K"]
+        X = rig.x[:m]
+        beta = np.column_stack([np.asarray(robot.kinematics.drum_angles(X[:, k], params["beta0"],
+                                                                        params["q0"])).ravel()
+                                for k in range(t.size)])
+        bm = beta + r[:, None] * rig.tension / K[:, None]
+        bmd = np.gradient(bm, t, axis=1)
+        R = np.ones(n) if self.options.R is None else np.asarray(self.options.R)
+        psi4 = -(R * jm)[:, None] * rig.tau
+        psi3 = -np.gradient(psi4, t, axis=1)
+        y = np.vstack([rig.x, bm, bmd, rig.psi, psi3, psi4])
+        return t, y
+
+    def _coarse(self, t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Re-mesh a warm start onto a coarse uniform grid (solve_bvp never removes nodes)."""
+        N = self.options.initial_nodes
+        if t.size <= N:
+            return t, y
+        tc = np.linspace(t[0], t[-1], N)
+        return tc, np.vstack([np.interp(tc, t, row) for row in y])
+
+    def _bvp(self, t, y, x0, xf, p):
+        nx, ny = self.nx, 2 * self.nx
+        ev = self.evaluator
+        ev.p = p
+        Ia = np.zeros((ny, ny))
+        Ia[:nx, :nx] = np.eye(nx)
+        Ib = np.zeros((ny, ny))
+        Ib[nx:, :nx] = np.eye(nx)
+
+        def bc(ya, yb):
+            return np.r_[ya[:nx] - x0, yb[:nx] - xf]
+
+        return solve_bvp(ev.fun, bc, t, y, fun_jac=ev.fun_jac, bc_jac=lambda ya, yb: (Ia, Ib),
+                         tol=self.options.tol, bc_tol=self.options.bc_tol,
+                         max_nodes=self.options.max_nodes)
+
+    def _near_bounds(self, y, p_on) -> bool:
+        self.evaluator.p = p_on
+        c = self.evaluator.control(y)
+        margin = 0.05 * self.robot.drives.array("stall_torque")[:, None]
+        return bool(np.any(c["tau_unconstrained"] > c["upper"] - margin)
+                    or np.any(c["tau_unconstrained"] < c["lower"] + margin))
+
+    # ------------------------------------------------------------------ solve
+    def solve(self, payload: float, stiffness=None, boundary: str = "rest",
+              guess: TrajectoryResult | None = None) -> TrajectoryResult:
+        """Optimal trajectory for ``payload`` [kg].
+
+        Args:
+            payload: m_p [kg].
+            stiffness: K [N m/rad] (flexible; default from the robot file).
+            boundary: ``"rest"`` (MODEL.md section 5). ``"hold"`` is not available in the
+                indirect method yet.
+            guess: A previous result to warm-start from (same model, or rigid for flexible).
+
+        Returns:
+            A :class:`TrajectoryResult`; check ``success``.
+        """
+        if boundary != "rest":
+            raise NotImplementedError(
+                "boundary='hold' is not implemented in the indirect method yet; use 'rest'")
+        t_start = time.perf_counter()
+        o = self.options
+        K = self.robot.drives.array("stiffness") if stiffness is None else stiffness
+        x0, xf, params = self.robot.boundary_states(self.kind, payload, K)
+        nx = self.nx
+        stats = {"newton_iterations": 0, "continuation_steps": 0, "backend": self.evaluator.backend,
+                 "stages": []}
+        label = f"{self.kind}" + (f" K={float(np.atleast_1d(K)[0]):g}" if self.kind == "flexible" else "")
+
+        if guess is None and self.kind == "flexible":
+            if self._rigid is None:
+                self._rigid = TPBVPSolver(self.robot, "rigid", dataclasses.replace(o), self.progress)
+            self.progress(f"[{label} m_p={payload:g} kg] seeding from the rigid model")
+            guess = self._rigid.solve(payload)
+            stats["newton_iterations"] += guess.stats["newton_iterations"]
+        if guess is None:
+            t = np.linspace(0.0, self.robot.task.tf, o.initial_nodes)
+            y = np.zeros((2 * nx, t.size))
+            y[:2 * self.robot.kinematics.nx] = quintic_guess(x0, xf, self.robot.kinematics.nx, t)
+            if self.kind == "flexible":  # pragma: no cover - flexible always has a rigid guess
+                raise AssertionError
+            schedule = [(0.0, 0.0)] + [(1.0, e) for e in o.smoothing] if o.bounds else [(0.0, 0.0)]
+        else:
+            if guess.model == "rigid" and self.kind == "flexible":
+                t, y = self._flexible_from_rigid(guess, params)
+            else:
+                t, y = guess.t, np.vstack([guess.x, guess.psi])
+            t, y = self._coarse(t, y)
+            schedule = [(1.0, 0.0)] if o.bounds else [(0.0, 0.0)]
+
+        sol = None
+        k = 0
+        tried_full_schedule = guess is None
+        while k < len(schedule):
+            bounds_on, eps = schedule[k]
+            if (o.time_limit is not None and time.perf_counter() - t_start > o.time_limit):
+                break
+            p = self._params(params, bounds_on, eps)
+            sol = self._bvp(t, y, x0, xf, p)
+            stats["newton_iterations"] += int(sol.niter)
+            stats["stages"].append({"bounds_on": bounds_on, "smoothing": eps, "status": int(sol.status),
+                                    "nodes": int(sol.x.size), "iterations": int(sol.niter)})
+            self.progress(f"[{label} m_p={payload:g} kg] stage bounds={'on' if bounds_on else 'off'} "
+                          f"eps={eps:g}: {sol.message} ({sol.x.size} nodes, {sol.niter} iterations)")
+            if sol.status != 0:
+                if not tried_full_schedule and o.bounds:
+                    tried_full_schedule = True
+                    schedule = [(1.0, e) for e in o.smoothing]
+                    k = 0
+                    stats["continuation_steps"] += 1
+                    continue
+                break
+            t, y = self._coarse(sol.x, sol.y) if k + 1 < len(schedule) else (sol.x, sol.y)
+            if bounds_on == 0.0 and o.bounds and k == 0 and not self._near_bounds(sol.y, self._params(params, 1.0, 0.0)):
+                schedule = schedule[:1] + [(1.0, 0.0)]  # no node near a bound: go to the exact clip
+            k += 1
+            stats["continuation_steps"] += 1
+        wall = time.perf_counter() - t_start
+        stats["wall_time_s"] = wall
+        stats["nodes"] = int(sol.x.size) if sol is not None else 0
+        stats["n_rhs_calls"] = self.evaluator.n_rhs_calls
+        stats["n_jac_calls"] = self.evaluator.n_jac_calls
+        return self._result(sol, payload, K, boundary, x0, xf, params, stats,
+                            completed=(k == len(schedule)))
+
+    # ------------------------------------------------------------------ post-process
+    def _result(self, sol, payload, K, boundary, x0, xf, params, stats, completed) -> TrajectoryResult:
+        o, nx, n = self.options, self.nx, self.robot.n
+        p = self._params(params, 1.0 if o.bounds else 0.0, 0.0)
+        self.evaluator.p = p
+        t, y = sol.x, sol.y
+        c = self.evaluator.control(y)
+        args = [params[k_] for k_ in ("m_p", "K", "beta0", "q0")]
+        N = t.size
+        tension = np.asarray(self.model.tension.map(N)(y[:nx], c["tau"], *args))
+        w = np.asarray(self.model.motor_speed.map(N)(y[:nx]))
+        lengths = np.asarray(self.robot.kinematics.lengths.map(N)(y[:self.robot.kinematics.nx]))
+        L = np.asarray(self.system.hamiltonian.map(N)(y, p)[1]).ravel()
+        cost = float(np.trapezoid(L, t))
+        accuracy = self._accuracy(y[:, 0], t[-1], xf, p)
+        max_res = float(np.max(sol.rms_residuals)) if sol.rms_residuals.size else float("nan")
+        violation = float(max(np.max(c["tau"] - c["upper"]), np.max(c["lower"] - c["tau"]), 0.0))
+        status = _BVP_STATUS.get(int(sol.status), SolveStatus.TOLERANCE_NOT_MET)
+        message = str(sol.message)
+        if status is SolveStatus.SUCCESS and not completed:
+            status, message = SolveStatus.TIME_LIMIT, f"time limit {o.time_limit} s reached"
+        elif status is SolveStatus.SUCCESS and not accuracy <= o.accuracy:
+            status = SolveStatus.ACCURACY_NOT_MET
+            message = f"Eq. 18 accuracy {accuracy:.3g} > epsilon {o.accuracy:.3g}"
+        elif status is SolveStatus.SUCCESS and violation > o.bound_tol:
+            status = SolveStatus.BOUNDS_VIOLATED
+            message = f"torques leave their bounds by {violation:.3g} N m"
+        K_out = None if self.kind == "rigid" else float(np.atleast_1d(K)[0])
+        return TrajectoryResult(
+            model=self.kind, payload=float(payload), stiffness=K_out, boundary=boundary, t=t,
+            x=y[:nx], psi=y[nx:], tau=c["tau"], upper=c["upper"], lower=c["lower"], tension=tension,
+            cable_lengths=lengths, motor_speed=w, success=status is SolveStatus.SUCCESS, status=status,
+            message=message, accuracy=accuracy, max_residual=max_res, cost=cost, stats=stats)
+
+    def _accuracy(self, y0, tf, xf, p) -> float:
+        """Eq. 18: integrate the Hamiltonian system from y(0); 1/2 |x(tf) - xf|^2."""
+        rhs = self.system.rhs
+
+        def f(t, y):
+            return np.asarray(rhs(y, p)).ravel()
+
+        def jac(t, y):
+            return np.asarray(self.system.jac(y, p))
+
+        sol = solve_ivp(f, (0.0, tf), y0, method="Radau", jac=jac, rtol=1e-10, atol=1e-12)
+        if not sol.success:
+            return float("inf")
+        e = sol.y[:self.nx, -1] - xf
+        return float(0.5 * e @ e)
