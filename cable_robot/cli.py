@@ -3,6 +3,8 @@
 Subcommands:
     info    Load a robot and print its cables, masses, and the static tensions and
             holding torques at the task endpoints (MODEL.md sections 5, 7).
+    solve   Optimal trajectory for one payload by the indirect method (TPBVP,
+            MODEL.md sections 4-5, paper Eqs. 10-18).
 
 Progress goes to stderr (silenced by ``--quiet``); ``--json`` prints one JSON object on
 stdout. Errors from bad input exit with status 2 and a message saying what to fix.
@@ -41,7 +43,49 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("info", help="print the robot's cables, masses and static tensions/torques")
     _add_common(p)
     p.add_argument("--payload", type=float, default=None, help="payload [kg]; default: the task's")
+    p = sub.add_parser("solve", help="optimal trajectory for one payload (indirect method, TPBVP)")
+    _add_common(p)
+    p.add_argument("--model", choices=("rigid", "flexible"), required=True)
+    p.add_argument("--stiffness", type=float, default=None, help="K [N m/rad] (flexible); default: robot file")
+    p.add_argument("--payload", type=float, required=True, help="payload [kg]")
+    p.add_argument("--boundary", choices=("rest", "hold"), default="rest")
+    p.add_argument("--out", type=Path, default=None, help="directory to save result.npz / result.json")
+    p.add_argument("--backend", choices=("c", "vm"), default="c",
+                   help="generated C (default) or the CasADi virtual machine")
+    p.add_argument("--costate", choices=("minimized", "paper"), default="minimized",
+                   help="differentiate H* (default) or H at fixed tau (the paper)")
     return parser
+
+
+def _cmd_solve(args) -> int:
+    from cable_robot.robot import load_robot
+    from solvers.tpbvp import TPBVPOptions, TPBVPSolver
+
+    say = _progress(args.quiet)
+    if args.boundary == "hold":
+        print("cable-robot solve: error: --boundary hold is not available in the indirect method yet; "
+              "use --boundary rest", file=sys.stderr)
+        return 2
+    robot = load_robot(args.robot, progress=say)
+    options = TPBVPOptions(backend=args.backend, costate=args.costate)
+    solver = TPBVPSolver(robot, args.model, options, progress=say)
+    say(f"cable-robot: solving the {args.model} TPBVP for {args.payload:g} kg on {robot.name} ...")
+    result = solver.solve(args.payload, stiffness=args.stiffness, boundary=args.boundary)
+    if args.out is not None:
+        path = result.save(args.out)
+        say(f"cable-robot: wrote {path} and {path.with_suffix('.npz')}")
+    s = result.summary()
+    keys = ("model", "stiffness", "payload_kg", "boundary", "success", "accuracy", "max_residual",
+            "peak_torque_ratio", "min_tension_N", "solve_time_s")
+    if args.json:
+        print(json.dumps({k: s[k] for k in keys} | {"status": s["status"], "message": s["message"]}))
+    else:
+        for k in keys + ("status", "message"):
+            print(f"{k:>18}: {s[k]}")
+    if not result.success:
+        print(f"cable-robot solve: not converged ({result.status.name}): {result.message}", file=sys.stderr)
+        return 1
+    return 0
 
 
 def info_data(robot, payload: float) -> dict:
@@ -111,7 +155,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv: Arguments without the program name; ``sys.argv[1:]`` when None.
     """
     args = build_parser().parse_args(argv)
-    handlers = {"info": _cmd_info}
+    handlers = {"info": _cmd_info, "solve": _cmd_solve}
     try:
         return handlers[args.command](args)
     except CableRobotError as exc:

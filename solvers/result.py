@@ -112,30 +112,45 @@ class TrajectoryResult:
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
         arrays = {k: getattr(self, k) for k in ARRAYS}
-        _atomic_write(directory / f"{stem}.npz", lambda f: np.savez(f, **arrays))
-        meta = self.summary()
-        _atomic_write(directory / f"{stem}.json", lambda f: f.write(json.dumps(meta, indent=2).encode()))
+        meta = json.dumps(self.summary(), indent=2, default=_json_default).encode()  # fail before writing
+        _atomic_write_pair(directory, stem, lambda f: np.savez(f, **arrays), meta)
         return directory / f"{stem}.json"
 
 
-def _atomic_write(path: Path, writer) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+def _json_default(obj):
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
+
+
+def _atomic_write_pair(directory: Path, stem: str, write_npz, meta: bytes) -> None:
+    """Write both files to temporaries, then rename them; on error remove the temporaries."""
+    temps = []
     try:
+        fd, tmp_npz = tempfile.mkstemp(prefix=f".{stem}.npz.", dir=directory)
+        temps.append(tmp_npz)
         with os.fdopen(fd, "wb") as f:
-            writer(f)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+            write_npz(f)
+        fd, tmp_json = tempfile.mkstemp(prefix=f".{stem}.json.", dir=directory)
+        temps.append(tmp_json)
+        with os.fdopen(fd, "wb") as f:
+            f.write(meta)
+        os.replace(tmp_npz, directory / f"{stem}.npz")
+        os.replace(tmp_json, directory / f"{stem}.json")  # the JSON commits the pair
+    finally:
+        for tmp in temps:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
 
 
 def load_result(path: str | Path) -> TrajectoryResult:
     """Load a result saved by :meth:`TrajectoryResult.save` (give the .json or .npz path)."""
     path = Path(path)
-    stem = path.with_suffix("")
-    meta = json.loads(stem.with_suffix(".json").read_text())
-    with np.load(stem.with_suffix(".npz")) as data:
+    stem = path.with_suffix("") if path.suffix in (".json", ".npz") else path
+    meta = json.loads(stem.with_name(stem.name + ".json").read_text())
+    with np.load(stem.with_name(stem.name + ".npz")) as data:
         arrays = {k: np.array(data[k]) for k in ARRAYS}
     return TrajectoryResult(model=meta["model"], payload=meta["payload_kg"], stiffness=meta["stiffness"],
                             boundary=meta["boundary"], success=meta["success"],

@@ -36,3 +36,25 @@ def test_bad_robot_path_exits_2(capsys, tmp_path):
 def test_negative_payload_exits_2(capsys):
     assert main(["info", "--quiet", "--payload", "-1"]) == 2
     assert "payload" in capsys.readouterr().err
+
+
+def test_solve_rigid_json(capsys, tmp_path):
+    assert main(["solve", "--model", "rigid", "--payload", "13", "--json", "--quiet", "--out", str(tmp_path)]) == 0
+    d = json.loads(capsys.readouterr().out)
+    for key in ("model", "stiffness", "payload_kg", "boundary", "success", "accuracy", "max_residual",
+                "peak_torque_ratio", "min_tension_N", "solve_time_s"):
+        assert key in d
+    assert d["success"] is True and d["accuracy"] <= 1e-6 and 0 < d["peak_torque_ratio"] <= 1
+    assert (tmp_path / "result.json").exists() and (tmp_path / "result.npz").exists()
+
+
+def test_solve_not_converged_exits_nonzero(capsys):
+    # 200 kg needs about ten times the stall torque just to hold: the TPBVP cannot converge
+    rc = main(["solve", "--model", "rigid", "--payload", "200", "--quiet"])
+    assert rc == 1
+    assert "not converged" in capsys.readouterr().err
+
+
+def test_solve_hold_is_refused(capsys):
+    assert main(["solve", "--model", "rigid", "--payload", "13", "--boundary", "hold", "--quiet"]) == 2
+    assert "hold" in capsys.readouterr().err

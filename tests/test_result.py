@@ -72,8 +72,6 @@ def test_round_trip_rigid_without_stiffness(tmp_path):
     assert back.stiffness is None
 
 
-@pytest.mark.xfail(strict=True, reason="bug: load_result uses Path.with_suffix, so 'rigid_13.5kg.json' "
-                   "loads 'rigid_13.json'/'rigid_13.npz' (strip only a .json/.npz suffix instead)")
 def test_round_trip_with_dotted_stem(tmp_path):
     """Stems such as 'rigid_13.5kg' (a payload in the name) must load the same files."""
     a = make_result(seed=1, payload=13.5)
@@ -89,9 +87,7 @@ def _dir_listing(path):
 
 @pytest.mark.parametrize("target", [
     "savez",
-    pytest.param("json", marks=pytest.mark.xfail(
-        strict=True, reason="bug: save() replaces <stem>.npz before it serialises the JSON, so a "
-                            "failing json.dumps leaves the new .npz next to the old .json")),
+    "json",
 ])
 def test_failed_save_leaves_previous_result_untouched(tmp_path, monkeypatch, target):
     good = make_result(seed=10)

@@ -1,0 +1,76 @@
+"""The indirect method on the default robot: 13 kg for rigid, K = 20 and K = 5 (`rest`)."""
+
+import numpy as np
+import pytest
+
+from solvers.result import SolveStatus
+from solvers.tpbvp import TPBVPOptions, TPBVPSolver
+
+
+@pytest.fixture(scope="module")
+def solutions(robot):
+    rigid = TPBVPSolver(robot, "rigid").solve(13.0)
+    flex = TPBVPSolver(robot, "flexible")
+    return {"rigid": rigid, 20.0: flex.solve(13.0, 20.0, guess=rigid), 5.0: flex.solve(13.0, 5.0, guess=rigid)}
+
+
+@pytest.mark.parametrize("key", ["rigid", 20.0, 5.0])
+def test_13kg_converges_within_bounds(solutions, robot, key):
+    res = solutions[key]
+    assert res.success, res.message
+    assert res.status is SolveStatus.SUCCESS
+    assert res.accuracy <= 1e-6
+    assert res.max_residual <= TPBVPOptions().tol
+    # torques within the speed-dependent motor line and pull-only at every node
+    assert np.all(res.tau <= res.upper + 1e-6)
+    assert np.all(res.tau >= res.lower - 1e-6)
+    assert np.all(res.lower >= 0)
+    # boundary conditions
+    x0, xf, _ = robot.boundary_states(res.model, 13.0, res.stiffness)
+    np.testing.assert_allclose(res.x[:, 0], x0, atol=1e-8)
+    np.testing.assert_allclose(res.x[:, -1], xf, atol=1e-8)
+    # tensions, lengths and speeds are reported on every node
+    n, N = robot.n, res.t.size
+    for arr in (res.tension, res.cable_lengths, res.motor_speed, res.upper, res.lower):
+        assert arr.shape == (n, N) and np.all(np.isfinite(arr))
+    np.testing.assert_allclose(res.cable_lengths[:, 0], robot.cable_lengths(robot.task.x0), atol=1e-9)
+    if res.model == "flexible":
+        # the springs start in static equilibrium, so Xdd(0) = 0 and T(0) = T_s (MODEL.md 5)
+        np.testing.assert_allclose(res.tension[:, 0], robot.static_tensions(robot.task.x0, 13.0),
+                                   rtol=1e-6)
+    else:
+        # `rest` fixes only positions and velocities: the rigid optimum starts with torques
+        # other than the holding ones (MODEL.md 5), so T(0) differs from T_s
+        assert np.max(np.abs(res.tension[:, 0] - robot.static_tensions(robot.task.x0, 13.0))) > 1.0
+
+
+def test_flexible_approaches_rigid_as_stiffness_grows(solutions):
+    rigid = solutions["rigid"]
+
+    def gap(res):
+        tau_r = np.vstack([np.interp(res.t, rigid.t, row) for row in rigid.tau])
+        X_r = np.vstack([np.interp(res.t, rigid.t, row) for row in rigid.x[:6]])
+        return np.max(np.abs(res.tau - tau_r)), np.max(np.abs(res.x[:6] - X_r))
+
+    tau5, x5 = gap(solutions[5.0])
+    tau20, x20 = gap(solutions[20.0])
+    assert tau20 < tau5
+    assert x20 < x5
+    # costs: softer drives need more effort for the same motion
+    assert solutions["rigid"].cost < solutions[20.0].cost or np.isclose(solutions["rigid"].cost,
+                                                                         solutions[20.0].cost, rtol=0.05)
+
+
+def test_hold_not_yet_available(robot):
+    with pytest.raises(NotImplementedError, match="hold"):
+        TPBVPSolver(robot, "rigid").solve(13.0, boundary="hold")
+
+
+def test_result_round_trip(solutions, tmp_path):
+    from solvers.result import load_result
+
+    res = solutions["rigid"]
+    res.save(tmp_path)
+    back = load_result(tmp_path / "result.json")
+    np.testing.assert_array_equal(back.tau, res.tau)
+    assert back.status is res.status and back.accuracy == res.accuracy
