@@ -215,9 +215,9 @@ class TPBVPSolver:
         else:
             if guess.model == "rigid" and self.kind == "flexible":
                 t, y = self._flexible_from_rigid(guess, params)
-            else:
+                t, y = self._coarse(t, y)
+            else:  # same model: keep the converged mesh (re-meshing coarse costs a cold solve)
                 t, y = guess.t, np.vstack([guess.x, guess.psi])
-            t, y = self._coarse(t, y)
             schedule = [(1.0, 0.0)] if o.bounds else [(0.0, 0.0)]
 
         sol = None
@@ -291,15 +291,12 @@ class TPBVPSolver:
 
     def _accuracy(self, y0, tf, xf, p) -> float:
         """Eq. 18: integrate the Hamiltonian system from y(0); 1/2 |x(tf) - xf|^2."""
-        rhs = self.system.rhs
+        rhs = self.evaluator._rhs  # compiled C when available
 
         def f(t, y):
             return np.asarray(rhs(y, p)).ravel()
 
-        def jac(t, y):
-            return np.asarray(self.system.jac(y, p))
-
-        sol = solve_ivp(f, (0.0, tf), y0, method="Radau", jac=jac, rtol=1e-10, atol=1e-12)
+        sol = solve_ivp(f, (0.0, tf), y0, method="DOP853", rtol=1e-10, atol=1e-12)
         if not sol.success:
             return float("inf")
         e = sol.y[:self.nx, -1] - xf
