@@ -43,32 +43,70 @@ class MeshEvaluator:
                 rhs, jac = funcs
         self._rhs, self._jac, self._control = rhs, jac, control
         self._maps: dict[tuple[str, int], ca.Function] = {}
+        self._buffers: dict[tuple[str, int], tuple] = {}
         self.p = np.zeros(system.layout.size)
         self.n_rhs_calls = 0
         self.n_jac_calls = 0
 
     def _mapped(self, which: str, m: int) -> ca.Function:
+        """``which`` mapped over m nodes, with p passed once (not repeated per node)."""
         key = (which, m)
         f = self._maps.get(key)
         if f is None:
             base = {"rhs": self._rhs, "jac": self._jac, "control": self._control}[which]
-            f = base.map(m)
+            f = base.map(f"{base.name()}_map{m}", "serial", m, [1], [])
             if len(self._maps) > 64:
                 self._maps.clear()
+                self._buffers.clear()
             self._maps[key] = f
         return f
+
+    def _buffered(self, which: str, m: int, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Evaluate through ``Function.buffer()``: the nonzeros land in a NumPy array
+        without a DM round trip. Returns (nonzeros, flat indices into the dense output)."""
+        key = (which, m)
+        entry = self._buffers.get(key)
+        if entry is None:
+            f = self._mapped(which, m)
+            buf, trigger = f.buffer()
+            sp = f.sparsity_out(0)
+            rows, cols = (np.asarray(v, dtype=np.int64) for v in sp.get_triplet())
+            ny = y.shape[0]
+            if which == "jac":  # column c of the (ny, ny*m) output is column c % ny of node c // ny
+                idx = rows * ny * m + (cols % ny) * m + cols // ny
+            else:
+                idx = rows * m + cols
+            out = np.zeros(sp.nnz())
+            y_buf = np.zeros(y.size)
+            p_buf = np.zeros(self.p.size)
+            buf.set_arg(0, memoryview(y_buf))
+            buf.set_arg(1, memoryview(p_buf))
+            buf.set_res(0, memoryview(out))
+            entry = (trigger, y_buf, p_buf, out, idx, buf)
+            self._buffers[key] = entry
+        trigger, y_buf, p_buf, out, idx, _ = entry
+        y_buf[:] = np.asarray(y, dtype=float).T.ravel()  # column-major, as CasADi stores it
+        p_buf[:] = self.p
+        trigger()
+        return out, idx
 
     def fun(self, t, y) -> np.ndarray:
         """ydot at every node, shape (ny, m)."""
         self.n_rhs_calls += 1
-        return np.asarray(self._mapped("rhs", y.shape[1])(y, self.p))
+        ny, m = y.shape
+        nz, idx = self._buffered("rhs", m, y)
+        res = np.zeros(ny * m)
+        res[idx] = nz
+        return res.reshape(ny, m)
 
     def fun_jac(self, t, y) -> np.ndarray:
         """d ydot / dy at every node, shape (ny, ny, m)."""
         self.n_jac_calls += 1
-        m, ny = y.shape[1], y.shape[0]
-        A = np.asarray(self._mapped("jac", m)(y, self.p))
-        return A.reshape(ny, m, ny).transpose(0, 2, 1)
+        ny, m = y.shape
+        nz, idx = self._buffered("jac", m, y)
+        res = np.zeros(ny * ny * m)
+        res[idx] = nz
+        return res.reshape(ny, ny, m)
 
     def control(self, y) -> dict[str, np.ndarray]:
         """Optimal torque, bounds and unconstrained torque at every node, each (n, m)."""
