@@ -229,24 +229,36 @@ def read_toml(path: Path) -> dict:
         raise RobotDescriptionError(f"{path}: invalid TOML ({exc}); fix the syntax") from exc
 
 
-def load_config(path: str | Path, n_cables: int) -> RobotConfig:
+def robot_files(path: str | Path) -> tuple[Path, dict, Path]:
+    """Resolve a robot path into (TOML path, its parsed content, URDF path).
+
+    Args:
+        path: ``*.toml`` file (its ``urdf`` key names the URDF, default: same stem), or a
+            ``*.urdf`` with a ``*.toml`` of the same stem beside it.
+    """
+    path = Path(path).resolve()
+    toml_path = path.with_suffix(".toml") if path.suffix == ".urdf" else path
+    data = read_toml(toml_path)
+    urdf = path if path.suffix == ".urdf" else toml_path.parent / data.get("urdf", path.with_suffix(".urdf").name)
+    return toml_path, data, urdf
+
+
+def load_config(path: str | Path, n_cables: int, *, files: tuple[Path, dict, Path] | None = None) -> RobotConfig:
     """Read a robot's TOML file (or the TOML beside a URDF of the same stem).
 
     Args:
         path: ``*.toml`` file, or a ``*.urdf`` with a ``*.toml`` of the same stem beside it.
         n_cables: Number of cables the URDF defines (drive lists must match it).
+        files: The result of :func:`robot_files` for ``path``, if already read.
 
     Raises:
         RobotDescriptionError: Missing file, invalid TOML, missing table or key.
         ParameterError: A non-positive or mis-sized parameter.
     """
-    path = Path(path).resolve()
-    toml_path = path.with_suffix(".toml") if path.suffix == ".urdf" else path
-    data = read_toml(toml_path)
+    toml_path, data, urdf = files if files is not None else robot_files(path)
     for table in ("drives", "task"):
         if table not in data:
             raise RobotDescriptionError(f"{toml_path}: missing [{table}] table")
-    urdf = toml_path.parent / data.get("urdf", toml_path.with_suffix(".urdf").name)
     t = data["task"]
     try:
         task = Task(x0=t["x0"], xf=t["xf"], tf=t["tf"], payload=t.get("payload", 0.0))
@@ -259,12 +271,3 @@ def load_config(path: str | Path, n_cables: int) -> RobotConfig:
                        base_frame=data.get("base_frame", "base"),
                        platform_frame=data.get("platform_frame", "platform"),
                        payload_frame=data.get("payload_frame", "payload"), source=toml_path)
-
-
-def urdf_path_of(path: str | Path) -> Path:
-    """The URDF a robot path refers to (the TOML's ``urdf`` key, or the path itself)."""
-    path = Path(path).resolve()
-    if path.suffix == ".urdf":
-        return path
-    data = read_toml(path)
-    return path.parent / data.get("urdf", path.with_suffix(".urdf").name)

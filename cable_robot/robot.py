@@ -16,7 +16,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
-from cable_robot.config import RobotConfig, default_robot_path, load_config, urdf_path_of
+from cable_robot.config import RobotConfig, default_robot_path, load_config, robot_files
 from cable_robot.drives import DriveModel, build_drive_model
 from cable_robot.errors import ParameterError
 from cable_robot.kinematics import CableKinematics, build_kinematics
@@ -207,16 +207,12 @@ def load_robot(path: str | Path | None = None, *, cache: Path | None = None,
     from codegen.dynamics import pinocchio_function
 
     path = Path(path) if path is not None else default_robot_path()
-    urdf = urdf_path_of(path)
-    # frame names come from the TOML if present; validate the URDF with them
-    from cable_robot.config import read_toml
-
-    toml = path.with_suffix(".toml") if path.suffix == ".urdf" else path
-    data = read_toml(toml)
+    files = robot_files(path)
+    _, data, urdf = files
     frames = {k: data.get(f"{k}_frame", k) for k in ("base", "platform", "payload")}
     structure = load_urdf(urdf, base_frame=frames["base"], platform_frame=frames["platform"],
                           payload_frame=frames["payload"])
-    config = load_config(toml, structure.n_cables)
+    config = load_config(path, structure.n_cables, files=files)
     pin_fun = pinocchio_function(
         urdf, config.base_frame, config.payload_frame,
         [*structure.base_anchors, *structure.platform_anchors, config.payload_frame, config.platform_frame],

@@ -209,8 +209,6 @@ class TPBVPSolver:
             t = np.linspace(0.0, self.robot.task.tf, o.initial_nodes)
             y = np.zeros((2 * nx, t.size))
             y[:2 * self.robot.kinematics.nx] = quintic_guess(x0, xf, self.robot.kinematics.nx, t)
-            if self.kind == "flexible":  # pragma: no cover - flexible always has a rigid guess
-                raise AssertionError
             schedule = [(0.0, 0.0)] + [(1.0, e) for e in o.smoothing] if o.bounds else [(0.0, 0.0)]
         else:
             if guess.model == "rigid" and self.kind == "flexible":
