@@ -62,10 +62,6 @@ def _cmd_solve(args) -> int:
     from solvers.tpbvp import TPBVPOptions, TPBVPSolver
 
     say = _progress(args.quiet)
-    if args.boundary == "hold":
-        print("cable-robot solve: error: --boundary hold is not available in the indirect method yet; "
-              "use --boundary rest", file=sys.stderr)
-        return 2
     robot = load_robot(args.robot, progress=say)
     options = TPBVPOptions(backend=args.backend, costate=args.costate)
     solver = TPBVPSolver(robot, args.model, options, progress=say)

@@ -60,7 +60,7 @@ def compile_functions(functions: list[ca.Function], name: str, *, cache: Path | 
 
 def compiled_functions(system, *, cache: Path | None = None, progress=None):
     """Compiled (rhs, jac) of a Hamiltonian system, or None (with a warning) without a compiler."""
-    name = f"hamiltonian_{system.model.kind}_{system.costate}"
+    name = f"hamiltonian_{system.model.kind}_{system.boundary}_{system.costate}"
     try:
         rhs, jac = compile_functions([system.rhs, system.jac], name, cache=cache, progress=progress)
     except CompilerNotFoundError as exc:

@@ -41,7 +41,8 @@ class ParamLayout:
     Entries, in order: ``m_p`` [kg] (1), ``K`` [N m/rad] (n), ``beta0`` [rad] (n), ``q0`` [m] (n),
     ``W`` (nx, state weights, diagonal), ``R`` (n, torque weights, diagonal),
     ``pull_only`` (1, 1 = tau >= 0), ``bounds_on`` (1, 1 = clip to the motor line),
-    ``smoothing`` [N m] (1, epsilon of the smoothed clip; 0 = exact clip).
+    ``smoothing`` [N m] (1, epsilon of the smoothed clip; 0 = exact clip),
+    ``R_rate`` (n, weights of the torque rate; used by the ``hold`` system only).
     """
 
     nx: int
@@ -52,7 +53,7 @@ class ParamLayout:
         """Name -> length."""
         n = self.n
         return {"m_p": 1, "K": n, "beta0": n, "q0": n, "W": self.nx, "R": n, "pull_only": 1,
-                "bounds_on": 1, "smoothing": 1}
+                "bounds_on": 1, "smoothing": 1, "R_rate": n}
 
     @property
     def size(self) -> int:
@@ -68,17 +69,20 @@ class ParamLayout:
         return out
 
     def pack(self, *, m_p, K, beta0, q0, W=None, R=None, pull_only=1.0, bounds_on=1.0,
-             smoothing=0.0) -> np.ndarray:
-        """Pack parameters into p (defaults: W = 0, R = I, bounds on, pull-only, exact clip)."""
+             smoothing=0.0, R_rate=None) -> np.ndarray:
+        """Pack parameters into p (defaults: W = 0, R = I, bounds on, pull-only, exact clip,
+        R_rate = 1e-3 I)."""
         vals = {"m_p": m_p, "K": K, "beta0": beta0, "q0": q0,
                 "W": np.zeros(self.nx) if W is None else W, "R": np.ones(self.n) if R is None else R,
-                "pull_only": pull_only, "bounds_on": bounds_on, "smoothing": smoothing}
+                "pull_only": pull_only, "bounds_on": bounds_on, "smoothing": smoothing,
+                "R_rate": np.full(self.n, 1e-3) if R_rate is None else R_rate}
         p = np.empty(self.size)
         for name, sl in self.slices().items():
             v = np.broadcast_to(np.asarray(vals[name], dtype=float).ravel(), (sl.stop - sl.start,))
             p[sl] = v
-        if np.any(p[self.slices()["R"]] <= 0):
-            raise ValueError(f"torque weights R must be > 0, got {p[self.slices()['R']].tolist()}")
+        for name in ("R", "R_rate"):
+            if not np.all(p[self.slices()[name]] > 0):
+                raise ValueError(f"weights {name} must be > 0, got {p[self.slices()[name]].tolist()}")
         return p
 
     def unpack(self, p: np.ndarray) -> dict[str, np.ndarray]:
@@ -104,6 +108,9 @@ class HamiltonianSystem:
         model: The drive model.
         layout: Parameter layout of p.
         costate: ``"minimized"`` (dH*/dx, default) or ``"paper"`` (dH/dx at fixed tau).
+        boundary: ``"rest"`` (tau is the control) or ``"hold"`` (tau is a state, see
+            :func:`build_hold_hamiltonian`).
+        n_state: Number of states: nx, or nx + n for ``hold``.
         rhs: ``hamiltonian_rhs(y[2nx], p) -> ydot[2nx]``, y = [x; psi].
         jac: ``hamiltonian_jac(y, p) -> dydot_dy[2nx x 2nx]``.
         control: ``optimal_control(y, p) -> (tau, upper, lower, tau_unconstrained)`` [N m].
@@ -113,6 +120,8 @@ class HamiltonianSystem:
     model: DriveModel
     layout: ParamLayout
     costate: str
+    boundary: str
+    n_state: int
     rhs: ca.Function
     jac: ca.Function
     control: ca.Function
@@ -120,8 +129,8 @@ class HamiltonianSystem:
 
     @property
     def ny(self) -> int:
-        """Size of y = [x; psi]."""
-        return 2 * self.model.nx
+        """Size of y = [x; psi] (x includes the commanded torque for ``hold``)."""
+        return 2 * self.n_state
 
 
 def build_hamiltonian(model: DriveModel, *, costate: str = "minimized") -> HamiltonianSystem:
@@ -165,10 +174,62 @@ def build_hamiltonian(model: DriveModel, *, costate: str = "minimized") -> Hamil
     xdot = ca.substitute(f, tau, tau_star)
     ydot = ca.vertcat(xdot, psidot)
     return HamiltonianSystem(
-        model=model, layout=layout, costate=costate,
+        model=model, layout=layout, costate=costate, boundary="rest", n_state=nx,
         rhs=ca.Function("hamiltonian_rhs", [y, p], [ydot], ["y", "p"], ["ydot"]),
         jac=ca.Function("hamiltonian_jac", [y, p], [ca.jacobian(ydot, y)], ["y", "p"], ["dydot_dy"]),
         control=ca.Function("optimal_control", [y, p], [tau_star, upper, lower, tau_u], ["y", "p"],
                             ["tau", "upper", "lower", "tau_unconstrained"]),
         hamiltonian=ca.Function("hamiltonian", [y, p], [H_star, L_star], ["y", "p"], ["H", "L"]),
+    )
+
+
+def build_hold_hamiltonian(model: DriveModel) -> HamiltonianSystem:
+    r"""Hamiltonian system for the ``hold`` boundary conditions (MODEL.md section 5).
+
+    Holding the load at both ends fixes the torques there, tau(0) = r T_s(X0) and
+    tau(tf) = r T_s(Xf), which makes Xdd = 0 (and, for flexible drives, beta'dd = 0) at
+    both ends. With tau as the control, a condition on its value at one instant is not a
+    constraint of the L2 problem (the optimum would jump there), so the commanded torque
+    c becomes a state driven by its rate u, and the motor applies c clipped to its line:
+
+    .. math::
+        \dot x = f(x, \tau_a), \quad \dot c = u, \quad
+        \tau_a = \mathrm{clip}(c, \mathrm{lower}(x), \mathrm{upper}(x))
+
+        L = \tfrac12 x^T W x + \tfrac12 \tau_a^T R \tau_a + \tfrac12 u^T R_u u,
+        \quad u^* = -R_u^{-1} \psi_c
+
+    with c(0), c(tf) the holding torques. A payload above the static capacity cannot
+    meet these conditions with an admissible torque, so the `hold` capacity never
+    exceeds the static one. R_u (``R_rate`` in p) sets the torque-rate penalty; as it
+    shrinks, the solution approaches the `rest` one away from thin boundary layers.
+    The costate equations are psid = -dH*/dx by algorithmic differentiation (u* is
+    unconstrained, so both costate variants coincide here).
+    """
+    nx, n = model.nx, model.n
+    na = nx + n
+    layout = ParamLayout(nx=nx, n=n)
+    y = ca.SX.sym("y", 2 * na)
+    p = ca.SX.sym("p", layout.size)
+    xa, psi_a = y[:na], y[na:]
+    x, c = xa[:nx], xa[nx:]
+    psi_c = psi_a[nx:]
+    P = {k: p[v] for k, v in layout.slices().items()}
+    upper, lower = model.bounds(x, P["pull_only"])
+    eps = P["smoothing"]
+    clipped = _smin(_smax(c, lower, eps), upper, eps)
+    tau_a = P["bounds_on"] * clipped + (1 - P["bounds_on"]) * c
+    u = -psi_c / P["R_rate"]
+    f = model.ode(x, tau_a, P["m_p"], P["K"], P["beta0"], P["q0"])
+    L = (0.5 * ca.dot(P["W"] * x, x) + 0.5 * ca.dot(P["R"] * tau_a, tau_a)
+         + 0.5 * ca.dot(P["R_rate"] * u, u))
+    H = L + ca.dot(psi_a, ca.vertcat(f, u))
+    ydot = ca.vertcat(f, u, -ca.gradient(H, xa))
+    return HamiltonianSystem(
+        model=model, layout=layout, costate="minimized", boundary="hold", n_state=na,
+        rhs=ca.Function("hold_hamiltonian_rhs", [y, p], [ydot], ["y", "p"], ["ydot"]),
+        jac=ca.Function("hold_hamiltonian_jac", [y, p], [ca.jacobian(ydot, y)], ["y", "p"], ["dydot_dy"]),
+        control=ca.Function("hold_optimal_control", [y, p], [tau_a, upper, lower, c], ["y", "p"],
+                            ["tau", "upper", "lower", "tau_unconstrained"]),
+        hamiltonian=ca.Function("hold_hamiltonian", [y, p], [H, L], ["y", "p"], ["H", "L"]),
     )

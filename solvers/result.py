@@ -45,8 +45,8 @@ class TrajectoryResult:
         stiffness: K [N m/rad] (None for rigid).
         boundary: ``"rest"`` or ``"hold"``.
         t: Time grid [s], (N,).
-        x: States, (nx, N).
-        psi: Costates, (nx, N).
+        x: States, (nx, N); for ``hold`` (nx + n, N), the last n rows the commanded torque.
+        psi: Costates, same shape as x.
         tau: Motor torques [N m], (n, N).
         upper: Upper torque bound U+ [N m], (n, N).
         lower: Lower torque bound max(U-, 0) (pull-only) or U- [N m], (n, N).
@@ -56,8 +56,8 @@ class TrajectoryResult:
         success: Converged, with accuracy and bounds satisfied.
         status: A :class:`SolveStatus`.
         message: Human-readable outcome.
-        accuracy: Eq. 18, 1/2 |x(tf) - xf|^2 after integrating the Hamiltonian system
-            from the solution's initial state and costate.
+        accuracy: Eq. 18, 1/2 |x(tf) - xf|^2 after replaying the torques open loop through
+            the state equation from x0.
         max_residual: Largest relative collocation residual of solve_bvp.
         cost: J0 [N^2 m^2 s] (integral of the running cost).
         stats: Newton iterations, nodes, wall time, continuation steps, back end.

@@ -15,8 +15,8 @@ Continuation that makes it converge:
 3. the flexible model is seeded by the rigid solution, as the paper does;
 4. a warm start that fails is retried through the smoothing schedule.
 
-Accuracy (Eq. 18): the Hamiltonian system is integrated from the solution's initial
-state and costate and 1/2 |x(tf) - xf|^2 is reported, with the largest collocation
+Accuracy (Eq. 18): the solution's torques are replayed open loop through the state
+equation from x0 and 1/2 |x(tf) - xf|^2 is reported, with the largest collocation
 residual.
 """
 
@@ -31,7 +31,7 @@ from scipy.integrate import solve_bvp, solve_ivp
 
 from cable_robot.robot import Robot
 from solvers.evaluator import MeshEvaluator
-from solvers.hamiltonian import build_hamiltonian
+from solvers.hamiltonian import HamiltonianSystem, build_hamiltonian, build_hold_hamiltonian
 from solvers.result import SolveStatus, TrajectoryResult
 
 _BVP_STATUS = {0: SolveStatus.SUCCESS, 1: SolveStatus.MAX_NODES, 2: SolveStatus.SINGULAR_JACOBIAN,
@@ -114,6 +114,16 @@ class TPBVPSolver:
         self.evaluator = MeshEvaluator(self.system, self.options.backend, progress=self.progress)
         self.nx = model.nx
         self._rigid: TPBVPSolver | None = None
+        self._hold: tuple[HamiltonianSystem, MeshEvaluator] | None = None
+
+    def _machinery(self, boundary: str) -> tuple[HamiltonianSystem, MeshEvaluator]:
+        """The Hamiltonian system and evaluator of a boundary type (``hold`` built lazily)."""
+        if boundary == "rest":
+            return self.system, self.evaluator
+        if self._hold is None:
+            system = build_hold_hamiltonian(self.model)
+            self._hold = (system, MeshEvaluator(system, self.options.backend, progress=self.progress))
+        return self._hold
 
     # ------------------------------------------------------------------ helpers
     def _params(self, params: dict, bounds_on: float, smoothing: float) -> np.ndarray:
@@ -149,9 +159,10 @@ class TPBVPSolver:
         tc = np.linspace(t[0], t[-1], N)
         return tc, np.vstack([np.interp(tc, t, row) for row in y])
 
-    def _bvp(self, t, y, x0, xf, p):
-        nx, ny = self.nx, 2 * self.nx
-        ev = self.evaluator
+    def _bvp(self, t, y, x0, xf, p, ev: MeshEvaluator | None = None):
+        ev = self.evaluator if ev is None else ev
+        nx = x0.size
+        ny = 2 * nx
         ev.p = p
         Ia = np.zeros((ny, ny))
         Ia[:nx, :nx] = np.eye(nx)
@@ -180,16 +191,20 @@ class TPBVPSolver:
         Args:
             payload: m_p [kg].
             stiffness: K [N m/rad] (flexible; default from the robot file).
-            boundary: ``"rest"`` (MODEL.md section 5). ``"hold"`` is not available in the
-                indirect method yet.
+            boundary: ``"rest"`` or ``"hold"`` (MODEL.md section 5; for ``hold`` see
+                :func:`solvers.hamiltonian.build_hold_hamiltonian`).
             guess: A previous result to warm-start from (same model, or rigid for flexible).
 
         Returns:
             A :class:`TrajectoryResult`; check ``success``.
+
+        Raises:
+            ValueError: Unknown ``boundary``.
         """
-        if boundary != "rest":
-            raise NotImplementedError(
-                "boundary='hold' is not implemented in the indirect method yet; use 'rest'")
+        if boundary not in ("rest", "hold"):
+            raise ValueError(f"boundary must be 'rest' or 'hold', got {boundary!r}")
+        if boundary == "hold":
+            return self._solve_hold(payload, stiffness, guess)
         t_start = time.perf_counter()
         o = self.options
         K = self.robot.drives.array("stiffness") if stiffness is None else stiffness
@@ -255,23 +270,31 @@ class TPBVPSolver:
 
     # ------------------------------------------------------------------ post-process
     def _result(self, sol, payload, K, boundary, x0, xf, params, stats, completed) -> TrajectoryResult:
-        o, nx, n = self.options, self.nx, self.robot.n
+        o, nx = self.options, self.nx
+        system, ev = self._machinery(boundary)
+        ns = system.n_state
         p = self._params(params, 1.0 if o.bounds else 0.0, 0.0)
-        self.evaluator.p = p
+        ev.p = p
         t, y = sol.x, sol.y
-        c = self.evaluator.control(y)
+        c = ev.control(y)
         args = [params[k_] for k_ in ("m_p", "K", "beta0", "q0")]
         N = t.size
         tension = np.asarray(self.model.tension.map(N)(y[:nx], c["tau"], *args))
         w = np.asarray(self.model.motor_speed.map(N)(y[:nx]))
         lengths = np.asarray(self.robot.kinematics.lengths.map(N)(y[:self.robot.kinematics.nx]))
-        L = np.asarray(self.system.hamiltonian.map(N)(y, p)[1]).ravel()
+        L = np.asarray(system.hamiltonian.map(N)(y, p)[1]).ravel()
         cost = float(np.trapezoid(L, t))
-        accuracy = self._accuracy(y[:, 0], t[-1], xf, p)
+        converged = sol.status == 0 and bool(np.all(np.isfinite(y)))
+        # the replay of a diverged solution can take minutes and means nothing: skip it
+        accuracy = self._accuracy(sol, x0, xf, p, params, ev) if converged else float("inf")
         max_res = float(np.max(sol.rms_residuals)) if sol.rms_residuals.size else float("nan")
         violation = float(max(np.max(c["tau"] - c["upper"]), np.max(c["lower"] - c["tau"]), 0.0))
         status = _BVP_STATUS.get(int(sol.status), SolveStatus.TOLERANCE_NOT_MET)
         message = str(sol.message)
+        hold_gap = 0.0
+        if boundary == "hold":  # the applied torque must equal the holding torque at both ends
+            hold_gap = float(max(np.max(np.abs(c["tau"][:, 0] - x0[nx:])),
+                                 np.max(np.abs(c["tau"][:, -1] - xf[nx:]))))
         if status is SolveStatus.SUCCESS and not completed:
             status, message = SolveStatus.TIME_LIMIT, f"time limit {o.time_limit} s reached"
         elif status is SolveStatus.SUCCESS and not accuracy <= o.accuracy:
@@ -280,22 +303,91 @@ class TPBVPSolver:
         elif status is SolveStatus.SUCCESS and violation > o.bound_tol:
             status = SolveStatus.BOUNDS_VIOLATED
             message = f"torques leave their bounds by {violation:.3g} N m"
+        elif status is SolveStatus.SUCCESS and hold_gap > o.bound_tol:
+            status = SolveStatus.BOUNDS_VIOLATED
+            message = (f"the motors cannot hold the load at the ends (applied torque differs from the "
+                       f"holding torque by {hold_gap:.3g} N m): the payload exceeds the static capacity")
         K_out = None if self.kind == "rigid" else float(np.atleast_1d(K)[0])
+        stats["hold_gap_Nm"] = hold_gap
         return TrajectoryResult(
             model=self.kind, payload=float(payload), stiffness=K_out, boundary=boundary, t=t,
-            x=y[:nx], psi=y[nx:], tau=c["tau"], upper=c["upper"], lower=c["lower"], tension=tension,
+            x=y[:ns], psi=y[ns:], tau=c["tau"], upper=c["upper"], lower=c["lower"], tension=tension,
             cable_lengths=lengths, motor_speed=w, success=status is SolveStatus.SUCCESS, status=status,
             message=message, accuracy=accuracy, max_residual=max_res, cost=cost, stats=stats)
 
-    def _accuracy(self, y0, tf, xf, p) -> float:
-        """Eq. 18: integrate the Hamiltonian system from y(0); 1/2 |x(tf) - xf|^2."""
-        rhs = self.evaluator._rhs  # compiled C when available
+    def _accuracy(self, sol, x0, xf, p, params, ev: MeshEvaluator) -> float:
+        """Eq. 18: replay the solution's torques open loop through the state equation.
 
-        def f(t, y):
-            return np.asarray(rhs(y, p)).ravel()
+        x' = f(x, tau(t)) from x(0) = x0, with tau(t) the optimal torque on the collocation
+        interpolant (MODEL.md section 4); returns 1/2 |x(tf) - xf|^2 over the model states.
+        (Integrating the Hamiltonian system itself forward is unstable for the `hold`
+        system, whose torque-rate costates grow like exp(t sqrt(R/R_u)).)
+        """
+        nx = self.nx
+        control = ev.system.control
+        args = [params[k] for k in ("m_p", "K", "beta0", "q0")]
+        ode = self.model.ode
 
-        sol = solve_ivp(f, (0.0, tf), y0, method="DOP853", rtol=1e-10, atol=1e-12)
-        if not sol.success:
+        def rhs(t, x):
+            tau = np.asarray(control(sol.sol(t), p)[0]).ravel()
+            return np.asarray(ode(x, tau, *args)).ravel()
+
+        tf = float(sol.x[-1])
+        rep = solve_ivp(rhs, (0.0, tf), x0[:nx], method="DOP853", rtol=1e-10, atol=1e-10)
+        if not rep.success:
             return float("inf")
-        e = sol.y[:self.nx, -1] - xf
+        e = rep.y[:, -1] - xf[:nx]
         return float(0.5 * e @ e)
+
+    # ------------------------------------------------------------------ hold
+    def _solve_hold(self, payload: float, stiffness, guess: TrajectoryResult | None) -> TrajectoryResult:
+        """The `hold` TPBVP: commanded torque as a state, fixed to the holding torques."""
+        t_start = time.perf_counter()
+        o = self.options
+        K = self.robot.drives.array("stiffness") if stiffness is None else stiffness
+        x0, xf, params = self.robot.boundary_states(self.kind, payload, K)
+        X0, Xf = x0[:self.robot.kinematics.nx], xf[:self.robot.kinematics.nx]
+        x0a = np.r_[x0, self.robot.holding_torques(X0, payload)]
+        xfa = np.r_[xf, self.robot.holding_torques(Xf, payload)]
+        system, ev = self._machinery("hold")
+        ns = system.n_state
+        stats = {"newton_iterations": 0, "continuation_steps": 0, "backend": ev.backend, "stages": []}
+        label = f"{self.kind} hold" + (f" K={float(np.atleast_1d(K)[0]):g}" if self.kind == "flexible" else "")
+        if guess is not None and guess.boundary == "hold" and guess.model == self.kind:
+            t, y = guess.t, np.vstack([guess.x, guess.psi])
+        else:
+            rest = guess if (guess is not None and guess.model == self.kind and guess.boundary == "rest") \
+                else self.solve(payload, K, "rest", guess=guess)
+            stats["newton_iterations"] += rest.stats["newton_iterations"]
+            self.progress(f"[{label} m_p={payload:g} kg] seeded by the rest solution ({rest.status.name})")
+            R_rate = system.layout.unpack(self._params(params, 1.0, 0.0))["R_rate"]
+            t = rest.t
+            psi_c = -R_rate[:, None] * np.gradient(rest.tau, t, axis=1)
+            y = np.vstack([rest.x, rest.tau, rest.psi, psi_c])
+            t, y = self._coarse(t, y)
+        schedule = [(1.0, 0.0)] if o.bounds else [(0.0, 0.0)]
+        tried_full = False
+        k, sol = 0, None
+        while k < len(schedule):
+            bounds_on, eps = schedule[k]
+            p = self._params(params, bounds_on, eps)
+            sol = self._bvp(t, y, x0a, xfa, p, ev)
+            stats["newton_iterations"] += int(sol.niter)
+            stats["stages"].append({"bounds_on": bounds_on, "smoothing": eps, "status": int(sol.status),
+                                    "nodes": int(sol.x.size), "iterations": int(sol.niter)})
+            self.progress(f"[{label} m_p={payload:g} kg] stage eps={eps:g}: {sol.message} "
+                          f"({sol.x.size} nodes, {sol.niter} iterations)")
+            if sol.status != 0:
+                if not tried_full and o.bounds:
+                    tried_full = True
+                    schedule, k = [(1.0, e) for e in o.smoothing], 0
+                    stats["continuation_steps"] += 1
+                    continue
+                break
+            t, y = self._coarse(sol.x, sol.y) if k + 1 < len(schedule) else (sol.x, sol.y)
+            k += 1
+            stats["continuation_steps"] += 1
+        stats["wall_time_s"] = time.perf_counter() - t_start
+        stats["nodes"] = int(sol.x.size)
+        stats["n_rhs_calls"], stats["n_jac_calls"] = ev.n_rhs_calls, ev.n_jac_calls
+        return self._result(sol, payload, K, "hold", x0a, xfa, params, stats, completed=(k == len(schedule)))

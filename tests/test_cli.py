@@ -55,6 +55,7 @@ def test_solve_not_converged_exits_nonzero(capsys):
     assert "not converged" in capsys.readouterr().err
 
 
-def test_solve_hold_is_refused(capsys):
-    assert main(["solve", "--model", "rigid", "--payload", "13", "--boundary", "hold", "--quiet"]) == 2
-    assert "hold" in capsys.readouterr().err
+def test_solve_hold_json(capsys):
+    assert main(["solve", "--model", "rigid", "--payload", "13", "--boundary", "hold", "--json", "--quiet"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["boundary"] == "hold" and d["success"] is True

@@ -376,13 +376,13 @@ def test_control_law_without_bounds(robot, systems, reference, kind):
 # ---- parameter layout -----------------------------------------------------------------------
 def test_param_layout_round_trip():
     layout = ParamLayout(nx=24, n=6)
-    assert layout.size == 1 + 6 * 3 + 24 + 6 + 3
+    assert layout.size == 1 + 6 * 3 + 24 + 6 + 3 + 6
     sl = layout.slices()
-    assert sl["m_p"] == slice(0, 1) and sl["smoothing"] == slice(layout.size - 1, layout.size)
+    assert sl["m_p"] == slice(0, 1) and sl["R_rate"] == slice(layout.size - 6, layout.size)
     rng = np.random.default_rng(0)
     vals = {"m_p": 12.5, "K": rng.uniform(1, 30, 6), "beta0": rng.normal(size=6),
             "q0": rng.uniform(1, 2, 6), "W": rng.uniform(0, 1, 24), "R": rng.uniform(0.1, 3, 6),
-            "pull_only": 0.0, "bounds_on": 1.0, "smoothing": 0.25}
+            "pull_only": 0.0, "bounds_on": 1.0, "smoothing": 0.25, "R_rate": rng.uniform(1e-4, 1e-2, 6)}
     p = layout.pack(**vals)
     assert p.shape == (layout.size,)
     out = layout.unpack(p)
@@ -395,6 +395,7 @@ def test_param_layout_round_trip():
     np.testing.assert_array_equal(d["R"], np.ones(6))
     np.testing.assert_array_equal(d["K"], np.full(6, 5.0))
     assert (d["pull_only"][0], d["bounds_on"][0], d["smoothing"][0]) == (1.0, 1.0, 0.0)
+    np.testing.assert_array_equal(d["R_rate"], np.full(6, 1e-3))
 
 
 @pytest.mark.parametrize("R", [0.0, -1.0, [1, 1, 1, 0, 1, 1], [1, 1, 1, 1, 1, -0.1]])

@@ -61,9 +61,39 @@ def test_flexible_approaches_rigid_as_stiffness_grows(solutions):
                                                                          solutions[20.0].cost, rtol=0.05)
 
 
-def test_hold_not_yet_available(robot):
-    with pytest.raises(NotImplementedError, match="hold"):
-        TPBVPSolver(robot, "rigid").solve(13.0, boundary="hold")
+@pytest.mark.parametrize("kind", ["rigid", "flexible"])
+def test_hold_gives_zero_acceleration_at_both_ends(robot, solutions, kind):
+    """`hold`: the motors hold the load at t = 0 and tf (MODEL.md section 5)."""
+    rest = solutions["rigid" if kind == "rigid" else 20.0]
+    solver = TPBVPSolver(robot, kind)
+    res = solver.solve(13.0, 20.0, boundary="hold", guess=rest)
+    assert res.success, res.message
+    assert res.boundary == "hold" and res.accuracy <= 1e-6
+    model = robot.drive_model(kind)
+    x0, _, p = robot.boundary_states(kind, 13.0, 20.0)
+    args = [p[k] for k in ("m_p", "K", "beta0", "q0")]
+    m = robot.kinematics.nx
+    acc_rows = list(range(m, 2 * m)) + ([] if kind == "rigid" else list(range(2 * m + robot.n, model.nx)))
+    for k in (0, -1):
+        xdot = np.asarray(model.ode(res.x[:model.nx, k], res.tau[:, k], *args)).ravel()
+        assert np.max(np.abs(xdot[acc_rows])) < 1e-8
+    for k, X in ((0, robot.task.x0), (-1, robot.task.xf)):
+        np.testing.assert_allclose(res.tau[:, k], robot.holding_torques(X, 13.0), atol=1e-8)
+    # in `rest` the rigid optimum does not hold the load at t = 0
+    if kind == "rigid":
+        xdot = np.asarray(model.ode(rest.x[:, 0], rest.tau[:, 0], *args)).ravel()
+        assert np.max(np.abs(xdot[acc_rows])) > 1e-2
+    # holding is an extra requirement: it cannot make the optimum cheaper
+    assert res.cost >= rest.cost - 1e-9
+    assert np.all(res.tau <= res.upper + 1e-6) and np.all(res.tau >= res.lower - 1e-6)
+
+
+def test_hold_above_static_capacity_fails(robot):
+    """A payload the motors cannot hold statically has no `hold` solution."""
+    tau = robot.holding_torques(robot.task.x0, 40.0)
+    assert np.max(tau) > robot.drives.array("stall_torque")[0]  # 40 kg exceeds the static capacity
+    res = TPBVPSolver(robot, "rigid", TPBVPOptions(smoothing=(0.0,))).solve(40.0, boundary="hold")
+    assert not res.success
 
 
 def test_result_round_trip(solutions, tmp_path):
