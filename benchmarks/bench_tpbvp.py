@@ -240,7 +240,7 @@ def setup() -> dict:
         ev.p = p
     if evaluators["c"].backend != "c":
         print("warning: no C compiler, (c) falls back to the VM", file=sys.stderr)
-    return {"robot": robot, "solver": solver, "rigid": rigid, "t": t, "y": y, "p": p, "x0": x0,
+    return {"robot": robot, "solver": solver, "rigid": rigid, "t": t, "y": y, "p": p, "params": params, "x0": x0,
             "xf": xf, "bc": bc, "bc_jac": bc_jac, "options": o, "evaluators": evaluators,
             "timings": timings, "nx": nx, "ny": ny}
 
@@ -463,7 +463,7 @@ def run(quick: bool = False, a_time_limit: float = A_TIME_LIMIT_S, profile: bool
     if not quick:  # TPBVPSolver.solve also runs this after solve_bvp (in every solve)
         log("timing the Eq. 18 accuracy check of (c)'s solution ...")
         t0 = time.perf_counter()
-        acc = S["solver"]._accuracy(sol_c.y[:, 0], sol_c.x[-1], S["xf"], S["p"])
+        acc = S["solver"]._accuracy(sol_c, S["x0"], S["xf"], S["p"], S["params"], S["evaluators"]["c"])
         out["accuracy_check"] = {"wall_s": time.perf_counter() - t0, "accuracy": acc}
     if profile and not quick:
         log("profiling (c) ...")
@@ -541,7 +541,7 @@ def print_report(res: dict) -> None:
           f"the ratio (a)/(c) is at most {b['max_ratio_with_free_fun']:.1f}x")
     if "accuracy_check" in res:
         a = res["accuracy_check"]
-        print(f"not in the table: TPBVPSolver.solve() also runs the Eq. 18 accuracy check (Radau, VM rhs/jac) "
+        print(f"not in the table: TPBVPSolver.solve() also runs the Eq. 18 accuracy check (open-loop replay) "
               f"after solve_bvp: {a['wall_s']:.2f} s on (c)'s solution (accuracy {a['accuracy']:.2e})")
     if "profile_c" in res:
         P = res["profile_c"]

@@ -391,3 +391,53 @@ class TPBVPSolver:
         stats["nodes"] = int(sol.x.size)
         stats["n_rhs_calls"], stats["n_jac_calls"] = ev.n_rhs_calls, ev.n_jac_calls
         return self._result(sol, payload, K, "hold", x0a, xfa, params, stats, completed=(k == len(schedule)))
+
+    # ------------------------------------------------------------------ continuation
+    def solve_continued(self, payload: float, stiffness=None, boundary: str = "rest",
+                        guess: TrajectoryResult | None = None, *, max_solves: int = 12,
+                        min_step: float = 1.0 / 64) -> TrajectoryResult:
+        """Solve, and if the direct jump from ``guess`` fails, continue in payload and stiffness.
+
+        The parameters move along the straight line from the guess's (m_p, K) to the
+        target; each successful step warm-starts the next and grows the step by 1.5, a
+        failed step halves it. The returned result is the target's; on failure its
+        message says where the continuation stalled.
+
+        Args:
+            payload: Target m_p [kg].
+            stiffness: Target K [N m/rad] (flexible).
+            boundary: ``"rest"`` or ``"hold"``.
+            guess: A converged result of the same model (rigid seeds flexible too).
+            max_solves: Cap on TPBVP solves.
+            min_step: Smallest step, as a fraction of the distance to the target.
+        """
+        first = self.solve(payload, stiffness, boundary, guess)
+        if first.success or guess is None or not guess.success:
+            return first
+        K1 = float(np.atleast_1d(self.robot.drives.array("stiffness") if stiffness is None else stiffness)[0])
+        m0 = guess.payload
+        K0 = guess.stiffness if (guess.stiffness is not None and guess.model == self.kind) else K1
+        cur, a, step, solves, last = guess, 0.0, 0.5, 1, first
+        path = []
+        while a < 1.0 and solves < max_solves and step >= min_step:
+            b = min(1.0, a + step)
+            m, K = m0 + b * (payload - m0), K0 + b * (K1 - K0)
+            res = self.solve(m, K, boundary, cur)
+            solves += 1
+            path.append((round(m, 6), round(K, 6), res.success))
+            self.progress(f"[{self.kind} continuation] m_p={m:.4g} kg K={K:.4g}: "
+                          f"{'ok' if res.success else res.status.name}")
+            if res.success:
+                cur, a, step, last = res, b, step * 1.5, res
+            else:
+                step /= 2
+                last = res
+        stats = dict(last.stats)
+        stats["continuation_path"] = path
+        stats["continuation_solves"] = solves
+        if a >= 1.0:
+            return dataclasses.replace(last, stats=stats)
+        k_txt = (lambda K: f", K={K:.4g}") if self.kind == "flexible" else (lambda K: "")
+        msg = (f"continuation from m_p={m0:g} kg{k_txt(K0)} stalled at m_p={m0 + a * (payload - m0):.4g} kg"
+               f"{k_txt(K0 + a * (K1 - K0))} after {solves} solves: {last.message}")
+        return dataclasses.replace(first, success=False, message=msg, stats=stats)

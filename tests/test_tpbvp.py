@@ -104,3 +104,38 @@ def test_result_round_trip(solutions, tmp_path):
     back = load_result(tmp_path / "result.json")
     np.testing.assert_array_equal(back.tau, res.tau)
     assert back.status is res.status and back.accuracy == res.accuracy
+
+
+def _fake_solver(robot, solutions, max_jump):
+    """A rigid solver whose solve() only converges for payload jumps up to max_jump [kg]."""
+    import dataclasses
+
+    solver = TPBVPSolver(robot, "rigid")
+    template = solutions["rigid"]
+
+    def fake_solve(payload, stiffness=None, boundary="rest", guess=None):
+        ok = guess is not None and abs(payload - guess.payload) <= max_jump
+        return dataclasses.replace(template, payload=float(payload), success=ok,
+                                   status=SolveStatus.SUCCESS if ok else SolveStatus.MAX_NODES,
+                                   message="ok" if ok else "too far", stats={"newton_iterations": 1})
+
+    solver.solve = fake_solve
+    return solver
+
+
+def test_continuation_walks_to_target_when_direct_jump_fails(robot, solutions):
+    solver = _fake_solver(robot, solutions, max_jump=3.0)
+    res = solver.solve_continued(25.0, guess=solutions["rigid"])  # a 12 kg jump fails directly
+    assert res.success and res.payload == 25.0
+    path = res.stats["continuation_path"]
+    assert path[-1] == (25.0, 20.0, True)
+    accepted = [13.0] + [m for m, _, ok in path if ok]
+    assert all(b - a <= 3.0 + 1e-9 for a, b in zip(accepted, accepted[1:]))  # steps it could take
+    assert any(not ok for _, _, ok in path)  # it had to shrink the step at least once
+
+
+def test_continuation_reports_where_it_stalls(robot, solutions):
+    solver = _fake_solver(robot, solutions, max_jump=0.0)  # nothing converges
+    res = solver.solve_continued(25.0, guess=solutions["rigid"], max_solves=5)
+    assert not res.success and res.payload == 25.0
+    assert "stalled at m_p=13 kg" in res.message and res.stats["continuation_solves"] == 5
