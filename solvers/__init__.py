@@ -1,5 +1,8 @@
-"""Solvers on top of the robot model: forward simulation (:mod:`solvers.simulate`).
+"""Solvers on top of the robot model.
 
-The indirect (TPBVP) and direct optimal-control solvers and the DLCC search build on
-the same model Functions.
+- :mod:`solvers.simulate`: forward simulation of the state equations (solve_ivp).
+- :mod:`solvers.hamiltonian`: the Hamiltonian (state + costate) systems, `rest` and `hold`.
+- :mod:`solvers.evaluator`: mesh-wide evaluation (CasADi VM or generated C).
+- :mod:`solvers.tpbvp`: the indirect method, a TPBVP solved by solve_bvp, with continuation.
+- :mod:`solvers.result`: result objects with atomic save/load.
 """

@@ -13,7 +13,12 @@ Continuation that makes it converge:
 2. the bounds are switched on through a smoothed clip whose width epsilon shrinks
    step by step to the exact clip (skipped when no node is near a bound);
 3. the flexible model is seeded by the rigid solution, as the paper does;
-4. a warm start that fails is retried through the smoothing schedule.
+4. a warm start that fails is retried through the smoothing schedule;
+5. :meth:`TPBVPSolver.solve_continued` continues in payload and stiffness when a direct
+   jump from a converged neighbour fails.
+
+``hold`` boundary conditions (MODEL.md section 5) use the torque-state system of
+:func:`solvers.hamiltonian.build_hold_hamiltonian`, seeded by the `rest` solution.
 
 Accuracy (Eq. 18): the solution's torques are replayed open loop through the state
 equation from x0 and 1/2 |x(tf) - xf|^2 is reported, with the largest collocation
