@@ -5,6 +5,8 @@ Subcommands:
             holding torques at the task endpoints (MODEL.md sections 5, 7).
     solve   Optimal trajectory for one payload by the indirect method (TPBVP,
             MODEL.md sections 4-5, paper Eqs. 10-18).
+    dlcc    Dynamic load carrying capacity by repeated TPBVP solves (MODEL.md section 6,
+            paper Fig. 2b): the paper's increments, or increments then bisection.
 
 Progress goes to stderr (silenced by ``--quiet``); ``--json`` prints one JSON object on
 stdout. Errors from bad input exit with status 2 and a message saying what to fix.
@@ -54,7 +56,64 @@ def build_parser() -> argparse.ArgumentParser:
                    help="generated C (default) or the CasADi virtual machine")
     p.add_argument("--costate", choices=("minimized", "paper"), default="minimized",
                    help="differentiate H* (default) or H at fixed tau (the paper)")
+    p = sub.add_parser("dlcc", help="dynamic load carrying capacity (payload search over TPBVPs)")
+    _add_common(p)
+    p.add_argument("--model", choices=("rigid", "flexible"), required=True)
+    p.add_argument("--stiffness", type=float, default=None, help="K [N m/rad] (flexible)")
+    p.add_argument("--method", choices=("increment", "bisect", "direct"), default="bisect")
+    p.add_argument("--boundary", choices=("rest", "hold"), default="rest")
+    p.add_argument("--m0", type=float, default=None, help="starting payload [kg]; default: the task's")
+    p.add_argument("--step", type=float, default=1.0, help="payload increment [kg]")
+    p.add_argument("--tol", type=float, default=0.01, help="bisection tolerance [kg]")
+    p.add_argument("--max-nodes", type=int, default=5000, help="node cap per TPBVP try")
+    p.add_argument("--require-tension", action="store_true", help="also require T >= 0 along the path")
+    p.add_argument("--out", type=Path, default=None, help="directory for dlcc.json and the best path")
     return parser
+
+
+def _cmd_dlcc(args) -> int:
+    from cable_robot.robot import load_robot
+    from solvers.dlcc import dlcc
+    from solvers.tpbvp import TPBVPOptions
+
+    say = _progress(args.quiet)
+    if args.method == "direct":
+        print("cable-robot dlcc: error: --method direct (the collocation NLP cross-check) is not "
+              "implemented yet; use increment or bisect", file=sys.stderr)
+        return 2
+    robot = load_robot(args.robot, progress=say)
+    res = dlcc(robot, args.model, args.stiffness, args.boundary, method=args.method, m0=args.m0,
+               step=args.step, tol=args.tol, options=TPBVPOptions(max_nodes=args.max_nodes),
+               require_tension=args.require_tension, progress=say)
+    out = res.summary()
+    if res.best is not None:
+        best = res.best.summary()
+        for k in ("accuracy", "max_residual", "peak_torque_ratio", "min_tension_N", "solve_time_s"):
+            out[k] = best[k]
+    if args.out is not None:
+        import os
+        import tempfile
+
+        args.out.mkdir(parents=True, exist_ok=True)
+        if res.best is not None:
+            res.best.save(args.out, stem="dlcc_path")
+        fd, tmp = tempfile.mkstemp(prefix=".dlcc.json.", dir=args.out)
+        with os.fdopen(fd, "w") as f:
+            f.write(json.dumps(out, indent=2))
+        os.replace(tmp, args.out / "dlcc.json")
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"DLCC ({res.method}, {res.model}{'' if res.stiffness is None else f' K={res.stiffness:g}'}, "
+              f"{res.boundary}): {res.dlcc:.4g} kg; {res.upper:.4g} kg infeasible; {len(res.tries)} tries "
+              f"in {res.wall_time_s:.1f} s")
+        for t in res.tries:
+            print(f"  {t.payload:8.4f} kg  {'ok ' if t.feasible else 'no '} {t.status:<18} {t.nodes:>5} nodes "
+                  f"{t.wall_time_s:6.1f} s  {'' if t.feasible else t.message}")
+    if not res.success:
+        print(f"cable-robot dlcc: {res.message}", file=sys.stderr)
+        return 1
+    return 0
 
 
 def _cmd_solve(args) -> int:
@@ -151,7 +210,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv: Arguments without the program name; ``sys.argv[1:]`` when None.
     """
     args = build_parser().parse_args(argv)
-    handlers = {"info": _cmd_info, "solve": _cmd_solve}
+    handlers = {"info": _cmd_info, "solve": _cmd_solve, "dlcc": _cmd_dlcc}
     try:
         return handlers[args.command](args)
     except CableRobotError as exc:

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+import warnings
 from typing import Callable
 
 import numpy as np
@@ -177,9 +178,12 @@ class TPBVPSolver:
         def bc(ya, yb):
             return np.r_[ya[:nx] - x0, yb[:nx] - xf]
 
-        return solve_bvp(ev.fun, bc, t, y, fun_jac=ev.fun_jac, bc_jac=lambda ya, yb: (Ia, Ib),
-                         tol=self.options.tol, bc_tol=self.options.bc_tol,
-                         max_nodes=self.options.max_nodes)
+        # a diverging Newton iteration overflows inside solve_bvp; its status reports it
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return solve_bvp(ev.fun, bc, t, y, fun_jac=ev.fun_jac, bc_jac=lambda ya, yb: (Ia, Ib),
+                             tol=self.options.tol, bc_tol=self.options.bc_tol,
+                             max_nodes=self.options.max_nodes)
 
     def _near_bounds(self, y, p_on) -> bool:
         self.evaluator.p = p_on

@@ -59,3 +59,18 @@ def test_solve_hold_json(capsys):
     assert main(["solve", "--model", "rigid", "--payload", "13", "--boundary", "hold", "--json", "--quiet"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["boundary"] == "hold" and d["success"] is True
+
+
+def test_dlcc_json(capsys, tmp_path):
+    rc = main(["dlcc", "--model", "rigid", "--method", "bisect", "--m0", "20", "--step", "4",
+               "--tol", "1.0", "--max-nodes", "1500", "--json", "--quiet", "--out", str(tmp_path)])
+    d = json.loads(capsys.readouterr().out)
+    assert rc == 0 and d["success"] is True
+    assert 20.0 <= d["dlcc_kg"] < d["upper_kg"] <= d["dlcc_kg"] + 1.0
+    assert d["peak_torque_ratio"] > 0.99 and "accuracy" in d
+    assert (tmp_path / "dlcc.json").exists() and (tmp_path / "dlcc_path.npz").exists()
+
+
+def test_dlcc_direct_not_yet(capsys):
+    assert main(["dlcc", "--model", "rigid", "--method", "direct", "--quiet"]) == 2
+    assert "direct" in capsys.readouterr().err

@@ -1,0 +1,62 @@
+"""Payload searches (MODEL.md section 6) on small, coarse cases."""
+
+import numpy as np
+import pytest
+
+from solvers.dlcc import dlcc
+from solvers.tpbvp import TPBVPOptions
+
+FAST = TPBVPOptions(max_nodes=1500, smoothing=(0.0,))
+
+
+@pytest.fixture(scope="module")
+def rigid_bisect(robot):
+    return dlcc(robot, "rigid", method="bisect", m0=18.0, step=3.0, tol=0.5, options=FAST)
+
+
+def test_bisect_brackets_the_limit(rigid_bisect):
+    res = rigid_bisect
+    assert res.success, res.message
+    assert res.upper - res.dlcc <= 0.5
+    assert res.best is not None and res.best.success and res.best.payload == res.dlcc
+    feasible = [t.payload for t in res.tries if t.feasible]
+    infeasible = [t.payload for t in res.tries if not t.feasible]
+    assert max(feasible) == res.dlcc and min(infeasible) == res.upper
+    assert all(t.message for t in res.tries if not t.feasible)  # every failure says why
+    # the limit is a torque limit: the best path saturates a motor
+    assert res.best.peak_torque_ratio > 0.99
+
+
+def test_rest_capacity_exceeds_static_capacity(robot, rigid_bisect):
+    """MODEL.md 5: a `rest` optimum may start the load falling, so it can exceed statics."""
+    r = robot.drives.array("pulley_radius")
+    tau_s = robot.drives.array("stall_torque")
+    m_static = []
+    for X in (robot.task.x0, robot.task.xf):
+        # static torques are linear in the total mass for a payload at the platform origin
+        t1 = r * robot.static_tensions(X, 1.0)
+        t0 = r * robot.static_tensions(X, 0.0)
+        m_static.append(np.min((tau_s - t0) / (t1 - t0)))
+    assert rigid_bisect.dlcc > min(m_static)
+
+
+def test_increment_matches_bisect_to_its_step(robot, rigid_bisect):
+    # Near the limit a try is decided by the node cap, and the cap bites differently
+    # depending on the warm start's mesh, so feasibility is not exactly monotone in the
+    # payload: with max_nodes = 1500 the bisection rejects 22.9 kg while the increments
+    # (from a coarser mesh) still carry 23.5 kg. The two searches agree to within the
+    # increment step plus the bisection tolerance.
+    res = dlcc(robot, "rigid", method="increment", m0=rigid_bisect.dlcc - 1.0, step=1.0, options=FAST)
+    assert res.success
+    assert abs(res.dlcc - rigid_bisect.dlcc) <= 1.0 + 0.5 + 1e-9
+    assert all(t.feasible == (t.status == "SUCCESS") for t in res.tries)
+
+
+def test_infeasible_start_is_reported(robot):
+    res = dlcc(robot, "rigid", m0=60.0, options=FAST)
+    assert not res.success and "already infeasible" in res.message and len(res.tries) == 1
+
+
+def test_bad_arguments(robot):
+    with pytest.raises(ValueError, match="method"):
+        dlcc(robot, "rigid", method="golden")
