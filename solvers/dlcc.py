@@ -164,8 +164,8 @@ class PayloadSearch:
                     lo, best = mid, res
                 else:
                     hi = mid
-        return self._done(method, lo, hi, best, t_start,
-                          f"DLCC {lo:.4g} kg: {hi:.4g} kg is infeasible ({self.tries[-1].message if not self.tries[-1].feasible else 'see tries'})")
+        why = next(t.message for t in self.tries if t.payload == hi and not t.feasible)
+        return self._done(method, lo, hi, best, t_start, f"DLCC {lo:.4g} kg: {hi:.4g} kg is infeasible ({why})")
 
     def _done(self, method, lo, hi, best, t_start, message) -> DLCCResult:
         solver = self.solver

@@ -1,0 +1,107 @@
+"""Verification of an optimal path (paper, VERIFICATION section and Fig. 9; MODEL.md section 2).
+
+Two checks independent of the symbolic (CasADi) pipeline:
+
+1. **Inverse dynamics.** Along the path, the platform wrench D Xdd + C + G is computed by
+   numeric Pinocchio (``pin.rnea`` with the payload added numerically), the tensions by
+   solving J^T T = -(D Xdd + C + G) with the reference Jacobian, and the motor torques by
+   the drive equations: rigid tau = r T + (j + j') betadd; flexible
+   tau = j' beta'dd + r T + j betadd, with betadd = -(J Xdd + Jd Xd) / r. Accelerations
+   come from differentiating the path's velocities numerically (second order), so the
+   difference to the optimal-control torques shrinks with the mesh.
+2. **Open-loop replay.** The optimal torques, interpolated linearly between nodes, are
+   integrated through the full state equation (``solve_ivp``); the terminal pose error is
+   reported.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pinocchio as pin
+from scipy.integrate import solve_ivp
+
+from cable_robot.reference import NumericReference
+from solvers.result import TrajectoryResult
+
+
+@dataclasses.dataclass(frozen=True)
+class Verification:
+    """Outcome of :func:`verify`.
+
+    Attributes:
+        t: Time grid [s].
+        tau_oc: Optimal-control torques [N m], (n, N).
+        tau_id: Inverse-dynamics torques [N m], (n, N).
+        max_diff: max |tau_oc - tau_id| over interior nodes [N m].
+        rms_diff: RMS of the difference over interior nodes [N m].
+        terminal_pose_error: |X(tf) - Xf| of the open-loop replay [m, rad] (2-norm).
+        replay_success: Whether the replay integrator finished.
+    """
+
+    t: np.ndarray
+    tau_oc: np.ndarray
+    tau_id: np.ndarray
+    max_diff: float
+    rms_diff: float
+    terminal_pose_error: float
+    replay_success: bool
+
+    def summary(self) -> dict:
+        """Scalars, JSON-serialisable."""
+        return {"max_torque_diff_Nm": self.max_diff, "rms_torque_diff_Nm": self.rms_diff,
+                "terminal_pose_error": self.terminal_pose_error, "replay_success": self.replay_success}
+
+
+def inverse_dynamics_torques(robot, result: TrajectoryResult) -> np.ndarray:
+    """Motor torques along ``result`` by numeric inverse dynamics [N m], shape (n, N)."""
+    ref = NumericReference(robot)
+    ref._set_payload(result.payload)
+    m = robot.kinematics.nx
+    t = result.t
+    X, Xd = result.x[:m], result.x[m:2 * m]
+    Xdd = np.gradient(Xd, t, axis=1, edge_order=2)
+    r, jp, jm = ref.r, ref.j_pulley, ref.j_motor
+    flexible = result.model == "flexible"
+    if flexible:
+        n = robot.n
+        bmdd = np.gradient(result.x[2 * m + n:2 * m + 2 * n], t, axis=1, edge_order=2)
+    tau = np.empty((robot.n, t.size))
+    for k in range(t.size):
+        wrench = pin.rnea(ref.model, ref.data, X[:, k], Xd[:, k], Xdd[:, k])  # D Xdd + C + G
+        J = ref.jacobian(X[:, k])
+        T = np.linalg.solve(J.T, -wrench)
+        betadd = -(J @ Xdd[:, k] + ref.jdot_xdot(X[:, k], Xd[:, k])) / r
+        if flexible:
+            tau[:, k] = jm * bmdd[:, k] + r * T + jp * betadd
+        else:
+            tau[:, k] = r * T + (jp + jm) * betadd
+    return tau
+
+
+def replay(robot, result: TrajectoryResult, *, rtol: float = 1e-9, atol: float = 1e-10):
+    """Integrate the result's torques open loop; returns the solve_ivp solution."""
+    model = robot.drive_model(result.model)
+    K = robot.drives.array("stiffness") if result.stiffness is None else result.stiffness
+    x0, _, p = robot.boundary_states(result.model, result.payload, K)
+    args = [p[k] for k in ("m_p", "K", "beta0", "q0")]
+    t = result.t
+
+    def rhs(s, x):
+        tau = np.array([np.interp(s, t, row) for row in result.tau])
+        return np.asarray(model.ode(x, tau, *args)).ravel()
+
+    return solve_ivp(rhs, (t[0], t[-1]), x0, method="DOP853", rtol=rtol, atol=atol, max_step=np.min(np.diff(t)) * 4)
+
+
+def verify(robot, result: TrajectoryResult) -> Verification:
+    """Inverse-dynamics torques vs optimal-control torques, and the open-loop replay."""
+    tau_id = inverse_dynamics_torques(robot, result)
+    d = (result.tau - tau_id)[:, 1:-1]  # one-sided differences at the ends are less accurate
+    rep = replay(robot, result)
+    m = robot.kinematics.nx
+    err = float(np.linalg.norm(rep.y[:m, -1] - np.asarray(robot.task.xf))) if rep.success else float("inf")
+    return Verification(t=result.t, tau_oc=result.tau, tau_id=tau_id, max_diff=float(np.max(np.abs(d))),
+                        rms_diff=float(np.sqrt(np.mean(d**2))), terminal_pose_error=err,
+                        replay_success=bool(rep.success))
