@@ -67,6 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tol", type=float, default=0.01, help="bisection tolerance [kg]")
     p.add_argument("--max-nodes", type=int, default=5000, help="node cap per TPBVP try")
     p.add_argument("--require-tension", action="store_true", help="also require T >= 0 along the path")
+    p.add_argument("--intervals", type=int, default=40, help="collocation intervals (direct method)")
     p.add_argument("--out", type=Path, default=None, help="directory for dlcc.json and the best path")
     return parser
 
@@ -77,11 +78,20 @@ def _cmd_dlcc(args) -> int:
     from solvers.tpbvp import TPBVPOptions
 
     say = _progress(args.quiet)
-    if args.method == "direct":
-        print("cable-robot dlcc: error: --method direct (the collocation NLP cross-check) is not "
-              "implemented yet; use increment or bisect", file=sys.stderr)
-        return 2
     robot = load_robot(args.robot, progress=say)
+    if args.method == "direct":
+        from solvers.direct import solve_direct
+
+        say(f"cable-robot: direct max-payload NLP ({args.model}, {args.boundary}) with IPOPT ...")
+        d = solve_direct(robot, args.model, problem="max_payload", stiffness=args.stiffness,
+                         boundary=args.boundary, require_tension=args.require_tension, N=args.intervals)
+        out = {"method": "direct", "model": d.model, "stiffness": d.stiffness, "boundary": d.boundary,
+               "dlcc_kg": d.payload, "success": d.success, "status": d.status, "message": d.message,
+               "cost": d.cost, "min_tension_N": float(np.min(d.tension)), "solve_time_s": d.stats["wall_time_s"],
+               "intervals": d.stats["N"], "iterations": d.stats["iterations"]}
+        print(json.dumps(out) if args.json else
+              f"DLCC (direct, {d.model}, {d.boundary}): {d.payload:.4g} kg ({d.message}, N = {d.stats['N']})")
+        return 0 if d.success else 1
     res = dlcc(robot, args.model, args.stiffness, args.boundary, method=args.method, m0=args.m0,
                step=args.step, tol=args.tol, options=TPBVPOptions(max_nodes=args.max_nodes),
                require_tension=args.require_tension, progress=say)

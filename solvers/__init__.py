@@ -5,6 +5,7 @@
 - :mod:`solvers.evaluator`: mesh-wide evaluation (CasADi VM or generated C).
 - :mod:`solvers.tpbvp`: the indirect method, a TPBVP solved by solve_bvp, with continuation.
 - :mod:`solvers.dlcc`: the payload searches for the DLCC (increment, bisect).
+- :mod:`solvers.direct`: the direct method (Hermite-Simpson collocation, IPOPT).
 - :mod:`solvers.verify`: inverse dynamics (pin.rnea) and open-loop replay of a path.
 - :mod:`solvers.result`: result objects with atomic save/load.
 """

@@ -71,6 +71,7 @@ def test_dlcc_json(capsys, tmp_path):
     assert (tmp_path / "dlcc.json").exists() and (tmp_path / "dlcc_path.npz").exists()
 
 
-def test_dlcc_direct_not_yet(capsys):
-    assert main(["dlcc", "--model", "rigid", "--method", "direct", "--quiet"]) == 2
-    assert "direct" in capsys.readouterr().err
+def test_dlcc_direct_json(capsys):
+    assert main(["dlcc", "--model", "rigid", "--method", "direct", "--intervals", "20", "--json", "--quiet"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["method"] == "direct" and d["success"] is True and 20.0 < d["dlcc_kg"] < 30.0

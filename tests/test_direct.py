@@ -1,0 +1,55 @@
+"""The direct method (Hermite-Simpson + IPOPT) against the indirect one (MODEL.md section 6)."""
+
+import numpy as np
+import pytest
+
+from solvers.direct import solve_direct
+from solvers.dlcc import dlcc
+from solvers.tpbvp import TPBVPSolver
+
+
+@pytest.fixture(scope="module")
+def indirect_13(robot):
+    return TPBVPSolver(robot, "rigid").solve(13.0)
+
+
+def test_minimum_effort_reproduces_indirect(robot, indirect_13):
+    d = solve_direct(robot, "rigid", payload=13.0, N=40)
+    assert d.success, d.message
+    assert abs(d.cost - indirect_13.cost) < 1e-4 * indirect_13.cost
+    X = np.vstack([np.interp(d.t, indirect_13.t, row) for row in indirect_13.x[:6]])
+    assert np.max(np.abs(X - d.x[:6])) < 2e-3
+    tau = np.vstack([np.interp(d.t, indirect_13.t, row) for row in indirect_13.tau])
+    assert np.max(np.abs(tau - d.tau)) < 2e-2
+
+
+def test_rigid_dlcc_indirect_and_direct_agree(robot, indirect_13):
+    ind = dlcc(robot, "rigid", method="bisect", m0=22.0, step=1.0, tol=0.25)
+    assert ind.success, ind.message
+    d = solve_direct(robot, "rigid", problem="max_payload", payload=20.0, N=40, guess=indirect_13)
+    assert d.success, d.message
+    assert abs(d.payload - ind.dlcc) <= 0.01 * ind.dlcc
+    # the optimum saturates a motor somewhere
+    upper, _ = robot.drive_model("rigid").bounds.map(d.t.size)(d.x, 1.0)
+    assert np.max(d.tau / np.asarray(upper)) > 0.999
+
+
+def test_hold_capacity_below_rest_and_static(robot, indirect_13):
+    rest = solve_direct(robot, "rigid", problem="max_payload", payload=20.0, N=30, guess=indirect_13)
+    hold = solve_direct(robot, "rigid", problem="max_payload", payload=15.0, N=30, boundary="hold",
+                        guess=indirect_13)
+    assert rest.success and hold.success, (rest.message, hold.message)
+    r = robot.drives.array("pulley_radius")
+    tau_s = robot.drives.array("stall_torque")
+    static = []
+    for X in (robot.task.x0, robot.task.xf):  # static torques are affine in the payload
+        t0, t1 = r * robot.static_tensions(X, 0.0), r * robot.static_tensions(X, 1.0)
+        static.append(np.min((tau_s - t0) / (t1 - t0)))
+    assert hold.payload <= rest.payload
+    assert hold.payload <= min(static) + 1e-6
+    np.testing.assert_allclose(hold.tau[:, 0], robot.holding_torques(robot.task.x0, hold.payload), atol=1e-6)
+
+
+def test_ipopt_failure_is_reported_not_raised(robot):
+    d = solve_direct(robot, "rigid", payload=13.0, N=10, ipopt_options={"max_iter": 1})
+    assert not d.success and "Maximum_Iterations" in d.status
