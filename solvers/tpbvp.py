@@ -192,6 +192,42 @@ class TPBVPSolver:
         return bool(np.any(c["tau_unconstrained"] > c["upper"] - margin)
                     or np.any(c["tau_unconstrained"] < c["lower"] + margin))
 
+    def _homotopy(self, t, y, x0, xf, params, schedule, *, ev, stats, label, payload, t_start,
+                  tried_full):
+        """Run the stages (bounds_on, smoothing) of ``schedule``, each warm-starting the next.
+
+        A failed stage restarts once from the same guess through the full smoothing
+        schedule (unless ``tried_full``). After an unconstrained first stage with no node
+        near a bound, the schedule jumps to the exact clip. Returns (solution, completed).
+        """
+        o = self.options
+        sol, k = None, 0
+        while k < len(schedule):
+            bounds_on, eps = schedule[k]
+            if (sol is not None and o.time_limit is not None
+                    and time.perf_counter() - t_start > o.time_limit):
+                break  # the first stage always runs, so there is a solution to report
+            sol = self._bvp(t, y, x0, xf, self._params(params, bounds_on, eps), ev)
+            stats["newton_iterations"] += int(sol.niter)
+            stats["stages"].append({"bounds_on": bounds_on, "smoothing": eps, "status": int(sol.status),
+                                    "nodes": int(sol.x.size), "iterations": int(sol.niter)})
+            self.progress(f"[{label} m_p={payload:g} kg] stage bounds={'on' if bounds_on else 'off'} "
+                          f"eps={eps:g}: {sol.message} ({sol.x.size} nodes, {sol.niter} iterations)")
+            if sol.status != 0:
+                if not tried_full and o.bounds:
+                    tried_full = True
+                    schedule, k = [(1.0, e) for e in o.smoothing], 0
+                    stats["continuation_steps"] += 1
+                    continue
+                break
+            t, y = self._coarse(sol.x, sol.y) if k + 1 < len(schedule) else (sol.x, sol.y)
+            if (bounds_on == 0.0 and o.bounds and k == 0
+                    and not self._near_bounds(sol.y, self._params(params, 1.0, 0.0))):
+                schedule = schedule[:1] + [(1.0, 0.0)]  # no node near a bound: go to the exact clip
+            k += 1
+            stats["continuation_steps"] += 1
+        return sol, k == len(schedule)
+
     # ------------------------------------------------------------------ solve
     def solve(self, payload: float, stiffness=None, boundary: str = "rest",
               guess: TrajectoryResult | None = None) -> TrajectoryResult:
@@ -242,40 +278,15 @@ class TPBVPSolver:
                 t, y = guess.t, np.vstack([guess.x, guess.psi])
             schedule = [(1.0, 0.0)] if o.bounds else [(0.0, 0.0)]
 
-        sol = None
-        k = 0
-        tried_full_schedule = guess is None
-        while k < len(schedule):
-            bounds_on, eps = schedule[k]
-            if (o.time_limit is not None and time.perf_counter() - t_start > o.time_limit):
-                break
-            p = self._params(params, bounds_on, eps)
-            sol = self._bvp(t, y, x0, xf, p)
-            stats["newton_iterations"] += int(sol.niter)
-            stats["stages"].append({"bounds_on": bounds_on, "smoothing": eps, "status": int(sol.status),
-                                    "nodes": int(sol.x.size), "iterations": int(sol.niter)})
-            self.progress(f"[{label} m_p={payload:g} kg] stage bounds={'on' if bounds_on else 'off'} "
-                          f"eps={eps:g}: {sol.message} ({sol.x.size} nodes, {sol.niter} iterations)")
-            if sol.status != 0:
-                if not tried_full_schedule and o.bounds:
-                    tried_full_schedule = True
-                    schedule = [(1.0, e) for e in o.smoothing]
-                    k = 0
-                    stats["continuation_steps"] += 1
-                    continue
-                break
-            t, y = self._coarse(sol.x, sol.y) if k + 1 < len(schedule) else (sol.x, sol.y)
-            if bounds_on == 0.0 and o.bounds and k == 0 and not self._near_bounds(sol.y, self._params(params, 1.0, 0.0)):
-                schedule = schedule[:1] + [(1.0, 0.0)]  # no node near a bound: go to the exact clip
-            k += 1
-            stats["continuation_steps"] += 1
+        sol, completed = self._homotopy(t, y, x0, xf, params, schedule, ev=self.evaluator, stats=stats,
+                                        label=label, payload=payload, t_start=t_start,
+                                        tried_full=guess is None)
         wall = time.perf_counter() - t_start
         stats["wall_time_s"] = wall
         stats["nodes"] = int(sol.x.size) if sol is not None else 0
         stats["n_rhs_calls"] = self.evaluator.n_rhs_calls
         stats["n_jac_calls"] = self.evaluator.n_jac_calls
-        return self._result(sol, payload, K, boundary, x0, xf, params, stats,
-                            completed=(k == len(schedule)))
+        return self._result(sol, payload, K, boundary, x0, xf, params, stats, completed=completed)
 
     # ------------------------------------------------------------------ post-process
     def _result(self, sol, payload, K, boundary, x0, xf, params, stats, completed) -> TrajectoryResult:
@@ -375,31 +386,12 @@ class TPBVPSolver:
             y = np.vstack([rest.x, rest.tau, rest.psi, psi_c])
             t, y = self._coarse(t, y)
         schedule = [(1.0, 0.0)] if o.bounds else [(0.0, 0.0)]
-        tried_full = False
-        k, sol = 0, None
-        while k < len(schedule):
-            bounds_on, eps = schedule[k]
-            p = self._params(params, bounds_on, eps)
-            sol = self._bvp(t, y, x0a, xfa, p, ev)
-            stats["newton_iterations"] += int(sol.niter)
-            stats["stages"].append({"bounds_on": bounds_on, "smoothing": eps, "status": int(sol.status),
-                                    "nodes": int(sol.x.size), "iterations": int(sol.niter)})
-            self.progress(f"[{label} m_p={payload:g} kg] stage eps={eps:g}: {sol.message} "
-                          f"({sol.x.size} nodes, {sol.niter} iterations)")
-            if sol.status != 0:
-                if not tried_full and o.bounds:
-                    tried_full = True
-                    schedule, k = [(1.0, e) for e in o.smoothing], 0
-                    stats["continuation_steps"] += 1
-                    continue
-                break
-            t, y = self._coarse(sol.x, sol.y) if k + 1 < len(schedule) else (sol.x, sol.y)
-            k += 1
-            stats["continuation_steps"] += 1
+        sol, completed = self._homotopy(t, y, x0a, xfa, params, schedule, ev=ev, stats=stats, label=label,
+                                        payload=payload, t_start=t_start, tried_full=False)
         stats["wall_time_s"] = time.perf_counter() - t_start
         stats["nodes"] = int(sol.x.size)
         stats["n_rhs_calls"], stats["n_jac_calls"] = ev.n_rhs_calls, ev.n_jac_calls
-        return self._result(sol, payload, K, "hold", x0a, xfa, params, stats, completed=(k == len(schedule)))
+        return self._result(sol, payload, K, "hold", x0a, xfa, params, stats, completed=completed)
 
     # ------------------------------------------------------------------ continuation
     def solve_continued(self, payload: float, stiffness=None, boundary: str = "rest",

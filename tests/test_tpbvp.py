@@ -139,3 +139,10 @@ def test_continuation_reports_where_it_stalls(robot, solutions):
     res = solver.solve_continued(25.0, guess=solutions["rigid"], max_solves=5)
     assert not res.success and res.payload == 25.0
     assert "stalled at m_p=13 kg" in res.message and res.stats["continuation_solves"] == 5
+
+
+def test_time_limit_stops_the_homotopy(robot):
+    """A tiny time limit stops after the first stage and says so."""
+    res = TPBVPSolver(robot, "rigid", TPBVPOptions(time_limit=1e-9, smoothing=(1.0, 0.0))).solve(21.0)
+    assert len(res.stats["stages"]) == 1
+    assert not res.success and res.status is SolveStatus.TIME_LIMIT and "time limit" in res.message
