@@ -86,7 +86,7 @@ import scipy.integrate._bvp as _bvp
 from scipy.integrate import solve_bvp
 
 from solvers.evaluator import MeshEvaluator
-from solvers.tpbvp import TPBVPOptions, TPBVPSolver
+from solvers.tpbvp import TPBVPOptions, TPBVPSolver, endpoint_conditions
 
 PAYLOAD = 13.0
 STIFFNESS = 20.0
@@ -222,16 +222,7 @@ def setup() -> dict:
     p = solver._params(params, 1.0, 0.0)
     o = TPBVPOptions()
     nx, ny = solver.nx, 2 * solver.nx
-    Ia = np.zeros((ny, ny))
-    Ia[:nx, :nx] = np.eye(nx)
-    Ib = np.zeros((ny, ny))
-    Ib[nx:, :nx] = np.eye(nx)
-
-    def bc(ya, yb):
-        return np.r_[ya[:nx] - x0, yb[:nx] - xf]
-
-    def bc_jac(ya, yb):
-        return Ia, Ib
+    bc, bc_jac = endpoint_conditions(x0, xf)
 
     t0 = time.perf_counter()
     evaluators = {"vm": MeshEvaluator(solver.system, "vm"), "c": MeshEvaluator(solver.system, "c")}

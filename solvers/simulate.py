@@ -61,16 +61,15 @@ def simulate(model: DriveModel, x0, torque: Callable[[float, np.ndarray], np.nda
     x_sym = ca.SX.sym("x", model.nx)
     tau_sym = ca.SX.sym("tau", model.n)
     f_sym = model.ode(x_sym, tau_sym, *p)
-    jac = ca.Function("ode_jac_x", [x_sym, tau_sym], [ca.jacobian(f_sym, x_sym)], ["x", "tau"], ["df_dx"])
     f = ca.Function("ode_p", [x_sym, tau_sym], [f_sym], ["x", "tau"], ["xdot"])
 
     def rhs(t, x):
         return np.asarray(f(x, torque(t, x))).ravel()
 
-    def jacobian(t, x):
-        return np.asarray(jac(x, torque(t, x)))
-
-    kw = {"jac": jacobian} if method in ("Radau", "BDF", "LSODA") else {}
+    kw = {}
+    if method in ("Radau", "BDF", "LSODA"):  # only implicit methods use the Jacobian
+        jac = ca.Function("ode_jac_x", [x_sym, tau_sym], [ca.jacobian(f_sym, x_sym)], ["x", "tau"], ["df_dx"])
+        kw["jac"] = lambda t, x: np.asarray(jac(x, torque(t, x)))
     sol = solve_ivp(rhs, t_span, np.asarray(x0, dtype=float), method=method, t_eval=t_eval, rtol=rtol,
                     atol=atol, max_step=max_step, **kw)
     tau = np.column_stack([torque(t, sol.y[:, k]) for k, t in enumerate(sol.t)]) if sol.t.size else \

@@ -33,12 +33,13 @@ import warnings
 from typing import Callable
 
 import numpy as np
-from scipy.integrate import solve_bvp, solve_ivp
+from scipy.integrate import solve_bvp
 
 from cable_robot.robot import Robot
 from solvers.evaluator import MeshEvaluator
 from solvers.hamiltonian import HamiltonianSystem, build_hamiltonian, build_hold_hamiltonian
 from solvers.result import SolveStatus, TrajectoryResult
+from solvers.simulate import simulate
 
 _BVP_STATUS = {0: SolveStatus.SUCCESS, 1: SolveStatus.MAX_NODES, 2: SolveStatus.SINGULAR_JACOBIAN,
                3: SolveStatus.TOLERANCE_NOT_MET}
@@ -86,6 +87,25 @@ class TPBVPOptions:
     def __post_init__(self) -> None:
         if not self.smoothing or self.smoothing[-1] != 0.0:
             raise ValueError(f"smoothing schedule must end with 0 (the exact clip), got {self.smoothing}")
+
+
+def endpoint_conditions(x0: np.ndarray, xf: np.ndarray):
+    """Boundary conditions x(0) = x0, x(tf) = xf on y = [x; psi] and their constant Jacobians.
+
+    Returns:
+        ``(bc, bc_jac)`` in the form ``scipy.integrate.solve_bvp`` takes.
+    """
+    nx = x0.size
+    ny = 2 * nx
+    Ia = np.zeros((ny, ny))
+    Ia[:nx, :nx] = np.eye(nx)
+    Ib = np.zeros((ny, ny))
+    Ib[nx:, :nx] = np.eye(nx)
+
+    def bc(ya, yb):
+        return np.r_[ya[:nx] - x0, yb[:nx] - xf]
+
+    return bc, lambda ya, yb: (Ia, Ib)
 
 
 def quintic_guess(x0: np.ndarray, xf: np.ndarray, m: int, t: np.ndarray) -> np.ndarray:
@@ -167,21 +187,12 @@ class TPBVPSolver:
 
     def _bvp(self, t, y, x0, xf, p, ev: MeshEvaluator | None = None):
         ev = self.evaluator if ev is None else ev
-        nx = x0.size
-        ny = 2 * nx
         ev.p = p
-        Ia = np.zeros((ny, ny))
-        Ia[:nx, :nx] = np.eye(nx)
-        Ib = np.zeros((ny, ny))
-        Ib[nx:, :nx] = np.eye(nx)
-
-        def bc(ya, yb):
-            return np.r_[ya[:nx] - x0, yb[:nx] - xf]
-
+        bc, bc_jac = endpoint_conditions(x0, xf)
         # a diverging Newton iteration overflows inside solve_bvp; its status reports it
         with np.errstate(all="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            return solve_bvp(ev.fun, bc, t, y, fun_jac=ev.fun_jac, bc_jac=lambda ya, yb: (Ia, Ib),
+            return solve_bvp(ev.fun, bc, t, y, fun_jac=ev.fun_jac, bc_jac=bc_jac,
                              tol=self.options.tol, bc_tol=self.options.bc_tol,
                              max_nodes=self.options.max_nodes)
 
@@ -343,20 +354,13 @@ class TPBVPSolver:
         (Integrating the Hamiltonian system itself forward is unstable for the `hold`
         system, whose torque-rate costates grow like exp(t sqrt(R/R_u)).)
         """
-        nx = self.nx
         control = ev.system.control
-        args = [params[k] for k in ("m_p", "K", "beta0", "q0")]
-        ode = self.model.ode
-
-        def rhs(t, x):
-            tau = np.asarray(control(sol.sol(t), p)[0]).ravel()
-            return np.asarray(ode(x, tau, *args)).ravel()
-
         tf = float(sol.x[-1])
-        rep = solve_ivp(rhs, (0.0, tf), x0[:nx], method="DOP853", rtol=1e-10, atol=1e-10)
+        rep = simulate(self.model, x0[:self.nx], lambda t, x: np.asarray(control(sol.sol(t), p)[0]).ravel(),
+                       params, (0.0, tf), method="DOP853", rtol=1e-10, atol=1e-10)
         if not rep.success:
             return float("inf")
-        e = rep.y[:, -1] - xf[:nx]
+        e = rep.x[:, -1] - xf[:self.nx]
         return float(0.5 * e @ e)
 
     # ------------------------------------------------------------------ hold

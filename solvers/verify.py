@@ -20,10 +20,10 @@ import dataclasses
 
 import numpy as np
 import pinocchio as pin
-from scipy.integrate import solve_ivp
 
 from cable_robot.reference import NumericReference
 from solvers.result import TrajectoryResult
+from solvers.simulate import simulate
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,18 +81,17 @@ def inverse_dynamics_torques(robot, result: TrajectoryResult) -> np.ndarray:
 
 
 def replay(robot, result: TrajectoryResult, *, rtol: float = 1e-9, atol: float = 1e-10):
-    """Integrate the result's torques open loop; returns the solve_ivp solution."""
+    """Integrate the result's torques (linear between nodes) open loop; a SimulationResult."""
     model = robot.drive_model(result.model)
     K = robot.drives.array("stiffness") if result.stiffness is None else result.stiffness
     x0, _, p = robot.boundary_states(result.model, result.payload, K)
-    args = [p[k] for k in ("m_p", "K", "beta0", "q0")]
     t = result.t
 
-    def rhs(s, x):
-        tau = np.array([np.interp(s, t, row) for row in result.tau])
-        return np.asarray(model.ode(x, tau, *args)).ravel()
+    def torque(s, x):
+        return np.array([np.interp(s, t, row) for row in result.tau])
 
-    return solve_ivp(rhs, (t[0], t[-1]), x0, method="DOP853", rtol=rtol, atol=atol, max_step=np.min(np.diff(t)) * 4)
+    return simulate(model, x0, torque, p, (t[0], t[-1]), method="DOP853", rtol=rtol, atol=atol,
+                    max_step=np.min(np.diff(t)) * 4)
 
 
 def verify(robot, result: TrajectoryResult) -> Verification:
@@ -101,7 +100,7 @@ def verify(robot, result: TrajectoryResult) -> Verification:
     d = (result.tau - tau_id)[:, 1:-1]  # one-sided differences at the ends are less accurate
     rep = replay(robot, result)
     m = robot.kinematics.nx
-    err = float(np.linalg.norm(rep.y[:m, -1] - np.asarray(robot.task.xf))) if rep.success else float("inf")
+    err = float(np.linalg.norm(rep.x[:m, -1] - np.asarray(robot.task.xf))) if rep.success else float("inf")
     return Verification(t=result.t, tau_oc=result.tau, tau_id=tau_id, max_diff=float(np.max(np.abs(d))),
                         rms_diff=float(np.sqrt(np.mean(d**2))), terminal_pose_error=err,
                         replay_success=bool(rep.success))
