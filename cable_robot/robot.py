@@ -131,6 +131,35 @@ class Robot:
         """Motor torques that hold the platform at rest, tau = r T_s [N m]."""
         return self.drives.array("pulley_radius") * self.static_tensions(X, payload)
 
+    def static_capacity(self, poses=None) -> float:
+        """The largest payload the motors can hold at rest at every pose [kg].
+
+        G is affine in m_p, so T_s(X; m_p) = T_0 + m_p T_1 (MODEL.md section 5) and the
+        capacity is the largest m_p with 0 <= r T_s <= tau_s (the stall torque, the motor
+        line at zero speed, section 3) at each pose. This bounds every `hold` DLCC.
+
+        Args:
+            poses: Poses to hold; default the task's X0 and Xf.
+
+        Returns:
+            The capacity [kg]; ``inf`` if no bound binds, 0 if even the empty platform
+            cannot be held.
+        """
+        poses = (self.task.x0, self.task.xf) if poses is None else poses
+        r = self.drives.array("pulley_radius")
+        tau_s = self.drives.array("stall_torque")
+        cap = np.inf
+        for X in poses:
+            t0 = r * self.static_tensions(X, 0.0, check_sign=False)
+            t1 = r * self.static_tensions(X, 1.0, check_sign=False) - t0
+            if np.any(t0 > tau_s) or np.any(t0 < 0):
+                return 0.0
+            with np.errstate(divide="ignore"):
+                up = np.where(t1 > 0, (tau_s - t0) / t1, np.inf)  # torque reaches stall
+                down = np.where(t1 < 0, -t0 / t1, np.inf)  # a cable goes slack
+            cap = min(cap, float(np.min(up)), float(np.min(down)))
+        return cap
+
     def flexible_parameters(self, payload: float, stiffness, X0=None) -> dict[str, np.ndarray]:
         """Runtime parameters of the flexible model for a task starting at X0.
 

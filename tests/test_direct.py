@@ -39,14 +39,8 @@ def test_hold_capacity_below_rest_and_static(robot, indirect_13):
     hold = solve_direct(robot, "rigid", problem="max_payload", payload=15.0, N=30, boundary="hold",
                         guess=indirect_13)
     assert rest.success and hold.success, (rest.message, hold.message)
-    r = robot.drives.array("pulley_radius")
-    tau_s = robot.drives.array("stall_torque")
-    static = []
-    for X in (robot.task.x0, robot.task.xf):  # static torques are affine in the payload
-        t0, t1 = r * robot.static_tensions(X, 0.0), r * robot.static_tensions(X, 1.0)
-        static.append(np.min((tau_s - t0) / (t1 - t0)))
     assert hold.payload <= rest.payload
-    assert hold.payload <= min(static) + 1e-6
+    assert hold.payload <= robot.static_capacity() + 1e-6
     np.testing.assert_allclose(hold.tau[:, 0], robot.holding_torques(robot.task.x0, hold.payload), atol=1e-6)
 
 

@@ -29,15 +29,7 @@ def test_bisect_brackets_the_limit(rigid_bisect):
 
 def test_rest_capacity_exceeds_static_capacity(robot, rigid_bisect):
     """MODEL.md 5: a `rest` optimum may start the load falling, so it can exceed statics."""
-    r = robot.drives.array("pulley_radius")
-    tau_s = robot.drives.array("stall_torque")
-    m_static = []
-    for X in (robot.task.x0, robot.task.xf):
-        # static torques are linear in the total mass for a payload at the platform origin
-        t1 = r * robot.static_tensions(X, 1.0)
-        t0 = r * robot.static_tensions(X, 0.0)
-        m_static.append(np.min((tau_s - t0) / (t1 - t0)))
-    assert rigid_bisect.dlcc > min(m_static)
+    assert rigid_bisect.dlcc > robot.static_capacity()
 
 
 def test_increment_matches_bisect_to_its_step(robot, rigid_bisect):

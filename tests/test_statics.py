@@ -157,3 +157,17 @@ def test_error_hierarchy():
         assert issubclass(exc, PoseError)
     for exc in (PoseError, ParameterError, cable_robot.RobotDescriptionError):
         assert issubclass(exc, ValueError) and issubclass(exc, cable_robot.CableRobotError)
+
+
+@pytest.mark.parametrize("which", ["robot", "wide_robot"])
+def test_static_capacity_is_where_a_holding_torque_reaches_stall(which, request):
+    r = request.getfixturevalue(which)
+    cap = r.static_capacity()
+    tau_s = r.drives.array("stall_torque")
+    assert 0 < cap < np.inf
+    ratio = max(np.max(r.holding_torques(X, cap) / tau_s) for X in (r.task.x0, r.task.xf))
+    assert ratio == pytest.approx(1.0, abs=1e-9)
+    for X in (r.task.x0, r.task.xf):  # just below, every motor holds
+        assert np.all(r.holding_torques(X, 0.999 * cap) < tau_s)
+    # one pose alone holds at least as much as both together
+    assert r.static_capacity([r.task.x0]) >= cap and r.static_capacity([r.task.xf]) >= cap
