@@ -8,7 +8,11 @@ one:
 - ``increment`` (the paper): from m0, raise the payload by a step until a payload fails;
   the DLCC is the last feasible payload (resolution: the step).
 - ``bisect``: the same stepping brackets the limit, then bisection narrows the bracket
-  to ``tol`` [kg].
+  to ``tol`` [kg]. Given a ``hint`` (the direct method's DLCC), it jumps straight to
+  a bracket around it.
+
+For ``hold`` a payload above the static capacity (:meth:`cable_robot.robot.Robot.static_capacity`)
+is infeasible without a solve: the motors must hold the load at both ends.
 
 Near the limit a failing TPBVP can grow to thousands of nodes; each try is capped by
 ``TPBVPOptions.max_nodes`` (and ``time_limit``), and a capped try counts as infeasible.
@@ -96,11 +100,23 @@ class PayloadSearch:
         require_tension: Also require T >= -``tension_tol`` at every node.
         tension_tol: Tolerance of the tension check [N].
         progress: Message sink.
+        adaptive_limit: Cap each solve at this multiple of the slowest feasible solve so far
+            (None: only the solver's own ``time_limit``). Near the limit an infeasible
+            payload runs until a cap stops it, so this cap sets the cost of every
+            infeasible try. A capped try is infeasible, so a cap that is too tight makes
+            the result conservative (lower), never too high.
+        min_time_limit: Floor of the adaptive cap [s].
     """
 
     def __init__(self, solver: TPBVPSolver, stiffness=None, boundary: str = "rest", *,
                  require_tension: bool = False, tension_tol: float = 1e-6,
-                 progress: Callable[[str], None] | None = None) -> None:
+                 progress: Callable[[str], None] | None = None, adaptive_limit: float | None = None,
+                 min_time_limit: float = 10.0) -> None:
+        if adaptive_limit is not None and not adaptive_limit >= 1:
+            raise ValueError(f"adaptive_limit must be >= 1 (a multiple of the slowest feasible solve) or None, "
+                             f"got {adaptive_limit}")
+        self.adaptive_limit = adaptive_limit
+        self.min_time_limit = float(min_time_limit)
         self.solver = solver
         self.stiffness = stiffness
         self.boundary = boundary
@@ -108,22 +124,63 @@ class PayloadSearch:
         self.tension_tol = tension_tol
         self.progress = progress or (lambda msg: None)
         self.tries: list[PayloadTry] = []
+        K = "" if stiffness is None or solver.kind == "rigid" else f" K={float(np.atleast_1d(stiffness)[0]):g}"
+        self._label = f"{solver.kind}{K} {boundary}"
+        self.static_capacity = solver.robot.static_capacity() if boundary == "hold" else float("inf")
 
-    def _try(self, payload: float, guess: TrajectoryResult | None) -> TrajectoryResult:
+    def _try(self, payload: float, guess: TrajectoryResult | None,
+             continued: bool = False) -> TrajectoryResult | None:
+        """Solve one payload and judge it; None for a `hold` payload above the static capacity."""
         t0 = time.perf_counter()
-        res = self.solver.solve(payload, self.stiffness, self.boundary, guess)
+        cap = self.static_capacity
+        if self.boundary == "hold" and payload > cap:
+            # hold fixes tau = r T_s at both ends, which must lie under the motor line at
+            # zero speed, tau_s: no trajectory exists, so no TPBVP is needed
+            msg = (f"{payload:.4g} kg exceeds the static capacity {cap:.4g} kg: the motors cannot hold "
+                   "the load at the ends (MODEL.md section 5)")
+            self.tries.append(PayloadTry(payload=float(payload), feasible=False, status="STATIC_CAPACITY",
+                                         message=msg, wall_time_s=time.perf_counter() - t0, nodes=0))
+            self.progress(f"[dlcc {self._label}] try {len(self.tries)}: m_p = {payload:.4g} kg infeasible "
+                          "(above the static capacity, not solved)")
+            return None
+        limit = self._time_limit()
+        if continued:
+            # a long jump: continue in payload if the direct warm start fails; the whole try
+            # stays within about 1.5 caps (each solve half a cap, no new step after 1.5)
+            with self.solver.time_limited(None if limit is None else limit / 2):
+                res = self.solver.solve_continued(payload, self.stiffness, self.boundary, guess, max_solves=6,
+                                                  time_budget=None if limit is None else limit)
+        else:
+            with self.solver.time_limited(limit):
+                res = self.solver.solve(payload, self.stiffness, self.boundary, guess)
+        return self._judge(res, time.perf_counter() - t0)
+
+    def _time_limit(self) -> float | None:
+        """The cap of the next solve [s]: ``adaptive_limit`` times the slowest feasible try so far,
+        at least ``min_time_limit``, at most the solver options' ``time_limit``."""
+        cap = self.solver.options.time_limit
+        done = [t.wall_time_s for t in self.tries if t.feasible and t.wall_time_s > 0]
+        if self.adaptive_limit is None or not done:
+            return cap
+        lim = max(self.min_time_limit, self.adaptive_limit * max(done))
+        return lim if cap is None else min(cap, lim)
+
+    def _judge(self, res: TrajectoryResult, wall: float) -> TrajectoryResult:
+        """Apply the feasibility rule to one solve and record it."""
         feasible, status, message = res.success, res.status.name, res.message
         if feasible and self.require_tension and res.min_tension < -self.tension_tol:
             feasible, status = False, "NEGATIVE_TENSION"
             message = f"a cable goes slack: min tension {res.min_tension:.3g} N"
-        self.tries.append(PayloadTry(payload=float(payload), feasible=feasible, status=status, message=message,
-                                     wall_time_s=time.perf_counter() - t0, nodes=int(res.t.size)))
-        self.progress(f"[dlcc {self.solver.kind} {self.boundary}] m_p = {payload:.4g} kg: "
-                      f"{'feasible' if feasible else 'infeasible (' + status + ')'}")
+        self.tries.append(PayloadTry(payload=float(res.payload), feasible=feasible, status=status, message=message,
+                                     wall_time_s=wall, nodes=int(res.t.size)))
+        self.progress(f"[dlcc {self._label}] try {len(self.tries)}: m_p = {res.payload:.4g} kg "
+                      f"{'feasible' if feasible else 'infeasible (' + status + ')'} "
+                      f"({res.t.size} nodes, {wall:.1f} s)")
         return dataclasses.replace(res, success=feasible, message=message)
 
     def run(self, m0: float, step: float = 1.0, *, method: str = "bisect", tol: float = 0.01,
-            max_payload: float = 200.0) -> DLCCResult:
+            max_payload: float = 200.0, start: TrajectoryResult | None = None,
+            hint: float | None = None, hint_margin: float | None = None) -> DLCCResult:
         """Run the search.
 
         Args:
@@ -132,25 +189,53 @@ class PayloadSearch:
             method: ``"increment"`` (the paper) or ``"bisect"``.
             tol: Bracket width at which bisection stops [kg].
             max_payload: Give up above this payload [kg].
+            start: A converged result at ``m0`` of this model and boundary; it is
+                re-checked against the feasibility rule, not re-solved.
+            hint: An estimate of the DLCC [kg] (e.g. the direct method's), ``bisect`` only.
+                The search jumps from m0 to ``hint - hint_margin`` (with payload
+                continuation if the warm start fails) and then steps by
+                ``2 hint_margin``, so a good hint brackets the limit in two tries.
+                A wrong hint costs tries, never correctness: every bracket end is a
+                solved TPBVP (or, for `hold`, a payload above the static capacity,
+                which no trajectory can carry).
+            hint_margin: Half-width of the hinted bracket [kg]; default ``max(2 tol, 0.005 hint)``.
 
         Raises:
-            ValueError: Bad ``method``, ``step`` or ``tol``.
+            ValueError: Bad ``method``, ``step``, ``tol`` or ``hint``.
         """
         if method not in ("increment", "bisect"):
             raise ValueError(f"method must be 'increment' or 'bisect', got {method!r}")
         if not (step > 0 and tol > 0):
             raise ValueError(f"step and tol must be > 0 kg, got step={step}, tol={tol}")
+        if hint is not None and (method != "bisect" or not np.isfinite(hint) or hint <= 0):
+            raise ValueError(f"hint must be a positive payload [kg] and needs method='bisect', got {hint!r}")
         t_start = time.perf_counter()
         self.tries = []
-        best = self._try(m0, None)
-        if not best.success:
+        if start is not None:
+            if start.payload != m0 or start.model != self.solver.kind or start.boundary != self.boundary:
+                raise ValueError(f"start is a {start.model} {start.boundary} result at {start.payload} kg; "
+                                 f"the search needs {self.solver.kind} {self.boundary} at m0 = {m0} kg")
+            best = self._judge(start, float(start.stats.get("wall_time_s", 0.0)))
+        else:
+            best = self._try(m0, None)
+        if best is None or not best.success:
             return self._done(method, float("nan"), m0, None, t_start,
                               f"the starting payload {m0:g} kg is already infeasible ({best.message}); "
                               "start lower")
         lo, hi = m0, float("nan")
-        while lo + step <= max_payload:
+        if hint is not None:
+            margin = max(2 * tol, 0.005 * hint) if hint_margin is None else float(hint_margin)
+            a = hint - margin
+            if a > lo + tol:
+                res = self._try(a, best, continued=True)
+                if res is not None and res.success:
+                    lo, best = a, res
+                else:
+                    hi = a
+            step = 2 * margin
+        while np.isnan(hi) and lo + step <= max_payload:
             res = self._try(lo + step, best)
-            if not res.success:
+            if res is None or not res.success:
                 hi = lo + step
                 break
             lo, best = lo + step, res
@@ -160,7 +245,7 @@ class PayloadSearch:
             while hi - lo > tol:
                 mid = 0.5 * (lo + hi)
                 res = self._try(mid, best)
-                if res.success:
+                if res is not None and res.success:
                     lo, best = mid, res
                 else:
                     hi = mid
@@ -180,7 +265,9 @@ class PayloadSearch:
 def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: str = "bisect",
          m0: float | None = None, step: float = 1.0, tol: float = 0.01,
          options: TPBVPOptions | None = None, require_tension: bool = False,
-         progress: Callable[[str], None] | None = None) -> DLCCResult:
+         progress: Callable[[str], None] | None = None, start: TrajectoryResult | None = None,
+         hint: float | None = None, solver: TPBVPSolver | None = None,
+         adaptive_limit: float | None = None, min_time_limit: float = 10.0) -> DLCCResult:
     """The DLCC of one model on one robot (MODEL.md section 6).
 
     Args:
@@ -195,7 +282,18 @@ def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: st
         options: TPBVP options (cap ``max_nodes`` / ``time_limit`` per try here).
         require_tension: Also require T >= 0 along the path.
         progress: Message sink.
+        start: A converged result at m0 to start from (see :meth:`PayloadSearch.run`).
+        hint: A DLCC estimate to bracket around (see :meth:`PayloadSearch.run`).
+        solver: A TPBVP solver of ``kind`` on ``robot`` to reuse (its compiled
+            Functions); ``options`` is ignored then.
+        adaptive_limit, min_time_limit: Per-try time cap relative to the slowest feasible
+            try (see :class:`PayloadSearch`).
     """
-    solver = TPBVPSolver(robot, kind, options, progress=None)
-    search = PayloadSearch(solver, stiffness, boundary, require_tension=require_tension, progress=progress)
-    return search.run(robot.task.payload if m0 is None else m0, step, method=method, tol=tol)
+    if solver is None:
+        solver = TPBVPSolver(robot, kind, options, progress=None)
+    elif solver.kind != kind or solver.robot is not robot:
+        raise ValueError(f"the solver is for {solver.kind} on {solver.robot.name}; need {kind} on {robot.name}")
+    search = PayloadSearch(solver, stiffness, boundary, require_tension=require_tension, progress=progress,
+                           adaptive_limit=adaptive_limit, min_time_limit=min_time_limit)
+    return search.run(robot.task.payload if m0 is None else m0, step, method=method, tol=tol, start=start,
+                      hint=hint)

@@ -13,11 +13,11 @@ from __future__ import annotations
 import dataclasses
 import enum
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from cable_robot.atomic import atomic_path, json_default
 
 
 class SolveStatus(enum.Enum):
@@ -30,6 +30,7 @@ class SolveStatus(enum.Enum):
     ACCURACY_NOT_MET = 4
     BOUNDS_VIOLATED = 5
     TIME_LIMIT = 6
+    OUT_OF_MEMORY = 7
 
 
 ARRAYS = ("t", "x", "psi", "tau", "upper", "lower", "tension", "cable_lengths", "motor_speed")
@@ -112,37 +113,17 @@ class TrajectoryResult:
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
         arrays = {k: getattr(self, k) for k in ARRAYS}
-        meta = json.dumps(self.summary(), indent=2, default=_json_default).encode()  # fail before writing
+        meta = json.dumps(self.summary(), indent=2, default=json_default).encode()  # fail before writing
         _atomic_write_pair(directory, stem, lambda f: np.savez(f, **arrays), meta)
         return directory / f"{stem}.json"
 
 
-def _json_default(obj):
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
-
-
 def _atomic_write_pair(directory: Path, stem: str, write_npz, meta: bytes) -> None:
-    """Write both files to temporaries, then rename them; on error remove the temporaries."""
-    temps = []
-    try:
-        fd, tmp_npz = tempfile.mkstemp(prefix=f".{stem}.npz.", dir=directory)
-        temps.append(tmp_npz)
-        with os.fdopen(fd, "wb") as f:
+    """Write both files to temporaries, then rename them, the JSON last (it commits the pair)."""
+    with atomic_path(directory / f"{stem}.json") as tmp_json, atomic_path(directory / f"{stem}.npz") as tmp_npz:
+        with open(tmp_npz, "wb") as f:
             write_npz(f)
-        fd, tmp_json = tempfile.mkstemp(prefix=f".{stem}.json.", dir=directory)
-        temps.append(tmp_json)
-        with os.fdopen(fd, "wb") as f:
-            f.write(meta)
-        os.replace(tmp_npz, directory / f"{stem}.npz")
-        os.replace(tmp_json, directory / f"{stem}.json")  # the JSON commits the pair
-    finally:
-        for tmp in temps:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        tmp_json.write_bytes(meta)
 
 
 def load_result(path: str | Path) -> TrajectoryResult:

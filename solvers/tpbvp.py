@@ -27,6 +27,7 @@ residual.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import time
 import warnings
@@ -42,7 +43,24 @@ from solvers.result import SolveStatus, TrajectoryResult
 from solvers.simulate import simulate
 
 _BVP_STATUS = {0: SolveStatus.SUCCESS, 1: SolveStatus.MAX_NODES, 2: SolveStatus.SINGULAR_JACOBIAN,
-               3: SolveStatus.TOLERANCE_NOT_MET}
+               3: SolveStatus.TOLERANCE_NOT_MET, 6: SolveStatus.TIME_LIMIT, 7: SolveStatus.OUT_OF_MEMORY}
+
+
+class _DeadlineExceeded(Exception):
+    """Raised from inside solve_bvp's callbacks when a solve runs past its time limit."""
+
+
+@dataclasses.dataclass
+class _Abandoned:
+    """Stands in for solve_bvp's result when a run is abandoned (time limit or out of memory)."""
+
+    x: np.ndarray
+    y: np.ndarray
+    status: int
+    niter: int
+    rms_residuals: np.ndarray
+    message: str
+    sol: None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,7 +83,9 @@ class TPBVPOptions:
         bounds: Enforce the motor speed-torque line.
         include_jdot: Keep the Jd Xd term of the flexible model.
         bound_tol: Allowed bound violation [N m] when checking a result.
-        time_limit: Wall-time cap per solve [s] (None = none); checked between stages.
+        time_limit: Wall-time cap per solve [s] (None = none), checked at every model
+            evaluation; a solve past it stops with ``TIME_LIMIT`` (a payload search counts
+            it as infeasible).
     """
 
     tol: float = 1e-4
@@ -142,6 +162,17 @@ class TPBVPSolver:
         self._rigid: TPBVPSolver | None = None
         self._hold: tuple[HamiltonianSystem, MeshEvaluator] | None = None
 
+    @contextlib.contextmanager
+    def time_limited(self, time_limit: float | None):
+        """Within the block, cap every solve at ``time_limit`` [s] (None: the options' cap)."""
+        saved = self.options
+        if time_limit is not None:
+            self.options = dataclasses.replace(saved, time_limit=float(time_limit))
+        try:
+            yield self
+        finally:
+            self.options = saved
+
     def _machinery(self, boundary: str) -> tuple[HamiltonianSystem, MeshEvaluator]:
         """The Hamiltonian system and evaluator of a boundary type (``hold`` built lazily)."""
         if boundary == "rest":
@@ -185,16 +216,55 @@ class TPBVPSolver:
         tc = np.linspace(t[0], t[-1], N)
         return tc, np.vstack([np.interp(tc, t, row) for row in y])
 
-    def _bvp(self, t, y, x0, xf, p, ev: MeshEvaluator | None = None):
+    def _thin(self, t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Drop every other node of a warm start that uses more than half of ``max_nodes``.
+
+        solve_bvp only adds nodes, so a guess at the cap leaves no room to refine: a
+        neighbouring payload then fails with MAX_NODES although it is feasible. Thinning
+        keeps the guess's node distribution (dense where it was dense).
+        """
+        while t.size > self.options.max_nodes // 2:
+            keep = np.r_[np.arange(0, t.size - 1, 2), t.size - 1]
+            t, y = t[keep], y[:, keep]
+        return t, y
+
+    def _bvp(self, t, y, x0, xf, p, ev: MeshEvaluator | None = None, deadline: float | None = None):
+        """One solve_bvp run; past ``deadline`` (a perf_counter time) it is abandoned.
+
+        solve_bvp cannot be interrupted, so the deadline is checked at every model
+        evaluation and a run past it returns a failed solution (status 6, TIME_LIMIT) on
+        the starting mesh. A MemoryError of its sparse LU (seen beyond about 15,000
+        nodes of the flexible model) returns a failed solution with status 7 the same way.
+        """
         ev = self.evaluator if ev is None else ev
         ev.p = p
         bc, bc_jac = endpoint_conditions(x0, xf)
+        if deadline is None:
+            fun, fun_jac = ev.fun, ev.fun_jac
+        else:
+            def fun(x, y, _f=ev.fun):
+                if time.perf_counter() > deadline:
+                    raise _DeadlineExceeded
+                return _f(x, y)
+
+            def fun_jac(x, y, _j=ev.fun_jac):
+                if time.perf_counter() > deadline:
+                    raise _DeadlineExceeded
+                return _j(x, y)
         # a diverging Newton iteration overflows inside solve_bvp; its status reports it
         with np.errstate(all="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            return solve_bvp(ev.fun, bc, t, y, fun_jac=ev.fun_jac, bc_jac=bc_jac,
-                             tol=self.options.tol, bc_tol=self.options.bc_tol,
-                             max_nodes=self.options.max_nodes)
+            try:
+                return solve_bvp(fun, bc, t, y, fun_jac=fun_jac, bc_jac=bc_jac,
+                                 tol=self.options.tol, bc_tol=self.options.bc_tol,
+                                 max_nodes=self.options.max_nodes)
+            except _DeadlineExceeded:
+                return _Abandoned(x=t, y=y, status=6, niter=0, rms_residuals=np.array([]),
+                                 message=f"time limit {self.options.time_limit} s reached inside solve_bvp")
+            except MemoryError:  # SuperLU's factorisation of the collocation Jacobian on a huge mesh
+                return _Abandoned(x=t, y=y, status=7, niter=0, rms_residuals=np.array([]),
+                                 message=(f"solve_bvp's sparse LU ran out of memory while refining the mesh "
+                                          f"(max_nodes = {self.options.max_nodes}); lower max_nodes"))
 
     def _near_bounds(self, y, p_on) -> bool:
         self.evaluator.p = p_on
@@ -215,17 +285,17 @@ class TPBVPSolver:
         sol, k = None, 0
         while k < len(schedule):
             bounds_on, eps = schedule[k]
-            if (sol is not None and o.time_limit is not None
-                    and time.perf_counter() - t_start > o.time_limit):
-                break  # the first stage always runs, so there is a solution to report
-            sol = self._bvp(t, y, x0, xf, self._params(params, bounds_on, eps), ev)
+            deadline = None if o.time_limit is None else t_start + o.time_limit
+            if sol is not None and deadline is not None and time.perf_counter() > deadline:
+                break
+            sol = self._bvp(t, y, x0, xf, self._params(params, bounds_on, eps), ev, deadline)
             stats["newton_iterations"] += int(sol.niter)
             stats["stages"].append({"bounds_on": bounds_on, "smoothing": eps, "status": int(sol.status),
                                     "nodes": int(sol.x.size), "iterations": int(sol.niter)})
             self.progress(f"[{label} m_p={payload:g} kg] stage bounds={'on' if bounds_on else 'off'} "
                           f"eps={eps:g}: {sol.message} ({sol.x.size} nodes, {sol.niter} iterations)")
             if sol.status != 0:
-                if not tried_full and o.bounds:
+                if not tried_full and o.bounds and sol.status not in (6, 7):
                     tried_full = True
                     schedule, k = [(1.0, e) for e in o.smoothing], 0
                     stats["continuation_steps"] += 1
@@ -286,7 +356,7 @@ class TPBVPSolver:
                 t, y = self._flexible_from_rigid(guess, params)
                 t, y = self._coarse(t, y)
             else:  # same model: keep the converged mesh (re-meshing coarse costs a cold solve)
-                t, y = guess.t, np.vstack([guess.x, guess.psi])
+                t, y = self._thin(guess.t, np.vstack([guess.x, guess.psi]))
             schedule = [(1.0, 0.0)] if o.bounds else [(0.0, 0.0)]
 
         sol, completed = self._homotopy(t, y, x0, xf, params, schedule, ev=self.evaluator, stats=stats,
@@ -374,11 +444,10 @@ class TPBVPSolver:
         x0a = np.r_[x0, self.robot.holding_torques(X0, payload)]
         xfa = np.r_[xf, self.robot.holding_torques(Xf, payload)]
         system, ev = self._machinery("hold")
-        ns = system.n_state
         stats = {"newton_iterations": 0, "continuation_steps": 0, "backend": ev.backend, "stages": []}
         label = f"{self.kind} hold" + (f" K={float(np.atleast_1d(K)[0]):g}" if self.kind == "flexible" else "")
         if guess is not None and guess.boundary == "hold" and guess.model == self.kind:
-            t, y = guess.t, np.vstack([guess.x, guess.psi])
+            t, y = self._thin(guess.t, np.vstack([guess.x, guess.psi]))
         else:
             rest = guess if (guess is not None and guess.model == self.kind and guess.boundary == "rest") \
                 else self.solve(payload, K, "rest", guess=guess)
@@ -400,7 +469,7 @@ class TPBVPSolver:
     # ------------------------------------------------------------------ continuation
     def solve_continued(self, payload: float, stiffness=None, boundary: str = "rest",
                         guess: TrajectoryResult | None = None, *, max_solves: int = 12,
-                        min_step: float = 1.0 / 64) -> TrajectoryResult:
+                        min_step: float = 1.0 / 64, time_budget: float | None = None) -> TrajectoryResult:
         """Solve, and if the direct jump from ``guess`` fails, continue in payload and stiffness.
 
         The parameters move along the straight line from the guess's (m_p, K) to the
@@ -415,7 +484,10 @@ class TPBVPSolver:
             guess: A converged result of the same model (rigid seeds flexible too).
             max_solves: Cap on TPBVP solves.
             min_step: Smallest step, as a fraction of the distance to the target.
+            time_budget: Wall time for the whole continuation [s]; no new step starts
+                after it (each solve is capped by ``options.time_limit`` as usual).
         """
+        t_start = time.perf_counter()
         first = self.solve(payload, stiffness, boundary, guess)
         if first.success or guess is None or not guess.success:
             return first
@@ -424,7 +496,8 @@ class TPBVPSolver:
         K0 = guess.stiffness if (guess.stiffness is not None and guess.model == self.kind) else K1
         cur, a, step, solves, last = guess, 0.0, 0.5, 1, first
         path = []
-        while a < 1.0 and solves < max_solves and step >= min_step:
+        while (a < 1.0 and solves < max_solves and step >= min_step
+               and (time_budget is None or time.perf_counter() - t_start < time_budget)):
             b = min(1.0, a + step)
             m, K = m0 + b * (payload - m0), K0 + b * (K1 - K0)
             res = self.solve(m, K, boundary, cur)

@@ -24,10 +24,11 @@ def test_minimum_effort_reproduces_indirect(robot, indirect_13):
 
 
 def test_rigid_dlcc_indirect_and_direct_agree(robot, indirect_13):
-    ind = dlcc(robot, "rigid", method="bisect", m0=22.0, step=1.0, tol=0.25)
-    assert ind.success, ind.message
     d = solve_direct(robot, "rigid", problem="max_payload", payload=20.0, N=40, guess=indirect_13)
     assert d.success, d.message
+    # the direct value only places the first bracket; both ends are solved TPBVPs
+    ind = dlcc(robot, "rigid", method="bisect", m0=13.0, tol=0.25, start=indirect_13, hint=d.payload)
+    assert ind.success, ind.message
     assert abs(d.payload - ind.dlcc) <= 0.01 * ind.dlcc
     # the optimum saturates a motor somewhere
     upper, _ = robot.drive_model("rigid").bounds.map(d.t.size)(d.x, 1.0)
@@ -47,3 +48,18 @@ def test_hold_capacity_below_rest_and_static(robot, indirect_13):
 def test_ipopt_failure_is_reported_not_raised(robot):
     d = solve_direct(robot, "rigid", payload=13.0, N=10, ipopt_options={"max_iter": 1})
     assert not d.success and "Maximum_Iterations" in d.status
+
+
+def test_flexibility_lowers_the_direct_capacity(robot, indirect_13):
+    """The order found on the default robot (MODEL.md 6): rigid >= K = 20 >= K = 5 (rest).
+
+    The differences are small (tenths of a kilogram at N = 40), far below the paper's
+    22.9 / 19 / 17.7 kg; this tests the order, not the paper's magnitudes.
+    """
+    caps = [solve_direct(robot, "rigid", problem="max_payload", payload=13.0, N=40, guess=indirect_13)]
+    for K in (20.0, 5.0):
+        caps.append(solve_direct(robot, "flexible", problem="max_payload", payload=13.0, stiffness=K, N=40))
+    assert all(c.success for c in caps), [c.message for c in caps]
+    m = [c.payload for c in caps]
+    assert m[0] >= m[1] >= m[2], m
+    assert m[0] - m[2] < 0.05 * m[0]

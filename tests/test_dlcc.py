@@ -1,10 +1,9 @@
 """Payload searches (MODEL.md section 6) on small, coarse cases."""
 
-import numpy as np
 import pytest
 
 from solvers.dlcc import dlcc
-from solvers.tpbvp import TPBVPOptions
+from solvers.tpbvp import TPBVPOptions, TPBVPSolver
 
 FAST = TPBVPOptions(max_nodes=1500, smoothing=(0.0,))
 
@@ -52,3 +51,31 @@ def test_infeasible_start_is_reported(robot):
 def test_bad_arguments(robot):
     with pytest.raises(ValueError, match="method"):
         dlcc(robot, "rigid", method="golden")
+
+
+def test_require_tension_rejects_slack_flexible_paths(robot):
+    """MODEL.md 3: the flexible `rest` optimum at 13 kg drives cables slack, so T >= 0 rejects it."""
+    res = dlcc(robot, "flexible", 5.0, m0=13.0, require_tension=True, options=TPBVPOptions(max_nodes=3000))
+    assert not res.success and len(res.tries) == 1
+    assert res.tries[0].status == "NEGATIVE_TENSION" and "slack" in res.tries[0].message
+    assert "already infeasible" in res.message
+
+
+def test_hint_jumps_to_a_bracket(robot):
+    start = TPBVPSolver(robot, "rigid").solve(13.0)
+    res = dlcc(robot, "rigid", m0=13.0, tol=0.5, start=start, hint=23.0, options=FAST)
+    assert res.success, res.message
+    pay = [t.payload for t in res.tries]
+    assert pay[0] == 13.0 and res.tries[0].feasible  # the start, judged, not re-solved
+    assert pay[1] == pytest.approx(23.0 - 1.0)  # hint - max(2 tol, 0.5% hint)
+    assert res.upper - res.dlcc <= 0.5 and len(res.tries) <= 6
+
+
+def test_bad_hint_and_start(robot):
+    start = TPBVPSolver(robot, "rigid").solve(13.0)
+    with pytest.raises(ValueError, match="hint"):
+        dlcc(robot, "rigid", method="increment", hint=20.0)
+    with pytest.raises(ValueError, match="start"):
+        dlcc(robot, "rigid", m0=14.0, start=start)
+    with pytest.raises(ValueError, match="adaptive_limit"):
+        dlcc(robot, "rigid", adaptive_limit=0.5)

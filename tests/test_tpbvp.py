@@ -142,7 +142,23 @@ def test_continuation_reports_where_it_stalls(robot, solutions):
 
 
 def test_time_limit_stops_the_homotopy(robot):
-    """A tiny time limit stops after the first stage and says so."""
-    res = TPBVPSolver(robot, "rigid", TPBVPOptions(time_limit=1e-9, smoothing=(1.0, 0.0))).solve(21.0)
-    assert len(res.stats["stages"]) == 1
+    """A tiny time limit abandons the first solve_bvp run from inside and says so."""
+    opts = TPBVPOptions(time_limit=1e-9, smoothing=(1.0, 0.0))
+    res = TPBVPSolver(robot, "rigid", opts).solve(21.0)
+    assert len(res.stats["stages"]) == 1 and res.stats["stages"][0]["status"] == 6
     assert not res.success and res.status is SolveStatus.TIME_LIMIT and "time limit" in res.message
+    # the result is on the starting mesh, and nothing is claimed about it
+    assert res.t.size == opts.initial_nodes and res.accuracy == float("inf")
+
+
+def test_out_of_memory_in_solve_bvp_is_a_failed_result(robot, monkeypatch):
+    """SuperLU raises MemoryError on huge meshes; the solve reports it instead of raising."""
+    import solvers.tpbvp as tp
+
+    def exhausted(*args, **kwargs):
+        raise MemoryError("Not enough memory to perform factorization.")
+
+    monkeypatch.setattr(tp, "solve_bvp", exhausted)
+    res = TPBVPSolver(robot, "rigid", TPBVPOptions(smoothing=(0.0,))).solve(13.0)
+    assert not res.success and res.status is SolveStatus.OUT_OF_MEMORY
+    assert "out of memory" in res.message and "max_nodes" in res.message
