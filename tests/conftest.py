@@ -57,3 +57,12 @@ def wide_robot(cable_robot_cache):
 def repo_root() -> Path:
     """The repository root (the directory holding ``cable_robot/`` and ``urdf/``)."""
     return Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="session")
+def small_study(robot):
+    """The paper study cut down to the rigid model and coarse tolerances (about a minute)."""
+    from solvers.study import StudyConfig, run_study
+
+    cfg = StudyConfig(stiffnesses=(), tol=0.25, intervals=24, try_time_limit=30.0)
+    return run_study(robot, cfg)

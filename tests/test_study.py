@@ -1,0 +1,81 @@
+"""The paper study (solvers/study.py) on a cut-down configuration: rigid only, coarse tolerance."""
+
+import json
+
+import numpy as np
+import pytest
+
+from solvers.study import PAPER_DLCC_KG, StudyConfig
+
+
+def test_rows_cover_every_boundary_and_model(small_study):
+    assert [(r.model, r.boundary) for r in small_study.rows] == [("rigid", "rest"), ("rigid", "hold")]
+    assert set(small_study.paths) == {"rigid"} and small_study.paths["rigid"].success
+    assert small_study.paths["rigid"].payload == 13.0
+
+
+def test_hold_capacity_is_below_rest_and_static(small_study, robot):
+    rest, hold = small_study.row("rigid", "rest"), small_study.row("rigid", "hold")
+    cap = robot.static_capacity()
+    assert hold.static_capacity == pytest.approx(cap)
+    for method in ("indirect", "direct"):
+        h = hold.indirect.dlcc if method == "indirect" else hold.direct.payload
+        r = rest.indirect.dlcc if method == "indirect" else rest.direct.payload
+        assert h <= r, method
+        assert h <= cap + 1e-6, method
+    # rest can exceed statics (MODEL.md 5): the load may start falling
+    assert rest.direct.payload > cap
+    checks = small_study.checks
+    assert checks["hold_le_rest_indirect"] and checks["hold_le_rest_direct"] and checks["hold_le_static_capacity"]
+
+
+def test_indirect_and_direct_agree_to_the_bisection_tolerance(small_study):
+    tol = small_study.config.tol
+    for r in small_study.rows:
+        assert r.indirect.success and r.direct.success, (r.indirect.message, r.direct.message)
+        assert r.indirect.upper - r.indirect.dlcc <= tol + 1e-9
+    # rest: the two methods solve the same problem; the direct optimum lies in or near the bracket
+    rest = small_study.row("rigid", "rest")
+    assert abs(rest.relative_difference) <= (tol + 0.01 * rest.direct.payload) / rest.indirect.dlcc
+    # hold: the indirect formulation makes the torque a smooth state with a rate penalty, which
+    # is more restrictive than the direct one (torques free between the held ends): not above it
+    hold = small_study.row("rigid", "hold")
+    assert hold.indirect.dlcc <= hold.direct.payload + tol
+
+
+def test_hold_search_rejects_payloads_above_statics_without_solving(small_study):
+    tries = small_study.row("rigid", "hold").indirect.tries
+    cap = small_study.row("rigid", "hold").static_capacity
+    above = [t for t in tries if t.payload > cap]
+    assert all(t.status == "STATIC_CAPACITY" and t.nodes == 0 and not t.feasible for t in above)
+
+
+def test_verification_agrees_with_inverse_dynamics(small_study):
+    v = small_study.verification
+    assert small_study.verification_path.success
+    assert small_study.verification_path.stiffness == 20.0 and small_study.verification_path.payload == 8.65
+    assert v.max_diff < 1e-2 * np.max(np.abs(v.tau_oc))
+    assert v.terminal_pose_error < 1e-4
+
+
+def test_table_and_summary(small_study):
+    text = small_study.table()
+    assert "rigid   rest" in text and "rigid   hold" in text
+    assert f"{PAPER_DLCC_KG['rigid']:g}" in text and "verification at 8.65 kg" in text
+    s = json.loads(json.dumps(small_study.summary()))  # plain JSON, no numpy types
+    assert {"paths", "dlcc", "verification", "checks", "timings_s"} <= set(s)
+    assert s["dlcc"][0]["paper_kg"] == 22.9 and s["dlcc"][1]["paper_kg"] is None
+    assert all(t["message"] for row in s["dlcc"] for t in row["search"]["tries"] if not t["feasible"])
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"payload": 0.0}, "payload"), ({"stiffnesses": (20.0, -1.0)}, "stiffnesses"),
+    ({"boundaries": ("rest", "free")}, "boundaries"), ({"tol": 0.0}, "tol"), ({"try_time_limit": -1.0}, "try_time"),
+])
+def test_bad_config_raises_value_error(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        StudyConfig(**kwargs)
+
+
+def test_models_put_rigid_first():
+    assert StudyConfig().models == (("rigid", "rigid", None), ("K=20", "flexible", 20.0), ("K=5", "flexible", 5.0))
