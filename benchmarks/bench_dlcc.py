@@ -3,12 +3,15 @@
 Run from the repository root: ``python benchmarks/bench_dlcc.py [--models rigid,20,5]
 [--boundary rest] [--json]``. All three methods run in one process on the default robot;
 the ratios are printed against the paper's increment search. The indirect searches start
-at ``--m0`` with ``--step`` increments; bisection stops at ``--tol``.
+at ``--m0`` with ``--step`` increments; bisection stops at ``--tol``. ``bisect+hint`` is
+what ``cable-robot paper`` does: the direct DLCC brackets the bisection, with per-try
+time caps (its wall time includes the direct solve).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -28,6 +31,8 @@ def main(argv=None) -> int:
     ap.add_argument("--tol", type=float, default=0.05)
     ap.add_argument("--max-nodes", type=int, default=5000)
     ap.add_argument("--intervals", type=int, default=40)
+    ap.add_argument("--time-limit", type=float, default=60.0, help="per-try cap of bisect+hint [s]")
+    ap.add_argument("--adaptive", type=float, default=10.0, help="adaptive per-try cap of bisect+hint")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     robot = load_robot(progress=lambda m: print(m, file=sys.stderr))
@@ -48,19 +53,27 @@ def main(argv=None) -> int:
                          boundary=args.boundary, N=args.intervals)
         row["direct"] = {"dlcc_kg": d.payload, "wall_s": time.perf_counter() - t0, "success": d.success,
                          "status": d.status}
+        # what `cable-robot paper` does: the direct value brackets the bisection (wall includes the NLP)
+        t0 = time.perf_counter()
+        res = dlcc(robot, kind, K, args.boundary, method="bisect", m0=args.m0, tol=args.tol,
+                   options=dataclasses.replace(opts, time_limit=args.time_limit), hint=d.payload,
+                   adaptive_limit=args.adaptive, progress=lambda m: print(m, file=sys.stderr))
+        row["bisect+hint"] = {"dlcc_kg": res.dlcc, "upper_kg": res.upper, "tries": len(res.tries),
+                              "wall_s": time.perf_counter() - t0 + row["direct"]["wall_s"],
+                              "success": res.success}
         rows.append(row)
     if args.json:
         print(json.dumps({"boundary": args.boundary, "rows": rows}))
         return 0
     print(f"DLCC on {robot.name}, boundary {args.boundary}, m0 {args.m0} kg, step {args.step} kg, "
           f"bisection tol {args.tol} kg, max_nodes {args.max_nodes}, direct N = {args.intervals}")
-    print(f"{'model':<8} {'method':<10} {'DLCC [kg]':>10} {'tries':>6} {'wall [s]':>9} {'increment/this':>15}")
+    print(f"{'model':<8} {'method':<12} {'DLCC [kg]':>10} {'tries':>6} {'wall [s]':>9} {'increment/this':>15}")
     for row in rows:
         base = row["increment"]["wall_s"]
-        for method in ("increment", "bisect", "direct"):
+        for method in ("increment", "bisect", "direct", "bisect+hint"):
             r = row[method]
             tries = r.get("tries", "-")
-            print(f"{row['model']:<8} {method:<10} {r['dlcc_kg']:>10.3f} {tries!s:>6} {r['wall_s']:>9.1f} "
+            print(f"{row['model']:<8} {method:<12} {r['dlcc_kg']:>10.3f} {tries!s:>6} {r['wall_s']:>9.1f} "
                   f"{base / r['wall_s']:>15.2f}" + ("" if r["success"] else "  (not converged)"))
     return 0
 

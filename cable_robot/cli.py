@@ -6,7 +6,16 @@ Subcommands:
     solve   Optimal trajectory for one payload by the indirect method (TPBVP,
             MODEL.md sections 4-5, paper Eqs. 10-18).
     dlcc    Dynamic load carrying capacity by repeated TPBVP solves (MODEL.md section 6,
-            paper Fig. 2b): the paper's increments, or increments then bisection.
+            paper Fig. 2b): the paper's increments, or increments then bisection,
+            or the direct max-payload NLP.
+    paper   The paper's study on the bundled robot: the 13 kg paths, the DLCC of the
+            rigid, K = 20 and K = 5 models (rest and hold, indirect vs direct), the
+            verification at 8.65 kg, a table beside the paper's numbers, summary.json
+            and PNG figures like the paper's Figs. 3-9.
+    view    Open a rerun recording; without a screen, list it and say how to open it.
+
+``solve``, ``dlcc`` and ``paper`` write a rerun recording (.rrd) by default
+(``--no-rerun`` turns it off; see :mod:`cable_robot.recording`).
 
 Progress goes to stderr (silenced by ``--quiet``); ``--json`` prints one JSON object on
 stdout. Errors from bad input exit with status 2 and a message saying what to fix.
@@ -16,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Sequence
@@ -38,6 +48,22 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
 
 
+def _add_rerun(p: argparse.ArgumentParser, default_name: str) -> None:
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--rerun", type=Path, default=None, metavar="FILE.rrd",
+                   help=f"rerun recording to write (default: {default_name} in --out, else in the current directory)")
+    g.add_argument("--no-rerun", action="store_true", help="do not write a rerun recording")
+
+
+def _rerun_path(args, default_name: str) -> Path | None:
+    if args.no_rerun:
+        return None
+    if args.rerun is not None:
+        return args.rerun
+    out = getattr(args, "out", None)
+    return (out if out is not None else Path(".")) / default_name
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cable-robot``."""
     parser = argparse.ArgumentParser(prog="cable-robot", description=__doc__.splitlines()[0])
@@ -56,6 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="generated C (default) or the CasADi virtual machine")
     p.add_argument("--costate", choices=("minimized", "paper"), default="minimized",
                    help="differentiate H* (default) or H at fixed tau (the paper)")
+    _add_rerun(p, "solve.rrd")
     p = sub.add_parser("dlcc", help="dynamic load carrying capacity (payload search over TPBVPs)")
     _add_common(p)
     p.add_argument("--model", choices=("rigid", "flexible"), required=True)
@@ -69,7 +96,116 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--require-tension", action="store_true", help="also require T >= 0 along the path")
     p.add_argument("--intervals", type=int, default=40, help="collocation intervals (direct method)")
     p.add_argument("--out", type=Path, default=None, help="directory for dlcc.json and the best path")
+    _add_rerun(p, "dlcc.rrd")
+    p = sub.add_parser("paper", help="the paper's study: 13 kg paths, DLCC table (indirect vs direct), "
+                                     "verification, figures")
+    _add_common(p)
+    p.add_argument("--out", type=Path, default=Path("paper-study"),
+                   help="output directory for summary.json, table.txt, paths/ and figures/ (default: %(default)s)")
+    p.add_argument("--tol", type=float, default=0.25, help="bisection tolerance of the indirect DLCC [kg]")
+    p.add_argument("--intervals", type=int, default=40, help="collocation intervals of the direct method")
+    p.add_argument("--max-nodes", type=int, default=5000, help="node cap per TPBVP try")
+    p.add_argument("--time-limit", type=float, default=60.0, help="wall-time cap per TPBVP try [s]")
+    p.add_argument("--boundary", choices=("rest", "hold", "both"), default="both",
+                   help="capacity definition(s) to compute (default: both)")
+    p.add_argument("--stiffness", type=float, nargs="*", default=[20.0, 5.0],
+                   help="K of the flexible models [N m/rad] (default: 20 5, the paper's); none: rigid only")
+    p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
+                   help="worker processes for the capacity searches (default: %(default)s)")
+    p.add_argument("--no-figures", action="store_true", help="do not write the PNG figures")
+    p.add_argument("--no-verify", action="store_true", help="skip the verification at 8.65 kg (and Fig. 9)")
+    p.add_argument("--tension", action="store_true",
+                   help="also compute the direct DLCC with T >= 0 imposed (rest; about 1.5 min per flexible model)")
+    _add_rerun(p, "paper.rrd")
+    p = sub.add_parser("view", help="open a rerun recording (.rrd) in the viewer, or say how to")
+    p.add_argument("file", type=Path, help="the .rrd file")
+    p.add_argument("--print", dest="print_only", action="store_true",
+                   help="only list the recording's entities; do not start the viewer")
     return parser
+
+
+def _record(say, what: str, fn, path: Path | None):
+    """Write a recording with ``fn(path)``; a failure is reported, never fatal to the result."""
+    if path is None:
+        return None
+    try:
+        written = fn(path)
+    except Exception as exc:  # noqa: BLE001 - the solve's own result is already safe on disk
+        print(f"cable-robot: could not write the rerun recording {path}: {exc}", file=sys.stderr)
+        return None
+    say(f"cable-robot: wrote the rerun recording {written} ({what}); open it with: cable-robot view {written}")
+    return written
+
+
+def _has_display() -> bool:
+    if sys.platform in ("darwin", "win32"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _cmd_view(args) -> int:
+    import shutil
+    import subprocess
+
+    from cable_robot.recording import read_recording
+
+    path = args.file
+    if not path.is_file():
+        print(f"cable-robot view: error: no such file {path}; write one with `cable-robot paper` or "
+              "`cable-robot solve ...` (recordings are on by default)", file=sys.stderr)
+        return 2
+    try:
+        entities = read_recording(path)
+    except Exception as exc:  # noqa: BLE001 - rerun's reader raises several types
+        print(f"cable-robot view: error: {path} is not a readable rerun recording ({exc})", file=sys.stderr)
+        return 2
+    roots = sorted({e.split("/torque/")[0] for e in entities if "/torque/" in e})
+    print(f"{path}: {len(entities)} entities; trajectories:")
+    for r in roots:
+        print(f"  {r}")
+    viewer = shutil.which("rerun")
+    if args.print_only:
+        return 0
+    if viewer and _has_display():
+        subprocess.Popen([viewer, str(path)])
+        print(f"started the rerun viewer on {path}")
+        return 0
+    why = "no display here" if viewer else "the rerun viewer is not on PATH"
+    print(f"cannot open a viewer ({why}). On a machine with a screen: `pip install rerun-sdk` and run "
+          f"`rerun {path.name}`, or drag the file into https://rerun.io/viewer (the web viewer).")
+    return 0
+
+
+def _cmd_paper(args) -> int:
+    from cable_robot.report import write_study
+    from cable_robot.robot import load_robot
+    from solvers.study import StudyConfig, run_study
+
+    say = _progress(args.quiet)
+    try:
+        cfg = StudyConfig(tol=args.tol, stiffnesses=tuple(args.stiffness), intervals=args.intervals, max_nodes=args.max_nodes,
+                          try_time_limit=args.time_limit, tension_rows=args.tension, verify=not args.no_verify,
+                          boundaries=("rest", "hold") if args.boundary == "both" else (args.boundary,))
+    except ValueError as exc:
+        print(f"cable-robot paper: error: {exc}", file=sys.stderr)
+        return 2
+    robot = load_robot(args.robot, progress=say)
+    say(f"cable-robot paper: the paper's study on {robot.name}; results go to {args.out}/")
+    study = run_study(robot, cfg, progress=None if args.quiet else say, jobs=max(1, args.jobs))
+    written = write_study(study, args.out, figures=not args.no_figures)
+    from cable_robot.recording import record_study
+
+    _record(say, "every path of the study", lambda p: record_study(robot, study, p), _rerun_path(args, "paper.rrd"))
+    say(f"cable-robot paper: wrote {args.out / 'summary.json'}, {len(written['paths'])} trajectories and "
+        f"{len(written['figures'])} figures")
+    if args.json:
+        print(json.dumps(json.loads((args.out / "summary.json").read_text())))
+    else:
+        print(study.table())
+    if not study.checks["all_converged"]:
+        print("cable-robot paper: some solves did not converge; see summary.json", file=sys.stderr)
+        return 1
+    return 0
 
 
 def _cmd_dlcc(args) -> int:
@@ -85,10 +221,13 @@ def _cmd_dlcc(args) -> int:
         say(f"cable-robot: direct max-payload NLP ({args.model}, {args.boundary}) with IPOPT ...")
         d = solve_direct(robot, args.model, problem="max_payload", stiffness=args.stiffness,
                          boundary=args.boundary, require_tension=args.require_tension, N=args.intervals)
+        upper = np.asarray(robot.drive_model(d.model).bounds.map(d.t.size)(d.x, 1.0)[0])
         out = {"method": "direct", "model": d.model, "stiffness": d.stiffness, "boundary": d.boundary,
-               "dlcc_kg": d.payload, "success": d.success, "status": d.status, "message": d.message,
-               "cost": d.cost, "min_tension_N": float(np.min(d.tension)), "solve_time_s": d.stats["wall_time_s"],
-               "intervals": d.stats["N"], "iterations": d.stats["iterations"]}
+               "dlcc_kg": d.payload, "payload_kg": d.payload, "success": d.success, "status": d.status,
+               "message": d.message, "cost": d.cost, "accuracy": None, "max_residual": None,
+               "peak_torque_ratio": float(np.max(d.tau / upper)), "min_tension_N": float(np.min(d.tension)),
+               "solve_time_s": d.stats["wall_time_s"], "intervals": d.stats["N"],
+               "iterations": d.stats["iterations"]}
         print(json.dumps(out) if args.json else
               f"DLCC (direct, {d.model}, {d.boundary}): {d.payload:.4g} kg ({d.message}, N = {d.stats['N']})")
         return 0 if d.success else 1
@@ -96,21 +235,22 @@ def _cmd_dlcc(args) -> int:
                step=args.step, tol=args.tol, options=TPBVPOptions(max_nodes=args.max_nodes),
                require_tension=args.require_tension, progress=say)
     out = res.summary()
-    if res.best is not None:
-        best = res.best.summary()
-        for k in ("accuracy", "max_residual", "peak_torque_ratio", "min_tension_N", "solve_time_s"):
-            out[k] = best[k]
+    out["payload_kg"] = res.dlcc
+    best = res.best.summary() if res.best is not None else {}
+    out["status"] = best.get("status", "NO_FEASIBLE_PAYLOAD")
+    for k in ("accuracy", "max_residual", "peak_torque_ratio", "min_tension_N", "solve_time_s"):
+        out[k] = best.get(k)
     if args.out is not None:
-        import os
-        import tempfile
+        from cable_robot.atomic import write_json_atomic
 
-        args.out.mkdir(parents=True, exist_ok=True)
         if res.best is not None:
             res.best.save(args.out, stem="dlcc_path")
-        fd, tmp = tempfile.mkstemp(prefix=".dlcc.json.", dir=args.out)
-        with os.fdopen(fd, "w") as f:
-            f.write(json.dumps(out, indent=2))
-        os.replace(tmp, args.out / "dlcc.json")
+        write_json_atomic(args.out / "dlcc.json", out)
+    if res.best is not None:
+        from cable_robot.recording import record_trajectory
+
+        _record(say, "the path at the DLCC", lambda p: record_trajectory(robot, res.best, p),
+                _rerun_path(args, "dlcc.rrd"))
     if args.json:
         print(json.dumps(out))
     else:
@@ -139,6 +279,9 @@ def _cmd_solve(args) -> int:
     if args.out is not None:
         path = result.save(args.out)
         say(f"cable-robot: wrote {path} and {path.with_suffix('.npz')}")
+    from cable_robot.recording import record_trajectory
+
+    _record(say, "the trajectory", lambda p: record_trajectory(robot, result, p), _rerun_path(args, "solve.rrd"))
     s = result.summary()
     keys = ("model", "stiffness", "payload_kg", "boundary", "success", "accuracy", "max_residual",
             "peak_torque_ratio", "min_tension_N", "solve_time_s")
@@ -220,7 +363,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv: Arguments without the program name; ``sys.argv[1:]`` when None.
     """
     args = build_parser().parse_args(argv)
-    handlers = {"info": _cmd_info, "solve": _cmd_solve, "dlcc": _cmd_dlcc}
+    handlers = {"info": _cmd_info, "solve": _cmd_solve, "dlcc": _cmd_dlcc, "paper": _cmd_paper,
+                "view": _cmd_view}
     try:
         return handlers[args.command](args)
     except CableRobotError as exc:

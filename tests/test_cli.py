@@ -3,8 +3,18 @@
 import json
 
 import numpy as np
+import pytest
 
 from cable_robot.cli import main
+
+SOLVE_KEYS = ("model", "stiffness", "payload_kg", "boundary", "success", "accuracy", "max_residual",
+              "peak_torque_ratio", "min_tension_N", "solve_time_s", "status", "message")
+
+
+@pytest.fixture(autouse=True)
+def _in_tmp(tmp_path, monkeypatch):
+    """Run every command in a fresh directory: recordings go to the current directory by default."""
+    monkeypatch.chdir(tmp_path)
 
 
 def test_info_json(capsys):
@@ -68,10 +78,74 @@ def test_dlcc_json(capsys, tmp_path):
     assert rc == 0 and d["success"] is True
     assert 20.0 <= d["dlcc_kg"] < d["upper_kg"] <= d["dlcc_kg"] + 1.0
     assert d["peak_torque_ratio"] > 0.99 and "accuracy" in d
+    assert all(k in d for k in SOLVE_KEYS) and d["payload_kg"] == d["dlcc_kg"]
     assert (tmp_path / "dlcc.json").exists() and (tmp_path / "dlcc_path.npz").exists()
+    assert (tmp_path / "dlcc.rrd").is_file()
 
 
 def test_dlcc_direct_json(capsys):
     assert main(["dlcc", "--model", "rigid", "--method", "direct", "--intervals", "20", "--json", "--quiet"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["method"] == "direct" and d["success"] is True and 20.0 < d["dlcc_kg"] < 30.0
+    assert all(k in d for k in SOLVE_KEYS) and d["peak_torque_ratio"] > 0.99
+
+
+def test_solve_writes_a_recording_unless_told_not_to(capsys, tmp_path):
+    from cable_robot.recording import read_recording
+
+    assert main(["solve", "--model", "rigid", "--payload", "13", "--quiet"]) == 0
+    ent = read_recording(tmp_path / "solve.rrd")
+    assert "/rest/rigid/13_00kg/torque/motor_1/tau" in ent
+    (tmp_path / "solve.rrd").unlink()
+    assert main(["solve", "--model", "rigid", "--payload", "13", "--quiet", "--no-rerun"]) == 0
+    assert not list(tmp_path.glob("*.rrd"))
+    assert main(["solve", "--model", "rigid", "--payload", "13", "--quiet", "--rerun", "sub/x.rrd"]) == 0
+    assert (tmp_path / "sub" / "x.rrd").is_file()
+
+
+def test_solve_progress_on_stderr_and_quiet(capsys):
+    assert main(["solve", "--model", "rigid", "--payload", "13", "--no-rerun"]) == 0
+    err = capsys.readouterr().err
+    assert "solving the rigid TPBVP for 13 kg" in err
+    assert main(["solve", "--model", "rigid", "--payload", "13", "--no-rerun", "--quiet", "--json"]) == 0
+    cap = capsys.readouterr()
+    assert cap.err == "" and json.loads(cap.out)["success"] is True
+
+
+def test_paper_small_study(capsys, tmp_path):
+    """The paper command, cut to the rigid model and the rest definition."""
+    out = tmp_path / "study"
+    rc = main(["paper", "--out", str(out), "--stiffness", "--boundary", "rest", "--tol", "1.0",
+               "--intervals", "16", "--jobs", "1", "--no-verify", "--json", "--quiet"])
+    cap = capsys.readouterr()
+    assert rc == 0, cap.err
+    d = json.loads(cap.out)
+    assert [(r["model"], r["boundary"]) for r in d["dlcc"]] == [("rigid", "rest")]
+    row = d["dlcc"][0]
+    assert row["indirect_success"] and row["direct_success"] and row["paper_kg"] == 22.9
+    assert abs(row["indirect_kg"] - row["direct_kg"]) <= 1.0 + 0.01 * row["direct_kg"]
+    assert (out / "summary.json").is_file() and (out / "table.txt").is_file() and (out / "paper.rrd").is_file()
+    assert (out / "figures" / "fig6_torques_dlcc_rigid.png").stat().st_size > 10000
+    assert d["verification"] is None and not (out / "figures" / "fig9_verification.png").exists()
+    # and it can be viewed (headless here: the command lists it and says how to open it)
+    assert main(["view", str(out / "paper.rrd"), "--print"]) == 0
+    assert "/paper/dlcc/rest/rigid" in capsys.readouterr().out
+
+
+def test_view_rejects_missing_and_corrupt_files(capsys, tmp_path):
+    assert main(["view", str(tmp_path / "none.rrd")]) == 2
+    assert "no such file" in capsys.readouterr().err
+    bad = tmp_path / "bad.rrd"
+    bad.write_bytes(b"not a recording")
+    assert main(["view", str(bad)]) == 2
+    assert "not a readable rerun recording" in capsys.readouterr().err
+
+
+def test_view_without_display_says_how_to_open(capsys, tmp_path, monkeypatch):
+    assert main(["solve", "--model", "rigid", "--payload", "13", "--quiet"]) == 0
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    capsys.readouterr()
+    assert main(["view", "solve.rrd"]) == 0
+    out = capsys.readouterr().out
+    assert "/rest/rigid/13_00kg" in out and "rerun" in out and "cannot open a viewer" in out
