@@ -31,7 +31,6 @@ from __future__ import annotations
 import dataclasses
 
 import casadi as ca
-import numpy as np
 
 from cable_robot.config import DriveParameters
 from cable_robot.kinematics import CableKinematics

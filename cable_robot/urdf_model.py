@@ -183,7 +183,7 @@ def load_urdf(path: str | Path, *, base_frame: str = "base", platform_frame: str
         m = _ANCHOR_RE.match(ln)
         if m:
             found[m.group(1)][int(m.group(2))] = ln
-    nb, npf = len(found["base"]), len(found["platform"])
+    nb = len(found["base"])
     for side, other in (("base", "platform"), ("platform", "base")):
         missing = sorted(set(found[other]) - set(found[side]))
         if missing:

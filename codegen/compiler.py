@@ -27,7 +27,6 @@ import tempfile
 import time
 from importlib import metadata
 from pathlib import Path
-from typing import Sequence
 
 from cable_robot.errors import BuildError, CompilerNotFoundError
 

@@ -1,7 +1,6 @@
 """Physics checks of the drive models through forward simulation (MODEL.md section 2)."""
 
 import numpy as np
-import pytest
 
 from solvers.simulate import simulate
 
