@@ -102,7 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(p)
     p.add_argument("--out", type=Path, default=Path("paper-study"),
                    help="output directory for summary.json, table.txt, paths/ and figures/ (default: %(default)s)")
-    p.add_argument("--tol", type=float, default=0.25, help="bisection tolerance of the indirect DLCC [kg]")
+    p.add_argument("--tol", type=float, default=0.1, help="bisection tolerance of the indirect DLCC [kg]")
     p.add_argument("--intervals", type=int, default=40, help="collocation intervals of the direct method")
     p.add_argument("--max-nodes", type=int, default=5000, help="node cap per TPBVP try")
     p.add_argument("--time-limit", type=float, default=60.0, help="wall-time cap per TPBVP try [s]")

@@ -60,7 +60,7 @@ class StudyConfig:
     payload: float = 13.0
     stiffnesses: tuple[float, ...] = (20.0, 5.0)
     boundaries: tuple[str, ...] = ("rest", "hold")
-    tol: float = 0.25
+    tol: float = 0.1
     intervals: int = 40
     max_nodes: int = 5000
     try_time_limit: float | None = 60.0

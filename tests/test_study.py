@@ -77,5 +77,34 @@ def test_bad_config_raises_value_error(kwargs, match):
         StudyConfig(**kwargs)
 
 
+def test_worker_processes_give_the_serial_result(robot, small_study):
+    """jobs > 1 (the CLI's default) runs the jobs in spawned processes and pickles the results back."""
+    from solvers.study import run_study
+
+    cfg = StudyConfig(stiffnesses=(), boundaries=("rest",), tol=0.25, intervals=24, try_time_limit=30.0,
+                      verify=False)
+    par = run_study(robot, cfg, jobs=2)
+    assert par.verification is None and par.verification_path is None
+    row, ref = par.row("rigid", "rest"), small_study.row("rigid", "rest")
+    assert row.direct.payload == pytest.approx(ref.direct.payload, abs=1e-6)  # the same NLP
+    assert row.indirect.success and abs(row.indirect.dlcc - ref.indirect.dlcc) <= 0.25 + 1e-9
+    np.testing.assert_array_equal(par.paths["rigid"].tau, small_study.paths["rigid"].tau)
+    assert "verification" not in par.table()
+
+
 def test_models_put_rigid_first():
     assert StudyConfig().models == (("rigid", "rigid", None), ("K=20", "flexible", 20.0), ("K=5", "flexible", 5.0))
+
+
+@pytest.mark.slow
+def test_full_paper_study(robot):
+    """The whole study with its defaults (about 10 minutes on 2 cores): ``pytest -m slow``."""
+    from solvers.study import run_study
+
+    study = run_study(robot, StudyConfig(), jobs=2)
+    c = study.checks
+    assert c["all_converged"] and c["hold_le_rest_direct"] and c["hold_le_static_capacity"]
+    assert c["indirect_direct_within_1pct_rigid_rest"]
+    for r in study.rows:  # every indirect value is certified by a converged TPBVP: never above the NLP
+        assert r.indirect.dlcc <= r.direct.payload + study.config.tol
+    assert study.verification.max_diff < 1e-3
