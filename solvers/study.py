@@ -50,6 +50,7 @@ class StudyConfig:
         try_time_limit: Wall-time cap per TPBVP try [s] (a capped try is infeasible).
         adaptive_limit: Also cap each try at this multiple of the search's slowest
             feasible try (:class:`solvers.dlcc.PayloadSearch`); None: only ``try_time_limit``.
+        min_time_limit: Floor of that adaptive cap [s].
         tension_rows: Also compute the direct DLCC with T >= 0 along the path (`rest`).
         verify_payload: Payload of the verification [kg] (paper: 8.65).
         verify_stiffness: K of the verification [N m/rad] (paper: 20).
@@ -65,6 +66,7 @@ class StudyConfig:
     max_nodes: int = 5000
     try_time_limit: float | None = 60.0
     adaptive_limit: float | None = 10.0
+    min_time_limit: float = 10.0
     tension_rows: bool = False
     verify_payload: float = 8.65
     verify_stiffness: float = 20.0
@@ -268,7 +270,8 @@ class _Context:
                 f"{dt.stats['wall_time_s']:.1f} s)")
         ind = dlcc(robot, kind, K, boundary, method="bisect", m0=cfg.payload, step=1.0, tol=cfg.tol,
                    start=guess, hint=d.payload if d.success else None, solver=self.solvers[kind],
-                   progress=lambda m: say("  " + m), adaptive_limit=cfg.adaptive_limit)
+                   progress=lambda m: say("  " + m), adaptive_limit=cfg.adaptive_limit,
+                   min_time_limit=cfg.min_time_limit)
         say(f"  [{label} {boundary}] indirect: {ind.dlcc:.3f} kg ({len(ind.tries)} tries, "
             f"{ind.wall_time_s:.1f} s)")
         row = CapacityRow(model=label, boundary=boundary, indirect=ind, direct=d, direct_tension=dt,

@@ -5,7 +5,7 @@ import pytest
 
 from solvers.direct import solve_direct
 from solvers.dlcc import dlcc
-from solvers.tpbvp import TPBVPSolver
+from solvers.tpbvp import TPBVPOptions, TPBVPSolver
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +27,8 @@ def test_rigid_dlcc_indirect_and_direct_agree(robot, indirect_13):
     d = solve_direct(robot, "rigid", problem="max_payload", payload=20.0, N=40, guess=indirect_13)
     assert d.success, d.message
     # the direct value only places the first bracket; both ends are solved TPBVPs
-    ind = dlcc(robot, "rigid", method="bisect", m0=13.0, tol=0.25, start=indirect_13, hint=d.payload)
+    ind = dlcc(robot, "rigid", method="bisect", m0=13.0, tol=0.1, start=indirect_13, hint=d.payload,
+               options=TPBVPOptions(max_nodes=3000, time_limit=30.0), adaptive_limit=8.0, min_time_limit=8.0)
     assert ind.success, ind.message
     assert abs(d.payload - ind.dlcc) <= 0.01 * ind.dlcc
     # the optimum saturates a motor somewhere

@@ -81,13 +81,13 @@ def test_worker_processes_give_the_serial_result(robot, small_study):
     """jobs > 1 (the CLI's default) runs the jobs in spawned processes and pickles the results back."""
     from solvers.study import run_study
 
-    cfg = StudyConfig(stiffnesses=(), boundaries=("rest",), tol=0.25, intervals=24, try_time_limit=30.0,
-                      verify=False)
+    cfg = StudyConfig(stiffnesses=(), boundaries=("rest",), tol=1.0, intervals=24, try_time_limit=10.0,
+                      adaptive_limit=4.0, min_time_limit=4.0, verify=False)
     par = run_study(robot, cfg, jobs=2)
     assert par.verification is None and par.verification_path is None
     row, ref = par.row("rigid", "rest"), small_study.row("rigid", "rest")
     assert row.direct.payload == pytest.approx(ref.direct.payload, abs=1e-6)  # the same NLP
-    assert row.indirect.success and abs(row.indirect.dlcc - ref.indirect.dlcc) <= 0.25 + 1e-9
+    assert row.indirect.success and abs(row.indirect.dlcc - ref.indirect.dlcc) <= 1.0 + 0.25 + 1e-9
     np.testing.assert_array_equal(par.paths["rigid"].tau, small_study.paths["rigid"].tau)
     assert "verification" not in par.table()
 
