@@ -45,6 +45,21 @@ def _grid(n: int):
     return fig, axes.ravel()[:n]
 
 
+def _finish_grid(fig, axes, title: str, ylabel: str = "torque [N m]"):
+    """Label a grid of per-motor axes: units, grid, time on the bottom row, legend, title."""
+    cols = fig.axes[0].get_gridspec().ncols if fig.axes else 1
+    for ax in axes:
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+    for ax in axes[-cols:]:
+        ax.set_xlabel("time [s]")
+        ax.xaxis.set_tick_params(labelbottom=True)
+    axes[0].legend(fontsize=7, loc="best")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
 def fig_torques_by_model(results: Mapping[str, object], title: str):
     """Motor torques of several models for one payload (paper Fig. 3).
 
@@ -61,14 +76,7 @@ def fig_torques_by_model(results: Mapping[str, object], title: str):
         first = next(iter(results.values()))
         ax.plot(first.t, first.upper[i], color="0.4", ls="--", lw=0.8, label="U+ (" + next(iter(results)) + ")")
         ax.set_title(f"motor {i + 1}")
-        ax.set_ylabel("torque [N m]")
-        ax.grid(alpha=0.3)
-    for ax in axes[-3:]:
-        ax.set_xlabel("time [s]")
-    axes[0].legend(fontsize=7, loc="best")
-    fig.suptitle(title)
-    fig.tight_layout()
-    return fig
+    return _finish_grid(fig, axes, title)
 
 
 def fig_paths_xyz(paths: Mapping[str, object], title: str, *, x0=None, xf=None):
@@ -123,14 +131,7 @@ def fig_torques_with_bounds(res, title: str):
         if np.any(sat):
             ax.plot(res.t[sat], res.tau[i][sat], ".", color="C3", ms=3, label="saturated")
         ax.set_title(f"motor {i + 1}" + (" (saturates)" if np.any(sat) else ""))
-        ax.set_ylabel("torque [N m]")
-        ax.grid(alpha=0.3)
-    for ax in axes[-3:]:
-        ax.set_xlabel("time [s]")
-    axes[0].legend(fontsize=7, loc="best")
-    fig.suptitle(title)
-    fig.tight_layout()
-    return fig
+    return _finish_grid(fig, axes, title)
 
 
 def fig_tensions(res, title: str):
@@ -162,14 +163,7 @@ def fig_verification(t, tau_oc, tau_id, title: str):
         ax.plot(t, tau_id[i], color="C1", ls="--", lw=1.2, label="inverse dynamics (pin.rnea)")
         d = np.max(np.abs(tau_oc[i, 1:-1] - tau_id[i, 1:-1]))
         ax.set_title(f"motor {i + 1}: max diff {d:.1e} N m")
-        ax.set_ylabel("torque [N m]")
-        ax.grid(alpha=0.3)
-    for ax in axes[-3:]:
-        ax.set_xlabel("time [s]")
-    axes[0].legend(fontsize=7, loc="best")
-    fig.suptitle(title)
-    fig.tight_layout()
-    return fig
+    return _finish_grid(fig, axes, title)
 
 
 def fig_capacity(rows: Sequence[dict], title: str, paper: Mapping[str, float] | None = None):
