@@ -215,6 +215,10 @@ class PayloadSearch:
             if start.payload != m0 or start.model != self.solver.kind or start.boundary != self.boundary:
                 raise ValueError(f"start is a {start.model} {start.boundary} result at {start.payload} kg; "
                                  f"the search needs {self.solver.kind} {self.boundary} at m0 = {m0} kg")
+            if self.solver.kind == "flexible" and self.stiffness is not None and not np.isclose(
+                    start.stiffness, float(np.atleast_1d(self.stiffness)[0])):
+                raise ValueError(f"start has stiffness K = {start.stiffness} N m/rad; the search is for "
+                                 f"K = {float(np.atleast_1d(self.stiffness)[0])} N m/rad: solve the start at that K")
             best = self._judge(start, float(start.stats.get("wall_time_s", 0.0)))
         else:
             best = self._try(m0, None)

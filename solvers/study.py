@@ -302,7 +302,7 @@ class _Context:
 _WORKER: dict = {}
 
 
-def _worker_init(urdf: str, cfg: StudyConfig, quiet: bool) -> None:
+def _worker_init(robot_file: str, cfg: StudyConfig, quiet: bool) -> None:
     import sys
 
     from cable_robot.robot import load_robot
@@ -311,7 +311,7 @@ def _worker_init(urdf: str, cfg: StudyConfig, quiet: bool) -> None:
         if not quiet:
             print(msg, file=sys.stderr, flush=True)
 
-    _WORKER["ctx"] = _Context(load_robot(urdf, progress=say), cfg, say)
+    _WORKER["ctx"] = _Context(load_robot(robot_file, progress=say), cfg, say)
 
 
 def _worker_run(job: tuple):
@@ -328,7 +328,7 @@ def run_study(robot, config: StudyConfig | None = None, *, progress: Callable[[s
         progress: Message sink for progress (stage by stage, try by try).
         jobs: Worker processes. Each (model, boundary) capacity and the verification is
             one job; with ``jobs > 1`` they run in that many spawned processes, each
-            loading the robot from its URDF (the compiled code is cached, so this is
+            loading the robot from its robot file (the compiled code is cached, so this is
             cheap), and their progress goes straight to stderr unless ``progress`` is
             None.
 
@@ -354,7 +354,8 @@ def run_study(robot, config: StudyConfig | None = None, *, progress: Callable[[s
         from concurrent.futures import ProcessPoolExecutor
 
         with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_worker_init,
-                                 initargs=(str(robot.config.urdf), cfg, progress is None)) as pool:
+                                 initargs=(str(robot.config.source or robot.config.urdf), cfg,
+                                           progress is None)) as pool:
             done = list(pool.map(_worker_run, work))
     timings, rows, paths = {}, {}, {}
     ver = vpath = None

@@ -1,5 +1,7 @@
 """Payload searches (MODEL.md section 6) on small, coarse cases."""
 
+import dataclasses
+
 import pytest
 
 from solvers.dlcc import dlcc
@@ -79,3 +81,6 @@ def test_bad_hint_and_start(robot):
         dlcc(robot, "rigid", m0=14.0, start=start)
     with pytest.raises(ValueError, match="adaptive_limit"):
         dlcc(robot, "rigid", adaptive_limit=0.5)
+    other_k = dataclasses.replace(start, model="flexible", stiffness=5.0)
+    with pytest.raises(ValueError, match="stiffness"):
+        dlcc(robot, "flexible", 20.0, m0=13.0, start=other_k)
