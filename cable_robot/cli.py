@@ -105,7 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tol", type=float, default=0.1, help="bisection tolerance of the indirect DLCC [kg]")
     p.add_argument("--intervals", type=int, default=40, help="collocation intervals of the direct method")
     p.add_argument("--max-nodes", type=int, default=5000, help="node cap per TPBVP try")
-    p.add_argument("--time-limit", type=float, default=60.0, help="wall-time cap per TPBVP try [s]")
+    p.add_argument("--time-limit", type=float, default=60.0, help="CPU-time cap per TPBVP try [s]")
     p.add_argument("--boundary", choices=("rest", "hold", "both"), default="both",
                    help="capacity definition(s) to compute (default: both)")
     p.add_argument("--stiffness", type=float, nargs="*", default=[20.0, 5.0],
@@ -183,8 +183,9 @@ def _cmd_paper(args) -> int:
 
     say = _progress(args.quiet)
     try:
-        cfg = StudyConfig(tol=args.tol, stiffnesses=tuple(args.stiffness), intervals=args.intervals, max_nodes=args.max_nodes,
-                          try_time_limit=args.time_limit, tension_rows=args.tension, verify=not args.no_verify,
+        cfg = StudyConfig(tol=args.tol, stiffnesses=tuple(args.stiffness), intervals=args.intervals,
+                          max_nodes=args.max_nodes, try_time_limit=args.time_limit, tension_rows=args.tension,
+                          verify=not args.no_verify,
                           boundaries=("rest", "hold") if args.boundary == "both" else (args.boundary,))
     except ValueError as exc:
         print(f"cable-robot paper: error: {exc}", file=sys.stderr)

@@ -42,6 +42,7 @@ class PayloadTry:
         message: Why it failed (or the solver's message).
         wall_time_s: Solve time [s].
         nodes: Final mesh size.
+        cpu_time_s: CPU time of the solve [s] (what the time caps measure).
     """
 
     payload: float
@@ -50,6 +51,7 @@ class PayloadTry:
     message: str
     wall_time_s: float
     nodes: int
+    cpu_time_s: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -100,7 +102,7 @@ class PayloadSearch:
         require_tension: Also require T >= -``tension_tol`` at every node.
         tension_tol: Tolerance of the tension check [N].
         progress: Message sink.
-        adaptive_limit: Cap each solve at this multiple of the slowest feasible solve so far
+        adaptive_limit: Cap each solve's CPU time at this multiple of the slowest feasible solve so far
             (None: only the solver's own ``time_limit``). Near the limit an infeasible
             payload runs until a cap stops it, so this cap sets the cost of every
             infeasible try. A capped try is infeasible, so a cap that is too tight makes
@@ -131,7 +133,7 @@ class PayloadSearch:
     def _try(self, payload: float, guess: TrajectoryResult | None,
              continued: bool = False) -> TrajectoryResult | None:
         """Solve one payload and judge it; None for a `hold` payload above the static capacity."""
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         cap = self.static_capacity
         if self.boundary == "hold" and payload > cap:
             # hold fixes tau = r T_s at both ends, which must lie under the motor line at
@@ -153,26 +155,26 @@ class PayloadSearch:
         else:
             with self.solver.time_limited(limit):
                 res = self.solver.solve(payload, self.stiffness, self.boundary, guess)
-        return self._judge(res, time.perf_counter() - t0)
+        return self._judge(res, time.perf_counter() - t0, time.process_time() - c0)
 
     def _time_limit(self) -> float | None:
-        """The cap of the next solve [s]: ``adaptive_limit`` times the slowest feasible try so far,
-        at least ``min_time_limit``, at most the solver options' ``time_limit``."""
+        """The CPU-time cap of the next solve [s]: ``adaptive_limit`` times the slowest feasible
+        try so far, at least ``min_time_limit``, at most the solver options' ``time_limit``."""
         cap = self.solver.options.time_limit
-        done = [t.wall_time_s for t in self.tries if t.feasible and t.wall_time_s > 0]
+        done = [t.cpu_time_s for t in self.tries if t.feasible and t.cpu_time_s > 0]
         if self.adaptive_limit is None or not done:
             return cap
         lim = max(self.min_time_limit, self.adaptive_limit * max(done))
         return lim if cap is None else min(cap, lim)
 
-    def _judge(self, res: TrajectoryResult, wall: float) -> TrajectoryResult:
+    def _judge(self, res: TrajectoryResult, wall: float, cpu: float) -> TrajectoryResult:
         """Apply the feasibility rule to one solve and record it."""
         feasible, status, message = res.success, res.status.name, res.message
         if feasible and self.require_tension and res.min_tension < -self.tension_tol:
             feasible, status = False, "NEGATIVE_TENSION"
             message = f"a cable goes slack: min tension {res.min_tension:.3g} N"
         self.tries.append(PayloadTry(payload=float(res.payload), feasible=feasible, status=status, message=message,
-                                     wall_time_s=wall, nodes=int(res.t.size)))
+                                     wall_time_s=wall, nodes=int(res.t.size), cpu_time_s=cpu))
         self.progress(f"[dlcc {self._label}] try {len(self.tries)}: m_p = {res.payload:.4g} kg "
                       f"{'feasible' if feasible else 'infeasible (' + status + ')'} "
                       f"({res.t.size} nodes, {wall:.1f} s)")
@@ -219,7 +221,8 @@ class PayloadSearch:
                     start.stiffness, float(np.atleast_1d(self.stiffness)[0])):
                 raise ValueError(f"start has stiffness K = {start.stiffness} N m/rad; the search is for "
                                  f"K = {float(np.atleast_1d(self.stiffness)[0])} N m/rad: solve the start at that K")
-            best = self._judge(start, float(start.stats.get("wall_time_s", 0.0)))
+            best = self._judge(start, float(start.stats.get("wall_time_s", 0.0)),
+                               float(start.stats.get("cpu_time_s", start.stats.get("wall_time_s", 0.0))))
         else:
             best = self._try(m0, None)
         if best is None or not best.success:

@@ -47,7 +47,7 @@ class StudyConfig:
         tol: Bracket width of the indirect bisection [kg].
         intervals: Collocation intervals of the direct method.
         max_nodes: Node cap per TPBVP try.
-        try_time_limit: Wall-time cap per TPBVP try [s] (a capped try is infeasible).
+        try_time_limit: CPU-time cap per TPBVP try [s] (a capped try is infeasible).
         adaptive_limit: Also cap each try at this multiple of the search's slowest
             feasible try (:class:`solvers.dlcc.PayloadSearch`); None: only ``try_time_limit``.
         min_time_limit: Floor of that adaptive cap [s].

@@ -83,9 +83,10 @@ class TPBVPOptions:
         bounds: Enforce the motor speed-torque line.
         include_jdot: Keep the Jd Xd term of the flexible model.
         bound_tol: Allowed bound violation [N m] when checking a result.
-        time_limit: Wall-time cap per solve [s] (None = none), checked at every model
-            evaluation; a solve past it stops with ``TIME_LIMIT`` (a payload search counts
-            it as infeasible).
+        time_limit: CPU-time cap per solve [s] (``time.process_time`` of this process;
+            None = none), checked at every model evaluation; a solve past it stops with
+            ``TIME_LIMIT`` (a payload search counts it as infeasible). CPU time, not wall
+            time, so that other work on the machine does not change the outcome.
     """
 
     tol: float = 1e-4
@@ -229,7 +230,7 @@ class TPBVPSolver:
         return t, y
 
     def _bvp(self, t, y, x0, xf, p, ev: MeshEvaluator | None = None, deadline: float | None = None):
-        """One solve_bvp run; past ``deadline`` (a perf_counter time) it is abandoned.
+        """One solve_bvp run; past ``deadline`` (a ``time.process_time`` value) it is abandoned.
 
         solve_bvp cannot be interrupted, so the deadline is checked at every model
         evaluation and a run past it returns a failed solution (status 6, TIME_LIMIT) on
@@ -243,12 +244,12 @@ class TPBVPSolver:
             fun, fun_jac = ev.fun, ev.fun_jac
         else:
             def fun(x, y, _f=ev.fun):
-                if time.perf_counter() > deadline:
+                if time.process_time() > deadline:
                     raise _DeadlineExceeded
                 return _f(x, y)
 
             def fun_jac(x, y, _j=ev.fun_jac):
-                if time.perf_counter() > deadline:
+                if time.process_time() > deadline:
                     raise _DeadlineExceeded
                 return _j(x, y)
         # a diverging Newton iteration overflows inside solve_bvp; its status reports it
@@ -273,7 +274,7 @@ class TPBVPSolver:
         return bool(np.any(c["tau_unconstrained"] > c["upper"] - margin)
                     or np.any(c["tau_unconstrained"] < c["lower"] + margin))
 
-    def _homotopy(self, t, y, x0, xf, params, schedule, *, ev, stats, label, payload, t_start,
+    def _homotopy(self, t, y, x0, xf, params, schedule, *, ev, stats, label, payload, t_start, cpu_start,
                   tried_full):
         """Run the stages (bounds_on, smoothing) of ``schedule``, each warm-starting the next.
 
@@ -285,8 +286,8 @@ class TPBVPSolver:
         sol, k = None, 0
         while k < len(schedule):
             bounds_on, eps = schedule[k]
-            deadline = None if o.time_limit is None else t_start + o.time_limit
-            if sol is not None and deadline is not None and time.perf_counter() > deadline:
+            deadline = None if o.time_limit is None else cpu_start + o.time_limit
+            if sol is not None and deadline is not None and time.process_time() > deadline:
                 break
             sol = self._bvp(t, y, x0, xf, self._params(params, bounds_on, eps), ev, deadline)
             stats["newton_iterations"] += int(sol.niter)
@@ -331,7 +332,7 @@ class TPBVPSolver:
             raise ValueError(f"boundary must be 'rest' or 'hold', got {boundary!r}")
         if boundary == "hold":
             return self._solve_hold(payload, stiffness, guess)
-        t_start = time.perf_counter()
+        t_start, cpu_start = time.perf_counter(), time.process_time()
         o = self.options
         K = self.robot.drives.array("stiffness") if stiffness is None else stiffness
         x0, xf, params = self.robot.boundary_states(self.kind, payload, K)
@@ -360,10 +361,11 @@ class TPBVPSolver:
             schedule = [(1.0, 0.0)] if o.bounds else [(0.0, 0.0)]
 
         sol, completed = self._homotopy(t, y, x0, xf, params, schedule, ev=self.evaluator, stats=stats,
-                                        label=label, payload=payload, t_start=t_start,
+                                        label=label, payload=payload, t_start=t_start, cpu_start=cpu_start,
                                         tried_full=guess is None)
         wall = time.perf_counter() - t_start
         stats["wall_time_s"] = wall
+        stats["cpu_time_s"] = time.process_time() - cpu_start
         stats["nodes"] = int(sol.x.size) if sol is not None else 0
         stats["n_rhs_calls"] = self.evaluator.n_rhs_calls
         stats["n_jac_calls"] = self.evaluator.n_jac_calls
@@ -436,7 +438,7 @@ class TPBVPSolver:
     # ------------------------------------------------------------------ hold
     def _solve_hold(self, payload: float, stiffness, guess: TrajectoryResult | None) -> TrajectoryResult:
         """The `hold` TPBVP: commanded torque as a state, fixed to the holding torques."""
-        t_start = time.perf_counter()
+        t_start, cpu_start = time.perf_counter(), time.process_time()
         o = self.options
         K = self.robot.drives.array("stiffness") if stiffness is None else stiffness
         x0, xf, params = self.robot.boundary_states(self.kind, payload, K)
@@ -460,8 +462,9 @@ class TPBVPSolver:
             t, y = self._coarse(t, y)
         schedule = [(1.0, 0.0)] if o.bounds else [(0.0, 0.0)]
         sol, completed = self._homotopy(t, y, x0a, xfa, params, schedule, ev=ev, stats=stats, label=label,
-                                        payload=payload, t_start=t_start, tried_full=False)
+                                        payload=payload, t_start=t_start, cpu_start=cpu_start, tried_full=False)
         stats["wall_time_s"] = time.perf_counter() - t_start
+        stats["cpu_time_s"] = time.process_time() - cpu_start
         stats["nodes"] = int(sol.x.size)
         stats["n_rhs_calls"], stats["n_jac_calls"] = ev.n_rhs_calls, ev.n_jac_calls
         return self._result(sol, payload, K, "hold", x0a, xfa, params, stats, completed=completed)
@@ -484,10 +487,10 @@ class TPBVPSolver:
             guess: A converged result of the same model (rigid seeds flexible too).
             max_solves: Cap on TPBVP solves.
             min_step: Smallest step, as a fraction of the distance to the target.
-            time_budget: Wall time for the whole continuation [s]; no new step starts
+            time_budget: CPU time for the whole continuation [s]; no new step starts
                 after it (each solve is capped by ``options.time_limit`` as usual).
         """
-        t_start = time.perf_counter()
+        cpu_start = time.process_time()
         first = self.solve(payload, stiffness, boundary, guess)
         if first.success or guess is None or not guess.success:
             return first
@@ -497,7 +500,7 @@ class TPBVPSolver:
         cur, a, step, solves, last = guess, 0.0, 0.5, 1, first
         path = []
         while (a < 1.0 and solves < max_solves and step >= min_step
-               and (time_budget is None or time.perf_counter() - t_start < time_budget)):
+               and (time_budget is None or time.process_time() - cpu_start < time_budget)):
             b = min(1.0, a + step)
             m, K = m0 + b * (payload - m0), K0 + b * (K1 - K0)
             res = self.solve(m, K, boundary, cur)
