@@ -16,7 +16,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from cable_robot.atomic import write_json_atomic, write_text_atomic
-from solvers.study import StudyResult
+from solvers.study import PAPER_DLCC_KG, StudyResult
 
 
 def _name(label: str) -> str:
@@ -72,8 +72,6 @@ def write_figures(study: StudyResult, directory: str | Path) -> list[Path]:
         out.append(F.save_figure(F.fig_verification(
             v.t, v.tau_oc, v.tau_id, f"Fig. 9: optimal control vs inverse dynamics, {cfg.verify_payload:g} kg, "
             f"K = {cfg.verify_stiffness:g} N m/rad"), d / "fig9_verification.png"))
-    from solvers.study import PAPER_DLCC_KG
-
     out.append(F.save_figure(F.fig_capacity(
         [r.summary() for r in study.rows], f"DLCC on {study.robot}", PAPER_DLCC_KG),
         d / "capacity.png"))

@@ -241,14 +241,19 @@ class _Context:
         self.robot, self.cfg, self.say = robot, cfg, say
         opts = TPBVPOptions(max_nodes=cfg.max_nodes, time_limit=cfg.try_time_limit)
         self.solvers = {k: TPBVPSolver(robot, k, opts) for k in ("rigid", "flexible")}
+        self._paths: dict[tuple, TrajectoryResult] = {}
 
     def path(self, label: str, kind: str, K, payload: float) -> TrajectoryResult:
-        """The `rest` optimum of one model; flexible ones are seeded by the rigid one."""
-        seed = self.solvers["rigid"].solve(payload) if kind == "flexible" else None
-        res = self.solvers[kind].solve(payload, K, "rest", guess=seed)
-        self.say(f"  {label} {payload:g} kg: {res.status.name}, {res.t.size} nodes, "
-                 f"{res.stats['wall_time_s']:.1f} s")
-        return res
+        """The `rest` optimum of one model, solved once per context; flexible ones are seeded
+        by the rigid one."""
+        key = (kind, K, payload)
+        if key not in self._paths:
+            seed = self.path("rigid", "rigid", None, payload) if kind == "flexible" else None
+            res = self.solvers[kind].solve(payload, K, "rest", guess=seed)
+            self.say(f"  {label} {payload:g} kg: {res.status.name}, {res.t.size} nodes, "
+                     f"{res.stats['wall_time_s']:.1f} s")
+            self._paths[key] = res
+        return self._paths[key]
 
     def capacity(self, label: str, kind: str, K, boundary: str) -> tuple[CapacityRow, TrajectoryResult]:
         """Direct NLP, then the indirect bisection bracketing around it."""
