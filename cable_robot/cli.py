@@ -64,6 +64,17 @@ def _rerun_path(args, default_name: str) -> Path | None:
     return (out if out is not None else Path(".")) / default_name
 
 
+def _add_caps(p: argparse.ArgumentParser) -> None:
+    from solvers.tpbvp import DEFAULT_MAX_EVALUATIONS
+
+    p.add_argument("--max-evaluations", type=int, default=DEFAULT_MAX_EVALUATIONS, metavar="N",
+                   help="work cap per TPBVP try, in node evaluations of the Hamiltonian right-hand side "
+                        "and Jacobian (default: %(default)s); the same on every machine, so the result is too")
+    p.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
+                   help="safety-net CPU-time limit per TPBVP try [s] (default: none). A try that reaches "
+                        "it stops the search, which then reports a lower bound; it depends on the machine")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cable-robot``."""
     parser = argparse.ArgumentParser(prog="cable-robot", description=__doc__.splitlines()[0])
@@ -93,6 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--step", type=float, default=1.0, help="payload increment [kg]")
     p.add_argument("--tol", type=float, default=0.01, help="bisection tolerance [kg]")
     p.add_argument("--max-nodes", type=int, default=5000, help="node cap per TPBVP try")
+    _add_caps(p)
     p.add_argument("--require-tension", action="store_true", help="also require T >= 0 along the path")
     p.add_argument("--intervals", type=int, default=40, help="collocation intervals (direct method)")
     p.add_argument("--out", type=Path, default=None, help="directory for dlcc.json and the best path")
@@ -105,7 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tol", type=float, default=0.1, help="bisection tolerance of the indirect DLCC [kg]")
     p.add_argument("--intervals", type=int, default=40, help="collocation intervals of the direct method")
     p.add_argument("--max-nodes", type=int, default=5000, help="node cap per TPBVP try")
-    p.add_argument("--time-limit", type=float, default=60.0, help="CPU-time cap per TPBVP try [s]")
+    _add_caps(p)
     p.add_argument("--boundary", choices=("rest", "hold", "both"), default="both",
                    help="capacity definition(s) to compute (default: both)")
     p.add_argument("--stiffness", type=float, nargs="*", default=[20.0, 5.0],
@@ -184,7 +196,8 @@ def _cmd_paper(args) -> int:
     say = _progress(args.quiet)
     try:
         cfg = StudyConfig(tol=args.tol, stiffnesses=tuple(args.stiffness), intervals=args.intervals,
-                          max_nodes=args.max_nodes, try_time_limit=args.time_limit, tension_rows=args.tension,
+                          max_nodes=args.max_nodes, max_evaluations=args.max_evaluations,
+                          time_limit=args.time_limit, tension_rows=args.tension,
                           verify=not args.no_verify,
                           boundaries=("rest", "hold") if args.boundary == "both" else (args.boundary,))
     except ValueError as exc:
@@ -233,7 +246,9 @@ def _cmd_dlcc(args) -> int:
               f"DLCC (direct, {d.model}, {d.boundary}): {d.payload:.4g} kg ({d.message}, N = {d.stats['N']})")
         return 0 if d.success else 1
     res = dlcc(robot, args.model, args.stiffness, args.boundary, method=args.method, m0=args.m0,
-               step=args.step, tol=args.tol, options=TPBVPOptions(max_nodes=args.max_nodes),
+               step=args.step, tol=args.tol,
+               options=TPBVPOptions(max_nodes=args.max_nodes, max_evaluations=args.max_evaluations,
+                                    time_limit=args.time_limit),
                require_tension=args.require_tension, progress=say)
     out = res.summary()
     out["payload_kg"] = res.dlcc
@@ -260,7 +275,7 @@ def _cmd_dlcc(args) -> int:
               f"in {res.wall_time_s:.1f} s")
         for t in res.tries:
             print(f"  {t.payload:8.4f} kg  {'ok ' if t.feasible else 'no '} {t.status:<18} {t.nodes:>5} nodes "
-                  f"{t.wall_time_s:6.1f} s  {'' if t.feasible else t.message}")
+                  f"{t.evaluations:>10,} node evaluations {t.wall_time_s:6.1f} s  {'' if t.feasible else t.message}")
     if not res.success:
         print(f"cable-robot dlcc: {res.message}", file=sys.stderr)
         return 1

@@ -15,20 +15,43 @@ For ``hold`` a payload above the static capacity (:meth:`cable_robot.robot.Robot
 is infeasible without a solve: the motors must hold the load at both ends.
 
 Near the limit a failing TPBVP can grow to thousands of nodes; each try is capped by
-``TPBVPOptions.max_nodes`` (and ``time_limit``), and a capped try counts as infeasible.
+``TPBVPOptions.max_nodes`` and by a work cap in node evaluations
+(``TPBVPOptions.max_evaluations``, optionally tightened by ``adaptive_limit``), and a
+capped try counts as infeasible. Both caps count work, not time, so the same inputs give
+the same tries and the same DLCC on every machine, however fast or loaded
+(:mod:`solvers.budget`). The optional CPU-time ``time_limit`` is a safety net only: a
+try that reaches it stops the search with :attr:`DLCCStatus.TIME_LIMIT`, and the result
+says the DLCC is at least the last feasible payload; it is never counted as infeasible.
 Every payload tried is recorded with the reason it failed.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import enum
 import time
 from typing import Callable
 
 import numpy as np
 
-from solvers.result import TrajectoryResult
+from threadpoolctl import threadpool_limits
+
+from cable_robot.errors import ParameterError
+from solvers.result import SolveStatus, TrajectoryResult
 from solvers.tpbvp import TPBVPOptions, TPBVPSolver
+
+
+class DLCCStatus(enum.Enum):
+    """How a payload search ended."""
+
+    #: A feasible and an infeasible payload bracket the DLCC to the resolution.
+    BRACKETED = "bracketed"
+    #: The starting payload is infeasible.
+    START_INFEASIBLE = "start_infeasible"
+    #: Every payload up to ``max_payload`` was feasible.
+    NO_INFEASIBLE_PAYLOAD = "no_infeasible_payload"
+    #: A try reached the safety-net time limit: the DLCC is at least ``dlcc`` (machine-dependent).
+    TIME_LIMIT = "time_limit"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,11 +61,15 @@ class PayloadTry:
     Attributes:
         payload: m_p [kg].
         feasible: Whether it counts as carried.
-        status: The solver status name, or ``NEGATIVE_TENSION``.
+        status: The solver status name (:class:`solvers.result.SolveStatus`), or
+            ``NEGATIVE_TENSION`` (``require_tension``), or ``STATIC_CAPACITY`` (a `hold`
+            payload above the static capacity, rejected without a solve).
         message: Why it failed (or the solver's message).
-        wall_time_s: Solve time [s].
+        wall_time_s: Solve time [s] (informative; no decision uses it).
         nodes: Final mesh size.
-        cpu_time_s: CPU time of the solve [s] (what the time caps measure).
+        cpu_time_s: CPU time of the solve [s] (informative; no decision uses it).
+        evaluations: Work of the solve [node evaluations], what the work caps count.
+        max_evaluations: The work cap the try ran under [node evaluations] (None: none).
     """
 
     payload: float
@@ -52,6 +79,12 @@ class PayloadTry:
     wall_time_s: float
     nodes: int
     cpu_time_s: float = 0.0
+    evaluations: int = 0
+    max_evaluations: int | None = None
+
+    def outcome(self) -> tuple:
+        """What a search decides on: the same on every machine for the same inputs."""
+        return (self.payload, self.feasible, self.status, self.nodes, self.evaluations, self.max_evaluations)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,6 +103,7 @@ class DLCCResult:
         tries: Every payload tried, in order.
         best: The optimal trajectory at ``dlcc`` (None if none).
         wall_time_s: Total time [s].
+        status: How the search ended.
     """
 
     method: str
@@ -83,13 +117,14 @@ class DLCCResult:
     tries: tuple[PayloadTry, ...]
     best: TrajectoryResult | None
     wall_time_s: float
+    status: DLCCStatus = DLCCStatus.BRACKETED
 
     def summary(self) -> dict:
         """JSON-serialisable summary (without the trajectory)."""
         return {"method": self.method, "model": self.model, "stiffness": self.stiffness,
                 "boundary": self.boundary, "dlcc_kg": self.dlcc, "upper_kg": self.upper,
-                "success": self.success, "message": self.message, "wall_time_s": self.wall_time_s,
-                "tries": [dataclasses.asdict(t) for t in self.tries]}
+                "success": self.success, "search_status": self.status.name, "message": self.message,
+                "wall_time_s": self.wall_time_s, "tries": [dataclasses.asdict(t) for t in self.tries]}
 
 
 class PayloadSearch:
@@ -102,23 +137,29 @@ class PayloadSearch:
         require_tension: Also require T >= -``tension_tol`` at every node.
         tension_tol: Tolerance of the tension check [N].
         progress: Message sink.
-        adaptive_limit: Cap each solve's CPU time at this multiple of the slowest feasible solve so far
-            (None: only the solver's own ``time_limit``). Near the limit an infeasible
-            payload runs until a cap stops it, so this cap sets the cost of every
-            infeasible try. A capped try is infeasible, so a cap that is too tight makes
-            the result conservative (lower), never too high.
-        min_time_limit: Floor of the adaptive cap [s].
+        adaptive_limit: Cap each try's work at this multiple of the most work a feasible
+            try has taken so far (None: only the solver's ``max_evaluations``). Near the
+            limit an infeasible payload runs until a cap stops it, so this cap sets the
+            cost of every infeasible try. A capped try is infeasible, so a cap that is too
+            tight makes the result conservative (lower), never too high; it counts node
+            evaluations, so it is the same on every machine.
+        min_evaluations: Floor of the adaptive cap [node evaluations].
+
+    Raises:
+        ParameterError: ``adaptive_limit`` below 1 or ``min_evaluations`` not positive.
     """
 
     def __init__(self, solver: TPBVPSolver, stiffness=None, boundary: str = "rest", *,
                  require_tension: bool = False, tension_tol: float = 1e-6,
                  progress: Callable[[str], None] | None = None, adaptive_limit: float | None = None,
-                 min_time_limit: float = 10.0) -> None:
+                 min_evaluations: int = 100_000) -> None:
         if adaptive_limit is not None and not adaptive_limit >= 1:
-            raise ValueError(f"adaptive_limit must be >= 1 (a multiple of the slowest feasible solve) or None, "
-                             f"got {adaptive_limit}")
+            raise ParameterError(f"adaptive_limit must be >= 1 (a multiple of the most work of a feasible try) "
+                                 f"or None, got {adaptive_limit}")
+        if not (isinstance(min_evaluations, int) and min_evaluations > 0):
+            raise ParameterError(f"min_evaluations must be a positive int [node evaluations], got {min_evaluations!r}")
         self.adaptive_limit = adaptive_limit
-        self.min_time_limit = float(min_time_limit)
+        self.min_evaluations = min_evaluations
         self.solver = solver
         self.stiffness = stiffness
         self.boundary = boundary
@@ -145,40 +186,46 @@ class PayloadSearch:
             self.progress(f"[dlcc {self._label}] try {len(self.tries)}: m_p = {payload:.4g} kg infeasible "
                           "(above the static capacity, not solved)")
             return None
-        limit = self._time_limit()
+        limit = self._work_limit()
         if continued:
             # a long jump: continue in payload if the direct warm start fails; the whole try
             # stays within about 1.5 caps (each solve half a cap, no new step after 1.5)
-            with self.solver.time_limited(None if limit is None else limit / 2):
-                res = self.solver.solve_continued(payload, self.stiffness, self.boundary, guess, max_solves=6,
-                                                  time_budget=None if limit is None else limit)
+            res = self.solver.solve_continued(payload, self.stiffness, self.boundary, guess, max_solves=6,
+                                              max_evaluations=None if limit is None else max(1, limit // 2),
+                                              work_budget=None if limit is None else int(1.5 * limit))
         else:
-            with self.solver.time_limited(limit):
-                res = self.solver.solve(payload, self.stiffness, self.boundary, guess)
-        return self._judge(res, time.perf_counter() - t0, time.process_time() - c0)
+            res = self.solver.solve(payload, self.stiffness, self.boundary, guess, max_evaluations=limit)
+        return self._judge(res, time.perf_counter() - t0, time.process_time() - c0, limit)
 
-    def _time_limit(self) -> float | None:
-        """The CPU-time cap of the next solve [s]: ``adaptive_limit`` times the slowest feasible
-        try so far, at least ``min_time_limit``, at most the solver options' ``time_limit``."""
-        cap = self.solver.options.time_limit
-        done = [t.cpu_time_s for t in self.tries if t.feasible and t.cpu_time_s > 0]
+    def _work_limit(self) -> int | None:
+        """The work cap of the next try [node evaluations]: ``adaptive_limit`` times the most
+        work of a feasible try so far, at least ``min_evaluations``, at most the solver
+        options' ``max_evaluations``."""
+        cap = self.solver.options.max_evaluations
+        done = [t.evaluations for t in self.tries if t.feasible and t.evaluations > 0]
         if self.adaptive_limit is None or not done:
             return cap
-        lim = max(self.min_time_limit, self.adaptive_limit * max(done))
+        lim = max(self.min_evaluations, int(self.adaptive_limit * max(done)))
         return lim if cap is None else min(cap, lim)
 
-    def _judge(self, res: TrajectoryResult, wall: float, cpu: float) -> TrajectoryResult:
+    def _judge(self, res: TrajectoryResult, wall: float, cpu: float, limit: int | None) -> TrajectoryResult:
         """Apply the feasibility rule to one solve and record it."""
         feasible, status, message = res.success, res.status.name, res.message
         if feasible and self.require_tension and res.min_tension < -self.tension_tol:
             feasible, status = False, "NEGATIVE_TENSION"
             message = f"a cable goes slack: min tension {res.min_tension:.3g} N"
+        work = int(res.stats.get("node_evaluations", 0))
         self.tries.append(PayloadTry(payload=float(res.payload), feasible=feasible, status=status, message=message,
-                                     wall_time_s=wall, nodes=int(res.t.size), cpu_time_s=cpu))
+                                     wall_time_s=wall, nodes=int(res.t.size), cpu_time_s=cpu, evaluations=work,
+                                     max_evaluations=limit))
         self.progress(f"[dlcc {self._label}] try {len(self.tries)}: m_p = {res.payload:.4g} kg "
                       f"{'feasible' if feasible else 'infeasible (' + status + ')'} "
-                      f"({res.t.size} nodes, {wall:.1f} s)")
+                      f"({res.t.size} nodes, {work:,} node evaluations, {wall:.1f} s)")
         return dataclasses.replace(res, success=feasible, message=message)
+
+    def _timed_out(self) -> bool:
+        """Whether the last try reached the safety-net time limit."""
+        return bool(self.tries) and self.tries[-1].status == SolveStatus.TIME_LIMIT.name
 
     def run(self, m0: float, step: float = 1.0, *, method: str = "bisect", tol: float = 0.01,
             max_payload: float = 200.0, start: TrajectoryResult | None = None,
@@ -202,39 +249,57 @@ class PayloadSearch:
                 which no trajectory can carry).
             hint_margin: Half-width of the hinted bracket [kg]; default ``max(2 tol, 0.005 hint)``.
 
+        Returns:
+            A :class:`DLCCResult`; its ``status`` says how the search ended.
+
         Raises:
-            ValueError: Bad ``method``, ``step``, ``tol`` or ``hint``.
+            ParameterError: Bad ``method``, ``step``, ``tol``, ``hint`` or ``start``
+                (a ``ValueError``).
         """
         if method not in ("increment", "bisect"):
-            raise ValueError(f"method must be 'increment' or 'bisect', got {method!r}")
-        if not (step > 0 and tol > 0):
-            raise ValueError(f"step and tol must be > 0 kg, got step={step}, tol={tol}")
+            raise ParameterError(f"method must be 'increment' or 'bisect', got {method!r}")
+        if not (np.isfinite(step) and step > 0):
+            raise ParameterError(f"step must be a positive payload increment [kg], got {step!r}")
+        if not (np.isfinite(tol) and tol > 0):
+            raise ParameterError(f"tol must be a positive bisection tolerance [kg], got {tol!r}")
         if hint is not None and (method != "bisect" or not np.isfinite(hint) or hint <= 0):
-            raise ValueError(f"hint must be a positive payload [kg] and needs method='bisect', got {hint!r}")
+            raise ParameterError(f"hint must be a positive payload [kg] and needs method='bisect', got {hint!r}")
         t_start = time.perf_counter()
         self.tries = []
+        # one BLAS thread: small-block numerics run faster, and the numbers do not depend
+        # on the machine's core count
+        with threadpool_limits(limits=1):
+            return self._search(m0, step, method, tol, max_payload, start, hint, hint_margin, t_start)
+
+    def _search(self, m0, step, method, tol, max_payload, start, hint, hint_margin, t_start) -> DLCCResult:
+        """The body of :meth:`run`."""
         if start is not None:
             if start.payload != m0 or start.model != self.solver.kind or start.boundary != self.boundary:
-                raise ValueError(f"start is a {start.model} {start.boundary} result at {start.payload} kg; "
-                                 f"the search needs {self.solver.kind} {self.boundary} at m0 = {m0} kg")
+                raise ParameterError(f"start is a {start.model} {start.boundary} result at {start.payload} kg; "
+                                     f"the search needs {self.solver.kind} {self.boundary} at m0 = {m0} kg")
             if self.solver.kind == "flexible" and self.stiffness is not None and not np.isclose(
                     start.stiffness, float(np.atleast_1d(self.stiffness)[0])):
-                raise ValueError(f"start has stiffness K = {start.stiffness} N m/rad; the search is for "
-                                 f"K = {float(np.atleast_1d(self.stiffness)[0])} N m/rad: solve the start at that K")
+                raise ParameterError(f"start has stiffness K = {start.stiffness} N m/rad; the search is for "
+                                     f"K = {float(np.atleast_1d(self.stiffness)[0])} N m/rad: solve the start "
+                                     "at that K")
             best = self._judge(start, float(start.stats.get("wall_time_s", 0.0)),
-                               float(start.stats.get("cpu_time_s", start.stats.get("wall_time_s", 0.0))))
+                               float(start.stats.get("cpu_time_s", start.stats.get("wall_time_s", 0.0))), None)
         else:
             best = self._try(m0, None)
+        if self._timed_out():
+            return self._stopped(method, float("nan"), None, t_start)
         if best is None or not best.success:
             return self._done(method, float("nan"), m0, None, t_start,
                               f"the starting payload {m0:g} kg is already infeasible ({best.message}); "
-                              "start lower")
+                              "start lower", DLCCStatus.START_INFEASIBLE)
         lo, hi = m0, float("nan")
         if hint is not None:
             margin = max(2 * tol, 0.005 * hint) if hint_margin is None else float(hint_margin)
             a = hint - margin
             if a > lo + tol:
                 res = self._try(a, best, continued=True)
+                if self._timed_out():
+                    return self._stopped(method, lo, best, t_start)
                 if res is not None and res.success:
                     lo, best = a, res
                 else:
@@ -242,31 +307,45 @@ class PayloadSearch:
             step = 2 * margin
         while np.isnan(hi) and lo + step <= max_payload:
             res = self._try(lo + step, best)
+            if self._timed_out():
+                return self._stopped(method, lo, best, t_start)
             if res is None or not res.success:
                 hi = lo + step
                 break
             lo, best = lo + step, res
         if np.isnan(hi):
-            return self._done(method, lo, hi, best, t_start, f"no infeasible payload up to {max_payload:g} kg")
+            return self._done(method, lo, hi, best, t_start, f"no infeasible payload up to {max_payload:g} kg",
+                              DLCCStatus.NO_INFEASIBLE_PAYLOAD)
         if method == "bisect":
             while hi - lo > tol:
                 mid = 0.5 * (lo + hi)
                 res = self._try(mid, best)
+                if self._timed_out():
+                    return self._stopped(method, lo, best, t_start, hi)
                 if res is not None and res.success:
                     lo, best = mid, res
                 else:
                     hi = mid
         why = next(t.message for t in self.tries if t.payload == hi and not t.feasible)
-        return self._done(method, lo, hi, best, t_start, f"DLCC {lo:.4g} kg: {hi:.4g} kg is infeasible ({why})")
+        return self._done(method, lo, hi, best, t_start, f"DLCC {lo:.4g} kg: {hi:.4g} kg is infeasible ({why})",
+                          DLCCStatus.BRACKETED)
 
-    def _done(self, method, lo, hi, best, t_start, message) -> DLCCResult:
+    def _stopped(self, method, lo, best, t_start, hi: float = float("nan")) -> DLCCResult:
+        """The search stopped at a try that reached the safety-net time limit."""
+        t = self.tries[-1]
+        known = "no payload is known to be feasible" if not np.isfinite(lo) else f"the DLCC is at least {lo:.4g} kg"
+        msg = (f"stopped: the try at {t.payload:.4g} kg reached the time limit ({t.message}), so its outcome is "
+               f"unknown and {known}; raise or remove time_limit (the work caps already bound every try)")
+        return self._done(method, lo, hi, best, t_start, msg, DLCCStatus.TIME_LIMIT)
+
+    def _done(self, method, lo, hi, best, t_start, message, status: DLCCStatus) -> DLCCResult:
         solver = self.solver
         K = None if solver.kind == "rigid" else float(np.atleast_1d(
             solver.robot.drives.array("stiffness") if self.stiffness is None else self.stiffness)[0])
-        ok = bool(np.isfinite(lo) and np.isfinite(hi))
+        ok = status is DLCCStatus.BRACKETED
         return DLCCResult(method=method, model=solver.kind, stiffness=K, boundary=self.boundary, dlcc=float(lo),
                           upper=float(hi), success=ok, message=message, tries=tuple(self.tries), best=best,
-                          wall_time_s=time.perf_counter() - t_start)
+                          wall_time_s=time.perf_counter() - t_start, status=status)
 
 
 def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: str = "bisect",
@@ -274,7 +353,7 @@ def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: st
          options: TPBVPOptions | None = None, require_tension: bool = False,
          progress: Callable[[str], None] | None = None, start: TrajectoryResult | None = None,
          hint: float | None = None, solver: TPBVPSolver | None = None,
-         adaptive_limit: float | None = None, min_time_limit: float = 10.0) -> DLCCResult:
+         adaptive_limit: float | None = None, min_evaluations: int = 100_000) -> DLCCResult:
     """The DLCC of one model on one robot (MODEL.md section 6).
 
     Args:
@@ -286,21 +365,25 @@ def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: st
         m0: Starting payload [kg] (default: the task's payload).
         step: Increment [kg].
         tol: Bisection tolerance [kg].
-        options: TPBVP options (cap ``max_nodes`` / ``time_limit`` per try here).
+        options: TPBVP options (the per-try caps ``max_nodes`` and ``max_evaluations``,
+            and the safety-net ``time_limit``).
         require_tension: Also require T >= 0 along the path.
         progress: Message sink.
         start: A converged result at m0 to start from (see :meth:`PayloadSearch.run`).
         hint: A DLCC estimate to bracket around (see :meth:`PayloadSearch.run`).
         solver: A TPBVP solver of ``kind`` on ``robot`` to reuse (its compiled
             Functions); ``options`` is ignored then.
-        adaptive_limit, min_time_limit: Per-try time cap relative to the slowest feasible
-            try (see :class:`PayloadSearch`).
+        adaptive_limit, min_evaluations: Per-try work cap relative to the most work of a
+            feasible try (see :class:`PayloadSearch`).
+
+    Returns:
+        A :class:`DLCCResult`.
     """
     if solver is None:
         solver = TPBVPSolver(robot, kind, options, progress=None)
     elif solver.kind != kind or solver.robot is not robot:
-        raise ValueError(f"the solver is for {solver.kind} on {solver.robot.name}; need {kind} on {robot.name}")
+        raise ParameterError(f"the solver is for {solver.kind} on {solver.robot.name}; need {kind} on {robot.name}")
     search = PayloadSearch(solver, stiffness, boundary, require_tension=require_tension, progress=progress,
-                           adaptive_limit=adaptive_limit, min_time_limit=min_time_limit)
+                           adaptive_limit=adaptive_limit, min_evaluations=min_evaluations)
     return search.run(robot.task.payload if m0 is None else m0, step, method=method, tol=tol, start=start,
                       hint=hint)

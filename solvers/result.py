@@ -21,7 +21,12 @@ from cable_robot.atomic import atomic_path, json_default
 
 
 class SolveStatus(enum.Enum):
-    """Outcome of a solve (the first four mirror ``solve_bvp``'s status codes)."""
+    """Outcome of a solve (the first four mirror ``solve_bvp``'s status codes).
+
+    ``WORK_LIMIT`` is the deterministic work cap (``TPBVPOptions.max_evaluations``);
+    ``TIME_LIMIT`` the optional CPU-time safety net (``TPBVPOptions.time_limit``), the only
+    outcome that can depend on the machine's speed.
+    """
 
     SUCCESS = 0
     MAX_NODES = 1
@@ -31,6 +36,7 @@ class SolveStatus(enum.Enum):
     BOUNDS_VIOLATED = 5
     TIME_LIMIT = 6
     OUT_OF_MEMORY = 7
+    WORK_LIMIT = 8
 
 
 ARRAYS = ("t", "x", "psi", "tau", "upper", "lower", "tension", "cable_lengths", "motor_speed")

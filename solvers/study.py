@@ -47,10 +47,17 @@ class StudyConfig:
         tol: Bracket width of the indirect bisection [kg].
         intervals: Collocation intervals of the direct method.
         max_nodes: Node cap per TPBVP try.
-        try_time_limit: CPU-time cap per TPBVP try [s] (a capped try is infeasible).
-        adaptive_limit: Also cap each try at this multiple of the search's slowest
-            feasible try (:class:`solvers.dlcc.PayloadSearch`); None: only ``try_time_limit``.
-        min_time_limit: Floor of that adaptive cap [s].
+        max_evaluations: Work cap per TPBVP try [node evaluations] (a capped try is
+            infeasible; the same on every machine, :mod:`solvers.budget`). The default,
+            half the solver's, is about a minute of CPU per flexible try on 2 cores, what
+            the study's caps were when they were measured in seconds.
+        adaptive_limit: Also cap each try's work at this multiple of the most work of a
+            feasible try of the search (:class:`solvers.dlcc.PayloadSearch`); None: only
+            ``max_evaluations``.
+        min_evaluations: Floor of that adaptive cap [node evaluations].
+        time_limit: Safety-net CPU-time limit per TPBVP try [s]; None (the default): none.
+            A search whose try reaches it stops there and says so; it depends on the
+            machine, so a study that should reproduce leaves it off.
         tension_rows: Also compute the direct DLCC with T >= 0 along the path (`rest`).
         verify_payload: Payload of the verification [kg] (paper: 8.65).
         verify_stiffness: K of the verification [N m/rad] (paper: 20).
@@ -64,9 +71,10 @@ class StudyConfig:
     tol: float = 0.1
     intervals: int = 40
     max_nodes: int = 5000
-    try_time_limit: float | None = 60.0
+    max_evaluations: int | None = 500_000
     adaptive_limit: float | None = 10.0
-    min_time_limit: float = 10.0
+    min_evaluations: int = 100_000
+    time_limit: float | None = None
     tension_rows: bool = False
     verify_payload: float = 8.65
     verify_stiffness: float = 20.0
@@ -81,8 +89,12 @@ class StudyConfig:
             raise ValueError(f"boundaries must be a non-empty subset of ('rest', 'hold'), got {self.boundaries}")
         if not self.tol > 0:
             raise ValueError(f"tol must be > 0 kg, got {self.tol}")
-        if self.try_time_limit is not None and not self.try_time_limit > 0:
-            raise ValueError(f"try_time_limit must be > 0 s or None, got {self.try_time_limit}")
+        if self.time_limit is not None and not self.time_limit > 0:
+            raise ValueError(f"time_limit must be > 0 s or None (no limit), got {self.time_limit}")
+        if self.max_evaluations is not None and not (isinstance(self.max_evaluations, int)
+                                                     and self.max_evaluations > 0):
+            raise ValueError(f"max_evaluations must be a positive int [node evaluations] or None, "
+                             f"got {self.max_evaluations!r}")
 
     @property
     def models(self) -> tuple[tuple[str, str, float | None], ...]:
@@ -122,6 +134,7 @@ class CapacityRow:
         d = self.direct
         out = {"model": self.model, "boundary": self.boundary, "indirect_kg": self.indirect.dlcc,
                "indirect_upper_kg": self.indirect.upper, "indirect_success": self.indirect.success,
+               "indirect_status": self.indirect.status.name,
                "indirect_message": self.indirect.message, "indirect_tries": len(self.indirect.tries),
                "indirect_wall_s": self.indirect.wall_time_s,
                "direct_kg": d.payload, "direct_success": d.success, "direct_status": d.status,
@@ -239,7 +252,7 @@ class _Context:
 
     def __init__(self, robot, cfg: StudyConfig, say: Callable[[str], None]) -> None:
         self.robot, self.cfg, self.say = robot, cfg, say
-        opts = TPBVPOptions(max_nodes=cfg.max_nodes, time_limit=cfg.try_time_limit)
+        opts = TPBVPOptions(max_nodes=cfg.max_nodes, max_evaluations=cfg.max_evaluations, time_limit=cfg.time_limit)
         self.solvers = {k: TPBVPSolver(robot, k, opts) for k in ("rigid", "flexible")}
         self._paths: dict[tuple, TrajectoryResult] = {}
 
@@ -276,7 +289,7 @@ class _Context:
         ind = dlcc(robot, kind, K, boundary, method="bisect", m0=cfg.payload, step=1.0, tol=cfg.tol,
                    start=guess, hint=d.payload if d.success else None, solver=self.solvers[kind],
                    progress=lambda m: say("  " + m), adaptive_limit=cfg.adaptive_limit,
-                   min_time_limit=cfg.min_time_limit)
+                   min_evaluations=cfg.min_evaluations)
         say(f"  [{label} {boundary}] indirect: {ind.dlcc:.3f} kg ({len(ind.tries)} tries, "
             f"{ind.wall_time_s:.1f} s)")
         row = CapacityRow(model=label, boundary=boundary, indirect=ind, direct=d, direct_tension=dt,

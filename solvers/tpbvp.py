@@ -27,7 +27,6 @@ residual.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import time
 import warnings
@@ -36,23 +35,26 @@ from typing import Callable
 import numpy as np
 from scipy.integrate import solve_bvp
 
+from cable_robot.errors import ParameterError
 from cable_robot.robot import Robot
+from solvers.budget import Meter, TimeLimitReached, WorkLimitReached
 from solvers.evaluator import MeshEvaluator
 from solvers.hamiltonian import HamiltonianSystem, build_hamiltonian, build_hold_hamiltonian
 from solvers.result import SolveStatus, TrajectoryResult
 from solvers.simulate import simulate
 
 _BVP_STATUS = {0: SolveStatus.SUCCESS, 1: SolveStatus.MAX_NODES, 2: SolveStatus.SINGULAR_JACOBIAN,
-               3: SolveStatus.TOLERANCE_NOT_MET, 6: SolveStatus.TIME_LIMIT, 7: SolveStatus.OUT_OF_MEMORY}
+               3: SolveStatus.TOLERANCE_NOT_MET, 6: SolveStatus.TIME_LIMIT, 7: SolveStatus.OUT_OF_MEMORY,
+               8: SolveStatus.WORK_LIMIT}
+_ABANDONED = (6, 7, 8)  # runs stopped from outside solve_bvp's own logic: no retry
 
-
-class _DeadlineExceeded(Exception):
-    """Raised from inside solve_bvp's callbacks when a solve runs past its time limit."""
+#: Default work cap of one solve [node evaluations]; see :class:`TPBVPOptions`.
+DEFAULT_MAX_EVALUATIONS = 1_000_000
 
 
 @dataclasses.dataclass
 class _Abandoned:
-    """Stands in for solve_bvp's result when a run is abandoned (time limit or out of memory)."""
+    """Stands in for solve_bvp's result when a run is abandoned (a cap, or out of memory)."""
 
     x: np.ndarray
     y: np.ndarray
@@ -83,10 +85,20 @@ class TPBVPOptions:
         bounds: Enforce the motor speed-torque line.
         include_jdot: Keep the Jd Xd term of the flexible model.
         bound_tol: Allowed bound violation [N m] when checking a result.
-        time_limit: CPU-time cap per solve [s] (``time.process_time`` of this process;
-            None = none), checked at every model evaluation; a solve past it stops with
-            ``TIME_LIMIT`` (a payload search counts it as infeasible). CPU time, not wall
-            time, so that other work on the machine does not change the outcome.
+        max_evaluations: Work cap of one solve [node evaluations]: the mesh nodes at which
+            the right-hand side or its Jacobian is evaluated, summed over every call of
+            the solve (all continuation stages, and the rigid seed of a flexible solve).
+            A solve past it stops with ``WORK_LIMIT``. The count is the same on every
+            machine, so the outcome is too (:mod:`solvers.budget`). None: no cap (a solve
+            still ends when solve_bvp's mesh passes ``max_nodes``). A Newton iteration
+            of solve_bvp on m nodes costs about 4 m to 6 m, so the default allows some 40
+            iterations on a 5,000-node mesh (about two minutes of CPU for the 48-state
+            flexible system and one for the rigid one, on the 2-core machine it was
+            measured on).
+        time_limit: Safety-net CPU-time limit of one solve [s] (None, the default: none),
+            checked at every model evaluation. A solve past it stops with ``TIME_LIMIT``,
+            which depends on the machine; a payload search stops at such a try and
+            reports it instead of counting the payload as infeasible.
     """
 
     tol: float = 1e-4
@@ -103,11 +115,23 @@ class TPBVPOptions:
     bounds: bool = True
     include_jdot: bool = True
     bound_tol: float = 1e-6
+    max_evaluations: int | None = DEFAULT_MAX_EVALUATIONS
     time_limit: float | None = None
 
     def __post_init__(self) -> None:
         if not self.smoothing or self.smoothing[-1] != 0.0:
             raise ValueError(f"smoothing schedule must end with 0 (the exact clip), got {self.smoothing}")
+        if self.max_evaluations is not None and not (isinstance(self.max_evaluations, int)
+                                                     and self.max_evaluations > 0):
+            raise ParameterError(f"max_evaluations must be a positive int [node evaluations] or None, "
+                                 f"got {self.max_evaluations!r}")
+        if self.time_limit is not None and not self.time_limit > 0:
+            raise ParameterError(f"time_limit must be > 0 s or None (no limit), got {self.time_limit!r}")
+
+    def meter(self, max_evaluations: int | None = None, time_limit: float | None = None) -> Meter:
+        """A fresh account for one solve: these caps, or the options' where an argument is None."""
+        return Meter(max_evaluations=self.max_evaluations if max_evaluations is None else int(max_evaluations),
+                     time_limit=self.time_limit if time_limit is None else float(time_limit))
 
 
 def endpoint_conditions(x0: np.ndarray, xf: np.ndarray):
@@ -162,17 +186,6 @@ class TPBVPSolver:
         self.nx = model.nx
         self._rigid: TPBVPSolver | None = None
         self._hold: tuple[HamiltonianSystem, MeshEvaluator] | None = None
-
-    @contextlib.contextmanager
-    def time_limited(self, time_limit: float | None):
-        """Within the block, cap every solve at ``time_limit`` [s] (None: the options' cap)."""
-        saved = self.options
-        if time_limit is not None:
-            self.options = dataclasses.replace(saved, time_limit=float(time_limit))
-        try:
-            yield self
-        finally:
-            self.options = saved
 
     def _machinery(self, boundary: str) -> tuple[HamiltonianSystem, MeshEvaluator]:
         """The Hamiltonian system and evaluator of a boundary type (``hold`` built lazily)."""
@@ -229,29 +242,25 @@ class TPBVPSolver:
             t, y = t[keep], y[:, keep]
         return t, y
 
-    def _bvp(self, t, y, x0, xf, p, ev: MeshEvaluator | None = None, deadline: float | None = None):
-        """One solve_bvp run; past ``deadline`` (a ``time.process_time`` value) it is abandoned.
+    def _bvp(self, t, y, x0, xf, p, ev: MeshEvaluator, meter: Meter):
+        """One solve_bvp run, charged to ``meter``; past one of its caps the run is abandoned.
 
-        solve_bvp cannot be interrupted, so the deadline is checked at every model
-        evaluation and a run past it returns a failed solution (status 6, TIME_LIMIT) on
-        the starting mesh. A MemoryError of its sparse LU (seen beyond about 15,000
-        nodes of the flexible model) returns a failed solution with status 7 the same way.
+        solve_bvp cannot be interrupted, so the meter is charged (and checked) at every
+        model evaluation, and a run past a cap returns a failed solution on the starting
+        mesh: status 8 (WORK_LIMIT) for the work cap, 6 (TIME_LIMIT) for the time limit.
+        A MemoryError of its sparse LU (seen beyond about 15,000 nodes of the flexible
+        model) returns a failed solution with status 7 the same way.
         """
-        ev = self.evaluator if ev is None else ev
         ev.p = p
         bc, bc_jac = endpoint_conditions(x0, xf)
-        if deadline is None:
-            fun, fun_jac = ev.fun, ev.fun_jac
-        else:
-            def fun(x, y, _f=ev.fun):
-                if time.process_time() > deadline:
-                    raise _DeadlineExceeded
-                return _f(x, y)
 
-            def fun_jac(x, y, _j=ev.fun_jac):
-                if time.process_time() > deadline:
-                    raise _DeadlineExceeded
-                return _j(x, y)
+        def fun(x, y, _f=ev.fun):
+            meter.charge(y.shape[1])
+            return _f(x, y)
+
+        def fun_jac(x, y, _j=ev.fun_jac):
+            meter.charge(y.shape[1])
+            return _j(x, y)
         # a diverging Newton iteration overflows inside solve_bvp; its status reports it
         with np.errstate(all="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
@@ -259,9 +268,14 @@ class TPBVPSolver:
                 return solve_bvp(fun, bc, t, y, fun_jac=fun_jac, bc_jac=bc_jac,
                                  tol=self.options.tol, bc_tol=self.options.bc_tol,
                                  max_nodes=self.options.max_nodes)
-            except _DeadlineExceeded:
+            except WorkLimitReached:
+                return _Abandoned(x=t, y=y, status=8, niter=0, rms_residuals=np.array([]),
+                                 message=f"work cap of {meter.max_evaluations} node evaluations reached "
+                                         "inside solve_bvp (max_evaluations)")
+            except TimeLimitReached:
                 return _Abandoned(x=t, y=y, status=6, niter=0, rms_residuals=np.array([]),
-                                 message=f"time limit {self.options.time_limit} s reached inside solve_bvp")
+                                 message=f"time limit {meter.time_limit:g} s reached inside solve_bvp "
+                                         "(the safety net time_limit; raise or remove it)")
             except MemoryError:  # SuperLU's factorisation of the collocation Jacobian on a huge mesh
                 return _Abandoned(x=t, y=y, status=7, niter=0, rms_residuals=np.array([]),
                                  message=(f"solve_bvp's sparse LU ran out of memory while refining the mesh "
@@ -274,7 +288,7 @@ class TPBVPSolver:
         return bool(np.any(c["tau_unconstrained"] > c["upper"] - margin)
                     or np.any(c["tau_unconstrained"] < c["lower"] + margin))
 
-    def _homotopy(self, t, y, x0, xf, params, schedule, *, ev, stats, label, payload, t_start, cpu_start,
+    def _homotopy(self, t, y, x0, xf, params, schedule, *, ev, stats, label, payload, meter: Meter,
                   tried_full):
         """Run the stages (bounds_on, smoothing) of ``schedule``, each warm-starting the next.
 
@@ -286,17 +300,16 @@ class TPBVPSolver:
         sol, k = None, 0
         while k < len(schedule):
             bounds_on, eps = schedule[k]
-            deadline = None if o.time_limit is None else cpu_start + o.time_limit
-            if sol is not None and deadline is not None and time.process_time() > deadline:
+            if sol is not None and meter.exhausted:
                 break
-            sol = self._bvp(t, y, x0, xf, self._params(params, bounds_on, eps), ev, deadline)
+            sol = self._bvp(t, y, x0, xf, self._params(params, bounds_on, eps), ev, meter)
             stats["newton_iterations"] += int(sol.niter)
             stats["stages"].append({"bounds_on": bounds_on, "smoothing": eps, "status": int(sol.status),
                                     "nodes": int(sol.x.size), "iterations": int(sol.niter)})
             self.progress(f"[{label} m_p={payload:g} kg] stage bounds={'on' if bounds_on else 'off'} "
                           f"eps={eps:g}: {sol.message} ({sol.x.size} nodes, {sol.niter} iterations)")
             if sol.status != 0:
-                if not tried_full and o.bounds and sol.status not in (6, 7):
+                if not tried_full and o.bounds and sol.status not in _ABANDONED:
                     tried_full = True
                     schedule, k = [(1.0, e) for e in o.smoothing], 0
                     stats["continuation_steps"] += 1
@@ -312,7 +325,8 @@ class TPBVPSolver:
 
     # ------------------------------------------------------------------ solve
     def solve(self, payload: float, stiffness=None, boundary: str = "rest",
-              guess: TrajectoryResult | None = None) -> TrajectoryResult:
+              guess: TrajectoryResult | None = None, *, max_evaluations: int | None = None,
+              time_limit: float | None = None) -> TrajectoryResult:
         """Optimal trajectory for ``payload`` [kg].
 
         Args:
@@ -321,17 +335,25 @@ class TPBVPSolver:
             boundary: ``"rest"`` or ``"hold"`` (MODEL.md section 5; for ``hold`` see
                 :func:`solvers.hamiltonian.build_hold_hamiltonian`).
             guess: A previous result to warm-start from (same model, or rigid for flexible).
+            max_evaluations: Work cap of this solve [node evaluations]; None: the options'.
+            time_limit: Safety-net CPU-time limit of this solve [s]; None: the options'.
 
         Returns:
-            A :class:`TrajectoryResult`; check ``success``.
+            A :class:`TrajectoryResult`; check ``success``. ``stats["node_evaluations"]``
+            is the work it took.
 
         Raises:
             ValueError: Unknown ``boundary``.
         """
         if boundary not in ("rest", "hold"):
             raise ValueError(f"boundary must be 'rest' or 'hold', got {boundary!r}")
+        return self._solve(payload, stiffness, boundary, guess, self.options.meter(max_evaluations, time_limit))
+
+    def _solve(self, payload: float, stiffness, boundary: str, guess: TrajectoryResult | None,
+               meter: Meter) -> TrajectoryResult:
+        """:meth:`solve` with the account to charge (shared with a seeding solve)."""
         if boundary == "hold":
-            return self._solve_hold(payload, stiffness, guess)
+            return self._solve_hold(payload, stiffness, guess, meter)
         t_start, cpu_start = time.perf_counter(), time.process_time()
         o = self.options
         K = self.robot.drives.array("stiffness") if stiffness is None else stiffness
@@ -345,7 +367,7 @@ class TPBVPSolver:
             if self._rigid is None:
                 self._rigid = TPBVPSolver(self.robot, "rigid", dataclasses.replace(o), self.progress)
             self.progress(f"[{label} m_p={payload:g} kg] seeding from the rigid model")
-            guess = self._rigid.solve(payload)
+            guess = self._rigid._solve(payload, None, "rest", None, meter)
             stats["newton_iterations"] += guess.stats["newton_iterations"]
         if guess is None:
             t = np.linspace(0.0, self.robot.task.tf, o.initial_nodes)
@@ -361,18 +383,23 @@ class TPBVPSolver:
             schedule = [(1.0, 0.0)] if o.bounds else [(0.0, 0.0)]
 
         sol, completed = self._homotopy(t, y, x0, xf, params, schedule, ev=self.evaluator, stats=stats,
-                                        label=label, payload=payload, t_start=t_start, cpu_start=cpu_start,
-                                        tried_full=guess is None)
-        wall = time.perf_counter() - t_start
-        stats["wall_time_s"] = wall
+                                        label=label, payload=payload, meter=meter, tried_full=guess is None)
+        self._account(stats, sol, meter, t_start, cpu_start, self.evaluator)
+        return self._result(sol, payload, K, boundary, x0, xf, params, stats, completed=completed, meter=meter)
+
+    @staticmethod
+    def _account(stats: dict, sol, meter: Meter, t_start: float, cpu_start: float, ev: MeshEvaluator) -> None:
+        """Record what a solve cost: the deterministic work, and the (informative) times."""
+        stats["wall_time_s"] = time.perf_counter() - t_start
         stats["cpu_time_s"] = time.process_time() - cpu_start
+        stats["node_evaluations"] = int(meter.evaluations)
+        stats["max_evaluations"] = meter.max_evaluations
         stats["nodes"] = int(sol.x.size) if sol is not None else 0
-        stats["n_rhs_calls"] = self.evaluator.n_rhs_calls
-        stats["n_jac_calls"] = self.evaluator.n_jac_calls
-        return self._result(sol, payload, K, boundary, x0, xf, params, stats, completed=completed)
+        stats["n_rhs_calls"], stats["n_jac_calls"] = ev.n_rhs_calls, ev.n_jac_calls
 
     # ------------------------------------------------------------------ post-process
-    def _result(self, sol, payload, K, boundary, x0, xf, params, stats, completed) -> TrajectoryResult:
+    def _result(self, sol, payload, K, boundary, x0, xf, params, stats, completed,
+                meter: Meter) -> TrajectoryResult:
         o, nx = self.options, self.nx
         system, ev = self._machinery(boundary)
         ns = system.n_state
@@ -398,8 +425,15 @@ class TPBVPSolver:
         if boundary == "hold":  # the applied torque must equal the holding torque at both ends
             hold_gap = float(max(np.max(np.abs(c["tau"][:, 0] - x0[nx:])),
                                  np.max(np.abs(c["tau"][:, -1] - xf[nx:]))))
-        if status is SolveStatus.SUCCESS and not completed:
-            status, message = SolveStatus.TIME_LIMIT, f"time limit {o.time_limit} s reached"
+        if status is SolveStatus.SUCCESS and not completed:  # a cap stopped the homotopy between stages
+            if meter.timed_out and not (meter.max_evaluations is not None
+                                        and meter.evaluations > meter.max_evaluations):
+                status = SolveStatus.TIME_LIMIT
+                message = (f"time limit {meter.time_limit:g} s reached (the safety net time_limit; "
+                           "raise or remove it)")
+            else:
+                status = SolveStatus.WORK_LIMIT
+                message = f"work cap of {meter.max_evaluations} node evaluations reached (max_evaluations)"
         elif status is SolveStatus.SUCCESS and not accuracy <= o.accuracy:
             status = SolveStatus.ACCURACY_NOT_MET
             message = f"Eq. 18 accuracy {accuracy:.3g} > epsilon {o.accuracy:.3g}"
@@ -436,7 +470,8 @@ class TPBVPSolver:
         return float(0.5 * e @ e)
 
     # ------------------------------------------------------------------ hold
-    def _solve_hold(self, payload: float, stiffness, guess: TrajectoryResult | None) -> TrajectoryResult:
+    def _solve_hold(self, payload: float, stiffness, guess: TrajectoryResult | None,
+                    meter: Meter) -> TrajectoryResult:
         """The `hold` TPBVP: commanded torque as a state, fixed to the holding torques."""
         t_start, cpu_start = time.perf_counter(), time.process_time()
         o = self.options
@@ -452,7 +487,7 @@ class TPBVPSolver:
             t, y = self._thin(guess.t, np.vstack([guess.x, guess.psi]))
         else:
             rest = guess if (guess is not None and guess.model == self.kind and guess.boundary == "rest") \
-                else self.solve(payload, K, "rest", guess=guess)
+                else self._solve(payload, K, "rest", guess, meter)
             stats["newton_iterations"] += rest.stats["newton_iterations"]
             self.progress(f"[{label} m_p={payload:g} kg] seeded by the rest solution ({rest.status.name})")
             R_rate = system.layout.unpack(self._params(params, 1.0, 0.0))["R_rate"]
@@ -462,23 +497,23 @@ class TPBVPSolver:
             t, y = self._coarse(t, y)
         schedule = [(1.0, 0.0)] if o.bounds else [(0.0, 0.0)]
         sol, completed = self._homotopy(t, y, x0a, xfa, params, schedule, ev=ev, stats=stats, label=label,
-                                        payload=payload, t_start=t_start, cpu_start=cpu_start, tried_full=False)
-        stats["wall_time_s"] = time.perf_counter() - t_start
-        stats["cpu_time_s"] = time.process_time() - cpu_start
-        stats["nodes"] = int(sol.x.size)
-        stats["n_rhs_calls"], stats["n_jac_calls"] = ev.n_rhs_calls, ev.n_jac_calls
-        return self._result(sol, payload, K, "hold", x0a, xfa, params, stats, completed=completed)
+                                        payload=payload, meter=meter, tried_full=False)
+        self._account(stats, sol, meter, t_start, cpu_start, ev)
+        return self._result(sol, payload, K, "hold", x0a, xfa, params, stats, completed=completed, meter=meter)
 
     # ------------------------------------------------------------------ continuation
     def solve_continued(self, payload: float, stiffness=None, boundary: str = "rest",
                         guess: TrajectoryResult | None = None, *, max_solves: int = 12,
-                        min_step: float = 1.0 / 64, time_budget: float | None = None) -> TrajectoryResult:
+                        min_step: float = 1.0 / 64, max_evaluations: int | None = None,
+                        work_budget: int | None = None, time_limit: float | None = None) -> TrajectoryResult:
         """Solve, and if the direct jump from ``guess`` fails, continue in payload and stiffness.
 
         The parameters move along the straight line from the guess's (m_p, K) to the
         target; each successful step warm-starts the next and grows the step by 1.5, a
         failed step halves it. The returned result is the target's; on failure its
-        message says where the continuation stalled.
+        message says where the continuation stalled. Every decision depends only on
+        solver outcomes and work counts, never on time, except that a step that reaches
+        the safety-net ``time_limit`` ends the continuation with ``TIME_LIMIT``.
 
         Args:
             payload: Target m_p [kg].
@@ -487,12 +522,19 @@ class TPBVPSolver:
             guess: A converged result of the same model (rigid seeds flexible too).
             max_solves: Cap on TPBVP solves.
             min_step: Smallest step, as a fraction of the distance to the target.
-            time_budget: CPU time for the whole continuation [s]; no new step starts
-                after it (each solve is capped by ``options.time_limit`` as usual).
+            max_evaluations: Work cap of each solve [node evaluations]; None: the options'.
+            work_budget: Work of the whole continuation [node evaluations]; no new step
+                starts after it. None: only ``max_solves`` and ``min_step`` bound it.
+            time_limit: Safety-net CPU-time limit of each solve [s]; None: the options'.
+
+        Returns:
+            The target's result; ``stats["node_evaluations"]`` is the whole
+            continuation's work.
         """
-        cpu_start = time.process_time()
-        first = self.solve(payload, stiffness, boundary, guess)
-        if first.success or guess is None or not guess.success:
+        first = self.solve(payload, stiffness, boundary, guess, max_evaluations=max_evaluations,
+                           time_limit=time_limit)
+        work = int(first.stats.get("node_evaluations", 0))
+        if first.success or guess is None or not guess.success or first.status is SolveStatus.TIME_LIMIT:
             return first
         K1 = float(np.atleast_1d(self.robot.drives.array("stiffness") if stiffness is None else stiffness)[0])
         m0 = guess.payload
@@ -500,25 +542,30 @@ class TPBVPSolver:
         cur, a, step, solves, last = guess, 0.0, 0.5, 1, first
         path = []
         while (a < 1.0 and solves < max_solves and step >= min_step
-               and (time_budget is None or time.process_time() - cpu_start < time_budget)):
+               and (work_budget is None or work < work_budget)):
             b = min(1.0, a + step)
             m, K = m0 + b * (payload - m0), K0 + b * (K1 - K0)
-            res = self.solve(m, K, boundary, cur)
+            res = self.solve(m, K, boundary, cur, max_evaluations=max_evaluations, time_limit=time_limit)
             solves += 1
+            work += int(res.stats.get("node_evaluations", 0))
             path.append((round(m, 6), round(K, 6), res.success))
             self.progress(f"[{self.kind} continuation] m_p={m:.4g} kg K={K:.4g}: "
                           f"{'ok' if res.success else res.status.name}")
+            last = res
             if res.success:
-                cur, a, step, last = res, b, step * 1.5, res
+                cur, a, step = res, b, step * 1.5
+            elif res.status is SolveStatus.TIME_LIMIT:
+                break
             else:
                 step /= 2
-                last = res
         stats = dict(last.stats)
         stats["continuation_path"] = path
         stats["continuation_solves"] = solves
+        stats["node_evaluations"] = work
         if a >= 1.0:
             return dataclasses.replace(last, stats=stats)
         k_txt = (lambda K: f", K={K:.4g}") if self.kind == "flexible" else (lambda K: "")
         msg = (f"continuation from m_p={m0:g} kg{k_txt(K0)} stalled at m_p={m0 + a * (payload - m0):.4g} kg"
                f"{k_txt(K0 + a * (K1 - K0))} after {solves} solves: {last.message}")
-        return dataclasses.replace(first, success=False, message=msg, stats=stats)
+        status = SolveStatus.TIME_LIMIT if last.status is SolveStatus.TIME_LIMIT else first.status
+        return dataclasses.replace(first, success=False, status=status, message=msg, stats=stats)

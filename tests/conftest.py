@@ -64,6 +64,6 @@ def small_study(robot):
     """The paper study cut down to the rigid model and coarse tolerances (about a minute)."""
     from solvers.study import StudyConfig, run_study
 
-    cfg = StudyConfig(stiffnesses=(), tol=0.25, intervals=24, try_time_limit=20.0, adaptive_limit=4.0,
-                      min_time_limit=4.0)
+    cfg = StudyConfig(stiffnesses=(), tol=0.25, intervals=24, max_evaluations=400_000, adaptive_limit=4.0,
+                      min_evaluations=80_000)
     return run_study(robot, cfg)

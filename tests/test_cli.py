@@ -116,7 +116,7 @@ def test_paper_small_study(capsys, tmp_path):
     """The paper command, cut to the rigid model and the rest definition."""
     out = tmp_path / "study"
     rc = main(["paper", "--out", str(out), "--stiffness", "--boundary", "rest", "--tol", "1.0",
-               "--intervals", "16", "--time-limit", "10", "--jobs", "1", "--no-verify", "--json", "--quiet"])
+               "--intervals", "16", "--max-evaluations", "150000", "--jobs", "1", "--no-verify", "--json", "--quiet"])
     cap = capsys.readouterr()
     assert rc == 0, cap.err
     d = json.loads(cap.out)

@@ -28,7 +28,8 @@ def test_rigid_dlcc_indirect_and_direct_agree(robot, indirect_13):
     assert d.success, d.message
     # the direct value only places the first bracket; both ends are solved TPBVPs
     ind = dlcc(robot, "rigid", method="bisect", m0=13.0, tol=0.1, start=indirect_13, hint=d.payload,
-               options=TPBVPOptions(max_nodes=3000, time_limit=30.0), adaptive_limit=8.0, min_time_limit=8.0)
+               options=TPBVPOptions(max_nodes=3000, max_evaluations=500_000), adaptive_limit=8.0,
+               min_evaluations=150_000)
     assert ind.success, ind.message
     assert abs(d.payload - ind.dlcc) <= 0.01 * ind.dlcc
     # the optimum saturates a motor somewhere

@@ -2,17 +2,23 @@
 
 import dataclasses
 
+import numpy as np
 import pytest
 
-from solvers.dlcc import dlcc
+from solvers.dlcc import DLCCStatus, dlcc
+from solvers.result import SolveStatus
 from solvers.tpbvp import TPBVPOptions, TPBVPSolver
 
 FAST = TPBVPOptions(max_nodes=1500, smoothing=(0.0,))
 
 
+#: The search of ``rigid_bisect``, with the adaptive work cap on.
+SEARCH = dict(method="bisect", m0=18.0, step=3.0, tol=0.5, options=FAST, adaptive_limit=4.0, min_evaluations=20_000)
+
+
 @pytest.fixture(scope="module")
 def rigid_bisect(robot):
-    return dlcc(robot, "rigid", method="bisect", m0=18.0, step=3.0, tol=0.5, options=FAST)
+    return dlcc(robot, "rigid", **SEARCH)
 
 
 def test_bisect_brackets_the_limit(rigid_bisect):
@@ -81,6 +87,58 @@ def test_bad_hint_and_start(robot):
         dlcc(robot, "rigid", m0=14.0, start=start)
     with pytest.raises(ValueError, match="adaptive_limit"):
         dlcc(robot, "rigid", adaptive_limit=0.5)
+    with pytest.raises(ValueError, match="min_evaluations"):
+        dlcc(robot, "rigid", min_evaluations=0)
+    for bad in ({"tol": 0.0}, {"tol": -1.0}, {"step": 0.0}, {"tol": float("nan")}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            dlcc(robot, "rigid", **bad)
     other_k = dataclasses.replace(start, model="flexible", stiffness=5.0)
     with pytest.raises(ValueError, match="stiffness"):
         dlcc(robot, "flexible", 20.0, m0=13.0, start=other_k)
+
+
+def test_the_result_does_not_depend_on_machine_speed(robot, rigid_bisect, monkeypatch):
+    """The same search on a machine 1000 times slower gives the same tries and the same DLCC.
+
+    Every clock the solvers read runs 1000 times fast, as on a machine 1000 times slower,
+    and the safety-net clock of solvers.budget is slowed the same way again. Only the
+    work counts (node evaluations, nodes, convergence) decide, so nothing may change.
+    """
+    import time
+
+    from solvers.budget import CLOCK_SCALE_ENV
+
+    real_cpu, real_wall = time.process_time, time.perf_counter
+    monkeypatch.setattr(time, "process_time", lambda: 1000.0 * real_cpu())
+    monkeypatch.setattr(time, "perf_counter", lambda: 1000.0 * real_wall())
+    monkeypatch.setenv(CLOCK_SCALE_ENV, "1000")
+    slow = dlcc(robot, "rigid", **SEARCH)
+    assert [t.outcome() for t in slow.tries] == [t.outcome() for t in rigid_bisect.tries]
+    assert (slow.dlcc, slow.upper, slow.status, slow.message) == (
+        rigid_bisect.dlcc, rigid_bisect.upper, rigid_bisect.status, rigid_bisect.message)
+    np.testing.assert_array_equal(slow.best.tau, rigid_bisect.best.tau)
+    # the adaptive work cap was in force after the first feasible try
+    assert all(t.max_evaluations is not None for t in rigid_bisect.tries[1:])
+    assert any(t.cpu_time_s > 0 for t in slow.tries)
+
+
+def test_a_try_at_the_time_limit_stops_the_search_and_says_so(robot):
+    """The time limit is a safety net: a try that reaches it is never counted as infeasible."""
+    start = TPBVPSolver(robot, "rigid").solve(13.0)
+    res = dlcc(robot, "rigid", m0=13.0, tol=0.5, start=start,
+               options=dataclasses.replace(FAST, time_limit=1e-9))
+    assert res.status is DLCCStatus.TIME_LIMIT and not res.success
+    assert res.dlcc == 13.0 and np.isnan(res.upper)  # a lower bound, no bracket
+    assert [t.status for t in res.tries] == ["SUCCESS", SolveStatus.TIME_LIMIT.name]
+    assert "at least 13 kg" in res.message and "time_limit" in res.message
+    assert res.summary()["search_status"] == "TIME_LIMIT"
+
+
+def test_the_work_cap_decides_like_the_node_cap(robot):
+    """A try past the work cap is infeasible (deterministic), and the search brackets on it."""
+    start = TPBVPSolver(robot, "rigid").solve(13.0)
+    res = dlcc(robot, "rigid", m0=13.0, step=8.0, tol=4.0, start=start,
+               options=dataclasses.replace(FAST, max_evaluations=2000))
+    assert res.status is DLCCStatus.BRACKETED and res.success
+    assert res.tries[1].status == SolveStatus.WORK_LIMIT.name and not res.tries[1].feasible
+    assert res.tries[1].evaluations > 2000 and "max_evaluations" in res.message

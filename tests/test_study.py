@@ -70,7 +70,8 @@ def test_table_and_summary(small_study):
 
 @pytest.mark.parametrize("kwargs, match", [
     ({"payload": 0.0}, "payload"), ({"stiffnesses": (20.0, -1.0)}, "stiffnesses"),
-    ({"boundaries": ("rest", "free")}, "boundaries"), ({"tol": 0.0}, "tol"), ({"try_time_limit": -1.0}, "try_time"),
+    ({"boundaries": ("rest", "free")}, "boundaries"), ({"tol": 0.0}, "tol"), ({"time_limit": -1.0}, "time_limit"),
+    ({"max_evaluations": 0}, "max_evaluations"),
 ])
 def test_bad_config_raises_value_error(kwargs, match):
     with pytest.raises(ValueError, match=match):
@@ -81,8 +82,8 @@ def test_worker_processes_give_the_serial_result(robot, small_study):
     """jobs > 1 (the CLI's default) runs the jobs in spawned processes and pickles the results back."""
     from solvers.study import run_study
 
-    cfg = StudyConfig(stiffnesses=(), boundaries=("rest",), tol=1.0, intervals=24, try_time_limit=10.0,
-                      adaptive_limit=4.0, min_time_limit=4.0, verify=False)
+    cfg = StudyConfig(stiffnesses=(), boundaries=("rest",), tol=1.0, intervals=24, max_evaluations=200_000,
+                      adaptive_limit=4.0, min_evaluations=80_000, verify=False)
     par = run_study(robot, cfg, jobs=2)
     assert par.verification is None and par.verification_path is None
     row, ref = par.row("rigid", "rest"), small_study.row("rigid", "rest")

@@ -113,7 +113,7 @@ def _fake_solver(robot, solutions, max_jump):
     solver = TPBVPSolver(robot, "rigid")
     template = solutions["rigid"]
 
-    def fake_solve(payload, stiffness=None, boundary="rest", guess=None):
+    def fake_solve(payload, stiffness=None, boundary="rest", guess=None, **caps):
         ok = guess is not None and abs(payload - guess.payload) <= max_jump
         return dataclasses.replace(template, payload=float(payload), success=ok,
                                    status=SolveStatus.SUCCESS if ok else SolveStatus.MAX_NODES,
@@ -149,6 +149,56 @@ def test_time_limit_stops_the_homotopy(robot):
     assert not res.success and res.status is SolveStatus.TIME_LIMIT and "time limit" in res.message
     # the result is on the starting mesh, and nothing is claimed about it
     assert res.t.size == opts.initial_nodes and res.accuracy == float("inf")
+
+
+def test_work_cap_stops_the_solve_the_same_way_every_time(robot):
+    """The work cap counts node evaluations: the same solve stops at the same point."""
+    opts = TPBVPOptions(max_evaluations=3000, smoothing=(1.0, 0.0))
+    solver = TPBVPSolver(robot, "rigid", opts)
+    a, b = solver.solve(21.0), solver.solve(21.0)
+    for res in (a, b):
+        assert not res.success and res.status is SolveStatus.WORK_LIMIT and "max_evaluations" in res.message
+        assert res.stats["stages"][-1]["status"] == 8 and res.accuracy == float("inf")
+        assert 3000 < res.stats["node_evaluations"] <= 3000 + 2 * opts.max_nodes
+    assert a.stats["node_evaluations"] == b.stats["node_evaluations"]
+    assert a.stats["stages"] == b.stats["stages"]
+    # a cap passed to solve() overrides the options' for that solve only
+    assert solver.solve(13.0, max_evaluations=10**7).success and solver.options.max_evaluations == 3000
+
+
+def test_work_is_counted_and_reproducible(robot, solutions):
+    res = TPBVPSolver(robot, "rigid").solve(13.0)
+    assert res.success and res.stats["node_evaluations"] == solutions["rigid"].stats["node_evaluations"] > 0
+    # every evaluation is of the mesh (nodes and midpoints), so the work is at least the final mesh
+    assert res.stats["node_evaluations"] >= res.t.size
+
+
+def test_continuation_stops_at_the_time_limit(robot, solutions):
+    """A step that reaches the safety-net time limit ends the continuation; no step-halving after it."""
+    import dataclasses
+
+    solver = TPBVPSolver(robot, "rigid")
+    template = solutions["rigid"]
+    calls = []
+
+    def timed_out(payload, stiffness=None, boundary="rest", guess=None, **caps):
+        calls.append(payload)
+        return dataclasses.replace(template, payload=float(payload), success=False, status=SolveStatus.TIME_LIMIT,
+                                   message="time limit", stats={"node_evaluations": 10})
+
+    solver.solve = timed_out
+    res = solver.solve_continued(25.0, guess=template)
+    assert len(calls) == 1 and res.status is SolveStatus.TIME_LIMIT and not res.success
+
+
+@pytest.mark.parametrize("kwargs, match", [({"max_evaluations": 0}, "max_evaluations"),
+                                           ({"max_evaluations": 1.5}, "max_evaluations"),
+                                           ({"time_limit": -1.0}, "time_limit")])
+def test_bad_caps_are_parameter_errors(kwargs, match):
+    from cable_robot.errors import ParameterError
+
+    with pytest.raises(ParameterError, match=match):
+        TPBVPOptions(**kwargs)
 
 
 def test_out_of_memory_in_solve_bvp_is_a_failed_result(robot, monkeypatch):
