@@ -5,7 +5,7 @@ Run from the repository root: ``python benchmarks/bench_dlcc.py [--models rigid,
 the ratios are printed against the paper's increment search. The indirect searches start
 at ``--m0`` with ``--step`` increments; bisection stops at ``--tol``. ``bisect+hint`` is
 what ``cable-robot paper`` does: the direct DLCC brackets the bisection, with per-try
-time caps (its wall time includes the direct solve).
+work caps in node evaluations (its wall time includes the direct solve).
 """
 
 from __future__ import annotations
@@ -31,8 +31,9 @@ def main(argv=None) -> int:
     ap.add_argument("--tol", type=float, default=0.05)
     ap.add_argument("--max-nodes", type=int, default=5000)
     ap.add_argument("--intervals", type=int, default=40)
-    ap.add_argument("--time-limit", type=float, default=60.0, help="per-try cap of bisect+hint [s]")
-    ap.add_argument("--adaptive", type=float, default=10.0, help="adaptive per-try cap of bisect+hint")
+    ap.add_argument("--max-evaluations", type=int, default=500_000,
+                    help="per-try work cap of bisect+hint [node evaluations] (the study's default)")
+    ap.add_argument("--adaptive", type=float, default=10.0, help="adaptive per-try work cap of bisect+hint")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     robot = load_robot(progress=lambda m: print(m, file=sys.stderr))
@@ -56,7 +57,7 @@ def main(argv=None) -> int:
         # what `cable-robot paper` does: the direct value brackets the bisection (wall includes the NLP)
         t0 = time.perf_counter()
         res = dlcc(robot, kind, K, args.boundary, method="bisect", m0=args.m0, tol=args.tol,
-                   options=dataclasses.replace(opts, time_limit=args.time_limit), hint=d.payload,
+                   options=dataclasses.replace(opts, max_evaluations=args.max_evaluations), hint=d.payload,
                    adaptive_limit=args.adaptive, progress=lambda m: print(m, file=sys.stderr))
         row["bisect+hint"] = {"dlcc_kg": res.dlcc, "upper_kg": res.upper, "tries": len(res.tries),
                               "wall_s": time.perf_counter() - t0 + row["direct"]["wall_s"],

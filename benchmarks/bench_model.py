@@ -5,10 +5,10 @@ Usage (from the repository root)::
     python benchmarks/bench_model.py            # table
     python benchmarks/bench_model.py --json     # one JSON object
 
-Compares, on the default robot (MODEL.md section 7), the CasADi SX virtual machine
+Compares, on the default robot (docs/model.md section 7), the CasADi SX virtual machine
 (called with NumPy arrays, with prebuilt DM arguments, and through
 ``Function.buffer()`` which skips argument conversion) with the NumPy/Pinocchio
-reference of :mod:`cable_robot.reference` (MODEL.md section 2, paper Eqs. 5-9). The
+reference of :mod:`cable_robot.reference` (docs/model.md section 2, paper Eqs. 5-9). The
 reference has no analytic Jacobian, so its Jacobian is central differences,
 2 x 24 evaluations of the state equation. Before timing, both must give the same xdot
 (to 1e-9, scaled by max(1, |xdot|)) and a consistent Jacobian.

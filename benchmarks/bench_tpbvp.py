@@ -7,7 +7,7 @@ Usage (from the repository root)::
     PYTHONPATH=. python benchmarks/bench_tpbvp.py --quick    # skip the slow way (a)
 
 The problem: the default robot, payload 13 kg, flexible drives with K = 20 N m/rad,
-``rest`` boundary conditions, the exact clip of the torques to the motor line (MODEL.md
+``rest`` boundary conditions, the exact clip of the torques to the motor line (docs/model.md
 sections 2-5, paper Eqs. 5-18). Every way starts from the same warm start, built as the
 solver builds it: the rigid 13 kg problem is solved with
 ``TPBVPSolver(robot, "rigid")``, the flexible guess is

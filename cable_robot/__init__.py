@@ -1,6 +1,6 @@
 """cable_robot: optimal trajectories and dynamic load carrying capacity of cable robots.
 
-The robot model (MODEL.md sections 1-3, 5, 7): URDF loading and validation, cable
+The robot model (docs/model.md sections 1-3, 5, 7): URDF loading and validation, cable
 kinematics, rigid and flexible drive models, statics.
 """
 

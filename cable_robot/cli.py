@@ -2,10 +2,10 @@
 
 Subcommands:
     info    Load a robot and print its cables, masses, and the static tensions and
-            holding torques at the task endpoints (MODEL.md sections 5, 7).
+            holding torques at the task endpoints (docs/model.md sections 5, 7).
     solve   Optimal trajectory for one payload by the indirect method (TPBVP,
-            MODEL.md sections 4-5, paper Eqs. 10-18).
-    dlcc    Dynamic load carrying capacity by repeated TPBVP solves (MODEL.md section 6,
+            docs/model.md sections 4-5, paper Eqs. 10-18).
+    dlcc    Dynamic load carrying capacity by repeated TPBVP solves (docs/model.md section 6,
             paper Fig. 2b): the paper's increments, or increments then bisection,
             or the direct max-payload NLP.
     paper   The paper's study on the bundled robot: the 13 kg paths, the DLCC of the

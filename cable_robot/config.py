@@ -1,7 +1,7 @@
 """Robot and task configuration: frozen dataclasses read from a TOML file.
 
 The TOML file sits beside the URDF (``urdf/default_robot.toml``) and holds what a URDF
-cannot: the drives (MODEL.md section 2-3, paper Table 2) and the task (section 7).
+cannot: the drives (docs/model.md section 2-3, paper Table 2) and the task (section 7).
 It is read with the standard library's :mod:`tomllib`.
 """
 
@@ -30,7 +30,7 @@ def _bundled_dir() -> Path:
 
 
 def default_robot_path() -> Path:
-    """Path of the default robot's TOML file (MODEL.md section 7)."""
+    """Path of the default robot's TOML file (docs/model.md section 7)."""
     return _bundled_dir() / "default_robot.toml"
 
 
@@ -114,7 +114,7 @@ def _number(value: Any, what: str) -> float:
 
 @dataclasses.dataclass(frozen=True)
 class DriveParameters:
-    """Per-cable drive parameters (MODEL.md sections 2-3, paper Table 2).
+    """Per-cable drive parameters (docs/model.md sections 2-3, paper Table 2).
 
     Attributes:
         pulley_radius: r [m].
@@ -167,7 +167,7 @@ class DriveParameters:
 
 @dataclasses.dataclass(frozen=True)
 class Task:
-    """A point-to-point task (MODEL.md sections 5, 7).
+    """A point-to-point task (docs/model.md sections 5, 7).
 
     Attributes:
         x0: Initial pose X(0) = [x, y, z, psi, theta, phi] [m, rad].
@@ -203,7 +203,7 @@ class RobotConfig:
         urdf: Path of the URDF.
         drives: Drive parameters, one entry per cable.
         task: The nominal task.
-        base_frame: Name of the base frame (z down, MODEL.md section 1).
+        base_frame: Name of the base frame (z down, docs/model.md section 1).
         platform_frame: Name of the platform frame.
         payload_frame: Name of the frame holding the point payload.
         source: The TOML file it was read from.

@@ -1,4 +1,4 @@
-"""State equations of the rigid and flexible drive models (MODEL.md sections 2-3).
+"""State equations of the rigid and flexible drive models (docs/model.md sections 2-3).
 
 Notation (all diagonal n x n): r pulley radius [m], j pulley inertia [kg m^2], j'
 motor inertia [kg m^2], K torsional stiffness [N m/rad]. Platform dynamics

@@ -1,4 +1,4 @@
-"""Cable kinematics as named CasADi Functions (MODEL.md section 2, paper Eqs. 1, 4).
+"""Cable kinematics as named CasADi Functions (docs/model.md section 2, paper Eqs. 1, 4).
 
 - Cable length q_i(X) = |a_i - p_i(X)|, with a_i the base anchor and p_i(X) the
   platform anchor, both in the base frame B (from Pinocchio's frame kinematics).

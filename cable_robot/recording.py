@@ -17,7 +17,7 @@ one timeline ``time`` [s]:
   - ``<root>/tension/cable_i`` [N], ``<root>/motor_speed/motor_i`` [rad/s],
     ``<root>/cable_length/cable_i`` [m] and, for flexible drives,
     ``<root>/spring_twist/motor_i`` = beta' - beta(X) [rad] (positive when the spring
-    pulls: T = (K twist - j betadd) / r, MODEL.md section 2);
+    pulls: T = (K twist - j betadd) / r, docs/model.md section 2);
   - ``<root>/info``: a markdown summary (payload, status, accuracy, message) and the same
     as properties (``AnyValues``).
 

@@ -1,6 +1,6 @@
 """Independent NumPy + numeric Pinocchio reference of the state equations.
 
-This module re-implements MODEL.md section 2 (paper Eqs. 1-9) without CasADi, to
+This module re-implements docs/model.md section 2 (paper Eqs. 1-9) without CasADi, to
 cross-check the symbolic model of :mod:`cable_robot.drives` and
 :mod:`cable_robot.kinematics`. It shares only the inputs with the CasADi model (the
 URDF, the frame names and the drive parameters); every formula is computed in a
@@ -16,7 +16,7 @@ different way:
   acceleration, not by ``jtimes`` of J Xd;
 - the linear systems by :func:`numpy.linalg.solve`.
 
-Conventions (MODEL.md sections 1-2): base frame B with z down; generalized
+Conventions (docs/model.md sections 1-2): base frame B with z down; generalized
 coordinates X = the six chain joint values (nq = nv = 6); cable i from the base anchor
 a_i to the platform anchor p_i(X), both in B, length q_i = |a_i - p_i|, unit vector
 u_i = (a_i - p_i) / q_i pointing from the platform to the base; the cables pull the
@@ -53,7 +53,7 @@ class NumericReference:
     names (``robot.structure.base_anchors`` / ``platform_anchors``), the base and
     payload frame names and the drive parameters (``robot.drives``).
 
-    The payload is a point mass m_p [kg] at the payload frame (MODEL.md section 2):
+    The payload is a point mass m_p [kg] at the payload frame (docs/model.md section 2):
     the inertia of the payload frame's parent joint is set to
     ``original + pin.Inertia(m_p, placement.translation, 0)``, recomputed only when
     m_p changes between calls.
@@ -134,7 +134,7 @@ class NumericReference:
         q = np.linalg.norm(d, axis=1)
         return a, p, q, d / q[:, None]
 
-    # ---- kinematics (MODEL.md section 2, paper Eqs. 1, 4) ------------------------------
+    # ---- kinematics (docs/model.md section 2, paper Eqs. 1, 4) ------------------------------
     def anchors(self, X) -> tuple[np.ndarray, np.ndarray]:
         """Base and platform anchor positions in B.
 
@@ -149,7 +149,7 @@ class NumericReference:
         return a, p
 
     def lengths(self, X) -> np.ndarray:
-        """Cable lengths q_i(X) = |a_i - p_i(X)| (MODEL.md section 2).
+        """Cable lengths q_i(X) = |a_i - p_i(X)| (docs/model.md section 2).
 
         Args:
             X: Pose [m, rad], shape (6,).
@@ -161,7 +161,7 @@ class NumericReference:
         return self._anchor_geometry()[2]
 
     def jacobian(self, X) -> np.ndarray:
-        """Cable Jacobian J = dq/dX from Pinocchio frame Jacobians (MODEL.md section 2).
+        """Cable Jacobian J = dq/dX from Pinocchio frame Jacobians (docs/model.md section 2).
 
         With dp_i/dX = R_wb^T Jlin_i (Jlin_i the linear rows of the LOCAL_WORLD_ALIGNED
         frame Jacobian of platform anchor i, R_wb the base orientation in the world),
@@ -240,7 +240,7 @@ class NumericReference:
         return np.array(pin.computeGeneralizedGravity(self.model, self.data, self._X(X)))
 
     def static_tensions(self, X, m_p: float) -> np.ndarray:
-        """Static tensions solving J^T T_s = -G (MODEL.md section 5), unchecked sign [N]."""
+        """Static tensions solving J^T T_s = -G (docs/model.md section 5), unchecked sign [N]."""
         return np.linalg.solve(self.jacobian(X).T, -self.gravity(X, m_p))
 
     def _terms(self, X, Xd, m_p: float, include_jdot: bool):
@@ -258,7 +258,7 @@ class NumericReference:
         m = self.nv
         return x, x[:m], x[m:2 * m]
 
-    # ---- drive models (MODEL.md section 2, paper Eqs. 2-9) -----------------------------
+    # ---- drive models (docs/model.md section 2, paper Eqs. 2-9) -----------------------------
     def _rigid(self, x, tau, m_p, include_jdot):
         x, X, Xd = self._split(x, 2 * self.nv)
         tau = _vec(tau, self.n, "tau")
@@ -272,7 +272,7 @@ class NumericReference:
         return np.concatenate([Xd, Xdd]), T
 
     def rigid_ode(self, x, tau, m_p: float, include_jdot: bool = True) -> np.ndarray:
-        """Rigid-drive state equation, 12 states x = [X, Xd] (MODEL.md section 2).
+        """Rigid-drive state equation, 12 states x = [X, Xd] (docs/model.md section 2).
 
         (D + J^T r^-1 (j + j') r^-1 J) Xdd = -J^T r^-1 tau - C - G
         - J^T r^-1 (j + j') r^-1 Jd Xd, from paper Eq. 1 with the rigid drive
@@ -324,7 +324,7 @@ class NumericReference:
     def flexible_ode(self, x, tau, m_p: float, K, beta0, q0, include_jdot: bool = True) -> np.ndarray:
         """Flexible-drive state equation, 24 states x = [X, Xd, beta', beta'd].
 
-        MODEL.md section 2, paper Eqs. 5-9 (Eq. 7 with the Jd Xd term by default):
+        docs/model.md section 2, paper Eqs. 5-9 (Eq. 7 with the Jd Xd term by default):
         (D + J^T r^-1 j r^-1 J) Xdd = J^T r^-1 K (beta(X) - beta') - C - G
         - J^T r^-1 j r^-1 Jd Xd, and beta'dd = j'^-1 (tau + K (beta(X) - beta')), with
         beta(X) = beta0 - (q(X) - q0) / r (Eq. 4) and the spring of Eqs. 2-3.

@@ -95,7 +95,7 @@ class Robot:
         Args:
             kind: ``"rigid"`` or ``"flexible"``.
             gravity: Include gravity.
-            include_jdot: Include the Jd Xd term (MODEL.md section 2; the paper drops it).
+            include_jdot: Include the Jd Xd term (docs/model.md section 2; the paper drops it).
         """
         key = (kind, gravity, include_jdot)
         if key not in self._models:
@@ -116,7 +116,7 @@ class Robot:
         return np.asarray(self.kinematics.jacobian(self._pose(X)))
 
     def static_tensions(self, X, payload: float, *, check_sign: bool = True) -> np.ndarray:
-        """Static tensions T_s solving J^T T_s = -G(X; m_p) [N] (MODEL.md section 5).
+        """Static tensions T_s solving J^T T_s = -G(X; m_p) [N] (docs/model.md section 5).
 
         Raises:
             SingularPoseError: J(X) is singular.
@@ -134,7 +134,7 @@ class Robot:
     def static_capacity(self, poses=None) -> float:
         """The largest payload the motors can hold at rest at every pose [kg].
 
-        G is affine in m_p, so T_s(X; m_p) = T_0 + m_p T_1 (MODEL.md section 5) and the
+        G is affine in m_p, so T_s(X; m_p) = T_0 + m_p T_1 (docs/model.md section 5) and the
         capacity is the largest m_p with 0 <= r T_s <= tau_s (the stall torque, the motor
         line at zero speed, section 3) at each pose. This bounds every `hold` DLCC.
 
@@ -164,7 +164,7 @@ class Robot:
         """Runtime parameters of the flexible model for a task starting at X0.
 
         beta'(0) = 0 with the springs in static equilibrium fixes
-        beta_0 = -r T_s(X0) / K and q_0 = q(X0) (MODEL.md section 5).
+        beta_0 = -r T_s(X0) / K and q_0 = q(X0) (docs/model.md section 5).
 
         Returns:
             ``{"m_p", "K", "beta0", "q0"}`` as arrays.
@@ -177,7 +177,7 @@ class Robot:
                 "q0": self.cable_lengths(X0)}
 
     def boundary_states(self, kind: str, payload: float, stiffness=None, X0=None, Xf=None):
-        """States at both ends for the `rest` boundary conditions (MODEL.md section 5).
+        """States at both ends for the `rest` boundary conditions (docs/model.md section 5).
 
         Rigid: x = [X, 0]. Flexible: x = [X, 0, beta', 0] with beta'(0) = 0 and
         beta'(tf) = beta(Xf) + r T_s(Xf) / K.
@@ -224,7 +224,7 @@ def load_robot(path: str | Path | None = None, *, cache: Path | None = None,
     """Load a robot from its TOML file (or its URDF with a TOML of the same stem beside it).
 
     Args:
-        path: Robot file; the bundled default robot (MODEL.md section 7) when None.
+        path: Robot file; the bundled default robot (docs/model.md section 7) when None.
         cache: Cache directory for the compiled Pinocchio bridge.
         progress: Message sink for slow steps (default: stderr).
 

@@ -1,6 +1,6 @@
 """Statics: static tensions, holding torques and equilibrium boundary states.
 
-MODEL.md section 5 (paper Eq. 1 at rest): the static tensions solve
+docs/model.md section 5 (paper Eq. 1 at rest): the static tensions solve
 J(X)^T T_s = -G(X). For n = 6 the solution is unique where J is regular. A pose is
 rejected when J is singular (condition number above ``max_condition``) or when T_s
 has a negative entry (a cable would have to push).

@@ -1,6 +1,6 @@
 """Load a cable-robot URDF and validate the structure the package relies on.
 
-Conventions (README.md "Robot description", MODEL.md section 1):
+Conventions (README.md "Robot description", docs/model.md section 1):
 
 - a ``world`` link and a fixed joint ``world`` -> ``base`` (rpy = (pi, 0, 0) makes z_B
   point down, so Pinocchio's default gravity is +9.81 m/s^2 along z_B);
@@ -28,7 +28,7 @@ import numpy as np
 
 from cable_robot.errors import RobotDescriptionError
 
-#: The number of cables this version supports (one per platform DOF, MODEL.md section 5).
+#: The number of cables this version supports (one per platform DOF, docs/model.md section 5).
 SUPPORTED_CABLES = 6
 
 _MOVING = ("prismatic", "revolute")
@@ -142,13 +142,13 @@ def load_urdf(path: str | Path, *, base_frame: str = "base", platform_frame: str
         raise _err(path, f"link '{base_frame}'", "must hang from 'world' by a fixed joint",
                    f"add <joint type=\"fixed\"> with parent 'world', child '{base_frame}', rpy=\"3.14159 0 0\"")
 
-    # Gravity (-z of the root link, Pinocchio's default) must be +z of the base (MODEL.md section 1).
+    # Gravity (-z of the root link, Pinocchio's default) must be +z of the base (docs/model.md section 1).
     roots = sorted(links - {j.child for j in urdf.robot.joints})
     if len(roots) == 1:
         g_base = _fixed_transform_to(urdf, path, base_frame, roots[0])[:3, :3].T @ np.array([0.0, 0.0, -1.0])
         if not np.allclose(g_base, [0.0, 0.0, 1.0], atol=1e-6):
             raise _err(path, f"joint '{base_joint.name}'",
-                       f"gravity must point along +z of '{base_frame}' (z down, MODEL.md section 1), "
+                       f"gravity must point along +z of '{base_frame}' (z down, docs/model.md section 1), "
                        f"but it points along {np.round(g_base, 6).tolist()}",
                        'give the world -> base joint <origin rpy="3.141592653589793 0 0"/>')
 

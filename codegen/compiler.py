@@ -1,7 +1,7 @@
 """The project's single entry point for compiling C/C++ code, with an on-disk cache.
 
-Everything the package compiles (the Pinocchio-CasADi bridge of MODEL.md section 2,
-and generated C for the Hamiltonian systems of MODEL.md section 4) goes through
+Everything the package compiles (the Pinocchio-CasADi bridge of docs/model.md section 2,
+and generated C for the Hamiltonian systems of docs/model.md section 4) goes through
 :func:`compile_cached`. It never builds shell strings: the compiler is run with an
 argument list. A build happens in a private temporary directory inside the cache and
 the finished artefact is moved into place with an atomic :func:`os.replace`, so two

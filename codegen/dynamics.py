@@ -1,6 +1,6 @@
 """Symbolic rigid-body dynamics D, C, G and frame kinematics from a URDF via Pinocchio.
 
-MODEL.md sections 1-2, paper Eq. 1: D(X) Xdd + C(X, Xd) + G(X) = -J^T T.
+docs/model.md sections 1-2, paper Eq. 1: D(X) Xdd + C(X, Xd) + G(X) = -J^T T.
 
 Pinocchio's CasADi interface is used to cast the URDF model to ``casadi::SX``. The pip
 wheels of ``pin`` ship no ``pinocchio.casadi`` Python module, so by default a small C++

@@ -1,4 +1,4 @@
-"""Generated C for the Hamiltonian system (MODEL.md section 4), compiled and loaded.
+"""Generated C for the Hamiltonian system (docs/model.md section 4), compiled and loaded.
 
 CasADi's code generator writes the right-hand side and its Jacobian as plain C; the
 file goes through the single compile function :func:`codegen.compiler.compile_cached`

@@ -1,4 +1,4 @@
-// Pinocchio -> CasADi bridge (MODEL.md sections 1, 2; paper Eq. 1).
+// Pinocchio -> CasADi bridge (docs/model.md sections 1, 2; paper Eq. 1).
 //
 // Usage: pinocchio_bridge <model.urdf> <out.casadi> <base_frame> <payload_frame> <frame>...
 //
@@ -64,7 +64,7 @@ int main(int argc, char** argv) {
 
     ADModel ad_model = model.cast<ADScalar>();
 
-    // Point payload of symbolic mass m_p at the payload frame (MODEL.md section 2).
+    // Point payload of symbolic mass m_p at the payload frame (docs/model.md section 2).
     casadi::SX m_p = casadi::SX::sym("m_p");
     const pinocchio::FrameIndex pid = frame_id(model, payload);
     const pinocchio::Frame& pf = model.frames[pid];

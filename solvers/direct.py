@@ -1,4 +1,4 @@
-"""The direct method: Hermite-Simpson collocation solved by IPOPT (MODEL.md section 6).
+"""The direct method: Hermite-Simpson collocation solved by IPOPT (docs/model.md section 6).
 
 The same model Functions as the indirect method (:mod:`cable_robot.drives`) are
 transcribed on a uniform grid of N intervals with states and torques at the nodes and

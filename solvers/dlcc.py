@@ -1,4 +1,4 @@
-"""Dynamic load carrying capacity by repeated TPBVP solves (MODEL.md section 6, paper Fig. 2b).
+"""Dynamic load carrying capacity by repeated TPBVP solves (docs/model.md section 6, paper Fig. 2b).
 
 A payload is *feasible* when its TPBVP converges with the Eq. 18 accuracy and all
 torques inside their bounds (``TrajectoryResult.success``), and optionally with every
@@ -180,7 +180,7 @@ class PayloadSearch:
             # hold fixes tau = r T_s at both ends, which must lie under the motor line at
             # zero speed, tau_s: no trajectory exists, so no TPBVP is needed
             msg = (f"{payload:.4g} kg exceeds the static capacity {cap:.4g} kg: the motors cannot hold "
-                   "the load at the ends (MODEL.md section 5)")
+                   "the load at the ends (docs/model.md section 5)")
             self.tries.append(PayloadTry(payload=float(payload), feasible=False, status="STATIC_CAPACITY",
                                          message=msg, wall_time_s=time.perf_counter() - t0, nodes=0))
             self.progress(f"[dlcc {self._label}] try {len(self.tries)}: m_p = {payload:.4g} kg infeasible "
@@ -354,7 +354,7 @@ def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: st
          progress: Callable[[str], None] | None = None, start: TrajectoryResult | None = None,
          hint: float | None = None, solver: TPBVPSolver | None = None,
          adaptive_limit: float | None = None, min_evaluations: int = 100_000) -> DLCCResult:
-    """The DLCC of one model on one robot (MODEL.md section 6).
+    """The DLCC of one model on one robot (docs/model.md section 6).
 
     Args:
         robot: The robot.

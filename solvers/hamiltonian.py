@@ -1,6 +1,6 @@
 """The Hamiltonian (state + costate) system of the indirect method.
 
-MODEL.md section 4, paper Eqs. 10-17. For a drive model xdot = f(x, tau; params):
+docs/model.md section 4, paper Eqs. 10-17. For a drive model xdot = f(x, tau; params):
 
 .. math::
     H(x, \\tau, \\psi) = \\tfrac12 x^T W x + \\tfrac12 \\tau^T R \\tau + \\psi^T f(x, \\tau)
@@ -134,7 +134,7 @@ class HamiltonianSystem:
 
 
 def build_hamiltonian(model: DriveModel, *, costate: str = "minimized") -> HamiltonianSystem:
-    """Build the Hamiltonian system of a drive model (MODEL.md section 4).
+    """Build the Hamiltonian system of a drive model (docs/model.md section 4).
 
     Args:
         model: Rigid or flexible drive model.
@@ -184,7 +184,7 @@ def build_hamiltonian(model: DriveModel, *, costate: str = "minimized") -> Hamil
 
 
 def build_hold_hamiltonian(model: DriveModel) -> HamiltonianSystem:
-    r"""Hamiltonian system for the ``hold`` boundary conditions (MODEL.md section 5).
+    r"""Hamiltonian system for the ``hold`` boundary conditions (docs/model.md section 5).
 
     Holding the load at both ends fixes the torques there, tau(0) = r T_s(X0) and
     tau(tf) = r T_s(Xf), which makes Xdd = 0 (and, for flexible drives, beta'dd = 0) at

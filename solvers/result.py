@@ -44,7 +44,7 @@ ARRAYS = ("t", "x", "psi", "tau", "upper", "lower", "tension", "cable_lengths", 
 
 @dataclasses.dataclass(frozen=True)
 class TrajectoryResult:
-    """An optimal trajectory for one payload (MODEL.md sections 4-5).
+    """An optimal trajectory for one payload (docs/model.md sections 4-5).
 
     Attributes:
         model: ``"rigid"`` or ``"flexible"``.

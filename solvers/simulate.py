@@ -1,6 +1,6 @@
 """Forward simulation of the state equations with scipy's ``solve_ivp``.
 
-Used for physics checks (energy conservation, flexible -> rigid as K grows; MODEL.md
+Used for physics checks (energy conservation, flexible -> rigid as K grows; docs/model.md
 section 2) and for the open-loop verification of optimal torques (paper, VERIFICATION).
 The ODE Jacobian comes from CasADi algorithmic differentiation, so stiff flexible drives
 (large K) integrate with implicit methods efficiently.

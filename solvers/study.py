@@ -1,4 +1,4 @@
-"""The paper's study on one robot (paper, SIMULATION and VERIFICATION sections; MODEL.md 6).
+"""The paper's study on one robot (paper, SIMULATION and VERIFICATION sections; docs/model.md 6).
 
 :func:`run_study` does, in order:
 
@@ -32,7 +32,7 @@ from solvers.result import TrajectoryResult
 from solvers.tpbvp import TPBVPOptions, TPBVPSolver
 from solvers.verify import Verification, verify
 
-#: The paper's DLCC [kg] (rest definition), MODEL.md section 6.
+#: The paper's DLCC [kg] (rest definition), docs/model.md section 6.
 PAPER_DLCC_KG = {"rigid": 22.9, "K=20": 19.0, "K=5": 17.7}
 
 
@@ -43,7 +43,7 @@ class StudyConfig:
     Attributes:
         payload: Payload of the comparison paths [kg] (paper: 13).
         stiffnesses: K of the flexible models [N m/rad] (paper: 20, 5).
-        boundaries: Capacity definitions to compute (MODEL.md section 5).
+        boundaries: Capacity definitions to compute (docs/model.md section 5).
         tol: Bracket width of the indirect bisection [kg].
         intervals: Collocation intervals of the direct method.
         max_nodes: Node cap per TPBVP try.

@@ -1,6 +1,6 @@
 """The indirect method: the TPBVP of Pontryagin's minimum principle for one payload.
 
-MODEL.md sections 4-5, paper Eqs. 10-18 and the first algorithm of Fig. 2. The 2 nx
+docs/model.md sections 4-5, paper Eqs. 10-18 and the first algorithm of Fig. 2. The 2 nx
 Hamiltonian ODE (:mod:`solvers.hamiltonian`) with x(0) = x0 and x(tf) = xf (``rest``
 boundary conditions, section 5) is solved by collocation with
 ``scipy.integrate.solve_bvp`` (the counterpart of the paper's bvp4c), using the analytic
@@ -17,7 +17,7 @@ Continuation that makes it converge:
 5. :meth:`TPBVPSolver.solve_continued` continues in payload and stiffness when a direct
    jump from a converged neighbour fails.
 
-``hold`` boundary conditions (MODEL.md section 5) use the torque-state system of
+``hold`` boundary conditions (docs/model.md section 5) use the torque-state system of
 :func:`solvers.hamiltonian.build_hold_hamiltonian`, seeded by the `rest` solution.
 
 Accuracy (Eq. 18): the solution's torques are replayed open loop through the state
@@ -332,7 +332,7 @@ class TPBVPSolver:
         Args:
             payload: m_p [kg].
             stiffness: K [N m/rad] (flexible; default from the robot file).
-            boundary: ``"rest"`` or ``"hold"`` (MODEL.md section 5; for ``hold`` see
+            boundary: ``"rest"`` or ``"hold"`` (docs/model.md section 5; for ``hold`` see
                 :func:`solvers.hamiltonian.build_hold_hamiltonian`).
             guess: A previous result to warm-start from (same model, or rigid for flexible).
             max_evaluations: Work cap of this solve [node evaluations]; None: the options'.
@@ -456,7 +456,7 @@ class TPBVPSolver:
         """Eq. 18: replay the solution's torques open loop through the state equation.
 
         x' = f(x, tau(t)) from x(0) = x0, with tau(t) the optimal torque on the collocation
-        interpolant (MODEL.md section 4); returns 1/2 |x(tf) - xf|^2 over the model states.
+        interpolant (docs/model.md section 4); returns 1/2 |x(tf) - xf|^2 over the model states.
         (Integrating the Hamiltonian system itself forward is unstable for the `hold`
         system, whose torque-rate costates grow like exp(t sqrt(R/R_u)).)
         """

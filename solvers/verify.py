@@ -1,4 +1,4 @@
-"""Verification of an optimal path (paper, VERIFICATION section and Fig. 9; MODEL.md section 2).
+"""Verification of an optimal path (paper, VERIFICATION section and Fig. 9; docs/model.md section 2).
 
 Two checks independent of the symbolic (CasADi) pipeline:
 

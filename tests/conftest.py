@@ -38,7 +38,7 @@ def cable_robot_cache():
 
 @pytest.fixture(scope="session")
 def robot(cable_robot_cache):
-    """The default robot (MODEL.md section 7)."""
+    """The default robot (docs/model.md section 7)."""
     import cable_robot
 
     return cable_robot.load_robot()

@@ -149,7 +149,7 @@ def test_per_cable_list_is_honoured(tmp_path):
 
 
 def test_default_config_values(robot):
-    """MODEL.md section 7 / paper Table 2."""
+    """docs/model.md section 7 / paper Table 2."""
     d = robot.drives
     assert d.n == 6
     for name, value in (("pulley_radius", 0.05), ("pulley_inertia", 8e-4), ("motor_inertia", 8e-4),

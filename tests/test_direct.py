@@ -1,4 +1,4 @@
-"""The direct method (Hermite-Simpson + IPOPT) against the indirect one (MODEL.md section 6)."""
+"""The direct method (Hermite-Simpson + IPOPT) against the indirect one (docs/model.md section 6)."""
 
 import numpy as np
 import pytest
@@ -53,7 +53,7 @@ def test_ipopt_failure_is_reported_not_raised(robot):
 
 
 def test_flexibility_lowers_the_direct_capacity(robot, indirect_13):
-    """The order found on the default robot (MODEL.md 6): rigid >= K = 20 >= K = 5 (rest).
+    """The order found on the default robot (docs/model.md 6): rigid >= K = 20 >= K = 5 (rest).
 
     The differences are small (tenths of a kilogram at N = 40), far below the paper's
     22.9 / 19 / 17.7 kg; this tests the order, not the paper's magnitudes.

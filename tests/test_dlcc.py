@@ -1,4 +1,4 @@
-"""Payload searches (MODEL.md section 6) on small, coarse cases."""
+"""Payload searches (docs/model.md section 6) on small, coarse cases."""
 
 import dataclasses
 
@@ -35,7 +35,7 @@ def test_bisect_brackets_the_limit(rigid_bisect):
 
 
 def test_rest_capacity_exceeds_static_capacity(robot, rigid_bisect):
-    """MODEL.md 5: a `rest` optimum may start the load falling, so it can exceed statics."""
+    """docs/model.md 5: a `rest` optimum may start the load falling, so it can exceed statics."""
     assert rigid_bisect.dlcc > robot.static_capacity()
 
 
@@ -62,7 +62,7 @@ def test_bad_arguments(robot):
 
 
 def test_require_tension_rejects_slack_flexible_paths(robot):
-    """MODEL.md 3: the flexible `rest` optimum at 13 kg drives cables slack, so T >= 0 rejects it."""
+    """docs/model.md 3: the flexible `rest` optimum at 13 kg drives cables slack, so T >= 0 rejects it."""
     res = dlcc(robot, "flexible", 5.0, m0=13.0, require_tension=True, options=TPBVPOptions(max_nodes=3000))
     assert not res.success and len(res.tries) == 1
     assert res.tries[0].status == "NEGATIVE_TENSION" and "slack" in res.tries[0].message

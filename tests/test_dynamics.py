@@ -1,4 +1,4 @@
-"""D, C, G of the symbolic model (paper Eq. 1, MODEL.md section 2) against numeric Pinocchio.
+"""D, C, G of the symbolic model (paper Eq. 1, docs/model.md section 2) against numeric Pinocchio.
 
 The package obtains D(X; m_p), C(X, Xd; m_p) and G(X; m_p) by casting the URDF model to
 CasADi SX with a symbolic point payload. Here the same quantities are computed by plain
@@ -95,7 +95,7 @@ def test_inertia_symmetric_positive_definite(which, request):
 @pytest.mark.parametrize("which", ["robot", "wide_robot"])
 def test_translational_inertia_and_gravity_conventions(which, request):
     """Independent of Pinocchio: the translational block of D is (m + m_p) I3 (the chain
-    starts with prismatic x, y, z), and with z_B pointing down (MODEL.md section 1) the
+    starts with prismatic x, y, z), and with z_B pointing down (docs/model.md section 1) the
     generalized gravity is G = -(m + m_p) g e_z with no torque (payload and centre of
     mass at the platform origin)."""
     rob = request.getfixturevalue(which)

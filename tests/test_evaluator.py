@@ -1,6 +1,6 @@
 """Mesh evaluation of the Hamiltonian system: generated C vs CasADi VM vs NumPy reference.
 
-MODEL.md section 4. :class:`solvers.evaluator.MeshEvaluator` evaluates ydot = F(y; p),
+docs/model.md section 4. :class:`solvers.evaluator.MeshEvaluator` evaluates ydot = F(y; p),
 y = [x; psi], and dF/dy on every mesh node in one mapped call, either through the
 CasADi virtual machine (``"vm"``) or through generated, compiled C (``"c"``). At seeded
 random nodes of both drive models:

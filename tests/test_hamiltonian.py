@@ -1,4 +1,4 @@
-"""Costate machinery of the indirect method (MODEL.md section 4, paper Eqs. 10-17).
+"""Costate machinery of the indirect method (docs/model.md section 4, paper Eqs. 10-17).
 
 Three independent checks of :mod:`solvers.hamiltonian`:
 

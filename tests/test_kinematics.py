@@ -1,4 +1,4 @@
-"""Cable kinematics (MODEL.md sections 1-2, paper Eq. 4) against independent NumPy code.
+"""Cable kinematics (docs/model.md sections 1-2, paper Eq. 4) against independent NumPy code.
 
 - q_i(X) = |a_i - (p + R c_i)| with R = Rz(psi) Ry(theta) Rx(phi), computed here from the
   anchor positions the URDF loader reports, without Pinocchio or CasADi;
@@ -54,7 +54,7 @@ def Rz(a):
 
 
 def numpy_lengths(structure, X):
-    """Independent cable lengths (MODEL.md section 2)."""
+    """Independent cable lengths (docs/model.md section 2)."""
     X = np.asarray(X, float)
     p, (psi, theta, phi) = X[:3], X[3:]
     R = Rz(psi) @ Ry(theta) @ Rx(phi)
@@ -159,7 +159,7 @@ def test_drum_speeds_and_angles(which, request):
 
 
 def test_descent_pays_out_cable(robot):
-    """z points down (MODEL.md section 1): the paper's task, a 0.3 m descent, lengthens
+    """z points down (docs/model.md section 1): the paper's task, a 0.3 m descent, lengthens
     every cable, so every drum turns negative (cables paying out, Table 1)."""
     x0, xf = np.array(robot.task.x0), np.array(robot.task.xf)
     assert xf[2] - x0[2] == pytest.approx(0.3)

@@ -1,6 +1,6 @@
 """Cross-check of the CasADi drive models against the NumPy/Pinocchio reference.
 
-MODEL.md section 2 (paper Eqs. 1-9). :mod:`cable_robot.reference` recomputes the
+docs/model.md section 2 (paper Eqs. 1-9). :mod:`cable_robot.reference` recomputes the
 state equations with numeric Pinocchio, an analytic cable Jacobian from frame
 Jacobians, Jd Xd from anchor accelerations and ``numpy.linalg.solve``; the CasADi
 model uses the symbolic Pinocchio bridge and algorithmic differentiation. The two must
@@ -45,7 +45,7 @@ def _random_case(robot, ref, seed: int):
     X: x, y in [-0.3, 0.3] m, z in [1.2, 2.0] m, angles in [-0.4, 0.4] rad; velocities
     in [-1, 1]; motor angles beta' = equilibrium value beta(X) + r T_s(X) / K plus
     N(0, 0.02) rad; payload and stiffness cycle through PAYLOADS x STIFFNESSES;
-    beta0, q0 from the static equilibrium at the task start (MODEL.md section 5).
+    beta0, q0 from the static equilibrium at the task start (docs/model.md section 5).
     """
     rng = np.random.default_rng([20240601, seed])
     m_p = PAYLOADS[seed % len(PAYLOADS)]

@@ -1,4 +1,4 @@
-"""Physics checks of the drive models through forward simulation (MODEL.md section 2)."""
+"""Physics checks of the drive models through forward simulation (docs/model.md section 2)."""
 
 import numpy as np
 

@@ -1,4 +1,4 @@
-"""Statics (MODEL.md section 5, paper Eq. 1 at rest): J^T T_s = -G(X), T_s >= 0,
+"""Statics (docs/model.md section 5, paper Eq. 1 at rest): J^T T_s = -G(X), T_s >= 0,
 holding torques r T_s, and the rejection of unusable poses and parameters."""
 
 from __future__ import annotations

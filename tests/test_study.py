@@ -23,7 +23,7 @@ def test_hold_capacity_is_below_rest_and_static(small_study, robot):
         r = rest.indirect.dlcc if method == "indirect" else rest.direct.payload
         assert h <= r, method
         assert h <= cap + 1e-6, method
-    # rest can exceed statics (MODEL.md 5): the load may start falling
+    # rest can exceed statics (docs/model.md 5): the load may start falling
     assert rest.direct.payload > cap
     checks = small_study.checks
     assert checks["hold_le_rest_indirect"] and checks["hold_le_rest_direct"] and checks["hold_le_static_capacity"]

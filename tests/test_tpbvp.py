@@ -35,12 +35,12 @@ def test_13kg_converges_within_bounds(solutions, robot, key):
         assert arr.shape == (n, N) and np.all(np.isfinite(arr))
     np.testing.assert_allclose(res.cable_lengths[:, 0], robot.cable_lengths(robot.task.x0), atol=1e-9)
     if res.model == "flexible":
-        # the springs start in static equilibrium, so Xdd(0) = 0 and T(0) = T_s (MODEL.md 5)
+        # the springs start in static equilibrium, so Xdd(0) = 0 and T(0) = T_s (docs/model.md 5)
         np.testing.assert_allclose(res.tension[:, 0], robot.static_tensions(robot.task.x0, 13.0),
                                    rtol=1e-6)
     else:
         # `rest` fixes only positions and velocities: the rigid optimum starts with torques
-        # other than the holding ones (MODEL.md 5), so T(0) differs from T_s
+        # other than the holding ones (docs/model.md 5), so T(0) differs from T_s
         assert np.max(np.abs(res.tension[:, 0] - robot.static_tensions(robot.task.x0, 13.0))) > 1.0
 
 
@@ -63,7 +63,7 @@ def test_flexible_approaches_rigid_as_stiffness_grows(solutions):
 
 @pytest.mark.parametrize("kind", ["rigid", "flexible"])
 def test_hold_gives_zero_acceleration_at_both_ends(robot, solutions, kind):
-    """`hold`: the motors hold the load at t = 0 and tf (MODEL.md section 5)."""
+    """`hold`: the motors hold the load at t = 0 and tf (docs/model.md section 5)."""
     rest = solutions["rigid" if kind == "rigid" else 20.0]
     solver = TPBVPSolver(robot, kind)
     res = solver.solve(13.0, 20.0, boundary="hold", guess=rest)

@@ -1,4 +1,4 @@
-"""URDF loading and validation (cable_robot.urdf_model; MODEL.md sections 1, 2, 7).
+"""URDF loading and validation (cable_robot.urdf_model; docs/model.md sections 1, 2, 7).
 
 The error cases are modified copies of ``urdf/default_robot.urdf`` written to tmp_path;
 each must raise RobotDescriptionError (a ValueError) whose message names the file and
@@ -77,7 +77,7 @@ def test_bundled_urdfs_load(name):
 
 
 def test_default_geometry_matches_model_md():
-    """MODEL.md section 7: pair centres at 90/210/330 deg on a 1 m circle, pairs 0.6 m apart
+    """docs/model.md section 7: pair centres at 90/210/330 deg on a 1 m circle, pairs 0.6 m apart
     along the tangent; vertices at 30/150/270 deg on radius 2b/sqrt(3), b = 0.3 m; each
     anchor goes to the nearest vertex; plate mass rho sqrt(3) b^2 t (4.21 kg)."""
     s = load_urdf(DEFAULT_URDF)
@@ -188,7 +188,7 @@ def test_load_robot_propagates_urdf_errors(tmp_path):
 
 @pytest.mark.parametrize("rpy", ["0 0 0", "1.5707963267948966 0 0", "0 1.5707963267948966 0"])
 def test_base_z_not_down(tmp_path, rpy):
-    """MODEL.md section 1: gravity is +z of the base frame; a world -> base joint that does
+    """docs/model.md section 1: gravity is +z of the base frame; a world -> base joint that does
     not turn z down is rejected."""
     path = _edit(tmp_path, "base_z_up",
                  lambda r: _joint(r, "world_to_base").find("origin").set("rpy", rpy))

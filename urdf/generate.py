@@ -2,7 +2,7 @@
 """Generate the bundled robot URDFs reproducibly from their parameters.
 
 Run ``python urdf/generate.py`` from the repository root; it rewrites
-``urdf/default_robot.urdf`` (MODEL.md section 7, paper Table 2) and
+``urdf/default_robot.urdf`` (docs/model.md section 7, paper Table 2) and
 ``urdf/wide_robot.urdf`` (a second, clearly different geometry). The files are
 committed; ``tests/test_urdf_generate.py`` checks they match this script.
 
