@@ -17,9 +17,9 @@ import sys
 import time
 
 from cable_robot import load_robot
-from solvers.direct import solve_direct
-from solvers.dlcc import dlcc
-from solvers.tpbvp import TPBVPOptions
+from cable_robot.solvers.direct import solve_direct
+from cable_robot.solvers.dlcc import dlcc
+from cable_robot.solvers.tpbvp import TPBVPOptions
 
 
 def main(argv=None) -> int:

@@ -26,13 +26,8 @@ import platform
 import statistics
 import sys
 import timeit
-from pathlib import Path
 
-try:
-    import cable_robot
-except ImportError:  # run from a checkout without installing
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-    import cable_robot
+import cable_robot  # installed: pip install .
 
 import casadi as ca
 import numpy as np

@@ -73,11 +73,7 @@ import sys
 import time
 from pathlib import Path
 
-try:
-    import cable_robot
-except ImportError:  # run from a checkout without installing
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-    import cable_robot
+import cable_robot  # installed: pip install .
 
 import casadi as ca
 import numpy as np
@@ -85,8 +81,8 @@ import scipy
 import scipy.integrate._bvp as _bvp
 from scipy.integrate import solve_bvp
 
-from solvers.evaluator import MeshEvaluator
-from solvers.tpbvp import TPBVPOptions, TPBVPSolver, endpoint_conditions
+from cable_robot.solvers.evaluator import MeshEvaluator
+from cable_robot.solvers.tpbvp import TPBVPOptions, TPBVPSolver, endpoint_conditions
 
 PAYLOAD = 13.0
 STIFFNESS = 20.0

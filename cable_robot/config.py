@@ -15,7 +15,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from cable_robot.errors import ParameterError, RobotDescriptionError
+from .errors import ParameterError, RobotDescriptionError
 
 BUNDLED_DIR = Path(__file__).resolve().parent.parent / "urdf"
 

@@ -32,8 +32,8 @@ import dataclasses
 
 import casadi as ca
 
-from cable_robot.config import DriveParameters
-from cable_robot.kinematics import CableKinematics
+from .config import DriveParameters
+from .kinematics import CableKinematics
 
 
 @dataclasses.dataclass(frozen=True)

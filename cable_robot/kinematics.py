@@ -48,7 +48,7 @@ def build_kinematics(pin_fun: ca.Function, n: int, radius: np.ndarray) -> CableK
     """Build the cable kinematics from the Pinocchio bridge Function.
 
     Args:
-        pin_fun: ``pinocchio_dynamics`` of :func:`codegen.dynamics.pinocchio_function`,
+        pin_fun: ``pinocchio_dynamics`` of :func:`cable_robot.codegen.dynamics.pinocchio_function`,
             built with frames ``[base_anchor_0..n-1, platform_anchor_0..n-1, payload, platform]``.
         n: Number of cables.
         radius: Pulley radii r [m], shape (n,).

@@ -1,27 +1,26 @@
 """The robot: URDF + drives + task, with its symbolic dynamics and kinematics.
 
-:func:`load_robot` validates the URDF (:mod:`cable_robot.urdf_model`), reads the drive
-and task file (:mod:`cable_robot.config`), obtains D, C, G and the anchor kinematics
-from Pinocchio through CasADi (:mod:`codegen.dynamics`) and layers the cable
-kinematics (:mod:`cable_robot.kinematics`) and drive models (:mod:`cable_robot.drives`)
-on top. Swapping the robot file swaps the robot; no code changes.
+A :class:`Robot` holds what :func:`cable_robot.codegen.loader.load_robot` assembles: the
+validated URDF structure (:mod:`cable_robot.urdf_model`), the drive and task file
+(:mod:`cable_robot.config`), D, C, G and the anchor kinematics from Pinocchio through
+CasADi, the cable kinematics (:mod:`cable_robot.kinematics`), and, on demand, the drive
+models (:mod:`cable_robot.drives`). This module is the model layer: it never imports
+the code generation that builds the Pinocchio Function.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
-from typing import Callable
 
 import casadi as ca
 import numpy as np
 
-from cable_robot.config import RobotConfig, default_robot_path, load_config, robot_files
-from cable_robot.drives import DriveModel, build_drive_model
-from cable_robot.errors import ParameterError
-from cable_robot.kinematics import CableKinematics, build_kinematics
-from cable_robot.statics import check_pose, static_tensions
-from cable_robot.urdf_model import UrdfStructure, load_urdf
+from .config import RobotConfig
+from .drives import DriveModel, build_drive_model
+from .errors import ParameterError
+from .kinematics import CableKinematics
+from .statics import check_pose, static_tensions
+from .urdf_model import UrdfStructure
 
 
 @dataclasses.dataclass(frozen=True)
@@ -39,7 +38,8 @@ class RigidBodyDynamics:
     G: ca.Function
 
 
-def _rigid_body_dynamics(pin_fun: ca.Function) -> RigidBodyDynamics:
+def rigid_body_dynamics(pin_fun: ca.Function) -> RigidBodyDynamics:
+    """D, C and G as named Functions of the bridge's ``pinocchio_dynamics`` Function."""
     nx = pin_fun.size1_in(0)
     X, Xd, m_p = ca.SX.sym("X", nx), ca.SX.sym("Xd", nx), ca.SX.sym("m_p")
     out = pin_fun(q=X, v=Xd, m_p=m_p)
@@ -217,35 +217,3 @@ def _check_stiffness(stiffness, n: int) -> np.ndarray:
     if K.shape != (n,) or not np.all(np.isfinite(K)) or np.any(K <= 0):
         raise ParameterError(f"stiffness K must be > 0 [N m/rad], one value or {n}; got {np.ravel(stiffness).tolist()}")
     return K
-
-
-def load_robot(path: str | Path | None = None, *, cache: Path | None = None,
-               progress: Callable[[str], None] | None = None) -> Robot:
-    """Load a robot from its TOML file (or its URDF with a TOML of the same stem beside it).
-
-    Args:
-        path: Robot file; the bundled default robot (docs/model.md section 7) when None.
-        cache: Cache directory for the compiled Pinocchio bridge.
-        progress: Message sink for slow steps (default: stderr).
-
-    Raises:
-        RobotDescriptionError: The URDF or TOML is malformed or breaks a convention.
-        ParameterError: A drive parameter is not positive or has the wrong length.
-        BuildError: The Pinocchio bridge could not be built.
-    """
-    from codegen.dynamics import pinocchio_function
-
-    path = Path(path) if path is not None else default_robot_path()
-    files = robot_files(path)
-    _, data, urdf = files
-    frames = {k: data.get(f"{k}_frame", k) for k in ("base", "platform", "payload")}
-    structure = load_urdf(urdf, base_frame=frames["base"], platform_frame=frames["platform"],
-                          payload_frame=frames["payload"])
-    config = load_config(path, structure.n_cables, files=files)
-    pin_fun = pinocchio_function(
-        urdf, config.base_frame, config.payload_frame,
-        [*structure.base_anchors, *structure.platform_anchors, config.payload_frame, config.platform_frame],
-        cache=cache, progress=progress)
-    kin = build_kinematics(pin_fun, structure.n_cables, config.drives.array("pulley_radius"))
-    return Robot(config=config, structure=structure, pin_function=pin_fun,
-                 dynamics=_rigid_body_dynamics(pin_fun), kinematics=kin)

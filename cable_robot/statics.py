@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cable_robot.errors import NegativeTensionError, PoseError, SingularPoseError
+from .errors import NegativeTensionError, PoseError, SingularPoseError
 
 #: Condition number of J above which a pose counts as singular.
 MAX_CONDITION = 1e8

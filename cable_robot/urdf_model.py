@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cable_robot.errors import RobotDescriptionError
+from .errors import RobotDescriptionError
 
 #: The number of cables this version supports (one per platform DOF, docs/model.md section 5).
 SUPPORTED_CABLES = 6

@@ -28,7 +28,7 @@ import time
 from importlib import metadata
 from pathlib import Path
 
-from cable_robot.errors import BuildError, CompilerNotFoundError
+from ..errors import BuildError, CompilerNotFoundError
 
 #: Optimisation flags for generated code. -O1 keeps compile times of large generated
 #: expression graphs reasonable; -O2/-O3 gain little on straight-line CasADi code.

@@ -10,7 +10,7 @@ headers (see DEVELOPERS.md) and run once per URDF; it saves a serialized
 instead and no compiler is needed.
 
 Both artefacts (the bridge executable and the per-URDF Function) live in the cache of
-:mod:`codegen.compiler` and are written atomically.
+:mod:`cable_robot.codegen.compiler` and are written atomically.
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ from typing import Callable, Sequence
 
 import casadi as ca
 
-from cable_robot.errors import BuildError, RobotDescriptionError
-from codegen.compiler import BuildSpec, cache_dir, compile_cached
+from ..errors import BuildError, RobotDescriptionError
+from .compiler import BuildSpec, cache_dir, compile_cached
 
 BRIDGE_SOURCE = Path(__file__).with_name("pinocchio_bridge.cpp")
 
@@ -144,7 +144,7 @@ def pinocchio_function(
         base_frame: Frame the positions are expressed in (``base``).
         payload_frame: Frame where the point payload sits.
         frames: Frames whose placements are returned, in order.
-        cache: Cache directory (default :func:`codegen.compiler.cache_dir`).
+        cache: Cache directory (default :func:`cable_robot.codegen.compiler.cache_dir`).
         progress: Message sink for slow steps (default: stderr).
 
     Raises:

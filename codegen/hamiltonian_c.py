@@ -1,7 +1,7 @@
 """Generated C for the Hamiltonian system (docs/model.md section 4), compiled and loaded.
 
 CasADi's code generator writes the right-hand side and its Jacobian as plain C; the
-file goes through the single compile function :func:`codegen.compiler.compile_cached`
+file goes through the single compile function :func:`cable_robot.codegen.compiler.compile_cached`
 (cache keyed by the generated source, the flags, the compiler and the pin/casadi
 versions) and is loaded with ``casadi.external``. Flags: ``-O1`` by default
 (``$CABLE_ROBOT_CFLAGS`` overrides, e.g. ``"-O2 -march=native"``): on CasADi's
@@ -19,8 +19,8 @@ from pathlib import Path
 
 import casadi as ca
 
-from cable_robot.errors import CompilerNotFoundError
-from codegen.compiler import BuildSpec, cache_dir, compile_cached
+from ..errors import CompilerNotFoundError
+from .compiler import BuildSpec, cache_dir, compile_cached
 
 
 def generate_c(functions: list[ca.Function], name: str, directory: Path) -> Path:

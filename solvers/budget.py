@@ -9,7 +9,7 @@ factorisation and the residuals are all linear in the mesh size per Newton step)
 
 A CPU-time limit remains as a user's safety net only. It is off by default; a solve that
 reaches it reports ``TIME_LIMIT``, and a payload search stops there and says so rather
-than counting the payload as infeasible (:mod:`solvers.dlcc`).
+than counting the payload as infeasible (:mod:`cable_robot.solvers.dlcc`).
 
 :func:`cpu_time` is the clock of those limits. The environment variable
 ``CABLE_ROBOT_CLOCK_SCALE`` (default 1) multiplies it, which makes this machine look that
@@ -24,7 +24,7 @@ import math
 import os
 import time
 
-from cable_robot.errors import ParameterError
+from ..errors import ParameterError
 
 CLOCK_SCALE_ENV = "CABLE_ROBOT_CLOCK_SCALE"
 

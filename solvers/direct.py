@@ -38,7 +38,7 @@ class DirectResult:
 
     Attributes:
         problem: ``"minimum_effort"`` or ``"max_payload"``.
-        model, stiffness, boundary: As in :class:`solvers.result.TrajectoryResult`.
+        model, stiffness, boundary: As in :class:`cable_robot.solvers.result.TrajectoryResult`.
         payload: m_p [kg] (the optimum for ``max_payload``).
         t: Node times [s], (N+1,).
         x: States at the nodes, (nx, N+1).
@@ -93,7 +93,7 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         payload_bounds: Bounds of m_p for ``max_payload`` [kg].
         effort_weight: Weight of the effort term in ``max_payload`` (regularisation).
         ipopt_options: Options passed to IPOPT (``{"max_iter": ..., "tol": ...}``).
-        guess: A :class:`~solvers.result.TrajectoryResult` to initialise from (optional).
+        guess: A :class:`~cable_robot.solvers.result.TrajectoryResult` to initialise from (optional).
 
     Raises:
         ValueError: Bad ``problem``, ``boundary`` or missing payload.

@@ -19,7 +19,7 @@ Near the limit a failing TPBVP can grow to thousands of nodes; each try is cappe
 (``TPBVPOptions.max_evaluations``, optionally tightened by ``adaptive_limit``), and a
 capped try counts as infeasible. Both caps count work, not time, so the same inputs give
 the same tries and the same DLCC on every machine, however fast or loaded
-(:mod:`solvers.budget`). The optional CPU-time ``time_limit`` is a safety net only: a
+(:mod:`cable_robot.solvers.budget`). The optional CPU-time ``time_limit`` is a safety net only: a
 try that reaches it stops the search with :attr:`DLCCStatus.TIME_LIMIT`, and the result
 says the DLCC is at least the last feasible payload; it is never counted as infeasible.
 Every payload tried is recorded with the reason it failed.
@@ -36,9 +36,9 @@ import numpy as np
 
 from threadpoolctl import threadpool_limits
 
-from cable_robot.errors import ParameterError
-from solvers.result import SolveStatus, TrajectoryResult
-from solvers.tpbvp import TPBVPOptions, TPBVPSolver
+from ..errors import ParameterError
+from .result import SolveStatus, TrajectoryResult
+from .tpbvp import TPBVPOptions, TPBVPSolver
 
 
 class DLCCStatus(enum.Enum):
@@ -61,7 +61,7 @@ class PayloadTry:
     Attributes:
         payload: m_p [kg].
         feasible: Whether it counts as carried.
-        status: The solver status name (:class:`solvers.result.SolveStatus`), or
+        status: The solver status name (:class:`cable_robot.solvers.result.SolveStatus`), or
             ``NEGATIVE_TENSION`` (``require_tension``), or ``STATIC_CAPACITY`` (a `hold`
             payload above the static capacity, rejected without a solve).
         message: Why it failed (or the solver's message).

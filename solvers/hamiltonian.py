@@ -31,7 +31,7 @@ import dataclasses
 import casadi as ca
 import numpy as np
 
-from cable_robot.drives import DriveModel
+from ..drives import DriveModel
 
 
 @dataclasses.dataclass(frozen=True)

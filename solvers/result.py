@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cable_robot.atomic import atomic_path, json_default
+from ..atomic import atomic_path, json_default
 
 
 class SolveStatus(enum.Enum):

@@ -15,7 +15,7 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from cable_robot.drives import DriveModel
+from ..drives import DriveModel
 
 
 @dataclasses.dataclass(frozen=True)

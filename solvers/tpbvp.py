@@ -1,7 +1,7 @@
 """The indirect method: the TPBVP of Pontryagin's minimum principle for one payload.
 
 docs/model.md sections 4-5, paper Eqs. 10-18 and the first algorithm of Fig. 2. The 2 nx
-Hamiltonian ODE (:mod:`solvers.hamiltonian`) with x(0) = x0 and x(tf) = xf (``rest``
+Hamiltonian ODE (:mod:`cable_robot.solvers.hamiltonian`) with x(0) = x0 and x(tf) = xf (``rest``
 boundary conditions, section 5) is solved by collocation with
 ``scipy.integrate.solve_bvp`` (the counterpart of the paper's bvp4c), using the analytic
 ODE Jacobian and the analytic boundary-condition Jacobian.
@@ -18,7 +18,7 @@ Continuation that makes it converge:
    jump from a converged neighbour fails.
 
 ``hold`` boundary conditions (docs/model.md section 5) use the torque-state system of
-:func:`solvers.hamiltonian.build_hold_hamiltonian`, seeded by the `rest` solution.
+:func:`cable_robot.solvers.hamiltonian.build_hold_hamiltonian`, seeded by the `rest` solution.
 
 Accuracy (Eq. 18): the solution's torques are replayed open loop through the state
 equation from x0 and 1/2 |x(tf) - xf|^2 is reported, with the largest collocation
@@ -35,13 +35,13 @@ from typing import Callable
 import numpy as np
 from scipy.integrate import solve_bvp
 
-from cable_robot.errors import ParameterError
-from cable_robot.robot import Robot
-from solvers.budget import Meter, TimeLimitReached, WorkLimitReached
-from solvers.evaluator import MeshEvaluator
-from solvers.hamiltonian import HamiltonianSystem, build_hamiltonian, build_hold_hamiltonian
-from solvers.result import SolveStatus, TrajectoryResult
-from solvers.simulate import simulate
+from ..errors import ParameterError
+from ..robot import Robot
+from .budget import Meter, TimeLimitReached, WorkLimitReached
+from .evaluator import MeshEvaluator
+from .hamiltonian import HamiltonianSystem, build_hamiltonian, build_hold_hamiltonian
+from .result import SolveStatus, TrajectoryResult
+from .simulate import simulate
 
 _BVP_STATUS = {0: SolveStatus.SUCCESS, 1: SolveStatus.MAX_NODES, 2: SolveStatus.SINGULAR_JACOBIAN,
                3: SolveStatus.TOLERANCE_NOT_MET, 6: SolveStatus.TIME_LIMIT, 7: SolveStatus.OUT_OF_MEMORY,
@@ -89,7 +89,7 @@ class TPBVPOptions:
             the right-hand side or its Jacobian is evaluated, summed over every call of
             the solve (all continuation stages, and the rigid seed of a flexible solve).
             A solve past it stops with ``WORK_LIMIT``. The count is the same on every
-            machine, so the outcome is too (:mod:`solvers.budget`). None: no cap (a solve
+            machine, so the outcome is too (:mod:`cable_robot.solvers.budget`). None: no cap (a solve
             still ends when solve_bvp's mesh passes ``max_nodes``). A Newton iteration
             of solve_bvp on m nodes costs about 4 m to 6 m, so the default allows some 40
             iterations on a 5,000-node mesh (about two minutes of CPU for the 48-state
@@ -333,7 +333,7 @@ class TPBVPSolver:
             payload: m_p [kg].
             stiffness: K [N m/rad] (flexible; default from the robot file).
             boundary: ``"rest"`` or ``"hold"`` (docs/model.md section 5; for ``hold`` see
-                :func:`solvers.hamiltonian.build_hold_hamiltonian`).
+                :func:`cable_robot.solvers.hamiltonian.build_hold_hamiltonian`).
             guess: A previous result to warm-start from (same model, or rigid for flexible).
             max_evaluations: Work cap of this solve [node evaluations]; None: the options'.
             time_limit: Safety-net CPU-time limit of this solve [s]; None: the options'.

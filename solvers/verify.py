@@ -21,9 +21,9 @@ import dataclasses
 import numpy as np
 import pinocchio as pin
 
-from cable_robot.reference import NumericReference
-from solvers.result import TrajectoryResult
-from solvers.simulate import simulate
+from ..reference import NumericReference
+from .result import TrajectoryResult
+from .simulate import simulate
 
 
 @dataclasses.dataclass(frozen=True)

@@ -14,6 +14,15 @@ from pathlib import Path
 
 import pytest
 
+try:  # the package as installed: cable_robot.solvers / .codegen live in the checkout's solvers/, codegen/
+    import cable_robot.app  # noqa: F401
+    import cable_robot.codegen  # noqa: F401
+    import cable_robot.solvers  # noqa: F401
+except ModuleNotFoundError as exc:  # pragma: no cover - a setup error, reported in one line
+    pytest.exit(f"cable_robot is not installed ({exc}); the checkout's folders only form the package once "
+                "installed. Run: pip install '.[test]' && python -P -m pytest (-P keeps the checkout "
+                "off sys.path; plain `pytest` works too)", returncode=4)
+
 
 def _persistent_cache() -> Path:
     xdg = os.environ.get("XDG_CACHE_HOME")
@@ -62,7 +71,7 @@ def repo_root() -> Path:
 @pytest.fixture(scope="session")
 def small_study(robot):
     """The paper study cut down to the rigid model and coarse tolerances (about a minute)."""
-    from solvers.study import StudyConfig, run_study
+    from cable_robot.app.study import StudyConfig, run_study
 
     cfg = StudyConfig(stiffnesses=(), tol=0.25, intervals=24, max_evaluations=400_000, adaptive_limit=4.0,
                       min_evaluations=80_000)

@@ -5,7 +5,7 @@ import time
 import pytest
 
 from cable_robot.errors import ParameterError
-from solvers.budget import CLOCK_SCALE_ENV, Meter, TimeLimitReached, WorkLimitReached, clock_scale, cpu_time
+from cable_robot.solvers.budget import CLOCK_SCALE_ENV, Meter, TimeLimitReached, WorkLimitReached, clock_scale, cpu_time
 
 
 def test_meter_counts_nodes_and_stops_past_the_cap():

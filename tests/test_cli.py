@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from cable_robot.cli import main
+from cable_robot.app.cli import main
 
 SOLVE_KEYS = ("model", "stiffness", "payload_kg", "boundary", "success", "accuracy", "max_residual",
               "peak_torque_ratio", "min_tension_N", "solve_time_s", "status", "message")
@@ -91,7 +91,7 @@ def test_dlcc_direct_json(capsys):
 
 
 def test_solve_writes_a_recording_unless_told_not_to(capsys, tmp_path):
-    from cable_robot.recording import read_recording
+    from cable_robot.app.recording import read_recording
 
     assert main(["solve", "--model", "rigid", "--payload", "13", "--quiet"]) == 0
     ent = read_recording(tmp_path / "solve.rrd")

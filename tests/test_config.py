@@ -16,6 +16,7 @@ from cable_robot import DriveParameters, ParameterError, RobotDescriptionError
 
 REPO = Path(__file__).resolve().parent.parent
 URDF_DIR = REPO / "urdf"
+GENERATOR = REPO / "tools" / "generate_robots.py"
 
 
 def _copy(tmp_path: Path, replace: tuple[str, str] | None = None, *, toml_text: str | None = None) -> Path:
@@ -178,18 +179,18 @@ def test_unknown_bundled_robot():
 
 
 def test_committed_urdfs_match_generator():
-    proc = subprocess.run([sys.executable, str(URDF_DIR / "generate.py"), "--check"], cwd=REPO,
+    proc = subprocess.run([sys.executable, str(GENERATOR), "--check"], cwd=REPO,
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr + proc.stdout
 
 
 def test_generator_check_detects_stale_urdf(tmp_path):
     """The --check above can fail: a hand-edited copy of a URDF is reported as stale."""
-    for name in ("generate.py", "default_robot.urdf", "wide_robot.urdf"):
+    for name in ("default_robot.urdf", "wide_robot.urdf"):
         shutil.copy(URDF_DIR / name, tmp_path / name)
     urdf = tmp_path / "wide_robot.urdf"
     urdf.write_text(urdf.read_text().replace('name="wide_robot"', 'name="edited_robot"', 1))
-    proc = subprocess.run([sys.executable, str(tmp_path / "generate.py"), "--check"], cwd=tmp_path,
+    proc = subprocess.run([sys.executable, str(GENERATOR), "--check", "--dir", str(tmp_path)], cwd=tmp_path,
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 1
     assert "wide_robot.urdf" in proc.stderr and "default_robot.urdf" not in proc.stderr

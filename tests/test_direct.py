@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from solvers.direct import solve_direct
-from solvers.dlcc import dlcc
-from solvers.tpbvp import TPBVPOptions, TPBVPSolver
+from cable_robot.solvers.direct import solve_direct
+from cable_robot.solvers.dlcc import dlcc
+from cable_robot.solvers.tpbvp import TPBVPOptions, TPBVPSolver
 
 
 @pytest.fixture(scope="module")

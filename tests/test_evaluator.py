@@ -1,6 +1,6 @@
 """Mesh evaluation of the Hamiltonian system: generated C vs CasADi VM vs NumPy reference.
 
-docs/model.md section 4. :class:`solvers.evaluator.MeshEvaluator` evaluates ydot = F(y; p),
+docs/model.md section 4. :class:`cable_robot.solvers.evaluator.MeshEvaluator` evaluates ydot = F(y; p),
 y = [x; psi], and dF/dy on every mesh node in one mapped call, either through the
 CasADi virtual machine (``"vm"``) or through generated, compiled C (``"c"``). At seeded
 random nodes of both drive models:
@@ -16,7 +16,7 @@ random nodes of both drive models:
 - dF/dy equals central differences of F;
 - the (ny, ny, m) layout of ``fun_jac`` is what solve_bvp wants;
 - without a compiler the ``"c"`` back end falls back to the VM with a RuntimeWarning,
-  and :func:`codegen.compiler.find_compiler` says what to install.
+  and :func:`cable_robot.codegen.compiler.find_compiler` says what to install.
 """
 
 from __future__ import annotations
@@ -26,12 +26,12 @@ import warnings
 import numpy as np
 import pytest
 
-import codegen.compiler
-import codegen.hamiltonian_c
+import cable_robot.codegen.compiler
+import cable_robot.codegen.hamiltonian_c
 from cable_robot.errors import CompilerNotFoundError
 from cable_robot.reference import NumericReference
-from solvers.evaluator import MeshEvaluator
-from solvers.hamiltonian import build_hamiltonian
+from cable_robot.solvers.evaluator import MeshEvaluator
+from cable_robot.solvers.hamiltonian import build_hamiltonian
 
 N_NODES = 24
 N_FD_NODES = 4  # nodes checked by finite differences of the (slow, pure-Python) reference
@@ -47,7 +47,7 @@ def _scaled_err(actual, expected):
 
 def _have_compiler() -> bool:
     try:
-        codegen.compiler.find_compiler("c")
+        cable_robot.codegen.compiler.find_compiler("c")
     except CompilerNotFoundError:
         return False
     return True
@@ -250,7 +250,7 @@ def test_c_backend_falls_back_to_vm_without_compiler(monkeypatch, case):
     def no_compiler(*args, **kwargs):
         raise CompilerNotFoundError("No c compiler found (tried gcc). Install one, e.g. `sudo apt install g++`.")
 
-    monkeypatch.setattr(codegen.hamiltonian_c, "compile_functions", no_compiler)
+    monkeypatch.setattr(cable_robot.codegen.hamiltonian_c, "compile_functions", no_compiler)
     with pytest.warns(RuntimeWarning, match="virtual machine"):
         ev = MeshEvaluator(case.system, "c")
     assert ev.backend == "vm"
@@ -271,7 +271,7 @@ def test_find_compiler_reports_what_to_install(monkeypatch, tmp_path, language, 
     monkeypatch.setenv(var, "no-such-compiler-xyz")
     monkeypatch.setenv("PATH", str(tmp_path))
     with pytest.raises(CompilerNotFoundError) as info:
-        codegen.compiler.find_compiler(language)
+        cable_robot.codegen.compiler.find_compiler(language)
     msg = str(info.value)
     assert "apt install" in msg
     assert "no-such-compiler-xyz" in msg
@@ -279,4 +279,4 @@ def test_find_compiler_reports_what_to_install(monkeypatch, tmp_path, language, 
     fake = tmp_path / "no-such-compiler-xyz"
     fake.write_text("#!/bin/sh\n")
     fake.chmod(0o755)
-    assert codegen.compiler.find_compiler(language) == str(fake)
+    assert cable_robot.codegen.compiler.find_compiler(language) == str(fake)

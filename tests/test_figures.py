@@ -5,7 +5,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from cable_robot import figures as F
+from cable_robot.app import figures as F
 
 
 def _fake(n=6, N=50, scale=1.0):

@@ -1,6 +1,6 @@
 """Costate machinery of the indirect method (docs/model.md section 4, paper Eqs. 10-17).
 
-Three independent checks of :mod:`solvers.hamiltonian`:
+Three independent checks of :mod:`cable_robot.solvers.hamiltonian`:
 
 1. A toy drive model with a closed-form optimum: a point mass m hanging on one vertical
    cable over a pulley of radius r (z up), z'' = tau / (r m) - g. With W = 0, R = 1 and
@@ -16,7 +16,7 @@ Three independent checks of :mod:`solvers.hamiltonian`:
        J0 = (r m)^2 / 2 (g^2 T + 12 d^2 / T^3).
 
    The Hamiltonian system built by AD, solved with scipy's solve_bvp through
-   :class:`solvers.evaluator.MeshEvaluator`, must reproduce all of it. The solution is a
+   :class:`cable_robot.solvers.evaluator.MeshEvaluator`, must reproduce all of it. The solution is a
    cubic (states) and a line (costates), which solve_bvp's cubic collocation represents
    exactly, so the only error is roundoff: the tolerance is 1e-9 (scaled). With a constant
    upper torque bound U below the unconstrained peak, the costates stay linear
@@ -44,8 +44,8 @@ from scipy.integrate import solve_bvp
 from scipy.optimize import fsolve
 
 from cable_robot.drives import DriveModel
-from solvers.evaluator import MeshEvaluator
-from solvers.hamiltonian import ParamLayout, build_hamiltonian
+from cable_robot.solvers.evaluator import MeshEvaluator
+from cable_robot.solvers.hamiltonian import ParamLayout, build_hamiltonian
 
 # ---- toy model: a point mass on one vertical cable -------------------------------------
 G0 = 9.81  # [m/s^2]

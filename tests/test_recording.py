@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from cable_robot.recording import (Recording, entity_name, read_recording, record_study, record_trajectory,
+from cable_robot.app.recording import (Recording, entity_name, read_recording, record_study, record_trajectory,
                                    scalar_series, tension_colours)
-from solvers.tpbvp import TPBVPSolver
+from cable_robot.solvers.tpbvp import TPBVPSolver
 
 
 @pytest.fixture(scope="module")

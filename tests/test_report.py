@@ -6,8 +6,8 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
-from cable_robot.report import write_study
-from solvers.result import load_result
+from cable_robot.app.report import write_study
+from cable_robot.solvers.result import load_result
 
 
 @pytest.fixture(scope="module")

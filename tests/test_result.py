@@ -8,8 +8,8 @@ import os
 import numpy as np
 import pytest
 
-import solvers.result as result_mod
-from solvers.result import ARRAYS, SolveStatus, TrajectoryResult, load_result
+import cable_robot.solvers.result as result_mod
+from cable_robot.solvers.result import ARRAYS, SolveStatus, TrajectoryResult, load_result
 
 NX, N, NT = 24, 6, 17
 

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from solvers.simulate import simulate
+from cable_robot.solvers.simulate import simulate
 
 PARAM_KEYS = ("m_p", "K", "beta0", "q0")
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from solvers.result import SolveStatus
-from solvers.tpbvp import TPBVPOptions, TPBVPSolver
+from cable_robot.solvers.result import SolveStatus
+from cable_robot.solvers.tpbvp import TPBVPOptions, TPBVPSolver
 
 
 @pytest.fixture(scope="module")
@@ -97,7 +97,7 @@ def test_hold_above_static_capacity_fails(robot):
 
 
 def test_result_round_trip(solutions, tmp_path):
-    from solvers.result import load_result
+    from cable_robot.solvers.result import load_result
 
     res = solutions["rigid"]
     res.save(tmp_path)
@@ -203,7 +203,7 @@ def test_bad_caps_are_parameter_errors(kwargs, match):
 
 def test_out_of_memory_in_solve_bvp_is_a_failed_result(robot, monkeypatch):
     """SuperLU raises MemoryError on huge meshes; the solve reports it instead of raising."""
-    import solvers.tpbvp as tp
+    import cable_robot.solvers.tpbvp as tp
 
     def exhausted(*args, **kwargs):
         raise MemoryError("Not enough memory to perform factorization.")

@@ -5,8 +5,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from solvers.tpbvp import TPBVPSolver
-from solvers.verify import verify
+from cable_robot.solvers.tpbvp import TPBVPSolver
+from cable_robot.solvers.verify import verify
 
 
 @pytest.fixture(scope="module")

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cable_robot.atomic import atomic_path
+from ..atomic import atomic_path
 
 APPLICATION_ID = "cable_robot"
 
@@ -129,7 +129,7 @@ class Recording:
 
     # ------------------------------------------------------------------ trajectory
     def log_trajectory(self, robot, result, root: str, *, frames: int = 201, label: str | None = None) -> None:
-        """Log one trajectory (a :class:`~solvers.result.TrajectoryResult`) under ``root``."""
+        """Log one trajectory (a :class:`~cable_robot.solvers.result.TrajectoryResult`) under ``root``."""
         with warnings.catch_warnings():  # rerun casts to float32; a diverged solve overflows it
             warnings.filterwarnings("ignore", "overflow encountered in cast", RuntimeWarning)
             self._log_trajectory(robot, result, root, frames=frames, label=label)
@@ -221,7 +221,7 @@ def _model_label(result) -> str:
 
 
 def record_study(robot, study, path: str | Path) -> Path:
-    """Write a :class:`solvers.study.StudyResult` to ``path``: every path under ``paper/...``.
+    """Write a :class:`cable_robot.app.study.StudyResult` to ``path``: every path under ``paper/...``.
 
     Entity paths: ``paper/paths_<payload>kg/<model>``, ``paper/dlcc/<boundary>/<model>``
     (the optimum at the indirect DLCC) and ``paper/verification/<model>_<payload>kg``.

@@ -15,7 +15,7 @@ Subcommands:
     view    Open a rerun recording; without a screen, list it and say how to open it.
 
 ``solve``, ``dlcc`` and ``paper`` write a rerun recording (.rrd) by default
-(``--no-rerun`` turns it off; see :mod:`cable_robot.recording`).
+(``--no-rerun`` turns it off; see :mod:`cable_robot.app.recording`).
 
 Progress goes to stderr (silenced by ``--quiet``); ``--json`` prints one JSON object on
 stdout. Errors from bad input exit with status 2 and a message saying what to fix.
@@ -32,7 +32,7 @@ from typing import Sequence
 
 import numpy as np
 
-from cable_robot.errors import CableRobotError
+from ..errors import CableRobotError
 
 
 def _progress(quiet: bool):
@@ -65,7 +65,7 @@ def _rerun_path(args, default_name: str) -> Path | None:
 
 
 def _add_caps(p: argparse.ArgumentParser) -> None:
-    from solvers.tpbvp import DEFAULT_MAX_EVALUATIONS
+    from ..solvers.tpbvp import DEFAULT_MAX_EVALUATIONS
 
     p.add_argument("--max-evaluations", type=int, default=DEFAULT_MAX_EVALUATIONS, metavar="N",
                    help="work cap per TPBVP try, in node evaluations of the Hamiltonian right-hand side "
@@ -159,7 +159,7 @@ def _cmd_view(args) -> int:
     import shutil
     import subprocess
 
-    from cable_robot.recording import read_recording
+    from .recording import read_recording
 
     path = args.file
     if not path.is_file():
@@ -189,9 +189,9 @@ def _cmd_view(args) -> int:
 
 
 def _cmd_paper(args) -> int:
-    from cable_robot.report import write_study
-    from cable_robot.robot import load_robot
-    from solvers.study import StudyConfig, run_study
+    from .report import write_study
+    from ..codegen.loader import load_robot
+    from .study import StudyConfig, run_study
 
     say = _progress(args.quiet)
     try:
@@ -207,7 +207,7 @@ def _cmd_paper(args) -> int:
     say(f"cable-robot paper: the paper's study on {robot.name}; results go to {args.out}/")
     study = run_study(robot, cfg, progress=None if args.quiet else say, jobs=max(1, args.jobs))
     written = write_study(study, args.out, figures=not args.no_figures)
-    from cable_robot.recording import record_study
+    from .recording import record_study
 
     _record(say, "every path of the study", lambda p: record_study(robot, study, p), _rerun_path(args, "paper.rrd"))
     say(f"cable-robot paper: wrote {args.out / 'summary.json'}, {len(written['paths'])} trajectories and "
@@ -223,14 +223,14 @@ def _cmd_paper(args) -> int:
 
 
 def _cmd_dlcc(args) -> int:
-    from cable_robot.robot import load_robot
-    from solvers.dlcc import dlcc
-    from solvers.tpbvp import TPBVPOptions
+    from ..codegen.loader import load_robot
+    from ..solvers.dlcc import dlcc
+    from ..solvers.tpbvp import TPBVPOptions
 
     say = _progress(args.quiet)
     robot = load_robot(args.robot, progress=say)
     if args.method == "direct":
-        from solvers.direct import solve_direct
+        from ..solvers.direct import solve_direct
 
         say(f"cable-robot: direct max-payload NLP ({args.model}, {args.boundary}) with IPOPT ...")
         d = solve_direct(robot, args.model, problem="max_payload", stiffness=args.stiffness,
@@ -257,13 +257,13 @@ def _cmd_dlcc(args) -> int:
     for k in ("accuracy", "max_residual", "peak_torque_ratio", "min_tension_N", "solve_time_s"):
         out[k] = best.get(k)
     if args.out is not None:
-        from cable_robot.atomic import write_json_atomic
+        from ..atomic import write_json_atomic
 
         if res.best is not None:
             res.best.save(args.out, stem="dlcc_path")
         write_json_atomic(args.out / "dlcc.json", out)
     if res.best is not None:
-        from cable_robot.recording import record_trajectory
+        from .recording import record_trajectory
 
         _record(say, "the path at the DLCC", lambda p: record_trajectory(robot, res.best, p),
                 _rerun_path(args, "dlcc.rrd"))
@@ -283,8 +283,8 @@ def _cmd_dlcc(args) -> int:
 
 
 def _cmd_solve(args) -> int:
-    from cable_robot.robot import load_robot
-    from solvers.tpbvp import TPBVPOptions, TPBVPSolver
+    from ..codegen.loader import load_robot
+    from ..solvers.tpbvp import TPBVPOptions, TPBVPSolver
 
     say = _progress(args.quiet)
     robot = load_robot(args.robot, progress=say)
@@ -295,7 +295,7 @@ def _cmd_solve(args) -> int:
     if args.out is not None:
         path = result.save(args.out)
         say(f"cable-robot: wrote {path} and {path.with_suffix('.npz')}")
-    from cable_robot.recording import record_trajectory
+    from .recording import record_trajectory
 
     _record(say, "the trajectory", lambda p: record_trajectory(robot, result, p), _rerun_path(args, "solve.rrd"))
     s = result.summary()
@@ -360,7 +360,7 @@ def _print_info(d: dict) -> None:
 
 
 def _cmd_info(args) -> int:
-    from cable_robot.robot import load_robot
+    from ..codegen.loader import load_robot
 
     robot = load_robot(args.robot, progress=_progress(args.quiet))
     payload = robot.task.payload if args.payload is None else args.payload

@@ -4,8 +4,8 @@
 
 1. the optimal 13 kg paths of the rigid, K = 20 and K = 5 [N m/rad] models (`rest`, Fig. 3);
 2. for each boundary definition (`rest`, `hold`) and each model, the DLCC by the
-   direct method (max-payload NLP, :func:`solvers.direct.solve_direct`) and by the
-   indirect method (warm-started TPBVP bisection, :func:`solvers.dlcc.dlcc`), the
+   direct method (max-payload NLP, :func:`cable_robot.solvers.direct.solve_direct`) and by the
+   indirect method (warm-started TPBVP bisection, :func:`cable_robot.solvers.dlcc.dlcc`), the
    indirect search bracketing around the direct value; the two are independent
    solutions of the same problem and their difference is reported;
 3. optionally the direct DLCC with T >= 0 imposed along the path (`rest`), since the
@@ -26,11 +26,11 @@ from typing import Callable
 
 import numpy as np
 
-from solvers.direct import DirectResult, solve_direct
-from solvers.dlcc import DLCCResult, dlcc
-from solvers.result import TrajectoryResult
-from solvers.tpbvp import TPBVPOptions, TPBVPSolver
-from solvers.verify import Verification, verify
+from ..solvers.direct import DirectResult, solve_direct
+from ..solvers.dlcc import DLCCResult, dlcc
+from ..solvers.result import TrajectoryResult
+from ..solvers.tpbvp import TPBVPOptions, TPBVPSolver
+from ..solvers.verify import Verification, verify
 
 #: The paper's DLCC [kg] (rest definition), docs/model.md section 6.
 PAPER_DLCC_KG = {"rigid": 22.9, "K=20": 19.0, "K=5": 17.7}
@@ -48,11 +48,11 @@ class StudyConfig:
         intervals: Collocation intervals of the direct method.
         max_nodes: Node cap per TPBVP try.
         max_evaluations: Work cap per TPBVP try [node evaluations] (a capped try is
-            infeasible; the same on every machine, :mod:`solvers.budget`). The default,
+            infeasible; the same on every machine, :mod:`cable_robot.solvers.budget`). The default,
             half the solver's, is about a minute of CPU per flexible try on 2 cores, what
             the study's caps were when they were measured in seconds.
         adaptive_limit: Also cap each try's work at this multiple of the most work of a
-            feasible try of the search (:class:`solvers.dlcc.PayloadSearch`); None: only
+            feasible try of the search (:class:`cable_robot.solvers.dlcc.PayloadSearch`); None: only
             ``max_evaluations``.
         min_evaluations: Floor of that adaptive cap [node evaluations].
         time_limit: Safety-net CPU-time limit per TPBVP try [s]; None (the default): none.
@@ -323,7 +323,7 @@ _WORKER: dict = {}
 def _worker_init(robot_file: str, cfg: StudyConfig, quiet: bool) -> None:
     import sys
 
-    from cable_robot.robot import load_robot
+    from ..codegen.loader import load_robot
 
     def say(msg: str) -> None:
         if not quiet:

@@ -16,7 +16,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from cable_robot.atomic import atomic_path
+from ..atomic import atomic_path
 
 #: Line colours per model label, fixed so that every figure uses the same ones.
 MODEL_COLOURS = {"rigid": "#1f77b4", "K=20": "#d62728", "K=5": "#2ca02c"}
