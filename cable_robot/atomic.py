@@ -14,6 +14,8 @@ import tempfile
 from pathlib import Path
 from typing import Iterator
 
+from .errors import SerialisationError
+
 
 def _umask() -> int:
     mask = os.umask(0)
@@ -60,7 +62,7 @@ def json_default(obj):
         return obj.item()
     if isinstance(obj, np.ndarray):
         return obj.tolist()
-    raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
+    raise SerialisationError(f"{type(obj).__name__} is not JSON serialisable", value=obj)
 
 
 def write_json_atomic(path: str | Path, data, *, indent: int | None = 2) -> Path:

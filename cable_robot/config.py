@@ -39,7 +39,8 @@ def bundled_robot_path(name: str) -> Path:
     path = _bundled_dir() / f"{name}.toml"
     if not path.exists():
         choices = sorted(p.stem for p in _bundled_dir().glob("*.toml"))
-        raise RobotDescriptionError(f"No bundled robot named {name!r}; choose one of {choices}")
+        raise RobotDescriptionError(f"No bundled robot named {name!r}; choose one of {choices}", value=name,
+                                    name="robot")
     return path
 
 
@@ -67,22 +68,22 @@ def _not_numeric(value: Any) -> bool:
 def _vector(value: Any, n: int, what: str, source: str, *, positive: bool = True) -> tuple[float, ...]:
     if _not_numeric(value):
         raise ParameterError(f"{source}: {what} must be one number or {n} numbers (one per cable), "
-                             f"not a boolean or text; got {_shown(value)}")
+                             f"not a boolean or text; got {_shown(value)}", value=value, name=what)
     try:
         arr = np.atleast_1d(np.asarray(value, dtype=float))
     except (TypeError, ValueError) as exc:
         raise ParameterError(f"{source}: {what} must be one number or {n} numbers (one per cable), "
-                             f"got {_shown(value)} ({exc})") from exc
+                             f"got {_shown(value)} ({exc})", value=value, name=what) from exc
     if arr.size == 1 and arr.ndim == 1:
         arr = np.full(n, float(arr[0]))
     if arr.shape != (n,):
         raise ParameterError(f"{source}: {what} must be one number or {n} numbers (one per cable), "
-                             f"got {_shown(value)}")
+                             f"got {_shown(value)}", value=value, name=what)
     if not np.all(np.isfinite(arr)):
-        raise ParameterError(f"{source}: {what} must be finite, got {arr.tolist()}")
+        raise ParameterError(f"{source}: {what} must be finite, got {arr.tolist()}", value=arr.tolist(), name=what)
     if positive and np.any(arr <= 0):
         raise ParameterError(f"{source}: {what} must be > 0 for every cable, got {arr.tolist()}; "
-                             "fix the value in the [drives] table")
+                             "fix the value in the [drives] table", value=arr.tolist(), name=what)
     return tuple(float(a) for a in arr)
 
 
@@ -90,26 +91,27 @@ def _pose_numbers(value: Any, what: str) -> tuple[float, ...]:
     """A task pose as a tuple of finite floats, or :class:`ParameterError`."""
     msg = f"task: {what} must be a list of finite numbers [x, y, z, psi, theta, phi] [m, rad]"
     if _not_numeric(value):
-        raise ParameterError(f"{msg}, not a boolean or text; got {_shown(value)}")
+        raise ParameterError(f"{msg}, not a boolean or text; got {_shown(value)}", value=value, name=what)
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ParameterError(f"{msg}, got {_shown(value)} ({exc})") from exc
+        raise ParameterError(f"{msg}, got {_shown(value)} ({exc})", value=value, name=what) from exc
     if arr.ndim != 1:
-        raise ParameterError(f"{msg}, got {_shown(value)} (shape {arr.shape})")
+        raise ParameterError(f"{msg}, got {_shown(value)} (shape {arr.shape})", value=value, name=what)
     if not np.all(np.isfinite(arr)):
-        raise ParameterError(f"{msg}, got {arr.tolist()}")
+        raise ParameterError(f"{msg}, got {arr.tolist()}", value=arr.tolist(), name=what)
     return tuple(float(v) for v in arr)
 
 
 def _number(value: Any, what: str) -> float:
     """A task scalar as a float, or :class:`ParameterError` (bools and text rejected)."""
     if _not_numeric(value):
-        raise ParameterError(f"task: {what} must be a number, not a boolean or text; got {value!r}")
+        raise ParameterError(f"task: {what} must be a number, not a boolean or text; got {value!r}", value=value,
+                             name=what)
     try:
         return float(value)
     except (TypeError, ValueError) as exc:
-        raise ParameterError(f"task: {what} must be a number, got {value!r}") from exc
+        raise ParameterError(f"task: {what} must be a number, got {value!r}", value=value, name=what) from exc
 
 
 @dataclasses.dataclass(frozen=True)
@@ -140,15 +142,17 @@ class DriveParameters:
         """Build from a mapping of scalars or per-cable lists, validating every value.
 
         Raises:
-            ParameterError: A value is missing, has the wrong length or is not > 0.
+            RobotDescriptionError: A parameter is unknown or missing.
+            ParameterError: A value has the wrong length, is not a number or is not > 0.
         """
         unknown = set(data) - set(cls.FIELDS)
         if unknown:
             raise RobotDescriptionError(f"{source}: unknown drive parameter(s) {sorted(unknown)}; "
-                                        f"expected {list(cls.FIELDS)}")
+                                        f"expected {list(cls.FIELDS)}", value=sorted(unknown), name="drives")
         missing = [f for f in cls.FIELDS if f not in data]
         if missing:
-            raise RobotDescriptionError(f"{source}: missing drive parameter(s) {missing}")
+            raise RobotDescriptionError(f"{source}: missing drive parameter(s) {missing}; add them to the "
+                                        "[drives] table", value=missing, name="drives")
         return cls(**{f: _vector(data[f], n, f, source) for f in cls.FIELDS})
 
     @property
@@ -188,11 +192,14 @@ class Task:
         object.__setattr__(self, "tf", _number(self.tf, "tf"))
         object.__setattr__(self, "payload", _number(self.payload, "payload"))
         if len(self.x0) != len(self.xf):
-            raise ParameterError(f"task: x0 has {len(self.x0)} entries but xf has {len(self.xf)}")
+            raise ParameterError(f"task: x0 has {len(self.x0)} entries but xf has {len(self.xf)}",
+                                 value=(len(self.x0), len(self.xf)), name="xf")
         if not (math.isfinite(self.tf) and self.tf > 0):
-            raise ParameterError(f"task: tf must be a positive duration in seconds, got {self.tf}")
+            raise ParameterError(f"task: tf must be a positive duration in seconds, got {self.tf}", value=self.tf,
+                                 name="tf")
         if not (math.isfinite(self.payload) and self.payload >= 0):
-            raise ParameterError(f"task: payload must be >= 0 kg, got {self.payload}")
+            raise ParameterError(f"task: payload must be >= 0 kg, got {self.payload}", value=self.payload,
+                                 name="payload")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -222,11 +229,13 @@ def read_toml(path: Path) -> dict:
     """Read a TOML file, turning syntax errors into :class:`RobotDescriptionError`."""
     path = Path(path)
     if not path.is_file():
-        raise RobotDescriptionError(f"Robot file {path} does not exist; pass a robot .toml or .urdf path")
+        raise RobotDescriptionError(f"Robot file {path} does not exist; pass a robot .toml or .urdf path",
+                                    value=str(path), name="path")
     try:
         return tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
-        raise RobotDescriptionError(f"{path}: invalid TOML ({exc}); fix the syntax") from exc
+        raise RobotDescriptionError(f"{path}: invalid TOML ({exc}); fix the syntax", value=str(path),
+                                    name="path") from exc
 
 
 def robot_files(path: str | Path) -> tuple[Path, dict, Path]:
@@ -258,14 +267,17 @@ def load_config(path: str | Path, n_cables: int, *, files: tuple[Path, dict, Pat
     toml_path, data, urdf = files if files is not None else robot_files(path)
     for table in ("drives", "task"):
         if table not in data:
-            raise RobotDescriptionError(f"{toml_path}: missing [{table}] table")
+            raise RobotDescriptionError(f"{toml_path}: missing [{table}] table; see urdf/default_robot.toml",
+                                        value=table, name="table")
     t = data["task"]
     try:
         task = Task(x0=t["x0"], xf=t["xf"], tf=t["tf"], payload=t.get("payload", 0.0))
     except KeyError as exc:
-        raise RobotDescriptionError(f"{toml_path}: [task] needs x0, xf and tf; missing {exc}") from exc
+        raise RobotDescriptionError(f"{toml_path}: [task] needs x0, xf and tf; missing {exc}", value=str(exc),
+                                    name="task") from exc
     except ParameterError as exc:
-        raise ParameterError(f"{toml_path} [task]: {str(exc).removeprefix('task: ')}") from exc
+        raise ParameterError(f"{toml_path} [task]: {str(exc).removeprefix('task: ')}", value=exc.value,
+                             name=exc.name) from exc
     drives = DriveParameters.from_mapping(data["drives"], n_cables, f"{toml_path} [drives]")
     return RobotConfig(urdf=urdf, drives=drives, task=task,
                        base_frame=data.get("base_frame", "base"),

@@ -34,6 +34,7 @@ import casadi as ca
 
 from .config import DriveParameters
 from .kinematics import CableKinematics
+from .names import drive_kind
 
 
 @dataclasses.dataclass(frozen=True)
@@ -86,8 +87,7 @@ def build_drive_model(kind: str, pin_fun: ca.Function, kin: CableKinematics, dri
     Raises:
         ValueError: ``kind`` is not ``"rigid"`` or ``"flexible"``.
     """
-    if kind not in ("rigid", "flexible"):
-        raise ValueError(f"drive model kind must be 'rigid' or 'flexible', got {kind!r}")
+    kind = drive_kind(kind).value
     n, m = kin.n, kin.nx
     r = ca.DM(drives.array("pulley_radius"))
     jp = ca.DM(drives.array("pulley_inertia"))

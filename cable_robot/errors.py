@@ -3,14 +3,26 @@
 Every exception raised on purpose derives from :class:`CableRobotError`. Errors about
 bad arguments or bad input files also derive from :class:`ValueError`, so callers that
 already catch ``ValueError`` keep working. Messages say what was wrong, the offending
-value, and how to fix it.
+value, and how to fix it; the value itself is the ``value`` attribute, and ``name`` is
+the argument or field it was given for (both None where they do not apply).
 """
 
 from __future__ import annotations
 
 
 class CableRobotError(Exception):
-    """Base class of all errors raised by this package."""
+    """Base class of all errors raised by this package.
+
+    Args:
+        message: What was wrong, the value, and how to fix it.
+        value: The offending value (None if there is none).
+        name: The argument, option or field the value was given for.
+    """
+
+    def __init__(self, message: str = "", *, value: object = None, name: str | None = None) -> None:
+        super().__init__(message)
+        self.value = value
+        self.name = name
 
 
 class RobotDescriptionError(CableRobotError, ValueError):
@@ -18,7 +30,8 @@ class RobotDescriptionError(CableRobotError, ValueError):
 
 
 class ParameterError(CableRobotError, ValueError):
-    """A numeric parameter is out of range (e.g. a non-positive radius or stiffness)."""
+    """An argument or numeric parameter is out of range or of an unknown name (e.g. a
+    non-positive radius or stiffness, an unknown drive kind)."""
 
 
 class PoseError(CableRobotError, ValueError):
@@ -31,6 +44,21 @@ class SingularPoseError(PoseError):
 
 class NegativeTensionError(PoseError):
     """The static tensions at the pose have a negative entry (the robot cannot hold it)."""
+
+
+class NotFoundError(CableRobotError, KeyError):
+    """A lookup by name found nothing (e.g. a study row of an unknown model)."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0]) if self.args else ""
+
+
+class SerialisationError(CableRobotError, TypeError):
+    """An object cannot be written as JSON (raised from ``json.dumps``'s ``default``)."""
+
+
+class MissingDependencyError(CableRobotError, ImportError):
+    """An optional dependency is not installed (``value`` is the package to install)."""
 
 
 class BuildError(CableRobotError):

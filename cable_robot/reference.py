@@ -31,6 +31,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from .errors import ParameterError, RobotDescriptionError
+
 __all__ = ["NumericReference"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -41,7 +43,7 @@ def _vec(value, size: int, what: str) -> np.ndarray:
     if arr.size == 1 and size > 1:
         arr = np.full(size, float(arr[0]))
     if arr.shape != (size,):
-        raise ValueError(f"{what} must have {size} entries, got shape {np.shape(value)}")
+        raise ParameterError(f"{what} must have {size} entries, got shape {np.shape(value)}", value=value, name=what)
     return arr
 
 
@@ -81,7 +83,8 @@ class NumericReference:
         self.data = self.model.createData()
         self.nv = self.model.nv
         if self.model.nq != self.nv:
-            raise ValueError(f"reference needs nq == nv (1-DOF joints), got nq={self.model.nq}, nv={self.nv}")
+            raise RobotDescriptionError(f"the numeric reference needs nq == nv (1-DOF joints only), got nq={self.model.nq}, "
+                                        f"nv={self.nv}: replace continuous or spherical joints by 1-DOF ones", value=(self.model.nq, self.nv))
         self.n = len(st.base_anchors)
         self._base_id = self._frame(cfg.base_frame)
         self._base_anchor_ids = [self._frame(name) for name in st.base_anchors]
@@ -100,13 +103,14 @@ class NumericReference:
     # ---- helpers ----------------------------------------------------------------------
     def _frame(self, name: str) -> int:
         if not self.model.existFrame(name):
-            raise ValueError(f"frame {name!r} not found in {self.model.name}")
+            raise RobotDescriptionError(f"frame {name!r} not found in {self.model.name}: check the frame names of the "
+                                        "robot file", value=name, name="frame")
         return self.model.getFrameId(name)
 
     def _set_payload(self, m_p: float) -> None:
         m_p = float(m_p)
         if not np.isfinite(m_p) or m_p < 0:
-            raise ValueError(f"payload m_p must be a mass >= 0 kg, got {m_p!r}")
+            raise ParameterError(f"payload m_p must be a mass >= 0 kg, got {m_p!r}", value=m_p, name="m_p")
         if m_p != self._m_p:
             self.model.inertias[self._payload_joint] = self._inertia0 + pin.Inertia(
                 m_p, self._payload_offset, np.zeros((3, 3)))

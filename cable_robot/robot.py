@@ -19,6 +19,7 @@ from .config import RobotConfig
 from .drives import DriveModel, build_drive_model
 from .errors import ParameterError
 from .kinematics import CableKinematics
+from .names import drive_kind
 from .statics import check_pose, static_tensions
 from .urdf_model import UrdfStructure
 
@@ -96,7 +97,11 @@ class Robot:
             kind: ``"rigid"`` or ``"flexible"``.
             gravity: Include gravity.
             include_jdot: Include the Jd Xd term (docs/model.md section 2; the paper drops it).
+
+        Raises:
+            ParameterError: ``kind`` is neither.
         """
+        kind = drive_kind(kind).value
         key = (kind, gravity, include_jdot)
         if key not in self._models:
             self._models[key] = build_drive_model(kind, self.pin_function, self.kinematics, self.drives,
@@ -191,11 +196,10 @@ class Robot:
         z = np.zeros(self.kinematics.nx)
         K = self.drives.array("stiffness") if stiffness is None else stiffness
         params = self.flexible_parameters(payload, K, X0)
+        kind = drive_kind(kind).value
         if kind == "rigid":
             self.static_tensions(Xf, payload)  # validates the end pose
             return np.r_[X0, z], np.r_[Xf, z], params
-        if kind != "flexible":
-            raise ValueError(f"kind must be 'rigid' or 'flexible', got {kind!r}")
         r = self.drives.array("pulley_radius")
         beta_f = np.asarray(self.kinematics.drum_angles(Xf, params["beta0"], params["q0"])).ravel()
         bm_f = beta_f + r * self.static_tensions(Xf, payload) / params["K"]
@@ -206,7 +210,7 @@ class Robot:
 def _check_payload(payload: float) -> float:
     p = float(payload)
     if not np.isfinite(p) or p < 0:
-        raise ParameterError(f"payload must be a mass >= 0 kg, got {payload!r}")
+        raise ParameterError(f"payload must be a mass >= 0 kg, got {payload!r}", value=payload, name="payload")
     return p
 
 
@@ -215,5 +219,6 @@ def _check_stiffness(stiffness, n: int) -> np.ndarray:
     if K.size == 1:
         K = np.full(n, float(K[0]))
     if K.shape != (n,) or not np.all(np.isfinite(K)) or np.any(K <= 0):
-        raise ParameterError(f"stiffness K must be > 0 [N m/rad], one value or {n}; got {np.ravel(stiffness).tolist()}")
+        raise ParameterError(f"stiffness K must be > 0 [N m/rad], one value or {n}; got {np.ravel(stiffness).tolist()}",
+                             value=np.ravel(stiffness).tolist(), name="stiffness")
     return K

@@ -73,16 +73,18 @@ def static_tensions(J: np.ndarray, G: np.ndarray, *, X=None, check_sign: bool = 
     J = np.asarray(J, dtype=float)
     where = "" if X is None else f" at X = {np.round(np.asarray(X, float), 6).tolist()}"
     if J.shape[0] != J.shape[1]:
-        raise SingularPoseError(f"static tensions need a square J; got {J.shape}{where}")
+        raise SingularPoseError(f"static tensions need a square J; got {J.shape}{where}", value=J.shape, name="J")
     cond = np.linalg.cond(J)
     if not np.isfinite(cond) or cond > max_condition:
         raise SingularPoseError(
             f"cable Jacobian is singular{where} (condition number {cond:.3g} > {max_condition:.0e}); "
-            "choose a pose away from the singularity (e.g. platform not in the anchor plane)")
+            "choose a pose away from the singularity (e.g. platform not in the anchor plane)", value=float(cond),
+            name="condition number")
     T = np.linalg.solve(J.T, -np.asarray(G, dtype=float))
     if check_sign and np.any(T < 0):
         bad = {int(i): round(float(T[i]), 6) for i in np.flatnonzero(T < 0)}
         raise NegativeTensionError(
             f"static tensions{where} are negative for cables {bad} [N]: the robot cannot hold "
-            "this pose with cables that only pull; move the pose inside the static workspace")
+            "this pose with cables that only pull; move the pose inside the static workspace", value=bad,
+            name="cables")
     return T

@@ -68,7 +68,7 @@ class UrdfStructure:
 
 
 def _err(path: Path, element: str, problem: str, fix: str) -> RobotDescriptionError:
-    return RobotDescriptionError(f"{path}: {element}: {problem}. Fix: {fix}")
+    return RobotDescriptionError(f"{path}: {element}: {problem}. Fix: {fix}", value=element, name=str(path))
 
 
 def _fixed_transform_to(urdf, path: Path, link: str, ancestor: str) -> np.ndarray:
@@ -113,7 +113,8 @@ def load_urdf(path: str | Path, *, base_frame: str = "base", platform_frame: str
 
     path = Path(path)
     if not path.is_file():
-        raise RobotDescriptionError(f"URDF file {path} does not exist; pass the path of a .urdf file")
+        raise RobotDescriptionError(f"URDF file {path} does not exist; pass the path of a .urdf file",
+                                    value=str(path), name="urdf")
     try:
         ET.parse(path)
     except ET.ParseError as exc:

@@ -28,7 +28,7 @@ import time
 from importlib import metadata
 from pathlib import Path
 
-from ..errors import BuildError, CompilerNotFoundError
+from ..errors import BuildError, CompilerNotFoundError, ParameterError
 
 #: Optimisation flags for generated code. -O1 keeps compile times of large generated
 #: expression graphs reasonable; -O2/-O3 gain little on straight-line CasADi code.
@@ -76,7 +76,7 @@ def find_compiler(language: str = "c++") -> str:
     elif language == "c":
         env, candidates = os.environ.get("CC"), ("gcc", "cc", "clang")
     else:
-        raise ValueError(f"language must be 'c' or 'c++', got {language!r}")
+        raise ParameterError(f"language must be 'c' or 'c++', got {language!r}", value=language, name="language")
     for name in ((env,) if env else ()) + candidates:
         found = shutil.which(name)
         if found:
@@ -128,12 +128,14 @@ class BuildSpec:
 
     def __post_init__(self) -> None:
         if self.kind not in ("shared", "executable"):
-            raise ValueError(f"BuildSpec.kind must be 'shared' or 'executable', got {self.kind!r}")
+            raise ParameterError(f"BuildSpec.kind must be 'shared' or 'executable', got {self.kind!r}", value=self.kind,
+                                 name="kind")
         if self.language not in ("c", "c++"):
-            raise ValueError(f"BuildSpec.language must be 'c' or 'c++', got {self.language!r}")
+            raise ParameterError(f"BuildSpec.language must be 'c' or 'c++', got {self.language!r}",
+                                 value=self.language, name="language")
         for src in self.sources:
             if not Path(src).is_file():
-                raise ValueError(f"BuildSpec source {src} does not exist")
+                raise BuildError(f"BuildSpec source {src} does not exist", value=str(src), name="sources")
 
 
 def _cache_key(spec: BuildSpec, compiler: str) -> str:

@@ -3,10 +3,10 @@
 docs/model.md sections 1-2, paper Eq. 1: D(X) Xdd + C(X, Xd) + G(X) = -J^T T.
 
 Pinocchio's CasADi interface is used to cast the URDF model to ``casadi::SX``. The pip
-wheels of ``pin`` ship no ``pinocchio.casadi`` Python module, so by default a small C++
-program (``pinocchio_bridge.cpp``) is compiled once per environment against the wheels'
-headers (see DEVELOPERS.md) and run once per URDF; it saves a serialized
-``casadi.Function``. Where ``pinocchio.casadi`` imports (conda installs), it is used
+wheels of ``pin`` ship no ``pinocchio.casadi`` Python module (and cmeel-casadi-kin-dyn,
+which has one, pins pin 2.6), so by default a small C++ program
+(``pinocchio_bridge.cpp``) is compiled once per environment against the wheels' headers
+and run once per URDF; it saves a serialized ``casadi.Function``. Where ``pinocchio.casadi`` imports (conda installs), it is used
 instead and no compiler is needed.
 
 Both artefacts (the bridge executable and the per-URDF Function) live in the cache of
@@ -172,7 +172,8 @@ def pinocchio_function(
                                   capture_output=True, text=True)
             if proc.returncode != 0:
                 msg = (proc.stderr or proc.stdout).strip()
-                raise RobotDescriptionError(f"Pinocchio could not build a model from {urdf}: {msg}")
+                raise RobotDescriptionError(f"Pinocchio could not build a model from {urdf}: {msg}", value=str(urdf),
+                                            name="urdf")
             os.replace(tmp, target)
         finally:
             if os.path.exists(tmp):

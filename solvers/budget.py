@@ -44,7 +44,7 @@ def clock_scale() -> float:
         scale = float("nan")
     if not (math.isfinite(scale) and scale > 0):
         raise ParameterError(f"{CLOCK_SCALE_ENV} must be a positive number (a slow-down factor for the "
-                             f"time limits), got {raw!r}; unset it for real time")
+                             f"time limits), got {raw!r}; unset it for real time", value=raw, name=CLOCK_SCALE_ENV)
     return scale
 
 

@@ -31,6 +31,9 @@ import time
 import casadi as ca
 import numpy as np
 
+from ..errors import ParameterError
+from ..names import boundary as parse_boundary
+
 
 @dataclasses.dataclass(frozen=True)
 class DirectResult:
@@ -99,11 +102,11 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         ValueError: Bad ``problem``, ``boundary`` or missing payload.
     """
     if problem not in ("minimum_effort", "max_payload"):
-        raise ValueError(f"problem must be 'minimum_effort' or 'max_payload', got {problem!r}")
-    if boundary not in ("rest", "hold"):
-        raise ValueError(f"boundary must be 'rest' or 'hold', got {boundary!r}")
+        raise ParameterError(f"problem must be 'minimum_effort' or 'max_payload', got {problem!r}", value=problem,
+                             name="problem")
+    boundary = parse_boundary(boundary).value
     if problem == "minimum_effort" and payload is None:
-        raise ValueError("minimum_effort needs a payload [kg]")
+        raise ParameterError("minimum_effort needs a payload [kg]; pass payload=", value=None, name="payload")
     t_start = time.perf_counter()
     model = robot.drive_model(kind)
     nx, n, m = model.nx, robot.n, robot.kinematics.nx

@@ -37,6 +37,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from ..errors import ParameterError
+from ..names import boundary as parse_boundary
 from .result import SolveStatus, TrajectoryResult
 from .tpbvp import TPBVPOptions, TPBVPSolver
 
@@ -155,14 +156,15 @@ class PayloadSearch:
                  min_evaluations: int = 100_000) -> None:
         if adaptive_limit is not None and not adaptive_limit >= 1:
             raise ParameterError(f"adaptive_limit must be >= 1 (a multiple of the most work of a feasible try) "
-                                 f"or None, got {adaptive_limit}")
+                                 f"or None, got {adaptive_limit}", value=adaptive_limit, name="adaptive_limit")
         if not (isinstance(min_evaluations, int) and min_evaluations > 0):
-            raise ParameterError(f"min_evaluations must be a positive int [node evaluations], got {min_evaluations!r}")
+            raise ParameterError(f"min_evaluations must be a positive int [node evaluations], got {min_evaluations!r}",
+                                 value=min_evaluations, name="min_evaluations")
         self.adaptive_limit = adaptive_limit
         self.min_evaluations = min_evaluations
         self.solver = solver
         self.stiffness = stiffness
-        self.boundary = boundary
+        self.boundary = parse_boundary(boundary).value
         self.require_tension = require_tension
         self.tension_tol = tension_tol
         self.progress = progress or (lambda msg: None)
@@ -257,13 +259,14 @@ class PayloadSearch:
                 (a ``ValueError``).
         """
         if method not in ("increment", "bisect"):
-            raise ParameterError(f"method must be 'increment' or 'bisect', got {method!r}")
+            raise ParameterError(f"method must be 'increment' or 'bisect', got {method!r}", value=method, name="method")
         if not (np.isfinite(step) and step > 0):
-            raise ParameterError(f"step must be a positive payload increment [kg], got {step!r}")
+            raise ParameterError(f"step must be a positive payload increment [kg], got {step!r}", value=step, name="step")
         if not (np.isfinite(tol) and tol > 0):
-            raise ParameterError(f"tol must be a positive bisection tolerance [kg], got {tol!r}")
+            raise ParameterError(f"tol must be a positive bisection tolerance [kg], got {tol!r}", value=tol, name="tol")
         if hint is not None and (method != "bisect" or not np.isfinite(hint) or hint <= 0):
-            raise ParameterError(f"hint must be a positive payload [kg] and needs method='bisect', got {hint!r}")
+            raise ParameterError(f"hint must be a positive payload [kg] and needs method='bisect', got {hint!r}", value=hint,
+                                 name="hint")
         t_start = time.perf_counter()
         self.tries = []
         # one BLAS thread: small-block numerics run faster, and the numbers do not depend
@@ -276,12 +279,13 @@ class PayloadSearch:
         if start is not None:
             if start.payload != m0 or start.model != self.solver.kind or start.boundary != self.boundary:
                 raise ParameterError(f"start is a {start.model} {start.boundary} result at {start.payload} kg; "
-                                     f"the search needs {self.solver.kind} {self.boundary} at m0 = {m0} kg")
+                                     f"the search needs {self.solver.kind} {self.boundary} at m0 = {m0} kg",
+                                     value=start, name="start")
             if self.solver.kind == "flexible" and self.stiffness is not None and not np.isclose(
                     start.stiffness, float(np.atleast_1d(self.stiffness)[0])):
                 raise ParameterError(f"start has stiffness K = {start.stiffness} N m/rad; the search is for "
                                      f"K = {float(np.atleast_1d(self.stiffness)[0])} N m/rad: solve the start "
-                                     "at that K")
+                                     "at that K", value=start.stiffness, name="start")
             best = self._judge(start, float(start.stats.get("wall_time_s", 0.0)),
                                float(start.stats.get("cpu_time_s", start.stats.get("wall_time_s", 0.0))), None)
         else:
@@ -382,7 +386,8 @@ def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: st
     if solver is None:
         solver = TPBVPSolver(robot, kind, options, progress=None)
     elif solver.kind != kind or solver.robot is not robot:
-        raise ParameterError(f"the solver is for {solver.kind} on {solver.robot.name}; need {kind} on {robot.name}")
+        raise ParameterError(f"the solver is for {solver.kind} on {solver.robot.name}; need {kind} on {robot.name}",
+                             value=solver, name="solver")
     search = PayloadSearch(solver, stiffness, boundary, require_tension=require_tension, progress=progress,
                            adaptive_limit=adaptive_limit, min_evaluations=min_evaluations)
     return search.run(robot.task.payload if m0 is None else m0, step, method=method, tol=tol, start=start,

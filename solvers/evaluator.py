@@ -14,6 +14,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from ..errors import ParameterError
+
 from .hamiltonian import HamiltonianSystem
 
 
@@ -29,7 +31,7 @@ class MeshEvaluator:
     def __init__(self, system: HamiltonianSystem, backend: str = "vm", cache=None,
                  progress=None) -> None:
         if backend not in ("vm", "c"):
-            raise ValueError(f"backend must be 'vm' or 'c', got {backend!r}")
+            raise ParameterError(f"backend must be 'vm' or 'c', got {backend!r}", value=backend, name="backend")
         self.system = system
         self.backend = backend
         rhs, jac, control = system.rhs, system.jac, system.control

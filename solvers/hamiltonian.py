@@ -31,6 +31,8 @@ import dataclasses
 import casadi as ca
 import numpy as np
 
+from ..errors import ParameterError
+
 from ..drives import DriveModel
 
 
@@ -82,7 +84,8 @@ class ParamLayout:
             p[sl] = v
         for name in ("R", "R_rate"):
             if not np.all(p[self.slices()[name]] > 0):
-                raise ValueError(f"weights {name} must be > 0, got {p[self.slices()[name]].tolist()}")
+                raise ParameterError(f"weights {name} must be > 0, got {p[self.slices()[name]].tolist()}",
+                                     value=p[self.slices()[name]].tolist(), name=name)
         return p
 
     def unpack(self, p: np.ndarray) -> dict[str, np.ndarray]:
@@ -144,7 +147,7 @@ def build_hamiltonian(model: DriveModel, *, costate: str = "minimized") -> Hamil
         ValueError: Unknown ``costate``.
     """
     if costate not in ("minimized", "paper"):
-        raise ValueError(f"costate must be 'minimized' or 'paper', got {costate!r}")
+        raise ParameterError(f"costate must be 'minimized' or 'paper', got {costate!r}", value=costate, name="costate")
     nx, n = model.nx, model.n
     layout = ParamLayout(nx=nx, n=n)
     y = ca.SX.sym("y", 2 * nx)

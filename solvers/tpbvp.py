@@ -36,6 +36,7 @@ import numpy as np
 from scipy.integrate import solve_bvp
 
 from ..errors import ParameterError
+from ..names import boundary as parse_boundary
 from ..robot import Robot
 from .budget import Meter, TimeLimitReached, WorkLimitReached
 from .evaluator import MeshEvaluator
@@ -120,13 +121,15 @@ class TPBVPOptions:
 
     def __post_init__(self) -> None:
         if not self.smoothing or self.smoothing[-1] != 0.0:
-            raise ValueError(f"smoothing schedule must end with 0 (the exact clip), got {self.smoothing}")
+            raise ParameterError(f"smoothing schedule must end with 0 (the exact clip), got {self.smoothing}",
+                                 value=self.smoothing, name="smoothing")
         if self.max_evaluations is not None and not (isinstance(self.max_evaluations, int)
                                                      and self.max_evaluations > 0):
             raise ParameterError(f"max_evaluations must be a positive int [node evaluations] or None, "
-                                 f"got {self.max_evaluations!r}")
+                                 f"got {self.max_evaluations!r}", value=self.max_evaluations, name="max_evaluations")
         if self.time_limit is not None and not self.time_limit > 0:
-            raise ParameterError(f"time_limit must be > 0 s or None (no limit), got {self.time_limit!r}")
+            raise ParameterError(f"time_limit must be > 0 s or None (no limit), got {self.time_limit!r}",
+                                 value=self.time_limit, name="time_limit")
 
     def meter(self, max_evaluations: int | None = None, time_limit: float | None = None) -> Meter:
         """A fresh account for one solve: these caps, or the options' where an argument is None."""
@@ -345,8 +348,7 @@ class TPBVPSolver:
         Raises:
             ValueError: Unknown ``boundary``.
         """
-        if boundary not in ("rest", "hold"):
-            raise ValueError(f"boundary must be 'rest' or 'hold', got {boundary!r}")
+        boundary = parse_boundary(boundary).value
         return self._solve(payload, stiffness, boundary, guess, self.options.meter(max_evaluations, time_limit))
 
     def _solve(self, payload: float, stiffness, boundary: str, guess: TrajectoryResult | None,

@@ -112,24 +112,52 @@ def test_solve_progress_on_stderr_and_quiet(capsys):
     assert cap.err == "" and json.loads(cap.out)["success"] is True
 
 
-def test_paper_small_study(capsys, tmp_path):
-    """The paper command, cut to the rigid model and the rest definition."""
+def test_paper_command(capsys, tmp_path, small_study, monkeypatch):
+    """The paper command: its options reach the study's configuration, and the session's small
+    study (computed once, tests/conftest.py) is printed, written, recorded and viewable."""
+    import cable_robot.app.study as study_mod
+
+    seen = {}
+
+    def run_study(robot, cfg, *, progress=None, jobs=1):
+        seen.update(cfg=cfg, jobs=jobs)
+        return small_study
+
+    monkeypatch.setattr(study_mod, "run_study", run_study)
     out = tmp_path / "study"
     rc = main(["paper", "--out", str(out), "--stiffness", "--boundary", "rest", "--tol", "1.0",
                "--intervals", "16", "--max-evaluations", "150000", "--jobs", "1", "--no-verify", "--json", "--quiet"])
     cap = capsys.readouterr()
     assert rc == 0, cap.err
+    cfg = seen["cfg"]
+    assert (cfg.stiffnesses, cfg.boundaries, cfg.tol, cfg.intervals, cfg.max_evaluations, cfg.verify, cfg.time_limit) \
+        == ((), ("rest",), 1.0, 16, 150000, False, None) and seen["jobs"] == 1
     d = json.loads(cap.out)
-    assert [(r["model"], r["boundary"]) for r in d["dlcc"]] == [("rigid", "rest")]
+    assert d == json.loads((out / "summary.json").read_text())
+    assert [(r["model"], r["boundary"]) for r in d["dlcc"]] == [("rigid", "rest"), ("rigid", "hold")]
     row = d["dlcc"][0]
     assert row["indirect_success"] and row["direct_success"] and row["paper_kg"] == 22.9
-    assert abs(row["indirect_kg"] - row["direct_kg"]) <= 1.0 + 0.01 * row["direct_kg"]
-    assert (out / "summary.json").is_file() and (out / "table.txt").is_file() and (out / "paper.rrd").is_file()
-    assert (out / "figures" / "fig6_torques_dlcc_rigid.png").stat().st_size > 10000
-    assert d["verification"] is None and not (out / "figures" / "fig9_verification.png").exists()
+    assert row["indirect_status"] == "BRACKETED" and row["search"]["tries"][0]["evaluations"] > 0
+    assert (out / "table.txt").read_text().startswith("DLCC on default_robot")
+    assert (out / "paper.rrd").is_file() and (out / "figures" / "fig6_torques_dlcc_rigid.png").stat().st_size > 10000
     # and it can be viewed (headless here: the command lists it and says how to open it)
     assert main(["view", str(out / "paper.rrd"), "--print"]) == 0
     assert "/paper/dlcc/rest/rigid" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["dlcc", "--model", "rigid", "--tol", "0"], "tol"),
+    (["dlcc", "--model", "rigid", "--tol", "-1"], "tol"),
+    (["dlcc", "--model", "rigid", "--step", "0"], "step"),
+    (["dlcc", "--model", "rigid", "--max-evaluations", "0"], "max_evaluations"),
+    (["dlcc", "--model", "rigid", "--time-limit", "-5"], "time_limit"),
+    (["paper", "--tol", "0", "--no-rerun"], "tol"),
+    (["paper", "--max-evaluations", "-1", "--no-rerun"], "max_evaluations"),
+])
+def test_misuse_exits_2_with_one_line(capsys, argv, match):
+    assert main(argv + ["--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and match in err[0] and "Traceback" not in err[0], err
 
 
 def test_view_rejects_missing_and_corrupt_files(capsys, tmp_path):

@@ -48,7 +48,10 @@ def test_increment_matches_bisect_to_its_step(robot, rigid_bisect):
     res = dlcc(robot, "rigid", method="increment", m0=rigid_bisect.dlcc - 1.0, step=1.0, options=FAST)
     assert res.success
     assert abs(res.dlcc - rigid_bisect.dlcc) <= 1.0 + 0.5 + 1e-9
-    assert all(t.feasible == (t.status == "SUCCESS") for t in res.tries)
+    # the paper's rule: every try up to the first failure is feasible, and the DLCC is the last of them
+    assert [t.feasible for t in res.tries] == [True] * (len(res.tries) - 1) + [False]
+    assert res.dlcc == res.tries[-2].payload and res.upper == res.tries[-1].payload == res.dlcc + 1.0
+    assert res.tries[-1].status not in ("SUCCESS", "NEGATIVE_TENSION", "STATIC_CAPACITY")
 
 
 def test_infeasible_start_is_reported(robot):

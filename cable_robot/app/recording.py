@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_path
+from ..errors import MissingDependencyError
 
 APPLICATION_ID = "cable_robot"
 
@@ -44,7 +45,8 @@ def _rr():
     try:
         import rerun as rr
     except ImportError as exc:  # pragma: no cover - rerun-sdk is a dependency
-        raise ImportError("rerun-sdk is needed for recordings: pip install rerun-sdk (or pass --no-rerun)") from exc
+        raise MissingDependencyError("rerun-sdk is needed for recordings: pip install rerun-sdk (or pass --no-rerun)", value="rerun-sdk",
+                                     name="rerun") from exc
     return rr
 
 

@@ -26,6 +26,9 @@ from typing import Callable
 
 import numpy as np
 
+from ..errors import NotFoundError, ParameterError
+from ..names import boundary
+
 from ..solvers.direct import DirectResult, solve_direct
 from ..solvers.dlcc import DLCCResult, dlcc
 from ..solvers.result import TrajectoryResult
@@ -82,19 +85,24 @@ class StudyConfig:
 
     def __post_init__(self) -> None:
         if not self.payload > 0:
-            raise ValueError(f"payload must be > 0 kg, got {self.payload}")
+            raise ParameterError(f"payload must be > 0 kg, got {self.payload}", value=self.payload, name="payload")
         if any(not k > 0 for k in self.stiffnesses):
-            raise ValueError(f"stiffnesses must be > 0 N m/rad, got {self.stiffnesses}")
-        if not set(self.boundaries) <= {"rest", "hold"} or not self.boundaries:
-            raise ValueError(f"boundaries must be a non-empty subset of ('rest', 'hold'), got {self.boundaries}")
+            raise ParameterError(f"stiffnesses must be > 0 N m/rad, got {self.stiffnesses}", value=self.stiffnesses,
+                                 name="stiffnesses")
+        if not self.boundaries:
+            raise ParameterError("boundaries must name at least one of 'rest', 'hold', got none", value=self.boundaries,
+                                 name="boundaries")
+        for b in self.boundaries:
+            boundary(b)
         if not self.tol > 0:
-            raise ValueError(f"tol must be > 0 kg, got {self.tol}")
+            raise ParameterError(f"tol must be > 0 kg, got {self.tol}", value=self.tol, name="tol")
         if self.time_limit is not None and not self.time_limit > 0:
-            raise ValueError(f"time_limit must be > 0 s or None (no limit), got {self.time_limit}")
+            raise ParameterError(f"time_limit must be > 0 s or None (no limit), got {self.time_limit}",
+                                 value=self.time_limit, name="time_limit")
         if self.max_evaluations is not None and not (isinstance(self.max_evaluations, int)
                                                      and self.max_evaluations > 0):
-            raise ValueError(f"max_evaluations must be a positive int [node evaluations] or None, "
-                             f"got {self.max_evaluations!r}")
+            raise ParameterError(f"max_evaluations must be a positive int [node evaluations] or None, "
+                                 f"got {self.max_evaluations!r}", value=self.max_evaluations, name="max_evaluations")
 
     @property
     def models(self) -> tuple[tuple[str, str, float | None], ...]:
@@ -180,7 +188,7 @@ class StudyResult:
         for r in self.rows:
             if r.model == model and r.boundary == boundary:
                 return r
-        raise KeyError(f"no row for model {model!r} and boundary {boundary!r}")
+        raise NotFoundError(f"no row for model {model!r} and boundary {boundary!r}", value=(model, boundary))
 
     @property
     def checks(self) -> dict:
@@ -356,7 +364,7 @@ def run_study(robot, config: StudyConfig | None = None, *, progress: Callable[[s
     cfg = StudyConfig() if config is None else config
     say = progress or (lambda msg: None)
     if not (isinstance(jobs, int) and jobs >= 1):
-        raise ValueError(f"jobs must be an int >= 1, got {jobs!r}")
+        raise ParameterError(f"jobs must be an int >= 1, got {jobs!r}", value=jobs, name="jobs")
     t_start = time.perf_counter()
     # longest first, so that the workers finish together: flexible models, then rigid
     work = [("capacity", label, kind, K, b) for label, kind, K in reversed(cfg.models) for b in cfg.boundaries]

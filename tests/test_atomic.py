@@ -1,0 +1,57 @@
+"""Atomic file output (cable_robot/atomic.py)."""
+
+import json
+import os
+import stat
+
+import numpy as np
+import pytest
+
+from cable_robot.atomic import atomic_path, json_default, write_json_atomic, write_text_atomic
+from cable_robot.errors import SerialisationError
+
+
+def test_replaces_the_target_and_leaves_no_temporary(tmp_path):
+    target = tmp_path / "sub" / "a.txt"
+    write_text_atomic(target, "old")
+    write_text_atomic(target, "new")
+    assert target.read_text() == "new"
+    assert sorted(p.name for p in target.parent.iterdir()) == ["a.txt"]
+
+
+def test_a_failed_write_keeps_the_old_file_and_removes_the_temporary(tmp_path):
+    target = tmp_path / "a.txt"
+    target.write_text("old")
+    with pytest.raises(RuntimeError):
+        with atomic_path(target) as tmp:
+            tmp.write_text("half")
+            raise RuntimeError("interrupted")
+    assert target.read_text() == "old" and [p.name for p in tmp_path.iterdir()] == ["a.txt"]
+
+
+def test_nested_paths_commit_inner_first(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    with atomic_path(a) as ta:
+        with atomic_path(b) as tb:
+            tb.write_text("b")
+        assert b.exists() and not a.exists()
+        ta.write_text("a")
+    assert a.read_text() == "a"
+
+
+def test_permissions_follow_the_umask(tmp_path):
+    old = os.umask(0o022)
+    try:
+        p = write_text_atomic(tmp_path / "x", "1")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(p.stat().st_mode) == 0o644
+
+
+def test_json_serialises_numpy_first_and_writes_nothing_on_failure(tmp_path):
+    p = write_json_atomic(tmp_path / "r.json", {"a": np.float64(1.5), "b": np.arange(3), "c": np.int32(2)})
+    assert json.loads(p.read_text()) == {"a": 1.5, "b": [0, 1, 2], "c": 2}
+    with pytest.raises(SerialisationError) as exc:
+        write_json_atomic(tmp_path / "bad.json", {"x": object()})
+    assert isinstance(exc.value, TypeError) and not (tmp_path / "bad.json").exists()
+    assert json_default(np.bool_(True)) is True

@@ -1,0 +1,83 @@
+"""The drive models' state equations (cable_robot/drives.py, docs/model.md sections 2-3)."""
+
+import numpy as np
+import pytest
+
+from cable_robot.drives import build_drive_model
+from cable_robot.errors import ParameterError
+
+
+def _eval(f, *args):
+    return [np.asarray(v).ravel() for v in (f(*args) if f.n_out() > 1 else [f(*args)])]
+
+
+def test_rigid_model_rests_under_the_holding_torques(robot):
+    """At rest, tau = r T_s gives zero acceleration, and the tension is the static one."""
+    m = robot.drive_model("rigid")
+    assert (m.kind, m.nx, m.n) == ("rigid", 12, 6)
+    X = np.asarray(robot.task.x0)
+    x = np.r_[X, np.zeros(6)]
+    tau = robot.holding_torques(X, 13.0)
+    _, _, params = robot.boundary_states("rigid", 13.0)
+    args = (params["m_p"], params["K"], params["beta0"], params["q0"])
+    xdot = np.asarray(m.ode(x, tau, *args)).ravel()
+    np.testing.assert_allclose(xdot, 0.0, atol=1e-9)
+    T = np.asarray(m.tension(x, tau, *args)).ravel()
+    np.testing.assert_allclose(T, robot.static_tensions(X, 13.0), rtol=1e-9)
+
+
+def test_flexible_model_rests_with_the_springs_at_equilibrium(robot):
+    """x0 of the flexible `rest` problem is an equilibrium under the holding torques."""
+    m = robot.drive_model("flexible")
+    assert (m.nx, m.n) == (24, 6)
+    x0, xf, params = robot.boundary_states("flexible", 13.0, 20.0)
+    args = (params["m_p"], params["K"], params["beta0"], params["q0"])
+    for x, X in ((x0, robot.task.x0), (xf, robot.task.xf)):
+        tau = robot.holding_torques(X, 13.0)
+        np.testing.assert_allclose(np.asarray(m.ode(x, tau, *args)).ravel(), 0.0, atol=1e-8)
+        np.testing.assert_allclose(np.asarray(m.tension(x, tau, *args)).ravel(),
+                                   robot.static_tensions(X, 13.0), rtol=1e-8)
+
+
+def test_bounds_follow_the_motor_line(robot):
+    """U+ = tau_s - (tau_s/omega_m) w, U- = -tau_s - ..., and pull-only clips U- at 0."""
+    m = robot.drive_model("flexible")
+    rng = np.random.default_rng(3)
+    x = np.r_[robot.task.x0, rng.normal(size=6) * 0.1, rng.normal(size=6), rng.normal(size=6) * 50]
+    w = np.asarray(m.motor_speed(x)).ravel()
+    np.testing.assert_allclose(w, x[18:])  # flexible: the motor speed is beta'd
+    tau_s, om = robot.drives.array("stall_torque"), robot.drives.array("no_load_speed")
+    up, lo = (np.asarray(v).ravel() for v in m.bounds(x, 0.0))
+    np.testing.assert_allclose(up, tau_s - tau_s / om * w)
+    np.testing.assert_allclose(lo, -tau_s - tau_s / om * w)
+    _, lo_pull = (np.asarray(v).ravel() for v in m.bounds(x, 1.0))
+    np.testing.assert_allclose(lo_pull, np.maximum(lo, 0.0))
+
+
+def test_rigid_motor_speed_is_the_drum_speed(robot):
+    m = robot.drive_model("rigid")
+    Xd = np.array([0.1, -0.2, 0.3, 0.05, -0.02, 0.01])
+    x = np.r_[robot.task.x0, Xd]
+    J = robot.jacobian(robot.task.x0)
+    np.testing.assert_allclose(np.asarray(m.motor_speed(x)).ravel(),
+                               -J @ Xd / robot.drives.array("pulley_radius"), rtol=1e-10)
+
+
+def test_dropping_jdot_changes_only_the_velocity_terms(robot):
+    full, paper = robot.drive_model("flexible"), robot.drive_model("flexible", include_jdot=False)
+    assert paper.include_jdot is False and full.include_jdot is True
+    x0, _, p = robot.boundary_states("flexible", 13.0, 20.0)
+    args = (p["m_p"], p["K"], p["beta0"], p["q0"])
+    tau = robot.holding_torques(robot.task.x0, 13.0)
+    np.testing.assert_allclose(np.asarray(full.ode(x0, tau, *args)), np.asarray(paper.ode(x0, tau, *args)),
+                               atol=1e-12)  # at rest Jd Xd = 0
+    x = x0.copy()
+    x[6:12] = [0.3, 0.2, -0.1, 0.2, 0.1, -0.3]
+    assert np.max(np.abs(np.asarray(full.ode(x, tau, *args)) - np.asarray(paper.ode(x, tau, *args)))) > 1e-6
+
+
+def test_unknown_kind_is_a_parameter_error(robot):
+    with pytest.raises(ParameterError, match="'rigid', 'flexible'"):
+        build_drive_model("elastic", robot.pin_function, robot.kinematics, robot.drives)
+    with pytest.raises(ParameterError, match="kind"):
+        robot.drive_model("stiff")

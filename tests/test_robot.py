@@ -1,0 +1,51 @@
+"""The loaded robot (cable_robot/robot.py): boundary states, parameters, the drive-model cache."""
+
+import numpy as np
+import pytest
+
+from cable_robot.errors import ParameterError
+
+
+def test_boundary_states_of_both_models(robot):
+    x0, xf, p = robot.boundary_states("rigid", 13.0)
+    np.testing.assert_array_equal(x0, np.r_[robot.task.x0, np.zeros(6)])
+    np.testing.assert_array_equal(xf, np.r_[robot.task.xf, np.zeros(6)])
+    x0, xf, p = robot.boundary_states("flexible", 13.0, 20.0)
+    assert x0.shape == xf.shape == (24,)
+    np.testing.assert_array_equal(x0[12:], 0.0)  # beta'(0) = 0, at rest
+    r, K = robot.drives.array("pulley_radius"), p["K"]
+    np.testing.assert_allclose(p["beta0"], -r * robot.static_tensions(robot.task.x0, 13.0) / K)
+    beta_f = np.asarray(robot.kinematics.drum_angles(robot.task.xf, p["beta0"], p["q0"])).ravel()
+    np.testing.assert_allclose(xf[12:18], beta_f + r * robot.static_tensions(robot.task.xf, 13.0) / K)
+    np.testing.assert_array_equal(xf[18:], 0.0)
+
+
+def test_stiffness_is_one_value_or_one_per_cable(robot):
+    a = robot.flexible_parameters(13.0, 20.0)
+    b = robot.flexible_parameters(13.0, [20.0] * 6)
+    np.testing.assert_array_equal(a["K"], b["K"])
+    for bad in (0.0, -1.0, [20.0] * 5, float("nan")):
+        with pytest.raises(ParameterError, match="stiffness") as exc:
+            robot.flexible_parameters(13.0, bad)
+        assert exc.value.name == "stiffness"
+
+
+def test_drive_models_are_built_once(robot):
+    assert robot.drive_model("rigid") is robot.drive_model("rigid")
+    assert robot.drive_model("rigid") is not robot.drive_model("rigid", gravity=False)
+
+
+def test_bad_payload_and_kind(robot):
+    with pytest.raises(ParameterError, match="payload") as exc:
+        robot.boundary_states("rigid", -1.0)
+    assert exc.value.value == -1.0
+    with pytest.raises(ParameterError, match="kind"):
+        robot.boundary_states("elastic", 13.0)
+
+
+def test_static_capacity_bounds_the_holding_torques(robot):
+    cap = robot.static_capacity()
+    tau_s = robot.drives.array("stall_torque")
+    worst = max(np.max(robot.holding_torques(X, cap) / tau_s) for X in (robot.task.x0, robot.task.xf))
+    assert worst == pytest.approx(1.0, abs=1e-9)
+    assert robot.static_capacity(poses=[robot.task.x0]) >= cap
