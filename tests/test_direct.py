@@ -23,7 +23,11 @@ def test_minimum_effort_reproduces_indirect(robot, indirect_13):
     assert np.max(np.abs(tau - d.tau)) < 2e-2
 
 
+@pytest.mark.slow
 def test_rigid_dlcc_indirect_and_direct_agree(robot, indirect_13):
+    """The 1 % agreement at N = 40 and tol 0.1 kg (about 40 s; ``pytest -m slow``). The default
+    suite checks the same code on the small study's coarser case
+    (tests/test_study.py::test_indirect_and_direct_agree_to_the_bisection_tolerance)."""
     d = solve_direct(robot, "rigid", problem="max_payload", payload=20.0, N=40, guess=indirect_13)
     assert d.success, d.message
     # the direct value only places the first bracket; both ends are solved TPBVPs

@@ -145,3 +145,14 @@ def test_the_work_cap_decides_like_the_node_cap(robot):
     assert res.status is DLCCStatus.BRACKETED and res.success
     assert res.tries[1].status == SolveStatus.WORK_LIMIT.name and not res.tries[1].feasible
     assert res.tries[1].evaluations > 2000 and "max_evaluations" in res.message
+
+
+def test_hold_payloads_above_the_static_capacity_are_rejected_unsolved(robot):
+    """13 kg holds; the next step, 19 kg, lies above the static capacity (18.63 kg): no TPBVP."""
+    cap = robot.static_capacity()
+    res = dlcc(robot, "rigid", boundary="hold", method="bisect", m0=13.0, step=6.0, tol=10.0, options=FAST)
+    assert 13.0 < cap < 19.0
+    assert [t.payload for t in res.tries] == [13.0, 19.0] and res.tries[0].feasible
+    above = res.tries[1]
+    assert (above.status, above.feasible, above.nodes, above.evaluations) == ("STATIC_CAPACITY", False, 0, 0)
+    assert "static capacity" in above.message and res.success and res.upper == 19.0

@@ -31,10 +31,11 @@ def test_verification_detects_wrong_torques(robot, rigid_865):
     assert v.terminal_pose_error > 10 * verify(robot, rigid_865).terminal_pose_error
 
 
-def test_flexible_k20_matches_inverse_dynamics(robot, rigid_865):
-    """The paper's verification case: 8.65 kg at K = 20 N m/rad (Fig. 9)."""
-    res = TPBVPSolver(robot, "flexible").solve(8.65, 20.0, guess=rigid_865)
-    assert res.success
+def test_flexible_k20_matches_inverse_dynamics(robot, small_study):
+    """The paper's verification case: 8.65 kg at K = 20 N m/rad (Fig. 9), on the path the
+    session's small study solved (tests/conftest.py), checked here with its own bounds."""
+    res = small_study.verification_path
+    assert res.success and (res.payload, res.stiffness, res.model) == (8.65, 20.0, "flexible")
     v = verify(robot, res)
     assert v.max_diff < 1e-3 * np.max(np.abs(res.tau))
     assert v.terminal_pose_error < 1e-4
