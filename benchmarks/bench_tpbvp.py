@@ -11,8 +11,8 @@ The problem: the default robot, payload 13 kg, flexible drives with K = 20 N m/r
 sections 2-5, paper Eqs. 5-18). Every way starts from the same warm start, built as the
 solver builds it: the rigid 13 kg problem is solved with
 ``TPBVPSolver(robot, "rigid")``, the flexible guess is
-``TPBVPSolver(robot, "flexible")._flexible_from_rigid(rigid, params)`` re-meshed by
-``._coarse``; the parameter vector is ``solver._params(params, 1.0, 0.0)`` (bounds on,
+``cable_robot.solvers.guesses.flexible_from_rigid(robot, rigid, params)`` re-meshed by
+``guesses.coarse``; the parameter vector is ``solver._params(params, 1.0, 0.0)`` (bounds on,
 exact clip). Each way then calls ``scipy.integrate.solve_bvp`` directly with the same
 ``bc``, analytic ``bc_jac``, ``tol``, ``bc_tol`` and ``max_nodes`` (``TPBVPOptions()``):
 
@@ -25,7 +25,7 @@ exact clip). Each way then calls ``scipy.integrate.solve_bvp`` directly with the
     ``MeshEvaluator(system, "vm").fun / .fun_jac``;
 (c) the generated C, mapped, analytic Jacobian: ``MeshEvaluator(system, "c")``;
 (c warm) (c) again, started from (c)'s own converged solution re-meshed coarse by
-    ``solver._coarse`` (what a warm-started flexible solve costs, e.g. the next payload
+    ``guesses.coarse`` (what a warm-started flexible solve costs, e.g. the next payload
     of a load-capacity sweep). For information also (c warm, full mesh): started from
     (c)'s converged mesh itself.
 
@@ -82,7 +82,9 @@ import scipy.integrate._bvp as _bvp
 from scipy.integrate import solve_bvp
 
 from cable_robot.solvers.evaluator import MeshEvaluator
-from cable_robot.solvers.tpbvp import TPBVPOptions, TPBVPSolver, endpoint_conditions
+from cable_robot.solvers.bvp_scipy import endpoint_conditions
+from cable_robot.solvers.guesses import coarse, flexible_from_rigid
+from cable_robot.solvers.tpbvp import TPBVPOptions, TPBVPSolver
 
 PAYLOAD = 13.0
 STIFFNESS = 20.0
@@ -213,8 +215,8 @@ def setup() -> dict:
     solver = TPBVPSolver(robot, "flexible")  # builds the Hamiltonian, compiles/loads the C
     timings["build_flexible_solver_s"] = time.perf_counter() - t0
     x0, xf, params = robot.boundary_states("flexible", PAYLOAD, STIFFNESS)
-    t, y = solver._flexible_from_rigid(rigid, params)
-    t, y = solver._coarse(t, y)
+    t, y = flexible_from_rigid(robot, rigid, params)
+    t, y = coarse(t, y, TPBVPOptions().initial_nodes)
     p = solver._params(params, 1.0, 0.0)
     o = TPBVPOptions()
     nx, ny = solver.nx, 2 * solver.nx
@@ -376,7 +378,7 @@ def run(quick: bool = False, a_time_limit: float = A_TIME_LIMIT_S, profile: bool
     log(f"(c): {wall_c:.2f} s, {sol_c.message}")
 
     # (c warm): from (c)'s solution re-meshed coarse, and (info) from its full mesh.
-    tw, yw = S["solver"]._coarse(sol_c.x, sol_c.y)
+    tw, yw = coarse(sol_c.x, sol_c.y, TPBVPOptions().initial_nodes)
     tr_w = Traced(S["evaluators"]["c"].fun, S["evaluators"]["c"].fun_jac)
     sol_w, wall_w = _solve(S, tr_w, tw, yw)
     rows.append(_row("(c warm) from (c), re-meshed coarse", sol_w, wall_w, tr_w))

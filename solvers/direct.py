@@ -33,6 +33,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..names import boundary as parse_boundary
+from .guesses import quintic_guess
 
 
 @dataclasses.dataclass(frozen=True)
@@ -181,10 +182,8 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
     else:
         hold = robot.holding_torques(X0, robot.task.payload if payload is None else payload)
         for tq, var, uvar in ((tg, x, u), (tm, xm, um)):
-            sq = tq / tf
             g = np.zeros((nx, tq.size))
-            g[:m] = X0[:, None] + (Xf - X0)[:, None] * (10 * sq**3 - 15 * sq**4 + 6 * sq**5)
-            g[m:2 * m] = (Xf - X0)[:, None] * (30 * sq**2 - 60 * sq**3 + 30 * sq**4) / tf
+            g[:2 * m] = quintic_guess(X0, Xf, m, tq, tf)
             opti.set_initial(var, g)
             opti.set_initial(uvar, np.tile(hold[:, None], (1, tq.size)))
 

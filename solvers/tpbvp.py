@@ -29,41 +29,24 @@ from __future__ import annotations
 
 import dataclasses
 import time
-import warnings
 from typing import Callable
 
 import numpy as np
-from scipy.integrate import solve_bvp
 
 from ..errors import ParameterError
 from ..names import boundary as parse_boundary
 from ..robot import Robot
-from .budget import Meter, TimeLimitReached, WorkLimitReached
+from . import bvp_scipy
+from .budget import Meter
+from .bvp_scipy import ABANDONED, STATUS
 from .evaluator import MeshEvaluator
+from .guesses import coarse, flexible_from_rigid, quintic_guess, thin
 from .hamiltonian import HamiltonianSystem, build_hamiltonian, build_hold_hamiltonian
 from .result import SolveStatus, TrajectoryResult
 from .simulate import simulate
 
-_BVP_STATUS = {0: SolveStatus.SUCCESS, 1: SolveStatus.MAX_NODES, 2: SolveStatus.SINGULAR_JACOBIAN,
-               3: SolveStatus.TOLERANCE_NOT_MET, 6: SolveStatus.TIME_LIMIT, 7: SolveStatus.OUT_OF_MEMORY,
-               8: SolveStatus.WORK_LIMIT}
-_ABANDONED = (6, 7, 8)  # runs stopped from outside solve_bvp's own logic: no retry
-
 #: Default work cap of one solve [node evaluations]; see :class:`TPBVPOptions`.
 DEFAULT_MAX_EVALUATIONS = 1_000_000
-
-
-@dataclasses.dataclass
-class _Abandoned:
-    """Stands in for solve_bvp's result when a run is abandoned (a cap, or out of memory)."""
-
-    x: np.ndarray
-    y: np.ndarray
-    status: int
-    niter: int
-    rms_residuals: np.ndarray
-    message: str
-    sol: None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -137,35 +120,6 @@ class TPBVPOptions:
                      time_limit=self.time_limit if time_limit is None else float(time_limit))
 
 
-def endpoint_conditions(x0: np.ndarray, xf: np.ndarray):
-    """Boundary conditions x(0) = x0, x(tf) = xf on y = [x; psi] and their constant Jacobians.
-
-    Returns:
-        ``(bc, bc_jac)`` in the form ``scipy.integrate.solve_bvp`` takes.
-    """
-    nx = x0.size
-    ny = 2 * nx
-    Ia = np.zeros((ny, ny))
-    Ia[:nx, :nx] = np.eye(nx)
-    Ib = np.zeros((ny, ny))
-    Ib[nx:, :nx] = np.eye(nx)
-
-    def bc(ya, yb):
-        return np.r_[ya[:nx] - x0, yb[:nx] - xf]
-
-    return bc, lambda ya, yb: (Ia, Ib)
-
-
-def quintic_guess(x0: np.ndarray, xf: np.ndarray, m: int, t: np.ndarray) -> np.ndarray:
-    """Rest-to-rest quintic path for the platform coordinates (first 2m rows of x)."""
-    tf = t[-1]
-    s = t / tf
-    h = 10 * s**3 - 15 * s**4 + 6 * s**5
-    hd = (30 * s**2 - 60 * s**3 + 30 * s**4) / tf
-    dX = (xf[:m] - x0[:m])[:, None]
-    return np.vstack([x0[:m, None] + dX * h, dX * hd])
-
-
 class TPBVPSolver:
     """Solve the optimal-control TPBVP of one robot and drive model for given payloads.
 
@@ -206,83 +160,10 @@ class TPBVPSolver:
                                        q0=params["q0"], W=o.W, R=o.R, pull_only=float(o.pull_only),
                                        bounds_on=bounds_on, smoothing=smoothing)
 
-    def _flexible_from_rigid(self, rig: TrajectoryResult, params: dict) -> tuple[np.ndarray, np.ndarray]:
-        """Seed the flexible model from a rigid solution (the paper's approach)."""
-        robot, n, m = self.robot, self.robot.n, self.robot.kinematics.nx
-        t = rig.t
-        r = robot.drives.array("pulley_radius")
-        jm = robot.drives.array("motor_inertia")
-        K = params["K"]
-        X = rig.x[:m]
-        beta = np.column_stack([np.asarray(robot.kinematics.drum_angles(X[:, k], params["beta0"],
-                                                                        params["q0"])).ravel()
-                                for k in range(t.size)])
-        bm = beta + r[:, None] * rig.tension / K[:, None]
-        bmd = np.gradient(bm, t, axis=1)
-        R = np.ones(n) if self.options.R is None else np.asarray(self.options.R)
-        psi4 = -(R * jm)[:, None] * rig.tau
-        psi3 = -np.gradient(psi4, t, axis=1)
-        y = np.vstack([rig.x, bm, bmd, rig.psi, psi3, psi4])
-        return t, y
-
-    def _coarse(self, t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Re-mesh a warm start onto a coarse uniform grid (solve_bvp never removes nodes)."""
-        N = self.options.initial_nodes
-        if t.size <= N:
-            return t, y
-        tc = np.linspace(t[0], t[-1], N)
-        return tc, np.vstack([np.interp(tc, t, row) for row in y])
-
-    def _thin(self, t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Drop every other node of a warm start that uses more than half of ``max_nodes``.
-
-        solve_bvp only adds nodes, so a guess at the cap leaves no room to refine: a
-        neighbouring payload then fails with MAX_NODES although it is feasible. Thinning
-        keeps the guess's node distribution (dense where it was dense).
-        """
-        while t.size > self.options.max_nodes // 2:
-            keep = np.r_[np.arange(0, t.size - 1, 2), t.size - 1]
-            t, y = t[keep], y[:, keep]
-        return t, y
-
     def _bvp(self, t, y, x0, xf, p, ev: MeshEvaluator, meter: Meter):
-        """One solve_bvp run, charged to ``meter``; past one of its caps the run is abandoned.
-
-        solve_bvp cannot be interrupted, so the meter is charged (and checked) at every
-        model evaluation, and a run past a cap returns a failed solution on the starting
-        mesh: status 8 (WORK_LIMIT) for the work cap, 6 (TIME_LIMIT) for the time limit.
-        A MemoryError of its sparse LU (seen beyond about 15,000 nodes of the flexible
-        model) returns a failed solution with status 7 the same way.
-        """
-        ev.p = p
-        bc, bc_jac = endpoint_conditions(x0, xf)
-
-        def fun(x, y, _f=ev.fun):
-            meter.charge(y.shape[1])
-            return _f(x, y)
-
-        def fun_jac(x, y, _j=ev.fun_jac):
-            meter.charge(y.shape[1])
-            return _j(x, y)
-        # a diverging Newton iteration overflows inside solve_bvp; its status reports it
-        with np.errstate(all="ignore"), warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            try:
-                return solve_bvp(fun, bc, t, y, fun_jac=fun_jac, bc_jac=bc_jac,
-                                 tol=self.options.tol, bc_tol=self.options.bc_tol,
-                                 max_nodes=self.options.max_nodes)
-            except WorkLimitReached:
-                return _Abandoned(x=t, y=y, status=8, niter=0, rms_residuals=np.array([]),
-                                 message=f"work cap of {meter.max_evaluations} node evaluations reached "
-                                         "inside solve_bvp (max_evaluations)")
-            except TimeLimitReached:
-                return _Abandoned(x=t, y=y, status=6, niter=0, rms_residuals=np.array([]),
-                                 message=f"time limit {meter.time_limit:g} s reached inside solve_bvp "
-                                         "(the safety net time_limit; raise or remove it)")
-            except MemoryError:  # SuperLU's factorisation of the collocation Jacobian on a huge mesh
-                return _Abandoned(x=t, y=y, status=7, niter=0, rms_residuals=np.array([]),
-                                 message=(f"solve_bvp's sparse LU ran out of memory while refining the mesh "
-                                          f"(max_nodes = {self.options.max_nodes}); lower max_nodes"))
+        """One solve_bvp run, charged to ``meter`` (:func:`cable_robot.solvers.bvp_scipy.run`)."""
+        o = self.options
+        return bvp_scipy.run(ev, p, t, y, x0, xf, tol=o.tol, bc_tol=o.bc_tol, max_nodes=o.max_nodes, meter=meter)
 
     def _near_bounds(self, y, p_on) -> bool:
         self.evaluator.p = p_on
@@ -312,13 +193,13 @@ class TPBVPSolver:
             self.progress(f"[{label} m_p={payload:g} kg] stage bounds={'on' if bounds_on else 'off'} "
                           f"eps={eps:g}: {sol.message} ({sol.x.size} nodes, {sol.niter} iterations)")
             if sol.status != 0:
-                if not tried_full and o.bounds and sol.status not in _ABANDONED:
+                if not tried_full and o.bounds and sol.status not in ABANDONED:
                     tried_full = True
                     schedule, k = [(1.0, e) for e in o.smoothing], 0
                     stats["continuation_steps"] += 1
                     continue
                 break
-            t, y = self._coarse(sol.x, sol.y) if k + 1 < len(schedule) else (sol.x, sol.y)
+            t, y = coarse(sol.x, sol.y, o.initial_nodes) if k + 1 < len(schedule) else (sol.x, sol.y)
             if (bounds_on == 0.0 and o.bounds and k == 0
                     and not self._near_bounds(sol.y, self._params(params, 1.0, 0.0))):
                 schedule = schedule[:1] + [(1.0, 0.0)]  # no node near a bound: go to the exact clip
@@ -378,10 +259,10 @@ class TPBVPSolver:
             schedule = [(0.0, 0.0)] + [(1.0, e) for e in o.smoothing] if o.bounds else [(0.0, 0.0)]
         else:
             if guess.model == "rigid" and self.kind == "flexible":
-                t, y = self._flexible_from_rigid(guess, params)
-                t, y = self._coarse(t, y)
+                t, y = flexible_from_rigid(self.robot, guess, params, self.options.R)
+                t, y = coarse(t, y, o.initial_nodes)
             else:  # same model: keep the converged mesh (re-meshing coarse costs a cold solve)
-                t, y = self._thin(guess.t, np.vstack([guess.x, guess.psi]))
+                t, y = thin(guess.t, np.vstack([guess.x, guess.psi]), o.max_nodes)
             schedule = [(1.0, 0.0)] if o.bounds else [(0.0, 0.0)]
 
         sol, completed = self._homotopy(t, y, x0, xf, params, schedule, ev=self.evaluator, stats=stats,
@@ -421,7 +302,7 @@ class TPBVPSolver:
         accuracy = self._accuracy(sol, x0, xf, p, params, ev) if converged else float("inf")
         max_res = float(np.max(sol.rms_residuals)) if sol.rms_residuals.size else float("nan")
         violation = float(max(np.max(c["tau"] - c["upper"]), np.max(c["lower"] - c["tau"]), 0.0))
-        status = _BVP_STATUS.get(int(sol.status), SolveStatus.TOLERANCE_NOT_MET)
+        status = STATUS.get(int(sol.status), SolveStatus.TOLERANCE_NOT_MET)
         message = str(sol.message)
         hold_gap = 0.0
         if boundary == "hold":  # the applied torque must equal the holding torque at both ends
@@ -486,7 +367,7 @@ class TPBVPSolver:
         stats = {"newton_iterations": 0, "continuation_steps": 0, "backend": ev.backend, "stages": []}
         label = f"{self.kind} hold" + (f" K={float(np.atleast_1d(K)[0]):g}" if self.kind == "flexible" else "")
         if guess is not None and guess.boundary == "hold" and guess.model == self.kind:
-            t, y = self._thin(guess.t, np.vstack([guess.x, guess.psi]))
+            t, y = thin(guess.t, np.vstack([guess.x, guess.psi]), o.max_nodes)
         else:
             rest = guess if (guess is not None and guess.model == self.kind and guess.boundary == "rest") \
                 else self._solve(payload, K, "rest", guess, meter)
@@ -496,7 +377,7 @@ class TPBVPSolver:
             t = rest.t
             psi_c = -R_rate[:, None] * np.gradient(rest.tau, t, axis=1)
             y = np.vstack([rest.x, rest.tau, rest.psi, psi_c])
-            t, y = self._coarse(t, y)
+            t, y = coarse(t, y, o.initial_nodes)
         schedule = [(1.0, 0.0)] if o.bounds else [(0.0, 0.0)]
         sol, completed = self._homotopy(t, y, x0a, xfa, params, schedule, ev=ev, stats=stats, label=label,
                                         payload=payload, meter=meter, tried_full=False)
@@ -505,69 +386,9 @@ class TPBVPSolver:
 
     # ------------------------------------------------------------------ continuation
     def solve_continued(self, payload: float, stiffness=None, boundary: str = "rest",
-                        guess: TrajectoryResult | None = None, *, max_solves: int = 12,
-                        min_step: float = 1.0 / 64, max_evaluations: int | None = None,
-                        work_budget: int | None = None, time_limit: float | None = None) -> TrajectoryResult:
-        """Solve, and if the direct jump from ``guess`` fails, continue in payload and stiffness.
+                        guess: TrajectoryResult | None = None, **kwargs) -> TrajectoryResult:
+        """Solve, continuing in payload and stiffness if the direct jump from ``guess`` fails
+        (:func:`cable_robot.solvers.continuation.solve_continued`, which takes the keywords)."""
+        from .continuation import solve_continued
 
-        The parameters move along the straight line from the guess's (m_p, K) to the
-        target; each successful step warm-starts the next and grows the step by 1.5, a
-        failed step halves it. The returned result is the target's; on failure its
-        message says where the continuation stalled. Every decision depends only on
-        solver outcomes and work counts, never on time, except that a step that reaches
-        the safety-net ``time_limit`` ends the continuation with ``TIME_LIMIT``.
-
-        Args:
-            payload: Target m_p [kg].
-            stiffness: Target K [N m/rad] (flexible).
-            boundary: ``"rest"`` or ``"hold"``.
-            guess: A converged result of the same model (rigid seeds flexible too).
-            max_solves: Cap on TPBVP solves.
-            min_step: Smallest step, as a fraction of the distance to the target.
-            max_evaluations: Work cap of each solve [node evaluations]; None: the options'.
-            work_budget: Work of the whole continuation [node evaluations]; no new step
-                starts after it. None: only ``max_solves`` and ``min_step`` bound it.
-            time_limit: Safety-net CPU-time limit of each solve [s]; None: the options'.
-
-        Returns:
-            The target's result; ``stats["node_evaluations"]`` is the whole
-            continuation's work.
-        """
-        first = self.solve(payload, stiffness, boundary, guess, max_evaluations=max_evaluations,
-                           time_limit=time_limit)
-        work = int(first.stats.get("node_evaluations", 0))
-        if first.success or guess is None or not guess.success or first.status is SolveStatus.TIME_LIMIT:
-            return first
-        K1 = float(np.atleast_1d(self.robot.drives.array("stiffness") if stiffness is None else stiffness)[0])
-        m0 = guess.payload
-        K0 = guess.stiffness if (guess.stiffness is not None and guess.model == self.kind) else K1
-        cur, a, step, solves, last = guess, 0.0, 0.5, 1, first
-        path = []
-        while (a < 1.0 and solves < max_solves and step >= min_step
-               and (work_budget is None or work < work_budget)):
-            b = min(1.0, a + step)
-            m, K = m0 + b * (payload - m0), K0 + b * (K1 - K0)
-            res = self.solve(m, K, boundary, cur, max_evaluations=max_evaluations, time_limit=time_limit)
-            solves += 1
-            work += int(res.stats.get("node_evaluations", 0))
-            path.append((round(m, 6), round(K, 6), res.success))
-            self.progress(f"[{self.kind} continuation] m_p={m:.4g} kg K={K:.4g}: "
-                          f"{'ok' if res.success else res.status.name}")
-            last = res
-            if res.success:
-                cur, a, step = res, b, step * 1.5
-            elif res.status is SolveStatus.TIME_LIMIT:
-                break
-            else:
-                step /= 2
-        stats = dict(last.stats)
-        stats["continuation_path"] = path
-        stats["continuation_solves"] = solves
-        stats["node_evaluations"] = work
-        if a >= 1.0:
-            return dataclasses.replace(last, stats=stats)
-        k_txt = (lambda K: f", K={K:.4g}") if self.kind == "flexible" else (lambda K: "")
-        msg = (f"continuation from m_p={m0:g} kg{k_txt(K0)} stalled at m_p={m0 + a * (payload - m0):.4g} kg"
-               f"{k_txt(K0 + a * (K1 - K0))} after {solves} solves: {last.message}")
-        status = SolveStatus.TIME_LIMIT if last.status is SolveStatus.TIME_LIMIT else first.status
-        return dataclasses.replace(first, success=False, status=status, message=msg, stats=stats)
+        return solve_continued(self, payload, stiffness, boundary, guess, **kwargs)

@@ -203,12 +203,12 @@ def test_bad_caps_are_parameter_errors(kwargs, match):
 
 def test_out_of_memory_in_solve_bvp_is_a_failed_result(robot, monkeypatch):
     """SuperLU raises MemoryError on huge meshes; the solve reports it instead of raising."""
-    import cable_robot.solvers.tpbvp as tp
+    import cable_robot.solvers.bvp_scipy as backend
 
     def exhausted(*args, **kwargs):
         raise MemoryError("Not enough memory to perform factorization.")
 
-    monkeypatch.setattr(tp, "solve_bvp", exhausted)
+    monkeypatch.setattr(backend, "solve_bvp", exhausted)
     res = TPBVPSolver(robot, "rigid", TPBVPOptions(smoothing=(0.0,))).solve(13.0)
     assert not res.success and res.status is SolveStatus.OUT_OF_MEMORY
     assert "out of memory" in res.message and "max_nodes" in res.message

@@ -92,8 +92,12 @@ class StudyConfig:
         if not self.boundaries:
             raise ParameterError("boundaries must name at least one of 'rest', 'hold', got none", value=self.boundaries,
                                  name="boundaries")
-        for b in self.boundaries:
-            boundary(b)
+        try:
+            for b in self.boundaries:
+                boundary(b)
+        except ParameterError as exc:
+            raise ParameterError(f"boundaries must be a subset of ('rest', 'hold'), got {self.boundaries}",
+                                 value=exc.value, name="boundaries") from None
         if not self.tol > 0:
             raise ParameterError(f"tol must be > 0 kg, got {self.tol}", value=self.tol, name="tol")
         if self.time_limit is not None and not self.time_limit > 0:

@@ -1,0 +1,108 @@
+"""The ``scipy.integrate.solve_bvp`` back end of the TPBVP, with work caps and memory guard.
+
+:func:`run` solves one stage of the Hamiltonian TPBVP on a mesh: the right-hand side and
+its Jacobian come from a :class:`~cable_robot.solvers.evaluator.MeshEvaluator` over all
+nodes at once, the boundary conditions are x(0) = x0, x(tf) = xf with constant
+Jacobians (:func:`endpoint_conditions`). solve_bvp cannot be interrupted, so every model
+evaluation is charged to a :class:`~cable_robot.solvers.budget.Meter`; a run past a cap,
+or one whose sparse LU runs out of memory, comes back as a failed solution on its
+starting mesh (:class:`Abandoned`) instead of an exception.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+
+import numpy as np
+from scipy.integrate import solve_bvp
+
+from .budget import Meter, TimeLimitReached, WorkLimitReached
+from .result import SolveStatus
+
+#: solve_bvp's status codes (0-3) and ours for abandoned runs (6-8).
+STATUS = {0: SolveStatus.SUCCESS, 1: SolveStatus.MAX_NODES, 2: SolveStatus.SINGULAR_JACOBIAN,
+          3: SolveStatus.TOLERANCE_NOT_MET, 6: SolveStatus.TIME_LIMIT, 7: SolveStatus.OUT_OF_MEMORY,
+          8: SolveStatus.WORK_LIMIT}
+#: Runs stopped from outside solve_bvp's own logic: retrying them cannot help.
+ABANDONED = (6, 7, 8)
+
+
+@dataclasses.dataclass
+class Abandoned:
+    """Stands in for solve_bvp's result when a run is abandoned (a cap, or out of memory)."""
+
+    x: np.ndarray
+    y: np.ndarray
+    status: int
+    niter: int
+    rms_residuals: np.ndarray
+    message: str
+    sol: None = None
+
+
+def endpoint_conditions(x0: np.ndarray, xf: np.ndarray):
+    """Boundary conditions x(0) = x0, x(tf) = xf on y = [x; psi] and their constant Jacobians.
+
+    Returns:
+        ``(bc, bc_jac)`` in the form ``scipy.integrate.solve_bvp`` takes.
+    """
+    nx = x0.size
+    ny = 2 * nx
+    Ia = np.zeros((ny, ny))
+    Ia[:nx, :nx] = np.eye(nx)
+    Ib = np.zeros((ny, ny))
+    Ib[nx:, :nx] = np.eye(nx)
+
+    def bc(ya, yb):
+        return np.r_[ya[:nx] - x0, yb[:nx] - xf]
+
+    return bc, lambda ya, yb: (Ia, Ib)
+
+
+def run(ev, p: np.ndarray, t: np.ndarray, y: np.ndarray, x0: np.ndarray, xf: np.ndarray, *, tol: float,
+        bc_tol: float, max_nodes: int, meter: Meter):
+    """One solve_bvp run of the system of ``ev`` at parameters ``p``, charged to ``meter``.
+
+    Args:
+        ev: The mesh evaluator of the Hamiltonian system (its ``p`` is set to ``p``).
+        p: Packed runtime parameters.
+        t, y: The starting mesh [s] and values.
+        x0, xf: End states.
+        tol, bc_tol, max_nodes: solve_bvp's residual tolerance, boundary tolerance and node cap.
+        meter: The account of the solve this run belongs to.
+
+    Returns:
+        solve_bvp's result, or an :class:`Abandoned` one: status 8 (WORK_LIMIT) past the work
+        cap, 6 (TIME_LIMIT) past the time limit, 7 (OUT_OF_MEMORY) when SuperLU runs out of
+        memory (seen beyond about 15,000 nodes of the flexible model).
+    """
+    ev.p = p
+    bc, bc_jac = endpoint_conditions(x0, xf)
+
+    def fun(x, y, _f=ev.fun):
+        meter.charge(y.shape[1])
+        return _f(x, y)
+
+    def fun_jac(x, y, _j=ev.fun_jac):
+        meter.charge(y.shape[1])
+        return _j(x, y)
+
+    # a diverging Newton iteration overflows inside solve_bvp; its status reports it
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        try:
+            return solve_bvp(fun, bc, t, y, fun_jac=fun_jac, bc_jac=bc_jac, tol=tol, bc_tol=bc_tol,
+                             max_nodes=max_nodes)
+        except WorkLimitReached:
+            return Abandoned(x=t, y=y, status=8, niter=0, rms_residuals=np.array([]),
+                             message=f"work cap of {meter.max_evaluations} node evaluations reached inside "
+                                     "solve_bvp (max_evaluations)")
+        except TimeLimitReached:
+            return Abandoned(x=t, y=y, status=6, niter=0, rms_residuals=np.array([]),
+                             message=f"time limit {meter.time_limit:g} s reached inside solve_bvp (the safety "
+                                     "net time_limit; raise or remove it)")
+        except MemoryError:  # SuperLU's factorisation of the collocation Jacobian on a huge mesh
+            return Abandoned(x=t, y=y, status=7, niter=0, rms_residuals=np.array([]),
+                             message=(f"solve_bvp's sparse LU ran out of memory while refining the mesh "
+                                      f"(max_nodes = {max_nodes}); lower max_nodes"))

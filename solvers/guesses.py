@@ -1,0 +1,88 @@
+"""Initial guesses and warm-start meshes for the collocation solvers (docs/model.md section 4).
+
+One quintic rest-to-rest path serves the indirect method (with zero costates) and the
+direct method (with holding torques). :func:`flexible_from_rigid` seeds the flexible
+TPBVP from a rigid solution, as the paper does; :func:`coarse` and :func:`thin` shape
+a warm start's mesh for ``solve_bvp``, which only ever adds nodes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def quintic_guess(x0: np.ndarray, xf: np.ndarray, m: int, t: np.ndarray, tf: float | None = None) -> np.ndarray:
+    """Rest-to-rest quintic path of the m platform coordinates and their rates.
+
+    X(t) = X0 + (Xf - X0) h(t/tf) with h(s) = 10 s^3 - 15 s^4 + 6 s^5, so that the
+    velocity and acceleration vanish at both ends.
+
+    Args:
+        x0, xf: End states; their first m entries are the platform pose X [m, rad].
+        m: Number of platform coordinates.
+        t: Times [s] in [0, tf].
+        tf: Duration of the move [s]; default ``t[-1]``.
+
+    Returns:
+        (2 m, t.size): X [m, rad] then Xd [m/s, rad/s] at ``t``.
+    """
+    tf = float(t[-1]) if tf is None else float(tf)
+    s = t / tf
+    h = 10 * s**3 - 15 * s**4 + 6 * s**5
+    hd = (30 * s**2 - 60 * s**3 + 30 * s**4) / tf
+    dX = (xf[:m] - x0[:m])[:, None]
+    return np.vstack([x0[:m, None] + dX * h, dX * hd])
+
+
+def flexible_from_rigid(robot, rigid, params: dict, R=None) -> tuple[np.ndarray, np.ndarray]:
+    """Seed the 48 flexible TPBVP unknowns from a rigid solution (the paper's approach).
+
+    The motor angle is the drum angle plus the spring's static twist, beta' = beta +
+    r T / K; the motor costates follow from the control law tau = -psi_4 / (R j').
+
+    Args:
+        robot: The robot.
+        rigid: A rigid :class:`~cable_robot.solvers.result.TrajectoryResult`.
+        params: Runtime parameters of the flexible model (``K``, ``beta0``, ``q0``).
+        R: Torque weights (n,); default 1.
+
+    Returns:
+        ``(t, y)`` with y = [x; psi] of the flexible system on the rigid mesh.
+    """
+    n, m = robot.n, robot.kinematics.nx
+    t = rigid.t
+    r = robot.drives.array("pulley_radius")
+    jm = robot.drives.array("motor_inertia")
+    K = params["K"]
+    X = rigid.x[:m]
+    beta = np.column_stack([np.asarray(robot.kinematics.drum_angles(X[:, k], params["beta0"],
+                                                                    params["q0"])).ravel()
+                            for k in range(t.size)])
+    bm = beta + r[:, None] * rigid.tension / K[:, None]
+    bmd = np.gradient(bm, t, axis=1)
+    R = np.ones(n) if R is None else np.asarray(R)
+    psi4 = -(R * jm)[:, None] * rigid.tau
+    psi3 = -np.gradient(psi4, t, axis=1)
+    return t, np.vstack([rigid.x, bm, bmd, rigid.psi, psi3, psi4])
+
+
+def coarse(t: np.ndarray, y: np.ndarray, nodes: int) -> tuple[np.ndarray, np.ndarray]:
+    """Re-mesh a warm start onto ``nodes`` uniform nodes (linear interpolation); a mesh
+    already that small is returned as it is."""
+    if t.size <= nodes:
+        return t, y
+    tc = np.linspace(t[0], t[-1], nodes)
+    return tc, np.vstack([np.interp(tc, t, row) for row in y])
+
+
+def thin(t: np.ndarray, y: np.ndarray, max_nodes: int) -> tuple[np.ndarray, np.ndarray]:
+    """Drop every other node of a warm start while it uses more than half of ``max_nodes``.
+
+    solve_bvp only adds nodes, so a guess at the cap leaves no room to refine: a
+    neighbouring payload then fails with MAX_NODES although it is feasible. Thinning
+    keeps the guess's node distribution (dense where it was dense).
+    """
+    while t.size > max_nodes // 2:
+        keep = np.r_[np.arange(0, t.size - 1, 2), t.size - 1]
+        t, y = t[keep], y[:, keep]
+    return t, y
