@@ -223,10 +223,8 @@ def setup() -> dict:
     bc, bc_jac = endpoint_conditions(x0, xf)
 
     t0 = time.perf_counter()
-    evaluators = {"vm": MeshEvaluator(solver.system, "vm"), "c": MeshEvaluator(solver.system, "c")}
+    evaluators = {"vm": MeshEvaluator(solver.system, "vm").at(p), "c": MeshEvaluator(solver.system, "c").at(p)}
     timings["build_evaluators_s"] = time.perf_counter() - t0
-    for ev in evaluators.values():
-        ev.p = p
     if evaluators["c"].backend != "c":
         print("warning: no C compiler, (c) falls back to the VM", file=sys.stderr)
     return {"robot": robot, "solver": solver, "rigid": rigid, "t": t, "y": y, "p": p, "params": params, "x0": x0,
@@ -299,7 +297,6 @@ def compare(S: dict, sols: dict, ref: str) -> dict:
     """States and torques of each solution vs ``ref`` on a common grid."""
     nx = S["nx"]
     ev = S["evaluators"]["c"]
-    ev.p = S["p"]
     tc = np.linspace(S["t"][0], S["t"][-1], N_COMMON)
     Yr = sols[ref].sol(tc)
     xr, taur = Yr[:nx], ev.control(Yr)["tau"]
@@ -336,8 +333,7 @@ _GROUPS = (  # (label, predicate on a pstats key (file, line, name)), cumulative
 
 def profile_c(S: dict, top: int = 12) -> dict:
     """cProfile of one (c) solve from the common warm start."""
-    ev = MeshEvaluator(S["solver"].system, "c")
-    ev.p = S["p"]
+    ev = MeshEvaluator(S["solver"].system, "c").at(S["p"])
     o = S["options"]
     pr = cProfile.Profile()
     pr.enable()

@@ -65,7 +65,7 @@ def run(ev, p: np.ndarray, t: np.ndarray, y: np.ndarray, x0: np.ndarray, xf: np.
     """One solve_bvp run of the system of ``ev`` at parameters ``p``, charged to ``meter``.
 
     Args:
-        ev: The mesh evaluator of the Hamiltonian system (its ``p`` is set to ``p``).
+        ev: The mesh evaluator of the Hamiltonian system.
         p: Packed runtime parameters.
         t, y: The starting mesh [s] and values.
         x0, xf: End states.
@@ -77,14 +77,14 @@ def run(ev, p: np.ndarray, t: np.ndarray, y: np.ndarray, x0: np.ndarray, xf: np.
         cap, 6 (TIME_LIMIT) past the time limit, 7 (OUT_OF_MEMORY) when SuperLU runs out of
         memory (seen beyond about 15,000 nodes of the flexible model).
     """
-    ev.p = p
+    bound = ev.at(p)
     bc, bc_jac = endpoint_conditions(x0, xf)
 
-    def fun(x, y, _f=ev.fun):
+    def fun(x, y, _f=bound.fun):
         meter.charge(y.shape[1])
         return _f(x, y)
 
-    def fun_jac(x, y, _j=ev.fun_jac):
+    def fun_jac(x, y, _j=bound.fun_jac):
         meter.charge(y.shape[1])
         return _j(x, y)
 

@@ -11,6 +11,8 @@ every node at once, with no Python loop per node. Two back ends:
 
 from __future__ import annotations
 
+import dataclasses
+
 import casadi as ca
 import numpy as np
 
@@ -21,6 +23,9 @@ from .hamiltonian import HamiltonianSystem
 
 class MeshEvaluator:
     """Right-hand side and Jacobian of the Hamiltonian ODE in the layout solve_bvp wants.
+
+    The packed parameters p are an argument of every evaluation, never state of the
+    evaluator; :meth:`at` binds them for solve_bvp's ``fun(t, y)`` signature.
 
     Args:
         system: The Hamiltonian system.
@@ -46,7 +51,6 @@ class MeshEvaluator:
         self._rhs, self._jac, self._control = rhs, jac, control
         self._maps: dict[tuple[str, int], ca.Function] = {}
         self._buffers: dict[tuple[str, int], tuple] = {}
-        self.p = np.zeros(system.layout.size)
         self.n_rhs_calls = 0
         self.n_jac_calls = 0
 
@@ -63,7 +67,7 @@ class MeshEvaluator:
             self._maps[key] = f
         return f
 
-    def _buffered(self, which: str, m: int, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _buffered(self, which: str, m: int, y: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Evaluate through ``Function.buffer()``: the nonzeros land in a NumPy array
         without a DM round trip. Returns (nonzeros, flat indices into the dense output)."""
         key = (which, m)
@@ -80,7 +84,7 @@ class MeshEvaluator:
                 idx = rows * m + cols
             out = np.zeros(sp.nnz())
             y_buf = np.zeros(y.size)
-            p_buf = np.zeros(self.p.size)
+            p_buf = np.zeros(self.system.layout.size)
             buf.set_arg(0, memoryview(y_buf))
             buf.set_arg(1, memoryview(p_buf))
             buf.set_res(0, memoryview(out))
@@ -88,29 +92,63 @@ class MeshEvaluator:
             self._buffers[key] = entry
         trigger, y_buf, p_buf, out, idx, _ = entry
         y_buf[:] = np.asarray(y, dtype=float).T.ravel()  # column-major, as CasADi stores it
-        p_buf[:] = self.p
+        p_buf[:] = p
         trigger()
         return out, idx
 
-    def fun(self, t, y) -> np.ndarray:
-        """ydot at every node, shape (ny, m)."""
+    def at(self, p: np.ndarray) -> "EvaluatorAt":
+        """This evaluator with the parameters p bound: ``fun(t, y)``, ``fun_jac(t, y)``, ``control(y)``."""
+        return EvaluatorAt(self, np.array(p, dtype=float))
+
+    def fun(self, t, y, p: np.ndarray) -> np.ndarray:
+        """ydot at every node, shape (ny, m), at parameters p."""
         self.n_rhs_calls += 1
         ny, m = y.shape
-        nz, idx = self._buffered("rhs", m, y)
+        nz, idx = self._buffered("rhs", m, y, p)
         res = np.zeros(ny * m)
         res[idx] = nz
         return res.reshape(ny, m)
 
-    def fun_jac(self, t, y) -> np.ndarray:
-        """d ydot / dy at every node, shape (ny, ny, m)."""
+    def fun_jac(self, t, y, p: np.ndarray) -> np.ndarray:
+        """d ydot / dy at every node, shape (ny, ny, m), at parameters p."""
         self.n_jac_calls += 1
         ny, m = y.shape
-        nz, idx = self._buffered("jac", m, y)
+        nz, idx = self._buffered("jac", m, y, p)
         res = np.zeros(ny * ny * m)
         res[idx] = nz
         return res.reshape(ny, ny, m)
 
-    def control(self, y) -> dict[str, np.ndarray]:
-        """Optimal torque, bounds and unconstrained torque at every node, each (n, m)."""
-        out = self._mapped("control", y.shape[1])(y, self.p)
+    def control(self, y, p: np.ndarray) -> dict[str, np.ndarray]:
+        """Optimal torque, bounds and unconstrained torque at every node, each (n, m) [N m]."""
+        out = self._mapped("control", y.shape[1])(y, p)
         return {k: np.asarray(v) for k, v in zip(("tau", "upper", "lower", "tau_unconstrained"), out)}
+
+
+@dataclasses.dataclass(frozen=True)
+class EvaluatorAt:
+    """A :class:`MeshEvaluator` with its parameters bound (what :meth:`MeshEvaluator.at` returns).
+
+    Attributes:
+        evaluator: The evaluator.
+        p: The packed runtime parameters.
+    """
+
+    evaluator: MeshEvaluator
+    p: np.ndarray
+
+    @property
+    def backend(self) -> str:
+        """The evaluator's back end."""
+        return self.evaluator.backend
+
+    def fun(self, t, y) -> np.ndarray:
+        """ydot at every node (:meth:`MeshEvaluator.fun`)."""
+        return self.evaluator.fun(t, y, self.p)
+
+    def fun_jac(self, t, y) -> np.ndarray:
+        """d ydot / dy at every node (:meth:`MeshEvaluator.fun_jac`)."""
+        return self.evaluator.fun_jac(t, y, self.p)
+
+    def control(self, y) -> dict[str, np.ndarray]:
+        """Torques and bounds at every node (:meth:`MeshEvaluator.control`)."""
+        return self.evaluator.control(y, self.p)

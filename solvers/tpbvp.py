@@ -166,8 +166,7 @@ class TPBVPSolver:
         return bvp_scipy.run(ev, p, t, y, x0, xf, tol=o.tol, bc_tol=o.bc_tol, max_nodes=o.max_nodes, meter=meter)
 
     def _near_bounds(self, y, p_on) -> bool:
-        self.evaluator.p = p_on
-        c = self.evaluator.control(y)
+        c = self.evaluator.control(y, p_on)
         margin = 0.05 * self.robot.drives.array("stall_torque")[:, None]
         return bool(np.any(c["tau_unconstrained"] > c["upper"] - margin)
                     or np.any(c["tau_unconstrained"] < c["lower"] + margin))
@@ -287,9 +286,8 @@ class TPBVPSolver:
         system, ev = self._machinery(boundary)
         ns = system.n_state
         p = self._params(params, 1.0 if o.bounds else 0.0, 0.0)
-        ev.p = p
         t, y = sol.x, sol.y
-        c = ev.control(y)
+        c = ev.control(y, p)
         args = [params[k_] for k_ in ("m_p", "K", "beta0", "q0")]
         N = t.size
         tension = np.asarray(self.model.tension.map(N)(y[:nx], c["tau"], *args))

@@ -101,9 +101,7 @@ class Case:
 
     def evaluators(self, p):
         evs = [self.vm] + ([self.c] if self.c is not None else [])
-        for ev in evs:
-            ev.p = p
-        return evs
+        return [ev.at(p) for ev in evs]
 
     def ode(self, ref):
         """The reference state equation f(x, tau) with this case's parameters."""
@@ -145,9 +143,9 @@ def test_c_matches_vm(case, bounds_on, smoothing):
     assert np.all(np.isfinite(J_vm))
     assert _scaled_err(J_c, J_vm) < 1e-10
     # the two differ somewhere from a different p: the C code really reads p
-    c.p = case.p(bounds_on=bounds_on, smoothing=smoothing) * 1.0
-    c.p[case.layout.slices()["m_p"]] += 1.0
-    assert _scaled_err(c.fun(None, case.y), f_vm) > 1e-6
+    p2 = case.p(bounds_on=bounds_on, smoothing=smoothing) * 1.0
+    p2[case.layout.slices()["m_p"]] += 1.0
+    assert _scaled_err(c.evaluator.fun(None, case.y, p2), f_vm) > 1e-6
 
 
 def test_fun_jac_layout(case):
@@ -255,7 +253,7 @@ def test_c_backend_falls_back_to_vm_without_compiler(monkeypatch, case):
         ev = MeshEvaluator(case.system, "c")
     assert ev.backend == "vm"
     p = case.p(bounds_on=1.0)
-    ev.p = p
+    ev = ev.at(p)
     (vm,) = case.evaluators(p)[:1]
     np.testing.assert_array_equal(ev.fun(None, case.y), vm.fun(None, case.y))
     np.testing.assert_array_equal(ev.fun_jac(None, case.y), vm.fun_jac(None, case.y))

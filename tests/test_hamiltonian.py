@@ -101,9 +101,8 @@ def _scaled_err(actual, expected):
 
 def _solve_toy(system, *, bounds_on: float, smoothing: float = 0.0, nodes: int = 11,
                max_nodes: int = 20000):
-    ev = MeshEvaluator(system, "vm")
-    ev.p = system.layout.pack(m_p=MASS, K=1.0, beta0=0.0, q0=0.0, bounds_on=bounds_on,
-                              smoothing=smoothing)
+    ev = MeshEvaluator(system, "vm").at(system.layout.pack(m_p=MASS, K=1.0, beta0=0.0, q0=0.0,
+                                                           bounds_on=bounds_on, smoothing=smoothing))
 
     def bc(ya, yb):
         return np.array([ya[0], ya[1], yb[0] - DIST, yb[1]])
