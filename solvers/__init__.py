@@ -1,9 +1,13 @@
-"""Solvers on top of the robot model.
+"""The solvers layer, on top of the model and the generated code.
 
 - :mod:`cable_robot.solvers.simulate`: forward simulation of the state equations (solve_ivp).
 - :mod:`cable_robot.solvers.hamiltonian`: the Hamiltonian (state + costate) systems, `rest` and `hold`.
 - :mod:`cable_robot.solvers.evaluator`: mesh-wide evaluation (CasADi VM or generated C).
-- :mod:`cable_robot.solvers.tpbvp`: the indirect method, a TPBVP solved by solve_bvp, with continuation.
+- :mod:`cable_robot.solvers.budget`: the deterministic work cap and the safety-net clock.
+- :mod:`cable_robot.solvers.guesses`: the quintic guess, rigid-to-flexible seed, warm-start meshes.
+- :mod:`cable_robot.solvers.bvp_scipy`: the ``solve_bvp`` back end with caps and memory guard.
+- :mod:`cable_robot.solvers.tpbvp`: the indirect method, its options and homotopy, `rest` and `hold`.
+- :mod:`cable_robot.solvers.continuation`: continuation in payload and stiffness.
 - :mod:`cable_robot.solvers.dlcc`: the payload searches for the DLCC (increment, bisect).
 - :mod:`cable_robot.solvers.direct`: the direct method (Hermite-Simpson collocation, IPOPT).
 - :mod:`cable_robot.solvers.verify`: inverse dynamics (pin.rnea) and open-loop replay of a path.
