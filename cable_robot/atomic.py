@@ -65,6 +65,32 @@ def json_default(obj):
     raise SerialisationError(f"{type(obj).__name__} is not JSON serialisable", value=obj)
 
 
+def strict(obj):
+    """``obj`` made strict-JSON-safe: NaN and +-inf become None (JSON has no such numbers),
+    NumPy scalars and arrays become Python numbers and lists, tuples become lists."""
+    import math
+
+    import numpy as np
+
+    if isinstance(obj, dict):
+        return {k: strict(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [strict(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return strict(obj.tolist())
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def dumps(data, *, indent: int | None = None) -> str:
+    """One strict JSON text of ``data`` (see :func:`strict`; never NaN or Infinity)."""
+    return json.dumps(strict(data), indent=indent, default=json_default, allow_nan=False)
+
+
 def write_json_atomic(path: str | Path, data, *, indent: int | None = 2) -> Path:
-    """Serialise ``data`` first (so nothing is written if it fails), then write atomically."""
-    return write_text_atomic(path, json.dumps(data, indent=indent, default=json_default))
+    """Serialise ``data`` as strict JSON first (so nothing is written if it fails), then write
+    atomically."""
+    return write_text_atomic(path, dumps(data, indent=indent))

@@ -293,9 +293,12 @@ class PayloadSearch:
         if self._timed_out():
             return self._stopped(method, float("nan"), None, t_start)
         if best is None or not best.success:
+            why = self.tries[-1]
+            advice = ("raise max_nodes / max_evaluations" if why.status in ("MAX_NODES", "WORK_LIMIT")
+                      else "start lower")
             return self._done(method, float("nan"), m0, None, t_start,
-                              f"the starting payload {m0:g} kg is already infeasible ({best.message}); "
-                              "start lower", DLCCStatus.START_INFEASIBLE)
+                              f"the starting payload {m0:g} kg is already infeasible ({why.status}: {why.message}); "
+                              f"{advice}", DLCCStatus.START_INFEASIBLE)
         lo, hi = m0, float("nan")
         if hint is not None:
             margin = max(2 * tol, 0.005 * hint) if hint_margin is None else float(hint_margin)

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic import atomic_path, json_default
+from ..atomic import atomic_path, dumps
 
 
 class SolveStatus(enum.Enum):
@@ -119,7 +119,7 @@ class TrajectoryResult:
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
         arrays = {k: getattr(self, k) for k in ARRAYS}
-        meta = json.dumps(self.summary(), indent=2, default=json_default).encode()  # fail before writing
+        meta = dumps(self.summary(), indent=2).encode()  # fail before writing; strict JSON (no NaN)
         _atomic_write_pair(directory, stem, lambda f: np.savez(f, **arrays), meta)
         return directory / f"{stem}.json"
 
@@ -142,5 +142,11 @@ def load_result(path: str | Path) -> TrajectoryResult:
     return TrajectoryResult(model=meta["model"], payload=meta["payload_kg"], stiffness=meta["stiffness"],
                             boundary=meta["boundary"], success=meta["success"],
                             status=SolveStatus[meta["status"]], message=meta["message"],
-                            accuracy=meta["accuracy"], max_residual=meta["max_residual"],
-                            cost=meta["cost"], stats=meta["stats"], **arrays)
+                            accuracy=_number(meta["accuracy"], float("inf")),
+                            max_residual=_number(meta["max_residual"], float("nan")),
+                            cost=_number(meta["cost"], float("nan")), stats=meta["stats"], **arrays)
+
+
+def _number(value, missing: float) -> float:
+    """A float field of a saved result; null (a non-finite value, which JSON cannot hold) -> ``missing``."""
+    return missing if value is None else float(value)

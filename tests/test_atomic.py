@@ -55,3 +55,16 @@ def test_json_serialises_numpy_first_and_writes_nothing_on_failure(tmp_path):
         write_json_atomic(tmp_path / "bad.json", {"x": object()})
     assert isinstance(exc.value, TypeError) and not (tmp_path / "bad.json").exists()
     assert json_default(np.bool_(True)) is True
+
+
+def test_json_is_strict_no_nan_or_infinity(tmp_path):
+    from cable_robot.atomic import dumps, strict
+
+    data = {"a": float("nan"), "b": [1.0, float("inf"), np.float64(-np.inf)], "c": np.array([np.nan, 2.0]),
+            "d": (1, "x"), "e": {"f": np.float32(0.5)}}
+    assert strict(data) == {"a": None, "b": [1.0, None, None], "c": [None, 2.0], "d": [1, "x"], "e": {"f": 0.5}}
+    text = dumps(data)
+    assert "NaN" not in text and "Infinity" not in text
+    json.loads(text, parse_constant=lambda c: pytest.fail(f"non-strict constant {c}"))
+    p = write_json_atomic(tmp_path / "r.json", {"x": float("nan")})
+    assert json.loads(p.read_text()) == {"x": None}

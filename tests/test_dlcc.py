@@ -156,3 +156,16 @@ def test_hold_payloads_above_the_static_capacity_are_rejected_unsolved(robot):
     above = res.tries[1]
     assert (above.status, above.feasible, above.nodes, above.evaluations) == ("STATIC_CAPACITY", False, 0, 0)
     assert "static capacity" in above.message and res.success and res.upper == 19.0
+
+
+def test_a_hold_start_above_the_static_capacity_is_reported(robot):
+    """m0 above the static capacity: one unsolved try, and the message says why (no crash)."""
+    res = dlcc(robot, "rigid", boundary="hold", m0=20.0, options=FAST)
+    assert not res.success and res.status is DLCCStatus.START_INFEASIBLE and res.best is None
+    assert [t.status for t in res.tries] == ["STATIC_CAPACITY"] and "static capacity" in res.message
+
+
+def test_a_start_stopped_by_a_cap_says_which_cap(robot):
+    res = dlcc(robot, "rigid", m0=13.0, options=dataclasses.replace(FAST, max_nodes=60))
+    assert res.status is DLCCStatus.START_INFEASIBLE and res.tries[0].status == "MAX_NODES"
+    assert "raise max_nodes" in res.message and "start lower" not in res.message

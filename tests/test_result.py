@@ -157,3 +157,16 @@ def test_peak_torque_ratio_and_min_tension():
     s = res.summary()
     assert s["peak_torque_ratio"] == pytest.approx(1.25) and s["min_tension_N"] == -0.25
     json.dumps(s)  # JSON-serialisable
+
+
+def test_a_failed_result_saves_strict_json_and_loads_back(tmp_path):
+    """A diverged solve has accuracy inf and no residual: JSON null on disk, inf / nan back."""
+    res = make_result(accuracy=float("inf"), max_residual=float("nan"),
+                      stats={"nodes": NT, "best": float("-inf")})
+    path = res.save(tmp_path)
+    text = path.read_text()
+    assert "Infinity" not in text and "NaN" not in text
+    meta = json.loads(text)
+    assert meta["accuracy"] is None and meta["max_residual"] is None and meta["stats"]["best"] is None
+    back = load_result(path)
+    assert back.accuracy == float("inf") and np.isnan(back.max_residual) and back.cost == res.cost

@@ -32,6 +32,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ..atomic import dumps
 from ..errors import CableRobotError
 
 
@@ -213,7 +214,7 @@ def _cmd_paper(args) -> int:
     say(f"cable-robot paper: wrote {args.out / 'summary.json'}, {len(written['paths'])} trajectories and "
         f"{len(written['figures'])} figures")
     if args.json:
-        print(json.dumps(json.loads((args.out / "summary.json").read_text())))
+        print(dumps(json.loads((args.out / "summary.json").read_text())))
     else:
         print(study.table())
     if not study.checks["all_converged"]:
@@ -242,7 +243,7 @@ def _cmd_dlcc(args) -> int:
                "peak_torque_ratio": float(np.max(d.tau / upper)), "min_tension_N": float(np.min(d.tension)),
                "solve_time_s": d.stats["wall_time_s"], "intervals": d.stats["N"],
                "iterations": d.stats["iterations"]}
-        print(json.dumps(out) if args.json else
+        print(dumps(out) if args.json else
               f"DLCC (direct, {d.model}, {d.boundary}): {d.payload:.4g} kg ({d.message}, N = {d.stats['N']})")
         return 0 if d.success else 1
     res = dlcc(robot, args.model, args.stiffness, args.boundary, method=args.method, m0=args.m0,
@@ -268,7 +269,7 @@ def _cmd_dlcc(args) -> int:
         _record(say, "the path at the DLCC", lambda p: record_trajectory(robot, res.best, p),
                 _rerun_path(args, "dlcc.rrd"))
     if args.json:
-        print(json.dumps(out))
+        print(dumps(out))
     else:
         print(f"DLCC ({res.method}, {res.model}{'' if res.stiffness is None else f' K={res.stiffness:g}'}, "
               f"{res.boundary}): {res.dlcc:.4g} kg; {res.upper:.4g} kg infeasible; {len(res.tries)} tries "
@@ -302,7 +303,7 @@ def _cmd_solve(args) -> int:
     keys = ("model", "stiffness", "payload_kg", "boundary", "success", "accuracy", "max_residual",
             "peak_torque_ratio", "min_tension_N", "solve_time_s")
     if args.json:
-        print(json.dumps({k: s[k] for k in keys} | {"status": s["status"], "message": s["message"]}))
+        print(dumps({k: s[k] for k in keys} | {"status": s["status"], "message": s["message"]}))
     else:
         for k in keys + ("status", "message"):
             print(f"{k:>18}: {s[k]}")
@@ -366,7 +367,7 @@ def _cmd_info(args) -> int:
     payload = robot.task.payload if args.payload is None else args.payload
     d = info_data(robot, payload)
     if args.json:
-        print(json.dumps(d))
+        print(dumps(d))
     else:
         _print_info(d)
     return 0
