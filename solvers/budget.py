@@ -87,21 +87,27 @@ class Meter:
         self.evaluations += int(nodes)
         self.check()
 
+    def passed(self) -> str | None:
+        """Which cap has been passed: ``"work"`` (checked first: it is deterministic), ``"time"``,
+        or None."""
+        if self.max_evaluations is not None and self.evaluations > self.max_evaluations:
+            return "work"
+        if self.time_limit is not None and cpu_time() - self.started > self.time_limit:
+            return "time"
+        return None
+
     def check(self) -> None:
         """Raise if a cap has been passed (see :meth:`charge`)."""
-        if self.max_evaluations is not None and self.evaluations > self.max_evaluations:
+        cap = self.passed()
+        if cap == "work":
             raise WorkLimitReached
-        if self.time_limit is not None and cpu_time() - self.started > self.time_limit:
+        if cap == "time":
             raise TimeLimitReached
 
     @property
     def exhausted(self) -> bool:
         """Whether a cap has been passed (without raising)."""
-        try:
-            self.check()
-        except (WorkLimitReached, TimeLimitReached):
-            return True
-        return False
+        return self.passed() is not None
 
     @property
     def timed_out(self) -> bool:

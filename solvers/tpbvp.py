@@ -307,8 +307,7 @@ class TPBVPSolver:
             hold_gap = float(max(np.max(np.abs(c["tau"][:, 0] - x0[nx:])),
                                  np.max(np.abs(c["tau"][:, -1] - xf[nx:]))))
         if status is SolveStatus.SUCCESS and not completed:  # a cap stopped the homotopy between stages
-            if meter.timed_out and not (meter.max_evaluations is not None
-                                        and meter.evaluations > meter.max_evaluations):
+            if meter.passed() == "time":
                 status = SolveStatus.TIME_LIMIT
                 message = (f"time limit {meter.time_limit:g} s reached (the safety net time_limit; "
                            "raise or remove it)")

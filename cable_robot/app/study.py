@@ -100,13 +100,12 @@ class StudyConfig:
                                  value=exc.value, name="boundaries") from None
         if not self.tol > 0:
             raise ParameterError(f"tol must be > 0 kg, got {self.tol}", value=self.tol, name="tol")
-        if self.time_limit is not None and not self.time_limit > 0:
-            raise ParameterError(f"time_limit must be > 0 s or None (no limit), got {self.time_limit}",
-                                 value=self.time_limit, name="time_limit")
-        if self.max_evaluations is not None and not (isinstance(self.max_evaluations, int)
-                                                     and self.max_evaluations > 0):
-            raise ParameterError(f"max_evaluations must be a positive int [node evaluations] or None, "
-                                 f"got {self.max_evaluations!r}", value=self.max_evaluations, name="max_evaluations")
+        self.tpbvp_options  # the per-try caps are the solver's options: their check serves both
+
+    @property
+    def tpbvp_options(self) -> TPBVPOptions:
+        """The TPBVP options of every try: the node cap, the work cap and the time limit."""
+        return TPBVPOptions(max_nodes=self.max_nodes, max_evaluations=self.max_evaluations, time_limit=self.time_limit)
 
     @property
     def models(self) -> tuple[tuple[str, str, float | None], ...]:
@@ -264,7 +263,7 @@ class _Context:
 
     def __init__(self, robot, cfg: StudyConfig, say: Callable[[str], None]) -> None:
         self.robot, self.cfg, self.say = robot, cfg, say
-        opts = TPBVPOptions(max_nodes=cfg.max_nodes, max_evaluations=cfg.max_evaluations, time_limit=cfg.time_limit)
+        opts = cfg.tpbvp_options
         self.solvers = {k: TPBVPSolver(robot, k, opts) for k in ("rigid", "flexible")}
         self._paths: dict[tuple, TrajectoryResult] = {}
 
