@@ -19,7 +19,7 @@ import time
 from cable_robot import load_robot
 from cable_robot.solvers.direct import solve_direct
 from cable_robot.solvers.dlcc import dlcc
-from cable_robot.solvers.tpbvp import TPBVPOptions
+from cable_robot.solvers.tpbvp import DEFAULT_MAX_EVALUATIONS, TPBVPOptions
 
 
 def main(argv=None) -> int:
@@ -31,7 +31,7 @@ def main(argv=None) -> int:
     ap.add_argument("--tol", type=float, default=0.05)
     ap.add_argument("--max-nodes", type=int, default=5000)
     ap.add_argument("--intervals", type=int, default=40)
-    ap.add_argument("--max-evaluations", type=int, default=500_000,
+    ap.add_argument("--max-evaluations", type=int, default=DEFAULT_MAX_EVALUATIONS,
                     help="per-try work cap of bisect+hint [node evaluations] (the study's default)")
     ap.add_argument("--adaptive", type=float, default=10.0, help="adaptive per-try work cap of bisect+hint")
     ap.add_argument("--json", action="store_true")

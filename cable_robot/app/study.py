@@ -32,7 +32,7 @@ from ..names import boundary
 from ..solvers.direct import DirectResult, solve_direct
 from ..solvers.dlcc import DLCCResult, dlcc
 from ..solvers.result import TrajectoryResult
-from ..solvers.tpbvp import TPBVPOptions, TPBVPSolver
+from ..solvers.tpbvp import DEFAULT_MAX_EVALUATIONS, TPBVPOptions, TPBVPSolver
 from ..solvers.verify import Verification, verify
 
 #: The paper's DLCC [kg] (rest definition), docs/model.md section 6.
@@ -51,9 +51,8 @@ class StudyConfig:
         intervals: Collocation intervals of the direct method.
         max_nodes: Node cap per TPBVP try.
         max_evaluations: Work cap per TPBVP try [node evaluations] (a capped try is
-            infeasible; the same on every machine, :mod:`cable_robot.solvers.budget`). The default,
-            half the solver's, is about a minute of CPU per flexible try on 2 cores, what
-            the study's caps were when they were measured in seconds.
+            infeasible; the same on every machine, :mod:`cable_robot.solvers.budget`). The
+            default is the solver's, as for ``cable-robot paper --max-evaluations``.
         adaptive_limit: Also cap each try's work at this multiple of the most work of a
             feasible try of the search (:class:`cable_robot.solvers.dlcc.PayloadSearch`); None: only
             ``max_evaluations``.
@@ -74,7 +73,7 @@ class StudyConfig:
     tol: float = 0.1
     intervals: int = 40
     max_nodes: int = 5000
-    max_evaluations: int | None = 500_000
+    max_evaluations: int | None = DEFAULT_MAX_EVALUATIONS
     adaptive_limit: float | None = 10.0
     min_evaluations: int = 100_000
     time_limit: float | None = None
