@@ -19,9 +19,17 @@ try:  # the package as installed: cable_robot.solvers / .codegen live in the che
     import cable_robot.codegen  # noqa: F401
     import cable_robot.solvers  # noqa: F401
 except ModuleNotFoundError as exc:  # pragma: no cover - a setup error, reported in one line
-    pytest.exit(f"cable_robot is not installed ({exc}); the checkout's folders only form the package once "
-                "installed. Run: pip install '.[test]' && python -P -m pytest (-P keeps the checkout "
-                "off sys.path; plain `pytest` works too)", returncode=4)
+    import importlib.util
+
+    spec = importlib.util.find_spec("cable_robot")
+    where = Path(spec.origin).resolve().parent if spec is not None and spec.origin else None
+    if where is not None and (where.parent / "solvers").is_dir():  # the checkout's folder, first on sys.path
+        why = (f"the checkout's {where} shadows the installed package ({exc}): `python -m pytest` puts the "
+               "checkout first on sys.path")
+    else:
+        why = f"cable_robot is not installed ({exc})"
+    pytest.exit(f"{why}. Run: pip install '.[test]' && python -P -m pytest (-P keeps the checkout off "
+                "sys.path; plain `pytest` works too)", returncode=4)
 
 
 def _persistent_cache() -> Path:
