@@ -32,6 +32,7 @@ import time
 from typing import Callable
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ..errors import ParameterError
 from ..names import boundary as parse_boundary
@@ -229,7 +230,9 @@ class TPBVPSolver:
             ValueError: Unknown ``boundary``.
         """
         boundary = parse_boundary(boundary).value
-        return self._solve(payload, stiffness, boundary, guess, self.options.meter(max_evaluations, time_limit))
+        # one BLAS thread: small-block numerics run faster, and no result depends on the core count
+        with threadpool_limits(limits=1):
+            return self._solve(payload, stiffness, boundary, guess, self.options.meter(max_evaluations, time_limit))
 
     def _solve(self, payload: float, stiffness, boundary: str, guess: TrajectoryResult | None,
                meter: Meter) -> TrajectoryResult:
