@@ -132,8 +132,8 @@ def test_paper_command(capsys, tmp_path, small_study, monkeypatch):
     cfg = seen["cfg"]
     assert (cfg.stiffnesses, cfg.boundaries, cfg.tol, cfg.intervals, cfg.max_evaluations, cfg.verify, cfg.time_limit) \
         == ((), ("rest",), 1.0, 16, 150000, False, None) and seen["jobs"] == 1
-    d = json.loads(cap.out)
-    assert d == json.loads((out / "summary.json").read_text())
+    d = json.loads(cap.out)  # printed before it was saved
+    assert d == {k: v for k, v in json.loads((out / "summary.json").read_text()).items() if k != "files"}
     assert [(r["model"], r["boundary"]) for r in d["dlcc"]] == [("rigid", "rest"), ("rigid", "hold")]
     row = d["dlcc"][0]
     assert row["indirect_success"] and row["direct_success"] and row["paper_kg"] == 22.9
@@ -177,3 +177,36 @@ def test_view_without_display_says_how_to_open(capsys, tmp_path, monkeypatch):
     assert main(["view", "solve.rrd"]) == 0
     out = capsys.readouterr().out
     assert "/rest/rigid/13_00kg" in out and "rerun" in out and "cannot open a viewer" in out
+
+
+def test_an_unwritable_out_is_refused_before_the_work(capsys, tmp_path):
+    f = tmp_path / "a_file"
+    f.write_text("x")
+    for argv in (["solve", "--model", "rigid", "--payload", "13"], ["dlcc", "--model", "rigid"], ["paper"]):
+        assert main(argv + ["--out", str(f), "--quiet", "--no-rerun"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "existing file" in err[0], err
+
+
+def test_a_failed_write_after_the_solve_keeps_the_printed_result(capsys, tmp_path, monkeypatch):
+    """--out that breaks only at write time: the result is on stdout, one line says what failed."""
+    import cable_robot.solvers.result as result_mod
+
+    def fail(self, directory, stem="result"):
+        raise PermissionError(13, "Permission denied", str(directory))
+
+    monkeypatch.setattr(result_mod.TrajectoryResult, "save", fail)
+    rc = main(["solve", "--model", "rigid", "--payload", "13", "--json", "--quiet", "--no-rerun",
+               "--out", str(tmp_path / "o")])
+    cap = capsys.readouterr()
+    assert rc == 2 and json.loads(cap.out)["success"] is True
+    err = cap.err.strip().splitlines()
+    assert len(err) == 1 and "could not write" in err[0] and "printed above" in err[0]
+
+
+def test_direct_dlcc_writes_its_json(capsys, tmp_path):
+    rc = main(["dlcc", "--model", "rigid", "--method", "direct", "--intervals", "12", "--json", "--quiet",
+               "--out", str(tmp_path)])
+    cap = capsys.readouterr()
+    assert rc == 0, cap.err
+    assert json.loads(cap.out) == json.loads((tmp_path / "dlcc.json").read_text())

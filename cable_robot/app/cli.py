@@ -17,14 +17,17 @@ Subcommands:
 ``solve``, ``dlcc`` and ``paper`` write a rerun recording (.rrd) by default
 (``--no-rerun`` turns it off; see :mod:`cable_robot.app.recording`).
 
-Progress goes to stderr (silenced by ``--quiet``); ``--json`` prints one JSON object on
-stdout. Errors from bad input exit with status 2 and a message saying what to fix.
+Progress goes to stderr (silenced by ``--quiet``); ``--json`` prints one strict JSON
+object on stdout (no NaN or Infinity). Results are printed before they are saved to
+``--out``: an ``--out`` that is a file or not writable is refused before the work starts,
+and a write that fails afterwards gets one line on stderr and exit status 2, with the
+results already on stdout. Errors from bad input exit with status 2 and a message saying
+what to fix.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 from pathlib import Path
@@ -150,6 +153,32 @@ def _record(say, what: str, fn, path: Path | None):
     return written
 
 
+def _check_out(out: Path | None) -> str | None:
+    """Why ``--out`` cannot be a results directory (checked before the work starts), or None."""
+    if out is None:
+        return None
+    if out.exists() and not out.is_dir():
+        return f"--out {out} is an existing file, not a directory; name a directory (it is created if missing)"
+    probe = out
+    while not probe.exists():
+        probe = probe.parent
+    if not os.access(probe, os.W_OK | os.X_OK):
+        return f"--out {out}: {probe} is not writable; choose a directory you can write to"
+    return None
+
+
+def _save(cmd: str, what: str, fn) -> bool:
+    """Run ``fn()`` to write results; a failure gets one line on stderr and False (the results
+    were printed before)."""
+    try:
+        fn()
+    except OSError as exc:
+        print(f"cable-robot {cmd}: error: could not write {what} ({exc}); the results are printed above",
+              file=sys.stderr)
+        return False
+    return True
+
+
 def _has_display() -> bool:
     if sys.platform in ("darwin", "win32"):
         return True
@@ -204,19 +233,23 @@ def _cmd_paper(args) -> int:
     except ValueError as exc:
         print(f"cable-robot paper: error: {exc}", file=sys.stderr)
         return 2
+    bad_out = _check_out(args.out)
+    if bad_out:
+        print(f"cable-robot paper: error: {bad_out}", file=sys.stderr)
+        return 2
     robot = load_robot(args.robot, progress=say)
     say(f"cable-robot paper: the paper's study on {robot.name}; results go to {args.out}/")
     study = run_study(robot, cfg, progress=None if args.quiet else say, jobs=max(1, args.jobs))
-    written = write_study(study, args.out, figures=not args.no_figures)
+    print(dumps(study.summary()) if args.json else study.table(), flush=True)  # printed before it is saved
+    written: dict = {}
+    if not _save("paper", f"the study into {args.out}",
+                 lambda: written.update(write_study(study, args.out, figures=not args.no_figures))):
+        return 2
     from .recording import record_study
 
     _record(say, "every path of the study", lambda p: record_study(robot, study, p), _rerun_path(args, "paper.rrd"))
     say(f"cable-robot paper: wrote {args.out / 'summary.json'}, {len(written['paths'])} trajectories and "
         f"{len(written['figures'])} figures")
-    if args.json:
-        print(dumps(json.loads((args.out / "summary.json").read_text())))
-    else:
-        print(study.table())
     if not study.checks["all_converged"]:
         print("cable-robot paper: some solves did not converge; see summary.json", file=sys.stderr)
         return 1
@@ -229,7 +262,13 @@ def _cmd_dlcc(args) -> int:
     from ..solvers.tpbvp import TPBVPOptions
 
     say = _progress(args.quiet)
+    bad_out = _check_out(args.out)
+    if bad_out:
+        print(f"cable-robot dlcc: error: {bad_out}", file=sys.stderr)
+        return 2
     robot = load_robot(args.robot, progress=say)
+    from ..atomic import write_json_atomic
+
     if args.method == "direct":
         from ..solvers.direct import solve_direct
 
@@ -244,7 +283,13 @@ def _cmd_dlcc(args) -> int:
                "solve_time_s": d.stats["wall_time_s"], "intervals": d.stats["N"],
                "iterations": d.stats["iterations"]}
         print(dumps(out) if args.json else
-              f"DLCC (direct, {d.model}, {d.boundary}): {d.payload:.4g} kg ({d.message}, N = {d.stats['N']})")
+              f"DLCC (direct, {d.model}, {d.boundary}): {d.payload:.4g} kg ({d.message}, N = {d.stats['N']})",
+              flush=True)
+        if args.out is not None:
+            if not _save("dlcc", f"{args.out / 'dlcc.json'}", lambda: write_json_atomic(args.out / "dlcc.json", out)):
+                return 2
+            say(f"cable-robot: wrote {args.out / 'dlcc.json'} (the direct method writes no path file and no "
+                "recording yet: its result has no costates)")
         return 0 if d.success else 1
     res = dlcc(robot, args.model, args.stiffness, args.boundary, method=args.method, m0=args.m0,
                step=args.step, tol=args.tol,
@@ -257,19 +302,8 @@ def _cmd_dlcc(args) -> int:
     out["status"] = best.get("status", "NO_FEASIBLE_PAYLOAD")
     for k in ("accuracy", "max_residual", "peak_torque_ratio", "min_tension_N", "solve_time_s"):
         out[k] = best.get(k)
-    if args.out is not None:
-        from ..atomic import write_json_atomic
-
-        if res.best is not None:
-            res.best.save(args.out, stem="dlcc_path")
-        write_json_atomic(args.out / "dlcc.json", out)
-    if res.best is not None:
-        from .recording import record_trajectory
-
-        _record(say, "the path at the DLCC", lambda p: record_trajectory(robot, res.best, p),
-                _rerun_path(args, "dlcc.rrd"))
     if args.json:
-        print(dumps(out))
+        print(dumps(out), flush=True)
     else:
         print(f"DLCC ({res.method}, {res.model}{'' if res.stiffness is None else f' K={res.stiffness:g}'}, "
               f"{res.boundary}): {res.dlcc:.4g} kg; {res.upper:.4g} kg infeasible; {len(res.tries)} tries "
@@ -277,6 +311,21 @@ def _cmd_dlcc(args) -> int:
         for t in res.tries:
             print(f"  {t.payload:8.4f} kg  {'ok ' if t.feasible else 'no '} {t.status:<18} {t.nodes:>5} nodes "
                   f"{t.evaluations:>10,} node evaluations {t.wall_time_s:6.1f} s  {'' if t.feasible else t.message}")
+    sys.stdout.flush()
+    if args.out is not None:  # after printing: a failed write loses nothing
+
+        def write():
+            if res.best is not None:
+                res.best.save(args.out, stem="dlcc_path")
+            write_json_atomic(args.out / "dlcc.json", out)
+
+        if not _save("dlcc", f"the search into {args.out}", write):
+            return 2
+    if res.best is not None:
+        from .recording import record_trajectory
+
+        _record(say, "the path at the DLCC", lambda p: record_trajectory(robot, res.best, p),
+                _rerun_path(args, "dlcc.rrd"))
     if not res.success:
         print(f"cable-robot dlcc: {res.message}", file=sys.stderr)
         return 1
@@ -288,17 +337,15 @@ def _cmd_solve(args) -> int:
     from ..solvers.tpbvp import TPBVPOptions, TPBVPSolver
 
     say = _progress(args.quiet)
+    bad_out = _check_out(args.out)
+    if bad_out:
+        print(f"cable-robot solve: error: {bad_out}", file=sys.stderr)
+        return 2
     robot = load_robot(args.robot, progress=say)
     options = TPBVPOptions(backend=args.backend, costate=args.costate)
     solver = TPBVPSolver(robot, args.model, options, progress=say)
     say(f"cable-robot: solving the {args.model} TPBVP for {args.payload:g} kg on {robot.name} ...")
     result = solver.solve(args.payload, stiffness=args.stiffness, boundary=args.boundary)
-    if args.out is not None:
-        path = result.save(args.out)
-        say(f"cable-robot: wrote {path} and {path.with_suffix('.npz')}")
-    from .recording import record_trajectory
-
-    _record(say, "the trajectory", lambda p: record_trajectory(robot, result, p), _rerun_path(args, "solve.rrd"))
     s = result.summary()
     keys = ("model", "stiffness", "payload_kg", "boundary", "success", "accuracy", "max_residual",
             "peak_torque_ratio", "min_tension_N", "solve_time_s")
@@ -307,6 +354,14 @@ def _cmd_solve(args) -> int:
     else:
         for k in keys + ("status", "message"):
             print(f"{k:>18}: {s[k]}")
+    sys.stdout.flush()
+    if args.out is not None:  # after printing: a failed write loses nothing
+        if not _save("solve", f"the result into {args.out}", lambda: result.save(args.out)):
+            return 2
+        say(f"cable-robot: wrote {args.out / 'result.json'} and {args.out / 'result.npz'}")
+    from .recording import record_trajectory
+
+    _record(say, "the trajectory", lambda p: record_trajectory(robot, result, p), _rerun_path(args, "solve.rrd"))
     if not result.success:
         print(f"cable-robot solve: not converged ({result.status.name}): {result.message}", file=sys.stderr)
         return 1
