@@ -36,7 +36,7 @@ from typing import Sequence
 import numpy as np
 
 from ..atomic import dumps
-from ..errors import CableRobotError
+from ..errors import CableRobotError, ParameterError
 
 
 def _progress(quiet: bool):
@@ -153,18 +153,24 @@ def _record(say, what: str, fn, path: Path | None):
     return written
 
 
-def _check_out(out: Path | None) -> str | None:
-    """Why ``--out`` cannot be a results directory (checked before the work starts), or None."""
+def _check_out(out: Path | None) -> None:
+    """Check, before the work starts, that ``--out`` can be a results directory.
+
+    Raises:
+        ParameterError: It is an existing file, or lies under an unwritable directory
+            (:func:`main` turns it into one line and exit status 2).
+    """
     if out is None:
-        return None
+        return
     if out.exists() and not out.is_dir():
-        return f"--out {out} is an existing file, not a directory; name a directory (it is created if missing)"
+        raise ParameterError(f"--out {out} is an existing file, not a directory; name a directory (it is "
+                             "created if missing)", value=str(out), name="--out")
     probe = out
     while not probe.exists():
         probe = probe.parent
     if not os.access(probe, os.W_OK | os.X_OK):
-        return f"--out {out}: {probe} is not writable; choose a directory you can write to"
-    return None
+        raise ParameterError(f"--out {out}: {probe} is not writable; choose a directory you can write to",
+                             value=str(out), name="--out")
 
 
 def _save(cmd: str, what: str, fn) -> bool:
@@ -233,10 +239,7 @@ def _cmd_paper(args) -> int:
     except ValueError as exc:
         print(f"cable-robot paper: error: {exc}", file=sys.stderr)
         return 2
-    bad_out = _check_out(args.out)
-    if bad_out:
-        print(f"cable-robot paper: error: {bad_out}", file=sys.stderr)
-        return 2
+    _check_out(args.out)
     robot = load_robot(args.robot, progress=say)
     say(f"cable-robot paper: the paper's study on {robot.name}; results go to {args.out}/")
     study = run_study(robot, cfg, progress=None if args.quiet else say, jobs=max(1, args.jobs))
@@ -262,10 +265,7 @@ def _cmd_dlcc(args) -> int:
     from ..solvers.tpbvp import TPBVPOptions
 
     say = _progress(args.quiet)
-    bad_out = _check_out(args.out)
-    if bad_out:
-        print(f"cable-robot dlcc: error: {bad_out}", file=sys.stderr)
-        return 2
+    _check_out(args.out)
     robot = load_robot(args.robot, progress=say)
     from ..atomic import write_json_atomic
 
@@ -337,10 +337,7 @@ def _cmd_solve(args) -> int:
     from ..solvers.tpbvp import TPBVPOptions, TPBVPSolver
 
     say = _progress(args.quiet)
-    bad_out = _check_out(args.out)
-    if bad_out:
-        print(f"cable-robot solve: error: {bad_out}", file=sys.stderr)
-        return 2
+    _check_out(args.out)
     robot = load_robot(args.robot, progress=say)
     options = TPBVPOptions(backend=args.backend, costate=args.costate)
     solver = TPBVPSolver(robot, args.model, options, progress=say)
