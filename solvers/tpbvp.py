@@ -37,7 +37,7 @@ from threadpoolctl import threadpool_limits
 from ..errors import ParameterError
 from ..names import boundary as parse_boundary
 from ..robot import Robot
-from . import bvp_scipy
+from . import bvp_native, bvp_scipy
 from .budget import Meter
 from .bvp_scipy import ABANDONED, STATUS
 from .evaluator import MeshEvaluator
@@ -55,10 +55,16 @@ class TPBVPOptions:
     """Options of the indirect solver.
 
     Attributes:
-        tol: solve_bvp's relative residual tolerance. 1e-4 meets the Eq. 18 accuracy 1e-6 on
+        bvp: The collocation solver: ``"native"`` (default,
+            :mod:`cable_robot.solvers.collocation`: block-structured LU, node removal) or
+            ``"scipy"`` (``scipy.integrate.solve_bvp``, kept as the reference). Both use
+            the same 4th-order collocation and residual estimate.
+        tol: Relative residual tolerance of the collocation cubic. 1e-4 meets the Eq. 18 accuracy 1e-6 on
             the default robot; 1e-6 needs about 10,000 nodes for the flexible model.
         bc_tol: Boundary-condition tolerance.
-        max_nodes: Node cap of solve_bvp.
+        max_nodes: Node cap of the collocation mesh (solve_bvp's sparse LU runs out of
+            memory beyond about 15,000 nodes of the flexible model; the native solver fits
+            20,000 in about 1 GB).
         accuracy: epsilon of Eq. 18.
         smoothing: Schedule of clip widths epsilon [N m]; 0 is the exact clip and must be last.
         initial_nodes: Nodes of a fresh (or re-meshed warm-start) grid.
@@ -86,9 +92,10 @@ class TPBVPOptions:
             reports it instead of counting the payload as infeasible.
     """
 
+    bvp: str = "native"
     tol: float = 1e-4
     bc_tol: float = 1e-9
-    max_nodes: int = 5000
+    max_nodes: int = 20_000
     accuracy: float = 1e-6
     smoothing: tuple[float, ...] = (1.0, 0.3, 0.1, 0.03, 0.01, 0.0)
     initial_nodes: int = 51
@@ -104,6 +111,8 @@ class TPBVPOptions:
     time_limit: float | None = None
 
     def __post_init__(self) -> None:
+        if self.bvp not in ("native", "scipy"):
+            raise ParameterError(f"bvp must be 'native' or 'scipy', got {self.bvp!r}", value=self.bvp, name="bvp")
         if not self.smoothing or self.smoothing[-1] != 0.0:
             raise ParameterError(f"smoothing schedule must end with 0 (the exact clip), got {self.smoothing}",
                                  value=self.smoothing, name="smoothing")
@@ -162,9 +171,11 @@ class TPBVPSolver:
                                        bounds_on=bounds_on, smoothing=smoothing)
 
     def _bvp(self, t, y, x0, xf, p, ev: MeshEvaluator, meter: Meter):
-        """One solve_bvp run, charged to ``meter`` (:func:`cable_robot.solvers.bvp_scipy.run`)."""
+        """One collocation run of the chosen back end, charged to ``meter``
+        (:func:`cable_robot.solvers.bvp_native.run` or :func:`cable_robot.solvers.bvp_scipy.run`)."""
         o = self.options
-        return bvp_scipy.run(ev, p, t, y, x0, xf, tol=o.tol, bc_tol=o.bc_tol, max_nodes=o.max_nodes, meter=meter)
+        backend = bvp_native if o.bvp == "native" else bvp_scipy
+        return backend.run(ev, p, t, y, x0, xf, tol=o.tol, bc_tol=o.bc_tol, max_nodes=o.max_nodes, meter=meter)
 
     def _near_bounds(self, y, p_on) -> bool:
         c = self.evaluator.control(y, p_on)

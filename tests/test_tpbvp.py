@@ -209,6 +209,41 @@ def test_out_of_memory_in_solve_bvp_is_a_failed_result(robot, monkeypatch):
         raise MemoryError("Not enough memory to perform factorization.")
 
     monkeypatch.setattr(backend, "solve_bvp", exhausted)
-    res = TPBVPSolver(robot, "rigid", TPBVPOptions(smoothing=(0.0,))).solve(13.0)
+    res = TPBVPSolver(robot, "rigid", TPBVPOptions(bvp="scipy", smoothing=(0.0,))).solve(13.0)
     assert not res.success and res.status is SolveStatus.OUT_OF_MEMORY
     assert "out of memory" in res.message and "max_nodes" in res.message
+
+
+def test_native_solver_is_out_of_memory_safe(robot, monkeypatch):
+    """Factors that do not fit in memory end the native solve with OUT_OF_MEMORY, not an exception."""
+    import cable_robot.solvers.collocation as native
+
+    class Exhausted:
+        def __init__(self, *args, **kwargs):
+            raise MemoryError("no room for the factors")
+
+    monkeypatch.setattr(native, "BlockLU", Exhausted)
+    res = TPBVPSolver(robot, "rigid", TPBVPOptions(smoothing=(0.0,))).solve(13.0)
+    assert not res.success and res.status is SolveStatus.OUT_OF_MEMORY and "max_nodes" in res.message
+
+
+@pytest.fixture(scope="module")
+def reference_solutions(robot, solutions):
+    """The 13 kg rigid and K = 20 solutions of scipy's solve_bvp (the reference back end)."""
+    opts = TPBVPOptions(bvp="scipy")
+    rigid = TPBVPSolver(robot, "rigid", opts).solve(13.0)
+    return {"rigid": rigid, 20.0: TPBVPSolver(robot, "flexible", opts).solve(13.0, 20.0, guess=rigid)}
+
+
+@pytest.mark.parametrize("key", ["rigid", 20.0])
+def test_native_solver_matches_solve_bvp_at_13kg(solutions, reference_solutions, key):
+    """Same collocation, same error control: the two back ends find the same solution."""
+    nat, ref = solutions[key], reference_solutions[key]
+    assert nat.success and ref.success, (nat.message, ref.message)
+    assert nat.cost == pytest.approx(ref.cost, rel=1e-6)
+    tt = np.linspace(0.0, ref.t[-1], 301)
+    for a, b, scale in ((nat.x, ref.x, 1e-5), (nat.tau, ref.tau, 1e-4)):
+        for i in range(a.shape[0]):
+            assert np.max(np.abs(np.interp(tt, nat.t, a[i]) - np.interp(tt, ref.t, b[i]))) < scale
+    assert 0.8 * ref.t.size <= nat.t.size <= 1.25 * ref.t.size
+    assert nat.accuracy <= 1e-6 and ref.accuracy <= 1e-6

@@ -107,7 +107,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--m0", type=float, default=None, help="starting payload [kg]; default: the task's")
     p.add_argument("--step", type=float, default=1.0, help="payload increment [kg]")
     p.add_argument("--tol", type=float, default=0.01, help="bisection tolerance [kg]")
-    p.add_argument("--max-nodes", type=int, default=5000, help="node cap per TPBVP try")
+    p.add_argument("--max-nodes", type=int, default=None, help="node cap per TPBVP try (default: the "
+                   "solver's, 20000)")
+    p.add_argument("--bvp", choices=("native", "scipy"), default="native",
+                   help="collocation solver of the TPBVP: the native block-structured one (default) or "
+                        "scipy's solve_bvp (the reference)")
     _add_caps(p)
     p.add_argument("--require-tension", action="store_true", help="also require T >= 0 along the path")
     p.add_argument("--intervals", type=int, default=40, help="collocation intervals (direct method)")
@@ -120,7 +124,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output directory for summary.json, table.txt, paths/ and figures/ (default: %(default)s)")
     p.add_argument("--tol", type=float, default=0.1, help="bisection tolerance of the indirect DLCC [kg]")
     p.add_argument("--intervals", type=int, default=40, help="collocation intervals of the direct method")
-    p.add_argument("--max-nodes", type=int, default=5000, help="node cap per TPBVP try")
+    p.add_argument("--max-nodes", type=int, default=None, help="node cap per TPBVP try (default: the "
+                   "solver's, 20000)")
+    p.add_argument("--bvp", choices=("native", "scipy"), default="native",
+                   help="collocation solver of the TPBVP: the native block-structured one (default) or "
+                        "scipy's solve_bvp (the reference)")
     _add_caps(p)
     p.add_argument("--boundary", choices=("rest", "hold", "both"), default="both",
                    help="capacity definition(s) to compute (default: both)")
@@ -224,6 +232,11 @@ def _cmd_view(args) -> int:
     return 0
 
 
+def _node_cap(args) -> dict:
+    """``{"max_nodes": N}`` if --max-nodes was given, else nothing (the solver's default)."""
+    return {} if args.max_nodes is None else {"max_nodes": args.max_nodes}
+
+
 def _cmd_paper(args) -> int:
     from .report import write_study
     from ..codegen.loader import load_robot
@@ -232,8 +245,8 @@ def _cmd_paper(args) -> int:
     say = _progress(args.quiet)
     try:
         cfg = StudyConfig(tol=args.tol, stiffnesses=tuple(args.stiffness), intervals=args.intervals,
-                          max_nodes=args.max_nodes, max_evaluations=args.max_evaluations,
-                          time_limit=args.time_limit, tension_rows=args.tension,
+                          max_evaluations=args.max_evaluations,
+                          time_limit=args.time_limit, bvp=args.bvp, **_node_cap(args), tension_rows=args.tension,
                           verify=not args.no_verify,
                           boundaries=("rest", "hold") if args.boundary == "both" else (args.boundary,))
     except ValueError as exc:
@@ -293,8 +306,8 @@ def _cmd_dlcc(args) -> int:
         return 0 if d.success else 1
     res = dlcc(robot, args.model, args.stiffness, args.boundary, method=args.method, m0=args.m0,
                step=args.step, tol=args.tol,
-               options=TPBVPOptions(max_nodes=args.max_nodes, max_evaluations=args.max_evaluations,
-                                    time_limit=args.time_limit),
+               options=TPBVPOptions(max_evaluations=args.max_evaluations, time_limit=args.time_limit,
+                                    bvp=args.bvp, **_node_cap(args)),
                require_tension=args.require_tension, progress=say)
     out = res.summary()
     out["payload_kg"] = res.dlcc

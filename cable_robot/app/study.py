@@ -50,6 +50,7 @@ class StudyConfig:
         tol: Bracket width of the indirect bisection [kg].
         intervals: Collocation intervals of the direct method.
         max_nodes: Node cap per TPBVP try.
+        bvp: Collocation solver of the TPBVP (``TPBVPOptions.bvp``): ``"native"`` or ``"scipy"``.
         max_evaluations: Work cap per TPBVP try [node evaluations] (a capped try is
             infeasible; the same on every machine, :mod:`cable_robot.solvers.budget`). The
             default is the solver's, as for ``cable-robot paper --max-evaluations``.
@@ -72,7 +73,8 @@ class StudyConfig:
     boundaries: tuple[str, ...] = ("rest", "hold")
     tol: float = 0.1
     intervals: int = 40
-    max_nodes: int = 5000
+    max_nodes: int = TPBVPOptions.max_nodes
+    bvp: str = "native"
     max_evaluations: int | None = DEFAULT_MAX_EVALUATIONS
     adaptive_limit: float | None = 10.0
     min_evaluations: int = 100_000
@@ -104,7 +106,8 @@ class StudyConfig:
     @property
     def tpbvp_options(self) -> TPBVPOptions:
         """The TPBVP options of every try: the node cap, the work cap and the time limit."""
-        return TPBVPOptions(max_nodes=self.max_nodes, max_evaluations=self.max_evaluations, time_limit=self.time_limit)
+        return TPBVPOptions(max_nodes=self.max_nodes, max_evaluations=self.max_evaluations,
+                            time_limit=self.time_limit, bvp=self.bvp)
 
     @property
     def models(self) -> tuple[tuple[str, str, float | None], ...]:

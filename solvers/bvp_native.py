@@ -1,0 +1,77 @@
+"""The native back end of the TPBVP: :func:`cable_robot.solvers.collocation.solve_collocation`.
+
+:func:`run` has the signature and result fields of :func:`cable_robot.solvers.bvp_scipy.run`,
+so the TPBVP solver takes either. The right-hand side and its Jacobian come from a
+:class:`~cable_robot.solvers.evaluator.MeshEvaluator` over all nodes (and midpoints) in
+one call; the end conditions x(0) = x0, x(tf) = xf are separated, which is what makes
+the Newton matrix almost block diagonal. Every model evaluation is charged to the
+solve's :class:`~cable_robot.solvers.budget.Meter`; a cap ends the run with the last
+iterate and status 8 (work) or 6 (time).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+
+import numpy as np
+
+from .budget import Meter
+from .collocation import CollocationOptions, CollocationResult, solve_collocation
+
+
+def end_conditions(x_end: np.ndarray, ny: int):
+    """The condition y[:nx] = x_end on one end of y = [x; psi], with its constant Jacobian."""
+    nx = x_end.size
+    E = np.zeros((nx, ny))
+    E[:, :nx] = np.eye(nx)
+    return lambda y_end: (y_end[:nx] - x_end, E)
+
+
+def run(ev, p: np.ndarray, t: np.ndarray, y: np.ndarray, x0: np.ndarray, xf: np.ndarray, *, tol: float,
+        bc_tol: float, max_nodes: int, meter: Meter, progress=None) -> CollocationResult:
+    """One native collocation run of the system of ``ev`` at parameters ``p``, charged to ``meter``.
+
+    Args:
+        ev: The mesh evaluator of the Hamiltonian system.
+        p: Packed runtime parameters.
+        t, y: The starting mesh [s] and values.
+        x0, xf: End states.
+        tol, bc_tol, max_nodes: Residual tolerance, boundary tolerance and node cap.
+        meter: The account of the solve this run belongs to.
+        progress: Sink for one line per mesh pass, or None.
+
+    Returns:
+        The :class:`~cable_robot.solvers.collocation.CollocationResult`; status 7
+        (OUT_OF_MEMORY) if the factors do not fit in memory.
+    """
+    bound = ev.at(p)
+    ny = y.shape[0]
+
+    def fun(x, y, _f=bound.fun):
+        meter.charge(y.shape[1])
+        return _f(x, y)
+
+    def jac(x, y, _j=bound.fun_jac):
+        meter.charge(y.shape[1])
+        return _j(x, y)
+
+    options = CollocationOptions(tol=tol, bc_tol=bc_tol, max_nodes=max_nodes)
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        try:
+            res = solve_collocation(fun, jac, end_conditions(np.asarray(x0, float), ny),
+                                    end_conditions(np.asarray(xf, float), ny), t, y, options, progress)
+        except MemoryError:
+            return CollocationResult(x=t, y=y, yp=np.zeros_like(y), status=7, niter=0,
+                                     rms_residuals=np.full(t.size - 1, np.inf), passes=0, nodes_added=0,
+                                     nodes_removed=0, max_bc_residual=float("inf"),
+                                     message=f"the collocation factors do not fit in memory at up to {max_nodes} "
+                                             "nodes; lower max_nodes")
+    if res.status == 8:
+        return dataclasses.replace(res, message=f"work cap of {meter.max_evaluations} node evaluations reached "
+                                                "inside the collocation solver (max_evaluations)")
+    if res.status == 6:
+        return dataclasses.replace(res, message=f"time limit {meter.time_limit:g} s reached inside the collocation "
+                                                "solver (the safety net time_limit; raise or remove it)")
+    return res

@@ -1,0 +1,64 @@
+"""Block elimination of the staircase Newton matrix against a dense solve."""
+
+import numpy as np
+import pytest
+
+from cable_robot.errors import ParameterError
+from cable_robot.solvers.blocklu import BlockLU, SingularMatrixError, assemble_dense
+
+
+def _blocks(rng, n, na, m):
+    return (rng.normal(size=(na, n)), rng.normal(size=(m - 1, n, n)), rng.normal(size=(m - 1, n, n)),
+            rng.normal(size=(n - na, n)))
+
+
+@pytest.mark.parametrize("n, na, m", [(2, 1, 2), (4, 2, 9), (6, 1, 5), (6, 5, 5), (48, 24, 12)])
+def test_matches_dense_solve(n, na, m):
+    rng = np.random.default_rng(n * 100 + na * 10 + m)
+    Ba, A, C, Bb = _blocks(rng, n, na, m)
+    b = rng.normal(size=m * n)
+    y = BlockLU(Ba, A, C, Bb).solve(b[:na], b[na:na + (m - 1) * n].reshape(m - 1, n), b[na + (m - 1) * n:])
+    J = assemble_dense(Ba, A, C, Bb)
+    ref = np.linalg.solve(J, b)
+    assert y.shape == (m, n)
+    assert np.allclose(y.ravel(), ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
+
+
+def test_pivots_across_the_carried_rows():
+    """A zero leading block needs rows from the next interval: partial pivoting must find them."""
+    n, na, m = 4, 2, 6
+    rng = np.random.default_rng(3)
+    Ba, A, C, Bb = _blocks(rng, n, na, m)
+    Ba[:, 0] = 0.0
+    A[:, :, 0] = 0.0
+    A[:, 0, 0] = 1e-14  # a tiny pivot candidate that must not be chosen over the O(1) ones
+    A[:, 1, 0] = 1.0
+    b = rng.normal(size=m * n)
+    y = BlockLU(Ba, A, C, Bb).solve(b[:na], b[na:na + (m - 1) * n].reshape(m - 1, n), b[na + (m - 1) * n:])
+    assert np.allclose(y.ravel(), np.linalg.solve(assemble_dense(Ba, A, C, Bb), b), rtol=1e-8, atol=1e-8)
+
+
+def test_singular_matrix_is_reported():
+    n, na, m = 3, 1, 4
+    rng = np.random.default_rng(1)
+    Ba, A, C, Bb = _blocks(rng, n, na, m)
+    A[1] = 0.0
+    C[0] = 0.0  # y_1 appears in no row above the last ones: a zero column
+    with pytest.raises(SingularMatrixError):
+        BlockLU(Ba, A, C, Bb)
+
+
+def test_shapes_are_checked():
+    rng = np.random.default_rng(2)
+    Ba, A, C, Bb = _blocks(rng, 4, 2, 3)
+    with pytest.raises(ParameterError, match="na \\+ nb = n"):
+        BlockLU(Ba, A, C, Bb[:1])
+
+
+def test_memory_is_linear_in_the_nodes():
+    rng = np.random.default_rng(4)
+    sizes = []
+    for m in (50, 100):
+        Ba, A, C, Bb = _blocks(rng, 6, 3, m)
+        sizes.append(BlockLU(Ba, A, C, Bb).nbytes)
+    assert sizes[1] == pytest.approx(2 * sizes[0], rel=0.03)

@@ -1,0 +1,129 @@
+"""The native collocation solver against closed forms and against scipy's solve_bvp."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_bvp
+
+from cable_robot.errors import ParameterError
+from cable_robot.solvers.budget import Meter
+from cable_robot.solvers.collocation import (MAX_NODES, SUCCESS, TIME_LIMIT, WORK_LIMIT, CollocationOptions,
+                                             solve_collocation)
+
+
+def _linear(A):
+    A = np.asarray(A, dtype=float)
+    return (lambda t, y: A @ y), (lambda t, y: np.repeat(A[:, :, None], y.shape[1], axis=2))
+
+
+def _fix(values, n):
+    """Conditions y[:k] = values on one end, for a state of size n."""
+    values = np.asarray(values, dtype=float)
+    E = np.eye(n)[:values.size]
+    return lambda y: (y[:values.size] - values, E)
+
+
+def test_minimum_energy_double_integrator_is_exact():
+    """min 1/2 int u^2, x'' = u, rest to rest over a unit distance in 1 s: u = 6 - 12 t.
+
+    The optimality system is linear with a cubic solution, which the 4th-order
+    collocation reproduces to rounding on any mesh.
+    """
+    # y = [x, v, px, pv]: x' = v, v' = u = -pv, px' = 0, pv' = -px
+    fun, jac = _linear([[0, 1, 0, 0], [0, 0, 0, -1], [0, 0, 0, 0], [0, 0, -1, 0]])
+    t = np.linspace(0.0, 1.0, 4)
+    res = solve_collocation(fun, jac, _fix([0, 0], 4), _fix([1, 0], 4), t, np.zeros((4, 4)))
+    assert res.success and res.status == SUCCESS
+    tt = np.linspace(0.0, 1.0, 11)
+    assert np.allclose(res.sol(tt)[0], 3 * tt**2 - 2 * tt**3, atol=1e-12)
+    assert np.allclose(-res.sol(tt)[3], 6 - 12 * tt, atol=1e-11)  # u = -pv
+    assert res.max_bc_residual < 1e-12
+
+
+def test_boundary_layer_meets_the_closed_form_like_solve_bvp():
+    """y'' = k^2 y, y(0) = 0, y(1) = 1: y = sinh(kt) / sinh(k), a boundary layer of width 1/k."""
+    k = 30.0
+    fun, jac = _linear([[0, 1], [k * k, 0]])
+    t = np.linspace(0.0, 1.0, 5)
+    res = solve_collocation(fun, jac, _fix([0], 2), _fix([1], 2), t, np.zeros((2, 5)), CollocationOptions(tol=1e-6))
+    ref = solve_bvp(fun, lambda a, b: np.r_[a[0], b[0] - 1], t, np.zeros((2, 5)), tol=1e-6)
+    tt = np.linspace(0.0, 1.0, 201)
+    exact = np.sinh(k * tt) / np.sinh(k)
+    assert res.success and ref.status == 0
+    assert np.max(np.abs(res.sol(tt)[0] - exact)) < 1e-7
+    assert np.max(np.abs(res.sol(tt)[0] - ref.sol(tt)[0])) < 1e-7
+    assert np.max(res.rms_residuals) <= 1e-6
+    assert 0.8 * ref.x.size <= res.x.size <= 1.2 * ref.x.size  # same error control, similar mesh
+    assert np.mean(np.diff(res.x)[-10:]) < np.mean(np.diff(res.x)[:10])
+
+
+def test_nonlinear_bratu_problem_agrees_with_solve_bvp():
+    """y'' + e^y = 0, y(0) = y(1) = 0 (the lower of its two solutions)."""
+    fun = lambda t, y: np.vstack([y[1], -np.exp(y[0])])  # noqa: E731
+
+    def jac(t, y):
+        J = np.zeros((2, 2, y.shape[1]))
+        J[0, 1] = 1.0
+        J[1, 0] = -np.exp(y[0])
+        return J
+
+    t = np.linspace(0.0, 1.0, 6)
+    y0 = np.zeros((2, 6))
+    res = solve_collocation(fun, jac, _fix([0], 2), _fix([0], 2), t, y0, CollocationOptions(tol=1e-8))
+    ref = solve_bvp(fun, lambda a, b: np.r_[a[0], b[0]], t, y0, tol=1e-8, fun_jac=jac)
+    tt = np.linspace(0.0, 1.0, 51)
+    assert res.success and ref.status == 0
+    assert np.max(np.abs(res.sol(tt) - ref.sol(tt))) < 1e-8
+    # the lower branch has y(1/2) = 0.1405 (about 0.140539)
+    assert res.sol(0.5)[0] == pytest.approx(0.140539, abs=1e-4)
+
+
+def test_a_warm_start_on_an_overfine_mesh_sheds_nodes():
+    fun, jac = _linear([[0, 1, 0, 0], [0, 0, 0, -1], [0, 0, 0, 0], [0, 0, -1, 0]])
+    t = np.linspace(0.0, 1.0, 400)
+    y = np.zeros((4, t.size))
+    res = solve_collocation(fun, jac, _fix([0, 0], 4), _fix([1, 0], 4), t, y)
+    assert res.success and res.nodes_removed > 0 and res.x.size < 300
+
+
+def test_the_node_cap_stops_refinement():
+    k = 60.0
+    fun, jac = _linear([[0, 1], [k * k, 0]])
+    t = np.linspace(0.0, 1.0, 5)
+    res = solve_collocation(fun, jac, _fix([0], 2), _fix([1], 2), t, np.zeros((2, 5)),
+                            CollocationOptions(tol=1e-8, max_nodes=40))
+    assert res.status == MAX_NODES and not res.success and res.x.size <= 40
+
+
+@pytest.mark.parametrize("cap", ["work", "time"])
+def test_a_cap_returns_the_last_iterate_with_a_status(cap):
+    k = 30.0
+    f, j = _linear([[0, 1], [k * k, 0]])
+    meter = Meter(max_evaluations=300 if cap == "work" else None, time_limit=None)
+    calls = {"n": 0}
+
+    def fun(t, y):
+        calls["n"] += 1
+        if cap == "time" and calls["n"] > 12:
+            from cable_robot.solvers.budget import TimeLimitReached
+            raise TimeLimitReached("test clock")
+        meter.charge(y.shape[1])
+        return f(t, y)
+
+    t = np.linspace(0.0, 1.0, 5)
+    res = solve_collocation(fun, j, _fix([0], 2), _fix([1], 2), t, np.zeros((2, 5)), CollocationOptions(tol=1e-8))
+    assert res.status == (WORK_LIMIT if cap == "work" else TIME_LIMIT) and not res.success
+    assert res.passes >= 2 and res.x.size > 5  # progress made before the cap is kept
+    assert res.y.shape == (2, res.x.size) and np.all(np.isfinite(res.y))
+    assert res.rms_residuals.shape == (res.x.size - 1,)
+
+
+@pytest.mark.parametrize("kwargs", [{"tol": 0}, {"max_nodes": 0}, {"remove_ratio": 1.0}, {"jacobians": 1.5}])
+def test_bad_options_are_parameter_errors(kwargs):
+    with pytest.raises(ParameterError):
+        CollocationOptions(**kwargs)
+
+
+def test_bad_mesh_is_a_parameter_error():
+    fun, jac = _linear([[0, 1], [1, 0]])
+    with pytest.raises(ParameterError, match="strictly increasing"):
+        solve_collocation(fun, jac, _fix([0], 2), _fix([1], 2), np.array([0.0, 0.5, 0.5, 1.0]), np.zeros((2, 4)))
