@@ -85,6 +85,9 @@ from cable_robot.solvers.evaluator import MeshEvaluator
 from cable_robot.solvers.bvp_scipy import endpoint_conditions
 from cable_robot.solvers.guesses import coarse, flexible_from_rigid
 from cable_robot.solvers.tpbvp import TPBVPOptions, TPBVPSolver
+from cable_robot.solvers.bvp_native import end_conditions
+from cable_robot.solvers.collocation import CollocationOptions, solve_collocation
+from threadpoolctl import threadpool_limits
 
 PAYLOAD = 13.0
 STIFFNESS = 20.0
@@ -252,6 +255,52 @@ def _row(way: str, sol, wall: float, tracer: Traced, **extra) -> dict:
     return row
 
 
+# ---------------------------------------------------------------------- the native solver (d)
+def _solve_native(S: dict, tracer: Traced, t, y, p=None, **options):
+    """solve_collocation on the generated C, with the TPBVP's tolerances and the same BCs."""
+    o = S["options"]
+    ev = S["evaluators"]["c"] if p is None else S["evaluators"]["c"].evaluator.at(p)
+    tracer._fun, tracer._fun_jac = ev.fun, ev.fun_jac
+    copts = CollocationOptions(tol=o.tol, bc_tol=o.bc_tol, max_nodes=options.pop("max_nodes", o.max_nodes), **options)
+    t0 = time.perf_counter()
+    sol = solve_collocation(tracer.fun, tracer.fun_jac, end_conditions(S["x0"], S["ny"]),
+                            end_conditions(S["xf"], S["ny"]), t, y, copts)
+    return sol, time.perf_counter() - t0
+
+
+def run_native(S: dict, log) -> tuple[list[dict], dict, dict]:
+    """(d) the native solver from the same start; (d warm) from the converged 12 kg neighbour;
+    (d 20k) one solve on a 20,000-node mesh (no removal), for time and memory."""
+    rows, sols, extra = [], {}, {}
+    tr = Traced(None, None)
+    sol, wall = _solve_native(S, tr, S["t"], S["y"])
+    rows.append(_row("(d) native collocation, generated C", sol, wall, tr, passes=sol.passes,
+                     nodes_added=sol.nodes_added, nodes_removed=sol.nodes_removed))
+    sols["d"] = sol
+    log(f"(d): {wall:.2f} s, {sol.message} ({sol.x.size} nodes)")
+    # the neighbour: the 12 kg solution of the TPBVP solver (native back end), then 13 kg from it
+    neighbour = S["solver"].solve(PAYLOAD - 1.0, STIFFNESS)
+    extra["neighbour"] = {"payload_kg": PAYLOAD - 1.0, "status": neighbour.status.name,
+                          "nodes": int(neighbour.t.size)}
+    trw = Traced(None, None)
+    solw, wallw = _solve_native(S, trw, neighbour.t, np.vstack([neighbour.x, neighbour.psi]))
+    rows.append(_row("(d warm) from the converged 12 kg neighbour", solw, wallw, trw, passes=solw.passes,
+                     nodes_added=solw.nodes_added, nodes_removed=solw.nodes_removed))
+    sols["d_warm"] = solw
+    log(f"(d warm): {wallw:.2f} s, {solw.message} ({solw.x.size} nodes)")
+    # 20,000 nodes: (d)'s solution on a uniform 20,000-node mesh, one converging solve, no removal
+    t20 = np.linspace(S["t"][0], S["t"][-1], 20_000)
+    tr20 = Traced(None, None)
+    try:
+        sol20, wall20 = _solve_native(S, tr20, t20, sol.sol(t20), remove_ratio=0.0, max_nodes=40_000)
+        extra["nodes_20000"] = {"wall_s": wall20, "status": int(sol20.status), "nodes": int(sol20.x.size),
+                                "memory_error": False, "factor_bytes": 20_000 * (3 * S["ny"] ** 2) * 8}
+    except MemoryError:
+        extra["nodes_20000"] = {"memory_error": True}
+    log(f"(d 20k): {extra['nodes_20000']}")
+    return rows, sols, extra
+
+
 # ---------------------------------------------------------------------- projection of (a)
 def project_a(S: dict, trace_c: Traced, internal_c: float) -> dict:
     """Time one node-loop fun and one FD Jacobian on the initial mesh; project (a)."""
@@ -408,6 +457,11 @@ def run(quick: bool = False, a_time_limit: float = A_TIME_LIMIT_S, profile: bool
     if a["sol"] is not None:
         sols["a"] = a["sol"]
 
+    # (d): the native solver
+    rows_d, sols_d, extra_d = run_native(S, log)
+    rows.extend(rows_d)
+    sols.update(sols_d)
+
     # ratios, agreement, targets
     wall_a = a["row"]["wall_s"]
     a_lower_bound = bool(a["row"].get("timed_out") or a["row"].get("projected"))
@@ -425,6 +479,16 @@ def run(quick: bool = False, a_time_limit: float = A_TIME_LIMIT_S, profile: bool
         "warm_flexible_solve": {"target": f"< {TARGET_WARM_S:g} s", "value": wall_w,
                                 "met": wall_w < TARGET_WARM_S,
                                 "missed_by_factor": max(1.0, wall_w / TARGET_WARM_S)},
+        "speedup_native_vs_a": {"target": f">= {TARGET_SPEEDUP:g}x", "value": wall_a / rows_d[0]["wall_s"],
+                                "a_is": "projected" if a["row"].get("projected") else
+                                ("lower bound (timed out)" if a["row"].get("timed_out") else "measured"),
+                                "met": (wall_a / rows_d[0]["wall_s"] >= TARGET_SPEEDUP)
+                                if not a["row"].get("projected") else None},
+        "speedup_native_vs_c": {"value": wall_c / rows_d[0]["wall_s"]},
+        "warm_native_solve_from_12kg": {"target": f"< {TARGET_WARM_S:g} s", "value": rows_d[1]["wall_s"],
+                                        "met": rows_d[1]["wall_s"] < TARGET_WARM_S},
+        "native_20000_nodes": {"target": "no MemoryError", **extra_d["nodes_20000"],
+                               "met": not extra_d["nodes_20000"].get("memory_error", True)},
     }
     if a["row"].get("timed_out"):  # a lower bound: meets the target, or undecided
         targets["speedup_c_vs_a"]["met"] = True if speedup >= TARGET_SPEEDUP else None
@@ -443,7 +507,7 @@ def run(quick: bool = False, a_time_limit: float = A_TIME_LIMIT_S, profile: bool
         "a_mark": "~" if a["row"].get("projected") else (">" if a_lower_bound else ""), "rows": rows,
         "agreement": {"reference": "c", "x_tol": X_TOL, "tau_tol": TAU_TOL, "grid_points": N_COMMON,
                       "ways": agreement, "all_ok": all(v["ok"] for v in agreement.values())},
-        "targets": targets, "c_bound": bound,
+        "targets": targets, "c_bound": bound, "native": extra_d,
     }
     if not quick:  # TPBVPSolver.solve also runs this after solve_bvp (in every solve)
         log("timing the Eq. 18 accuracy check of (c)'s solution ...")
@@ -554,8 +618,9 @@ def main(argv=None) -> int:
                     help=f"time cap of (a) [s] when its projection exceeds {PROJECTION_CAP_S / 60:g} min")
     ap.add_argument("--no-profile", action="store_true", help="skip the cProfile of (c)")
     args = ap.parse_args(argv)
-    res = run(quick=args.quick, a_time_limit=args.a_time_limit, profile=not args.no_profile,
-              log=lambda msg: print(msg, file=sys.stderr, flush=True))
+    with threadpool_limits(limits=1):  # every way with one BLAS thread, as the solvers run
+        res = run(quick=args.quick, a_time_limit=args.a_time_limit, profile=not args.no_profile,
+                  log=lambda msg: print(msg, file=sys.stderr, flush=True))
     if args.json:
         print(json.dumps(res, indent=1, default=float))
     else:

@@ -17,11 +17,13 @@ What differs from solve_bvp:
   row pivoting) in O(m n^3) time and O(m n^2) memory instead of a general sparse LU.
   The interval blocks dR_i/dy_i, dR_i/dy_{i+1} come from the node and midpoint
   Jacobians by batched matrix products, with no Python loop over intervals.
-- **Mesh control in both directions.** Intervals whose residual exceeds tol get one
-  node (two above 100 tol), as in solve_bvp; pairs of adjacent intervals whose residuals
+- **Mesh control in both directions.** Intervals whose residual exceeds tol are split
+  in as many parts as the h^3 scaling of the residual asks for (solve_bvp adds one or
+  two nodes); pairs of adjacent intervals whose residuals
   are below ``tol * remove_ratio`` lose their shared node, so a warm start from a
   neighbouring solution does not keep the neighbour's refinements where they are no
-  longer needed.
+  longer needed. While Newton still takes full steps it goes on on the same mesh instead
+  of refining from the residuals of an unconverged iterate.
 - **Caps that return the best iterate.** A work or time cap of the
   :class:`~cable_robot.solvers.budget.Meter` that ``fun`` charges ends the solve with the
   current iterate and a status instead of an exception, as does the node cap.
@@ -66,6 +68,8 @@ class CollocationOptions:
         newton_iterations: Newton iterations per mesh (solve_bvp: 8).
         jacobians: Jacobian evaluations per mesh (solve_bvp: 4).
         max_passes: Meshes tried before giving up with ``NOT_CONVERGED``.
+        newton_restarts: Times Newton may start again on the same mesh (with a fresh
+            Jacobian) when it ran out of iterations while still taking full steps.
         remove_ratio: Pairs of intervals with residuals below ``remove_ratio * tol`` are
             merged (0 disables removal). 1/50 leaves a margin for the about 8-fold growth of
             the residual when h doubles.
@@ -77,6 +81,7 @@ class CollocationOptions:
     newton_iterations: int = 8
     jacobians: int = 4
     max_passes: int = 40
+    newton_restarts: int = 3
     remove_ratio: float = 0.02
 
     def __post_init__(self) -> None:
@@ -84,6 +89,9 @@ class CollocationOptions:
             if not getattr(self, name) > 0:
                 raise ParameterError(f"{name} must be > 0, got {getattr(self, name)!r}", value=getattr(self, name),
                                      name=name)
+        if not (isinstance(self.newton_restarts, int) and self.newton_restarts >= 0):
+            raise ParameterError(f"newton_restarts must be an int >= 0, got {self.newton_restarts!r}",
+                                 value=self.newton_restarts, name="newton_restarts")
         for name in ("max_nodes", "newton_iterations", "jacobians", "max_passes"):
             if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
                 raise ParameterError(f"{name} must be an int >= 1, got {getattr(self, name)!r}",
@@ -197,13 +205,14 @@ def _converged(o: CollocationOptions, h, R, f_mid, ra, rb) -> bool:
 
 
 def _newton(o: CollocationOptions, sys_: _System, y: np.ndarray):
-    """Damped Newton on one mesh. Returns (y, iterations, converged, residual tuple)."""
+    """Damped Newton on one mesh. Returns (y, step lengths taken, converged, residual tuple)."""
     sigma, shrink, n_trial = 0.2, 0.5, 4
     res = sys_.residuals(y)
+    alphas: list[float] = []
     if _converged(o, sys_.h, res[1], res[5], res[0], res[2]):
-        return y, 0, True, res
-    lu, step, cost, njev, it = None, None, 0.0, 0, 0
-    for it in range(1, o.newton_iterations + 1):
+        return y, alphas, True, res
+    lu, step, cost, njev = None, None, 0.0, 0
+    for _ in range(o.newton_iterations):
         if lu is None:
             lu = sys_.factor(y, res[4])
             njev += 1
@@ -220,24 +229,35 @@ def _newton(o: CollocationOptions, sys_: _System, y: np.ndarray):
             if trial < n_trial:
                 alpha *= shrink
         y, res = y_new, res_new
+        alphas.append(alpha)
         if _converged(o, sys_.h, res[1], res[5], res[0], res[2]):
-            return y, it, True, res
+            return y, alphas, True, res
         if njev >= o.jacobians:
             break
         if alpha == 1.0:  # keep the Jacobian while full steps are accepted (BVP_SOLVER's rule)
             step, cost = step_new, cost_new
         else:
             lu = None
-    return y, it, False, res
+    return y, alphas, False, res
 
 
-def _refine(t, y, f, rms, o: CollocationOptions, allow_removal: bool):
+def _refine(t, y, f, rms, o: CollocationOptions, allow_removal: bool, converged: bool):
     """New mesh and values from the residuals: insert where rms > tol, merge where tiny.
+
+    An interval above tol is split into k + 1 equal parts, with k + 1 = (2 rms / tol)^(1/3)
+    rounded up (the residual of the cubic scales like h^3), at most 5 parts; solve_bvp
+    adds one node, or two above 100 tol, which takes more passes where a residual is
+    large. While Newton has not converged its residuals overstate what the mesh needs,
+    and every interval above tol gets one node.
 
     Returns (t, y, added, removed).
     """
     h = np.diff(t)
-    add = np.where(rms > 100 * o.tol, 2, np.where(rms > o.tol, 1, 0))
+    if converged:
+        parts = np.ceil(np.cbrt(2.0 * rms / o.tol))
+        add = np.where(rms > o.tol, np.clip(parts - 1, 1, 4), 0).astype(int)
+    else:
+        add = (rms > o.tol).astype(int)
     keep = np.ones(t.size, dtype=bool)
     if allow_removal and o.remove_ratio > 0:
         small = rms < o.remove_ratio * o.tol
@@ -249,7 +269,7 @@ def _refine(t, y, f, rms, o: CollocationOptions, allow_removal: bool):
             else:
                 i += 1
     new_t = [t[keep]]
-    for k in (1, 2):
+    for k in range(1, 5):
         idx = np.flatnonzero(add == k)
         for j in range(1, k + 1):
             new_t.append(t[idx] + h[idx] * j / (k + 1))
@@ -288,16 +308,17 @@ def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: 
     last = (t, y, np.zeros_like(y), np.full(t.size - 1, np.inf), float("inf"))
     status, message = NOT_CONVERGED, _MESSAGES[NOT_CONVERGED]
     removal_after_success = True
+    stays = 0
     try:
         while passes < o.max_passes:
             passes += 1
             sys_ = _System(fun, jac, bc_a, bc_b, t)
             try:
-                y, it, newton_ok, res = _newton(o, sys_, y)
+                y, alphas, newton_ok, res = _newton(o, sys_, y)
             except SingularMatrixError:
                 status, message = SINGULAR, _MESSAGES[SINGULAR]
                 break
-            niter += it
+            niter += len(alphas)
             f = res[3]
             if not np.all(np.isfinite(y)):
                 status, message = SINGULAR, "The Newton iteration diverged (non-finite values)."
@@ -306,8 +327,9 @@ def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: 
             last = (t, y, f, rms, float(np.max(np.abs(np.r_[res[0], res[2]]), initial=0.0)))
             worst = float(np.max(rms))
             if progress is not None:
-                progress(f"  mesh pass {passes}: {t.size} nodes, {it} Newton iterations "
-                         f"({'converged' if newton_ok else 'not converged'}), max rms residual {worst:.2e}")
+                progress(f"  mesh pass {passes}: {t.size} nodes, {len(alphas)} Newton iterations "
+                         f"({'converged' if newton_ok else 'not converged'}; steps "
+                         f"{' '.join(f'{a:g}' for a in alphas) or '-'}), max rms residual {worst:.2e}")
             done = worst <= o.tol and newton_ok
             if done:
                 # once, drop nodes a warm start no longer needs, then confirm on the coarser mesh
@@ -316,7 +338,14 @@ def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: 
                     status, message = SUCCESS, _MESSAGES[SUCCESS]
                     break
                 removal_after_success = False
-            t_new, y_new, a, r = _refine(t, y, f, rms, o, allow_removal=newton_ok)
+            if not newton_ok and alphas and alphas[-1] == 1.0 and stays < o.newton_restarts:
+                # Newton is still taking full steps: its residuals say nothing about the mesh yet, so
+                # keep iterating on this mesh rather than refining everywhere (which multiplies the
+                # node count far from the solution)
+                stays += 1
+                continue
+            stays = 0
+            t_new, y_new, a, r = _refine(t, y, f, rms, o, allow_removal=newton_ok, converged=newton_ok)
             if t_new.size > o.max_nodes:
                 status, message = MAX_NODES, _MESSAGES[MAX_NODES]
                 break

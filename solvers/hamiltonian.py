@@ -7,12 +7,14 @@ docs/model.md section 4, paper Eqs. 10-17. For a drive model xdot = f(x, tau; pa
 
 The unconstrained minimizer is tau_u = -R^{-1} (df/dtau)^T psi (exact: f is affine in tau),
 clipped to the speed-dependent motor line [lower, upper] (Eq. 17, section 3); with
-diagonal R the clip is the exact constrained minimizer. The clip can be smoothed,
+diagonal R the clip is the exact constrained minimizer. The clip can be smoothed
+(:func:`smooth_clip`, which keeps the torque inside the line),
 
 .. math::
     \\mathrm{smax}_\\epsilon(a, b) = \\tfrac12 (a + b + \\sqrt{(a - b)^2 + \\epsilon^2}),
 
-for a homotopy that sharpens it (epsilon -> 0 gives the exact clip).
+for a homotopy that sharpens it (epsilon -> 0 gives the exact clip), and to keep the
+Newton iteration smooth near the capacity, where the torques saturate on long arcs.
 
 Costates: psid = -dH*/dx with H*(x, psi) = H(x, tau*(x, psi), psi) (default, ``costate=
 "minimized"``; carries the multiplier term of the mixed state-control bounds), or the
@@ -93,6 +95,18 @@ class ParamLayout:
         return {name: np.asarray(p[sl]) for name, sl in self.slices().items()}
 
 
+def smooth_clip(a, lower, upper, eps):
+    """The clip of a to [lower, upper], smoothed by eps [N m] so that it stays inside the line.
+
+    smin(smax(a, lower + eps/2), upper) with the smoothed max/min of the module docstring:
+    smin(., upper) <= upper always, and the eps/2 lift of the lower bound makes the
+    result >= lower whenever upper - lower >= eps/2. So a smoothed optimal torque is an
+    admissible torque, and a converged smoothed solution whose torques replay open loop
+    to the goal (Eq. 18) certifies that the payload is carried. eps = 0 is the exact clip.
+    """
+    return _smin(_smax(a, lower + 0.5 * eps, eps), upper, eps)
+
+
 def _smax(a, b, eps):
     smooth = 0.5 * (a + b + ca.sqrt((a - b) ** 2 + eps**2))
     return ca.if_else(eps > 0, smooth, ca.fmax(a, b))
@@ -165,7 +179,7 @@ def build_hamiltonian(model: DriveModel, *, costate: str = "minimized") -> Hamil
     tau_u = -ca.mtimes(B.T, psi) / P["R"]
     upper, lower = model.bounds(x, P["pull_only"])
     eps = P["smoothing"]
-    clipped = _smin(_smax(tau_u, lower, eps), upper, eps)
+    clipped = smooth_clip(tau_u, lower, upper, eps)
     tau_star = P["bounds_on"] * clipped + (1 - P["bounds_on"]) * tau_u
 
     H_star = ca.substitute(H, tau, tau_star)
@@ -220,7 +234,7 @@ def build_hold_hamiltonian(model: DriveModel) -> HamiltonianSystem:
     P = {k: p[v] for k, v in layout.slices().items()}
     upper, lower = model.bounds(x, P["pull_only"])
     eps = P["smoothing"]
-    clipped = _smin(_smax(c, lower, eps), upper, eps)
+    clipped = smooth_clip(c, lower, upper, eps)
     tau_a = P["bounds_on"] * clipped + (1 - P["bounds_on"]) * c
     u = -psi_c / P["R_rate"]
     f = model.ode(x, tau_a, P["m_p"], P["K"], P["beta0"], P["q0"])

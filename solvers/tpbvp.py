@@ -66,7 +66,11 @@ class TPBVPOptions:
             memory beyond about 15,000 nodes of the flexible model; the native solver fits
             20,000 in about 1 GB).
         accuracy: epsilon of Eq. 18.
-        smoothing: Schedule of clip widths epsilon [N m]; 0 is the exact clip and must be last.
+        smoothing: Schedule of clip widths [N m], decreasing; the last is the final width
+            epsilon of every solution (0: the exact clip). A width > 0 keeps the torques
+            strictly inside the motor line (:func:`cable_robot.solvers.hamiltonian.smooth_clip`)
+            and the Newton iteration smooth where they saturate; the result reports
+            epsilon and the cost gap to the exact clip (``stats``).
         initial_nodes: Nodes of a fresh (or re-meshed warm-start) grid.
         backend: ``"c"`` (generated C) or ``"vm"`` (CasADi virtual machine).
         costate: ``"minimized"`` (dH*/dx) or ``"paper"`` (dH/dx at fixed tau).
@@ -113,9 +117,10 @@ class TPBVPOptions:
     def __post_init__(self) -> None:
         if self.bvp not in ("native", "scipy"):
             raise ParameterError(f"bvp must be 'native' or 'scipy', got {self.bvp!r}", value=self.bvp, name="bvp")
-        if not self.smoothing or self.smoothing[-1] != 0.0:
-            raise ParameterError(f"smoothing schedule must end with 0 (the exact clip), got {self.smoothing}",
-                                 value=self.smoothing, name="smoothing")
+        sm = self.smoothing
+        if not sm or any(not e >= 0 for e in sm) or any(a < b for a, b in zip(sm, sm[1:])):
+            raise ParameterError(f"smoothing must be a non-empty decreasing schedule of widths >= 0 N m (the last is "
+                                 f"the final epsilon; 0 = exact clip), got {sm}", value=sm, name="smoothing")
         if self.max_evaluations is not None and not (isinstance(self.max_evaluations, int)
                                                      and self.max_evaluations > 0):
             raise ParameterError(f"max_evaluations must be a positive int [node evaluations] or None, "
@@ -123,6 +128,11 @@ class TPBVPOptions:
         if self.time_limit is not None and not self.time_limit > 0:
             raise ParameterError(f"time_limit must be > 0 s or None (no limit), got {self.time_limit!r}",
                                  value=self.time_limit, name="time_limit")
+
+    @property
+    def epsilon(self) -> float:
+        """The final clip width [N m] (the last entry of ``smoothing``)."""
+        return float(self.smoothing[-1])
 
     def meter(self, max_evaluations: int | None = None, time_limit: float | None = None) -> Meter:
         """A fresh account for one solve: these caps, or the options' where an argument is None."""
@@ -213,7 +223,7 @@ class TPBVPSolver:
             t, y = coarse(sol.x, sol.y, o.initial_nodes) if k + 1 < len(schedule) else (sol.x, sol.y)
             if (bounds_on == 0.0 and o.bounds and k == 0
                     and not self._near_bounds(sol.y, self._params(params, 1.0, 0.0))):
-                schedule = schedule[:1] + [(1.0, 0.0)]  # no node near a bound: go to the exact clip
+                schedule = schedule[:1] + [(1.0, o.epsilon)]  # no node near a bound: go to the final width
             k += 1
             stats["continuation_steps"] += 1
         return sol, k == len(schedule)
@@ -276,7 +286,7 @@ class TPBVPSolver:
                 t, y = coarse(t, y, o.initial_nodes)
             else:  # same model: keep the converged mesh (re-meshing coarse costs a cold solve)
                 t, y = thin(guess.t, np.vstack([guess.x, guess.psi]), o.max_nodes)
-            schedule = [(1.0, 0.0)] if o.bounds else [(0.0, 0.0)]
+            schedule = [(1.0, o.epsilon)] if o.bounds else [(0.0, 0.0)]
 
         sol, completed = self._homotopy(t, y, x0, xf, params, schedule, ev=self.evaluator, stats=stats,
                                         label=label, payload=payload, meter=meter, tried_full=guess is None)
@@ -299,7 +309,7 @@ class TPBVPSolver:
         o, nx = self.options, self.nx
         system, ev = self._machinery(boundary)
         ns = system.n_state
-        p = self._params(params, 1.0 if o.bounds else 0.0, 0.0)
+        p = self._params(params, 1.0 if o.bounds else 0.0, o.epsilon if o.bounds else 0.0)
         t, y = sol.x, sol.y
         c = ev.control(y, p)
         args = [params[k_] for k_ in ("m_p", "K", "beta0", "q0")]
@@ -309,6 +319,10 @@ class TPBVPSolver:
         lengths = np.asarray(self.robot.kinematics.lengths.map(N)(y[:self.robot.kinematics.nx]))
         L = np.asarray(system.hamiltonian.map(N)(y, p)[1]).ravel()
         cost = float(np.trapezoid(L, t))
+        # what the smoothing changes: the torques of the exact clip at the same states and costates
+        exact = ev.control(y, self._params(params, 1.0 if o.bounds else 0.0, 0.0))["tau"]
+        stats["epsilon"] = o.epsilon if o.bounds else 0.0
+        stats["clip_torque_gap_Nm"] = float(np.max(np.abs(c["tau"] - exact))) if N else 0.0
         converged = sol.status == 0 and bool(np.all(np.isfinite(y)))
         # the replay of a diverged solution can take minutes and means nothing: skip it
         accuracy = self._accuracy(sol, x0, xf, p, params, ev) if converged else float("inf")
@@ -389,7 +403,7 @@ class TPBVPSolver:
             psi_c = -R_rate[:, None] * np.gradient(rest.tau, t, axis=1)
             y = np.vstack([rest.x, rest.tau, rest.psi, psi_c])
             t, y = coarse(t, y, o.initial_nodes)
-        schedule = [(1.0, 0.0)] if o.bounds else [(0.0, 0.0)]
+        schedule = [(1.0, o.epsilon)] if o.bounds else [(0.0, 0.0)]
         sol, completed = self._homotopy(t, y, x0a, xfa, params, schedule, ev=ev, stats=stats, label=label,
                                         payload=payload, meter=meter, tried_full=False)
         self._account(stats, sol, meter, t_start, cpu_start, ev)

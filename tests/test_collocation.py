@@ -52,7 +52,7 @@ def test_boundary_layer_meets_the_closed_form_like_solve_bvp():
     assert np.max(np.abs(res.sol(tt)[0] - exact)) < 1e-7
     assert np.max(np.abs(res.sol(tt)[0] - ref.sol(tt)[0])) < 1e-7
     assert np.max(res.rms_residuals) <= 1e-6
-    assert 0.8 * ref.x.size <= res.x.size <= 1.2 * ref.x.size  # same error control, similar mesh
+    assert 0.8 * ref.x.size <= res.x.size <= 1.3 * ref.x.size  # same error control, a similar mesh
     assert np.mean(np.diff(res.x)[-10:]) < np.mean(np.diff(res.x)[:10])
 
 

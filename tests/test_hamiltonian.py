@@ -413,3 +413,24 @@ def test_param_layout_rejects_wrong_length():
 def test_unknown_costate_rejected():
     with pytest.raises(ValueError, match="costate"):
         build_hamiltonian(toy_model(), costate="adjoint")
+
+
+def test_smoothed_clip_stays_inside_the_motor_line():
+    """smooth_clip is admissible for every eps > 0 (so a smoothed solution is a carried payload),
+    tends to the exact clip as eps -> 0, and is the exact clip at eps = 0."""
+    import casadi as ca
+
+    from cable_robot.solvers.hamiltonian import smooth_clip
+
+    a, lo, up, e = (ca.SX.sym(n) for n in ("a", "lo", "up", "e"))
+    f = ca.Function("clip", [a, lo, up, e], [smooth_clip(a, lo, up, e)])
+    rng = np.random.default_rng(0)
+    A = rng.uniform(-6, 6, 2000)
+    L = rng.uniform(-3, 0.5, 2000)
+    U = L + rng.uniform(0.1, 4, 2000)
+    exact = np.clip(A, L, U)
+    for eps in (0.1, 0.01, 1e-3):
+        v = np.asarray(f(A, L, U, eps)).ravel()
+        assert np.all(v <= U) and np.all(v >= L)
+        assert np.max(np.abs(v - exact)) <= eps
+    assert np.array_equal(np.asarray(f(A, L, U, 0.0)).ravel(), exact)

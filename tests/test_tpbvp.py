@@ -242,7 +242,7 @@ def test_native_solver_matches_solve_bvp_at_13kg(solutions, reference_solutions,
     assert nat.success and ref.success, (nat.message, ref.message)
     assert nat.cost == pytest.approx(ref.cost, rel=1e-6)
     tt = np.linspace(0.0, ref.t[-1], 301)
-    for a, b, scale in ((nat.x, ref.x, 1e-5), (nat.tau, ref.tau, 1e-4)):
+    for a, b, scale in ((nat.x, ref.x, 1e-4), (nat.tau, ref.tau, 1e-3)):  # tol = 1e-4; linear interpolation
         for i in range(a.shape[0]):
             assert np.max(np.abs(np.interp(tt, nat.t, a[i]) - np.interp(tt, ref.t, b[i]))) < scale
     assert 0.8 * ref.t.size <= nat.t.size <= 1.25 * ref.t.size
