@@ -241,9 +241,13 @@ def test_native_solver_matches_solve_bvp_at_13kg(solutions, reference_solutions,
     nat, ref = solutions[key], reference_solutions[key]
     assert nat.success and ref.success, (nat.message, ref.message)
     assert nat.cost == pytest.approx(ref.cost, rel=1e-6)
-    tt = np.linspace(0.0, ref.t[-1], 301)
-    for a, b, scale in ((nat.x, ref.x, 1e-4), (nat.tau, ref.tau, 1e-3)):  # tol = 1e-4; linear interpolation
-        for i in range(a.shape[0]):
-            assert np.max(np.abs(np.interp(tt, nat.t, a[i]) - np.interp(tt, ref.t, b[i]))) < scale
+    from scipy.interpolate import CubicSpline
+
+    # the reference's cubic spline at the native nodes: states to 1e-4 of their range (tol = 1e-4), torques
+    # to 1e-3 of the largest torque (costates are less accurate than states)
+    for a, b, rel in ((nat.x, ref.x, 1e-4), (nat.tau, ref.tau, 1e-3)):
+        err = np.abs(CubicSpline(ref.t, b, axis=1)(nat.t) - a)
+        scale = np.maximum(np.max(np.abs(b), axis=1, keepdims=True), 1e-3 if a is nat.x else np.max(np.abs(b)))
+        assert np.max(err / scale) < rel
     assert 0.8 * ref.t.size <= nat.t.size <= 1.25 * ref.t.size
     assert nat.accuracy <= 1e-6 and ref.accuracy <= 1e-6
