@@ -210,3 +210,71 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
                         message=f"IPOPT: {status}",
                         stats={"iterations": int(stats.get("iter_count", -1)), "N": N,
                                "wall_time_s": time.perf_counter() - t_start})
+
+
+#: IPOPT options of the warm-started finer grids of :func:`max_payload_refined`.
+REFINED_IPOPT = {"mu_strategy": "adaptive", "max_iter": 1500}
+
+
+def max_payload_refined(robot, kind: str, *, stiffness=None, boundary: str = "rest", N: int = 40,
+                        rel_tol: float = 1e-3, max_N: int = 320, payload: float | None = None,
+                        require_tension: bool = False, guess=None, progress=None,
+                        ipopt_options: dict | None = None) -> DirectResult:
+    """The direct DLCC, refined: N, 2N, 4N, ... intervals, each warm-started from the last,
+    until the payload changes by less than ``rel_tol`` (relative) or N would pass ``max_N``.
+
+    N = 40 under-resolves the fast motor mode of the flexible drives (about 158 rad/s on
+    the default robot: omega h = 4 at N = 40, tf = 1 s), so one grid is not enough to call
+    a direct value converged.
+
+    Args:
+        robot, kind, stiffness, boundary, require_tension: As in :func:`solve_direct`.
+        N: The first grid [intervals].
+        rel_tol: Relative change of the DLCC between two grids that ends the refinement.
+        max_N: The finest grid allowed [intervals].
+        payload: Initial guess of m_p [kg] (default: the task's).
+        guess: A trajectory to initialise the first grid from.
+        progress: Message sink, or None.
+        ipopt_options: IPOPT options of the refined grids (default: adaptive barrier
+            parameter and 1500 iterations; the warm start is the coarser grid's solution
+            interpolated linearly, which IPOPT's default monotone strategy, capped at 500
+            iterations, did not finish from at N = 80 for K = 20).
+
+    Returns:
+        The :class:`DirectResult` of the finest grid solved, with ``stats["refinement"]``
+        (one entry per grid: N, payload, success, iterations, wall time),
+        ``stats["last_change"]`` (relative change of the last refinement, None after one
+        grid) and ``stats["converged_in_N"]`` (the change fell below ``rel_tol``).
+        ``success`` is that of the finest grid.
+
+    Raises:
+        ParameterError: ``rel_tol`` not > 0 or ``max_N < N``.
+    """
+    if not rel_tol > 0:
+        raise ParameterError(f"rel_tol must be > 0, got {rel_tol!r}", value=rel_tol, name="rel_tol")
+    if not (isinstance(N, int) and N >= 2 and max_N >= N):
+        raise ParameterError(f"need an int N >= 2 and max_N >= N, got N={N!r}, max_N={max_N!r}", value=(N, max_N),
+                             name="N")
+    say = progress or (lambda msg: None)
+    history, res, change = [], None, None
+    while N <= max_N:
+        new = solve_direct(robot, kind, problem="max_payload", stiffness=stiffness, boundary=boundary, N=N,
+                           payload=payload if res is None else res.payload, require_tension=require_tension,
+                           guess=guess if res is None else res,
+                           ipopt_options=None if res is None else (ipopt_options or REFINED_IPOPT))
+        history.append({"N": N, "payload_kg": new.payload, "success": new.success,
+                        "iterations": new.stats["iterations"], "wall_time_s": new.stats["wall_time_s"]})
+        say(f"[direct {kind} {boundary}] N = {N}: {new.payload:.4f} kg ({new.message}, "
+            f"{new.stats['wall_time_s']:.1f} s)")
+        if not new.success:  # keep the last converged grid, if any
+            res = res or new
+            break
+        if res is not None and res.success:
+            change = abs(new.payload - res.payload) / max(abs(res.payload), 1e-12)
+        res = new
+        if change is not None and change < rel_tol:
+            break
+        N *= 2
+    stats = dict(res.stats, refinement=history, last_change=change,
+                 converged_in_N=change is not None and change < rel_tol)
+    return dataclasses.replace(res, stats=stats)

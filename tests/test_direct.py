@@ -69,3 +69,25 @@ def test_flexibility_lowers_the_direct_capacity(robot, indirect_13):
     m = [c.payload for c in caps]
     assert m[0] >= m[1] >= m[2], m
     assert m[0] - m[2] < 0.05 * m[0]
+
+
+def test_refinement_doubles_the_grid_until_the_payload_settles(robot):
+    from cable_robot.solvers.direct import max_payload_refined
+
+    d = max_payload_refined(robot, "rigid", N=8, rel_tol=2e-3, max_N=32)
+    hist = d.stats["refinement"]
+    assert [h["N"] for h in hist] == [8, 16, 32][:len(hist)] and len(hist) >= 2
+    assert d.stats["N"] == hist[-1]["N"] and d.payload == hist[-1]["payload_kg"]
+    change = abs(hist[-1]["payload_kg"] - hist[-2]["payload_kg"]) / hist[-2]["payload_kg"]
+    assert d.stats["last_change"] == pytest.approx(change)
+    assert d.stats["converged_in_N"] == (change < 2e-3)
+    assert d.stats["converged_in_N"] or hist[-1]["N"] == 32
+
+
+@pytest.mark.parametrize("kwargs", [{"rel_tol": 0.0}, {"N": 40, "max_N": 20}])
+def test_refinement_rejects_bad_arguments(robot, kwargs):
+    from cable_robot.errors import ParameterError
+    from cable_robot.solvers.direct import max_payload_refined
+
+    with pytest.raises(ParameterError):
+        max_payload_refined(robot, "rigid", **kwargs)

@@ -115,6 +115,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_caps(p)
     p.add_argument("--require-tension", action="store_true", help="also require T >= 0 along the path")
     p.add_argument("--intervals", type=int, default=40, help="collocation intervals (direct method)")
+    p.add_argument("--refine", action="store_true",
+                   help="direct method: double the intervals, warm-started, until the DLCC changes by < 0.1%%")
     p.add_argument("--out", type=Path, default=None, help="directory for dlcc.json and the best path")
     _add_rerun(p, "dlcc.rrd")
     p = sub.add_parser("paper", help="the paper's study: 13 kg paths, DLCC table (indirect vs direct), "
@@ -124,6 +126,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output directory for summary.json, table.txt, paths/ and figures/ (default: %(default)s)")
     p.add_argument("--tol", type=float, default=0.1, help="bisection tolerance of the indirect DLCC [kg]")
     p.add_argument("--intervals", type=int, default=40, help="collocation intervals of the direct method")
+    p.add_argument("--refine-direct", action="store_true",
+                   help="double the direct grid, warm-started, until the DLCC changes by < 0.1%% (slow)")
     p.add_argument("--max-nodes", type=int, default=None, help="node cap per TPBVP try (default: the "
                    "solver's, 20000)")
     p.add_argument("--bvp", choices=("native", "scipy"), default="native",
@@ -246,7 +250,8 @@ def _cmd_paper(args) -> int:
     try:
         cfg = StudyConfig(tol=args.tol, stiffnesses=tuple(args.stiffness), intervals=args.intervals,
                           max_evaluations=args.max_evaluations,
-                          time_limit=args.time_limit, bvp=args.bvp, **_node_cap(args), tension_rows=args.tension,
+                          time_limit=args.time_limit, bvp=args.bvp, refine_direct=args.refine_direct,
+                          **_node_cap(args), tension_rows=args.tension,
                           verify=not args.no_verify,
                           boundaries=("rest", "hold") if args.boundary == "both" else (args.boundary,))
     except ValueError as exc:
@@ -283,18 +288,23 @@ def _cmd_dlcc(args) -> int:
     from ..atomic import write_json_atomic
 
     if args.method == "direct":
-        from ..solvers.direct import solve_direct
+        from ..solvers.direct import max_payload_refined, solve_direct
 
         say(f"cable-robot: direct max-payload NLP ({args.model}, {args.boundary}) with IPOPT ...")
-        d = solve_direct(robot, args.model, problem="max_payload", stiffness=args.stiffness,
-                         boundary=args.boundary, require_tension=args.require_tension, N=args.intervals)
+        if args.refine:
+            d = max_payload_refined(robot, args.model, stiffness=args.stiffness, boundary=args.boundary,
+                                    require_tension=args.require_tension, N=args.intervals, progress=say)
+        else:
+            d = solve_direct(robot, args.model, problem="max_payload", stiffness=args.stiffness,
+                             boundary=args.boundary, require_tension=args.require_tension, N=args.intervals)
         upper = np.asarray(robot.drive_model(d.model).bounds.map(d.t.size)(d.x, 1.0)[0])
         out = {"method": "direct", "model": d.model, "stiffness": d.stiffness, "boundary": d.boundary,
                "dlcc_kg": d.payload, "payload_kg": d.payload, "success": d.success, "status": d.status,
                "message": d.message, "cost": d.cost, "accuracy": None, "max_residual": None,
                "peak_torque_ratio": float(np.max(d.tau / upper)), "min_tension_N": float(np.min(d.tension)),
                "solve_time_s": d.stats["wall_time_s"], "intervals": d.stats["N"],
-               "iterations": d.stats["iterations"]}
+               "iterations": d.stats["iterations"], "refinement": d.stats.get("refinement"),
+               "last_change": d.stats.get("last_change")}
         print(dumps(out) if args.json else
               f"DLCC (direct, {d.model}, {d.boundary}): {d.payload:.4g} kg ({d.message}, N = {d.stats['N']})",
               flush=True)

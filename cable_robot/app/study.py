@@ -29,7 +29,7 @@ import numpy as np
 from ..errors import NotFoundError, ParameterError
 from ..names import boundary
 
-from ..solvers.direct import DirectResult, solve_direct
+from ..solvers.direct import DirectResult, max_payload_refined, solve_direct
 from ..solvers.dlcc import DLCCResult, dlcc
 from ..solvers.result import TrajectoryResult
 from ..solvers.tpbvp import DEFAULT_MAX_EVALUATIONS, TPBVPOptions, TPBVPSolver
@@ -48,7 +48,9 @@ class StudyConfig:
         stiffnesses: K of the flexible models [N m/rad] (paper: 20, 5).
         boundaries: Capacity definitions to compute (docs/model.md section 5).
         tol: Bracket width of the indirect bisection [kg].
-        intervals: Collocation intervals of the direct method.
+        intervals: Collocation intervals of the direct method (the first grid if ``refine_direct``).
+        refine_direct: Double the direct grid, warm-started, until its DLCC changes by less than
+            0.1 % (:func:`cable_robot.solvers.direct.max_payload_refined`); slow for flexible drives.
         max_nodes: Node cap per TPBVP try.
         bvp: Collocation solver of the TPBVP (``TPBVPOptions.bvp``): ``"native"`` or ``"scipy"``.
         max_evaluations: Work cap per TPBVP try [node evaluations] (a capped try is
@@ -73,6 +75,7 @@ class StudyConfig:
     boundaries: tuple[str, ...] = ("rest", "hold")
     tol: float = 0.1
     intervals: int = 40
+    refine_direct: bool = False
     max_nodes: int = TPBVPOptions.max_nodes
     bvp: str = "native"
     max_evaluations: int | None = DEFAULT_MAX_EVALUATIONS
@@ -152,12 +155,15 @@ class CapacityRow:
                "indirect_wall_s": self.indirect.wall_time_s,
                "direct_kg": d.payload, "direct_success": d.success, "direct_status": d.status,
                "direct_wall_s": d.stats["wall_time_s"], "direct_min_tension_N": float(np.min(d.tension)),
+               "direct_N": d.stats["N"], "direct_last_change": d.stats.get("last_change"),
+               "direct_refinement": d.stats.get("refinement"),
                "relative_difference": self.relative_difference, "static_capacity_kg": self.static_capacity,
                "paper_kg": self.paper, "search": self.indirect.summary()}
         if self.indirect.best is not None:
             b = self.indirect.best
             out.update({"indirect_min_tension_N": b.min_tension, "indirect_peak_torque_ratio": b.peak_torque_ratio,
-                        "indirect_accuracy": b.accuracy})
+                        "indirect_accuracy": b.accuracy, "indirect_epsilon": b.stats.get("epsilon"),
+                        "indirect_nodes": b.t.size, "indirect_clip_torque_gap_Nm": b.stats.get("clip_torque_gap_Nm")})
         if self.direct_tension is not None:
             out.update({"direct_tension_kg": self.direct_tension.payload,
                         "direct_tension_success": self.direct_tension.success})
@@ -290,8 +296,12 @@ class _Context:
             start = self.solvers[kind].solve(cfg.payload, K, "hold", guess=path if path.success else None)
             say(f"  {label} hold {cfg.payload:g} kg: {start.status.name}, {start.stats['wall_time_s']:.1f} s")
         guess = start if start.success else None
-        d = solve_direct(robot, kind, problem="max_payload", payload=cfg.payload, stiffness=K,
-                         boundary=boundary, N=cfg.intervals, guess=guess)
+        if cfg.refine_direct:
+            d = max_payload_refined(robot, kind, payload=cfg.payload, stiffness=K, boundary=boundary,
+                                    N=cfg.intervals, guess=guess, progress=lambda m: say("  " + m))
+        else:
+            d = solve_direct(robot, kind, problem="max_payload", payload=cfg.payload, stiffness=K,
+                             boundary=boundary, N=cfg.intervals, guess=guess)
         say(f"  [{label} {boundary}] direct: {d.payload:.3f} kg ({d.status}, {d.stats['wall_time_s']:.1f} s)")
         dt = None
         if cfg.tension_rows and boundary == "rest":
