@@ -1,10 +1,10 @@
-"""Time one flexible TPBVP three ways: the paper's pipeline, the mapped VM, generated C.
+"""Time one flexible TPBVP: the paper's pipeline, the mapped VM, generated C, the native solver.
 
 Usage (from the repository root)::
 
-    PYTHONPATH=. python benchmarks/bench_tpbvp.py            # table (+ profile of (c))
-    PYTHONPATH=. python benchmarks/bench_tpbvp.py --json     # one JSON object
-    PYTHONPATH=. python benchmarks/bench_tpbvp.py --quick    # skip the slow way (a)
+    python benchmarks/bench_tpbvp.py            # table (+ profile of (c))
+    python benchmarks/bench_tpbvp.py --json     # one JSON object
+    python benchmarks/bench_tpbvp.py --quick    # skip the slow way (a)
 
 The problem: the default robot, payload 13 kg, flexible drives with K = 20 N m/rad,
 ``rest`` boundary conditions, the exact clip of the torques to the motor line (docs/model.md
@@ -28,6 +28,16 @@ exact clip). Each way then calls ``scipy.integrate.solve_bvp`` directly with the
     ``guesses.coarse`` (what a warm-started flexible solve costs, e.g. the next payload
     of a load-capacity sweep). For information also (c warm, full mesh): started from
     (c)'s converged mesh itself.
+
+(d) the native collocation solver (:mod:`cable_robot.solvers.collocation`, block LU, the
+    default back end of the TPBVP) on the generated C, from the same start, with the
+    same tol, bc_tol and max_nodes;
+(d warm) the native solver at 13 kg started from the converged 12 kg solution (what one
+    step of a payload search costs);
+(d 20k) the native solver started from (d)'s solution on a uniform 20,000-node mesh
+    (node removal off): the memory and time of a solve at that size.
+
+Every way runs with one BLAS thread (``threadpoolctl``), as the solvers do.
 
 Wall clock is :func:`time.perf_counter` around the ``solve_bvp`` call only (compilation,
 the rigid solve and the guess are reported separately). Calls are counted by thin
@@ -57,7 +67,8 @@ With ``--quick`` (a) is not solved at all: only its projection is reported (mark
 "projected"), and the cProfile of (c) and the timing of the Eq. 18 accuracy check
 (``solver._accuracy``, which ``TPBVPSolver.solve`` runs after every solve_bvp) are skipped.
 
-Targets (issue): (c) at least 30x faster than (a); a warm flexible 13 kg solve under 1 s.
+Targets (issue): the native solver (d) at least 30x faster than (a); a warm solve from the
+12 kg neighbour under 1 s; 20,000 nodes without MemoryError.
 """
 
 from __future__ import annotations
@@ -81,6 +92,7 @@ import scipy
 import scipy.integrate._bvp as _bvp
 from scipy.integrate import solve_bvp
 
+from cable_robot.atomic import dumps as strict_dumps
 from cable_robot.solvers.evaluator import MeshEvaluator
 from cable_robot.solvers.bvp_scipy import endpoint_conditions
 from cable_robot.solvers.guesses import coarse, flexible_from_rigid
@@ -622,7 +634,7 @@ def main(argv=None) -> int:
         res = run(quick=args.quick, a_time_limit=args.a_time_limit, profile=not args.no_profile,
                   log=lambda msg: print(msg, file=sys.stderr, flush=True))
     if args.json:
-        print(json.dumps(res, indent=1, default=float))
+        print(strict_dumps(res, indent=1))
     else:
         print_report(res)
     return 0 if res["agreement"]["all_ok"] else 1

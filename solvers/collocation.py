@@ -68,6 +68,9 @@ class CollocationOptions:
         newton_iterations: Newton iterations per mesh (solve_bvp: 8).
         jacobians: Jacobian evaluations per mesh (solve_bvp: 4).
         max_passes: Meshes tried before giving up with ``NOT_CONVERGED``.
+        midpoint_jacobian: ``"exact"`` (J at the collocation midpoints, Newton's matrix) or
+            ``"average"`` (the mean of the two node Jacobians, O(h^2) from it: half the
+            Jacobian evaluations, the same solution).
         newton_restarts: Times Newton may start again on the same mesh (with a fresh
             Jacobian) when it ran out of iterations while still taking full steps.
         remove_ratio: Pairs of intervals with residuals below ``remove_ratio * tol`` are
@@ -82,6 +85,7 @@ class CollocationOptions:
     jacobians: int = 4
     max_passes: int = 40
     newton_restarts: int = 3
+    midpoint_jacobian: str = "exact"
     remove_ratio: float = 0.02
 
     def __post_init__(self) -> None:
@@ -96,6 +100,9 @@ class CollocationOptions:
             if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
                 raise ParameterError(f"{name} must be an int >= 1, got {getattr(self, name)!r}",
                                      value=getattr(self, name), name=name)
+        if self.midpoint_jacobian not in ("exact", "average"):
+            raise ParameterError(f"midpoint_jacobian must be 'exact' or 'average', got {self.midpoint_jacobian!r}",
+                                 value=self.midpoint_jacobian, name="midpoint_jacobian")
         if not 0 <= self.remove_ratio < 1:
             raise ParameterError(f"remove_ratio must be in [0, 1), got {self.remove_ratio!r}",
                                  value=self.remove_ratio, name="remove_ratio")
@@ -152,8 +159,10 @@ BC = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 class _System:
     """The collocation equations of one mesh (values of f, midpoints and residuals)."""
 
-    def __init__(self, fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray) -> None:
+    def __init__(self, fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray,
+                 exact_midpoint_jacobian: bool = True) -> None:
         self.fun, self.jac, self.bc_a, self.bc_b = fun, jac, bc_a, bc_b
+        self.exact_midpoint_jacobian = exact_midpoint_jacobian
         self.t = t
         self.h = np.diff(t)
         self.t_mid = t[:-1] + 0.5 * self.h
@@ -174,7 +183,10 @@ class _System:
         n = y.shape[0]
         h = self.h[:, None, None]
         J = np.moveaxis(self.jac(self.t, y), 2, 0)            # (m, n, n)
-        Jm = np.moveaxis(self.jac(self.t_mid, y_mid), 2, 0)   # (m-1, n, n)
+        if self.exact_midpoint_jacobian:
+            Jm = np.moveaxis(self.jac(self.t_mid, y_mid), 2, 0)   # (m-1, n, n)
+        else:  # O(h^2) from J(y_mid): a Newton-like iteration at half the Jacobian evaluations
+            Jm = 0.5 * (J[:-1] + J[1:])
         eye = np.eye(n)
         A = -eye - h / 6.0 * (J[:-1] + 4.0 * Jm @ (0.5 * eye + 0.125 * h * J[:-1]))
         C = eye - h / 6.0 * (J[1:] + 4.0 * Jm @ (0.5 * eye - 0.125 * h * J[1:]))
@@ -312,7 +324,7 @@ def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: 
     try:
         while passes < o.max_passes:
             passes += 1
-            sys_ = _System(fun, jac, bc_a, bc_b, t)
+            sys_ = _System(fun, jac, bc_a, bc_b, t, o.midpoint_jacobian == "exact")
             try:
                 y, alphas, newton_ok, res = _newton(o, sys_, y)
             except SingularMatrixError:
