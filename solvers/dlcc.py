@@ -246,6 +246,9 @@ class PayloadSearch:
                 The search jumps from m0 to ``hint - hint_margin`` (with payload
                 continuation if the warm start fails) and then steps by
                 ``2 hint_margin``, so a good hint brackets the limit in two tries.
+                If that jump fails it bounds nothing (a far warm start that does not
+                converge says nothing about the payload): the search goes on with its
+                increments of ``step`` from m0, as without a hint.
                 A wrong hint costs tries, never correctness: every bracket end is a
                 solved TPBVP (or, for `hold`, a payload above the static capacity,
                 which no trajectory can carry).
@@ -308,10 +311,12 @@ class PayloadSearch:
                 if self._timed_out():
                     return self._stopped(method, lo, best, t_start)
                 if res is not None and res.success:
-                    lo, best = a, res
-                else:
-                    hi = a
-            step = 2 * margin
+                    lo, best, step = a, res, 2 * margin
+                # else: a jump that far from its converged neighbour failing says nothing about the
+                # payload (it failed to converge, not to exist): no bracket end; the increments go
+                # on from lo and reach it again from a neighbour within one step
+            else:
+                step = 2 * margin
         while np.isnan(hi) and lo + step <= max_payload:
             res = self._try(lo + step, best)
             if self._timed_out():

@@ -169,3 +169,15 @@ def test_a_start_stopped_by_a_cap_says_which_cap(robot):
     res = dlcc(robot, "rigid", m0=13.0, options=dataclasses.replace(FAST, max_nodes=60))
     assert res.status is DLCCStatus.START_INFEASIBLE and res.tries[0].status == "MAX_NODES"
     assert "raise max_nodes" in res.message and "start lower" not in res.message
+
+
+def test_a_failed_hint_jump_is_no_bracket_end(robot):
+    """A hint jump that does not converge must not cap the search below what the increments reach."""
+    start = TPBVPSolver(robot, "rigid").solve(13.0)
+    # a work cap the 13 -> 22 kg jump cannot meet, but one-kilogram steps can
+    opts = dataclasses.replace(FAST, max_evaluations=15_000)
+    res = dlcc(robot, "rigid", m0=13.0, tol=0.5, start=start, hint=23.0, options=opts)
+    jump = res.tries[1]
+    assert jump.payload == pytest.approx(22.0) and not jump.feasible
+    assert res.dlcc > 22.0 or res.upper != pytest.approx(22.0)
+    assert [t.payload for t in res.tries[2:4]] == [14.0, 15.0]  # the increments go on from m0
