@@ -117,3 +117,13 @@ class Meter:
     def cpu_seconds(self) -> float:
         """CPU time since creation, on the :func:`cpu_time` clock [s]."""
         return cpu_time() - self.started
+
+
+def charged(fun, meter: Meter):
+    """``fun(t, y)`` that first charges ``meter`` with the node count of y (shape (n, m))."""
+
+    def wrapped(t, y):
+        meter.charge(y.shape[1])
+        return fun(t, y)
+
+    return wrapped

@@ -16,7 +16,7 @@ import warnings
 
 import numpy as np
 
-from .budget import Meter
+from .budget import Meter, charged
 from .collocation import CollocationOptions, CollocationResult, solve_collocation
 
 
@@ -48,14 +48,7 @@ def run(ev, p: np.ndarray, t: np.ndarray, y: np.ndarray, x0: np.ndarray, xf: np.
     bound = ev.at(p)
     ny = y.shape[0]
 
-    def fun(x, y, _f=bound.fun):
-        meter.charge(y.shape[1])
-        return _f(x, y)
-
-    def jac(x, y, _j=bound.fun_jac):
-        meter.charge(y.shape[1])
-        return _j(x, y)
-
+    fun, jac = charged(bound.fun, meter), charged(bound.fun_jac, meter)
     options = CollocationOptions(tol=tol, bc_tol=bc_tol, max_nodes=max_nodes)
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)

@@ -17,7 +17,7 @@ import warnings
 import numpy as np
 from scipy.integrate import solve_bvp
 
-from .budget import Meter, TimeLimitReached, WorkLimitReached
+from .budget import Meter, TimeLimitReached, WorkLimitReached, charged
 from .result import SolveStatus
 
 #: solve_bvp's status codes (0-3) and ours for abandoned runs (6-8).
@@ -80,14 +80,7 @@ def run(ev, p: np.ndarray, t: np.ndarray, y: np.ndarray, x0: np.ndarray, xf: np.
     bound = ev.at(p)
     bc, bc_jac = endpoint_conditions(x0, xf)
 
-    def fun(x, y, _f=bound.fun):
-        meter.charge(y.shape[1])
-        return _f(x, y)
-
-    def fun_jac(x, y, _j=bound.fun_jac):
-        meter.charge(y.shape[1])
-        return _j(x, y)
-
+    fun, fun_jac = charged(bound.fun, meter), charged(bound.fun_jac, meter)
     # a diverging Newton iteration overflows inside solve_bvp; its status reports it
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)

@@ -157,14 +157,20 @@ def _cmd_paper(args) -> int:
     return 0
 
 
-def _cmd_dlcc(args) -> int:
+def _begin(args):
+    """What a solving command starts with: its progress sink, the ``--out`` check, the robot."""
     from ..codegen.loader import load_robot
-    from ..solvers.dlcc import dlcc
-    from ..solvers.tpbvp import TPBVPOptions
 
     say = _progress(args.quiet)
     _check_out(args.out)
-    robot = load_robot(args.robot, progress=say)
+    return say, load_robot(args.robot, progress=say)
+
+
+def _cmd_dlcc(args) -> int:
+    from ..solvers.dlcc import dlcc
+    from ..solvers.tpbvp import TPBVPOptions
+
+    say, robot = _begin(args)
     from ..atomic import write_json_atomic
 
     if args.method == "direct":
@@ -236,12 +242,9 @@ def _cmd_dlcc(args) -> int:
 
 
 def _cmd_solve(args) -> int:
-    from ..codegen.loader import load_robot
     from ..solvers.tpbvp import TPBVPOptions, TPBVPSolver
 
-    say = _progress(args.quiet)
-    _check_out(args.out)
-    robot = load_robot(args.robot, progress=say)
+    say, robot = _begin(args)
     options = TPBVPOptions(backend=args.backend, costate=args.costate, bvp=args.bvp)
     solver = TPBVPSolver(robot, args.model, options, progress=say)
     say(f"cable-robot: solving the {args.model} TPBVP for {args.payload:g} kg on {robot.name} ...")
