@@ -306,7 +306,9 @@ def run_native(S: dict, log) -> tuple[list[dict], dict, dict]:
     try:
         sol20, wall20 = _solve_native(S, tr20, t20, sol.sol(t20), remove_ratio=0.0, max_nodes=40_000)
         extra["nodes_20000"] = {"wall_s": wall20, "status": int(sol20.status), "nodes": int(sol20.x.size),
-                                "memory_error": False, "factor_bytes": 20_000 * (3 * S["ny"] ** 2) * 8}
+                                "memory_error": False,
+                                # what BlockLU holds: per interval the (na + n) x n pivot block and the n x n coupling
+                                "factor_bytes": 19_999 * ((S["nx"] + S["ny"]) * S["ny"] + S["ny"] ** 2) * 8}
     except MemoryError:
         extra["nodes_20000"] = {"memory_error": True}
     log(f"(d 20k): {extra['nodes_20000']}")

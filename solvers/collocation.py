@@ -253,7 +253,7 @@ def _newton(o: CollocationOptions, sys_: _System, y: np.ndarray):
     return y, alphas, False, res
 
 
-def _refine(t, y, f, rms, o: CollocationOptions, allow_removal: bool, converged: bool):
+def _refine(t, y, f, rms, o: CollocationOptions, converged: bool):
     """New mesh and values from the residuals: insert where rms > tol, merge where tiny.
 
     An interval above tol is split into k + 1 equal parts, with k + 1 = (2 rms / tol)^(1/3)
@@ -271,7 +271,7 @@ def _refine(t, y, f, rms, o: CollocationOptions, allow_removal: bool, converged:
     else:
         add = (rms > o.tol).astype(int)
     keep = np.ones(t.size, dtype=bool)
-    if allow_removal and o.remove_ratio > 0:
+    if converged and o.remove_ratio > 0:  # an unconverged iterate's small residuals mean nothing
         small = rms < o.remove_ratio * o.tol
         i = 0
         while i + 1 < small.size:  # merge interval pairs (i, i+1): drop node i+1
@@ -357,7 +357,7 @@ def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: 
                 stays += 1
                 continue
             stays = 0
-            t_new, y_new, a, r = _refine(t, y, f, rms, o, allow_removal=newton_ok, converged=newton_ok)
+            t_new, y_new, a, r = _refine(t, y, f, rms, o, converged=newton_ok)
             if t_new.size > o.max_nodes:
                 status, message = MAX_NODES, _MESSAGES[MAX_NODES]
                 break

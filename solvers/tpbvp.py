@@ -2,9 +2,10 @@
 
 docs/model.md sections 4-5, paper Eqs. 10-18 and the first algorithm of Fig. 2. The 2 nx
 Hamiltonian ODE (:mod:`cable_robot.solvers.hamiltonian`) with x(0) = x0 and x(tf) = xf (``rest``
-boundary conditions, section 5) is solved by collocation with
-``scipy.integrate.solve_bvp`` (the counterpart of the paper's bvp4c), using the analytic
-ODE Jacobian and the analytic boundary-condition Jacobian.
+boundary conditions, section 5) is solved by 4th-order collocation (the method of the
+paper's bvp4c), using the analytic ODE and boundary-condition Jacobians: by default with
+the package's own solver (:mod:`cable_robot.solvers.collocation`, docs/solver.md), or with
+``scipy.integrate.solve_bvp`` (``TPBVPOptions.bvp = "scipy"``, the reference).
 
 Continuation that makes it converge:
 
@@ -85,11 +86,11 @@ class TPBVPOptions:
             the solve (all continuation stages, and the rigid seed of a flexible solve).
             A solve past it stops with ``WORK_LIMIT``. The count is the same on every
             machine, so the outcome is too (:mod:`cable_robot.solvers.budget`). None: no cap (a solve
-            still ends when solve_bvp's mesh passes ``max_nodes``). A Newton iteration
-            of solve_bvp on m nodes costs about 4 m to 6 m, so the default allows some 40
-            iterations on a 5,000-node mesh (about two minutes of CPU for the 48-state
-            flexible system and one for the rigid one, on the 2-core machine it was
-            measured on).
+            still ends when its mesh passes ``max_nodes``). A Newton iteration on m nodes
+            costs about 4 m to 6 m (nodes and midpoints, right-hand side and Jacobian), so
+            the default allows some 40 iterations on a 5,000-node mesh (one to two and a
+            half minutes of CPU for the 48-state flexible system with the native solver on
+            the 2-core machine it was measured on).
         time_limit: Safety-net CPU-time limit of one solve [s] (None, the default: none),
             checked at every model evaluation. A solve past it stops with ``TIME_LIMIT``,
             which depends on the machine; a payload search stops at such a try and
