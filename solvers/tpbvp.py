@@ -116,6 +116,9 @@ class TPBVPOptions:
     time_limit: float | None = None
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.max_nodes, int) and self.max_nodes >= 2):
+            raise ParameterError(f"max_nodes must be an int >= 2, got {self.max_nodes!r}", value=self.max_nodes,
+                                 name="max_nodes")
         if self.bvp not in ("native", "scipy"):
             raise ParameterError(f"bvp must be 'native' or 'scipy', got {self.bvp!r}", value=self.bvp, name="bvp")
         sm = self.smoothing

@@ -153,6 +153,9 @@ def test_paper_command(capsys, tmp_path, small_study, monkeypatch):
     (["dlcc", "--model", "rigid", "--time-limit", "-5"], "time_limit"),
     (["paper", "--tol", "0", "--no-rerun"], "tol"),
     (["paper", "--max-evaluations", "-1", "--no-rerun"], "max_evaluations"),
+    (["dlcc", "--model", "rigid", "--max-nodes", "0", "--no-rerun"], "max_nodes"),
+    (["paper", "--max-nodes", "1", "--no-rerun"], "max_nodes"),
+    (["dlcc", "--model", "rigid", "--refine", "--no-rerun"], "--method direct"),
 ])
 def test_misuse_exits_2_with_one_line(capsys, argv, match):
     assert main(argv + ["--quiet"]) == 2

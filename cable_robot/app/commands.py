@@ -170,6 +170,9 @@ def _cmd_dlcc(args) -> int:
     from ..solvers.dlcc import dlcc
     from ..solvers.tpbvp import TPBVPOptions
 
+    if args.refine and args.method != "direct":
+        raise ParameterError(f"--refine refines the direct method's grid; it needs --method direct, got --method "
+                             f"{args.method}", value=args.method, name="refine")
     say, robot = _begin(args)
     from ..atomic import write_json_atomic
 
