@@ -107,6 +107,31 @@ def smooth_clip(a, lower, upper, eps):
     return _smin(_smax(a, lower + 0.5 * eps, eps), upper, eps)
 
 
+def inverse_smooth_clip(v, lower, upper, eps):
+    """The commanded value a with smooth_clip(a, lower, upper, eps) = v (NumPy, elementwise).
+
+    Closed form of the two smoothed steps: smin(b, u) = v gives b = u + (eps^2 - 4 s^2) / (4 s)
+    with s = u - v; smax(a, l') = b gives a = l' + (4 r^2 - eps^2) / (4 r) with r = b - l' and
+    l' = lower + eps/2. It needs lower + eps/2 < v < upper (the range of the smoothed clip);
+    eps = 0 returns v.
+
+    Raises:
+        ParameterError: v outside that range.
+    """
+    v, lower, upper = (np.asarray(z, dtype=float) for z in (v, lower, upper))
+    if eps == 0:
+        return v.copy()
+    lift = lower + 0.5 * eps
+    s = upper - v
+    if np.any(s <= 0) or np.any(v <= lift):
+        raise ParameterError(f"no commanded torque gives {v.tolist()} N m through a clip smoothed by {eps} N m "
+                             f"(it needs lower + eps/2 < v < upper; lower {lower.tolist()}, upper {upper.tolist()})",
+                             value=v.tolist(), name="torque")
+    b = upper + (eps**2 - 4 * s**2) / (4 * s)
+    r = b - lift
+    return lift + (4 * r**2 - eps**2) / (4 * r)
+
+
 def _smax(a, b, eps):
     smooth = 0.5 * (a + b + ca.sqrt((a - b) ** 2 + eps**2))
     return ca.if_else(eps > 0, smooth, ca.fmax(a, b))

@@ -43,7 +43,7 @@ from .budget import Meter
 from .bvp_scipy import ABANDONED, STATUS
 from .evaluator import MeshEvaluator
 from .guesses import coarse, flexible_from_rigid, quintic_guess, thin
-from .hamiltonian import HamiltonianSystem, build_hamiltonian, build_hold_hamiltonian
+from .hamiltonian import HamiltonianSystem, build_hamiltonian, build_hold_hamiltonian, inverse_smooth_clip
 from .result import SolveStatus, TrajectoryResult
 from .simulate import simulate
 
@@ -91,6 +91,13 @@ class TPBVPOptions:
             the default allows some 40 iterations on a 5,000-node mesh (one to two and a
             half minutes of CPU for the 48-state flexible system with the native solver on
             the 2-core machine it was measured on).
+        hold_epsilon: Final clip width of the ``hold`` solutions [N m] (None: ``epsilon``).
+            The commanded torque of ``hold`` is clipped to the motor line; with the exact
+            clip its costate loses all but the rate-penalty signal wherever the clip is
+            active, and the TPBVP stopped converging 7-11 % below the static capacity. A
+            width > 0 keeps it smooth; the end values of the commanded torque are set so
+            that the smoothed clip applies exactly the holding torques
+            (:func:`cable_robot.solvers.hamiltonian.inverse_smooth_clip`).
         time_limit: Safety-net CPU-time limit of one solve [s] (None, the default: none),
             checked at every model evaluation. A solve past it stops with ``TIME_LIMIT``,
             which depends on the machine; a payload search stops at such a try and
@@ -114,6 +121,7 @@ class TPBVPOptions:
     bound_tol: float = 1e-6
     max_evaluations: int | None = DEFAULT_MAX_EVALUATIONS
     time_limit: float | None = None
+    hold_epsilon: float | None = 0.05
 
     def __post_init__(self) -> None:
         if not (isinstance(self.max_nodes, int) and self.max_nodes >= 2):
@@ -129,6 +137,9 @@ class TPBVPOptions:
                                                      and self.max_evaluations > 0):
             raise ParameterError(f"max_evaluations must be a positive int [node evaluations] or None, "
                                  f"got {self.max_evaluations!r}", value=self.max_evaluations, name="max_evaluations")
+        if self.hold_epsilon is not None and not self.hold_epsilon >= 0:
+            raise ParameterError(f"hold_epsilon must be >= 0 N m or None, got {self.hold_epsilon!r}",
+                                 value=self.hold_epsilon, name="hold_epsilon")
         if self.time_limit is not None and not self.time_limit > 0:
             raise ParameterError(f"time_limit must be > 0 s or None (no limit), got {self.time_limit!r}",
                                  value=self.time_limit, name="time_limit")
@@ -137,6 +148,14 @@ class TPBVPOptions:
     def epsilon(self) -> float:
         """The final clip width [N m] (the last entry of ``smoothing``)."""
         return float(self.smoothing[-1])
+
+    def final_width(self, boundary: str) -> float:
+        """The final clip width of a ``boundary`` solution [N m] (0 with the bounds off)."""
+        if not self.bounds:
+            return 0.0
+        if boundary == "hold" and self.hold_epsilon is not None:
+            return float(self.hold_epsilon)
+        return self.epsilon
 
     def meter(self, max_evaluations: int | None = None, time_limit: float | None = None) -> Meter:
         """A fresh account for one solve: these caps, or the options' where an argument is None."""
@@ -309,11 +328,12 @@ class TPBVPSolver:
 
     # ------------------------------------------------------------------ post-process
     def _result(self, sol, payload, K, boundary, x0, xf, params, stats, completed,
-                meter: Meter) -> TrajectoryResult:
+                meter: Meter, holding: tuple | None = None) -> TrajectoryResult:
+        """The trajectory result of a finished solve (``holding``: the end torques of ``hold``)."""
         o, nx = self.options, self.nx
         system, ev = self._machinery(boundary)
         ns = system.n_state
-        p = self._params(params, 1.0 if o.bounds else 0.0, o.epsilon if o.bounds else 0.0)
+        p = self._params(params, 1.0 if o.bounds else 0.0, o.final_width(boundary))
         t, y = sol.x, sol.y
         c = ev.control(y, p)
         args = [params[k_] for k_ in ("m_p", "K", "beta0", "q0")]
@@ -325,7 +345,7 @@ class TPBVPSolver:
         cost = float(np.trapezoid(L, t))
         # what the smoothing changes: the torques of the exact clip at the same states and costates
         exact = ev.control(y, self._params(params, 1.0 if o.bounds else 0.0, 0.0))["tau"]
-        stats["epsilon"] = o.epsilon if o.bounds else 0.0
+        stats["epsilon"] = o.final_width(boundary)
         stats["clip_torque_gap_Nm"] = float(np.max(np.abs(c["tau"] - exact))) if N else 0.0
         converged = sol.status == 0 and bool(np.all(np.isfinite(y)))
         # the replay of a diverged solution can take minutes and means nothing: skip it
@@ -336,8 +356,8 @@ class TPBVPSolver:
         message = str(sol.message)
         hold_gap = 0.0
         if boundary == "hold":  # the applied torque must equal the holding torque at both ends
-            hold_gap = float(max(np.max(np.abs(c["tau"][:, 0] - x0[nx:])),
-                                 np.max(np.abs(c["tau"][:, -1] - xf[nx:]))))
+            tau0, tauf = holding
+            hold_gap = float(max(np.max(np.abs(c["tau"][:, 0] - tau0)), np.max(np.abs(c["tau"][:, -1] - tauf))))
         if status is SolveStatus.SUCCESS and not completed:  # a cap stopped the homotopy between stages
             if meter.passed() == "time":
                 status = SolveStatus.TIME_LIMIT
@@ -390,8 +410,16 @@ class TPBVPSolver:
         K = self.robot.drives.array("stiffness") if stiffness is None else stiffness
         x0, xf, params = self.robot.boundary_states(self.kind, payload, K)
         X0, Xf = x0[:self.robot.kinematics.nx], xf[:self.robot.kinematics.nx]
-        x0a = np.r_[x0, self.robot.holding_torques(X0, payload)]
-        xfa = np.r_[xf, self.robot.holding_torques(Xf, payload)]
+        eps = o.final_width("hold")
+        holding = (self.robot.holding_torques(X0, payload), self.robot.holding_torques(Xf, payload))
+        ends = []
+        for x_end, tau_hold in zip((x0, xf), holding):  # commanded torques whose smoothed clip holds the load
+            upper, lower = (np.asarray(v).ravel() for v in self.model.bounds(x_end[:self.nx], float(o.pull_only)))
+            try:
+                ends.append(np.r_[x_end, inverse_smooth_clip(tau_hold, lower, upper, eps)])
+            except ParameterError:  # no admissible command holds it: the exact values, judged by _result
+                ends.append(np.r_[x_end, tau_hold])
+        x0a, xfa = ends
         system, ev = self._machinery("hold")
         stats = {"newton_iterations": 0, "continuation_steps": 0, "backend": ev.backend, "stages": []}
         label = f"{self.kind} hold" + (f" K={float(np.atleast_1d(K)[0]):g}" if self.kind == "flexible" else "")
@@ -407,11 +435,12 @@ class TPBVPSolver:
             psi_c = -R_rate[:, None] * np.gradient(rest.tau, t, axis=1)
             y = np.vstack([rest.x, rest.tau, rest.psi, psi_c])
             t, y = coarse(t, y, o.initial_nodes)
-        schedule = [(1.0, o.epsilon)] if o.bounds else [(0.0, 0.0)]
+        schedule = [(1.0, eps)] if o.bounds else [(0.0, 0.0)]
         sol, completed = self._homotopy(t, y, x0a, xfa, params, schedule, ev=ev, stats=stats, label=label,
                                         payload=payload, meter=meter, tried_full=False)
         self._account(stats, sol, meter, t_start, cpu_start, ev)
-        return self._result(sol, payload, K, "hold", x0a, xfa, params, stats, completed=completed, meter=meter)
+        return self._result(sol, payload, K, "hold", x0a, xfa, params, stats, completed=completed, meter=meter,
+                            holding=holding)
 
     # ------------------------------------------------------------------ continuation
     def solve_continued(self, payload: float, stiffness=None, boundary: str = "rest",

@@ -434,3 +434,24 @@ def test_smoothed_clip_stays_inside_the_motor_line():
         assert np.all(v <= U) and np.all(v >= L)
         assert np.max(np.abs(v - exact)) <= eps
     assert np.array_equal(np.asarray(f(A, L, U, 0.0)).ravel(), exact)
+
+
+def test_inverse_smoothed_clip_gives_back_the_torque():
+    """The hold end conditions command a torque whose smoothed clip is exactly the holding torque."""
+    import casadi as ca
+
+    from cable_robot.errors import ParameterError
+    from cable_robot.solvers.hamiltonian import inverse_smooth_clip, smooth_clip
+
+    a, lo, up, e = (ca.SX.sym(n) for n in ("a", "lo", "up", "e"))
+    f = ca.Function("clip", [a, lo, up, e], [smooth_clip(a, lo, up, e)])
+    rng = np.random.default_rng(1)
+    L = rng.uniform(-1, 0, 500)
+    U = L + rng.uniform(0.5, 3, 500)
+    for eps in (0.2, 0.05, 1e-3):
+        V = L + 0.5 * eps + (U - L - 0.5 * eps) * rng.uniform(0.001, 0.999, 500)
+        A = inverse_smooth_clip(V, L, U, eps)
+        assert np.allclose(np.asarray(f(A, L, U, eps)).ravel(), V, atol=1e-9)
+    assert np.array_equal(inverse_smooth_clip(V, L, U, 0.0), V)
+    with pytest.raises(ParameterError):
+        inverse_smooth_clip(U + 0.1, L, U, 0.05)  # above the line: nothing commands it
