@@ -268,24 +268,26 @@ def _row(way: str, sol, wall: float, tracer: Traced, **extra) -> dict:
 
 
 # ---------------------------------------------------------------------- the native solver (d)
-def _solve_native(S: dict, tracer: Traced, t, y, p=None, **options):
-    """solve_collocation on the generated C, with the TPBVP's tolerances and the same BCs."""
+def _solve_native(S: dict, t, y, **options):
+    """solve_collocation on the generated C at 13 kg, with the TPBVP's tolerances and the same BCs.
+
+    Returns (solution, wall time [s], the Traced wrapper that counted its calls).
+    """
     o = S["options"]
-    ev = S["evaluators"]["c"] if p is None else S["evaluators"]["c"].evaluator.at(p)
-    tracer._fun, tracer._fun_jac = ev.fun, ev.fun_jac
+    ev = S["evaluators"]["c"]
+    tracer = Traced(ev.fun, ev.fun_jac)
     copts = CollocationOptions(tol=o.tol, bc_tol=o.bc_tol, max_nodes=options.pop("max_nodes", o.max_nodes), **options)
     t0 = time.perf_counter()
     sol = solve_collocation(tracer.fun, tracer.fun_jac, end_conditions(S["x0"], S["ny"]),
                             end_conditions(S["xf"], S["ny"]), t, y, copts)
-    return sol, time.perf_counter() - t0
+    return sol, time.perf_counter() - t0, tracer
 
 
 def run_native(S: dict, log) -> tuple[list[dict], dict, dict]:
     """(d) the native solver from the same start; (d warm) from the converged 12 kg neighbour;
     (d 20k) one solve on a 20,000-node mesh (no removal), for time and memory."""
     rows, sols, extra = [], {}, {}
-    tr = Traced(None, None)
-    sol, wall = _solve_native(S, tr, S["t"], S["y"])
+    sol, wall, tr = _solve_native(S, S["t"], S["y"])
     rows.append(_row("(d) native collocation, generated C", sol, wall, tr, passes=sol.passes,
                      nodes_added=sol.nodes_added, nodes_removed=sol.nodes_removed))
     sols["d"] = sol
@@ -294,17 +296,15 @@ def run_native(S: dict, log) -> tuple[list[dict], dict, dict]:
     neighbour = S["solver"].solve(PAYLOAD - 1.0, STIFFNESS)
     extra["neighbour"] = {"payload_kg": PAYLOAD - 1.0, "status": neighbour.status.name,
                           "nodes": int(neighbour.t.size)}
-    trw = Traced(None, None)
-    solw, wallw = _solve_native(S, trw, neighbour.t, np.vstack([neighbour.x, neighbour.psi]))
+    solw, wallw, trw = _solve_native(S, neighbour.t, np.vstack([neighbour.x, neighbour.psi]))
     rows.append(_row("(d warm) from the converged 12 kg neighbour", solw, wallw, trw, passes=solw.passes,
                      nodes_added=solw.nodes_added, nodes_removed=solw.nodes_removed))
     sols["d_warm"] = solw
     log(f"(d warm): {wallw:.2f} s, {solw.message} ({solw.x.size} nodes)")
     # 20,000 nodes: (d)'s solution on a uniform 20,000-node mesh, one converging solve, no removal
     t20 = np.linspace(S["t"][0], S["t"][-1], 20_000)
-    tr20 = Traced(None, None)
     try:
-        sol20, wall20 = _solve_native(S, tr20, t20, sol.sol(t20), remove_ratio=0.0, max_nodes=40_000)
+        sol20, wall20, _ = _solve_native(S, t20, sol.sol(t20), remove_ratio=0.0, max_nodes=40_000)
         extra["nodes_20000"] = {"wall_s": wall20, "status": int(sol20.status), "nodes": int(sol20.x.size),
                                 "memory_error": False,
                                 # what BlockLU holds: per interval the (na + n) x n pivot block and the n x n coupling

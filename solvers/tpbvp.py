@@ -71,7 +71,8 @@ class TPBVPOptions:
             epsilon of every solution (0: the exact clip). A width > 0 keeps the torques
             strictly inside the motor line (:func:`cable_robot.solvers.hamiltonian.smooth_clip`)
             and the Newton iteration smooth where they saturate; the result reports
-            epsilon and the cost gap to the exact clip (``stats``).
+            epsilon and the largest torque difference to the exact clip at the same
+            costates (``stats["epsilon"]``, ``stats["clip_torque_gap_Nm"]``).
         initial_nodes: Nodes of a fresh (or re-meshed warm-start) grid.
         backend: ``"c"`` (generated C) or ``"vm"`` (CasADi virtual machine).
         costate: ``"minimized"`` (dH*/dx) or ``"paper"`` (dH/dx at fixed tau).
@@ -309,7 +310,7 @@ class TPBVPSolver:
                 t, y = coarse(t, y, o.initial_nodes)
             else:  # same model: keep the converged mesh (re-meshing coarse costs a cold solve)
                 t, y = thin(guess.t, np.vstack([guess.x, guess.psi]), o.max_nodes)
-            schedule = [(1.0, o.epsilon)] if o.bounds else [(0.0, 0.0)]
+            schedule = [(1.0 if o.bounds else 0.0, o.final_width("rest"))]
 
         sol, completed = self._homotopy(t, y, x0, xf, params, schedule, ev=self.evaluator, stats=stats,
                                         label=label, payload=payload, meter=meter, tried_full=guess is None)
@@ -435,7 +436,7 @@ class TPBVPSolver:
             psi_c = -R_rate[:, None] * np.gradient(rest.tau, t, axis=1)
             y = np.vstack([rest.x, rest.tau, rest.psi, psi_c])
             t, y = coarse(t, y, o.initial_nodes)
-        schedule = [(1.0, eps)] if o.bounds else [(0.0, 0.0)]
+        schedule = [(1.0 if o.bounds else 0.0, eps)]
         sol, completed = self._homotopy(t, y, x0a, xfa, params, schedule, ev=ev, stats=stats, label=label,
                                         payload=payload, meter=meter, tried_full=False)
         self._account(stats, sol, meter, t_start, cpu_start, ev)
