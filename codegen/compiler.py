@@ -1,22 +1,41 @@
-"""The project's single entry point for compiling C/C++ code, with an on-disk cache.
+"""The project's single entry point for compiling C/C++ code, with a verified on-disk cache.
 
 Everything the package compiles (the Pinocchio-CasADi bridge of docs/model.md section 2,
 and generated C for the Hamiltonian systems of docs/model.md section 4) goes through
 :func:`compile_cached`. It never builds shell strings: the compiler is run with an
-argument list. A build happens in a private temporary directory inside the cache and
-the finished artefact is moved into place with an atomic :func:`os.replace`, so two
-processes building at once, or a build that is interrupted, never leave a half-written
-or corrupt file in the cache.
+argument list, in a session of its own, and killed with its children (``cc1``...) if the
+build is interrupted (:func:`cable_robot.codegen.artefacts.run_child`). A build happens in
+a private temporary directory and the finished artefact is moved into place with an atomic
+:func:`os.replace`, followed by its sidecar record.
 
 Cache location: ``$CABLE_ROBOT_CACHE`` if set, else ``$XDG_CACHE_HOME/cable_robot``,
-else ``~/.cache/cable_robot``. The cache key covers the sources, the flags, the
-compiler's version string and the installed pin and casadi versions, so another
-version of any of them triggers a rebuild.
+else ``~/.cache/cable_robot``; if it cannot be created, or an artefact is missing and it
+is not writable, the per-user temporary cache ``<tmp>/cable_robot-<uid>`` is used, with a
+one-line warning. A read-only cache that holds valid artefacts is used as is.
+
+Cache key and compiler: the key (the ``<key>`` of ``<name>-<key><suffix>``) covers the
+sources, the spec (kind, language, directories, libraries, defines, flags) and the
+installed pin, casadi and Python versions, but *not* the compiler, so a complete cache
+works with no compiler installed. The compiler's path and version string are recorded
+in the artefact's sidecar ``<artefact>.json`` (with its sha256 and size); when a compiler
+is present and its version differs from the recorded one, the artefact is rebuilt in
+place (if the cache is writable; else it is used as is). An artefact of the previous
+layout (key with the compiler version, no sidecar) is adopted once, after the same
+child-process check as a new build, so an upgrade does not recompile everything.
+
+Verification (:mod:`cable_robot.codegen.artefacts`): each artefact is checked against
+its sidecar's sha256 when it is returned (hashed once per process); a corrupt one
+(truncated, garbage, no sidecar) is moved aside to ``<name>.corrupt-<time>``, rebuilt
+once and reported in one line on stderr. A new build passes a check in a child process
+first (a shared library is dlopen'ed there, or the caller's ``check`` runs), so a library
+that crashes when loaded never reaches the cache or the calling process; if the rebuild
+fails its check, :class:`BuildError` says so.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import os
@@ -27,8 +46,11 @@ import tempfile
 import time
 from importlib import metadata
 from pathlib import Path
+from typing import Callable
 
 from ..errors import BuildError, CompilerNotFoundError, ParameterError
+from .artefacts import (DLOPEN_TEST, describe_exit, fallback_cache, install, notice, one_line, quarantine,
+                        read_record, run_child, sidecar, smoke_test, verify, writable_root)
 
 #: Optimisation flags for generated code. -O1 keeps compile times of large generated
 #: expression graphs reasonable; -O2/-O3 gain little on straight-line CasADi code.
@@ -46,7 +68,9 @@ def cache_dir() -> Path:
 
     Returns:
         ``$CABLE_ROBOT_CACHE``, else ``$XDG_CACHE_HOME/cable_robot``, else
-        ``~/.cache/cable_robot``.
+        ``~/.cache/cable_robot``; if that cannot be created, the per-user temporary
+        cache (with a one-line warning on stderr). An existing read-only directory is
+        returned as is.
     """
     env = os.environ.get("CABLE_ROBOT_CACHE")
     if env:
@@ -54,7 +78,13 @@ def cache_dir() -> Path:
     else:
         xdg = os.environ.get("XDG_CACHE_HOME")
         path = (Path(xdg) if xdg else Path.home() / ".cache") / "cable_robot"
-    path.mkdir(parents=True, exist_ok=True)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        fb = fallback_cache()
+        notice(f"cable-robot: warning: cannot create the cache {path} ({one_line(exc)}); "
+               f"using the temporary cache {fb}")
+        return fb
     return path
 
 
@@ -85,12 +115,27 @@ def find_compiler(language: str = "c++") -> str:
     raise CompilerNotFoundError(f"No {language} compiler found (tried {tried}). {_INSTALL_HINT}")
 
 
+@functools.lru_cache(maxsize=None)
 def _compiler_version(compiler: str) -> str:
+    """First line of ``compiler --version`` (memoised per process).
+
+    Raises:
+        CompilerNotFoundError: The compiler does not run.
+    """
     try:
-        out = subprocess.run([compiler, "--version"], capture_output=True, text=True, check=True)
-    except (OSError, subprocess.CalledProcessError) as exc:  # pragma: no cover - broken toolchain
+        out = subprocess.run([compiler, "--version"], capture_output=True, text=True, check=True, timeout=60)
+    except (OSError, subprocess.SubprocessError) as exc:  # pragma: no cover - broken toolchain
         raise CompilerNotFoundError(f"Compiler {compiler!r} does not run: {exc}. {_INSTALL_HINT}") from exc
     return out.stdout.strip().splitlines()[0] if out.stdout.strip() else compiler
+
+
+def _current_compiler(language: str) -> tuple[str | None, str | None]:
+    """(path, version) of the compiler for ``language``, or (None, None) if there is none that runs."""
+    try:
+        compiler = find_compiler(language)
+        return compiler, _compiler_version(compiler)
+    except CompilerNotFoundError:
+        return None, None
 
 
 def _package_version(name: str) -> str:
@@ -138,47 +183,154 @@ class BuildSpec:
                 raise BuildError(f"BuildSpec source {src} does not exist", value=str(src), name="sources")
 
 
-def _cache_key(spec: BuildSpec, compiler: str) -> str:
-    h = hashlib.sha256()
-    for src in spec.sources:
-        h.update(Path(src).read_bytes())
-    payload = {
+def _key_inputs(spec: BuildSpec) -> dict:
+    """What the cache key covers besides the source bytes (recorded in the sidecar too)."""
+    return {
         "spec": [spec.kind, spec.language, [str(p) for p in spec.include_dirs],
                  [str(p) for p in spec.library_dirs], list(spec.libraries), list(spec.defines),
                  list(spec.flags)],
-        "compiler": _compiler_version(compiler),
         "pin": _package_version("pin"),
         "casadi": _package_version("casadi"),
-        "python": sys.version_info[:2],
+        "python": list(sys.version_info[:2]),
     }
-    h.update(json.dumps(payload, sort_keys=True).encode())
+
+
+def _cache_key(spec: BuildSpec, compiler: str | None = None) -> str:
+    """16 hex digits of the sha256 of the sources and :func:`_key_inputs`.
+
+    Args:
+        spec: What to build.
+        compiler: Ignored: the compiler is not part of the key (see the module docstring).
+    """
+    h = hashlib.sha256()
+    for src in spec.sources:
+        h.update(Path(src).read_bytes())
+    h.update(json.dumps(_key_inputs(spec), sort_keys=True).encode())
     return h.hexdigest()[:16]
 
 
-def compile_cached(spec: BuildSpec, *, cache: Path | None = None, progress=None) -> Path:
-    """Compile ``spec`` once and return the cached artefact.
+def _state(target: Path, version: str | None) -> tuple[str, str | None]:
+    """``("ok" | "stale" | "corrupt" | "missing", reason)`` of a cached artefact."""
+    if not target.exists():
+        return "missing", None
+    reason = verify(target)
+    if reason is not None:
+        return "corrupt", reason
+    recorded = (read_record(target) or {}).get("compiler_version")
+    if version is not None and recorded != version:
+        return "stale", f"built with {recorded!r}, the compiler is now {version!r}"
+    return "ok", None
+
+
+def compile_cached(spec: BuildSpec, *, cache: Path | None = None, progress=None,
+                   check: Callable[[Path], str | None] | None = None) -> Path:
+    """Compile ``spec`` once and return the verified cached artefact.
 
     Args:
         spec: What to build.
         cache: Cache directory; defaults to :func:`cache_dir`.
         progress: Callable taking a message string, called before a (slow) build;
-            defaults to printing on stderr.
+            defaults to printing on stderr. Corruption reports and cache warnings always
+            go to stderr.
+        check: Test of a freshly built artefact, given its path: returns None if it is
+            fine, else the reason; it must not load the artefact in this process. Default:
+            dlopen a shared library in a child process; none for an executable.
 
     Returns:
-        Path of the compiled shared library or executable inside the cache.
+        Path of the compiled shared library or executable inside the cache (or inside the
+        temporary cache if the cache is not writable and lacks it).
 
     Raises:
-        CompilerNotFoundError: No compiler is installed.
-        BuildError: The compiler failed; the message holds the tail of its output.
+        CompilerNotFoundError: No compiler is installed and the artefact is not cached.
+        BuildError: The compiler failed (the message holds the tail of its output), or
+            the fresh build fails its check.
     """
-    compiler = find_compiler(spec.language)
-    cache = Path(cache) if cache is not None else cache_dir()
-    cache.mkdir(parents=True, exist_ok=True)
-    suffix = ".so" if spec.kind == "shared" else ""
-    target = cache / f"{spec.name}-{_cache_key(spec, compiler)}{suffix}"
-    if target.exists():
-        return target
     say = progress if progress is not None else (lambda msg: print(msg, file=sys.stderr, flush=True))
+    cache = Path(cache) if cache is not None else cache_dir()
+    suffix = ".so" if spec.kind == "shared" else ""
+    name = f"{spec.name}-{_cache_key(spec)}{suffix}"
+    compiler, version = _current_compiler(spec.language)
+    target = cache / name
+    state, reason = _state(target, version)
+    if state == "ok":
+        return target
+    report = None
+    root = writable_root(cache)
+    if root != cache:  # read-only (or uncreatable) cache
+        if state == "stale":
+            return target  # valid, only built by another compiler: use it as is
+        if state == "corrupt":
+            report = f"cached {name} in {cache} is corrupt ({reason}); the cache is not writable, so"
+        target = root / name
+        state, reason = _state(target, version)
+        if state == "ok":
+            if report:
+                notice(f"cable-robot: {report} the copy in {root} is used")
+            return target
+    if compiler is None:
+        why = "missing" if state == "missing" else f"corrupt ({reason})"
+        try:
+            find_compiler(spec.language)
+            msg = f"The {spec.language} compiler does not run. {_INSTALL_HINT}"
+        except CompilerNotFoundError as exc:
+            msg = str(exc)
+        raise CompilerNotFoundError(f"{msg} It is needed because {name} is {why} in the cache {root}.",
+                                    value=str(target))
+    if state == "corrupt":
+        try:
+            moved = quarantine(target)
+        except OSError as exc:
+            raise BuildError(f"Cannot move the corrupt {target} aside ({one_line(exc)}). Delete it by hand.",
+                             value=str(target)) from exc
+        if moved is None and _state(target, version)[0] == "ok":
+            return target  # another process has just rebuilt it
+        report = f"cached {name} was corrupt ({reason}); moved to {moved.name if moved else '(gone)'} and"
+    elif state == "stale":
+        say(f"cable-robot: {name} was {reason}; rebuilding")
+    elif state == "missing" and _adopt_legacy(spec, compiler, version, target, check, say):
+        return target
+    built = _build(spec, compiler, version, target, check, say)
+    if report:
+        notice(f"cable-robot: {report} rebuilt{'' if root == cache else ' in ' + str(root)}")
+    return built
+
+
+def _check(spec: BuildSpec, path: Path, check: Callable[[Path], str | None] | None) -> str | None:
+    """Run ``check`` (default: dlopen a shared library in a child process) on a new artefact."""
+    if check is None:
+        return smoke_test(DLOPEN_TEST, str(path)) if spec.kind == "shared" else None
+    return check(path)
+
+
+def _adopt_legacy(spec: BuildSpec, compiler: str, version: str | None, target: Path,
+                  check: Callable[[Path], str | None] | None, say) -> bool:
+    """Adopt an artefact of the previous cache layout (key with the compiler version, no sidecar).
+
+    It is copied, checked in a child process like a new build, and installed under the
+    new name with a sidecar; the old file is left alone. Returns whether it was adopted.
+    """
+    h = hashlib.sha256()
+    for src in spec.sources:
+        h.update(Path(src).read_bytes())
+    payload = {**_key_inputs(spec), "compiler": version, "python": sys.version_info[:2]}
+    h.update(json.dumps(payload, sort_keys=True).encode())
+    legacy = target.with_name(f"{spec.name}-{h.hexdigest()[:16]}{target.suffix}")
+    if legacy == target or not legacy.is_file() or sidecar(legacy).exists():
+        return False
+    with tempfile.TemporaryDirectory(prefix=f".adopt-{spec.name}-", dir=target.parent) as tmp:
+        copy = Path(tmp) / target.name
+        shutil.copy2(legacy, copy)
+        if _check(spec, copy, check) is not None:
+            return False
+        install(copy, target, compiler=compiler, compiler_version=version, adopted_from=legacy.name,
+                inputs={"sources": [str(s) for s in spec.sources], **_key_inputs(spec)})
+    say(f"cable-robot: reusing {legacy.name} of the previous cache layout as {target.name}")
+    return True
+
+
+def _build(spec: BuildSpec, compiler: str, version: str | None, target: Path,
+           check: Callable[[Path], str | None] | None, say) -> Path:
+    """Compile ``spec`` into a temporary directory beside ``target``, check it, install it."""
     args: list[str] = [compiler]
     args += list(spec.flags)
     if spec.language == "c++":
@@ -188,19 +340,33 @@ def compile_cached(spec: BuildSpec, *, cache: Path | None = None, progress=None)
     args += [f"-D{d}" for d in spec.defines]
     args += [f"-I{p}" for p in spec.include_dirs]
     args += [str(s) for s in spec.sources]
-    with tempfile.TemporaryDirectory(prefix=f".build-{spec.name}-", dir=cache) as tmp:
+    with tempfile.TemporaryDirectory(prefix=f".build-{spec.name}-", dir=target.parent) as tmp:
         out = Path(tmp) / target.name
         args += ["-o", str(out)]
         args += [f"-L{p}" for p in spec.library_dirs]
         args += [f"-Wl,-rpath,{p}" for p in spec.library_dirs]
         args += [f"-l{lib}" for lib in spec.libraries]
-        say(f"cable-robot: compiling {spec.name} with {Path(compiler).name} (cached in {cache}) ...")
+        say(f"cable-robot: compiling {spec.name} with {Path(compiler).name} (cached in {target.parent}) ...")
         t0 = time.perf_counter()
-        proc = subprocess.run(args, capture_output=True, text=True)
-        if proc.returncode != 0:
+        try:
+            proc = run_child(args)
+        except OSError as exc:
+            raise CompilerNotFoundError(f"Compiler {compiler!r} does not run: {exc}. {_INSTALL_HINT}") from exc
+        if proc.returncode != 0 or not out.is_file():
             tail = (proc.stderr or proc.stdout)[-4000:]
-            raise BuildError(f"Compiling {spec.name} failed (exit {proc.returncode}).\n"
+            raise BuildError(f"Compiling {spec.name} failed ({describe_exit(proc).split(':')[0]}).\n"
                              f"Command: {args}\nCompiler output (tail):\n{tail}")
-        os.replace(out, target)  # atomic within one file system
+        why = _check(spec, out, check)
+        if why is not None:
+            raise BuildError(f"The freshly compiled {target.name} fails its load test in a child process ({why}). "
+                             f"The compiler ({compiler}) or the libraries it links against are broken: reinstall "
+                             "them (e.g. `pip install --force-reinstall pin casadi`) and run again.",
+                             value=str(target))
+        inputs = {"sources": [str(s) for s in spec.sources], **_key_inputs(spec)}
+        try:
+            install(out, target, compiler=compiler, compiler_version=version, inputs=inputs)
+        except OSError as exc:
+            raise BuildError(f"Cannot write {target} into the cache ({one_line(exc)}). Free some space or set "
+                             "CABLE_ROBOT_CACHE to a writable directory.", value=str(target)) from exc
         say(f"cable-robot: compiled {spec.name} in {time.perf_counter() - t0:.1f} s")
     return target

@@ -9,14 +9,19 @@ which has one, pins pin 2.6), so by default a small C++ program
 and run once per URDF; it saves a serialized ``casadi.Function``. Where ``pinocchio.casadi`` imports (conda installs), it is used
 instead and no compiler is needed.
 
-Both artefacts (the bridge executable and the per-URDF Function) live in the cache of
-:mod:`cable_robot.codegen.compiler` and are written atomically.
+Both artefacts (the bridge executable and the per-URDF Function ``models/<stem>-<hash>.casadi``)
+live in the cache of :mod:`cable_robot.codegen.compiler`, are written atomically with a
+sha256 sidecar, and are verified when used (:mod:`cable_robot.codegen.artefacts`). The
+bridge runs in a child process of its own session (killed with its group on Ctrl-C). Its
+exit status tells who is at fault: 3 (its own model error message) blames the URDF
+(:class:`RobotDescriptionError`); anything else (a crash, a loader error, an executable
+that does not start, no or an unloadable output) blames the bridge, which is moved aside,
+rebuilt once and run again. A corrupt cached model is moved aside and made anew.
 """
 
 from __future__ import annotations
 
 import hashlib
-import os
 import subprocess
 import sysconfig
 import tempfile
@@ -27,6 +32,8 @@ from typing import Callable, Sequence
 import casadi as ca
 
 from ..errors import BuildError, RobotDescriptionError
+from .artefacts import (describe_exit, fallback_cache, install, notice, one_line, quarantine, run_child, sha256_file,
+                        verify, writable_root)
 from .compiler import BuildSpec, cache_dir, compile_cached
 
 BRIDGE_SOURCE = Path(__file__).with_name("pinocchio_bridge.cpp")
@@ -148,8 +155,9 @@ def pinocchio_function(
         progress: Message sink for slow steps (default: stderr).
 
     Raises:
-        BuildError: The bridge could not be compiled or failed on this URDF.
-        CompilerNotFoundError: No C++ compiler and no ``pinocchio.casadi``.
+        RobotDescriptionError: Pinocchio rejects the URDF or a frame name (bridge exit 3).
+        BuildError: The bridge could not be compiled, or fails even when rebuilt.
+        CompilerNotFoundError: No C++ compiler, no ``pinocchio.casadi`` and no cached bridge.
     """
     urdf = Path(urdf)
     if _have_pinocchio_casadi():
@@ -158,24 +166,112 @@ def pinocchio_function(
         except Exception as exc:  # pragma: no cover - depends on the install
             warnings.warn(f"pinocchio.casadi failed ({exc}); falling back to the compiled bridge")
     cache = Path(cache) if cache is not None else cache_dir()
-    exe = compile_cached(bridge_spec(), cache=cache, progress=progress)
+    spec = bridge_spec()
+
+    def bridge(root: Path | None = None) -> Path:
+        return compile_cached(spec, cache=root or cache, progress=progress, check=_bridge_check)
+
+    exe = bridge()
     h = hashlib.sha256()
     h.update(urdf.read_bytes())
     h.update("\0".join([exe.name, base_frame, payload_frame, *frames]).encode())
-    target = cache / "models" / f"{urdf.stem}-{h.hexdigest()[:16]}.casadi"
-    if not target.exists():
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".casadi", dir=target.parent)
-        os.close(fd)
+    rel = Path("models") / f"{urdf.stem}-{h.hexdigest()[:16]}.casadi"
+    args = [str(urdf), base_frame, payload_frame, *frames]
+    fun, reason = _cached_model(cache / rel)
+    if fun is not None:
+        return fun
+    root = writable_root(cache, "models")
+    report = None
+    if root != cache:
+        if reason:
+            report = f"cached model {rel} in {cache} is corrupt ({reason}); the cache is not writable, so it was "\
+                     f"made anew in {root}"
+        fun, reason2 = _cached_model(root / rel)
+        if fun is not None:
+            if report:
+                notice(f"cable-robot: {report.replace('made anew in', 'taken from')}")
+            return fun
+        reason = reason2
+    if reason:
         try:
-            proc = subprocess.run([str(exe), str(urdf), tmp, base_frame, payload_frame, *frames],
-                                  capture_output=True, text=True)
-            if proc.returncode != 0:
-                msg = (proc.stderr or proc.stdout).strip()
-                raise RobotDescriptionError(f"Pinocchio could not build a model from {urdf}: {msg}", value=str(urdf),
-                                            name="urdf")
-            os.replace(tmp, target)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-    return ca.Function.load(str(target))
+            moved = quarantine(root / rel, recheck=not reason.startswith("load failed"))
+        except OSError as exc:
+            raise BuildError(f"Cannot move the corrupt {root / rel} aside ({one_line(exc)}). Delete it by hand.",
+                             value=str(root / rel)) from exc
+        report = report or f"cached model {rel} was corrupt ({reason}); moved to " \
+                           f"{moved.name if moved else '(gone)'} and made anew"
+    fun = _run_bridge(bridge, exe, args, root / rel, urdf)
+    if report:
+        notice(f"cable-robot: {report}")
+    return fun
+
+
+def _bridge_check(exe: Path) -> str | None:
+    """Smoke test of a fresh bridge: run without arguments, it must print its usage and exit 2."""
+    try:
+        proc = run_child([str(exe)], timeout=120)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"does not run: {one_line(exc)}"
+    if proc.returncode == 2 and "usage" in proc.stderr:
+        return None
+    return describe_exit(proc)
+
+
+def _cached_model(target: Path) -> tuple[ca.Function | None, str | None]:
+    """(Function, None) if ``target`` is intact and loads, (None, reason) if corrupt, (None, None) if missing."""
+    if not target.exists():
+        return None, None
+    reason = verify(target)
+    if reason is not None:
+        return None, reason
+    try:
+        return ca.Function.load(str(target)), None
+    except Exception as exc:  # noqa: BLE001 - any load failure counts as corruption
+        return None, f"load failed: {one_line(exc)}"
+
+
+def _run_bridge(bridge, exe: Path, args: list[str], target: Path, urdf: Path) -> ca.Function:
+    """Run the bridge to make ``target``; heal the bridge once if it, not the URDF, fails."""
+    for attempt in (0, 1):
+        with tempfile.TemporaryDirectory(prefix="cable_robot-model-") as tmp:
+            out = Path(tmp) / target.name
+            why = None
+            try:
+                proc = run_child([str(exe), args[0], str(out), *args[1:]])
+            except OSError as exc:
+                why = f"does not run: {one_line(exc)}"
+            else:
+                if proc.returncode == 3:  # the bridge's own report of a model error
+                    msg = (proc.stderr or proc.stdout).strip()
+                    raise RobotDescriptionError(f"Pinocchio could not build a model from {urdf}: {msg}",
+                                                value=str(urdf), name="urdf")
+                if proc.returncode != 0:
+                    why = describe_exit(proc)
+                elif not out.is_file():
+                    why = "it wrote no model"
+                else:
+                    try:
+                        fun = ca.Function.load(str(out))
+                    except Exception as exc:  # noqa: BLE001
+                        why = f"it wrote an unloadable model: {one_line(exc)}"
+            if why is None:
+                try:
+                    install(out, target, inputs={"urdf": str(urdf), "urdf_sha256": sha256_file(urdf),
+                                                 "bridge": exe.name, "bridge_sha256": sha256_file(exe),
+                                                 "arguments": args[1:]})
+                except OSError as exc:
+                    notice(f"cable-robot: warning: cannot cache the model {target} ({one_line(exc)})")
+                return fun
+        if attempt:
+            break
+        old = exe
+        try:
+            moved, root = quarantine(exe, recheck=False), None
+        except OSError:  # read-only cache: build the bridge in the temporary cache
+            moved, root = None, fallback_cache()
+        exe = bridge(root)
+        notice(f"cable-robot: cached {old.name} was corrupt ({why}); "
+               + (f"moved to {moved.name} and rebuilt" if moved else f"rebuilt in {exe.parent}"))
+    raise BuildError(f"The rebuilt Pinocchio bridge {exe} fails too ({why}). Its libraries (pin, casadi, "
+                     "cmeel-urdfdom-headers) or the compiler are broken: reinstall them "
+                     "(`pip install --force-reinstall pin casadi`) and run again.", value=str(exe))

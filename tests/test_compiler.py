@@ -69,3 +69,48 @@ def test_cache_dir_follows_the_environment(tmp_path, monkeypatch):
     monkeypatch.delenv("CABLE_ROBOT_CACHE")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "x"))
     assert cache_dir() == tmp_path / "x" / "cable_robot"
+
+
+def test_the_sidecar_records_hash_size_compiler_and_inputs(tmp_path, source):
+    import hashlib
+    import json
+
+    lib = compile_cached(BuildSpec(name="twice", sources=(source,)), cache=tmp_path, progress=lambda m: None)
+    rec = json.loads(lib.with_name(lib.name + ".json").read_text())
+    assert rec["sha256"] == hashlib.sha256(lib.read_bytes()).hexdigest() and rec["size"] == lib.stat().st_size
+    assert rec["compiler"] == find_compiler("c") and rec["compiler_version"]
+    assert rec["inputs"]["sources"] == [str(source)] and "casadi" in rec["inputs"]
+
+
+def test_the_key_does_not_need_the_compiler_but_a_new_compiler_version_rebuilds(tmp_path, source, monkeypatch):
+    from cable_robot.codegen import artefacts, compiler
+
+    spec = BuildSpec(name="twice", sources=(source,))
+    assert compiler._cache_key(spec) == compiler._cache_key(spec, "/no/such/compiler")
+    lib = compile_cached(spec, cache=tmp_path, progress=lambda m: None)
+    rec = artefacts.read_record(lib)
+    artefacts.install(lib, lib, compiler=rec["compiler"], compiler_version="gcc 1.0")  # built by another version
+    said = []
+    assert compile_cached(spec, cache=tmp_path, progress=said.append) == lib
+    assert "rebuilding" in said[0] and artefacts.read_record(lib)["compiler_version"] == rec["compiler_version"]
+
+
+def test_an_artefact_of_the_previous_layout_is_adopted_not_rebuilt(tmp_path, source):
+    import hashlib
+    import json
+    import shutil
+    import sys
+
+    from cable_robot.codegen import compiler
+
+    spec = BuildSpec(name="twice", sources=(source,))
+    lib = compile_cached(spec, cache=tmp_path / "a", progress=lambda m: None)
+    version = compiler._compiler_version(find_compiler("c"))
+    h = hashlib.sha256(source.read_bytes())
+    h.update(json.dumps({**compiler._key_inputs(spec), "compiler": version, "python": sys.version_info[:2]},
+                        sort_keys=True).encode())
+    (tmp_path / "b").mkdir()
+    shutil.copy2(lib, tmp_path / "b" / f"twice-{h.hexdigest()[:16]}.so")  # the old name, no sidecar
+    said = []
+    new = compile_cached(spec, cache=tmp_path / "b", progress=said.append)
+    assert new.name == lib.name and len(said) == 1 and "reusing" in said[0]

@@ -1,0 +1,382 @@
+"""Verified, self-healing cache artefacts and interrupt-safe child processes.
+
+Every artefact in the cache of :mod:`cable_robot.codegen.compiler` (the compiled bridge,
+compiled Hamiltonian libraries, per-URDF CasADi models) has a JSON *sidecar*
+``<artefact>.json``, written atomically *after* the artefact (:func:`install`), holding
+``sha256``, ``size`` [bytes], ``compiler``, ``compiler_version``, the build ``inputs`` and
+the build time. :func:`verify` re-hashes the artefact (once per process for each
+(path, inode, size, mtime)) and compares; an artefact without a readable sidecar counts
+as corrupt, so a truncated shared library is never dlopen'ed. A corrupt artefact is moved
+aside by :func:`quarantine` to ``<name>.corrupt-<UTC time>`` and rebuilt by its owner,
+which reports it in one line with :func:`notice` (always on stderr: a warning, not
+progress, so ``--quiet`` does not hide it). Installing and quarantining hold an
+``fcntl`` lock on ``<dir>/.lock``, so a reader never quarantines an artefact whose
+sidecar another process is still writing.
+
+Nothing is written while every artefact is present and valid. When something must be
+written, :func:`writable_root` picks the place: the cache itself, else (read-only or
+uncreatable) the per-user temporary cache ``<tmp>/cable_robot-<uid>``, with a one-line
+warning.
+
+Children (compiler, bridge, smoke tests) run through :func:`run_child` in a session of
+their own: on any exception in the parent (Ctrl-C, SIGTERM, a timeout) the whole process
+group is terminated, then killed, before the exception goes on.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import fcntl
+import hashlib
+import json
+import os
+import shutil
+import signal
+import stat
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Callable, Iterator, TypeVar
+
+from ..atomic import write_json_atomic
+from ..errors import BuildError
+
+T = TypeVar("T")
+
+_HASHES: dict[tuple, str] = {}
+_WARNED: set[str] = set()
+
+#: Child-process test of a shared library: dlopen it.
+DLOPEN_TEST = "import ctypes, sys; ctypes.CDLL(sys.argv[1])"
+
+#: Child-process test of CasADi externals: load each named function and evaluate it on zeros.
+EXTERNAL_TEST = (
+    "import sys, casadi as ca\n"
+    "for n in sys.argv[2:]:\n"
+    "    f = ca.external(n, sys.argv[1])\n"
+    "    f(*[ca.DM.zeros(f.sparsity_in(i)) for i in range(f.n_in())])\n"
+)
+
+
+def notice(message: str) -> None:
+    """Print a one-line warning or healing report on stderr."""
+    print(message, file=sys.stderr, flush=True)
+
+
+def one_line(exc: BaseException | str, limit: int = 200) -> str:
+    """The first non-empty line of an exception message (or string), cut to ``limit`` characters."""
+    text = str(exc).strip()
+    line = next((ln.strip() for ln in text.splitlines() if ln.strip()), type(exc).__name__ if
+                isinstance(exc, BaseException) else "")
+    return line if len(line) <= limit else line[:limit - 3] + "..."
+
+
+def sha256_file(path: Path) -> str:
+    """SHA-256 of a file, memoised per process by (path, inode, size, mtime)."""
+    st = os.stat(path)
+    key = (str(path), st.st_ino, st.st_size, st.st_mtime_ns)
+    got = _HASHES.get(key)
+    if got is None:
+        h = hashlib.sha256()
+        with open(path, "rb") as f:
+            for chunk in iter(lambda: f.read(1 << 20), b""):
+                h.update(chunk)
+        got = _HASHES[key] = h.hexdigest()
+    return got
+
+
+def sidecar(path: Path) -> Path:
+    """The sidecar ``<artefact>.json`` of an artefact."""
+    return path.with_name(path.name + ".json")
+
+
+def read_record(path: Path) -> dict | None:
+    """The sidecar record of an artefact, None if missing or unreadable."""
+    try:
+        rec = json.loads(sidecar(path).read_text())
+    except (OSError, ValueError):
+        return None
+    return rec if isinstance(rec, dict) else None
+
+
+def verify(path: Path) -> str | None:
+    """Check an existing artefact against its sidecar.
+
+    Returns:
+        None if it is intact, else the reason it is not (e.g. ``"sha256 mismatch"``).
+    """
+    try:
+        rec = json.loads(sidecar(path).read_text())
+    except FileNotFoundError:
+        return "no checksum record"
+    except (OSError, ValueError) as exc:
+        return f"unreadable checksum record: {one_line(exc)}"
+    if not isinstance(rec, dict) or not isinstance(rec.get("sha256"), str):
+        return "malformed checksum record"
+    try:
+        size = path.stat().st_size
+        if size != rec.get("size"):
+            return f"size {size} B, recorded {rec.get('size')} B"
+        if sha256_file(path) != rec["sha256"]:
+            return "sha256 mismatch"
+    except OSError as exc:
+        return f"unreadable: {one_line(exc)}"
+    return None
+
+
+@contextlib.contextmanager
+def cache_lock(directory: Path) -> Iterator[None]:
+    """Hold an exclusive ``flock`` on ``directory/.lock`` (raises OSError if it cannot be made)."""
+    fd = os.open(directory / ".lock", os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)
+
+
+def install(src: Path, target: Path, **record: object) -> Path:
+    """Move ``src`` to ``target`` atomically, then write the sidecar (sha256, size, ``record``).
+
+    ``src`` may be on another file system; it is then copied next to ``target`` first.
+    """
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with cache_lock(target.parent):
+        try:
+            os.replace(src, target)
+        except OSError as exc:
+            if exc.errno != errno.EXDEV:
+                raise
+            fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+            os.close(fd)
+            try:
+                shutil.copyfile(src, tmp)
+                os.chmod(tmp, stat.S_IMODE(os.stat(src).st_mode))
+                os.replace(tmp, target)
+            finally:
+                Path(tmp).unlink(missing_ok=True)
+        rec = {"sha256": sha256_file(target), "size": target.stat().st_size, **record,
+               "built": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+        write_json_atomic(sidecar(target), rec)
+    return target
+
+
+def quarantine(path: Path, *, recheck: bool = True) -> Path | None:
+    """Move a corrupt artefact (and its sidecar) aside to ``<name>.corrupt-<UTC time>``.
+
+    Args:
+        path: The artefact.
+        recheck: Verify again under the lock first; if another process has just
+            installed it, leave it.
+
+    Returns:
+        The new path, or None if the artefact turned out intact (or is gone).
+
+    Raises:
+        OSError: The directory is not writable.
+    """
+    with cache_lock(path.parent):
+        if not path.exists() or (recheck and verify(path) is None):
+            return None
+        stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
+        dest = path.with_name(f"{path.name}.corrupt-{stamp}")
+        os.replace(path, dest)
+        if sidecar(path).exists():
+            os.replace(sidecar(path), sidecar(dest))
+    return dest
+
+
+def fallback_cache() -> Path:
+    """The per-user temporary cache ``<tmp>/cable_robot-<uid>`` (created 0700, owner checked)."""
+    path = Path(tempfile.gettempdir()) / f"cable_robot-{os.getuid()}"
+    why = None
+    try:
+        path.mkdir(mode=0o700, exist_ok=True)
+        st = path.lstat()
+        if not stat.S_ISDIR(st.st_mode) or st.st_uid != os.getuid() or st.st_mode & 0o022:
+            why = f"{path} is not a private directory of this user"
+    except OSError as exc:
+        why = one_line(exc)
+    if why is not None:
+        raise BuildError(f"Neither the cache nor the temporary cache {path} is usable ({why}). "
+                         "Set CABLE_ROBOT_CACHE to a writable directory.", value=str(path))
+    return path
+
+
+def writable(directory: Path) -> bool:
+    """Whether files can be created in ``directory`` (made if missing); probes by creating one."""
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".probe-", dir=directory)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError:
+        return False
+    return True
+
+
+def writable_root(cache: Path, sub: str = "") -> Path:
+    """``cache`` if ``cache/sub`` is writable, else the temporary cache (warned once per process)."""
+    if writable(cache / sub if sub else cache):
+        return cache
+    fb = fallback_cache()
+    if fb.resolve() == Path(cache).resolve():
+        raise BuildError(f"The temporary cache {fb} is not writable. Set CABLE_ROBOT_CACHE to a writable "
+                         "directory.", value=str(fb))
+    if str(cache) not in _WARNED:
+        _WARNED.add(str(cache))
+        notice(f"cable-robot: warning: cache {cache} is not writable; using the temporary cache {fb}")
+    return fb
+
+
+def _group_alive(pgid: int) -> bool:
+    """Whether a process group has a live (not zombie) member; Linux /proc, else ``killpg(0)``."""
+    try:
+        entries = os.listdir("/proc")
+    except OSError:
+        entries = None
+    if entries is None:
+        try:
+            os.killpg(pgid, 0)
+        except (ProcessLookupError, PermissionError):
+            return False
+        return True
+    for entry in entries:
+        if not entry.isdigit():
+            continue
+        try:
+            fields = Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if len(fields) > 2 and fields[2] == str(pgid) and fields[0] not in ("Z", "X"):
+            return True
+    return False
+
+
+def _kill_group(proc: subprocess.Popen) -> None:
+    """SIGTERM the child's process group, SIGKILL it if still alive after 2 s, reap the child."""
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        try:
+            os.killpg(proc.pid, sig)
+        except (ProcessLookupError, PermissionError):
+            break
+        deadline = time.monotonic() + 2.0
+        while time.monotonic() < deadline:
+            proc.poll()
+            if not _group_alive(proc.pid):
+                break
+            time.sleep(0.02)
+        else:
+            continue
+        break
+    with contextlib.suppress(Exception):
+        proc.wait(timeout=1.0)
+
+
+@contextlib.contextmanager
+def _sigterm_raises() -> Iterator[None]:
+    """While a child runs, turn a default-handled SIGTERM into SystemExit(143) (main thread only)."""
+    if threading.current_thread() is not threading.main_thread() or \
+            signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL:
+        yield
+        return
+
+    def handler(signum, frame):
+        raise SystemExit(128 + signum)
+
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def run_child(args: list[str], *, timeout: float | None = None, cwd: Path | None = None,
+              on_start: Callable[[subprocess.Popen], None] | None = None) -> subprocess.CompletedProcess:
+    """Run a program in its own session, capture its output (text), kill its group on any exception.
+
+    Args:
+        args: Program and arguments (never a shell string).
+        timeout: Seconds before ``subprocess.TimeoutExpired`` (None: no limit).
+        cwd: Working directory of the child.
+        on_start: Called with the Popen object once it runs (tests use it to see the pid).
+
+    Raises:
+        OSError: The program cannot be started.
+    """
+    with _sigterm_raises():
+        proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True, errors="replace", cwd=cwd, start_new_session=True)
+        try:
+            if on_start is not None:
+                on_start(proc)
+            out, err = proc.communicate(timeout=timeout)
+        except BaseException:
+            _kill_group(proc)
+            raise
+    return subprocess.CompletedProcess(args, proc.returncode, out, err)
+
+
+def describe_exit(proc: subprocess.CompletedProcess) -> str:
+    """``"killed by SIGBUS"`` or ``"exit 1: <last line of its output>"``."""
+    rc = proc.returncode
+    if rc < 0:
+        try:
+            return f"killed by {signal.Signals(-rc).name}"
+        except ValueError:
+            return f"killed by signal {-rc}"
+    lines = [ln for ln in ((proc.stderr or "") + "\n" + (proc.stdout or "")).splitlines() if ln.strip()]
+    return f"exit {rc}" + (f": {one_line(lines[-1])}" if lines else "")
+
+
+def smoke_test(code: str, *args: str, timeout: float = 300.0) -> str | None:
+    """Run ``python -P -c code args...`` in a child; None if it exits 0, else why not.
+
+    Skipped (None) where there is no Python executable to run (an embedded interpreter).
+    """
+    if not sys.executable:
+        return None
+    try:
+        proc = run_child([sys.executable, "-P", "-c", code, *args], timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return f"test did not finish in {timeout:.0f} s"
+    except OSError as exc:
+        return f"cannot run the test: {one_line(exc)}"
+    return None if proc.returncode == 0 else describe_exit(proc)
+
+
+def heal_on_load_failure(obtain: Callable[[Path | None], Path], use: Callable[[Path], T], what: str) -> T:
+    """Use a (verified) artefact in-process; if that fails for any reason, treat it as corrupt.
+
+    Args:
+        obtain: Returns the artefact, building it if missing, in the given cache root
+            (None: the usual cache).
+        use: Loads the artefact (e.g. ``casadi.external``); any Exception means corrupt.
+        what: Description for the messages (e.g. ``"compiled Hamiltonian"``).
+
+    Raises:
+        BuildError: The rebuilt artefact does not load either.
+    """
+    path = obtain(None)
+    try:
+        return use(path)
+    except Exception as exc:  # noqa: BLE001 - any load failure counts as corruption
+        reason = f"load failed: {one_line(exc)}"
+    try:
+        moved, root = quarantine(path, recheck=False), None
+    except OSError:  # read-only cache: rebuild in the temporary cache
+        moved, root = None, fallback_cache()
+    new = obtain(root)
+    try:
+        out = use(new)
+    except Exception as exc:  # noqa: BLE001
+        raise BuildError(f"The rebuilt {what} {new} does not load either ({one_line(exc)}). The compiler or "
+                         f"the installed casadi is broken: reinstall them (pip install --force-reinstall casadi) "
+                         f"and delete {new.parent} to start afresh.", value=str(new)) from exc
+    where = f"moved to {moved.name} and rebuilt" if moved else f"rebuilt in {new.parent}"
+    notice(f"cable-robot: cached {what} {path.name} was corrupt ({reason}); {where}")
+    return out
