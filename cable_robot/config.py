@@ -8,6 +8,7 @@ It is read with the standard library's :mod:`tomllib`.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import tomllib
 from pathlib import Path
@@ -16,8 +17,11 @@ from typing import Any, Sequence
 import numpy as np
 
 from .errors import ParameterError, RobotDescriptionError
+from .toml_schema import DRIVE_KEYS, TEXT_KEYS, check_layout, unknown_keys_error
 
 BUNDLED_DIR = Path(__file__).resolve().parent.parent / "urdf"
+#: Entries of a pose X = [x, y, z, psi, theta, phi] (six 1-DOF chain joints, docs/model.md section 1).
+POSE_SIZE = 6
 
 
 def _bundled_dir() -> Path:
@@ -90,28 +94,30 @@ def _vector(value: Any, n: int, what: str, source: str, *, positive: bool = True
 def _pose_numbers(value: Any, what: str) -> tuple[float, ...]:
     """A task pose as a tuple of finite floats, or :class:`ParameterError`."""
     msg = f"task: {what} must be a list of finite numbers [x, y, z, psi, theta, phi] [m, rad]"
+    fix = f". Fix: write {what} = [x, y, z, psi, theta, phi] with six finite numbers"
     if _not_numeric(value):
-        raise ParameterError(f"{msg}, not a boolean or text; got {_shown(value)}", value=value, name=what)
+        raise ParameterError(f"{msg}, not a boolean or text; got {_shown(value)}{fix}", value=value, name=what)
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ParameterError(f"{msg}, got {_shown(value)} ({exc})", value=value, name=what) from exc
+        raise ParameterError(f"{msg}, got {_shown(value)} ({exc}){fix}", value=value, name=what) from exc
     if arr.ndim != 1:
-        raise ParameterError(f"{msg}, got {_shown(value)} (shape {arr.shape})", value=value, name=what)
+        raise ParameterError(f"{msg}, got {_shown(value)} (shape {arr.shape}){fix}", value=value, name=what)
     if not np.all(np.isfinite(arr)):
-        raise ParameterError(f"{msg}, got {arr.tolist()}", value=arr.tolist(), name=what)
+        raise ParameterError(f"{msg}, got {arr.tolist()}{fix}", value=arr.tolist(), name=what)
     return tuple(float(v) for v in arr)
 
 
 def _number(value: Any, what: str) -> float:
     """A task scalar as a float, or :class:`ParameterError` (bools and text rejected)."""
     if _not_numeric(value):
-        raise ParameterError(f"task: {what} must be a number, not a boolean or text; got {value!r}", value=value,
-                             name=what)
+        raise ParameterError(f"task: {what} must be a number, not a boolean or text; got {value!r}. "
+                             f"Fix: write {what} = <number> without quotes", value=value, name=what)
     try:
         return float(value)
     except (TypeError, ValueError) as exc:
-        raise ParameterError(f"task: {what} must be a number, got {value!r}", value=value, name=what) from exc
+        raise ParameterError(f"task: {what} must be a number, got {value!r}. Fix: write {what} = <number>",
+                             value=value, name=what) from exc
 
 
 @dataclasses.dataclass(frozen=True)
@@ -134,8 +140,7 @@ class DriveParameters:
     stall_torque: tuple[float, ...]
     no_load_speed: tuple[float, ...]
 
-    FIELDS = ("pulley_radius", "pulley_inertia", "motor_inertia", "stiffness", "stall_torque",
-              "no_load_speed")
+    FIELDS = DRIVE_KEYS
 
     @classmethod
     def from_mapping(cls, data: dict, n: int, source: str = "drives") -> "DriveParameters":
@@ -145,10 +150,12 @@ class DriveParameters:
             RobotDescriptionError: A parameter is unknown or missing.
             ParameterError: A value has the wrong length, is not a number or is not > 0.
         """
+        if not isinstance(data, dict):
+            raise RobotDescriptionError(f"{source}: the drive parameters must be a table of {list(cls.FIELDS)}, "
+                                        f"got {data!r}", value=data, name="drives")
         unknown = set(data) - set(cls.FIELDS)
         if unknown:
-            raise RobotDescriptionError(f"{source}: unknown drive parameter(s) {sorted(unknown)}; "
-                                        f"expected {list(cls.FIELDS)}", value=sorted(unknown), name="drives")
+            raise unknown_keys_error(source, unknown, cls.FIELDS, "drives")
         missing = [f for f in cls.FIELDS if f not in data]
         if missing:
             raise RobotDescriptionError(f"{source}: missing drive parameter(s) {missing}; add them to the "
@@ -186,20 +193,23 @@ class Task:
     payload: float = 0.0
 
     def __post_init__(self) -> None:
-        # Normalize to floats (frozen: object.__setattr__); the robot checks the length 6.
+        # Normalize to floats (frozen: object.__setattr__); the Robot checks the poses' workspace.
         object.__setattr__(self, "x0", _pose_numbers(self.x0, "x0"))
         object.__setattr__(self, "xf", _pose_numbers(self.xf, "xf"))
         object.__setattr__(self, "tf", _number(self.tf, "tf"))
         object.__setattr__(self, "payload", _number(self.payload, "payload"))
-        if len(self.x0) != len(self.xf):
-            raise ParameterError(f"task: x0 has {len(self.x0)} entries but xf has {len(self.xf)}",
-                                 value=(len(self.x0), len(self.xf)), name="xf")
+        wrong = {k: len(getattr(self, k)) for k in ("x0", "xf") if len(getattr(self, k)) != POSE_SIZE}
+        if wrong:
+            has = " and ".join(f"{k} has {m} entries {list(getattr(self, k))}" for k, m in wrong.items())
+            raise ParameterError(f"task: {has}; {' and '.join(wrong)} must have {POSE_SIZE} entries "
+                                 "[x, y, z, psi, theta, phi] [m, rad]. Fix: give each pose six numbers",
+                                 value=wrong, name=", ".join(wrong))
         if not (math.isfinite(self.tf) and self.tf > 0):
-            raise ParameterError(f"task: tf must be a positive duration in seconds, got {self.tf}", value=self.tf,
-                                 name="tf")
+            raise ParameterError(f"task: tf must be a positive duration in seconds, got {self.tf}. "
+                                 "Fix: e.g. tf = 1.0", value=self.tf, name="tf")
         if not (math.isfinite(self.payload) and self.payload >= 0):
-            raise ParameterError(f"task: payload must be >= 0 kg, got {self.payload}", value=self.payload,
-                                 name="payload")
+            raise ParameterError(f"task: payload must be a mass >= 0 kg, got {self.payload}. "
+                                 "Fix: e.g. payload = 0.0 (or leave it out)", value=self.payload, name="payload")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -225,30 +235,82 @@ class RobotConfig:
     source: Path | None = None
 
 
+def _toml_files_in(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.glob("*.toml")) if folder.is_dir() else []
+
+
+def _not_a_file(path: Path, what: str) -> RobotDescriptionError:
+    """The error for a robot path that is a directory or does not exist."""
+    if path.is_dir():
+        inside = _toml_files_in(path)
+        listed = (f"; it holds {', '.join(inside)}, e.g. {path / inside[0]}" if inside
+                  else "; it holds no .toml file")
+        return RobotDescriptionError(f"{what} {path} is a directory, not a file: pass a robot .toml file (or a "
+                                     f".urdf with a .toml of the same stem beside it){listed}", value=str(path),
+                                     name="path")
+    near = difflib.get_close_matches(path.name, _toml_files_in(path.parent), n=3)
+    hint = f"; did you mean {', '.join(str(path.parent / n) for n in near)}?" if near else ""
+    return RobotDescriptionError(f"{what} {path} does not exist; pass a robot .toml or .urdf path{hint}",
+                                 value=str(path), name="path")
+
+
 def read_toml(path: Path) -> dict:
-    """Read a TOML file, turning syntax errors into :class:`RobotDescriptionError`."""
+    """Read a TOML file, turning a missing file and syntax errors into :class:`RobotDescriptionError`."""
     path = Path(path)
     if not path.is_file():
-        raise RobotDescriptionError(f"Robot file {path} does not exist; pass a robot .toml or .urdf path",
-                                    value=str(path), name="path")
+        raise _not_a_file(path, "Robot file")
     try:
         return tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise RobotDescriptionError(f"{path}: invalid TOML ({exc}); fix the syntax", value=str(path),
                                     name="path") from exc
+    except UnicodeDecodeError as exc:
+        raise RobotDescriptionError(f"{path}: not a text file ({exc}); pass the robot's .toml file",
+                                    value=str(path), name="path") from exc
 
 
 def robot_files(path: str | Path) -> tuple[Path, dict, Path]:
-    """Resolve a robot path into (TOML path, its parsed content, URDF path).
+    """Resolve a robot path into (TOML path, its parsed and layout-checked content, URDF path).
 
     Args:
         path: ``*.toml`` file (its ``urdf`` key names the URDF, default: same stem), or a
             ``*.urdf`` with a ``*.toml`` of the same stem beside it.
+
+    Raises:
+        RobotDescriptionError: The path is a directory, of another kind, or missing; the
+            TOML is invalid or has unknown keys (:func:`~cable_robot.toml_schema.check_layout`);
+            the URDF it names does not exist.
     """
     path = Path(path).resolve()
-    toml_path = path.with_suffix(".toml") if path.suffix == ".urdf" else path
+    if not path.is_file():
+        raise _not_a_file(path, "URDF file" if path.suffix.lower() == ".urdf" else "Robot file")
+    if path.suffix.lower() not in (".toml", ".urdf"):
+        raise RobotDescriptionError(f"Robot file {path}: expected a .toml robot file (or a .urdf with a .toml of "
+                                    f"the same stem beside it), got a {path.suffix or 'suffix-less'!s} file",
+                                    value=str(path), name="path")
+    is_urdf = path.suffix.lower() == ".urdf"
+    toml_path = path.with_suffix(".toml") if is_urdf else path
+    if is_urdf and not toml_path.is_file():
+        raise RobotDescriptionError(f"URDF {path} needs its drive and task file {toml_path} beside it, which "
+                                    "does not exist. Fix: copy urdf/default_robot.toml there and edit it",
+                                    value=str(toml_path), name="path")
     data = read_toml(toml_path)
-    urdf = path if path.suffix == ".urdf" else toml_path.parent / data.get("urdf", path.with_suffix(".urdf").name)
+    check_layout(data, toml_path)
+    if is_urdf:
+        return toml_path, data, path
+    urdf = toml_path.parent / data.get("urdf", toml_path.with_suffix(".urdf").name)
+    if urdf.resolve() == toml_path:
+        raise RobotDescriptionError(f"{toml_path}: urdf = {data['urdf']!r} names this TOML file itself. Fix: "
+                                    "name the robot's .urdf file", value=data["urdf"], name="urdf")
+    if not urdf.is_file():
+        state = "is a directory" if urdf.is_dir() else "does not exist"
+        if "urdf" in data:
+            raise RobotDescriptionError(f"{toml_path}: urdf = {data['urdf']!r} names {urdf}, which {state}. "
+                                        f"Fix: correct urdf = \"...\" in {toml_path} (a path relative to its "
+                                        "folder)", value=data["urdf"], name="urdf")
+        raise RobotDescriptionError(f"{toml_path} has no urdf key, so its URDF is {urdf}, which {state}. "
+                                    f"Fix: add urdf = \"<file>.urdf\" at the top of {toml_path}", value=str(urdf),
+                                    name="urdf")
     return toml_path, data, urdf
 
 
@@ -261,25 +323,22 @@ def load_config(path: str | Path, n_cables: int, *, files: tuple[Path, dict, Pat
         files: The result of :func:`robot_files` for ``path``, if already read.
 
     Raises:
-        RobotDescriptionError: Missing file, invalid TOML, missing table or key.
-        ParameterError: A non-positive or mis-sized parameter.
+        RobotDescriptionError: Missing file, invalid TOML, unknown or missing table or key.
+        ParameterError: A value of the wrong type, a non-positive or mis-sized parameter,
+            a pose without six finite numbers.
     """
     toml_path, data, urdf = files if files is not None else robot_files(path)
-    for table in ("drives", "task"):
-        if table not in data:
-            raise RobotDescriptionError(f"{toml_path}: missing [{table}] table; see urdf/default_robot.toml",
-                                        value=table, name="table")
     t = data["task"]
+    missing = [k for k in ("x0", "xf", "tf") if k not in t]
+    if missing:
+        raise RobotDescriptionError(f"{toml_path}: [task] needs x0, xf and tf; missing {', '.join(missing)}. "
+                                    f"Fix: add {missing[0]} = ... to [task] (see urdf/default_robot.toml)",
+                                    value=missing, name="task")
     try:
         task = Task(x0=t["x0"], xf=t["xf"], tf=t["tf"], payload=t.get("payload", 0.0))
-    except KeyError as exc:
-        raise RobotDescriptionError(f"{toml_path}: [task] needs x0, xf and tf; missing {exc}", value=str(exc),
-                                    name="task") from exc
     except ParameterError as exc:
         raise ParameterError(f"{toml_path} [task]: {str(exc).removeprefix('task: ')}", value=exc.value,
                              name=exc.name) from exc
     drives = DriveParameters.from_mapping(data["drives"], n_cables, f"{toml_path} [drives]")
-    return RobotConfig(urdf=urdf, drives=drives, task=task,
-                       base_frame=data.get("base_frame", "base"),
-                       platform_frame=data.get("platform_frame", "platform"),
-                       payload_frame=data.get("payload_frame", "payload"), source=toml_path)
+    frames = {k: data.get(k, TEXT_KEYS[k]) for k in ("base_frame", "platform_frame", "payload_frame")}
+    return RobotConfig(urdf=urdf, drives=drives, task=task, **frames, source=toml_path)

@@ -17,10 +17,10 @@ import numpy as np
 
 from .config import RobotConfig
 from .drives import DriveModel, build_drive_model
-from .errors import ParameterError
+from .errors import NegativeTensionError, ParameterError, PoseError, SingularPoseError
 from .kinematics import CableKinematics
 from .names import drive_kind
-from .statics import check_pose, static_tensions
+from .statics import check_pose, slack_cables, static_tensions
 from .urdf_model import UrdfStructure
 
 
@@ -55,6 +55,9 @@ def rigid_body_dynamics(pin_fun: ca.Function) -> RigidBodyDynamics:
 class Robot:
     """A loaded cable robot.
 
+    Constructing one checks that the task's x0 and xf lie in the static workspace at the
+    task's payload (:func:`check_task_poses`), so a bad task fails at load time.
+
     Attributes:
         config: Drives, task and frame names.
         structure: What the URDF defines (anchors, chain joints, platform mass).
@@ -69,6 +72,9 @@ class Robot:
     dynamics: RigidBodyDynamics
     kinematics: CableKinematics
     _models: dict = dataclasses.field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        check_task_poses(self)
 
     @property
     def n(self) -> int:
@@ -205,6 +211,58 @@ class Robot:
         bm_f = beta_f + r * self.static_tensions(Xf, payload) / params["K"]
         zn = np.zeros(self.n)
         return np.r_[X0, z, zn, zn], np.r_[Xf, z, bm_f, zn], params
+
+
+#: Names and units of the pose coordinates X = [x, y, z, psi, theta, phi].
+_COORDINATES = (("x", "m"), ("y", "m"), ("z", "m"), ("psi", "rad"), ("theta", "rad"), ("phi", "rad"))
+
+
+def check_task_poses(robot: Robot) -> None:
+    """Check that the task's end poses lie in the static workspace at its nominal payload.
+
+    For X0 and Xf: within the URDF's joint limits, a regular cable Jacobian J(X) and
+    every static tension T_s(X; m_p) strictly positive at the task's payload m_p
+    (:func:`cable_robot.statics.slack_cables`), so that the robot can hold both ends at
+    rest. Other payloads are checked only when they are used (:meth:`Robot.static_tensions`).
+    Called when a :class:`Robot` is constructed.
+
+    Raises:
+        PoseError: A pose has the wrong size or lies outside the joint limits.
+        SingularPoseError: J is singular at a pose.
+        NegativeTensionError: A static tension at a pose is negative or zero (slack).
+    """
+    task, src = robot.config.task, robot.config.source or "task"
+    for key in ("x0", "xf"):
+        X = getattr(task, key)
+        where = f"{src} [task]: {key} = {list(X)}"
+        try:
+            X = check_pose(X, robot.kinematics.nx)
+        except PoseError as exc:
+            raise PoseError(f"{where}: {exc}", value=list(X), name=key) from exc
+        names = robot.structure.joint_names
+        for i, (lo, hi) in enumerate(robot.structure.joint_limits):
+            if not lo <= X[i] <= hi:
+                coord, unit = _COORDINATES[i] if len(names) == len(_COORDINATES) else (names[i], "")
+                raise PoseError(
+                    f"{where} is outside the workspace: {coord} = {X[i]:g} {unit} is beyond the limits "
+                    f"[{lo:g}, {hi:g}] of joint '{names[i]}' in {robot.structure.path}. Fix: choose {key} within "
+                    f"the limits, or widen that joint's <limit>", value=list(X), name=key)
+        G = np.asarray(robot.dynamics.G(X, task.payload)).ravel()
+        try:
+            T = static_tensions(robot.jacobian(X), G, X=X, check_sign=False)
+        except SingularPoseError as exc:
+            cond = f"{exc.value:.3g}" if isinstance(exc.value, float) else str(exc.value)
+            raise SingularPoseError(
+                f"{where} is outside the workspace: the cable Jacobian J({key}) is singular (condition number "
+                f"{cond}). Fix: move {key} away from the singularity, e.g. with the platform below the anchor "
+                "plane (z > 0, z points down)", value=list(X), name=key) from exc
+        slack = slack_cables(T, G)
+        if slack:
+            raise NegativeTensionError(
+                f"{where} is outside the static workspace: at the task's payload {task.payload:g} kg the static "
+                f"tensions of cables {slack} [N] are not > 0 (all T_s = {np.round(T, 3).tolist()}), so the cables, "
+                f"which only pull, cannot hold the platform there. Fix: move {key} towards the middle of the "
+                "anchors or change the payload in [task]", value=list(X), name=key)
 
 
 def _check_payload(payload: float) -> float:

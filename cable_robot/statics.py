@@ -17,6 +17,8 @@ from .errors import NegativeTensionError, PoseError, SingularPoseError
 
 #: Condition number of J above which a pose counts as singular.
 MAX_CONDITION = 1e8
+#: A tension at or below this fraction of |G| counts as slack (a zero tension in floating point).
+SLACK_TOLERANCE = 1e-9
 
 
 def _shown(X) -> str:
@@ -88,3 +90,25 @@ def static_tensions(J: np.ndarray, G: np.ndarray, *, X=None, check_sign: bool = 
             "this pose with cables that only pull; move the pose inside the static workspace", value=bad,
             name="cables")
     return T
+
+
+def slack_cables(T: np.ndarray, G: np.ndarray, *, rel_tol: float = SLACK_TOLERANCE) -> dict[int, float]:
+    """The cables whose static tension is not strictly positive.
+
+    :func:`static_tensions` rejects only negative tensions, so that a payload at the
+    static capacity (where a cable just goes slack) can still be computed. A pose the
+    robot must hold at rest (a task's X0, Xf at its nominal payload) needs every
+    tension > 0: a slack cable there means the pose is on the border of the static
+    workspace and the platform is not held.
+
+    Args:
+        T: Static tensions [N].
+        G: The generalized gravity they balance; ``rel_tol * |G|`` is the zero threshold.
+        rel_tol: Relative threshold below which a tension counts as slack.
+
+    Returns:
+        ``{cable index: tension}`` of the slack or negative cables (empty if all pull).
+    """
+    T = np.asarray(T, dtype=float)
+    tol = rel_tol * max(float(np.linalg.norm(G)), 1.0)
+    return {int(i): round(float(T[i]), 6) for i in np.flatnonzero(T <= tol)}

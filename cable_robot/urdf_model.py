@@ -49,6 +49,8 @@ class UrdfStructure:
         base_anchor_positions: Anchor positions in the base frame [m], shape (n, 3).
         platform_anchor_positions: Anchor positions in the platform frame [m], shape (n, 3).
         platform_mass: Mass of the platform link [kg].
+        joint_limits: (lower, upper) of each chain joint [m or rad], +-inf where the URDF
+            gives none; a task pose must lie within them.
     """
 
     path: Path
@@ -60,6 +62,7 @@ class UrdfStructure:
     base_anchor_positions: np.ndarray
     platform_anchor_positions: np.ndarray
     platform_mass: float
+    joint_limits: tuple[tuple[float, float], ...] = ()
 
     @property
     def n_cables(self) -> int:
@@ -69,6 +72,62 @@ class UrdfStructure:
 
 def _err(path: Path, element: str, problem: str, fix: str) -> RobotDescriptionError:
     return RobotDescriptionError(f"{path}: {element}: {problem}. Fix: {fix}", value=element, name=str(path))
+
+
+#: Numeric attributes of URDF elements: tag -> {attribute: number of values}.
+_NUMERIC = {
+    "origin": {"xyz": 3, "rpy": 3}, "axis": {"xyz": 3}, "mass": {"value": 1},
+    "inertia": {k: 1 for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")},
+    "limit": {"lower": 1, "upper": 1, "effort": 1, "velocity": 1},
+    "box": {"size": 3}, "cylinder": {"radius": 1, "length": 1}, "sphere": {"radius": 1},
+}
+
+
+def _check_xml(path: Path, root: ET.Element, platform_frame: str) -> None:
+    """Checks yourdfpy and Pinocchio would report without the element or the fix: unique
+    link and joint names, numeric attributes that parse, non-negative masses."""
+    for tag in ("link", "joint"):
+        names = [el.get("name") for el in root.findall(tag)]
+        for name in dict.fromkeys(names):
+            if names.count(name) > 1:
+                raise _err(path, f"{tag} '{name}'", f"is defined {names.count(name)} times; {tag} names must be "
+                           "unique", f"rename or remove the extra <{tag} name=\"{name}\">"
+                           + (" (one base_anchor_<i> and one platform_anchor_<i> per cable i)"
+                              if _ANCHOR_RE.match(str(name)) else ""))
+    parents: dict[str, str] = {}
+    for j in root.findall("joint"):
+        child = j.find("child")
+        link = child.get("link") if child is not None else None
+        if link is not None and link in parents:
+            raise _err(path, f"link '{link}'", f"is the child of two joints, '{parents[link]}' and '{j.get('name')}'",
+                       "give every link exactly one parent joint")
+        parents[str(link)] = j.get("name")
+    for owner in root:
+        if owner.tag not in ("link", "joint"):
+            continue
+        for el in owner.iter():
+            for attr, count in _NUMERIC.get(el.tag, {}).items():
+                text = el.get(attr)
+                if text is None:
+                    continue
+                try:
+                    values = [float(v) for v in text.split()]
+                except ValueError:
+                    values = []
+                ok = len(values) == count and all(np.isfinite(values))
+                if el.tag == "mass":
+                    plat = owner.get("name") == platform_frame
+                    if not (ok and (values[0] > 0 if plat else values[0] >= 0)):
+                        raise _err(path, f"link '{owner.get('name')}'",
+                                   f"<mass value=\"{text}\">: the mass must be a "
+                                   + ("positive number" if plat else "number >= 0") + f" in kg, got '{text}'",
+                                   "write the mass in kg as a number, e.g. <mass value=\"4.2\"/>")
+                elif not ok:
+                    what = f"{count} finite numbers" if count > 1 else "a finite number"
+                    raise _err(path, f"{owner.tag} '{owner.get('name')}'",
+                               f"<{el.tag} {attr}=\"{text}\">: {attr} must be {what}",
+                               f"write {count} numbers separated by spaces, e.g. {attr}=\"0 0 0\"" if count > 1
+                               else f"write one number, e.g. {attr}=\"1.0\"")
 
 
 def _fixed_transform_to(urdf, path: Path, link: str, ancestor: str) -> np.ndarray:
@@ -116,9 +175,10 @@ def load_urdf(path: str | Path, *, base_frame: str = "base", platform_frame: str
         raise RobotDescriptionError(f"URDF file {path} does not exist; pass the path of a .urdf file",
                                     value=str(path), name="urdf")
     try:
-        ET.parse(path)
+        root = ET.parse(path).getroot()
     except ET.ParseError as exc:
         raise _err(path, "XML", f"malformed ({exc})", "repair the XML syntax at that line") from exc
+    _check_xml(path, root, platform_frame)
     try:
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
             urdf = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
@@ -169,6 +229,11 @@ def load_urdf(path: str | Path, *, base_frame: str = "base", platform_frame: str
             chain.append(joint)
         cur = joint.parent
     chain.reverse()
+    for j in chain:
+        axis = None if j.axis is None else np.asarray(j.axis, dtype=float).tolist()
+        if axis is None or not np.linalg.norm(axis) > 1e-9:
+            raise _err(path, f"joint '{j.name}'", f"its axis {axis} is zero",
+                       "give it a unit <axis xyz=...>, e.g. \"1 0 0\"")
     moving = [j for j in urdf.robot.joints if j.type not in ("fixed",)]
     extra = sorted({j.name for j in moving} - {j.name for j in chain})
     if extra:
@@ -214,7 +279,20 @@ def load_urdf(path: str | Path, *, base_frame: str = "base", platform_frame: str
     if not mass > 0:
         raise _err(path, f"link '{platform_frame}'", f"mass is {mass}",
                    "give the platform an <inertial> with a positive <mass value=...>")
+    limits = tuple(_limits(j) for j in chain)
+    for j, (lo, hi) in zip(chain, limits):
+        if not lo <= hi:
+            raise _err(path, f"joint '{j.name}'", f"<limit lower=\"{lo}\" upper=\"{hi}\">: lower is above upper",
+                       "swap them or correct the limits")
     return UrdfStructure(path=path, name=urdf.robot.name, joint_names=tuple(j.name for j in chain),
                          joint_types=tuple(j.type for j in chain), base_anchors=base_names,
                          platform_anchors=plat_names, base_anchor_positions=a,
-                         platform_anchor_positions=c, platform_mass=mass)
+                         platform_anchor_positions=c, platform_mass=mass, joint_limits=limits)
+
+
+def _limits(joint) -> tuple[float, float]:
+    """(lower, upper) of a chain joint, +-inf where the URDF gives no limit."""
+    lim = joint.limit
+    lo = -np.inf if lim is None or lim.lower is None else float(lim.lower)
+    hi = np.inf if lim is None or lim.upper is None else float(lim.upper)
+    return lo, hi

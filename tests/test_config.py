@@ -194,3 +194,21 @@ def test_generator_check_detects_stale_urdf(tmp_path):
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 1
     assert "wide_robot.urdf" in proc.stderr and "default_robot.urdf" not in proc.stderr
+
+
+def test_from_mapping_suggests_the_close_drive_key():
+    data = dict(pulley_radius=0.05, pulley_inertia=8e-4, motor_inertia=8e-4, stifness=20.0, stall_torque=2.84,
+                no_load_speed=330.0)
+    with pytest.raises(RobotDescriptionError, match="did you mean 'stiffness'") as info:
+        DriveParameters.from_mapping(data, 6)
+    assert info.value.value == "stifness" and "no_load_speed" in str(info.value)
+
+
+@pytest.mark.parametrize("x0, xf, named", [
+    ((0.0,) * 3, (0.0,) * 4, "x0, xf"), ((0.0,) * 5, (0.0,) * 6, "x0"), ((0.0,) * 6, (0.0,) * 7, "xf")])
+def test_task_names_every_pose_of_wrong_length(x0, xf, named):
+    with pytest.raises(ParameterError, match="must have 6 entries") as info:
+        cable_robot.Task(x0=x0, xf=xf, tf=1.0)
+    assert info.value.name == named
+    for key in named.split(", "):
+        assert f"{key} has {len(x0 if key == 'x0' else xf)} entries" in str(info.value)

@@ -49,3 +49,48 @@ def test_static_capacity_bounds_the_holding_torques(robot):
     worst = max(np.max(robot.holding_torques(X, cap) / tau_s) for X in (robot.task.x0, robot.task.xf))
     assert worst == pytest.approx(1.0, abs=1e-9)
     assert robot.static_capacity(poses=[robot.task.x0]) >= cap
+
+
+# ---- the task's poses must lie in the static workspace (checked when the Robot is built) -------
+def _with_task(robot, **poses):
+    import dataclasses
+
+    from cable_robot import Task
+
+    t = robot.task
+    task = Task(x0=poses.get("x0", t.x0), xf=poses.get("xf", t.xf), tf=t.tf, payload=poses.get("payload", t.payload))
+    return dataclasses.replace(robot, config=dataclasses.replace(robot.config, task=task))
+
+
+@pytest.mark.parametrize("key, pose, error, fragments", [
+    ("x0", [0.0, 0.0, 10.0, 0.0, 0.0, 0.0], "PoseError", ["z = 10 m", "joint 'joint_z'", "[-5, 5]"]),
+    ("x0", [0.0, 0.0, 0.0, 0.0, 0.0, 0.0], "SingularPoseError", ["singular", "condition number inf"]),
+    ("xf", [0.5, 0.0, 1.5, 0.0, 0.0, 0.0], "NegativeTensionError", ["13 kg", "{3: -14.69", "not > 0"]),
+    ("xf", [0.0, 0.0, -1.5, 0.0, 0.0, 0.0], "NegativeTensionError", ["not > 0", "cannot hold"]),
+])
+def test_task_pose_outside_the_workspace(robot, key, pose, error, fragments):
+    import cable_robot.errors
+
+    with pytest.raises(getattr(cable_robot.errors, error)) as exc:
+        _with_task(robot, **{key: pose})
+    assert type(exc.value).__name__ == error
+    msg = str(exc.value)
+    for frag in [str(robot.config.source), "[task]", f"{key} = {pose}", "Fix", *fragments]:
+        assert frag in msg, f"{frag!r} not in {msg!r}"
+    assert exc.value.name == key and exc.value.value == pose
+
+
+def test_task_pose_checks_accept_the_bundled_tasks(robot, wide_robot):
+    for rob in (robot, wide_robot):
+        assert _with_task(rob).task == rob.task
+    same = _with_task(robot, xf=robot.task.x0)  # x0 == xf: a hold task, allowed
+    assert same.task.xf == robot.task.x0
+    assert np.all(robot.static_tensions(robot.task.x0, 25.0) > 0)  # heavier than the task: still computed
+
+
+def test_slack_cables_counts_zero_tension_as_slack():
+    from cable_robot.statics import slack_cables
+
+    G = np.array([0.0, 0.0, 170.0, 0.0, 0.0, 0.0])
+    assert slack_cables([30.0, 0.0, 1e-12, -1.0, 2.0, 5.0], G) == {1: 0.0, 2: 0.0, 3: -1.0}
+    assert slack_cables([30.0, 1e-3, 2.0, 5.0, 1.0, 1.0], G) == {}

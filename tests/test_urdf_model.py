@@ -204,3 +204,57 @@ def test_base_z_down_with_yaw_and_offset(tmp_path):
 
     s = load_urdf(_edit(tmp_path, "base_yawed", edit))
     assert s.n_cables == 6
+
+
+# ---- faults a user found: attribute values, duplicates ----------------------------------------
+def _platform_mass(root: ET.Element, value: str) -> None:
+    (plat,) = [el for el in root.findall("link") if el.get("name") == "platform"]
+    plat.find("inertial/mass").set("value", value)
+
+
+@pytest.mark.parametrize("value", ["heavy", "-4", "nan", "0"])
+def test_platform_mass_not_a_positive_number(tmp_path, value):
+    """The message says the mass must be a positive number and shows the value (not yourdfpy's
+    "could not convert string to float" with a hint about names)."""
+    path = _edit(tmp_path, "bad_mass", lambda r: _platform_mass(r, value))
+    err = _raises(path, "link 'platform'", f'<mass value="{value}">', "positive number", "Fix")
+    assert "name" not in str(err).split("Fix")[1]
+
+
+def _duplicate(root: ET.Element, tag: str, name: str) -> None:
+    (el,) = [e for e in root.findall(tag) if e.get("name") == name]
+    root.append(ET.fromstring(ET.tostring(el)))
+
+
+@pytest.mark.parametrize("tag, name", [("link", "base_anchor_0"), ("joint", "joint_x")])
+def test_duplicate_names(tmp_path, tag, name):
+    path = _edit(tmp_path, f"duplicate_{tag}", lambda r: _duplicate(r, tag, name))
+    _raises(path, f"{tag} '{name}'", "defined 2 times", "unique", "Fix")
+
+
+def test_link_with_two_parent_joints(tmp_path):
+    def edit(root):
+        j = ET.fromstring(ET.tostring(_joint(root, "base_anchor_0_joint")))
+        j.set("name", "second_joint")
+        root.append(j)
+
+    path = _edit(tmp_path, "two_parents", edit)
+    _raises(path, "link 'base_anchor_0'", "base_anchor_0_joint", "second_joint")
+
+
+@pytest.mark.parametrize("where, attr, value, fragments", [
+    ("base_anchor_0_joint", "origin@xyz", "0.3 1", ["joint 'base_anchor_0_joint'", 'xyz="0.3 1"', "3 finite numbers"]),
+    ("joint_x", "limit@lower", "x", ["joint 'joint_x'", 'lower="x"', "a finite number"]),
+    ("joint_x", "axis@xyz", "0 0 0", ["joint 'joint_x'", "axis", "zero"]),
+    ("joint_x", "limit@lower", "6", ["joint 'joint_x'", "lower is above upper"]),
+])
+def test_bad_joint_attribute(tmp_path, where, attr, value, fragments):
+    tag, name = attr.split("@")
+    path = _edit(tmp_path, "bad_attr", lambda r: _joint(r, where).find(tag).set(name, value))
+    _raises(path, *fragments)
+
+
+def test_joint_limits_are_recorded():
+    s = load_urdf(DEFAULT_URDF)
+    assert s.joint_limits[:3] == ((-5.0, 5.0),) * 3
+    assert s.joint_limits[3] == pytest.approx((-math.pi, math.pi), abs=1e-10)
