@@ -6,10 +6,15 @@
 - :mod:`cable_robot.solvers.budget`: the deterministic work cap and the safety-net clock.
 - :mod:`cable_robot.solvers.guesses`: the quintic guess, rigid-to-flexible seed, warm-start meshes.
 - :mod:`cable_robot.solvers.bvp_scipy`: the ``solve_bvp`` back end with caps and memory guard.
-- :mod:`cable_robot.solvers.tpbvp`: the indirect method, its options and homotopy, `rest` and `hold`.
+- :mod:`cable_robot.solvers.collocation`, :mod:`cable_robot.solvers.blocklu`, :mod:`cable_robot.solvers.bvp_native`:
+  the native collocation BVP solver, its block LU and its TPBVP adapter.
+- :mod:`cable_robot.solvers.tpbvp_options`: the indirect method's options.
+- :mod:`cable_robot.solvers.tpbvp`: the indirect method and its homotopy, `rest` and `hold`.
 - :mod:`cable_robot.solvers.continuation`: continuation in payload and stiffness.
-- :mod:`cable_robot.solvers.dlcc`: the payload searches for the DLCC (increment, bisect).
+- :mod:`cable_robot.solvers.dlcc`, :mod:`cable_robot.solvers.dlcc_result`: the payload searches for the DLCC
+  (increment, bisect) and what they return.
 - :mod:`cable_robot.solvers.direct`: the direct method (Hermite-Simpson collocation, IPOPT).
+- :mod:`cable_robot.solvers.replay`: the one torque interpolant and the open-loop replay (Eq. 18).
 - :mod:`cable_robot.solvers.verify`: inverse dynamics (pin.rnea) and open-loop replay of a path.
-- :mod:`cable_robot.solvers.result`: result objects with atomic save/load.
+- :mod:`cable_robot.solvers.result`: the one trajectory result of both methods, with atomic save/load.
 """

@@ -21,6 +21,16 @@ For the flexible model the boundary states depend on the payload through the sta
 tensions, T_s = J^-T (-G(X; m_p)); they are built symbolically in m_p.
 IPOPT's options are passed through; its failures come back in the result, not as
 exceptions.
+
+The result is the same :class:`~cable_robot.solvers.result.TrajectoryResult` the indirect
+method returns (``stats["method"] == "direct"``): node and midpoint torques (the one
+torque interpolant of :mod:`.replay`), the Eq. 18 accuracy of their open-loop replay, and
+costate estimates from the multipliers nu_k of the defect constraints. The NLP's
+Lagrangian J + sum nu_k^T (x_{k+1} - x_k - h/6 (...)) is a quadrature of
+J + integral nu^T (x' - f) dt, so psi(t_{k+1/2}) ~ -nu_k for the problem whose objective is
+J (``minimum_effort``); they are averaged onto the nodes and extrapolated to the ends.
+For ``max_payload`` the objective is -m_p + w J, and the estimates are those of that
+objective, not of the TPBVP's.
 """
 
 from __future__ import annotations
@@ -34,41 +44,15 @@ import numpy as np
 from ..errors import ParameterError
 from ..names import boundary as parse_boundary
 from .guesses import quintic_guess
+from .replay import replay, terminal_error
+from .result import SolveStatus, TrajectoryResult
 
-
-@dataclasses.dataclass(frozen=True)
-class DirectResult:
-    """Outcome of a direct solve.
-
-    Attributes:
-        problem: ``"minimum_effort"`` or ``"max_payload"``.
-        model, stiffness, boundary: As in :class:`cable_robot.solvers.result.TrajectoryResult`.
-        payload: m_p [kg] (the optimum for ``max_payload``).
-        t: Node times [s], (N+1,).
-        x: States at the nodes, (nx, N+1).
-        tau: Torques at the nodes [N m], (n, N+1).
-        tension: Tensions at the nodes [N], (n, N+1).
-        cost: 1/2 integral tau^T R tau (Simpson) [N^2 m^2 s].
-        success: IPOPT reported success.
-        status: IPOPT's return status string.
-        message: Human-readable outcome.
-        stats: iterations, wall time, N.
-    """
-
-    problem: str
-    model: str
-    stiffness: float | None
-    boundary: str
-    payload: float
-    t: np.ndarray
-    x: np.ndarray
-    tau: np.ndarray
-    tension: np.ndarray
-    cost: float
-    success: bool
-    status: str
-    message: str
-    stats: dict
+#: IPOPT return status -> our status (anything else is NLP_FAILED).
+IPOPT_STATUS = {"Solve_Succeeded": SolveStatus.SUCCESS, "Solved_To_Acceptable_Level": SolveStatus.SUCCESS,
+                "Maximum_Iterations_Exceeded": SolveStatus.WORK_LIMIT,
+                "Maximum_CpuTime_Exceeded": SolveStatus.TIME_LIMIT,
+                "Maximum_WallTime_Exceeded": SolveStatus.TIME_LIMIT,
+                "Infeasible_Problem_Detected": SolveStatus.INFEASIBLE}
 
 
 def _static(robot, X, m_p):
@@ -81,7 +65,7 @@ def _static(robot, X, m_p):
 def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: float | None = None,
                  stiffness=None, boundary: str = "rest", N: int = 40, require_tension: bool = False,
                  R=None, payload_bounds: tuple[float, float] = (0.0, 100.0), effort_weight: float = 1e-4,
-                 ipopt_options: dict | None = None, guess=None) -> DirectResult:
+                 ipopt_options: dict | None = None, guess=None) -> TrajectoryResult:
     """Solve the direct collocation problem.
 
     Args:
@@ -99,6 +83,11 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         ipopt_options: Options passed to IPOPT (``{"max_iter": ..., "tol": ...}``).
         guess: A :class:`~cable_robot.solvers.result.TrajectoryResult` to initialise from (optional).
 
+    Returns:
+        A :class:`~cable_robot.solvers.result.TrajectoryResult` on the N + 1 nodes;
+        ``success`` is IPOPT's, ``stats`` has ``method`` ("direct"), ``problem``, ``N``,
+        ``iterations``, ``ipopt_status`` and ``wall_time_s``.
+
     Raises:
         ValueError: Bad ``problem``, ``boundary`` or missing payload.
     """
@@ -106,6 +95,8 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         raise ParameterError(f"problem must be 'minimum_effort' or 'max_payload', got {problem!r}", value=problem,
                              name="problem")
     boundary = parse_boundary(boundary).value
+    if not (isinstance(N, (int, np.integer)) and not isinstance(N, bool) and N >= 1):
+        raise ParameterError(f"N must be a whole number of collocation intervals >= 1, got {N!r}", value=N, name="N")
     if problem == "minimum_effort" and payload is None:
         raise ParameterError("minimum_effort needs a payload [kg]; pass payload=", value=None, name="payload")
     t_start = time.perf_counter()
@@ -143,7 +134,8 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
     fM = model.ode.map(N)
     F = fN(x, u, *params)
     Fm = fM(xm, um, *params)
-    opti.subject_to(ca.vec(x[:, 1:] - x[:, :-1] - h / 6 * (F[:, :-1] + 4 * Fm + F[:, 1:])) == 0)
+    defects = ca.vec(x[:, 1:] - x[:, :-1] - h / 6 * (F[:, :-1] + 4 * Fm + F[:, 1:])) == 0
+    opti.subject_to(defects)
     opti.subject_to(ca.vec(xm - 0.5 * (x[:, :-1] + x[:, 1:]) - h / 8 * (F[:, :-1] - F[:, 1:])) == 0)
     opti.subject_to(x[:, 0] == x0)
     opti.subject_to(x[:, -1] == xf)
@@ -199,17 +191,48 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         val, ok = opti.debug.value, False
         stats = opti.stats()
     status = str(stats.get("return_status", "unknown"))
-    xv, uv = np.asarray(val(x)), np.asarray(val(u))
+    xv, uv, umv = np.asarray(val(x)), np.asarray(val(u)), np.asarray(val(um)).reshape(n, N)
+    nu = np.asarray(val(opti.dual(defects))).reshape((nx, N), order="F")
     mpv = float(val(mp)) if problem == "max_payload" else float(payload)
-    pv = [mpv, K, np.asarray(val(beta0)).ravel() if kind == "flexible" else np.zeros(n), q0]
-    tension = np.asarray(model.tension.map(N + 1)(xv, uv, *pv))
-    cost = float(val(effort))
-    return DirectResult(problem=problem, model=kind, stiffness=None if kind == "rigid" else float(K[0]),
-                        boundary=boundary, payload=mpv, t=tg, x=xv, tau=uv, tension=tension, cost=cost,
-                        success=ok and bool(stats.get("success", ok)), status=status,
-                        message=f"IPOPT: {status}",
-                        stats={"iterations": int(stats.get("iter_count", -1)), "N": N,
-                               "wall_time_s": time.perf_counter() - t_start})
+    pv = {"m_p": mpv, "K": K, "beta0": np.asarray(val(beta0)).ravel() if kind == "flexible" else np.zeros(n),
+          "q0": q0}
+    x0v, xfv = np.asarray(val(x0)).ravel(), np.asarray(val(xf)).ravel()
+    inf_pr = stats.get("iterations", {}).get("inf_pr") if isinstance(stats.get("iterations"), dict) else None
+    code = IPOPT_STATUS.get(status, SolveStatus.NLP_FAILED)
+    ok = ok and bool(stats.get("success", ok)) and code is SolveStatus.SUCCESS
+    return _trajectory(robot, model, kind, boundary, tg, xv, uv, umv, nu, pv, x0v, xfv, K,
+                       cost=float(val(effort)), success=ok, status=code if not ok else SolveStatus.SUCCESS,
+                       message=f"IPOPT: {status}",
+                       max_residual=float(inf_pr[-1]) if inf_pr else float("nan"),
+                       stats={"method": "direct", "problem": problem, "N": N,
+                              "iterations": int(stats.get("iter_count", -1)), "ipopt_status": status,
+                              "wall_time_s": time.perf_counter() - t_start})
+
+
+def _costates(nu: np.ndarray) -> np.ndarray:
+    """Costate estimates at the N + 1 nodes from the defect multipliers at the N midpoints."""
+    mid = -nu
+    if mid.shape[1] == 1:
+        return np.repeat(mid, 2, axis=1)
+    inner = 0.5 * (mid[:, :-1] + mid[:, 1:])
+    return np.column_stack([1.5 * mid[:, 0] - 0.5 * mid[:, 1], inner, 1.5 * mid[:, -1] - 0.5 * mid[:, -2]])
+
+
+def _trajectory(robot, model, kind, boundary, t, x, u, um, nu, params, x0, xf, K, *, cost, success, status,
+                message, max_residual, stats) -> TrajectoryResult:
+    """The :class:`TrajectoryResult` of a direct solve: bounds, tensions, lengths, speeds, Eq. 18."""
+    N1 = t.size
+    args = [params[k] for k in ("m_p", "K", "beta0", "q0")]
+    upper, lower = (np.asarray(v) for v in model.bounds.map(N1)(x, 1.0))
+    finite = bool(np.all(np.isfinite(x)) and np.all(np.isfinite(u)) and np.all(np.isfinite(um)))
+    accuracy = terminal_error(replay(model, x0, params, t, u, um), xf) if finite else float("inf")
+    return TrajectoryResult(
+        model=kind, payload=float(params["m_p"]), stiffness=None if kind == "rigid" else float(K[0]),
+        boundary=boundary, t=t, x=x, psi=_costates(nu), tau=u, tau_mid=um, upper=upper, lower=lower,
+        tension=np.asarray(model.tension.map(N1)(x, u, *args)),
+        cable_lengths=np.asarray(robot.kinematics.lengths.map(N1)(x[:robot.kinematics.nx])),
+        motor_speed=np.asarray(model.motor_speed.map(N1)(x)), success=success, status=status, message=message,
+        accuracy=accuracy, max_residual=max_residual, cost=cost, stats=stats)
 
 
 #: IPOPT options of the warm-started finer grids of :func:`max_payload_refined`.
@@ -219,7 +242,7 @@ REFINED_IPOPT = {"mu_strategy": "adaptive", "max_iter": 1500}
 def max_payload_refined(robot, kind: str, *, stiffness=None, boundary: str = "rest", N: int = 40,
                         rel_tol: float = 1e-3, max_N: int = 320, payload: float | None = None,
                         require_tension: bool = False, guess=None, progress=None,
-                        ipopt_options: dict | None = None) -> DirectResult:
+                        ipopt_options: dict | None = None) -> TrajectoryResult:
     """The direct DLCC, refined: N, 2N, 4N, ... intervals, each warm-started from the last,
     until the payload changes by less than ``rel_tol`` (relative) or N would pass ``max_N``.
 
@@ -241,7 +264,7 @@ def max_payload_refined(robot, kind: str, *, stiffness=None, boundary: str = "re
             iterations, did not finish from at N = 80 for K = 20).
 
     Returns:
-        The :class:`DirectResult` of the finest grid solved, with ``stats["refinement"]``
+        The :class:`~cable_robot.solvers.result.TrajectoryResult` of the finest grid solved, with ``stats["refinement"]``
         (one entry per grid: N, payload, success, iterations, wall time),
         ``stats["last_change"]`` (relative change of the last refinement, None after one
         grid) and ``stats["converged_in_N"]`` (the change fell below ``rel_tol``).
@@ -278,3 +301,29 @@ def max_payload_refined(robot, kind: str, *, stiffness=None, boundary: str = "re
     stats = dict(res.stats, refinement=history, last_change=change,
                  converged_in_N=change is not None and change < rel_tol)
     return dataclasses.replace(res, stats=stats)
+
+
+def seeder(robot, kind: str, optimum: TrajectoryResult, *, stiffness=None, boundary: str = "rest",
+           progress=None):
+    """Warm starts for the indirect search from a direct max-payload solution.
+
+    Args:
+        robot, kind, stiffness, boundary: As in :func:`solve_direct`.
+        optimum: The direct ``max_payload`` result (its grid N is reused).
+        progress: Message sink, or None.
+
+    Returns:
+        ``seed(payload [kg]) -> TrajectoryResult | None``: the direct minimum-effort path at
+        that payload, warm-started from ``optimum``, with costates from its multipliers
+        (None if IPOPT fails); :meth:`cable_robot.solvers.dlcc.PayloadSearch.run` takes it
+        as ``hint_seed``.
+    """
+    say = progress or (lambda msg: None)
+
+    def seed(payload: float) -> TrajectoryResult | None:
+        s = solve_direct(robot, kind, payload=payload, stiffness=stiffness, boundary=boundary,
+                         N=int(optimum.stats["N"]), guess=optimum)
+        say(f"direct seed at {payload:.4g} kg: {s.status.name} ({s.message}, {s.stats['wall_time_s']:.1f} s)")
+        return s if s.success else None
+
+    return seed

@@ -22,13 +22,14 @@ the same tries and the same DLCC on every machine, however fast or loaded
 (:mod:`cable_robot.solvers.budget`). The optional CPU-time ``time_limit`` is a safety net only: a
 try that reaches it stops the search with :attr:`DLCCStatus.TIME_LIMIT`, and the result
 says the DLCC is at least the last feasible payload; it is never counted as infeasible.
-Every payload tried is recorded with the reason it failed.
+Every payload tried is recorded with the reason it failed. With ``partial_on_interrupt``
+a Ctrl-C (:class:`KeyboardInterrupt`) ends the search with :attr:`DLCCStatus.INTERRUPTED`:
+the tries that finished and the best feasible payload so far, not an exception.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import enum
 import time
 from typing import Callable
 
@@ -38,94 +39,11 @@ from threadpoolctl import threadpool_limits
 
 from ..errors import ParameterError
 from ..names import boundary as parse_boundary
+from .dlcc_result import DLCCResult, DLCCStatus, PayloadTry
 from .result import SolveStatus, TrajectoryResult
 from .tpbvp import TPBVPOptions, TPBVPSolver
 
-
-class DLCCStatus(enum.Enum):
-    """How a payload search ended."""
-
-    #: A feasible and an infeasible payload bracket the DLCC to the resolution.
-    BRACKETED = "bracketed"
-    #: The starting payload is infeasible.
-    START_INFEASIBLE = "start_infeasible"
-    #: Every payload up to ``max_payload`` was feasible.
-    NO_INFEASIBLE_PAYLOAD = "no_infeasible_payload"
-    #: A try reached the safety-net time limit: the DLCC is at least ``dlcc`` (machine-dependent).
-    TIME_LIMIT = "time_limit"
-
-
-@dataclasses.dataclass(frozen=True)
-class PayloadTry:
-    """One TPBVP solve of a search.
-
-    Attributes:
-        payload: m_p [kg].
-        feasible: Whether it counts as carried.
-        status: The solver status name (:class:`cable_robot.solvers.result.SolveStatus`), or
-            ``NEGATIVE_TENSION`` (``require_tension``), or ``STATIC_CAPACITY`` (a `hold`
-            payload above the static capacity, rejected without a solve).
-        message: Why it failed (or the solver's message).
-        wall_time_s: Solve time [s] (informative; no decision uses it).
-        nodes: Final mesh size.
-        cpu_time_s: CPU time of the solve [s] (informative; no decision uses it).
-        evaluations: Work of the solve [node evaluations], what the work caps count.
-        max_evaluations: The work cap the try ran under [node evaluations] (None: none).
-    """
-
-    payload: float
-    feasible: bool
-    status: str
-    message: str
-    wall_time_s: float
-    nodes: int
-    cpu_time_s: float = 0.0
-    evaluations: int = 0
-    max_evaluations: int | None = None
-
-    def outcome(self) -> tuple:
-        """What a search decides on: the same on every machine for the same inputs."""
-        return (self.payload, self.feasible, self.status, self.nodes, self.evaluations, self.max_evaluations)
-
-
-@dataclasses.dataclass(frozen=True)
-class DLCCResult:
-    """Outcome of a payload search.
-
-    Attributes:
-        method: ``"increment"`` or ``"bisect"``.
-        model: ``"rigid"`` or ``"flexible"``.
-        stiffness: K [N m/rad] (None for rigid).
-        boundary: ``"rest"`` or ``"hold"``.
-        dlcc: The largest feasible payload found [kg] (nan if none).
-        upper: The smallest infeasible payload found [kg] (nan if none).
-        success: A feasible payload and an infeasible one bracket the DLCC to the resolution.
-        message: Outcome in words.
-        tries: Every payload tried, in order.
-        best: The optimal trajectory at ``dlcc`` (None if none).
-        wall_time_s: Total time [s].
-        status: How the search ended.
-    """
-
-    method: str
-    model: str
-    stiffness: float | None
-    boundary: str
-    dlcc: float
-    upper: float
-    success: bool
-    message: str
-    tries: tuple[PayloadTry, ...]
-    best: TrajectoryResult | None
-    wall_time_s: float
-    status: DLCCStatus = DLCCStatus.BRACKETED
-
-    def summary(self) -> dict:
-        """JSON-serialisable summary (without the trajectory)."""
-        return {"method": self.method, "model": self.model, "stiffness": self.stiffness,
-                "boundary": self.boundary, "dlcc_kg": self.dlcc, "upper_kg": self.upper,
-                "success": self.success, "search_status": self.status.name, "message": self.message,
-                "wall_time_s": self.wall_time_s, "tries": [dataclasses.asdict(t) for t in self.tries]}
+__all__ = ["DLCCResult", "DLCCStatus", "PayloadSearch", "PayloadTry", "dlcc"]
 
 
 class PayloadSearch:
@@ -169,6 +87,7 @@ class PayloadSearch:
         self.tension_tol = tension_tol
         self.progress = progress or (lambda msg: None)
         self.tries: list[PayloadTry] = []
+        self._best, self._hi, self._current = None, float("nan"), None  # what an interrupt keeps
         K = "" if stiffness is None or solver.kind == "rigid" else f" K={float(np.atleast_1d(stiffness)[0]):g}"
         self._label = f"{solver.kind}{K} {boundary}"
         self.static_capacity = solver.robot.static_capacity() if boundary == "hold" else float("inf")
@@ -188,6 +107,7 @@ class PayloadSearch:
             self.progress(f"[dlcc {self._label}] try {len(self.tries)}: m_p = {payload:.4g} kg infeasible "
                           "(above the static capacity, not solved)")
             return None
+        self._current = payload  # the try an interrupt cuts short
         limit = self._work_limit()
         if continued:
             # a long jump: continue in payload if the direct warm start fails; the whole try
@@ -220,10 +140,13 @@ class PayloadSearch:
         self.tries.append(PayloadTry(payload=float(res.payload), feasible=feasible, status=status, message=message,
                                      wall_time_s=wall, nodes=int(res.t.size), cpu_time_s=cpu, evaluations=work,
                                      max_evaluations=limit))
+        self._current, out = None, dataclasses.replace(res, success=feasible, message=message)
+        if feasible and (self._best is None or out.payload > self._best.payload):
+            self._best = out  # the search's best: feasible payloads only ever rise
         self.progress(f"[dlcc {self._label}] try {len(self.tries)}: m_p = {res.payload:.4g} kg "
                       f"{'feasible' if feasible else 'infeasible (' + status + ')'} "
                       f"({res.t.size} nodes, {work:,} node evaluations, {wall:.1f} s)")
-        return dataclasses.replace(res, success=feasible, message=message)
+        return out
 
     def _timed_out(self) -> bool:
         """Whether the last try reached the safety-net time limit."""
@@ -231,7 +154,9 @@ class PayloadSearch:
 
     def run(self, m0: float, step: float = 1.0, *, method: str = "bisect", tol: float = 0.01,
             max_payload: float = 200.0, start: TrajectoryResult | None = None,
-            hint: float | None = None, hint_margin: float | None = None) -> DLCCResult:
+            hint: float | None = None, hint_margin: float | None = None,
+            hint_seed: Callable[[float], TrajectoryResult | None] | None = None,
+            partial_on_interrupt: bool = False) -> DLCCResult:
         """Run the search.
 
         Args:
@@ -253,6 +178,13 @@ class PayloadSearch:
                 solved TPBVP (or, for `hold`, a payload above the static capacity,
                 which no trajectory can carry).
             hint_margin: Half-width of the hinted bracket [kg]; default ``max(2 tol, 0.005 hint)``.
+            hint_seed: ``payload [kg] -> warm start`` (or None) for the hint jump, e.g. the
+                direct method's minimum-effort solution at that payload, whose costates
+                (from its multipliers) put the TPBVP next to its solution. Without one, or
+                if it gives None, the jump starts from the best feasible try.
+            partial_on_interrupt: On :class:`KeyboardInterrupt` return the partial result
+                (:attr:`DLCCStatus.INTERRUPTED`: the finished tries, the best feasible payload
+                so far) instead of raising; False (re-raise) for callers that must stop.
 
         Returns:
             A :class:`DLCCResult`; its ``status`` says how the search ended.
@@ -271,14 +203,21 @@ class PayloadSearch:
             raise ParameterError(f"hint must be a positive payload [kg] and needs method='bisect', got {hint!r}", value=hint,
                                  name="hint")
         t_start = time.perf_counter()
-        self.tries = []
+        self.tries, self._best, self._hi, self._current = [], None, float("nan"), None
         # one BLAS thread: small-block numerics run faster, and the numbers do not depend
         # on the machine's core count
         with threadpool_limits(limits=1):
-            return self._search(m0, step, method, tol, max_payload, start, hint, hint_margin, t_start)
+            try:
+                return self._search(m0, step, method, tol, max_payload, start, (hint, hint_margin, hint_seed),
+                                    t_start)
+            except KeyboardInterrupt:
+                if not partial_on_interrupt:
+                    raise
+                return self._interrupted(method, t_start)
 
-    def _search(self, m0, step, method, tol, max_payload, start, hint, hint_margin, t_start) -> DLCCResult:
-        """The body of :meth:`run`."""
+    def _search(self, m0, step, method, tol, max_payload, start, hinted, t_start) -> DLCCResult:
+        """The body of :meth:`run` (``hinted``: hint, hint_margin, hint_seed)."""
+        hint, hint_margin, hint_seed = hinted
         if start is not None:
             if start.payload != m0 or start.model != self.solver.kind or start.boundary != self.boundary:
                 raise ParameterError(f"start is a {start.model} {start.boundary} result at {start.payload} kg; "
@@ -307,7 +246,8 @@ class PayloadSearch:
             margin = max(2 * tol, 0.005 * hint) if hint_margin is None else float(hint_margin)
             a = hint - margin
             if a > lo + tol:
-                res = self._try(a, best, continued=True)
+                seed = hint_seed(a) if hint_seed is not None else None
+                res = self._try(a, best, continued=True) if seed is None else self._try(a, seed)
                 if self._timed_out():
                     return self._stopped(method, lo, best, t_start)
                 if res is not None and res.success:
@@ -322,7 +262,7 @@ class PayloadSearch:
             if self._timed_out():
                 return self._stopped(method, lo, best, t_start)
             if res is None or not res.success:
-                hi = lo + step
+                hi = self._hi = lo + step
                 break
             lo, best = lo + step, res
         if np.isnan(hi):
@@ -337,7 +277,7 @@ class PayloadSearch:
                 if res is not None and res.success:
                     lo, best = mid, res
                 else:
-                    hi = mid
+                    hi = self._hi = mid
         why = next(t.message for t in self.tries if t.payload == hi and not t.feasible)
         return self._done(method, lo, hi, best, t_start, f"DLCC {lo:.4g} kg: {hi:.4g} kg is infeasible ({why})",
                           DLCCStatus.BRACKETED)
@@ -349,6 +289,16 @@ class PayloadSearch:
         msg = (f"stopped: the try at {t.payload:.4g} kg reached the time limit ({t.message}), so its outcome is "
                f"unknown and {known}; raise or remove time_limit (the work caps already bound every try)")
         return self._done(method, lo, hi, best, t_start, msg, DLCCStatus.TIME_LIMIT)
+
+    def _interrupted(self, method, t_start) -> DLCCResult:
+        """The partial result of an interrupted search: what the finished tries established."""
+        best, hi, n = self._best, self._hi, len(self.tries)
+        lo = float("nan") if best is None else best.payload
+        cut = "between tries" if self._current is None else f"during the try at {self._current:.4g} kg"
+        known = ("no payload is known to be feasible yet" if best is None else f"the DLCC is at least {lo:.4g} kg"
+                 + (f" and below {hi:.4g} kg" if np.isfinite(hi) else ""))
+        msg = f"partial result: interrupted {cut} after {n} finished tr{'y' if n == 1 else 'ies'}; {known}"
+        return self._done(method, lo, hi, best, t_start, msg, DLCCStatus.INTERRUPTED)
 
     def _done(self, method, lo, hi, best, t_start, message, status: DLCCStatus) -> DLCCResult:
         solver = self.solver
@@ -365,7 +315,9 @@ def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: st
          options: TPBVPOptions | None = None, require_tension: bool = False,
          progress: Callable[[str], None] | None = None, start: TrajectoryResult | None = None,
          hint: float | None = None, solver: TPBVPSolver | None = None,
-         adaptive_limit: float | None = None, min_evaluations: int = 100_000) -> DLCCResult:
+         adaptive_limit: float | None = None, min_evaluations: int = 100_000,
+         hint_seed: Callable[[float], TrajectoryResult | None] | None = None,
+         partial_on_interrupt: bool = False) -> DLCCResult:
     """The DLCC of one model on one robot (docs/model.md section 6).
 
     Args:
@@ -383,10 +335,12 @@ def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: st
         progress: Message sink.
         start: A converged result at m0 to start from (see :meth:`PayloadSearch.run`).
         hint: A DLCC estimate to bracket around (see :meth:`PayloadSearch.run`).
+        hint_seed: Warm starts for the hint jump (see :meth:`PayloadSearch.run`).
         solver: A TPBVP solver of ``kind`` on ``robot`` to reuse (its compiled
             Functions); ``options`` is ignored then.
         adaptive_limit, min_evaluations: Per-try work cap relative to the most work of a
             feasible try (see :class:`PayloadSearch`).
+        partial_on_interrupt: Return the partial result on Ctrl-C (see :meth:`PayloadSearch.run`).
 
     Returns:
         A :class:`DLCCResult`.
@@ -399,4 +353,4 @@ def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: st
     search = PayloadSearch(solver, stiffness, boundary, require_tension=require_tension, progress=progress,
                            adaptive_limit=adaptive_limit, min_evaluations=min_evaluations)
     return search.run(robot.task.payload if m0 is None else m0, step, method=method, tol=tol, start=start,
-                      hint=hint)
+                      hint=hint, hint_seed=hint_seed, partial_on_interrupt=partial_on_interrupt)

@@ -1,9 +1,10 @@
 """Result objects of the optimal-control solvers, with atomic save and load.
 
-A :class:`TrajectoryResult` carries the time grid, states, costates, torques, their
-bounds, tensions, cable lengths and motor speeds, and the outcome (``success``,
-``status`` (:class:`SolveStatus`) and ``message``, as scipy's ``solve_bvp`` reports them),
-plus statistics. :meth:`TrajectoryResult.save` writes ``<stem>.npz`` then
+A :class:`TrajectoryResult` carries the time grid, states, costates, torques (at the
+nodes and at the interval midpoints), their bounds, tensions, cable lengths and motor
+speeds, and the outcome (``success``, ``status`` (:class:`SolveStatus`) and ``message``),
+plus statistics. Both methods return it: the indirect TPBVP (:mod:`.tpbvp`) and the
+direct NLP (:mod:`.direct`; ``stats["method"]`` says which). :meth:`TrajectoryResult.save` writes ``<stem>.npz`` then
 ``<stem>.json``, each to a temporary file renamed into place, so an interrupted run
 never leaves a half-written result; :func:`load_result` requires both.
 """
@@ -18,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_path, dumps
+from .replay import TorqueInterpolant, midpoint_linear
 
 
 class SolveStatus(enum.Enum):
@@ -25,7 +27,10 @@ class SolveStatus(enum.Enum):
 
     ``WORK_LIMIT`` is the deterministic work cap (``TPBVPOptions.max_evaluations``);
     ``TIME_LIMIT`` the optional CPU-time safety net (``TPBVPOptions.time_limit``), the only
-    outcome that can depend on the machine's speed.
+    outcome that can depend on the machine's speed. ``INFEASIBLE`` and ``NLP_FAILED`` are
+    the direct method's: IPOPT found the constraints locally infeasible, or stopped for
+    another reason (its own status is in ``stats["ipopt_status"]``); it reports its
+    iteration cap as ``WORK_LIMIT``.
     """
 
     SUCCESS = 0
@@ -37,9 +42,11 @@ class SolveStatus(enum.Enum):
     TIME_LIMIT = 6
     OUT_OF_MEMORY = 7
     WORK_LIMIT = 8
+    INFEASIBLE = 9
+    NLP_FAILED = 10
 
 
-ARRAYS = ("t", "x", "psi", "tau", "upper", "lower", "tension", "cable_lengths", "motor_speed")
+ARRAYS = ("t", "x", "psi", "tau", "tau_mid", "upper", "lower", "tension", "cable_lengths", "motor_speed")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,9 +59,13 @@ class TrajectoryResult:
         stiffness: K [N m/rad] (None for rigid).
         boundary: ``"rest"`` or ``"hold"``.
         t: Time grid [s], (N,).
-        x: States, (nx, N); for ``hold`` (nx + n, N), the last n rows the commanded torque.
-        psi: Costates, same shape as x.
-        tau: Motor torques [N m], (n, N).
+        x: States, (nx, N); for the indirect ``hold`` (nx + n, N), the last n rows the
+            commanded torque.
+        psi: Costates, same shape as x (the direct method's are estimates from the
+            multipliers of its collocation defects).
+        tau: Motor torques at the nodes [N m], (n, N).
+        tau_mid: Motor torques at the interval midpoints [N m], (n, N - 1); with ``tau``
+            they define the one torque interpolant (:meth:`torque`).
         upper: Upper torque bound U+ [N m], (n, N).
         lower: Lower torque bound max(U-, 0) (pull-only) or U- [N m], (n, N).
         tension: Cable tensions T [N], (n, N).
@@ -65,9 +76,12 @@ class TrajectoryResult:
         message: Human-readable outcome.
         accuracy: Eq. 18, 1/2 |x(tf) - xf|^2 after replaying the torques open loop through
             the state equation from x0.
-        max_residual: Largest relative collocation residual of solve_bvp.
+        max_residual: Largest relative collocation residual (indirect), or the NLP's
+            largest constraint violation (direct).
         cost: J0 [N^2 m^2 s] (integral of the running cost).
-        stats: Newton iterations, nodes, wall time, continuation steps, back end.
+        stats: ``method`` (``"indirect"`` or ``"direct"``), wall time, and per method:
+            Newton iterations, nodes, continuation steps, back end (indirect); N,
+            IPOPT iterations and status (direct).
     """
 
     model: str
@@ -78,6 +92,7 @@ class TrajectoryResult:
     x: np.ndarray
     psi: np.ndarray
     tau: np.ndarray
+    tau_mid: np.ndarray
     upper: np.ndarray
     lower: np.ndarray
     tension: np.ndarray
@@ -97,13 +112,22 @@ class TrajectoryResult:
         return float(np.max(self.tau / self.upper))
 
     @property
+    def method(self) -> str:
+        """``"indirect"`` (TPBVP) or ``"direct"`` (NLP)."""
+        return str(self.stats.get("method", "indirect"))
+
+    def torque(self) -> TorqueInterpolant:
+        """The torque as a function of time: quadratic through node, midpoint, node."""
+        return TorqueInterpolant(self.t, self.tau, self.tau_mid)
+
+    @property
     def min_tension(self) -> float:
         """Smallest cable tension along the path [N]."""
         return float(np.min(self.tension))
 
     def summary(self) -> dict:
         """The scalar fields, JSON-serialisable."""
-        return {"model": self.model, "stiffness": self.stiffness, "payload_kg": self.payload,
+        return {"method": self.method, "model": self.model, "stiffness": self.stiffness, "payload_kg": self.payload,
                 "boundary": self.boundary, "success": self.success, "status": self.status.name,
                 "message": self.message, "accuracy": self.accuracy, "max_residual": self.max_residual,
                 "cost": self.cost, "peak_torque_ratio": self.peak_torque_ratio,
@@ -138,7 +162,9 @@ def load_result(path: str | Path) -> TrajectoryResult:
     stem = path.with_suffix("") if path.suffix in (".json", ".npz") else path
     meta = json.loads(stem.with_name(stem.name + ".json").read_text())
     with np.load(stem.with_name(stem.name + ".npz")) as data:
-        arrays = {k: np.array(data[k]) for k in ARRAYS}
+        arrays = {k: np.array(data[k]) for k in ARRAYS if k in data}
+    if "tau_mid" not in arrays:  # saved before midpoint torques were kept
+        arrays["tau_mid"] = midpoint_linear(arrays["tau"])
     return TrajectoryResult(model=meta["model"], payload=meta["payload_kg"], stiffness=meta["stiffness"],
                             boundary=meta["boundary"], success=meta["success"],
                             status=SolveStatus[meta["status"]], message=meta["message"],

@@ -9,7 +9,8 @@ Two checks independent of the symbolic (CasADi) pipeline:
    tau = j' beta'dd + r T + j betadd, with betadd = -(J Xdd + Jd Xd) / r. Accelerations
    come from differentiating the path's velocities numerically (second order), so the
    difference to the optimal-control torques shrinks with the mesh.
-2. **Open-loop replay.** The optimal torques, interpolated linearly between nodes, are
+2. **Open-loop replay.** The optimal torques, on the one interpolant both methods and
+   Eq. 18 use (quadratic through the node and midpoint torques, :mod:`.replay`), are
    integrated through the full state equation (``solve_ivp``); the terminal pose error is
    reported.
 """
@@ -23,7 +24,7 @@ import pinocchio as pin
 
 from ..reference import NumericReference
 from .result import TrajectoryResult
-from .simulate import simulate
+from .replay import replay as replay_torques
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,18 +81,12 @@ def inverse_dynamics_torques(robot, result: TrajectoryResult) -> np.ndarray:
     return tau
 
 
-def replay(robot, result: TrajectoryResult, *, rtol: float = 1e-9, atol: float = 1e-10):
-    """Integrate the result's torques (linear between nodes) open loop; a SimulationResult."""
-    model = robot.drive_model(result.model)
+def replay(robot, result: TrajectoryResult):
+    """Integrate the result's torques open loop from its start state (:func:`.replay.replay`);
+    a :class:`~cable_robot.solvers.simulate.SimulationResult`."""
     K = robot.drives.array("stiffness") if result.stiffness is None else result.stiffness
     x0, _, p = robot.boundary_states(result.model, result.payload, K)
-    t = result.t
-
-    def torque(s, x):
-        return np.array([np.interp(s, t, row) for row in result.tau])
-
-    return simulate(model, x0, torque, p, (t[0], t[-1]), method="DOP853", rtol=rtol, atol=atol,
-                    max_step=np.min(np.diff(t)) * 4)
+    return replay_torques(robot.drive_model(result.model), x0, p, result.t, result.tau, result.tau_mid)
 
 
 def verify(robot, result: TrajectoryResult) -> Verification:

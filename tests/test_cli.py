@@ -11,6 +11,11 @@ SOLVE_KEYS = ("model", "stiffness", "payload_kg", "boundary", "success", "accura
               "peak_torque_ratio", "min_tension_N", "solve_time_s", "status", "message")
 
 
+def _strict(text: str):
+    """``json.loads`` that rejects NaN and Infinity."""
+    return json.loads(text, parse_constant=lambda c: (_ for _ in ()).throw(ValueError(f"non-strict JSON: {c}")))
+
+
 @pytest.fixture(autouse=True)
 def _in_tmp(tmp_path, monkeypatch):
     """Run every command in a fresh directory: recordings go to the current directory by default."""
@@ -84,7 +89,8 @@ def test_dlcc_json(capsys, tmp_path):
 
 
 def test_dlcc_direct_json(capsys):
-    assert main(["dlcc", "--model", "rigid", "--method", "direct", "--intervals", "20", "--json", "--quiet"]) == 0
+    assert main(["dlcc", "--model", "rigid", "--method", "direct", "--intervals", "20", "--json", "--quiet",
+                 "--no-rerun"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["method"] == "direct" and d["success"] is True and 20.0 < d["dlcc_kg"] < 30.0
     assert all(k in d for k in SOLVE_KEYS) and d["peak_torque_ratio"] > 0.99
@@ -132,8 +138,8 @@ def test_paper_command(capsys, tmp_path, small_study, monkeypatch):
     cfg = seen["cfg"]
     assert (cfg.stiffnesses, cfg.boundaries, cfg.tol, cfg.intervals, cfg.max_evaluations, cfg.verify, cfg.time_limit) \
         == ((), ("rest",), 1.0, 16, 150000, False, None) and seen["jobs"] == 1
-    d = json.loads(cap.out)  # printed before it was saved
-    assert d == {k: v for k, v in json.loads((out / "summary.json").read_text()).items() if k != "files"}
+    d = _strict(cap.out)  # printed before it was saved; strict JSON (no NaN/Infinity), on disk too
+    assert d == {k: v for k, v in _strict((out / "summary.json").read_text()).items() if k != "files"}
     assert [(r["model"], r["boundary"]) for r in d["dlcc"]] == [("rigid", "rest"), ("rigid", "hold")]
     row = d["dlcc"][0]
     assert row["indirect_success"] and row["direct_success"] and row["paper_kg"] == 22.9
@@ -146,15 +152,15 @@ def test_paper_command(capsys, tmp_path, small_study, monkeypatch):
 
 
 @pytest.mark.parametrize("argv, match", [
-    (["dlcc", "--model", "rigid", "--tol", "0"], "tol"),
-    (["dlcc", "--model", "rigid", "--tol", "-1"], "tol"),
-    (["dlcc", "--model", "rigid", "--step", "0"], "step"),
-    (["dlcc", "--model", "rigid", "--max-evaluations", "0"], "max_evaluations"),
-    (["dlcc", "--model", "rigid", "--time-limit", "-5"], "time_limit"),
-    (["paper", "--tol", "0", "--no-rerun"], "tol"),
-    (["paper", "--max-evaluations", "-1", "--no-rerun"], "max_evaluations"),
-    (["dlcc", "--model", "rigid", "--max-nodes", "0", "--no-rerun"], "max_nodes"),
-    (["paper", "--max-nodes", "1", "--no-rerun"], "max_nodes"),
+    (["dlcc", "--model", "rigid", "--tol", "0"], "--tol"),
+    (["dlcc", "--model", "rigid", "--tol", "-1"], "--tol"),
+    (["dlcc", "--model", "rigid", "--step", "0"], "--step"),
+    (["dlcc", "--model", "rigid", "--max-evaluations", "0"], "--max-evaluations"),
+    (["dlcc", "--model", "rigid", "--time-limit", "-5"], "--time-limit"),
+    (["paper", "--tol", "0", "--no-rerun"], "--tol"),
+    (["paper", "--max-evaluations", "-1", "--no-rerun"], "--max-evaluations"),
+    (["dlcc", "--model", "rigid", "--max-nodes", "0", "--no-rerun"], "--max-nodes"),
+    (["paper", "--max-nodes", "1", "--no-rerun"], "--max-nodes"),
     (["dlcc", "--model", "rigid", "--refine", "--no-rerun"], "--method direct"),
 ])
 def test_misuse_exits_2_with_one_line(capsys, argv, match):
@@ -202,7 +208,7 @@ def test_a_failed_write_after_the_solve_keeps_the_printed_result(capsys, tmp_pat
     rc = main(["solve", "--model", "rigid", "--payload", "13", "--json", "--quiet", "--no-rerun",
                "--out", str(tmp_path / "o")])
     cap = capsys.readouterr()
-    assert rc == 2 and json.loads(cap.out)["success"] is True
+    assert rc == 3 and json.loads(cap.out)["success"] is True
     err = cap.err.strip().splitlines()
     assert len(err) == 1 and "could not write" in err[0] and "printed above" in err[0]
 
@@ -213,3 +219,16 @@ def test_direct_dlcc_writes_its_json(capsys, tmp_path):
     cap = capsys.readouterr()
     assert rc == 0, cap.err
     assert json.loads(cap.out) == json.loads((tmp_path / "dlcc.json").read_text())
+    # the direct path is saved and recorded like the indirect one
+    assert (tmp_path / "dlcc_path.npz").is_file() and (tmp_path / "dlcc.rrd").is_file()
+
+
+def test_dlcc_from_direct_jumps_next_to_the_direct_optimum(capsys):
+    rc = main(["dlcc", "--model", "rigid", "--from-direct", "--intervals", "20", "--tol", "0.2", "--json",
+               "--no-rerun"])
+    cap = capsys.readouterr()
+    d = json.loads(cap.out)
+    assert rc == 0 and d["success"] is True, cap.err
+    assert "direct seed at" in cap.err and "direct max-payload NLP" in cap.err
+    assert d["tries"][1]["feasible"] and d["tries"][1]["payload"] > 22.0  # the seeded jump, not 1 kg steps
+    assert d["upper_kg"] - d["dlcc_kg"] <= 0.2 and len(d["tries"]) <= 7

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from cable_robot.solvers.direct import solve_direct
+from cable_robot.solvers.result import SolveStatus, TrajectoryResult, load_result
 from cable_robot.solvers.dlcc import dlcc
 from cable_robot.solvers.tpbvp import TPBVPOptions, TPBVPSolver
 
@@ -53,7 +54,7 @@ def test_hold_capacity_below_rest_and_static(robot, indirect_13):
 
 def test_ipopt_failure_is_reported_not_raised(robot):
     d = solve_direct(robot, "rigid", payload=13.0, N=10, ipopt_options={"max_iter": 1})
-    assert not d.success and "Maximum_Iterations" in d.status
+    assert not d.success and d.status is SolveStatus.WORK_LIMIT and "Maximum_Iterations" in d.message
 
 
 def test_flexibility_lowers_the_direct_capacity(robot, indirect_13):
@@ -91,3 +92,33 @@ def test_refinement_rejects_bad_arguments(robot, kwargs):
 
     with pytest.raises(ParameterError):
         max_payload_refined(robot, "rigid", **kwargs)
+
+
+def test_direct_returns_the_indirect_result_type(robot, tmp_path):
+    """One result type: bounds, tensions, midpoint torques, Eq. 18 accuracy, save/load."""
+    d = solve_direct(robot, "rigid", payload=13.0, N=20)
+    assert isinstance(d, TrajectoryResult) and d.method == "direct" and d.status is SolveStatus.SUCCESS
+    assert d.tau_mid.shape == (robot.n, 20) and d.upper.shape == d.tau.shape == d.tension.shape
+    assert d.psi.shape == d.x.shape and np.all(np.isfinite(d.psi))
+    assert 0 < d.peak_torque_ratio <= 1 + 1e-6
+    assert d.accuracy < 1e-6  # its own torques, replayed open loop, reach the goal
+    s = d.summary()
+    assert s["method"] == "direct" and s["status"] == "SUCCESS" and s["stats"]["N"] == 20
+    back = load_result(d.save(tmp_path))
+    assert back.method == "direct" and np.array_equal(back.tau_mid, d.tau_mid)
+
+
+def test_multiplier_costates_match_the_tpbvp_and_seed_it(robot, indirect_13):
+    """psi ~ -nu of the defect constraints: close to the TPBVP's costates, and a seed that
+    converges in fewer Newton iterations than the TPBVP's own cold start."""
+    ind = indirect_13
+    d = solve_direct(robot, "rigid", payload=13.0, N=40)
+    psi = np.vstack([np.interp(d.t, ind.t, row) for row in ind.psi])
+    scale = np.max(np.abs(ind.psi), axis=1)
+    assert np.max(np.abs(d.psi - psi).max(axis=1) / scale) < 0.1
+    assert np.median(np.abs(d.psi - psi).max(axis=1) / scale) < 0.01
+    seeded = TPBVPSolver(robot, "rigid").solve(13.0, guess=d)
+    assert seeded.success
+    assert seeded.stats["newton_iterations"] < ind.stats["newton_iterations"]
+    assert seeded.stats["node_evaluations"] < ind.stats["node_evaluations"]
+    assert abs(seeded.cost - ind.cost) < 1e-6 * ind.cost

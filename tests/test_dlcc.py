@@ -82,6 +82,24 @@ def test_hint_jumps_to_a_bracket(robot):
     assert res.upper - res.dlcc <= 0.5 and len(res.tries) <= 6
 
 
+def test_a_direct_seed_lands_the_hint_jump_with_less_work(robot):
+    """The jump seeded by the direct minimum-effort path (multiplier costates) converges with
+    less work than the same jump continued in payload from the 13 kg start."""
+    from cable_robot.solvers.direct import seeder, solve_direct
+
+    start = TPBVPSolver(robot, "rigid").solve(13.0)
+    d = solve_direct(robot, "rigid", problem="max_payload", N=20)
+    seeds = []
+    seed = seeder(robot, "rigid", d)
+    plain = dlcc(robot, "rigid", m0=13.0, tol=0.5, start=start, hint=d.payload, options=FAST)
+    res = dlcc(robot, "rigid", m0=13.0, tol=0.5, start=start, hint=d.payload, options=FAST,
+               hint_seed=lambda m: seeds.append(m) or seed(m))
+    assert seeds == [pytest.approx(d.payload - 1.0)]  # asked once, for the jump
+    assert res.tries[1].feasible and res.tries[1].payload == pytest.approx(seeds[0])
+    assert res.tries[1].evaluations < plain.tries[1].evaluations
+    assert res.success and abs(res.dlcc - plain.dlcc) <= 0.5
+
+
 def test_bad_hint_and_start(robot):
     start = TPBVPSolver(robot, "rigid").solve(13.0)
     with pytest.raises(ValueError, match="hint"):
@@ -181,3 +199,51 @@ def test_a_failed_hint_jump_is_no_bracket_end(robot):
     assert jump.payload == pytest.approx(22.0) and not jump.feasible
     assert res.dlcc > 22.0 or res.upper != pytest.approx(22.0)
     assert [t.payload for t in res.tries[2:4]] == [14.0, 15.0]  # the increments go on from m0
+
+
+def _interrupt_on_call(solver, n: int, monkeypatch):
+    """Make the ``n``-th ``solver.solve`` call raise KeyboardInterrupt (Ctrl-C mid-try)."""
+    calls = []
+    real = solver.solve
+
+    def solve(*args, **kwargs):
+        calls.append(args[0])
+        if len(calls) == n:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(solver, "solve", solve)
+    return calls
+
+
+def test_an_interrupted_search_keeps_its_finished_tries(robot, monkeypatch):
+    """Ctrl-C in the 2nd try: a partial result with the 1st try and its path, not an exception."""
+    solver = TPBVPSolver(robot, "rigid", FAST)
+    start = solver.solve(13.0)
+    _interrupt_on_call(solver, 1, monkeypatch)
+    res = dlcc(robot, "rigid", m0=13.0, step=3.0, start=start, solver=solver, partial_on_interrupt=True)
+    assert res.status is DLCCStatus.INTERRUPTED and not res.success
+    assert [t.payload for t in res.tries] == [13.0] and res.dlcc == 13.0 and res.best.payload == 13.0
+    assert np.isnan(res.upper) and "partial result" in res.message and "at least 13 kg" in res.message
+    assert "during the try at 16 kg" in res.message
+    assert res.summary()["search_status"] == "INTERRUPTED"
+    # without partial_on_interrupt the interrupt propagates (a study must stop, not go on)
+    _interrupt_on_call(solver, 1, monkeypatch)
+    with pytest.raises(KeyboardInterrupt):
+        dlcc(robot, "rigid", m0=13.0, step=3.0, start=start, solver=solver)
+
+
+def test_an_interrupt_between_tries_keeps_the_bracket(robot):
+    """Ctrl-C right after a try is judged (in the progress sink): that try counts."""
+    solver = TPBVPSolver(robot, "rigid", FAST)
+    start = solver.solve(13.0)
+
+    def progress(msg):
+        if "try 2" in msg:
+            raise KeyboardInterrupt
+
+    res = dlcc(robot, "rigid", m0=13.0, step=3.0, start=start, solver=solver, progress=progress,
+               partial_on_interrupt=True)
+    assert res.status is DLCCStatus.INTERRUPTED and [t.payload for t in res.tries] == [13.0, 16.0]
+    assert res.tries[1].feasible and res.dlcc == 16.0 and res.best.payload == 16.0
+    assert "between tries" in res.message and "after 2 finished tries" in res.message

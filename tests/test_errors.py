@@ -15,7 +15,7 @@ from test_layers import package_modules
 #: Errors about bad input: each raise must carry the offending value.
 BAD_INPUT = {"ParameterError", "RobotDescriptionError", "PoseError", "SingularPoseError", "NegativeTensionError"}
 #: Builtins a module may still raise: protocol errors that Python itself expects.
-PROTOCOL = {"AttributeError", "SystemExit"}  # module __getattr__; the CLI's exit status
+PROTOCOL = {"AttributeError", "SystemExit", "KeyboardInterrupt"}  # module __getattr__; the CLI's exit status; SIGTERM as an interrupt
 
 
 def test_bad_input_errors_are_value_errors_and_carry_the_value():

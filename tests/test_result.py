@@ -22,6 +22,7 @@ def make_result(seed: int = 0, **overrides) -> TrajectoryResult:
         model="flexible", payload=13.25, stiffness=20.0, boundary="rest",
         t=np.sort(rng.uniform(0.0, 1.0, NT)), x=rng.normal(size=(NX, NT)),
         psi=rng.normal(size=(NX, NT)) * 1e-3, tau=rng.uniform(-1.0, 2.5, (N, NT)),
+        tau_mid=rng.uniform(-1.0, 2.5, (N, NT - 1)),
         upper=upper, lower=np.zeros((N, NT)), tension=rng.uniform(-5.0, 200.0, (N, NT)),
         cable_lengths=rng.uniform(1.0, 2.5, (N, NT)), motor_speed=rng.normal(size=(N, NT)) * 30,
         success=False, status=SolveStatus.ACCURACY_NOT_MET,

@@ -1,7 +1,12 @@
 """The application layer: what users run, built on the solvers.
 
-- :mod:`cable_robot.app.cli`: the ``cable-robot`` command line.
-- :mod:`cable_robot.app.study`: the paper's study (paths, DLCC table, verification).
+- :mod:`cable_robot.app.cli`: the ``cable-robot`` command line (parser, signals, exit statuses).
+- :mod:`cable_robot.app.commands`, :mod:`cable_robot.app.info`: what its subcommands do.
+- :mod:`cable_robot.app.argtypes`: range checks of the numeric options, at parse time.
+- :mod:`cable_robot.app.exitcodes`: the exit statuses, in one place.
+- :mod:`cable_robot.app.diagnosis`: why a request is infeasible (static capacity hints).
+- :mod:`cable_robot.app.study`, :mod:`cable_robot.app.study_config`, :mod:`cable_robot.app.study_result`:
+  the paper's study (paths, DLCC table, verification), its configuration and its result.
 - :mod:`cable_robot.app.report`: the study's files (summary, table, paths, figures).
 - :mod:`cable_robot.app.figures`: the paper's figures as PNG.
 - :mod:`cable_robot.app.recording`: rerun recordings, written and read back.

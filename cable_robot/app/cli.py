@@ -20,21 +20,38 @@ Subcommands:
 Progress goes to stderr (silenced by ``--quiet``); ``--json`` prints one strict JSON
 object on stdout (no NaN or Infinity). Results are printed before they are saved to
 ``--out``: an ``--out`` that is a file or not writable is refused before the work starts,
-and a write that fails afterwards gets one line on stderr and exit status 2, with the
-results already on stdout. Errors from bad input exit with status 2 and a message saying
-what to fix.
+and a write that fails afterwards gets one line on stderr and exit status 3, with the
+results already on stdout. Errors from bad input (every numeric option is range-checked
+when it is parsed, before the robot is built) exit with status 2 and one line saying what
+to fix; Ctrl-C or SIGTERM ends with one line and status 130 (a ``dlcc`` search first
+prints and saves the tries it finished). The statuses are in :mod:`cable_robot.app.exitcodes`.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
+import threading
 from pathlib import Path
 from typing import Sequence
 
 from ..errors import CableRobotError
-from .commands import _cmd_dlcc, _cmd_info, _cmd_paper, _cmd_solve, _cmd_view
+from . import exitcodes
+from .argtypes import DEFAULT_INTERVALS, int_at_least, intervals, nonneg_float, positive_float
+from .commands import _cmd_dlcc, _cmd_paper, _cmd_solve, _cmd_view
+from .info import _cmd_info
+
+_KG, _STIFF = "[kg]", "[N m/rad]"
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (no usage block) and exit status 2."""
+
+    def error(self, message: str):
+        print(f"{self.prog}: error: {message} (see {self.prog} --help)", file=sys.stderr)
+        raise SystemExit(exitcodes.USAGE)
 
 
 def _add_common(p: argparse.ArgumentParser) -> None:
@@ -54,10 +71,11 @@ def _add_rerun(p: argparse.ArgumentParser, default_name: str) -> None:
 def _add_caps(p: argparse.ArgumentParser) -> None:
     from ..solvers.tpbvp import DEFAULT_MAX_EVALUATIONS
 
-    p.add_argument("--max-evaluations", type=int, default=DEFAULT_MAX_EVALUATIONS, metavar="N",
+    p.add_argument("--max-evaluations", type=int_at_least(1, "node evaluations"), default=DEFAULT_MAX_EVALUATIONS,
+                   metavar="N",
                    help="work cap per TPBVP try, in node evaluations of the Hamiltonian right-hand side "
                         "and Jacobian (default: %(default)s); the same on every machine, so the result is too")
-    p.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
+    p.add_argument("--time-limit", type=positive_float("[s]"), default=None, metavar="SECONDS",
                    help="safety-net CPU-time limit per TPBVP try [s] (default: none). A try that reaches "
                         "it stops the search, which then reports a lower bound; it depends on the machine")
 
@@ -70,16 +88,17 @@ def _add_bvp(p) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cable-robot``."""
-    parser = argparse.ArgumentParser(prog="cable-robot", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="cable-robot", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("info", help="print the robot's cables, masses and static tensions/torques")
     _add_common(p)
-    p.add_argument("--payload", type=float, default=None, help="payload [kg]; default: the task's")
+    p.add_argument("--payload", type=nonneg_float(_KG), default=None, help="payload [kg]; default: the task's")
     p = sub.add_parser("solve", help="optimal trajectory for one payload (indirect method, TPBVP)")
     _add_common(p)
     p.add_argument("--model", choices=("rigid", "flexible"), required=True)
-    p.add_argument("--stiffness", type=float, default=None, help="K [N m/rad] (flexible); default: robot file")
-    p.add_argument("--payload", type=float, required=True, help="payload [kg]")
+    p.add_argument("--stiffness", type=positive_float(_STIFF), default=None,
+                   help="K [N m/rad] (flexible); default: robot file")
+    p.add_argument("--payload", type=nonneg_float(_KG), required=True, help="payload [kg]")
     p.add_argument("--boundary", choices=("rest", "hold"), default="rest")
     p.add_argument("--out", type=Path, default=None, help="directory to save result.npz / result.json")
     p.add_argument("--backend", choices=("c", "vm"), default="c",
@@ -91,20 +110,25 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("dlcc", help="dynamic load carrying capacity (payload search over TPBVPs)")
     _add_common(p)
     p.add_argument("--model", choices=("rigid", "flexible"), required=True)
-    p.add_argument("--stiffness", type=float, default=None, help="K [N m/rad] (flexible)")
+    p.add_argument("--stiffness", type=positive_float(_STIFF), default=None, help="K [N m/rad] (flexible)")
     p.add_argument("--method", choices=("increment", "bisect", "direct"), default="bisect")
     p.add_argument("--boundary", choices=("rest", "hold"), default="rest")
-    p.add_argument("--m0", type=float, default=None, help="starting payload [kg]; default: the task's")
-    p.add_argument("--step", type=float, default=1.0, help="payload increment [kg]")
-    p.add_argument("--tol", type=float, default=0.01, help="bisection tolerance [kg]")
-    p.add_argument("--max-nodes", type=int, default=None, help="node cap per TPBVP try (default: the "
+    p.add_argument("--m0", type=positive_float(_KG), default=None, help="starting payload [kg]; default: the task's")
+    p.add_argument("--step", type=positive_float(_KG), default=1.0, help="payload increment [kg]")
+    p.add_argument("--tol", type=positive_float(_KG), default=0.01, help="bisection tolerance [kg]")
+    p.add_argument("--max-nodes", type=int_at_least(2, "mesh nodes"), default=None,
+                   help="node cap per TPBVP try (default: the "
                    "solver's, 20000)")
     _add_bvp(p)
     _add_caps(p)
     p.add_argument("--require-tension", action="store_true", help="also require T >= 0 along the path")
-    p.add_argument("--intervals", type=int, default=40, help="collocation intervals (direct method)")
+    p.add_argument("--intervals", type=intervals, default=DEFAULT_INTERVALS,
+                   help="collocation intervals (direct method, >= 4; below 20 under-resolved)")
     p.add_argument("--refine", action="store_true",
                    help="direct method: double the intervals, warm-started, until the DLCC changes by < 0.1%%")
+    p.add_argument("--from-direct", action="store_true",
+                   help="bisect: solve the direct NLP first, then jump next to its DLCC, the TPBVP seeded by the "
+                        "direct path there (states and multiplier costates), instead of climbing from --m0")
     p.add_argument("--out", type=Path, default=None, help="directory for dlcc.json and the best path")
     _add_rerun(p, "dlcc.rrd")
     p = sub.add_parser("paper", help="the paper's study: 13 kg paths, DLCC table (indirect vs direct), "
@@ -112,19 +136,21 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(p)
     p.add_argument("--out", type=Path, default=Path("paper-study"),
                    help="output directory for summary.json, table.txt, paths/ and figures/ (default: %(default)s)")
-    p.add_argument("--tol", type=float, default=0.1, help="bisection tolerance of the indirect DLCC [kg]")
-    p.add_argument("--intervals", type=int, default=40, help="collocation intervals of the direct method")
+    p.add_argument("--tol", type=positive_float(_KG), default=0.1, help="bisection tolerance of the indirect DLCC [kg]")
+    p.add_argument("--intervals", type=intervals, default=DEFAULT_INTERVALS,
+                   help="collocation intervals of the direct method (>= 4; below 20 under-resolved)")
     p.add_argument("--refine-direct", action="store_true",
                    help="double the direct grid, warm-started, until the DLCC changes by < 0.1%% (slow)")
-    p.add_argument("--max-nodes", type=int, default=None, help="node cap per TPBVP try (default: the "
+    p.add_argument("--max-nodes", type=int_at_least(2, "mesh nodes"), default=None,
+                   help="node cap per TPBVP try (default: the "
                    "solver's, 20000)")
     _add_bvp(p)
     _add_caps(p)
     p.add_argument("--boundary", choices=("rest", "hold", "both"), default="both",
                    help="capacity definition(s) to compute (default: both)")
-    p.add_argument("--stiffness", type=float, nargs="*", default=[20.0, 5.0],
+    p.add_argument("--stiffness", type=positive_float(_STIFF), nargs="*", default=[20.0, 5.0],
                    help="K of the flexible models [N m/rad] (default: 20 5, the paper's); none: rigid only")
-    p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
+    p.add_argument("--jobs", type=int_at_least(1, "processes"), default=min(2, os.cpu_count() or 1),
                    help="worker processes for the capacity searches (default: %(default)s)")
     p.add_argument("--no-figures", action="store_true", help="do not write the PNG figures")
     p.add_argument("--no-verify", action="store_true", help="skip the verification at 8.65 kg (and Fig. 9)")
@@ -138,20 +164,70 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Signals:
+    """While a command runs: SIGINT and SIGTERM raise :class:`KeyboardInterrupt` and are
+    remembered, so that an interrupt some library swallows (IPOPT turns Ctrl-C into a
+    failed solve) still ends the command with status 130."""
+
+    NUMS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+        self._old: dict = {}
+
+    def _handler(self, signum, frame):
+        self.received = signum
+        raise KeyboardInterrupt(signal.Signals(signum).name)
+
+    def __enter__(self) -> "_Signals":
+        if threading.current_thread() is threading.main_thread():  # signal.signal works there only
+            self._old = {n: signal.signal(n, self._handler) for n in self.NUMS}
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for n, old in self._old.items():
+            signal.signal(n, old if old is not None else signal.SIG_DFL)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``cable-robot``; returns the exit status.
+    """Entry point of ``cable-robot``; returns the exit status (:mod:`cable_robot.app.exitcodes`).
+
+    Bad input ends in one line on stderr and status 2; results that were printed but could
+    not be written, status 3; SIGINT or SIGTERM (turned into :class:`KeyboardInterrupt`
+    while the command runs; the previous handlers are restored on return), one line and
+    status 130.
 
     Args:
         argv: Arguments without the program name; ``sys.argv[1:]`` when None.
     """
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # --help (0) or a usage error, already reported in one line
+        return exc.code if isinstance(exc.code, int) else exitcodes.USAGE
     handlers = {"info": _cmd_info, "solve": _cmd_solve, "dlcc": _cmd_dlcc, "paper": _cmd_paper,
                 "view": _cmd_view}
-    try:
-        return handlers[args.command](args)
-    except CableRobotError as exc:
-        print(f"cable-robot {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+    interrupted = f"cable-robot {args.command}: interrupted"
+    with _Signals() as signals:
+        try:
+            rc = handlers[args.command](args)
+        except exitcodes.ResultsNotSaved as exc:  # before its base class, CableRobotError
+            print(f"cable-robot {args.command}: error: {exc}", file=sys.stderr)
+            return exitcodes.NOT_SAVED
+        except CableRobotError as exc:
+            print(f"cable-robot {args.command}: error: {exc}", file=sys.stderr)
+            return exitcodes.USAGE
+        except KeyboardInterrupt:
+            print(interrupted, file=sys.stderr)
+            return exitcodes.INTERRUPTED
+        except Exception:
+            if signals.received is None:
+                raise
+            print(interrupted, file=sys.stderr)  # an interrupt a library turned into its own error
+            return exitcodes.INTERRUPTED
+        if signals.received is not None and rc != exitcodes.INTERRUPTED:  # an interrupt a library swallowed
+            print(interrupted, file=sys.stderr)
+            return exitcodes.INTERRUPTED
+        return rc
 
 
 if __name__ == "__main__":  # pragma: no cover

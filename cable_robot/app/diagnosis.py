@@ -1,0 +1,29 @@
+"""Diagnoses of infeasible ``cable-robot solve`` requests, from the static capacity.
+
+The static capacity (:meth:`cable_robot.robot.Robot.static_capacity`, 18.63 kg on the
+bundled robot) is the largest payload the motors can hold at rest at the task's ends. A
+`hold` path must hold the load at both ends, so no `hold` payload above it is feasible:
+it is refused without a solve. A `rest` path may carry a little more (the rigid `rest`
+DLCC is 22.9 kg), so a failed `rest` solve above it gets a hint, not a verdict.
+"""
+
+from __future__ import annotations
+
+import math
+
+
+def hold_infeasible(model: str, payload: float, capacity: float) -> str:
+    """Why a `hold` payload above the static capacity has no trajectory (the solve's message)."""
+    return (f"{payload:g} kg exceeds the static capacity {capacity:.4g} kg by {payload - capacity:.3g} kg: the "
+            "motors cannot hold the load at the ends, so no `hold` trajectory exists (docs/model.md section 5); "
+            f"not solved. The `hold` DLCC is at most {capacity:.4g} kg: `cable-robot dlcc --model {model} "
+            "--boundary hold`")
+
+
+def capacity_hint(model: str, boundary: str, payload: float, capacity: float) -> str | None:
+    """A hint for a failed solve: None unless a `rest` payload is above the static capacity."""
+    if boundary != "rest" or not math.isfinite(capacity) or not payload > capacity:
+        return None
+    return (f"{payload:g} kg is {payload - capacity:.3g} kg above the static capacity {capacity:.4g} kg (the most "
+            "the motors can hold at rest at the ends): the payload is likely beyond the capacity; find it with "
+            f"`cable-robot dlcc --model {model}`")

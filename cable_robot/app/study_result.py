@@ -1,0 +1,162 @@
+"""What the paper's study returns (:mod:`.study`): one row per model and boundary, the
+paths, the verification, the physical checks, the table and the JSON summary."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..errors import NotFoundError
+from ..solvers.dlcc import DLCCResult
+from ..solvers.result import TrajectoryResult
+from ..solvers.verify import Verification
+from .study_config import PAPER_DLCC_KG, StudyConfig
+
+
+@dataclasses.dataclass(frozen=True)
+class CapacityRow:
+    """The DLCC of one model under one boundary definition, by both methods.
+
+    Attributes:
+        model: Label (``rigid``, ``K=20``, ...).
+        boundary: ``rest`` or ``hold``.
+        indirect: The TPBVP bisection.
+        direct: The max-payload NLP.
+        direct_tension: The NLP with T >= 0 imposed (None if not computed).
+        static_capacity: The largest payload held at rest at both ends [kg].
+        paper: The paper's value [kg] (rest only; None otherwise).
+    """
+
+    model: str
+    boundary: str
+    indirect: DLCCResult
+    direct: TrajectoryResult
+    direct_tension: TrajectoryResult | None
+    static_capacity: float
+    paper: float | None
+
+    @property
+    def relative_difference(self) -> float:
+        """(direct - indirect) / indirect."""
+        return (self.direct.payload - self.indirect.dlcc) / self.indirect.dlcc
+
+    def summary(self) -> dict:
+        """JSON-serialisable."""
+        d = self.direct
+        out = {"model": self.model, "boundary": self.boundary, "indirect_kg": self.indirect.dlcc,
+               "indirect_upper_kg": self.indirect.upper, "indirect_success": self.indirect.success,
+               "indirect_status": self.indirect.status.name,
+               "indirect_message": self.indirect.message, "indirect_tries": len(self.indirect.tries),
+               "indirect_wall_s": self.indirect.wall_time_s,
+               "direct_kg": d.payload, "direct_success": d.success, "direct_status": d.status.name,
+               "direct_wall_s": d.stats["wall_time_s"], "direct_min_tension_N": float(np.min(d.tension)),
+               "direct_N": d.stats["N"], "direct_last_change": d.stats.get("last_change"),
+               "direct_refinement": d.stats.get("refinement"),
+               "relative_difference": self.relative_difference, "static_capacity_kg": self.static_capacity,
+               "paper_kg": self.paper, "search": self.indirect.summary()}
+        if self.indirect.best is not None:
+            b = self.indirect.best
+            out.update({"indirect_min_tension_N": b.min_tension, "indirect_peak_torque_ratio": b.peak_torque_ratio,
+                        "indirect_accuracy": b.accuracy, "indirect_epsilon": b.stats.get("epsilon"),
+                        "indirect_nodes": b.t.size, "indirect_clip_torque_gap_Nm": b.stats.get("clip_torque_gap_Nm")})
+        if self.direct_tension is not None:
+            out.update({"direct_tension_kg": self.direct_tension.payload,
+                        "direct_tension_success": self.direct_tension.success})
+        return out
+
+
+@dataclasses.dataclass(frozen=True)
+class StudyResult:
+    """Everything :func:`run_study` computed.
+
+    Attributes:
+        robot: The robot's name.
+        config: The study's configuration.
+        paths: ``{label: TrajectoryResult}`` at ``config.payload`` (`rest`).
+        rows: One :class:`CapacityRow` per boundary and model.
+        verification: The verification at ``config.verify_payload`` (None if not run).
+        verification_path: The trajectory it verified (None if not run).
+        wall_time_s: Total time [s].
+        timings: Wall time per stage [s].
+    """
+
+    robot: str
+    config: StudyConfig
+    paths: dict
+    rows: tuple[CapacityRow, ...]
+    verification: Verification | None
+    verification_path: TrajectoryResult | None
+    wall_time_s: float
+    timings: dict
+
+    def row(self, model: str, boundary: str) -> CapacityRow:
+        """The row of ``model`` (label) and ``boundary``."""
+        for r in self.rows:
+            if r.model == model and r.boundary == boundary:
+                return r
+        raise NotFoundError(f"no row for model {model!r} and boundary {boundary!r}", value=(model, boundary))
+
+    @property
+    def checks(self) -> dict:
+        """Physical relations, each True/False (None where it cannot be evaluated)."""
+        out = {}
+        labels = [m[0] for m in self.config.models]
+        bnds = self.config.boundaries
+        if "rest" in bnds and "hold" in bnds:
+            out["hold_le_rest_indirect"] = all(self.row(m, "hold").indirect.dlcc <= self.row(m, "rest").indirect.dlcc
+                                               + self.config.tol for m in labels)
+            out["hold_le_rest_direct"] = all(self.row(m, "hold").direct.payload <= self.row(m, "rest").direct.payload
+                                             + 1e-6 for m in labels)
+        if "hold" in bnds:
+            out["hold_le_static_capacity"] = all(
+                self.row(m, "hold").indirect.dlcc <= self.row(m, "hold").static_capacity + 1e-9
+                and self.row(m, "hold").direct.payload <= self.row(m, "hold").static_capacity + 1e-6
+                for m in labels)
+        for b in bnds:  # the paper's trend rigid >= K = 20 >= K = 5, as found (within the tolerance)
+            ind = [self.row(m, b).indirect.dlcc for m in labels]
+            dire = [self.row(m, b).direct.payload for m in labels]
+            out[f"stiffer_carries_more_{b}_indirect"] = bool(all(a >= c - self.config.tol
+                                                                 for a, c in zip(ind, ind[1:])))
+            out[f"stiffer_carries_more_{b}_direct"] = bool(all(a >= c - 1e-6 for a, c in zip(dire, dire[1:])))
+        for r in self.rows:
+            out[f"indirect_direct_within_1pct_{r.model}_{r.boundary}"] = bool(abs(r.relative_difference) <= 0.01)
+        out["all_converged"] = (all(r.indirect.success and r.direct.success for r in self.rows)
+                                and all(p.success for p in self.paths.values())
+                                and (self.verification_path is None or self.verification_path.success))
+        return out
+
+    def table(self) -> str:
+        """The DLCC table beside the paper's numbers, as text."""
+        lines = [f"DLCC on {self.robot}: indirect (TPBVP bisection, tol {self.config.tol:g} kg) vs direct "
+                 f"(Hermite-Simpson NLP, N = {self.config.intervals})",
+                 f"{'model':<7} {'boundary':<8} {'indirect [kg]':>13} {'direct [kg]':>11} {'diff':>7} "
+                 f"{'T>=0 direct':>11} {'static':>7} {'paper':>6}  min T [N]"]
+        for r in self.rows:
+            flag = "" if (r.indirect.success and r.direct.success) else "  (not converged: see summary.json)"
+            tmin = r.indirect.best.min_tension if r.indirect.best is not None else float("nan")
+            dt = "-" if r.direct_tension is None else f"{r.direct_tension.payload:.3f}"
+            paper = "-" if r.paper is None else f"{r.paper:g}"
+            lines.append(f"{r.model:<7} {r.boundary:<8} {r.indirect.dlcc:>13.3f} {r.direct.payload:>11.3f} "
+                         f"{100 * r.relative_difference:>6.2f}% {dt:>11} {r.static_capacity:>7.3f} {paper:>6}  "
+                         f"{tmin:9.2f}{flag}")
+        v = self.verification
+        if v is not None:
+            lines.append(f"verification at {self.config.verify_payload:g} kg, K = {self.config.verify_stiffness:g} "
+                         f"N m/rad: max |tau_oc - tau_id| = {v.max_diff:.2e} N m, RMS {v.rms_diff:.2e} N m, "
+                         f"open-loop terminal pose error {v.terminal_pose_error:.2e}")
+        lines.append("checks:")
+        lines += [f"  {k}: {'yes' if v_ else 'NO'}" for k, v_ in self.checks.items()]
+        lines.append(f"study wall time {self.wall_time_s:.1f} s")
+        return "\n".join(lines)
+
+    def summary(self) -> dict:
+        """JSON-serialisable summary (no arrays)."""
+        return {"robot": self.robot, "config": dataclasses.asdict(self.config),
+                "paper_dlcc_kg": PAPER_DLCC_KG,
+                "paths": {k: v.summary() for k, v in self.paths.items()},
+                "dlcc": [r.summary() for r in self.rows],
+                "verification": None if self.verification is None else {
+                    "payload_kg": self.config.verify_payload, "stiffness": self.config.verify_stiffness,
+                    **self.verification.summary(), "path": self.verification_path.summary()},
+                "checks": self.checks, "wall_time_s": self.wall_time_s, "timings_s": self.timings}

@@ -1,0 +1,129 @@
+"""Options of the indirect method (:class:`TPBVPOptions`, used by :mod:`.tpbvp`).
+
+A frozen dataclass, validated when it is made: the collocation back end and its
+tolerances, the node and work caps, the optional time limit (a safety net), the
+smoothing schedule of the torque clip and the `hold` clip width.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from ..errors import ParameterError
+from .budget import Meter
+
+#: Default work cap of one solve [node evaluations]; see :class:`TPBVPOptions`.
+DEFAULT_MAX_EVALUATIONS = 1_000_000
+
+
+@dataclasses.dataclass(frozen=True)
+class TPBVPOptions:
+    """Options of the indirect solver.
+
+    Attributes:
+        bvp: The collocation solver: ``"native"`` (default,
+            :mod:`cable_robot.solvers.collocation`: block-structured LU, node removal) or
+            ``"scipy"`` (``scipy.integrate.solve_bvp``, kept as the reference). Both use
+            the same 4th-order collocation and residual estimate.
+        tol: Relative residual tolerance of the collocation cubic. 1e-4 meets the Eq. 18 accuracy 1e-6 on
+            the default robot; 1e-6 needs about 10,000 nodes for the flexible model.
+        bc_tol: Boundary-condition tolerance.
+        max_nodes: Node cap of the collocation mesh (solve_bvp's sparse LU runs out of
+            memory beyond about 15,000 nodes of the flexible model; the native solver fits
+            20,000 in about 1 GB).
+        accuracy: epsilon of Eq. 18.
+        smoothing: Schedule of clip widths [N m], decreasing; the last is the final width
+            epsilon of every solution (0: the exact clip). A width > 0 keeps the torques
+            strictly inside the motor line (:func:`cable_robot.solvers.hamiltonian.smooth_clip`)
+            and the Newton iteration smooth where they saturate; the result reports
+            epsilon and the largest torque difference to the exact clip at the same
+            costates (``stats["epsilon"]``, ``stats["clip_torque_gap_Nm"]``).
+        initial_nodes: Nodes of a fresh (or re-meshed warm-start) grid.
+        backend: ``"c"`` (generated C) or ``"vm"`` (CasADi virtual machine).
+        costate: ``"minimized"`` (dH*/dx) or ``"paper"`` (dH/dx at fixed tau).
+        W: Diagonal state weights (nx,), default 0.
+        R: Diagonal torque weights (n,), default 1.
+        pull_only: Enforce tau >= 0.
+        bounds: Enforce the motor speed-torque line.
+        include_jdot: Keep the Jd Xd term of the flexible model.
+        bound_tol: Allowed bound violation [N m] when checking a result.
+        max_evaluations: Work cap of one solve [node evaluations]: the mesh nodes at which
+            the right-hand side or its Jacobian is evaluated, summed over every call of
+            the solve (all continuation stages, and the rigid seed of a flexible solve).
+            A solve past it stops with ``WORK_LIMIT``. The count is the same on every
+            machine, so the outcome is too (:mod:`cable_robot.solvers.budget`). None: no cap (a solve
+            still ends when its mesh passes ``max_nodes``). A Newton iteration on m nodes
+            costs about 4 m to 6 m (nodes and midpoints, right-hand side and Jacobian), so
+            the default allows some 40 iterations on a 5,000-node mesh (one to two and a
+            half minutes of CPU for the 48-state flexible system with the native solver on
+            the 2-core machine it was measured on).
+        hold_epsilon: Final clip width of the ``hold`` solutions [N m] (None: ``epsilon``).
+            The commanded torque of ``hold`` is clipped to the motor line; with the exact
+            clip its costate loses all but the rate-penalty signal wherever the clip is
+            active, and the TPBVP stopped converging 7-11 % below the static capacity. A
+            width > 0 keeps it smooth; the end values of the commanded torque are set so
+            that the smoothed clip applies exactly the holding torques
+            (:func:`cable_robot.solvers.hamiltonian.inverse_smooth_clip`).
+        time_limit: Safety-net CPU-time limit of one solve [s] (None, the default: none),
+            checked at every model evaluation. A solve past it stops with ``TIME_LIMIT``,
+            which depends on the machine; a payload search stops at such a try and
+            reports it instead of counting the payload as infeasible.
+    """
+
+    bvp: str = "native"
+    tol: float = 1e-4
+    bc_tol: float = 1e-9
+    max_nodes: int = 20_000
+    accuracy: float = 1e-6
+    smoothing: tuple[float, ...] = (1.0, 0.3, 0.1, 0.03, 0.01, 0.0)
+    initial_nodes: int = 51
+    backend: str = "c"
+    costate: str = "minimized"
+    W: tuple[float, ...] | None = None
+    R: tuple[float, ...] | None = None
+    pull_only: bool = True
+    bounds: bool = True
+    include_jdot: bool = True
+    bound_tol: float = 1e-6
+    max_evaluations: int | None = DEFAULT_MAX_EVALUATIONS
+    time_limit: float | None = None
+    hold_epsilon: float | None = 0.05
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.max_nodes, int) and self.max_nodes >= 2):
+            raise ParameterError(f"max_nodes must be an int >= 2, got {self.max_nodes!r}", value=self.max_nodes,
+                                 name="max_nodes")
+        if self.bvp not in ("native", "scipy"):
+            raise ParameterError(f"bvp must be 'native' or 'scipy', got {self.bvp!r}", value=self.bvp, name="bvp")
+        sm = self.smoothing
+        if not sm or any(not e >= 0 for e in sm) or any(a < b for a, b in zip(sm, sm[1:])):
+            raise ParameterError(f"smoothing must be a non-empty decreasing schedule of widths >= 0 N m (the last is "
+                                 f"the final epsilon; 0 = exact clip), got {sm}", value=sm, name="smoothing")
+        if self.max_evaluations is not None and not (isinstance(self.max_evaluations, int)
+                                                     and self.max_evaluations > 0):
+            raise ParameterError(f"max_evaluations must be a positive int [node evaluations] or None, "
+                                 f"got {self.max_evaluations!r}", value=self.max_evaluations, name="max_evaluations")
+        if self.hold_epsilon is not None and not self.hold_epsilon >= 0:
+            raise ParameterError(f"hold_epsilon must be >= 0 N m or None, got {self.hold_epsilon!r}",
+                                 value=self.hold_epsilon, name="hold_epsilon")
+        if self.time_limit is not None and not self.time_limit > 0:
+            raise ParameterError(f"time_limit must be > 0 s or None (no limit), got {self.time_limit!r}",
+                                 value=self.time_limit, name="time_limit")
+
+    @property
+    def epsilon(self) -> float:
+        """The final clip width [N m] (the last entry of ``smoothing``)."""
+        return float(self.smoothing[-1])
+
+    def final_width(self, boundary: str) -> float:
+        """The final clip width of a ``boundary`` solution [N m] (0 with the bounds off)."""
+        if not self.bounds:
+            return 0.0
+        if boundary == "hold" and self.hold_epsilon is not None:
+            return float(self.hold_epsilon)
+        return self.epsilon
+
+    def meter(self, max_evaluations: int | None = None, time_limit: float | None = None) -> Meter:
+        """A fresh account for one solve: these caps, or the options' where an argument is None."""
+        return Meter(max_evaluations=self.max_evaluations if max_evaluations is None else int(max_evaluations),
+                     time_limit=self.time_limit if time_limit is None else float(time_limit))

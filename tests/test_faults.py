@@ -1,0 +1,387 @@
+"""Faults of the ``cable-robot`` command line: misuse, unwritable output, interrupts, strict
+JSON, infeasible requests (README, "Exit status").
+
+In-process through ``main(argv)`` where possible; the signal tests start the console
+script in its own session and signal it as a terminal would.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import queue
+import signal
+import subprocess
+import sys
+import threading
+import time
+import types
+
+import pytest
+
+from cable_robot.app import exitcodes
+from cable_robot.app.cli import main
+
+
+def strict_loads(text: str):
+    """``json.loads`` that rejects NaN, Infinity and -Infinity."""
+    def bad(token):
+        raise ValueError(f"non-strict JSON token {token}")
+
+    return json.loads(text, parse_constant=bad)
+
+
+def one_line(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+@pytest.fixture(autouse=True)
+def _in_tmp(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # recordings go to the current directory by default
+
+
+@pytest.fixture
+def no_robot(monkeypatch):
+    """Fail the test if a command builds the robot (the checks must come first)."""
+    import cable_robot.codegen.loader as loader
+
+    def load_robot(*args, **kwargs):
+        raise AssertionError("the robot was built before the arguments were checked")
+
+    monkeypatch.setattr(loader, "load_robot", load_robot)
+
+
+@pytest.fixture
+def interrupt_solve(monkeypatch):
+    """``interrupt_solve(n)``: the n-th TPBVP solve raises KeyboardInterrupt (as Ctrl-C would)."""
+    from cable_robot.solvers.tpbvp import TPBVPSolver
+
+    real = TPBVPSolver.solve
+
+    def arm(n: int):
+        calls = []
+
+        def solve(self, *args, **kwargs):
+            calls.append(args[0])
+            if len(calls) == n:
+                raise KeyboardInterrupt
+            return real(self, *args, **kwargs)
+
+        monkeypatch.setattr(TPBVPSolver, "solve", solve)
+        return calls
+
+    return arm
+
+
+# ---------------------------------------------------------------------------------- misuse
+RIGID = ["--model", "rigid"]
+
+
+@pytest.mark.parametrize("argv, names", [
+    (["solve", *RIGID, "--payload", "-1"], ("--payload", "'-1'", ">= 0")),
+    (["solve", *RIGID, "--payload", "nan"], ("--payload", "'nan'", "finite")),
+    (["solve", *RIGID, "--payload", "inf"], ("--payload", "'inf'", "finite")),
+    (["solve", *RIGID, "--payload", "abc"], ("--payload", "'abc'", ">= 0")),
+    (["solve", "--model", "flexible", "--payload", "13", "--stiffness", "0"], ("--stiffness", "'0'", "> 0")),
+    (["info", "--payload", "-2"], ("--payload", "'-2'", ">= 0")),
+    (["dlcc", *RIGID, "--m0", "0"], ("--m0", "'0'", "> 0")),
+    (["dlcc", *RIGID, "--step", "-1"], ("--step", "'-1'", "> 0")),
+    (["dlcc", *RIGID, "--tol", "0"], ("--tol", "'0'", "> 0")),
+    (["dlcc", *RIGID, "--max-nodes", "1"], ("--max-nodes", "'1'", ">= 2")),
+    (["dlcc", *RIGID, "--max-evaluations", "0"], ("--max-evaluations", "'0'", ">= 1")),
+    (["dlcc", *RIGID, "--time-limit", "0"], ("--time-limit", "'0'", "> 0")),
+    (["dlcc", *RIGID, "--method", "direct", "--intervals", "0"], ("--intervals", "'0'", ">= 4")),
+    (["dlcc", *RIGID, "--method", "direct", "--intervals", "-3"], ("--intervals", "'-3'", ">= 4")),
+    (["dlcc", *RIGID, "--method", "direct", "--intervals", "3"], ("--intervals", "'3'", ">= 4")),
+    (["dlcc", *RIGID, "--refine"], ("--refine", "--method direct")),
+    (["dlcc", "--model", "stiff"], ("--model", "invalid choice")),
+    (["paper", "--jobs", "0"], ("--jobs", "'0'", ">= 1")),
+    (["paper", "--stiffness", "20", "-5"], ("--stiffness", "'-5'", "> 0")),
+    (["paper", "--intervals", "2"], ("--intervals", "'2'", ">= 4")),
+    (["solve"], ("required", "--model")),
+    (["dlcc", "--model", "rigid", "--method", "increment", "--from-direct"], ("--from-direct", "--method bisect")),
+    (["dlcc", "--model", "rigid", "--refine"], ("--refine", "--method direct")),
+])
+def test_misuse_exits_2_in_one_line_before_the_robot_is_built(capsys, no_robot, argv, names):
+    assert main(argv + ["--quiet"]) == exitcodes.USAGE
+    cap = capsys.readouterr()
+    line = one_line(cap.err)
+    assert line.startswith(f"cable-robot {argv[0]}: error: ") and cap.out == ""
+    assert all(n in line for n in names), line
+
+
+def test_help_exits_0(capsys):
+    assert main(["dlcc", "--help"]) == exitcodes.OK
+    assert "--intervals" in capsys.readouterr().out
+
+
+def test_a_coarse_direct_grid_warns(capsys):
+    rc = main(["dlcc", *RIGID, "--method", "direct", "--intervals", "10", "--json", "--quiet", "--no-rerun"])
+    cap = capsys.readouterr()
+    assert rc == exitcodes.OK and strict_loads(cap.out)["intervals"] == 10
+    line = one_line(cap.err)
+    assert line.startswith("cable-robot dlcc: warning: --intervals 10 under-resolves the direct DLCC")
+    assert "--intervals 40" in line
+
+
+def test_a_coarse_direct_grid_warning_is_in_the_json(capsys, tmp_path):
+    """The warning is in the JSON, and the direct result is saved like the indirect one."""
+    out = tmp_path / "d"
+    assert main(["dlcc", *RIGID, "--method", "direct", "--intervals", "10", "--json", "--quiet", "--no-rerun",
+                 "--out", str(out)]) == 0
+    d = strict_loads(capsys.readouterr().out)
+    assert "under-resolves" in d["warnings"][0] and d["method"] == "direct" and d["status"] == "SUCCESS"
+    assert strict_loads((out / "dlcc.json").read_text())["dlcc_kg"] == d["dlcc_kg"]
+    assert strict_loads((out / "dlcc_path.json").read_text())["method"] == "direct"
+
+
+# ---------------------------------------------------------------------------------- --out
+@pytest.mark.parametrize("argv", [["solve", *RIGID, "--payload", "13"], ["dlcc", *RIGID], ["paper"]])
+def test_an_out_that_is_a_file_is_refused_up_front(capsys, tmp_path, no_robot, argv):
+    f = tmp_path / "a_file"
+    f.write_text("x")
+    assert main(argv + ["--out", str(f), "--quiet", "--no-rerun"]) == exitcodes.USAGE
+    line = one_line(capsys.readouterr().err)
+    assert str(f) in line and "existing file" in line
+
+
+def _deny(*args, **kwargs):
+    raise PermissionError(13, "Permission denied", "o/x")
+
+
+def test_a_failed_solve_write_exits_3_with_the_result_printed(capsys, tmp_path, monkeypatch):
+    import cable_robot.solvers.result as result_mod
+
+    monkeypatch.setattr(result_mod.TrajectoryResult, "save", _deny)
+    out = tmp_path / "o"
+    rc = main(["solve", *RIGID, "--payload", "13", "--json", "--quiet", "--no-rerun", "--out", str(out)])
+    cap = capsys.readouterr()
+    assert rc == exitcodes.NOT_SAVED and strict_loads(cap.out)["success"] is True
+    line = one_line(cap.err)
+    assert line.startswith("cable-robot solve: error: could not write") and str(out) in line
+    assert "Permission denied" in line and "printed above" in line
+
+
+def test_a_failed_dlcc_write_exits_3_with_the_search_printed(capsys, tmp_path, monkeypatch):
+    import cable_robot.atomic as atomic
+
+    monkeypatch.setattr(atomic, "write_json_atomic", _deny)
+    out = tmp_path / "o"
+    rc = main(["dlcc", *RIGID, "--max-nodes", "2", "--json", "--quiet", "--no-rerun", "--out", str(out)])
+    cap = capsys.readouterr()
+    assert rc == exitcodes.NOT_SAVED and strict_loads(cap.out)["search_status"] == "START_INFEASIBLE"
+    verdict, line = cap.err.strip().splitlines()  # the search's verdict, then what could not be written
+    assert "already infeasible" in verdict and "Traceback" not in cap.err
+    assert line.startswith("cable-robot dlcc: error: could not write") and str(out) in line
+    assert "Permission denied" in line
+
+
+def test_a_failed_study_write_exits_3_with_the_summary_printed(capsys, tmp_path, monkeypatch):
+    import cable_robot.app.report as report
+    import cable_robot.app.study as study_mod
+
+    fake = types.SimpleNamespace(summary=lambda: {"dlcc": [], "x": float("nan")}, table=lambda: "table",
+                                 checks={"all_converged": True})
+    monkeypatch.setattr(study_mod, "run_study", lambda robot, cfg, progress=None, jobs=1: fake)
+    monkeypatch.setattr(report, "write_study", _deny)
+    out = tmp_path / "study"
+    rc = main(["paper", "--out", str(out), "--json", "--quiet", "--no-rerun", "--jobs", "1"])
+    cap = capsys.readouterr()
+    assert rc == exitcodes.NOT_SAVED and strict_loads(cap.out) == {"dlcc": [], "x": None}
+    assert str(out) in one_line(cap.err)
+
+
+def test_a_failed_recording_exits_3_after_the_verdict(capsys, tmp_path, monkeypatch):
+    import cable_robot.app.recording as recording
+
+    monkeypatch.setattr(recording, "record_trajectory", _deny)
+    rc = main(["solve", *RIGID, "--payload", "13", "--json", "--quiet", "--rerun", str(tmp_path / "r.rrd")])
+    cap = capsys.readouterr()
+    assert rc == exitcodes.NOT_SAVED and strict_loads(cap.out)["success"] is True
+    line = one_line(cap.err)
+    assert line.startswith(f"cable-robot solve: error: could not write the rerun recording {tmp_path / 'r.rrd'}")
+    assert "--no-rerun" in line
+
+
+# ---------------------------------------------------------------------------------- interrupts
+def test_an_interrupted_dlcc_prints_and_saves_the_partial_search(capsys, tmp_path, interrupt_solve):
+    """Ctrl-C in the 2nd try: the 1st try is printed and written (incomplete), exit 130."""
+    interrupt_solve(2)
+    out = tmp_path / "o"
+    rc = main(["dlcc", *RIGID, "--m0", "13", "--step", "3", "--json", "--quiet", "--out", str(out)])
+    cap = capsys.readouterr()
+    assert rc == exitcodes.INTERRUPTED
+    d = strict_loads(cap.out)
+    assert d["search_status"] == "INTERRUPTED" and d["incomplete"] is True and d["success"] is False
+    assert d["dlcc_kg"] == 13.0 and d["upper_kg"] is None and [t["payload"] for t in d["tries"]] == [13.0]
+    assert strict_loads((out / "dlcc.json").read_text()) == d and (out / "dlcc_path.npz").is_file()
+    line = one_line(cap.err)
+    assert line.startswith("cable-robot dlcc: interrupted") and "at least 13 kg" in line
+    assert not (out / "dlcc.rrd").exists()  # the user asked to stop: no recording
+
+
+def test_sigterm_is_an_interrupt_and_the_handlers_are_restored(capsys, monkeypatch):
+    from cable_robot.solvers.tpbvp import TPBVPSolver
+
+    before = signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)
+    real, calls = TPBVPSolver.solve, []
+
+    def solve(self, *args, **kwargs):
+        calls.append(args[0])
+        if len(calls) == 2:
+            os.kill(os.getpid(), signal.SIGTERM)  # main's handler raises KeyboardInterrupt here
+            time.sleep(5)
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(TPBVPSolver, "solve", solve)
+    rc = main(["dlcc", *RIGID, "--m0", "13", "--step", "3", "--quiet", "--no-rerun"])
+    cap = capsys.readouterr()
+    assert rc == exitcodes.INTERRUPTED and "(interrupted: partial)" in cap.out
+    assert one_line(cap.err).startswith("cable-robot dlcc: interrupted")
+    assert (signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)) == before
+
+
+def test_an_interrupt_a_library_swallows_still_exits_130(capsys, monkeypatch):
+    """IPOPT turns Ctrl-C into a failed solve; the command then ends as interrupted, not 0/1."""
+    from cable_robot.solvers.tpbvp import TPBVPSolver
+
+    real = TPBVPSolver.solve
+
+    def solve(self, *args, **kwargs):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5)
+        except KeyboardInterrupt:  # swallowed, as a C library would
+            pass
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(TPBVPSolver, "solve", solve)
+    rc = main(["solve", *RIGID, "--payload", "13", "--json", "--quiet", "--no-rerun"])
+    cap = capsys.readouterr()
+    assert rc == exitcodes.INTERRUPTED and strict_loads(cap.out)["success"] is True
+    assert one_line(cap.err) == "cable-robot solve: interrupted"
+
+
+def test_an_interrupted_solve_is_one_line(capsys, interrupt_solve):
+    interrupt_solve(1)
+    assert main(["solve", *RIGID, "--payload", "13", "--quiet", "--no-rerun"]) == exitcodes.INTERRUPTED
+    cap = capsys.readouterr()
+    assert one_line(cap.err) == "cable-robot solve: interrupted" and cap.out == ""
+
+
+def _session_processes(sid: int) -> list[str]:
+    """Live (not zombie) processes of session ``sid``, from /proc."""
+    found = []
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            stat = open(f"/proc/{pid}/stat").read()
+        except OSError:
+            continue
+        fields = stat.rsplit(")", 1)[1].split()  # state ppid pgrp session ...
+        if int(fields[3]) == sid and fields[0] != "Z":
+            found.append(f"{pid} {stat.split(')')[0]})")
+    return found
+
+
+def _run_and_signal(argv, marker: str, tmp_path, delay: float, sig=signal.SIGINT):
+    """Start ``cable-robot argv`` in its own session, wait for ``marker`` on stderr, then signal
+    the whole process group (as Ctrl-C does); returns (exit status, stdout, stderr after the signal)."""
+    p = subprocess.Popen([sys.executable, "-P", "-m", "cable_robot.app.cli", *argv], cwd=tmp_path,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    lines: queue.Queue = queue.Queue()
+    threading.Thread(target=lambda: [lines.put(x) for x in p.stderr] + [lines.put(None)], daemon=True).start()
+    deadline = time.monotonic() + 120
+    try:
+        while True:
+            line = lines.get(timeout=max(0.1, deadline - time.monotonic()))
+            assert line is not None, f"ended before {marker!r}"
+            if marker in line:
+                break
+        time.sleep(delay)
+        os.killpg(p.pid, sig)
+        out = p.stdout.read()
+        rc = p.wait(timeout=60)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    err = []
+    while (line := lines.get(timeout=10)) is not None:
+        err.append(line)
+    for _ in range(100):  # the session empties once the workers and multiprocessing's helpers are gone
+        left = _session_processes(p.pid)
+        if not left:
+            break
+        time.sleep(0.1)
+    assert not left, left
+    return rc, out, "".join(err)
+
+
+def test_ctrl_c_of_a_dlcc_subprocess(tmp_path):
+    rc, out, err = _run_and_signal(["dlcc", *RIGID, "--m0", "20", "--step", "1", "--no-rerun", "--out", "o"],
+                                   "try 1:", tmp_path, delay=0.5)
+    assert rc == exitcodes.INTERRUPTED and "Traceback" not in err
+    mine = [x for x in err.splitlines() if x.startswith("cable-robot")]
+    assert len(mine) == 1 and mine[0].startswith("cable-robot dlcc: interrupted: partial result"), err
+    assert "(interrupted: partial)" in out and " 20.0000 kg  ok" in out
+    assert strict_loads((tmp_path / "o" / "dlcc.json").read_text())["incomplete"] is True
+
+
+def test_ctrl_c_of_the_paper_study_with_workers(tmp_path):
+    """Ctrl-C reaches the workers too: they ignore it, the parent stops them; one line, no traceback."""
+    rc, out, err = _run_and_signal(["paper", "--stiffness", "--jobs", "2", "--no-verify", "--no-figures",
+                                    "--no-rerun", "--tol", "1", "--out", "study"], "[paper] 2 jobs", tmp_path,
+                                   delay=4.0)
+    assert rc == exitcodes.INTERRUPTED and "Traceback" not in err and out == ""
+    assert err.strip().splitlines()[-1] == "cable-robot paper: interrupted", err
+    assert not (tmp_path / "study" / "summary.json").exists()
+
+
+# ---------------------------------------------------------------------------------- strict JSON
+def test_a_failed_solve_is_strict_json_on_stdout_and_on_disk(capsys, tmp_path):
+    """40 kg (rest) diverges: no NaN/Infinity anywhere, the solver's status kept, and a hint."""
+    out = tmp_path / "o"
+    rc = main(["solve", *RIGID, "--payload", "40", "--json", "--quiet", "--no-rerun", "--out", str(out)])
+    cap = capsys.readouterr()
+    assert rc == exitcodes.FAILED
+    d = strict_loads(cap.out)
+    assert d["success"] is False and d["status"] != "SUCCESS" and d["message"]
+    assert "21.4 kg above the static capacity 18.63 kg" in d["hint"] and "cable-robot dlcc" in d["hint"]
+    assert strict_loads((out / "result.json").read_text())["status"] == d["status"]
+    line = one_line(cap.err)
+    assert f"not converged ({d['status']})" in line and "hint: 40 kg is 21.4 kg above" in line
+
+
+def test_an_infeasible_dlcc_is_strict_json(capsys, tmp_path):
+    out = tmp_path / "o"
+    rc = main(["dlcc", *RIGID, "--max-nodes", "2", "--json", "--quiet", "--no-rerun", "--out", str(out)])
+    cap = capsys.readouterr()
+    assert rc == exitcodes.FAILED
+    d = strict_loads(cap.out)
+    assert d["dlcc_kg"] is None and d["search_status"] == "START_INFEASIBLE" and d["incomplete"] is False
+    assert strict_loads((out / "dlcc.json").read_text()) == d
+
+
+def test_a_hold_dlcc_start_above_the_static_capacity_is_strict_json(capsys):
+    assert main(["dlcc", *RIGID, "--boundary", "hold", "--m0", "20", "--json", "--quiet", "--no-rerun"]) == 1
+    d = strict_loads(capsys.readouterr().out)
+    assert d["tries"][0]["status"] == "STATIC_CAPACITY" and d["dlcc_kg"] is None
+
+
+# ---------------------------------------------------------------------------------- diagnosis
+def test_a_hold_solve_above_the_static_capacity_is_refused_unsolved(capsys, monkeypatch):
+    from cable_robot.solvers.tpbvp import TPBVPSolver
+
+    def solve(self, *args, **kwargs):
+        raise AssertionError("solved a hold payload above the static capacity")
+
+    monkeypatch.setattr(TPBVPSolver, "solve", solve)
+    t0 = time.perf_counter()
+    rc = main(["solve", *RIGID, "--boundary", "hold", "--payload", "20", "--json", "--quiet", "--no-rerun"])
+    cap = capsys.readouterr()
+    assert rc == exitcodes.FAILED and time.perf_counter() - t0 < 30
+    d = strict_loads(cap.out)
+    assert (d["status"], d["success"], d["boundary"]) == ("STATIC_CAPACITY", False, "hold")
+    assert "20 kg exceeds the static capacity 18.63 kg" in d["message"]
+    assert one_line(cap.err).startswith("cable-robot solve: infeasible (STATIC_CAPACITY): 20 kg exceeds")
