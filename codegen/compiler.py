@@ -284,15 +284,14 @@ def compile_cached(spec: BuildSpec, *, cache: Path | None = None, progress=None,
                              value=str(target)) from exc
         if moved is None and _state(target, version)[0] == "ok":
             return target  # another process has just rebuilt it
-        report = f"cached {name} was corrupt ({reason}); moved to {moved.name if moved else '(gone)'} and"
+        report = f"cached {name} was corrupt ({reason}); moved to {moved.name if moved else '(gone)'}, rebuilding"
     elif state == "stale":
         say(f"cable-robot: {name} was {reason}; rebuilding")
     elif state == "missing" and _adopt_legacy(spec, compiler, version, target, check, say):
         return target
-    built = _build(spec, compiler, version, target, check, say)
-    if report:
-        notice(f"cable-robot: {report} rebuilt{'' if root == cache else ' in ' + str(root)}")
-    return built
+    if report:  # say why before the (possibly minutes long) build
+        notice(f"cable-robot: {report}{'' if root == cache else ' in ' + str(root)}")
+    return _build(spec, compiler, version, target, check, say)
 
 
 def _check(spec: BuildSpec, path: Path, check: Callable[[Path], str | None] | None) -> str | None:

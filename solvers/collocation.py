@@ -76,6 +76,11 @@ class CollocationOptions:
         remove_ratio: Pairs of intervals with residuals below ``remove_ratio * tol`` are
             merged (0 disables removal). 1/50 leaves a margin for the about 8-fold growth of
             the residual when h doubles.
+        diverge_ratio: End with ``NOT_CONVERGED`` when Newton fails on two passes in a row
+            and the largest residual grew by more than this factor from the first to the
+            second (None: never). Refining a mesh under an iterate that is running away
+            only multiplies the nodes; near the capacity such a try used its whole work
+            cap. A rule on residuals, so the same on every machine.
     """
 
     tol: float = 1e-4
@@ -87,6 +92,7 @@ class CollocationOptions:
     newton_restarts: int = 3
     midpoint_jacobian: str = "exact"
     remove_ratio: float = 0.02
+    diverge_ratio: float | None = 100.0
 
     def __post_init__(self) -> None:
         for name in ("tol", "bc_tol"):
@@ -103,6 +109,9 @@ class CollocationOptions:
         if self.midpoint_jacobian not in ("exact", "average"):
             raise ParameterError(f"midpoint_jacobian must be 'exact' or 'average', got {self.midpoint_jacobian!r}",
                                  value=self.midpoint_jacobian, name="midpoint_jacobian")
+        if self.diverge_ratio is not None and not self.diverge_ratio > 1:
+            raise ParameterError(f"diverge_ratio must be > 1 or None, got {self.diverge_ratio!r}",
+                                 value=self.diverge_ratio, name="diverge_ratio")
         if not 0 <= self.remove_ratio < 1:
             raise ParameterError(f"remove_ratio must be in [0, 1), got {self.remove_ratio!r}",
                                  value=self.remove_ratio, name="remove_ratio")
@@ -321,6 +330,7 @@ def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: 
     status, message = NOT_CONVERGED, _MESSAGES[NOT_CONVERGED]
     removal_after_success = True
     stays = 0
+    failed_rms = None  # the largest residual of the last pass, while Newton keeps failing
     try:
         while passes < o.max_passes:
             passes += 1
@@ -342,6 +352,13 @@ def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: 
                 progress(f"  mesh pass {passes}: {t.size} nodes, {len(alphas)} Newton iterations "
                          f"({'converged' if newton_ok else 'not converged'}; steps "
                          f"{' '.join(f'{a:g}' for a in alphas) or '-'}), max rms residual {worst:.2e}")
+            if not newton_ok and failed_rms is not None and o.diverge_ratio is not None \
+                    and worst > o.diverge_ratio * failed_rms:
+                status = NOT_CONVERGED
+                message = (f"The Newton iteration is diverging: the largest residual grew from {failed_rms:.3g} to "
+                           f"{worst:.3g} between two passes that did not converge.")
+                break
+            failed_rms = None if newton_ok else worst
             done = worst <= o.tol and newton_ok
             if done:
                 # once, drop nodes a warm start no longer needs, then confirm on the coarser mesh

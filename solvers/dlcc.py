@@ -236,7 +236,8 @@ class PayloadSearch:
             return self._stopped(method, float("nan"), None, t_start)
         if best is None or not best.success:
             why = self.tries[-1]
-            advice = ("raise max_nodes / max_evaluations" if why.status in ("MAX_NODES", "WORK_LIMIT")
+            advice = ("raise the node cap (max_nodes, --max-nodes) or the work cap (max_evaluations, "
+                      "--max-evaluations)" if why.status in ("MAX_NODES", "WORK_LIMIT")
                       else "start lower")
             return self._done(method, float("nan"), m0, None, t_start,
                               f"the starting payload {m0:g} kg is already infeasible ({why.status}: {why.message}); "

@@ -86,7 +86,7 @@ def test_a_truncated_library_is_healed_and_never_loaded_unchecked(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "compiled"
     lines = [ln for ln in proc.stderr.splitlines() if "corrupt" in ln]
-    assert len(lines) == 1 and lib.name in lines[0] and "size" in lines[0] and "rebuilt" in lines[0]
+    assert len(lines) == 1 and lib.name in lines[0] and "size" in lines[0] and "rebuilding" in lines[0]
     assert lib.read_bytes() != data[: len(data) // 3] and artefacts.verify(lib) is None
     assert len(list(tmp_path.glob(f"{lib.name}.corrupt-*"))) >= 1
     assert run_child_python(tmp_path).stdout.strip() == "reused"

@@ -127,3 +127,46 @@ def test_bad_mesh_is_a_parameter_error():
     fun, jac = _linear([[0, 1], [1, 0]])
     with pytest.raises(ParameterError, match="strictly increasing"):
         solve_collocation(fun, jac, _fix([0], 2), _fix([1], 2), np.array([0.0, 0.5, 0.5, 1.0]), np.zeros((2, 4)))
+
+
+def _bratu(lam: float):
+    """y'' = -lam exp(y), y(0) = y(1) = 0: solutions exist only for lam < 3.51."""
+    count = {"n": 0}
+
+    def fun(t, y):
+        count["n"] += t.size
+        return np.vstack([y[1], -lam * np.exp(np.minimum(y[0], 700.0))])
+
+    def jac(t, y):
+        count["n"] += t.size
+        J = np.zeros((2, 2, t.size))
+        J[0, 1], J[1, 0] = 1.0, -lam * np.exp(np.minimum(y[0], 700.0))
+        return J
+
+    def bc(y_end):
+        return np.array([y_end[0]]), np.array([[1.0, 0.0]])
+
+    return fun, jac, bc, count
+
+
+def test_a_diverging_newton_stops_early_and_a_solvable_problem_is_untouched():
+    """Bratu without a solution (lam = 20): the divergence rule ends the solve after two failed
+    passes whose residual grew, with a quarter of the work; with lam = 3 both ways converge alike."""
+    t, y = np.linspace(0.0, 1.0, 11), np.zeros((2, 11))
+    work = {}
+    for ratio in (100.0, None):
+        fun, jac, bc, count = _bratu(20.0)
+        with np.errstate(all="ignore"):
+            res = solve_collocation(fun, jac, bc, bc, t, y, CollocationOptions(diverge_ratio=ratio, max_nodes=5000))
+        assert not res.success
+        work[ratio] = count["n"]
+        if ratio is not None:
+            assert res.status == 3 and "diverging" in res.message
+    assert work[100.0] < 0.5 * work[None]
+    sols = []
+    for ratio in (100.0, None):
+        fun, jac, bc, _ = _bratu(3.0)
+        sols.append(solve_collocation(fun, jac, bc, bc, t, y, CollocationOptions(diverge_ratio=ratio)))
+    assert all(s.success for s in sols) and np.array_equal(sols[0].y, sols[1].y)
+    with pytest.raises(ParameterError):
+        CollocationOptions(diverge_ratio=1.0)

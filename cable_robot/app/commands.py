@@ -9,6 +9,7 @@ is exit status 3, after the verdict), and writing rerun recordings.
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 from pathlib import Path
@@ -200,14 +201,11 @@ def _begin(args):
 
 def _direct_optimum(args, robot, say):
     """The direct max-payload NLP of ``dlcc`` (refined with ``--refine``)."""
-    from ..solvers.direct import max_payload_refined, solve_direct
+    from ..solvers.method import DirectSolver
 
     say(f"cable-robot: direct max-payload NLP ({args.model}, {args.boundary}, N = {args.intervals}) with IPOPT ...")
-    if args.refine:
-        return max_payload_refined(robot, args.model, stiffness=args.stiffness, boundary=args.boundary,
-                                   require_tension=args.require_tension, N=args.intervals, progress=say)
-    return solve_direct(robot, args.model, problem="max_payload", stiffness=args.stiffness, boundary=args.boundary,
-                        require_tension=args.require_tension, N=args.intervals)
+    method = DirectSolver(robot, args.model, N=args.intervals, require_tension=args.require_tension)
+    return method.max_payload(args.stiffness, args.boundary, refine=args.refine, progress=say)
 
 
 def _cmd_dlcc(args) -> int:
@@ -250,10 +248,10 @@ def _cmd_dlcc(args) -> int:
         return 0 if d.success else 1
     hinted = {}
     if args.from_direct and d.success:
-        from ..solvers.direct import seeder
+        from ..solvers.method import DirectSolver
 
-        hinted = {"hint": d.payload, "hint_seed": seeder(robot, args.model, d, stiffness=args.stiffness,
-                                                          boundary=args.boundary, progress=say)}
+        seed = DirectSolver(robot, args.model, N=args.intervals).seeder(d, args.stiffness, args.boundary, say)
+        hinted = {"hint": d.payload, "hint_seed": seed}
     elif args.from_direct:
         say(f"cable-robot: the direct method failed ({d.message}); the search climbs from m0 without it")
     res = dlcc(robot, args.model, args.stiffness, args.boundary, method=args.method, m0=args.m0,
@@ -311,8 +309,10 @@ def _dlcc_summary(res, warnings: list[str]) -> dict:
 
 
 def _print_dlcc(res) -> None:
+    found = f"{res.dlcc:.4g} kg" if math.isfinite(res.dlcc) else "no feasible payload"
+    above = f"{res.upper:.4g} kg infeasible" if math.isfinite(res.upper) else "no infeasible payload found"
     print(f"DLCC ({res.method}, {res.model}{'' if res.stiffness is None else f' K={res.stiffness:g}'}, "
-          f"{res.boundary}): {res.dlcc:.4g} kg; {res.upper:.4g} kg infeasible; {len(res.tries)} tries "
+          f"{res.boundary}): {found}; {above}; {len(res.tries)} tries "
           f"in {res.wall_time_s:.1f} s" + (" (interrupted: partial)" if res.status.name == "INTERRUPTED" else ""))
     for t in res.tries:
         print(f"  {t.payload:8.4f} kg  {'ok ' if t.feasible else 'no '} {t.status:<18} {t.nodes:>5} nodes "
