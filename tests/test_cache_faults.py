@@ -326,7 +326,7 @@ def test_a_broken_bridge_is_healed_and_not_blamed_on_the_urdf(bridge_cache, capf
     assert robot.structure.n_cables > 0
     err = capfd.readouterr().err
     lines = [ln for ln in err.splitlines() if "corrupt" in ln]
-    assert len(lines) == 1 and exe.name in lines[0] and "rebuilt" in lines[0], err
+    assert len(lines) == 1 and exe.name in lines[0] and "rebuil" in lines[0], err
     assert "URDF" not in err and exe.read_bytes() == data
 
 

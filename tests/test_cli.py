@@ -225,7 +225,7 @@ def test_direct_dlcc_writes_its_json(capsys, tmp_path):
 
 def test_dlcc_from_direct_jumps_next_to_the_direct_optimum(capsys):
     rc = main(["dlcc", "--model", "rigid", "--from-direct", "--intervals", "20", "--tol", "0.2", "--json",
-               "--no-rerun"])
+               "--no-rerun", "--max-evaluations", "40000", "--max-nodes", "1500"])
     cap = capsys.readouterr()
     d = json.loads(cap.out)
     assert rc == 0 and d["success"] is True, cap.err

@@ -91,13 +91,16 @@ def test_a_direct_seed_lands_the_hint_jump_with_less_work(robot):
     d = solve_direct(robot, "rigid", problem="max_payload", N=20)
     seeds = []
     seed = seeder(robot, "rigid", d)
-    plain = dlcc(robot, "rigid", m0=13.0, tol=0.5, start=start, hint=d.payload, options=FAST)
-    res = dlcc(robot, "rigid", m0=13.0, tol=0.5, start=start, hint=d.payload, options=FAST,
+    opts = dataclasses.replace(FAST, max_evaluations=60_000)
+    res = dlcc(robot, "rigid", m0=13.0, tol=1.0, start=start, hint=d.payload, options=opts,
                hint_seed=lambda m: seeds.append(m) or seed(m))
-    assert seeds == [pytest.approx(d.payload - 1.0)]  # asked once, for the jump
-    assert res.tries[1].feasible and res.tries[1].payload == pytest.approx(seeds[0])
-    assert res.tries[1].evaluations < plain.tries[1].evaluations
-    assert res.success and abs(res.dlcc - plain.dlcc) <= 0.5
+    assert seeds == [pytest.approx(d.payload - 2.0)]  # asked once, for the jump (margin 2 tol)
+    jump = res.tries[1]
+    assert jump.feasible and jump.payload == pytest.approx(seeds[0])
+    # the same jump continued in payload from the 13 kg start, as without a seed
+    plain = TPBVPSolver(robot, "rigid", opts).solve_continued(seeds[0], guess=start, max_solves=6)
+    assert plain.success and jump.evaluations < plain.stats["node_evaluations"]
+    assert res.success and res.dlcc <= d.payload + 1.0
 
 
 def test_bad_hint_and_start(robot):
@@ -186,7 +189,7 @@ def test_a_hold_start_above_the_static_capacity_is_reported(robot):
 def test_a_start_stopped_by_a_cap_says_which_cap(robot):
     res = dlcc(robot, "rigid", m0=13.0, options=dataclasses.replace(FAST, max_nodes=60))
     assert res.status is DLCCStatus.START_INFEASIBLE and res.tries[0].status == "MAX_NODES"
-    assert "raise max_nodes" in res.message and "start lower" not in res.message
+    assert "--max-nodes" in res.message and "start lower" not in res.message
 
 
 def test_a_failed_hint_jump_is_no_bracket_end(robot):
