@@ -169,8 +169,9 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         gx = guess.x[:nx]
         opti.set_initial(x, interp(tg, gx))
         opti.set_initial(xm, interp(tm, gx))
-        opti.set_initial(u, interp(tg, guess.tau))
-        opti.set_initial(um, interp(tm, guess.tau))
+        torque = guess.torque()  # the one torque interpolant: node, midpoint, node
+        opti.set_initial(u, torque.at(tg))
+        opti.set_initial(um, torque.at(tm))
     else:
         hold = robot.holding_torques(X0, robot.task.payload if payload is None else payload)
         for tq, var, uvar in ((tg, x, u), (tm, xm, um)):
@@ -200,8 +201,10 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
     inf_pr = stats.get("iterations", {}).get("inf_pr") if isinstance(stats.get("iterations"), dict) else None
     code = IPOPT_STATUS.get(status, SolveStatus.NLP_FAILED)
     ok = ok and bool(stats.get("success", ok)) and code is SolveStatus.SUCCESS
+    if not ok and code is SolveStatus.SUCCESS:  # IPOPT's status and its success flag disagree
+        code = SolveStatus.NLP_FAILED
     return _trajectory(robot, model, kind, boundary, tg, xv, uv, umv, nu, pv, x0v, xfv, K,
-                       cost=float(val(effort)), success=ok, status=code if not ok else SolveStatus.SUCCESS,
+                       cost=float(val(effort)), success=ok, status=code,
                        message=f"IPOPT: {status}",
                        max_residual=float(inf_pr[-1]) if inf_pr else float("nan"),
                        stats={"method": "direct", "problem": problem, "N": N,
