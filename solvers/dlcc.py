@@ -8,8 +8,9 @@ one:
 - ``increment`` (the paper): from m0, raise the payload by a step until a payload fails;
   the DLCC is the last feasible payload (resolution: the step).
 - ``bisect``: the same stepping brackets the limit, then bisection narrows the bracket
-  to ``tol`` [kg]. Given a ``hint`` (the direct method's DLCC), it jumps straight to
-  a bracket around it.
+  to ``tol`` [kg]. A width within 1e-9 (relative) of ``tol`` counts as done, so the
+  rounding of the last digit of a hint cannot decide whether one more try is made. Given
+  a ``hint`` (the direct method's DLCC), it jumps straight to a bracket around it.
 
 For ``hold`` a payload above the static capacity (:meth:`cable_robot.robot.Robot.static_capacity`)
 is infeasible without a solve: the motors must hold the load at both ends.
@@ -270,7 +271,7 @@ class PayloadSearch:
             return self._done(method, lo, hi, best, t_start, f"no infeasible payload up to {max_payload:g} kg",
                               DLCCStatus.NO_INFEASIBLE_PAYLOAD)
         if method == "bisect":
-            while hi - lo > tol:
+            while hi - lo > tol * (1 + 1e-9):  # a bracket of tol, up to rounding, is done
                 mid = 0.5 * (lo + hi)
                 res = self._try(mid, best)
                 if self._timed_out():

@@ -24,7 +24,7 @@ def rigid_bisect(robot):
 def test_bisect_brackets_the_limit(rigid_bisect):
     res = rigid_bisect
     assert res.success, res.message
-    assert res.upper - res.dlcc <= 0.5
+    assert res.upper - res.dlcc <= 0.5 + 1e-9
     assert res.best is not None and res.best.success and res.best.payload == res.dlcc
     feasible = [t.payload for t in res.tries if t.feasible]
     infeasible = [t.payload for t in res.tries if not t.feasible]
@@ -79,7 +79,7 @@ def test_hint_jumps_to_a_bracket(robot):
     pay = [t.payload for t in res.tries]
     assert pay[0] == 13.0 and res.tries[0].feasible  # the start, judged, not re-solved
     assert pay[1] == pytest.approx(23.0 - 1.0)  # hint - max(2 tol, 0.5% hint)
-    assert res.upper - res.dlcc <= 0.5 and len(res.tries) <= 6
+    assert res.upper - res.dlcc <= 0.5 + 1e-9 and len(res.tries) <= 6
 
 
 def test_a_direct_seed_lands_the_hint_jump_with_less_work(robot):
