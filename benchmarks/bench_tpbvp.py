@@ -526,10 +526,10 @@ def run(quick: bool = False, a_time_limit: float = A_TIME_LIMIT_S, profile: bool
     if not quick:  # TPBVPSolver.solve also runs this after solve_bvp (in every solve)
         log("timing the Eq. 18 accuracy check of (c)'s solution ...")
         t0 = time.perf_counter()
-        solver, ev = S["solver"], S["evaluators"]["c"]
-        tau = ev.control(sol_c.y, S["p"])["tau"]
-        acc = solver._accuracy(sol_c.x, tau, solver._midpoint_torques(sol_c, S["p"], ev), S["x0"], S["xf"],
-                               S["params"])
+        solver, ev = S["solver"], S["evaluators"]["c"]  # an EvaluatorAt: parameters bound
+        tau = ev.control(sol_c.y)["tau"]
+        acc = solver._accuracy(sol_c.x, tau, solver._midpoint_torques(sol_c, ev.p, ev.evaluator), S["x0"],
+                               S["xf"], S["params"])
         out["accuracy_check"] = {"wall_s": time.perf_counter() - t0, "accuracy": acc}
     if profile and not quick:
         log("profiling (c) ...")
