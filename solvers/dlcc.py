@@ -64,6 +64,9 @@ class PayloadSearch:
             tight makes the result conservative (lower), never too high; it counts node
             evaluations, so it is the same on every machine.
         min_evaluations: Floor of the adaptive cap [node evaluations].
+        stop: Called before every try; True raises :class:`KeyboardInterrupt` there, which
+            ends the search like Ctrl-C. For an interrupt that a library caught (IPOPT,
+            CasADi) before it reached the search.
 
     Raises:
         ParameterError: ``adaptive_limit`` below 1 or ``min_evaluations`` not positive.
@@ -72,7 +75,7 @@ class PayloadSearch:
     def __init__(self, solver: TPBVPSolver, stiffness=None, boundary: str = "rest", *,
                  require_tension: bool = False, tension_tol: float = 1e-6,
                  progress: Callable[[str], None] | None = None, adaptive_limit: float | None = None,
-                 min_evaluations: int = 100_000) -> None:
+                 min_evaluations: int = 100_000, stop: Callable[[], bool] | None = None) -> None:
         if adaptive_limit is not None and not adaptive_limit >= 1:
             raise ParameterError(f"adaptive_limit must be >= 1 (a multiple of the most work of a feasible try) "
                                  f"or None, got {adaptive_limit}", value=adaptive_limit, name="adaptive_limit")
@@ -81,6 +84,7 @@ class PayloadSearch:
                                  value=min_evaluations, name="min_evaluations")
         self.adaptive_limit = adaptive_limit
         self.min_evaluations = min_evaluations
+        self.stop = stop
         self.solver = solver
         self.stiffness = stiffness
         self.boundary = parse_boundary(boundary).value
@@ -96,6 +100,8 @@ class PayloadSearch:
     def _try(self, payload: float, guess: TrajectoryResult | None,
              continued: bool = False) -> TrajectoryResult | None:
         """Solve one payload and judge it; None for a `hold` payload above the static capacity."""
+        if self.stop is not None and self.stop():  # an interrupt a library swallowed: no new try
+            raise KeyboardInterrupt("stop requested")
         t0, c0 = time.perf_counter(), time.process_time()
         cap = self.static_capacity
         if self.boundary == "hold" and payload > cap:
@@ -319,7 +325,7 @@ def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: st
          hint: float | None = None, solver: TPBVPSolver | None = None,
          adaptive_limit: float | None = None, min_evaluations: int = 100_000,
          hint_seed: Callable[[float], TrajectoryResult | None] | None = None,
-         partial_on_interrupt: bool = False) -> DLCCResult:
+         partial_on_interrupt: bool = False, stop: Callable[[], bool] | None = None) -> DLCCResult:
     """The DLCC of one model on one robot (docs/model.md section 6).
 
     Args:
@@ -343,6 +349,8 @@ def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: st
         adaptive_limit, min_evaluations: Per-try work cap relative to the most work of a
             feasible try (see :class:`PayloadSearch`).
         partial_on_interrupt: Return the partial result on Ctrl-C (see :meth:`PayloadSearch.run`).
+        stop: Called before every try; True ends the search as if interrupted (see
+            :class:`PayloadSearch`).
 
     Returns:
         A :class:`DLCCResult`.
@@ -353,6 +361,6 @@ def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: st
         raise ParameterError(f"the solver is for {solver.kind} on {solver.robot.name}; need {kind} on {robot.name}",
                              value=solver, name="solver")
     search = PayloadSearch(solver, stiffness, boundary, require_tension=require_tension, progress=progress,
-                           adaptive_limit=adaptive_limit, min_evaluations=min_evaluations)
+                           adaptive_limit=adaptive_limit, min_evaluations=min_evaluations, stop=stop)
     return search.run(robot.task.payload if m0 is None else m0, step, method=method, tol=tol, start=start,
                       hint=hint, hint_seed=hint_seed, partial_on_interrupt=partial_on_interrupt)

@@ -250,3 +250,13 @@ def test_an_interrupt_between_tries_keeps_the_bracket(robot):
     assert res.status is DLCCStatus.INTERRUPTED and [t.payload for t in res.tries] == [13.0, 16.0]
     assert res.tries[1].feasible and res.dlcc == 16.0 and res.best.payload == 16.0
     assert "between tries" in res.message and "after 2 finished tries" in res.message
+
+
+def test_a_stop_request_ends_the_search_before_the_next_try(robot):
+    """An interrupt some library swallowed leaves only the CLI's flag: the search stops at the
+    next try with the partial result, instead of running on."""
+    asked = []
+    res = dlcc(robot, "rigid", m0=20.0, step=1.0, tol=0.5, options=FAST, partial_on_interrupt=True,
+               stop=lambda: asked.append(1) or len(asked) > 2)
+    assert res.status is DLCCStatus.INTERRUPTED and len(res.tries) == 2 and res.dlcc == 21.0
+    assert "between tries" in res.message

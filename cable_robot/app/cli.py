@@ -208,6 +208,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "view": _cmd_view}
     interrupted = f"cable-robot {args.command}: interrupted"
     with _Signals() as signals:
+        args.stop_requested = lambda: signals.received is not None  # what a swallowed interrupt leaves
         try:
             rc = handlers[args.command](args)
         except exitcodes.ResultsNotSaved as exc:  # before its base class, CableRobotError

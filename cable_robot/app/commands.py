@@ -258,7 +258,8 @@ def _cmd_dlcc(args) -> int:
                step=args.step, tol=args.tol, **hinted,
                options=TPBVPOptions(max_evaluations=args.max_evaluations, time_limit=args.time_limit,
                                     bvp=args.bvp, **_node_cap(args)),
-               require_tension=args.require_tension, progress=say, partial_on_interrupt=True)
+               require_tension=args.require_tension, progress=say, partial_on_interrupt=True,
+               stop=getattr(args, "stop_requested", None))
     interrupted = res.status is DLCCStatus.INTERRUPTED
     out = _dlcc_summary(res, args.warnings)
     if args.json:
