@@ -82,11 +82,8 @@ def _check_out(out: Path | None) -> None:
                              value=str(out), name="--out")
 
 
-def _save(cmd: str, what: str, fn) -> bool:
+def _save(what: str, fn) -> None:
     """Run ``fn()`` to write results that were printed before.
-
-    Returns:
-        True.
 
     Raises:
         ResultsNotSaved: The write failed; :func:`cable_robot.app.cli.main` prints the path
@@ -97,7 +94,6 @@ def _save(cmd: str, what: str, fn) -> bool:
     except OSError as exc:
         raise exitcodes.ResultsNotSaved(f"could not write {what} ({exc}); the results are printed "
                                         "above") from exc
-    return True
 
 
 def _warn(cmd: str, warnings: list[str]) -> list[str]:
@@ -176,7 +172,7 @@ def _cmd_paper(args) -> int:
     written: dict = {}
     from .recording import record_study
 
-    unsaved = _deferred(lambda: _save("paper", f"the study into {args.out}", lambda: written.update(
+    unsaved = _deferred(lambda: _save(f"the study into {args.out}", lambda: written.update(
         write_study(study, args.out, figures=not args.no_figures))))
     if unsaved is None:
         say(f"cable-robot paper: wrote {args.out / 'summary.json'}, {len(written['paths'])} trajectories and "
@@ -200,12 +196,12 @@ def _begin(args):
 
 
 def _direct_optimum(args, robot, say):
-    """The direct max-payload NLP of ``dlcc`` (refined with ``--refine``)."""
+    """The direct method of ``dlcc`` and its max-payload NLP (refined with ``--refine``)."""
     from ..solvers.method import DirectSolver
 
     say(f"cable-robot: direct max-payload NLP ({args.model}, {args.boundary}, N = {args.intervals}) with IPOPT ...")
     method = DirectSolver(robot, args.model, N=args.intervals, require_tension=args.require_tension)
-    return method.max_payload(args.stiffness, args.boundary, refine=args.refine, progress=say)
+    return method, method.max_payload(args.stiffness, args.boundary, refine=args.refine, progress=say)
 
 
 def _cmd_dlcc(args) -> int:
@@ -224,7 +220,7 @@ def _cmd_dlcc(args) -> int:
     from ..atomic import write_json_atomic
 
     if uses_direct:
-        d = _direct_optimum(args, robot, say)
+        direct, d = _direct_optimum(args, robot, say)
     if args.method == "direct":
         out = {"method": "direct", "dlcc_kg": d.payload} | {k: v for k, v in d.summary().items() if k != "stats"}
         out |= {"intervals": d.stats["N"], "iterations": d.stats["iterations"],
@@ -238,7 +234,7 @@ def _cmd_dlcc(args) -> int:
                 d.save(args.out, stem="dlcc_path")
                 write_json_atomic(args.out / "dlcc.json", out)
 
-            _save("dlcc", f"the direct result into {args.out}", write)
+            _save(f"the direct result into {args.out}", write)
             say(f"cable-robot: wrote {args.out / 'dlcc.json'} and the path at the DLCC "
                 f"{args.out / 'dlcc_path.json'} (.npz)")
         from .recording import record_trajectory
@@ -248,10 +244,7 @@ def _cmd_dlcc(args) -> int:
         return 0 if d.success else 1
     hinted = {}
     if args.from_direct and d.success:
-        from ..solvers.method import DirectSolver
-
-        seed = DirectSolver(robot, args.model, N=args.intervals).seeder(d, args.stiffness, args.boundary, say)
-        hinted = {"hint": d.payload, "hint_seed": seed}
+        hinted = {"hint": d.payload, "hint_seed": direct.seeder(d, args.stiffness, args.boundary, say)}
     elif args.from_direct:
         say(f"cable-robot: the direct method failed ({d.message}); the search climbs from m0 without it")
     res = dlcc(robot, args.model, args.stiffness, args.boundary, method=args.method, m0=args.m0,
@@ -275,7 +268,7 @@ def _cmd_dlcc(args) -> int:
                 res.best.save(args.out, stem="dlcc_path")
             write_json_atomic(args.out / "dlcc.json", out)
 
-        unsaved = _deferred(lambda: _save("dlcc", f"the search into {args.out}", write))
+        unsaved = _deferred(lambda: _save(f"the search into {args.out}", write))
     if interrupted:  # no recording: the user asked to stop
         saved = f"; saved to {args.out / 'dlcc.json'}" if args.out is not None and unsaved is None else ""
         print(f"cable-robot dlcc: interrupted: {res.message} (printed above{saved})", file=sys.stderr)
@@ -367,7 +360,7 @@ def _cmd_solve(args) -> int:
 
     unsaved = None
     if args.out is not None:  # after printing: a failed write loses nothing
-        unsaved = _deferred(lambda: _save("solve", f"the result into {args.out}", lambda: result.save(args.out)))
+        unsaved = _deferred(lambda: _save(f"the result into {args.out}", lambda: result.save(args.out)))
         if unsaved is None:
             say(f"cable-robot: wrote {args.out / 'result.json'} and {args.out / 'result.npz'}")
     if unsaved is None:
