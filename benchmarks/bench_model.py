@@ -16,6 +16,10 @@ reference has no analytic Jacobian, so its Jacobian is central differences,
 Each entry is timed with :mod:`timeit` (``repeat`` runs of an auto-ranged number of
 calls); the table shows the minimum and the median time per call in microseconds and
 the ratio reference / this implementation of the minima.
+
+Then (unless ``--no-generated``) the flexible `rest` Hamiltonian as generated C, once
+specialised to the robot and once parametric (the robot's numbers as runtime inputs, one
+library per topology), mapped over 2000 nodes: the times per call and their ratio.
 """
 
 from __future__ import annotations
@@ -155,6 +159,47 @@ def run(repeat: int = 7, payload: float = 13.0, stiffness: float = 20.0) -> dict
     }
 
 
+def generated_c(robot, payload: float, stiffness: float, nodes: int = 2000, repeat: int = 7) -> dict:
+    """The flexible `rest` Hamiltonian as generated C: specialised to the robot (its numbers
+    folded into the code) against parametric (the numbers in p, one library per topology).
+
+    Both are compiled (or found in the cache) at the default flags, mapped over ``nodes``
+    mesh nodes, and timed like the rest (:func:`_time`: ``repeat`` runs, the minimum per
+    call is kept). Their outputs must agree to 1e-9 (scaled) first.
+    """
+    from cable_robot.codegen.hamiltonian_c import compile_functions
+    from cable_robot.solvers.hamiltonian import build_hamiltonian
+
+    rng = np.random.default_rng(0)
+    out = {}
+    values = {}
+    for label, model in (("specialised", robot.drive_model("flexible")),
+                         ("parametric", robot.parametric_drive_model("flexible"))):
+        system = build_hamiltonian(model)
+        rhs, jac = compile_functions([system.rhs, system.jac], f"bench_model_{label}",
+                                     progress=lambda m: print(m, file=sys.stderr))
+        y = rng.normal(scale=0.01, size=(system.ny, nodes)) if not values else values["y"]
+        if not values:
+            y[:6] += np.array(robot.task.x0)[:, None]
+            values["y"] = y
+        theta = robot.theta() if model.n_theta else None
+        p = system.layout.pack(**robot.flexible_parameters(payload, stiffness), theta=theta)
+        res = {}
+        for name, f in (("rhs", rhs), ("jac", jac)):
+            fm = f.map(f"{f.name()}_map", "serial", nodes, [1], [])
+            values.setdefault(name, []).append(np.asarray(fm(y, p)))
+            res[f"{name}_ms"] = _time(lambda: fm(y, p), repeat)["min_us"] * 1e-3
+        out[label] = res
+    for name in ("rhs", "jac"):
+        a, b = values[name]
+        err = float(np.max(np.abs(a - b)) / max(1.0, np.max(np.abs(a))))
+        assert err <= 1e-9, f"specialised and parametric {name} differ: scaled error {err:.3e}"
+    out["nodes"] = nodes
+    out["ratio_parametric_over_specialised"] = {k: out["parametric"][k] / out["specialised"][k]
+                                                for k in ("rhs_ms", "jac_ms")}
+    return out
+
+
 def _table(res: dict) -> str:
     lines = [f"flexible model of {res['robot']}: nx = {res['state']['nx']}, m_p = {res['state']['payload_kg']} kg, "
              f"K = {res['state']['stiffness_Nm_per_rad']} N m/rad",
@@ -187,9 +232,23 @@ def main(argv=None) -> int:
     parser.add_argument("--repeat", type=int, default=7, help="timeit repeats per entry (default 7)")
     parser.add_argument("--payload", type=float, default=13.0, help="payload m_p [kg] (default 13)")
     parser.add_argument("--stiffness", type=float, default=20.0, help="stiffness K [N m/rad] (default 20)")
+    parser.add_argument("--no-generated", action="store_true",
+                        help="skip the generated-C comparison (specialised vs parametric; compiles twice "
+                             "on a cold cache)")
     args = parser.parse_args(argv)
     res = run(repeat=args.repeat, payload=args.payload, stiffness=args.stiffness)
-    print(json.dumps(res) if args.json else _table(res))
+    if not args.no_generated:
+        res["generated_c"] = generated_c(cable_robot.load_robot(progress=lambda m: None), args.payload,
+                                         args.stiffness)
+    text = _table(res)
+    if "generated_c" in res:
+        g = res["generated_c"]
+        text += (f"\n\ngenerated C, flexible rest Hamiltonian over {g['nodes']} nodes: specialised rhs "
+                 f"{g['specialised']['rhs_ms']:.2f} ms, jac {g['specialised']['jac_ms']:.1f} ms; parametric rhs "
+                 f"{g['parametric']['rhs_ms']:.2f} ms, jac {g['parametric']['jac_ms']:.1f} ms; parametric / "
+                 f"specialised: rhs {g['ratio_parametric_over_specialised']['rhs_ms']:.2f}x, jac "
+                 f"{g['ratio_parametric_over_specialised']['jac_ms']:.2f}x")
+    print(json.dumps(res) if args.json else text)
     return 0
 
 

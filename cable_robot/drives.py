@@ -29,6 +29,7 @@ and tau >= 0 for pull-only drives.
 from __future__ import annotations
 
 import dataclasses
+import types
 
 import casadi as ca
 
@@ -56,6 +57,8 @@ class DriveModel:
             conserved when tau = 0 and the model is built with ``gravity=False``.
         gravity: Whether G is included.
         include_jdot: Whether the Jd Xd term is included.
+        n_theta: Length of the ``theta`` input every Function takes last (0: none; see
+            :func:`build_parametric_drive_model`).
     """
 
     kind: str
@@ -68,6 +71,7 @@ class DriveModel:
     energy: ca.Function
     gravity: bool
     include_jdot: bool
+    n_theta: int = 0
 
     PARAMS = ("m_p", "K", "beta0", "q0")
 
@@ -87,13 +91,72 @@ def build_drive_model(kind: str, pin_fun: ca.Function, kin: CableKinematics, dri
     Raises:
         ValueError: ``kind`` is not ``"rigid"`` or ``"flexible"``.
     """
+    values = {k: ca.DM(drives.array(name)) for k, name in (("r", "pulley_radius"), ("jp", "pulley_inertia"),
+                                                           ("jm", "motor_inertia"), ("tau_s", "stall_torque"),
+                                                           ("w_m", "no_load_speed"))}
+
+    def dyn(X, Xd, m_p):
+        return pin_fun(q=X, v=Xd, m_p=m_p)
+
+    return _drive_model(kind, dyn, kin, values, [], gravity=gravity, include_jdot=include_jdot)
+
+
+#: Blocks of the ``theta`` input of :func:`build_parametric_drive_model`, in order: name -> size
+#: as a function of the cable count n. ``geometry`` is the input of
+#: :func:`cable_robot.kinematics.build_parametric_kinematics` (a, b, r).
+def theta_sizes(n: int) -> dict[str, int]:
+    """``{"geometry": 7n, "pulley_inertia": n, "motor_inertia": n, "stall_torque": n,
+    "no_load_speed": n, "inertia": 10, "payload_offset": 3}``."""
+    return {"geometry": 7 * n, "pulley_inertia": n, "motor_inertia": n, "stall_torque": n, "no_load_speed": n,
+            "inertia": 10, "payload_offset": 3}
+
+
+def build_parametric_drive_model(kind: str, pin_param: ca.Function, kin: CableKinematics, n: int, *,
+                                 gravity: bool = True, include_jdot: bool = True) -> DriveModel:
+    """The drive model with the robot's numbers as one more input, ``theta``, of every Function.
+
+    theta holds, in the order of :func:`theta_sizes`: the anchors and pulley radii
+    (``geometry``), j, j', tau_s, omega_m per cable, the platform body's mass, centre of
+    mass and inertia (``inertia``, the bridge's input of that name) and the payload's
+    offset. Robots of one topology (cable count, chain, frame names) get the same
+    expressions, so their generated code is the same, byte for byte.
+
+    Args:
+        kind: ``"rigid"`` or ``"flexible"``.
+        pin_param: The bridge Function with its ``inertia`` and ``payload_offset`` inputs.
+        kin: :func:`cable_robot.kinematics.build_parametric_kinematics` of it.
+        n: Number of cables.
+        gravity: Include G(X).
+        include_jdot: Include the Jd Xd term.
+    """
+    sizes = theta_sizes(n)
+    theta = ca.SX.sym("theta", sum(sizes.values()))
+    blocks, k = {}, 0
+    for name, size in sizes.items():
+        blocks[name] = theta[k:k + size]
+        k += size
+    geometry = blocks["geometry"]
+    values = {"r": geometry[6 * n:], "jp": blocks["pulley_inertia"], "jm": blocks["motor_inertia"],
+              "tau_s": blocks["stall_torque"], "w_m": blocks["no_load_speed"]}
+
+    def dyn(X, Xd, m_p):
+        return pin_param(q=X, v=Xd, m_p=m_p, inertia=blocks["inertia"], payload_offset=blocks["payload_offset"])
+
+    bound = types.SimpleNamespace(  # the kinematics with this theta's geometry bound
+        n=kin.n, nx=kin.nx,
+        jacobian=lambda X: kin.jacobian(X, geometry), jdot_xdot=lambda X, Xd: kin.jdot_xdot(X, Xd, geometry),
+        drum_angles=lambda X, b0, q0: kin.drum_angles(X, b0, q0, geometry),
+        drum_speeds=lambda X, Xd: kin.drum_speeds(X, Xd, geometry))
+    return _drive_model(kind, dyn, bound, values, [theta], gravity=gravity, include_jdot=include_jdot)
+
+
+def _drive_model(kind: str, dyn, kin, values: dict, extra: list, *, gravity: bool, include_jdot: bool) -> DriveModel:
+    """The drive model's Functions from the dynamics ``dyn(X, Xd, m_p)``, the kinematics, the
+    drive values (DM or SX) and ``extra`` inputs (``theta``) appended to every Function."""
     kind = drive_kind(kind).value
     n, m = kin.n, kin.nx
-    r = ca.DM(drives.array("pulley_radius"))
-    jp = ca.DM(drives.array("pulley_inertia"))
-    jm = ca.DM(drives.array("motor_inertia"))
-    tau_s = ca.DM(drives.array("stall_torque"))
-    w_m = ca.DM(drives.array("no_load_speed"))
+    r, jp, jm, tau_s, w_m = (values[k] for k in ("r", "jp", "jm", "tau_s", "w_m"))
+    extra_names = ["theta"] * len(extra)
 
     nx = 2 * m if kind == "rigid" else 2 * m + 2 * n
     x = ca.SX.sym("x", nx)
@@ -105,8 +168,8 @@ def build_drive_model(kind: str, pin_fun: ca.Function, kin: CableKinematics, dri
     pull_only = ca.SX.sym("pull_only")
     X, Xd = x[:m], x[m:2 * m]
 
-    dyn = pin_fun(q=X, v=Xd, m_p=m_p)
-    D, nle, G = dyn["D"], dyn["nle"], dyn["G"]
+    out = dyn(X, Xd, m_p)
+    D, nle, G = out["D"], out["nle"], out["G"]
     if not gravity:
         nle = nle - G
     J = kin.jacobian(X)
@@ -144,16 +207,16 @@ def build_drive_model(kind: str, pin_fun: ca.Function, kin: CableKinematics, dri
     u_minus = -tau_s - tau_s / w_m * w
     lower = pull_only * ca.fmax(u_minus, 0) + (1 - pull_only) * u_minus
 
-    args = [x, tau, m_p, K, beta0, q0]
-    names = ["x", "tau", "m_p", "K", "beta0", "q0"]
+    args = [x, tau, m_p, K, beta0, q0, *extra]
+    names = ["x", "tau", "m_p", "K", "beta0", "q0", *extra_names]
     return DriveModel(
         kind=kind, nx=nx, n=n,
         ode=ca.Function(f"{kind}_ode", args, [xdot], names, ["xdot"]),
         tension=ca.Function(f"{kind}_tension", args, [T], names, ["T"]),
-        motor_speed=ca.Function(f"{kind}_motor_speed", [x], [w], ["x"], ["w"]),
-        bounds=ca.Function(f"{kind}_bounds", [x, pull_only], [upper, lower], ["x", "pull_only"],
-                           ["upper", "lower"]),
-        energy=ca.Function(f"{kind}_energy", [x, m_p, K, beta0, q0], [energy],
-                           ["x", "m_p", "K", "beta0", "q0"], ["E"]),
-        gravity=gravity, include_jdot=include_jdot,
+        motor_speed=ca.Function(f"{kind}_motor_speed", [x, *extra], [w], ["x", *extra_names], ["w"]),
+        bounds=ca.Function(f"{kind}_bounds", [x, pull_only, *extra], [upper, lower],
+                           ["x", "pull_only", *extra_names], ["upper", "lower"]),
+        energy=ca.Function(f"{kind}_energy", [x, m_p, K, beta0, q0, *extra], [energy],
+                           ["x", "m_p", "K", "beta0", "q0", *extra_names], ["E"]),
+        gravity=gravity, include_jdot=include_jdot, n_theta=sum(e.numel() for e in extra),
     )

@@ -44,6 +44,33 @@ class CableKinematics:
     payload_position: ca.Function
 
 
+def _cable_functions(X, Xd, a, c, r, extra: list, extra_names: list[str], n: int, nx: int,
+                     platform: tuple, payload) -> CableKinematics:
+    """The Functions of :class:`CableKinematics` from anchor expressions ``a``, ``c`` (3 x n)
+    in X, and radii ``r``; ``extra`` are further inputs every Function takes (parameters)."""
+    q = ca.vertcat(*[ca.norm_2(a[:, i] - c[:, i]) for i in range(n)])
+    J = ca.jacobian(q, X)
+    jdxd = ca.jtimes(ca.mtimes(J, Xd), X, Xd)
+    beta0 = ca.SX.sym("beta0", n)
+    q0 = ca.SX.sym("q0", n)
+
+    def fn(name, ins, in_names, outs, out_names):
+        return ca.Function(name, [*ins, *extra], outs, [*in_names, *extra_names], out_names)
+
+    return CableKinematics(
+        n=n,
+        nx=nx,
+        anchors=fn("anchors", [X], ["X"], [a, c], ["base", "platform"]),
+        lengths=fn("cable_lengths", [X], ["X"], [q], ["q"]),
+        jacobian=fn("cable_jacobian", [X], ["X"], [J], ["J"]),
+        jdot_xdot=fn("cable_jdot_xdot", [X, Xd], ["X", "Xd"], [jdxd], ["JdXd"]),
+        drum_angles=fn("drum_angles", [X, beta0, q0], ["X", "beta0", "q0"], [beta0 - (q - q0) / r], ["beta"]),
+        drum_speeds=fn("drum_speeds", [X, Xd], ["X", "Xd"], [-ca.mtimes(J, Xd) / r], ["betad"]),
+        platform_pose=fn("platform_pose", [X], ["X"], list(platform), ["p", "R"]),
+        payload_position=fn("payload_position", [X], ["X"], [payload], ["p"]),
+    )
+
+
 def build_kinematics(pin_fun: ca.Function, n: int, radius: np.ndarray) -> CableKinematics:
     """Build the cable kinematics from the Pinocchio bridge Function.
 
@@ -61,24 +88,46 @@ def build_kinematics(pin_fun: ca.Function, n: int, radius: np.ndarray) -> CableK
     Xd = ca.SX.sym("Xd", nx)
     out = pin_fun(q=X, v=ca.DM.zeros(nx), m_p=0)
     P, R = out["frame_positions"], out["frame_rotations"]
-    a, c = P[:, :n], P[:, n:2 * n]
-    q = ca.vertcat(*[ca.norm_2(a[:, i] - c[:, i]) for i in range(n)])
-    J = ca.jacobian(q, X)
-    jdxd = ca.jtimes(ca.mtimes(J, Xd), X, Xd)
-    beta0 = ca.SX.sym("beta0", n)
-    q0 = ca.SX.sym("q0", n)
     r = ca.DM(np.asarray(radius, dtype=float))
-    return CableKinematics(
-        n=n,
-        nx=nx,
-        anchors=ca.Function("anchors", [X], [a, c], ["X"], ["base", "platform"]),
-        lengths=ca.Function("cable_lengths", [X], [q], ["X"], ["q"]),
-        jacobian=ca.Function("cable_jacobian", [X], [J], ["X"], ["J"]),
-        jdot_xdot=ca.Function("cable_jdot_xdot", [X, Xd], [jdxd], ["X", "Xd"], ["JdXd"]),
-        drum_angles=ca.Function("drum_angles", [X, beta0, q0], [beta0 - (q - q0) / r],
-                                ["X", "beta0", "q0"], ["beta"]),
-        drum_speeds=ca.Function("drum_speeds", [X, Xd], [-ca.mtimes(J, Xd) / r], ["X", "Xd"], ["betad"]),
-        platform_pose=ca.Function("platform_pose", [X], [P[:, 2 * n + 1], R[:, 3 * (2 * n + 1):]],
-                                  ["X"], ["p", "R"]),
-        payload_position=ca.Function("payload_position", [X], [P[:, 2 * n]], ["X"], ["p"]),
-    )
+    return _cable_functions(X, Xd, P[:, :n], P[:, n:2 * n], r, [], [], n, nx,
+                            (P[:, 2 * n + 1], R[:, 3 * (2 * n + 1):]), P[:, 2 * n])
+
+
+def build_parametric_kinematics(pin_fun: ca.Function, n: int) -> CableKinematics:
+    """The cable kinematics with the anchors and radii as inputs: robots of one topology share it.
+
+    Every Function takes one more input, ``geometry`` = [a (3n), b (3n), r (n)]: the base
+    anchors a_i in B [m], the platform anchors b_i in the platform frame [m] (column-major,
+    anchor by anchor), and the pulley radii [m]. The platform anchors are c_i = p(X) + R(X) b_i
+    with (p, R) the platform frame's pose from Pinocchio, so the URDF's anchor frames are not
+    used.
+
+    Args:
+        pin_fun: The bridge Function (the platform frame last among its frames).
+        n: Number of cables.
+    """
+    nx = pin_fun.size1_in(0)
+    X = ca.SX.sym("X", nx)
+    Xd = ca.SX.sym("Xd", nx)
+    geometry = ca.SX.sym("geometry", 7 * n)
+    a = ca.reshape(geometry[:3 * n], 3, n)
+    b = ca.reshape(geometry[3 * n:6 * n], 3, n)
+    r = geometry[6 * n:]
+    out = pin_fun(q=X, v=ca.DM.zeros(nx), m_p=0)
+    P, R = out["frame_positions"], out["frame_rotations"]
+    nf = P.shape[1]
+    p, Rp = P[:, nf - 1], R[:, 3 * (nf - 1):]
+    c = ca.repmat(p, 1, n) + ca.mtimes(Rp, b)
+    return _cable_functions(X, Xd, a, c, r, [geometry], ["geometry"], n, nx, (p, Rp), P[:, nf - 2])
+
+
+def geometry_vector(base_anchors: np.ndarray, platform_anchors: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """The ``geometry`` input of :func:`build_parametric_kinematics` [m].
+
+    Args:
+        base_anchors: (n, 3) in B [m].
+        platform_anchors: (n, 3) in the platform frame [m].
+        radius: (n,) pulley radii [m].
+    """
+    return np.concatenate([np.asarray(base_anchors, float).ravel(), np.asarray(platform_anchors, float).ravel(),
+                           np.asarray(radius, float).ravel()])

@@ -16,9 +16,9 @@ import casadi as ca
 import numpy as np
 
 from .config import RobotConfig
-from .drives import DriveModel, build_drive_model
+from .drives import DriveModel, build_drive_model, build_parametric_drive_model
 from .errors import NegativeTensionError, ParameterError, PoseError, SingularPoseError
-from .kinematics import CableKinematics
+from .kinematics import CableKinematics, geometry_vector
 from .names import drive_kind
 from .statics import check_pose, slack_cables, static_tensions
 from .urdf_model import UrdfStructure
@@ -52,6 +52,24 @@ def rigid_body_dynamics(pin_fun: ca.Function) -> RigidBodyDynamics:
 
 
 @dataclasses.dataclass(frozen=True)
+class ParametricModel:
+    """The robot's model with its numbers as inputs, shared by every robot of its topology.
+
+    Attributes:
+        pin_function: The bridge Function with ``inertia`` and ``payload_offset`` inputs.
+        kinematics: :func:`cable_robot.kinematics.build_parametric_kinematics` of it.
+        inertia: This robot's platform body: m [kg], c [m] (3), Ixx, Ixy, Iyy, Ixz, Iyz,
+            Izz [kg m^2] about c, in the body's joint frame.
+        payload_offset: The payload frame's position in that frame [m].
+    """
+
+    pin_function: ca.Function
+    kinematics: CableKinematics
+    inertia: np.ndarray
+    payload_offset: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
 class Robot:
     """A loaded cable robot.
 
@@ -64,6 +82,8 @@ class Robot:
         pin_function: The ``pinocchio_dynamics`` CasADi Function.
         dynamics: D, C, G as named Functions.
         kinematics: Cable kinematics as named Functions.
+        parametric: The same model with the robot's numbers as inputs (None: only the
+            specialised one); :meth:`theta` gives this robot's numbers.
     """
 
     config: RobotConfig
@@ -71,6 +91,7 @@ class Robot:
     pin_function: ca.Function
     dynamics: RigidBodyDynamics
     kinematics: CableKinematics
+    parametric: ParametricModel | None = dataclasses.field(default=None, compare=False, repr=False)
     _models: dict = dataclasses.field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -115,6 +136,34 @@ class Robot:
         return self._models[key]
 
     # ---- numeric helpers -------------------------------------------------------------
+    def parametric_drive_model(self, kind: str, *, gravity: bool = True, include_jdot: bool = True) -> DriveModel:
+        """The drive model with ``theta`` (:meth:`theta`) as its last input, built once per robot.
+
+        Raises:
+            ParameterError: The robot was built without its parametric model.
+        """
+        if self.parametric is None:
+            raise ParameterError("this robot has no parametric model; load it with cable_robot.load_robot",
+                                 value=None, name="parametric")
+        key = ("parametric", drive_kind(kind).value, gravity, include_jdot)
+        if key not in self._models:
+            self._models[key] = build_parametric_drive_model(kind, self.parametric.pin_function,
+                                                             self.parametric.kinematics, self.n, gravity=gravity,
+                                                             include_jdot=include_jdot)
+        return self._models[key]
+
+    def theta(self) -> np.ndarray:
+        """This robot's numbers, the ``theta`` input of :meth:`parametric_drive_model`
+        (:func:`cable_robot.drives.theta_sizes` gives the blocks)."""
+        if self.parametric is None:
+            raise ParameterError("this robot has no parametric model; load it with cable_robot.load_robot",
+                                 value=None, name="parametric")
+        s, d = self.structure, self.drives
+        geometry = geometry_vector(s.base_anchor_positions, s.platform_anchor_positions, d.array("pulley_radius"))
+        return np.concatenate([geometry, d.array("pulley_inertia"), d.array("motor_inertia"),
+                               d.array("stall_torque"), d.array("no_load_speed"), self.parametric.inertia,
+                               self.parametric.payload_offset])
+
     def _pose(self, X) -> np.ndarray:
         return check_pose(X, self.kinematics.nx)
 

@@ -11,7 +11,10 @@ aside by :func:`quarantine` to ``<name>.corrupt-<UTC time>`` and rebuilt by its 
 which reports it in one line with :func:`notice` (always on stderr: a warning, not
 progress, so ``--quiet`` does not hide it). Installing and quarantining hold an
 ``fcntl`` lock on ``<dir>/.lock``, so a reader never quarantines an artefact whose
-sidecar another process is still writing.
+sidecar another process is still writing. Building one holds :func:`build_lock`, a lock
+of that artefact alone: processes sharing a cache (study or sweep workers, two
+terminals, a cluster's workers on a shared filesystem) compile it once, and the others
+wait for it, then use it.
 
 Nothing is written while every artefact is present and valid. When something must be
 written, :func:`writable_root` picks the place: the cache itself, else (read-only or
@@ -134,6 +137,29 @@ def cache_lock(directory: Path) -> Iterator[None]:
     fd = os.open(directory / ".lock", os.O_RDWR | os.O_CREAT, 0o666)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def build_lock(target: Path, say: Callable[[str], None]) -> Iterator[None]:
+    """Hold an exclusive ``flock`` on ``<dir>/.<artefact>.build.lock`` while ``target`` is built.
+
+    If another process holds it, say so once and wait (a Ctrl-C still ends the wait). The
+    caller checks the artefact again once it holds the lock: the other process has
+    usually just built it.
+    """
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(target.parent / f".{target.name}.build.lock", os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            say(f"cable-robot: another process is compiling {target.name}; waiting for it")
+            t0 = time.monotonic()
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            say(f"cable-robot: waited {time.monotonic() - t0:.1f} s for {target.name}")
         yield
     finally:
         os.close(fd)
@@ -295,6 +321,23 @@ def _sigterm_raises() -> Iterator[None]:
         signal.signal(signal.SIGTERM, old)
 
 
+_LIVE: set = set()
+_LIVE_LOCK = threading.Lock()
+
+
+def kill_children() -> None:
+    """Kill the process group of every child :func:`run_child` is running, in any thread.
+
+    A thread's child does not see the main thread's Ctrl-C; whoever catches it (e.g.
+    :func:`cable_robot.solvers.precompile.precompile`) calls this before waiting for the
+    threads, so that no compiler is left running.
+    """
+    with _LIVE_LOCK:
+        live = list(_LIVE)
+    for proc in live:
+        _kill_group(proc)
+
+
 def run_child(args: list[str], *, timeout: float | None = None, cwd: Path | None = None,
               on_start: Callable[[subprocess.Popen], None] | None = None) -> subprocess.CompletedProcess:
     """Run a program in its own session, capture its output (text), kill its group on any exception.
@@ -311,6 +354,8 @@ def run_child(args: list[str], *, timeout: float | None = None, cwd: Path | None
     with _sigterm_raises():
         proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 text=True, errors="replace", cwd=cwd, start_new_session=True)
+        with _LIVE_LOCK:
+            _LIVE.add(proc)
         try:
             if on_start is not None:
                 on_start(proc)
@@ -318,6 +363,9 @@ def run_child(args: list[str], *, timeout: float | None = None, cwd: Path | None
         except BaseException:
             _kill_group(proc)
             raise
+        finally:
+            with _LIVE_LOCK:
+                _LIVE.discard(proc)
     return subprocess.CompletedProcess(args, proc.returncode, out, err)
 
 

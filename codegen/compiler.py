@@ -49,8 +49,8 @@ from pathlib import Path
 from typing import Callable
 
 from ..errors import BuildError, CompilerNotFoundError, ParameterError
-from .artefacts import (DLOPEN_TEST, describe_exit, fallback_cache, install, notice, one_line, quarantine,
-                        read_record, run_child, sidecar, smoke_test, verify, writable_root)
+from .artefacts import (DLOPEN_TEST, build_lock, describe_exit, fallback_cache, install, notice, one_line,
+                        quarantine, read_record, run_child, sidecar, smoke_test, verify, writable_root)
 
 #: Optimisation flags for generated code. -O1 keeps compile times of large generated
 #: expression graphs reasonable; -O2/-O3 gain little on straight-line CasADi code.
@@ -276,6 +276,18 @@ def compile_cached(spec: BuildSpec, *, cache: Path | None = None, progress=None,
             msg = str(exc)
         raise CompilerNotFoundError(f"{msg} It is needed because {name} is {why} in the cache {root}.",
                                     value=str(target))
+    with build_lock(target, say):
+        if _state(target, version)[0] == "ok":
+            return target  # another process built it while this one waited
+        return _repair_or_build(spec, compiler, version, target, check, say, root, cache, report)
+
+
+def _repair_or_build(spec: BuildSpec, compiler: str, version: str | None, target: Path,
+                     check: Callable[[Path], str | None] | None, say, root: Path, cache: Path,
+                     report: str | None) -> Path:
+    """Under the artefact's build lock: quarantine a corrupt one, adopt a legacy one, or build."""
+    name = target.name
+    state, reason = _state(target, version)
     if state == "corrupt":
         try:
             moved = quarantine(target)
@@ -345,7 +357,9 @@ def _build(spec: BuildSpec, compiler: str, version: str | None, target: Path,
         args += [f"-L{p}" for p in spec.library_dirs]
         args += [f"-Wl,-rpath,{p}" for p in spec.library_dirs]
         args += [f"-l{lib}" for lib in spec.libraries]
-        say(f"cable-robot: compiling {spec.name} with {Path(compiler).name} (cached in {target.parent}) ...")
+        last = last_build_seconds(target.parent, spec.name)
+        expect = f"; it took {last:.0f} s last time" if last is not None else ""
+        say(f"cable-robot: compiling {spec.name} with {Path(compiler).name} (cached in {target.parent}{expect}) ...")
         t0 = time.perf_counter()
         try:
             proc = run_child(args)
@@ -362,10 +376,28 @@ def _build(spec: BuildSpec, compiler: str, version: str | None, target: Path,
                              "them (e.g. `pip install --force-reinstall pin casadi`) and run again.",
                              value=str(target))
         inputs = {"sources": [str(s) for s in spec.sources], **_key_inputs(spec)}
+        seconds = round(time.perf_counter() - t0, 2)
         try:
-            install(out, target, compiler=compiler, compiler_version=version, inputs=inputs)
+            install(out, target, compiler=compiler, compiler_version=version, inputs=inputs, build_seconds=seconds)
         except OSError as exc:
             raise BuildError(f"Cannot write {target} into the cache ({one_line(exc)}). Free some space or set "
                              "CABLE_ROBOT_CACHE to a writable directory.", value=str(target)) from exc
-        say(f"cable-robot: compiled {spec.name} in {time.perf_counter() - t0:.1f} s")
+        say(f"cable-robot: compiled {spec.name} in {seconds:.1f} s")
     return target
+
+
+def last_build_seconds(directory: Path, name: str) -> float | None:
+    """How long the newest recorded build of an artefact called ``name`` took [s], if known.
+
+    Read from the sidecars (``build_seconds``) of ``<name>-*`` in ``directory``, whatever
+    their key: the last compile of the same kind of code predicts the next one.
+    """
+    best = None
+    for rec_path in Path(directory).glob(f"{name}-*.json"):
+        rec = read_record(rec_path.with_name(rec_path.name[:-len(".json")]))
+        secs = rec.get("build_seconds") if rec is not None else None
+        if isinstance(secs, (int, float)):
+            mtime = rec_path.stat().st_mtime
+            if best is None or mtime > best[0]:
+                best = (mtime, float(secs))
+    return None if best is None else best[1]

@@ -108,9 +108,13 @@ def _function_via_pinocchio_casadi(urdf: Path, base: str, payload: str, frames: 
     model = pin.buildModelFromUrdf(str(urdf))
     cmodel = cpin.Model(model)
     m_p = ca.SX.sym("m_p")
+    inertia = ca.SX.sym("inertia", 10)
+    offset = ca.SX.sym("payload_offset", 3)
     pf = model.frames[model.getFrameId(payload)]
-    cmodel.inertias[pf.parentJoint] += cpin.Inertia(
-        m_p, ca.SX(pf.placement.translation), ca.SX(np.zeros((3, 3))))
+    i = inertia
+    Ic = ca.vertcat(ca.horzcat(i[4], i[5], i[7]), ca.horzcat(i[5], i[6], i[8]), ca.horzcat(i[7], i[8], i[9]))
+    cmodel.inertias[pf.parentJoint] = cpin.Inertia(i[0], i[1:4], Ic)  # as the C++ bridge
+    cmodel.inertias[pf.parentJoint] += cpin.Inertia(m_p, offset, ca.SX(np.zeros((3, 3))))
     cdata = cmodel.createData()
     q = ca.SX.sym("q", model.nq)
     v = ca.SX.sym("v", model.nv)
@@ -125,8 +129,39 @@ def _function_via_pinocchio_casadi(urdf: Path, base: str, payload: str, frames: 
         bMf = base_inv * cdata.oMf[model.getFrameId(name)]
         P.append(bMf.translation)
         Rs.append(bMf.rotation)
-    return ca.Function("pinocchio_dynamics", [q, v, m_p], [D, nle, G, ca.horzcat(*P), ca.horzcat(*Rs)],
-                       ["q", "v", "m_p"], ["D", "nle", "G", "frame_positions", "frame_rotations"])
+    return ca.Function("pinocchio_dynamics", [q, v, m_p, inertia, offset],
+                       [D, nle, G, ca.horzcat(*P), ca.horzcat(*Rs)], ["q", "v", "m_p", "inertia", "payload_offset"],
+                       ["D", "nle", "G", "frame_positions", "frame_rotations"])
+
+
+def body_parameters(urdf: Path, payload_frame: str) -> tuple:
+    """The numbers the bridge Function takes as inputs: the platform body's inertia and the
+    payload offset, from numeric Pinocchio.
+
+    Returns:
+        ``(inertia[10], payload_offset[3])``: (m [kg], c [m] (3), Ixx, Ixy, Iyy, Ixz, Iyz,
+        Izz [kg m^2] about c) of the body that carries ``payload_frame``, in its joint frame
+        (fixed children merged, as Pinocchio builds it), and the payload frame's position
+        in that frame [m].
+    """
+    import numpy as np
+    import pinocchio as pin
+
+    model = pin.buildModelFromUrdf(str(urdf))
+    pf = model.frames[model.getFrameId(payload_frame)]
+    body = model.inertias[pf.parentJoint]
+    M = np.asarray(body.inertia)
+    inertia = np.array([body.mass, *np.asarray(body.lever), M[0, 0], M[0, 1], M[1, 1], M[0, 2], M[1, 2], M[2, 2]])
+    return inertia, np.array(pf.placement.translation, dtype=float)
+
+
+def specialise(pin_param: ca.Function, inertia, payload_offset) -> ca.Function:
+    """``pinocchio_dynamics(q, v, m_p)``: the bridge Function with one robot's body numbers bound."""
+    nq, nv = pin_param.size1_in(0), pin_param.size1_in(1)
+    q, v, m_p = ca.SX.sym("q", nq), ca.SX.sym("v", nv), ca.SX.sym("m_p")
+    out = pin_param(q=q, v=v, m_p=m_p, inertia=ca.DM(inertia), payload_offset=ca.DM(payload_offset))
+    names = ["D", "nle", "G", "frame_positions", "frame_rotations"]
+    return ca.Function("pinocchio_dynamics", [q, v, m_p], [out[k] for k in names], ["q", "v", "m_p"], names)
 
 
 def pinocchio_function(
@@ -140,11 +175,13 @@ def pinocchio_function(
 ) -> ca.Function:
     """Return the symbolic Pinocchio model of a URDF as one CasADi Function.
 
-    The Function ``pinocchio_dynamics(q[nq], v[nv], m_p) -> (D, nle, G,
-    frame_positions[3 x nf], frame_rotations[3 x 3nf])`` gives the joint-space inertia
-    D(q; m_p) [kg, kg m, kg m^2], the nonlinear effects C(q, v) + G(q) [N, N m], the
-    generalized gravity G(q) and the placement of each frame in ``frames`` relative to
-    ``base_frame``. The payload is a point mass m_p [kg] at ``payload_frame``.
+    The Function ``pinocchio_dynamics(q[nq], v[nv], m_p, inertia[10], payload_offset[3]) ->
+    (D, nle, G, frame_positions[3 x nf], frame_rotations[3 x 3nf])`` gives the joint-space
+    inertia D(q; m_p) [kg, kg m, kg m^2], the nonlinear effects C(q, v) + G(q) [N, N m],
+    the generalized gravity G(q) and the placement of each frame in ``frames`` relative to
+    ``base_frame``. The payload is a point mass m_p [kg] at ``payload_offset`` [m] in the
+    body that carries ``payload_frame``, whose own inertia is the ``inertia`` input
+    (:func:`body_parameters` gives both for this URDF; :func:`specialise` binds them).
 
     Args:
         urdf: Path of the URDF file.

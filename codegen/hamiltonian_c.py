@@ -8,7 +8,9 @@ fresh code (truncated, edited) is moved aside and rewritten; the compiler is alw
 code identical to the fresh code, so a damaged copy can neither hide a valid library nor
 be compiled. The C goes through the single compile function
 :func:`cable_robot.codegen.compiler.compile_cached` (cache keyed by the code, the flags and
-the pin/casadi/Python versions). A new library is loaded and evaluated once on zeros in a
+the pin/casadi/Python versions). The code takes the robot's numbers as inputs (the
+``theta`` block of the parameter vector, :func:`cable_robot.drives.build_parametric_drive_model`),
+so robots of one topology generate the same code and share one library. A new library is loaded and evaluated once on zeros in a
 child process before it enters the cache; a cached one is hash-checked before
 ``casadi.external`` loads it here, and a load that fails anyway counts as corrupt (moved
 aside, rebuilt once). Flags: ``-O1`` by default (``$CABLE_ROBOT_CFLAGS`` overrides, e.g.
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import os
 import shlex
+import sys
 import tempfile
 import warnings
 from pathlib import Path
@@ -124,9 +127,17 @@ def compile_functions(functions: list[ca.Function], name: str, *, cache: Path | 
 def compiled_functions(system, *, cache: Path | None = None, progress=None):
     """Compiled (rhs, jac) of a Hamiltonian system, or None (with a warning) without a compiler."""
     name = f"hamiltonian_{system.model.kind}_{system.boundary}_{system.costate}"
+    said: list[str] = []
+
+    def watch(msg: str) -> None:
+        said.append(msg)
+        (progress or (lambda m: print(m, file=sys.stderr, flush=True)))(msg)
+
     try:
-        rhs, jac = compile_functions([system.rhs, system.jac], name, cache=cache, progress=progress)
+        rhs, jac = compile_functions([system.rhs, system.jac], name, cache=cache, progress=watch)
     except CompilerNotFoundError as exc:
         warnings.warn(f"{exc} Falling back to the CasADi virtual machine (slower).", RuntimeWarning)
         return None
+    if progress is not None and system.model.n_theta and not any("compiling" in m for m in said):
+        progress(f"cable-robot: {name}: no compile, the cached library serves every robot of this topology")
     return rhs, jac

@@ -11,10 +11,10 @@ from pathlib import Path
 from typing import Callable
 
 from ..config import default_robot_path, load_config, robot_files
-from ..kinematics import build_kinematics
-from ..robot import Robot, rigid_body_dynamics
+from ..kinematics import build_kinematics, build_parametric_kinematics
+from ..robot import ParametricModel, Robot, rigid_body_dynamics
 from ..urdf_model import load_urdf
-from .dynamics import pinocchio_function
+from .dynamics import body_parameters, pinocchio_function, specialise
 
 
 def load_robot(path: str | Path | None = None, *, cache: Path | None = None,
@@ -38,10 +38,15 @@ def load_robot(path: str | Path | None = None, *, cache: Path | None = None,
     structure = load_urdf(urdf, base_frame=frames["base"], platform_frame=frames["platform"],
                           payload_frame=frames["payload"])
     config = load_config(path, structure.n_cables, files=files)
-    pin_fun = pinocchio_function(
+    pin_param = pinocchio_function(
         urdf, config.base_frame, config.payload_frame,
         [*structure.base_anchors, *structure.platform_anchors, config.payload_frame, config.platform_frame],
         cache=cache, progress=progress)
+    inertia, offset = body_parameters(urdf, config.payload_frame)
+    pin_fun = specialise(pin_param, inertia, offset)
     kin = build_kinematics(pin_fun, structure.n_cables, config.drives.array("pulley_radius"))
+    parametric = ParametricModel(pin_function=pin_param, kinematics=build_parametric_kinematics(pin_param,
+                                                                                                structure.n_cables),
+                                 inertia=inertia, payload_offset=offset)
     return Robot(config=config, structure=structure, pin_function=pin_fun,
-                 dynamics=rigid_body_dynamics(pin_fun), kinematics=kin)
+                 dynamics=rigid_body_dynamics(pin_fun), kinematics=kin, parametric=parametric)

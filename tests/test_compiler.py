@@ -114,3 +114,42 @@ def test_an_artefact_of_the_previous_layout_is_adopted_not_rebuilt(tmp_path, sou
     said = []
     new = compile_cached(spec, cache=tmp_path / "b", progress=said.append)
     assert new.name == lib.name and len(said) == 1 and "reusing" in said[0]
+
+
+def test_two_processes_on_an_empty_cache_compile_once(tmp_path, source):
+    """The artefact's build lock: the second process waits for the first, then uses its build.
+    The compiler is a wrapper that logs each call and takes a second."""
+    import os
+    import subprocess
+    import sys
+
+    log = tmp_path / "calls.log"
+    wrapper = tmp_path / "slowcc"
+    wrapper.write_text(f"#!/bin/sh\ncase \"$1\" in --version) exec {find_compiler('c')} --version;; esac\n"
+                       f"echo \"$$\" >> {log}\nsleep 1\nexec {find_compiler('c')} \"$@\"\n")
+    wrapper.chmod(0o755)
+    code = ("import sys; from pathlib import Path; from cable_robot.codegen.compiler import BuildSpec, compile_cached;"
+            f"p = compile_cached(BuildSpec(name='twice', sources=(Path({str(source)!r}),), language='c'), "
+            f"cache=Path({str(tmp_path / 'cache')!r}), progress=lambda m: print(m, file=sys.stderr)); print(p)")
+    env = dict(os.environ, CC=str(wrapper))
+    procs = [subprocess.Popen([sys.executable, "-P", "-c", code], env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    outs = [p.communicate(timeout=120) for p in procs]
+    assert all(p.returncode == 0 for p in procs), outs
+    assert outs[0][0] == outs[1][0] and outs[0][0].strip().endswith(".so")
+    assert len(log.read_text().split()) == 1  # one compile
+    err = outs[0][1] + outs[1][1]
+    assert err.count("compiling twice with") == 1 and "another process is compiling" in err, err
+
+
+def test_a_rebuild_says_how_long_the_last_build_took(tmp_path, source):
+    said = []
+    spec = BuildSpec(name="twice", sources=(source,))
+    lib = compile_cached(spec, cache=tmp_path / "cache", progress=said.append)
+    import json
+
+    rec = json.loads(lib.with_name(lib.name + ".json").read_text())
+    assert rec["build_seconds"] > 0
+    source.write_text(SRC + "double thrice(double x) { return 3.0 * x; }\n")  # another key, same name
+    compile_cached(spec, cache=tmp_path / "cache", progress=said.append)
+    assert "it took" in said[-2] and "s last time" in said[-2], said

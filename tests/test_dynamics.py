@@ -151,3 +151,50 @@ def test_offset_payload_matches_numeric_pinocchio(robot, tmp_path):
                 assert np.max(np.abs(got - ref)) < TOL, (name, k, m_p)
     D = np.asarray(rob.dynamics.D(np.array([0, 0, 1.5, 0, 0, 0.0]), 10.0))
     assert np.max(np.abs(D[:3, 3:])) > 0.1  # the offset really couples the blocks
+
+
+def test_unaligned_and_reversed_axes_match_numeric_pinocchio(robot, tmp_path):
+    """The bridge instantiates Pinocchio for revolute and prismatic joints only, about a
+    coordinate axis or any other (its joint collection): a chain with a tilted revolute
+    axis and tilted and reversed prismatic ones (Pinocchio's unaligned joint types) gives
+    the D, nle and G of numeric Pinocchio with its full joint collection. (The chain no
+    longer spans the pose of docs/model.md, so this checks the bridge's Function itself.)"""
+    from cable_robot.codegen.dynamics import pinocchio_function
+
+    text = robot.config.urdf.read_text()
+    for joint, axis in (("joint_phi", "0.6 0 0.8"), ("joint_z", "0 0 -1"), ("joint_x", "0.8 0.6 0")):
+        text, n = re.subn(rf'(<joint name="{joint}" type="\w+">.*?<axis xyz=")[^"]*(")', rf"\g<1>{axis}\g<2>",
+                          text, count=1, flags=re.S)
+        assert n == 1, joint
+    urdf = tmp_path / "tilted_robot.urdf"
+    urdf.write_text(text)
+    model = pin.buildModelFromUrdf(str(urdf))
+    kinds = {model.names[i]: model.joints[i].shortname() for i in range(1, model.njoints)}
+    assert kinds["joint_phi"] == "JointModelRevoluteUnaligned" and kinds["joint_x"] == "JointModelPrismaticUnaligned"
+    fun = pinocchio_function(urdf, "base", "payload", ["platform"], progress=lambda m: None)
+    frame = model.frames[model.getFrameId("payload")]
+    body = model.inertias[frame.parentJoint]
+    I = body.inertia
+    inertia = [body.mass, *body.lever, I[0, 0], I[0, 1], I[1, 1], I[0, 2], I[1, 2], I[2, 2]]
+    for k, (X, Xd) in enumerate(random_states(7, 6)):
+        for m_p in (0.0, 13.0):
+            D_ref, C_ref, G_ref = reference(*numeric_model(urdf, m_p), X, Xd)
+            D, nle, G = (np.asarray(v) for v in fun(X, Xd, m_p, inertia, frame.placement.translation)[:3])
+            for name, got, ref in (("D", D, D_ref), ("nle", nle.ravel(), C_ref + G_ref), ("G", G.ravel(), G_ref)):
+                assert np.max(np.abs(got - ref)) < TOL, (name, k, m_p)
+
+
+def test_a_joint_type_outside_the_bridge_collection_is_named(robot, tmp_path):
+    """The URDF checks admit revolute and prismatic chains only; called directly on a
+    floating joint, the bridge itself names the joint and its type (exit 3, a model error)."""
+    from cable_robot.codegen.dynamics import pinocchio_function
+    from cable_robot.errors import RobotDescriptionError
+
+    urdf = tmp_path / "floating.urdf"
+    urdf.write_text('<robot name="f"><link name="base"/><link name="platform"><inertial><mass value="1"/>'
+                    '<inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>'
+                    '<joint name="float" type="floating"><parent link="base"/><child link="platform"/></joint>'
+                    '</robot>')
+    with pytest.raises(RobotDescriptionError, match=r"joint 'float' is a JointModelFreeFlyer.*revolute and "
+                                                    r"prismatic joints only"):
+        pinocchio_function(urdf, "base", "platform", ["platform"], progress=lambda m: None)

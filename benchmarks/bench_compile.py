@@ -1,0 +1,121 @@
+"""Compile time against run time of the generated code, per optimisation level.
+
+Run with the package installed: ``python benchmarks/bench_compile.py [--levels O0,O1,O2]
+[--no-bridge] [--json]``. For each level, in a fresh temporary cache, one after the other
+in this process:
+
+- the flexible `rest` Hamiltonian of the bundled robot (docs/model.md section 4): the
+  compile wall time, and the time of one call of its right-hand side and of its Jacobian
+  mapped over ``--nodes`` mesh nodes (minimum of ``--repeat`` calls);
+- the Pinocchio-CasADi bridge (C++): the compile wall time, and the time of one run on the
+  bundled URDF (the bridge runs once per URDF, so its speed barely matters).
+
+The ratios are against -O1, the default of both. The machine's other load moves the
+numbers; compare the levels of one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _hamiltonian(level: str, robot, nodes: int, repeat: int) -> dict:
+    from cable_robot.codegen.hamiltonian_c import compile_functions
+    from cable_robot.solvers.hamiltonian import build_hamiltonian
+
+    system = build_hamiltonian(robot.drive_model("flexible"))
+    old = os.environ.get("CABLE_ROBOT_CFLAGS")
+    os.environ["CABLE_ROBOT_CFLAGS"] = f"-{level}"
+    try:
+        with tempfile.TemporaryDirectory(prefix="bench-compile-") as cache:
+            t0 = time.perf_counter()
+            rhs, jac = compile_functions([system.rhs, system.jac], f"bench_{level}", cache=Path(cache),
+                                         progress=lambda m: None)
+            compile_s = time.perf_counter() - t0
+            rng = np.random.default_rng(0)
+            y = rng.normal(scale=0.01, size=(system.ny, nodes))
+            y[:6] += np.array(robot.task.x0)[:, None]
+            p = system.layout.pack(**robot.flexible_parameters(13.0, 20.0))
+            out = {}
+            for name, f in (("rhs", rhs), ("jac", jac)):
+                fm = f.map(f"{f.name()}_map", "serial", nodes, [1], [])  # p once, not per node
+                fm(y, p)
+                times = []
+                for _ in range(repeat):
+                    t = time.perf_counter()
+                    fm(y, p)
+                    times.append(time.perf_counter() - t)
+                out[f"{name}_ms"] = 1e3 * min(times)
+    finally:
+        if old is None:
+            os.environ.pop("CABLE_ROBOT_CFLAGS", None)
+        else:
+            os.environ["CABLE_ROBOT_CFLAGS"] = old
+    return {"compile_s": compile_s, **out}
+
+
+def _bridge(level: str, robot) -> dict:
+    from cable_robot.codegen.compiler import compile_cached
+    from cable_robot.codegen.dynamics import bridge_spec
+
+    spec = dataclasses.replace(bridge_spec(), flags=(f"-{level}", "-w"))
+    with tempfile.TemporaryDirectory(prefix="bench-bridge-") as cache:
+        t0 = time.perf_counter()
+        exe = compile_cached(spec, cache=Path(cache), progress=lambda m: None, check=lambda p: None)
+        compile_s = time.perf_counter() - t0
+        s, c = robot.structure, robot.config
+        frames = [*s.base_anchors, *s.platform_anchors, c.payload_frame, c.platform_frame]
+        out = Path(cache) / "model.casadi"
+        t0 = time.perf_counter()
+        subprocess.run([str(exe), str(c.urdf), str(out), c.base_frame, c.payload_frame, *frames], check=True,
+                       capture_output=True)
+        run_s = time.perf_counter() - t0
+    return {"compile_s": compile_s, "run_s": run_s}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--levels", default="O0,O1,O2", help="optimisation levels, comma-separated")
+    ap.add_argument("--nodes", type=int, default=2000, help="mesh nodes of one mapped evaluation")
+    ap.add_argument("--repeat", type=int, default=20)
+    ap.add_argument("--no-bridge", action="store_true", help="skip the bridge (its compiles take minutes)")
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    args = ap.parse_args(argv)
+    from cable_robot import load_robot
+
+    robot = load_robot(progress=lambda m: print(m, file=sys.stderr))
+    levels = [lv.strip().lstrip("-") for lv in args.levels.split(",") if lv.strip()]
+    res: dict = {"nodes": args.nodes, "hamiltonian": {}, "bridge": {}}
+    for lv in levels:
+        res["hamiltonian"][lv] = _hamiltonian(lv, robot, args.nodes, args.repeat)
+        print(f"hamiltonian -{lv}: {res['hamiltonian'][lv]}", file=sys.stderr, flush=True)
+        if not args.no_bridge:
+            res["bridge"][lv] = _bridge(lv, robot)
+            print(f"bridge -{lv}: {res['bridge'][lv]}", file=sys.stderr, flush=True)
+    for part in ("hamiltonian", "bridge"):
+        ref = res[part].get("O1")
+        if ref:
+            for lv, r in res[part].items():
+                r["vs_O1"] = {k: r[k] / ref[k] for k in r if k in ref and isinstance(r[k], float) and ref[k] > 0}
+    if args.json:
+        print(json.dumps(res, allow_nan=False))
+    else:
+        for part in ("hamiltonian", "bridge"):
+            for lv, r in res[part].items():
+                print(f"{part:12s} -{lv}: " + ", ".join(f"{k} {v:.3g}" for k, v in r.items() if isinstance(v, float))
+                      + "  (vs -O1: " + ", ".join(f"{k} {v:.2f}x" for k, v in r.get("vs_O1", {}).items()) + ")")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,66 @@
+"""Compile the generated C a command needs before its work starts, several at once.
+
+A cold cache needs one library per Hamiltonian system (drive kind x boundary; docs/model.md
+sections 4-5), each 20-30 s of compiler time. :func:`precompile` builds the systems, and
+compiles their C concurrently in ``jobs`` threads (each compile is a child process, so the
+threads only wait), one per core by default. Afterwards every solver, in this process or
+in a worker sharing the cache, finds its library cached. With the per-artefact build lock
+(:func:`cable_robot.codegen.artefacts.build_lock`) a library another process is already
+compiling is waited for, not compiled twice. Ctrl-C kills every running compiler first.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from concurrent.futures import ThreadPoolExecutor
+from typing import Callable, Iterable
+
+from ..names import boundary as _boundary, drive_kind
+from .hamiltonian import build_hamiltonian, build_hold_hamiltonian
+
+
+def precompile(robot, variants: Iterable[tuple[str, str]], *, costate: str = "minimized", jobs: int | None = None,
+               progress: Callable[[str], None] | None = None) -> int:
+    """Compile (or find cached) the Hamiltonian library of every ``(kind, boundary)`` in ``variants``.
+
+    Args:
+        robot: The robot.
+        variants: ``(kind, boundary)`` pairs, e.g. ``[("rigid", "rest"), ("flexible", "hold")]``.
+        costate: Costate form of the `rest` systems (``minimized`` or ``paper``).
+        jobs: Compiles at once (default: one per core).
+        progress: Message sink of the compiles.
+
+    Returns:
+        The number of distinct systems (all cached on return).
+
+    Raises:
+        BuildError: A compile failed (the first failure).
+    """
+    from ..codegen.artefacts import kill_children
+    from ..codegen.hamiltonian_c import compiled_functions
+
+    wanted = list(dict.fromkeys((drive_kind(k).value, _boundary(b).value) for k, b in variants))
+    def model(kind):  # the model the TPBVP solver builds its systems from
+        return robot.parametric_drive_model(kind) if robot.parametric is not None else robot.drive_model(kind)
+
+    systems = [build_hamiltonian(model(k), costate=costate) if b == "rest" else build_hold_hamiltonian(model(k))
+               for k, b in wanted]
+    if not systems:
+        return 0
+    jobs = max(1, min(len(systems), jobs or os.cpu_count() or 1))
+    pool = ThreadPoolExecutor(jobs, thread_name_prefix="precompile")
+    futures: list = []
+    try:
+        futures = [pool.submit(compiled_functions, s, progress=progress) for s in systems]
+        for f in futures:
+            f.result()
+    except (KeyboardInterrupt, SystemExit):  # Ctrl-C, SIGTERM: stop every compile now
+        pool.shutdown(wait=False, cancel_futures=True)
+        while not all(f.done() for f in futures):  # the threads' compilers do not see the main thread's Ctrl-C
+            kill_children()
+            time.sleep(0.05)
+        raise
+    finally:
+        pool.shutdown(wait=True)
+    return len(systems)
