@@ -196,9 +196,21 @@ class _System:
             Jm = np.moveaxis(self.jac(self.t_mid, y_mid), 2, 0)   # (m-1, n, n)
         else:  # O(h^2) from J(y_mid): a Newton-like iteration at half the Jacobian evaluations
             Jm = 0.5 * (J[:-1] + J[1:])
-        eye = np.eye(n)
-        A = -eye - h / 6.0 * (J[:-1] + 4.0 * Jm @ (0.5 * eye + 0.125 * h * J[:-1]))
-        C = eye - h / 6.0 * (J[1:] + 4.0 * Jm @ (0.5 * eye - 0.125 * h * J[1:]))
+        # dR_i/dy_i = -I - h/6 (J_i + 4 Jm (I/2 + h/8 J_i)) = -I - h/6 J_i - h/3 Jm - h^2/12 Jm J_i,
+        # dR_i/dy_{i+1} = I - h/6 J_{i+1} - h/3 Jm + h^2/12 Jm J_{i+1}: two batched products, in place
+        J = np.ascontiguousarray(J)
+        Jm = np.ascontiguousarray(Jm)
+        diag = np.arange(n)
+        A = Jm @ J[:-1]
+        A *= -h * h / 12.0
+        A -= (h / 6.0) * J[:-1]
+        A -= (h / 3.0) * Jm
+        A[:, diag, diag] -= 1.0
+        C = Jm @ J[1:]
+        C *= h * h / 12.0
+        C -= (h / 6.0) * J[1:]
+        C -= (h / 3.0) * Jm
+        C[:, diag, diag] += 1.0
         Ba = np.atleast_2d(self.bc_a(y[:, 0])[1])
         Bb = np.atleast_2d(self.bc_b(y[:, -1])[1])
         return BlockLU(Ba, A, C, Bb)
@@ -342,7 +354,7 @@ def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: 
                 break
             niter += len(alphas)
             f = res[3]
-            if not np.all(np.isfinite(y)):
+            if not (np.all(np.isfinite(y)) and np.all(np.isfinite(f))):  # f overflows before y does
                 status, message = SINGULAR, "The Newton iteration diverged (non-finite values)."
                 break
             rms = sys_.rms_residuals(y, f, res[1], res[5])

@@ -66,7 +66,9 @@ class PayloadSearch:
         min_evaluations: Floor of the adaptive cap [node evaluations].
         stop: Called before every try; True raises :class:`KeyboardInterrupt` there, which
             ends the search like Ctrl-C. For an interrupt that a library caught (IPOPT,
-            CasADi) before it reached the search.
+            CasADi) before it reached the search. While it is True, an exception out of a
+            try also counts as the interrupt (NumPy turns a Ctrl-C inside CasADi's
+            ``DM.__array__`` into a ``SystemError``).
 
     Raises:
         ParameterError: ``adaptive_limit`` below 1 or ``min_evaluations`` not positive.
@@ -219,6 +221,13 @@ class PayloadSearch:
                                     t_start)
             except KeyboardInterrupt:
                 if not partial_on_interrupt:
+                    raise
+                return self._interrupted(method, t_start)
+            except Exception:
+                # an interrupt that surfaced as another error: NumPy turns a KeyboardInterrupt
+                # raised inside a Python ``__array__`` (CasADi's DM) into a SystemError. The
+                # ``stop`` flag says a signal came; without it the error is a real one.
+                if not (partial_on_interrupt and self.stop is not None and self.stop()):
                     raise
                 return self._interrupted(method, t_start)
 

@@ -46,18 +46,20 @@ class ParamLayout:
     ``W`` (nx, state weights, diagonal), ``R`` (n, torque weights, diagonal),
     ``pull_only`` (1, 1 = tau >= 0), ``bounds_on`` (1, 1 = clip to the motor line),
     ``smoothing`` [N m] (1, epsilon of the smoothed clip; 0 = exact clip),
-    ``R_rate`` (n, weights of the torque rate; used by the ``hold`` system only).
+    ``R_rate`` (n, weights of the torque rate; used by the ``hold`` system only),
+    ``theta`` (n_theta, the robot's numbers of a parametric drive model; none otherwise).
     """
 
     nx: int
     n: int
+    n_theta: int = 0
 
     @property
     def sizes(self) -> dict[str, int]:
         """Name -> length."""
         n = self.n
         return {"m_p": 1, "K": n, "beta0": n, "q0": n, "W": self.nx, "R": n, "pull_only": 1,
-                "bounds_on": 1, "smoothing": 1, "R_rate": n}
+                "bounds_on": 1, "smoothing": 1, "R_rate": n, "theta": self.n_theta}
 
     @property
     def size(self) -> int:
@@ -73,13 +75,22 @@ class ParamLayout:
         return out
 
     def pack(self, *, m_p, K, beta0, q0, W=None, R=None, pull_only=1.0, bounds_on=1.0,
-             smoothing=0.0, R_rate=None) -> np.ndarray:
+             smoothing=0.0, R_rate=None, theta=None) -> np.ndarray:
         """Pack parameters into p (defaults: W = 0, R = I, bounds on, pull-only, exact clip,
-        R_rate = 1e-3 I)."""
+        R_rate = 1e-3 I).
+
+        Raises:
+            ParameterError: Non-positive weights, or ``theta`` missing or of the wrong length
+                for a parametric system.
+        """
+        theta = np.zeros(0) if theta is None else np.asarray(theta, dtype=float).ravel()
+        if theta.size != self.n_theta:
+            raise ParameterError(f"theta must have {self.n_theta} entries (the robot's numbers, Robot.theta()), "
+                                 f"got {theta.size}", value=theta.size, name="theta")
         vals = {"m_p": m_p, "K": K, "beta0": beta0, "q0": q0,
                 "W": np.zeros(self.nx) if W is None else W, "R": np.ones(self.n) if R is None else R,
                 "pull_only": pull_only, "bounds_on": bounds_on, "smoothing": smoothing,
-                "R_rate": np.full(self.n, 1e-3) if R_rate is None else R_rate}
+                "R_rate": np.full(self.n, 1e-3) if R_rate is None else R_rate, "theta": theta}
         p = np.empty(self.size)
         for name, sl in self.slices().items():
             v = np.broadcast_to(np.asarray(vals[name], dtype=float).ravel(), (sl.stop - sl.start,))
@@ -188,21 +199,22 @@ def build_hamiltonian(model: DriveModel, *, costate: str = "minimized") -> Hamil
     if costate not in ("minimized", "paper"):
         raise ParameterError(f"costate must be 'minimized' or 'paper', got {costate!r}", value=costate, name="costate")
     nx, n = model.nx, model.n
-    layout = ParamLayout(nx=nx, n=n)
+    layout = ParamLayout(nx=nx, n=n, n_theta=model.n_theta)
     y = ca.SX.sym("y", 2 * nx)
     p = ca.SX.sym("p", layout.size)
     x, psi = y[:nx], y[nx:]
     s = layout.slices()
     P = {k: p[v] for k, v in s.items()}
+    th = [P["theta"]] if model.n_theta else []
     tau = ca.SX.sym("tau", n)
 
-    f = model.ode(x, tau, P["m_p"], P["K"], P["beta0"], P["q0"])
+    f = model.ode(x, tau, P["m_p"], P["K"], P["beta0"], P["q0"], *th)
     L = 0.5 * ca.dot(P["W"] * x, x) + 0.5 * ca.dot(P["R"] * tau, tau)
     H = L + ca.dot(psi, f)
     B = ca.jacobian(f, tau)  # df/dtau, independent of tau (f is affine in tau)
     B = ca.substitute(B, tau, ca.DM.zeros(n))
     tau_u = -ca.mtimes(B.T, psi) / P["R"]
-    upper, lower = model.bounds(x, P["pull_only"])
+    upper, lower = model.bounds(x, P["pull_only"], *th)
     eps = P["smoothing"]
     clipped = smooth_clip(tau_u, lower, upper, eps)
     tau_star = P["bounds_on"] * clipped + (1 - P["bounds_on"]) * tau_u
@@ -250,19 +262,20 @@ def build_hold_hamiltonian(model: DriveModel) -> HamiltonianSystem:
     """
     nx, n = model.nx, model.n
     na = nx + n
-    layout = ParamLayout(nx=nx, n=n)
+    layout = ParamLayout(nx=nx, n=n, n_theta=model.n_theta)
     y = ca.SX.sym("y", 2 * na)
     p = ca.SX.sym("p", layout.size)
     xa, psi_a = y[:na], y[na:]
     x, c = xa[:nx], xa[nx:]
     psi_c = psi_a[nx:]
     P = {k: p[v] for k, v in layout.slices().items()}
-    upper, lower = model.bounds(x, P["pull_only"])
+    th = [P["theta"]] if model.n_theta else []
+    upper, lower = model.bounds(x, P["pull_only"], *th)
     eps = P["smoothing"]
     clipped = smooth_clip(c, lower, upper, eps)
     tau_a = P["bounds_on"] * clipped + (1 - P["bounds_on"]) * c
     u = -psi_c / P["R_rate"]
-    f = model.ode(x, tau_a, P["m_p"], P["K"], P["beta0"], P["q0"])
+    f = model.ode(x, tau_a, P["m_p"], P["K"], P["beta0"], P["q0"], *th)
     L = (0.5 * ca.dot(P["W"] * x, x) + 0.5 * ca.dot(P["R"] * tau_a, tau_a)
          + 0.5 * ca.dot(P["R_rate"] * u, u))
     H = L + ca.dot(psi_a, ca.vertcat(f, u))

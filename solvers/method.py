@@ -1,14 +1,14 @@
 """The one interface both methods implement (docs/model.md sections 4 and 6).
 
 :class:`TrajectoryMethod` is what the payload search, the figures, the recording, the report
-and the CLI need from a method: an optimal path for one payload, as a
-:class:`~cable_robot.solvers.result.TrajectoryResult`. The indirect method
-(:class:`cable_robot.solvers.tpbvp.TPBVPSolver`) and the direct one (:class:`DirectSolver`)
-both implement it, so a caller can take either and compare them on equal terms.
-Maximising the payload differs by method: the direct NLP has the payload as a decision
-variable (:meth:`DirectSolver.max_payload`); the indirect method searches it by repeated
-solves (:func:`cable_robot.solvers.dlcc.dlcc`), and can be seeded by the direct optimum
-(:meth:`DirectSolver.seeder`).
+and the CLI need from a method: an optimal path for one payload, and the path at the
+method's DLCC, both as a :class:`~cable_robot.solvers.result.TrajectoryResult`. The indirect
+method (:class:`IndirectSolver`: the TPBVP of :class:`cable_robot.solvers.tpbvp.TPBVPSolver`
+and the payload search of :func:`cable_robot.solvers.dlcc.dlcc`) and the direct one
+(:class:`DirectSolver`) both implement it, so a caller can take either and compare them
+on equal terms. How they maximise differs: the direct NLP has the payload as a decision
+variable; the indirect method brackets it by repeated solves (and can be seeded by the
+direct optimum, :meth:`DirectSolver.seeder`).
 """
 
 from __future__ import annotations
@@ -18,7 +18,10 @@ from typing import Callable, Protocol, runtime_checkable
 
 from ..errors import ParameterError
 from .direct import max_payload_refined, seeder, solve_direct
+from .dlcc import dlcc
+from .dlcc_result import DLCCResult
 from .result import TrajectoryResult
+from .tpbvp import TPBVPOptions, TPBVPSolver
 
 
 @runtime_checkable
@@ -37,6 +40,70 @@ class TrajectoryMethod(Protocol):
               guess: TrajectoryResult | None = None) -> TrajectoryResult:
         """The optimal path for ``payload`` [kg] (K [N m/rad] for flexible drives)."""
         ...
+
+    def max_payload(self, stiffness=None, boundary: str = "rest",
+                    guess: TrajectoryResult | None = None) -> TrajectoryResult:
+        """The path at the method's DLCC [kg]; ``success`` says the capacity was found."""
+        ...
+
+
+@dataclasses.dataclass(frozen=True)
+class IndirectSolver:
+    """The indirect method (TPBVP + payload search) as a :class:`TrajectoryMethod`.
+
+    Attributes:
+        robot: The robot.
+        kind: ``"rigid"`` or ``"flexible"``.
+        options: TPBVP options (per-try caps, see :class:`~.tpbvp.TPBVPOptions`).
+        m0: Payload the search starts from [kg] (None: the task's payload).
+        step: Increment of the search until a payload fails [kg].
+        tol: Bisection tolerance [kg].
+        require_tension: Also require T >= 0 along a feasible path.
+    """
+
+    robot: object
+    kind: str
+    options: TPBVPOptions | None = None
+    m0: float | None = None
+    step: float = 1.0
+    tol: float = 0.01
+    require_tension: bool = False
+
+    def __post_init__(self) -> None:
+        # the compiled TPBVP, built once here; no call changes it
+        object.__setattr__(self, "_tpbvp", TPBVPSolver(self.robot, self.kind, self.options, progress=None))
+
+    def solve(self, payload: float, stiffness=None, boundary: str = "rest",
+              guess: TrajectoryResult | None = None) -> TrajectoryResult:
+        """The optimal path for ``payload`` [kg] (:meth:`.tpbvp.TPBVPSolver.solve`)."""
+        return self._tpbvp.solve(payload, stiffness, boundary, guess)
+
+    def search(self, stiffness=None, boundary: str = "rest", *, start: TrajectoryResult | None = None,
+               hint: float | None = None, progress: Callable[[str], None] | None = None) -> DLCCResult:
+        """The payload search itself, with every try and the bracket (:func:`.dlcc.dlcc`,
+        bisection from ``m0``; ``start``: a converged result at ``m0``)."""
+        return dlcc(self.robot, self.kind, stiffness, boundary, m0=self.m0, step=self.step, tol=self.tol,
+                    require_tension=self.require_tension, progress=progress, start=start, hint=hint,
+                    solver=self._tpbvp)
+
+    def max_payload(self, stiffness=None, boundary: str = "rest", guess: TrajectoryResult | None = None, *,
+                    hint: float | None = None, progress: Callable[[str], None] | None = None) -> TrajectoryResult:
+        """The path at the indirect DLCC: the bisection's largest feasible payload.
+
+        ``guess`` warm-starts the first solve at ``m0``. ``success`` is the search's (a
+        feasible and an infeasible payload ``tol`` apart); ``message`` says how it ended and
+        ``stats["search"]`` holds the search's summary (tries, bracket). If ``m0`` itself
+        is infeasible, the result is that failed solve, with ``success`` False.
+        """
+        m0 = self.robot.task.payload if self.m0 is None else float(self.m0)
+        first = self._tpbvp.solve(m0, stiffness, boundary, guess)
+        if not first.success:
+            return dataclasses.replace(first, message=f"the starting payload {m0:g} kg is already infeasible "
+                                                      f"({first.message}); start lower (m0)")
+        res = self.search(stiffness, boundary, start=first, hint=hint, progress=progress)
+        best = first if res.best is None else res.best
+        return dataclasses.replace(best, success=res.success and res.best is not None, message=res.message,
+                                   stats={**best.stats, "search": res.summary()})
 
 
 @dataclasses.dataclass(frozen=True)

@@ -67,8 +67,13 @@ class TPBVPSolver:
         self.options = options or TPBVPOptions()
         self.progress = progress or (lambda msg: None)
         model = robot.drive_model(kind, include_jdot=self.options.include_jdot)
-        self.model = model
-        self.system = build_hamiltonian(model, costate=self.options.costate)
+        self.model = model  # the robot's own Functions: tensions, speeds, replay, bounds
+        # the Hamiltonian is built from the parametric model, with the robot's numbers in p:
+        # its generated code is shared by every robot of the same topology
+        self._hmodel = (robot.parametric_drive_model(kind, include_jdot=self.options.include_jdot)
+                        if robot.parametric is not None else model)
+        self._theta = robot.theta() if robot.parametric is not None else None
+        self.system = build_hamiltonian(self._hmodel, costate=self.options.costate)
         self.evaluator = MeshEvaluator(self.system, self.options.backend, progress=self.progress)
         self.nx = model.nx
         self._rigid: TPBVPSolver | None = None
@@ -79,7 +84,7 @@ class TPBVPSolver:
         if boundary == "rest":
             return self.system, self.evaluator
         if self._hold is None:
-            system = build_hold_hamiltonian(self.model)
+            system = build_hold_hamiltonian(self._hmodel)
             self._hold = (system, MeshEvaluator(system, self.options.backend, progress=self.progress))
         return self._hold
 
@@ -88,7 +93,7 @@ class TPBVPSolver:
         o = self.options
         return self.system.layout.pack(m_p=params["m_p"], K=params["K"], beta0=params["beta0"],
                                        q0=params["q0"], W=o.W, R=o.R, pull_only=float(o.pull_only),
-                                       bounds_on=bounds_on, smoothing=smoothing)
+                                       bounds_on=bounds_on, smoothing=smoothing, theta=self._theta)
 
     def _bvp(self, t, y, x0, xf, p, ev: MeshEvaluator, meter: Meter):
         """One collocation run of the chosen back end, charged to ``meter``

@@ -62,3 +62,22 @@ def test_memory_is_linear_in_the_nodes():
         Ba, A, C, Bb = _blocks(rng, 6, 3, m)
         sizes.append(BlockLU(Ba, A, C, Bb).nbytes)
     assert sizes[1] == pytest.approx(2 * sizes[0], rel=0.03)
+
+
+@pytest.mark.parametrize("n, na, m", [(3, 1, 4), (48, 24, 40)])
+def test_compiled_sweeps_match_the_lapack_loop(n, na, m):
+    """solve (numba sweeps) against solve_lapack (a Python loop of LAPACK calls) on a
+    collocation-like staircase (A ~ -I, C ~ I), where the two differ by rounding only."""
+    rng = np.random.default_rng(7 + m)
+    h = 1.0 / m
+    Ba, Bb = np.eye(n)[:na], np.eye(n)[na:]
+    A = -np.eye(n) - h * rng.normal(size=(m - 1, n, n))
+    C = np.eye(n) - h * rng.normal(size=(m - 1, n, n))
+    lu = BlockLU(Ba, A, C, Bb)
+    b = rng.normal(size=m * n)
+    args = (b[:na], b[na:na + (m - 1) * n].reshape(m - 1, n), b[na + (m - 1) * n:])
+    fast, ref = lu.solve(*args), lu.solve_lapack(*args)
+    assert fast.shape == ref.shape == (m, n)
+    assert np.max(np.abs(fast - ref)) <= 1e-12 * np.max(np.abs(ref))
+    dense = np.linalg.solve(assemble_dense(Ba, A, C, Bb), b).reshape(m, n)
+    assert np.max(np.abs(fast - dense)) <= 1e-10 * np.max(np.abs(dense))

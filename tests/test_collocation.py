@@ -150,19 +150,32 @@ def _bratu(lam: float):
 
 
 def test_a_diverging_newton_stops_early_and_a_solvable_problem_is_untouched():
-    """Bratu without a solution (lam = 20): the divergence rule ends the solve after two failed
-    passes whose residual grew, with a quarter of the work; with lam = 3 both ways converge alike."""
+    """Bratu without a solution (lam = 20): the divergence rule ends the solve at the first
+    pass that failed right after a failed pass and whose largest residual grew more than
+    ``diverge_ratio``-fold, read off the mesh-pass lines of the run without the rule (the
+    rule only reads residuals, so the iterates are the same until it fires), with less
+    work; with lam = 3 both ways converge alike. (How much work it saves depends on
+    rounding in the diverging iteration, so that is not what is asserted.)"""
+    import re
+
     t, y = np.linspace(0.0, 1.0, 11), np.zeros((2, 11))
-    work = {}
-    for ratio in (100.0, None):
+    work, passes, lines = {}, {}, []
+    for ratio in (None, 10.0, 100.0):
         fun, jac, bc, count = _bratu(20.0)
         with np.errstate(all="ignore"):
-            res = solve_collocation(fun, jac, bc, bc, t, y, CollocationOptions(diverge_ratio=ratio, max_nodes=5000))
+            res = solve_collocation(fun, jac, bc, bc, t, y, CollocationOptions(diverge_ratio=ratio, max_nodes=5000),
+                                    progress=lines.append if ratio is None else None)
         assert not res.success
-        work[ratio] = count["n"]
+        work[ratio], passes[ratio] = count["n"], res.passes
         if ratio is not None:
             assert res.status == 3 and "diverging" in res.message
-    assert work[100.0] < 0.5 * work[None]
+    trace = [("(not converged" not in x, float(re.search(r"max rms residual (\S+)$", x).group(1))) for x in lines]
+    for ratio in (10.0, 100.0):
+        first = next(k + 1 for k in range(1, len(trace)) if not trace[k][0] and not trace[k - 1][0]
+                     and trace[k][1] > ratio * trace[k - 1][1])
+        assert passes[ratio] == first, (ratio, trace)
+        assert work[ratio] < work[None]
+    assert passes[10.0] <= passes[100.0] < passes[None]
     sols = []
     for ratio in (100.0, None):
         fun, jac, bc, _ = _bratu(3.0)

@@ -252,6 +252,27 @@ def test_an_interrupt_between_tries_keeps_the_bracket(robot):
     assert "between tries" in res.message and "after 2 finished tries" in res.message
 
 
+def test_an_interrupt_a_library_turned_into_another_error_keeps_the_partial_result(robot, monkeypatch):
+    """NumPy turns a Ctrl-C inside CasADi's ``DM.__array__`` into a SystemError: with the stop
+    flag set, that error is the interrupt (partial result); without it, it is a real error."""
+    solver = TPBVPSolver(robot, "rigid", FAST)
+    start = solver.solve(13.0)
+    signalled = []
+
+    def solve(*args, **kwargs):
+        signalled.append(1)  # the signal handler ran, then the library re-raised as its own error
+        raise SystemError("<function DM.__array__> returned a result with an exception set")
+
+    monkeypatch.setattr(solver, "solve", solve)
+    res = dlcc(robot, "rigid", m0=13.0, step=3.0, start=start, solver=solver, partial_on_interrupt=True,
+               stop=lambda: bool(signalled))
+    assert res.status is DLCCStatus.INTERRUPTED and res.dlcc == 13.0 and "during the try at 16 kg" in res.message
+    signalled.clear()
+    with pytest.raises(SystemError):  # no signal: the error is the solver's, and it propagates
+        dlcc(robot, "rigid", m0=13.0, step=3.0, start=start, solver=solver, partial_on_interrupt=True,
+             stop=lambda: False)
+
+
 def test_a_stop_request_ends_the_search_before_the_next_try(robot):
     """An interrupt some library swallowed leaves only the CLI's flag: the search stops at the
     next try with the partial result, instead of running on."""

@@ -63,7 +63,10 @@ class Case:
 
     def __init__(self, robot, kind: str):
         self.kind = kind
-        self.system = build_hamiltonian(robot.drive_model(kind))
+        # the parametric model (the robot's numbers in p), as the TPBVP solver builds it: its
+        # compiled library is the one the solver uses
+        self.system = build_hamiltonian(robot.parametric_drive_model(kind))
+        self.theta = robot.theta()
         self.layout = self.system.layout
         self.nx, self.n, self.ny = self.layout.nx, self.layout.n, self.system.ny
         self.m = robot.kinematics.nx
@@ -97,7 +100,7 @@ class Case:
 
     def p(self, *, bounds_on: float, smoothing: float = 0.0) -> np.ndarray:
         return self.layout.pack(**self.params, W=self.W, R=self.R, bounds_on=bounds_on,
-                                smoothing=smoothing)
+                                smoothing=smoothing, theta=self.theta)
 
     def evaluators(self, p):
         evs = [self.vm] + ([self.c] if self.c is not None else [])

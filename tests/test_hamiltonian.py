@@ -385,7 +385,12 @@ def test_param_layout_round_trip():
     p = layout.pack(**vals)
     assert p.shape == (layout.size,)
     out = layout.unpack(p)
-    assert set(out) == set(vals)
+    assert set(out) == set(vals) | {"theta"} and out["theta"].size == 0  # a specialised system has none
+    with_theta = ParamLayout(nx=24, n=6, n_theta=79)
+    th = rng.normal(size=79)
+    assert np.array_equal(with_theta.unpack(with_theta.pack(**vals, theta=th))["theta"], th)
+    with pytest.raises(ValueError, match="theta must have 79 entries"):
+        with_theta.pack(**vals)
     for k, v in vals.items():
         np.testing.assert_array_equal(out[k], np.atleast_1d(v), err_msg=k)
     # defaults: W = 0, R = 1, pull-only, bounds on, exact clip; scalars broadcast

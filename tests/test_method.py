@@ -4,13 +4,13 @@ import numpy as np
 import pytest
 
 from cable_robot.errors import ParameterError
-from cable_robot.solvers.method import DirectSolver, TrajectoryMethod
-from cable_robot.solvers.result import TrajectoryResult
-from cable_robot.solvers.tpbvp import TPBVPSolver
+from cable_robot.solvers.method import DirectSolver, IndirectSolver, TrajectoryMethod
+from cable_robot.solvers.result import TrajectoryResult, load_result
+from cable_robot.solvers.tpbvp import TPBVPOptions
 
 
 def test_both_methods_implement_the_protocol_and_return_one_result_type(robot):
-    methods = [TPBVPSolver(robot, "rigid"), DirectSolver(robot, "rigid", N=30)]
+    methods = [IndirectSolver(robot, "rigid"), DirectSolver(robot, "rigid", N=30)]
     results = []
     for m in methods:
         assert isinstance(m, TrajectoryMethod)
@@ -26,9 +26,32 @@ def test_both_methods_implement_the_protocol_and_return_one_result_type(robot):
     assert np.max(np.abs(ind.torque().at(s) - dire.torque().at(s))) < 0.05
 
 
-def test_direct_solver_max_payload_and_bad_arguments(robot):
-    d = DirectSolver(robot, "rigid", N=20).max_payload()
-    assert d.success and d.stats["problem"] == "max_payload" and 20.0 < d.payload < 30.0
+def test_direct_solver_bad_arguments(robot):
     for kwargs in ({"kind": "stiff"}, {"kind": "rigid", "N": 0}, {"kind": "rigid", "N": 2.5}):
         with pytest.raises(ParameterError):
             DirectSolver(robot, **kwargs)
+
+
+def test_both_methods_maximise_the_payload_through_the_protocol(robot, tmp_path):
+    """``max_payload`` of either method: the path at its DLCC, one result type. The indirect
+    bisection (tolerance 0.5 kg) lands below the direct optimum (the NLP's payload is a
+    decision variable; the work-capped TPBVP gives a lower bound) and within 5 % of it."""
+    ind = IndirectSolver(robot, "rigid", TPBVPOptions(max_nodes=1500, smoothing=(0.0,)), m0=20.0, step=2.0, tol=0.5)
+    dire = DirectSolver(robot, "rigid", N=20)
+    got = [m.max_payload() for m in (ind, dire)]
+    assert all(isinstance(r, TrajectoryResult) and r.success for r in got), [r.message for r in got]
+    a, b = got
+    search = a.stats["search"]
+    assert search["search_status"] == "BRACKETED" and search["dlcc_kg"] == a.payload
+    assert search["upper_kg"] - a.payload <= 0.5 + 1e-9 and "infeasible" in a.message
+    assert b.stats["problem"] == "max_payload" and 20.0 < b.payload < 30.0
+    assert a.payload <= b.payload + 0.5 and a.payload > 0.95 * b.payload, (a.payload, b.payload)
+    assert set(a.summary()) == set(b.summary())
+    back = load_result(a.save(tmp_path))  # strict JSON: the search's summary, tries included, saves
+    assert back.stats["search"]["tries"] == search["tries"] and back.payload == a.payload
+
+
+def test_an_infeasible_start_is_a_failed_result_not_an_exception(robot):
+    r = IndirectSolver(robot, "rigid", TPBVPOptions(max_nodes=300, smoothing=(0.0,)), m0=40.0).max_payload()
+    assert isinstance(r, TrajectoryResult) and not r.success and r.payload == 40.0
+    assert "starting payload 40 kg is already infeasible" in r.message and "m0" in r.message
