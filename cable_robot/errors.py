@@ -67,3 +67,7 @@ class BuildError(CableRobotError):
 
 class CompilerNotFoundError(BuildError):
     """No C/C++ compiler is available; the message says what to install."""
+
+
+class ClusterError(CableRobotError):
+    """The Dask cluster a sweep or study should run on cannot be reached or started."""

@@ -1,6 +1,6 @@
 """Shared fixtures of the robot-model tests.
 
-``CABLE_ROBOT_CACHE`` decides where the compiled Pinocchio bridge (about 80 s to build)
+``CABLE_ROBOT_CACHE`` decides where the compiled Pinocchio bridge (about 40 s to build)
 and the per-URDF CasADi models are cached (codegen/compiler.py). If it is not set, the
 tests use a persistent directory (``$XDG_CACHE_HOME/cable_robot`` or
 ``~/.cache/cable_robot``) so that the bridge is compiled once, not once per session or
@@ -78,9 +78,24 @@ def repo_root() -> Path:
 
 @pytest.fixture(scope="session")
 def small_study(robot):
-    """The paper study cut down to the rigid model and coarse tolerances (about a minute)."""
+    """The paper study cut down to the rigid model and coarse tolerances (about a minute).
+    Its tests share one xdist group (:func:`pytest_collection_modifyitems`), so one worker
+    computes it once per run."""
     from cable_robot.app.study import StudyConfig, run_study
 
     cfg = StudyConfig(stiffnesses=(), tol=0.25, intervals=24, max_evaluations=400_000, adaptive_limit=4.0,
                       min_evaluations=80_000)
     return run_study(robot, cfg)
+
+
+#: Session fixtures that take a minute or more: under pytest-xdist (--dist loadgroup) the
+#: tests that use one run on one worker, so the other workers never wait for it.
+_HEAVY_FIXTURES = ("small_study",)
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        for name in _HEAVY_FIXTURES:
+            if name in getattr(item, "fixturenames", ()):
+                item.add_marker(pytest.mark.xdist_group(name))
+                break

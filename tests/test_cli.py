@@ -125,7 +125,7 @@ def test_paper_command(capsys, tmp_path, small_study, monkeypatch):
 
     seen = {}
 
-    def run_study(robot, cfg, *, progress=None, jobs=1):
+    def run_study(robot, cfg, *, progress=None, jobs=1, executor=None):
         seen.update(cfg=cfg, jobs=jobs)
         return small_study
 

@@ -184,7 +184,7 @@ def test_a_failed_study_write_exits_3_with_the_summary_printed(capsys, tmp_path,
 
     fake = types.SimpleNamespace(summary=lambda: {"dlcc": [], "x": float("nan")}, table=lambda: "table",
                                  checks={"all_converged": True})
-    monkeypatch.setattr(study_mod, "run_study", lambda robot, cfg, progress=None, jobs=1: fake)
+    monkeypatch.setattr(study_mod, "run_study", lambda robot, cfg, progress=None, jobs=1, executor=None: fake)
     monkeypatch.setattr(report, "write_study", _deny)
     out = tmp_path / "study"
     rc = main(["paper", "--out", str(out), "--json", "--quiet", "--no-rerun", "--jobs", "1"])
@@ -318,6 +318,21 @@ def _run_and_signal(argv, marker: str, tmp_path, delay: float, sig=signal.SIGINT
     return rc, out, "".join(err)
 
 
+def test_an_interrupt_that_left_code_run_from_a_string_still_exits_130_under_python_m(tmp_path):
+    """CPython marks a KeyboardInterrupt that leaves ``exec`` of a string (dataclasses and named
+    tuples build their methods so, in the imports of Dask) even when it is caught, and ``python -m``
+    then ends killed by SIGINT (status -2; seen in CI, a Ctrl-C while Dask was imported). The CLI
+    clears the mark. A module run with ``python -m`` whose command raises the interrupt so."""
+    (tmp_path / "interrupted_by_exec.py").write_text(
+        "import cable_robot.app.cli as cli\n"
+        "cli._cmd_info = lambda args: exec('raise KeyboardInterrupt')\n"
+        "raise SystemExit(cli.main(['info']))\n")
+    p = subprocess.run([sys.executable, "-m", "interrupted_by_exec"], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=120)
+    assert p.returncode == exitcodes.INTERRUPTED, (p.returncode, p.stderr)
+    assert p.stderr.strip().splitlines()[-1] == "cable-robot info: interrupted" and "Traceback" not in p.stderr
+
+
 def test_ctrl_c_of_a_dlcc_subprocess(tmp_path):
     rc, out, err = _run_and_signal(["dlcc", *RIGID, "--m0", "20", "--step", "1", "--no-rerun", "--out", "o"],
                                    "try 1:", tmp_path, delay=0.5)
@@ -329,10 +344,13 @@ def test_ctrl_c_of_a_dlcc_subprocess(tmp_path):
 
 
 def test_ctrl_c_of_the_paper_study_with_workers(tmp_path):
-    """Ctrl-C reaches the workers too: they ignore it, the parent stops them; one line, no traceback."""
+    """Ctrl-C while the local cluster starts (the line comes before it; a start takes seconds):
+    the workers ignore it, the driver holds it until the cluster is up, then stops them;
+    one line, no traceback. (It was lost while the driver ignored SIGINT for the start.)
+    A Ctrl-C while the workers run: tests/test_sweep.py."""
     rc, out, err = _run_and_signal(["paper", "--stiffness", "--jobs", "2", "--no-verify", "--no-figures",
                                     "--no-rerun", "--tol", "1", "--out", "study"], "[paper] 2 jobs", tmp_path,
-                                   delay=4.0)
+                                   delay=0.5)
     assert rc == exitcodes.INTERRUPTED and "Traceback" not in err and out == ""
     assert err.strip().splitlines()[-1] == "cable-robot paper: interrupted", err
     assert not (tmp_path / "study" / "summary.json").exists()

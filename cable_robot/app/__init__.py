@@ -10,4 +10,12 @@
 - :mod:`cable_robot.app.report`: the study's files (summary, table, paths, figures).
 - :mod:`cable_robot.app.figures`: the paper's figures as PNG.
 - :mod:`cable_robot.app.recording`: rerun recordings, written and read back.
+- :mod:`cable_robot.app.sweep`: design sweeps (the DLCC over robots x stiffness x duration x
+  boundary) on Dask, with :mod:`~cable_robot.app.sweep_points` (the grid),
+  :mod:`~cable_robot.app.sweep_worker` (one point), :mod:`~cable_robot.app.sweep_store` (the
+  parquet table), :mod:`~cable_robot.app.sweep_report` (figures, recording, text table) and
+  :mod:`~cable_robot.app.sweep_command` (``cable-robot sweep``).
+- :mod:`cable_robot.app.cluster`: the Dask client (local cluster or a scheduler's address)
+  that sweeps and the study run on; :mod:`cable_robot.app.robot_spec`: a robot file as a
+  value a worker can load.
 """

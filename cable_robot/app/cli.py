@@ -12,6 +12,9 @@ Subcommands:
             rigid, K = 20 and K = 5 models (rest and hold, indirect vs direct), the
             verification at 8.65 kg, a table beside the paper's numbers, summary.json
             and PNG figures like the paper's Figs. 3-9.
+    sweep   The DLCC over robots x drive stiffness x move duration x boundary, as tasks
+            on a Dask cluster (local, or ``--scheduler``), resumable, with a progress bar,
+            a parquet table, figures and a recording (:mod:`cable_robot.app.sweep`).
     view    Open a rerun recording; without a screen, list it and say how to open it.
 
 ``solve``, ``dlcc`` and ``paper`` write a rerun recording (.rrd) by default
@@ -38,10 +41,11 @@ from pathlib import Path
 from typing import Sequence
 
 from ..errors import CableRobotError
-from . import exitcodes
+from . import argtypes, exitcodes
 from .argtypes import DEFAULT_INTERVALS, int_at_least, intervals, nonneg_float, positive_float
 from .commands import _cmd_dlcc, _cmd_paper, _cmd_solve, _cmd_view
 from .info import _cmd_info
+from .sweep_command import _cmd_sweep, add_parser as _add_sweep
 
 _KG, _STIFF = "[kg]", "[N m/rad]"
 
@@ -151,12 +155,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--stiffness", type=positive_float(_STIFF), nargs="*", default=[20.0, 5.0],
                    help="K of the flexible models [N m/rad] (default: 20 5, the paper's); none: rigid only")
     p.add_argument("--jobs", type=int_at_least(1, "processes"), default=min(2, os.cpu_count() or 1),
-                   help="worker processes for the capacity searches (default: %(default)s)")
+                   help="worker processes of the local Dask cluster for the capacity searches "
+                        "(default: %(default)s; 1: in this process)")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="run the capacity searches on this running Dask cluster instead")
     p.add_argument("--no-figures", action="store_true", help="do not write the PNG figures")
     p.add_argument("--no-verify", action="store_true", help="skip the verification at 8.65 kg (and Fig. 9)")
     p.add_argument("--tension", action="store_true",
                    help="also compute the direct DLCC with T >= 0 imposed (rest; about 1.5 min per flexible model)")
     _add_rerun(p, "paper.rrd")
+    _add_sweep(sub, _add_caps, _add_bvp, _add_rerun, argtypes)
     p = sub.add_parser("view", help="open a rerun recording (.rrd) in the viewer, or say how to")
     p.add_argument("file", type=Path, help="the .rrd file")
     p.add_argument("--print", dest="print_only", action="store_true",
@@ -205,16 +213,39 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help (0) or a usage error, already reported in one line
         return exc.code if isinstance(exc.code, int) else exitcodes.USAGE
     handlers = {"info": _cmd_info, "solve": _cmd_solve, "dlcc": _cmd_dlcc, "paper": _cmd_paper,
-                "view": _cmd_view}
+                "sweep": _cmd_sweep, "view": _cmd_view}
+    rc = _run(handlers[args.command], args)
+    if rc == exitcodes.INTERRUPTED:
+        _forget_unhandled_interrupt()
+    return rc
+
+
+def _forget_unhandled_interrupt() -> None:
+    """Clear CPython's mark of an uncaught KeyboardInterrupt.
+
+    CPython (seen on 3.11) marks a KeyboardInterrupt that leaves code run by ``exec`` or
+    ``eval`` of a string, as dataclasses and named tuples build their methods during
+    imports, even when a caller catches it later; ``python -m cable_robot.app.cli`` then
+    ends killed by SIGINT instead of with status 130 (a Ctrl-C during the import of Dask
+    did that). Each such run of a string clears the mark first, so one more does.
+    """
+    exec("pass", {})  # noqa: S102 - a constant string, run for its side effect above
+
+
+def _run(handler, args) -> int:
+    """``handler(args)`` with the errors and interrupts of :func:`main` turned into statuses."""
     interrupted = f"cable-robot {args.command}: interrupted"
     with _Signals() as signals:
         args.stop_requested = lambda: signals.received is not None  # what a swallowed interrupt leaves
         try:
-            rc = handlers[args.command](args)
+            rc = handler(args)
         except exitcodes.ResultsNotSaved as exc:  # before its base class, CableRobotError
             print(f"cable-robot {args.command}: error: {exc}", file=sys.stderr)
             return exitcodes.NOT_SAVED
         except CableRobotError as exc:
+            if signals.received is not None:  # e.g. a cluster that could not start because of it
+                print(interrupted, file=sys.stderr)
+                return exitcodes.INTERRUPTED
             print(f"cable-robot {args.command}: error: {exc}", file=sys.stderr)
             return exitcodes.USAGE
         except KeyboardInterrupt:

@@ -48,6 +48,8 @@ def _record(say, what: str, fn, path: Path | None):
     except Exception as exc:  # noqa: BLE001 - the recorder raises several types; the results are printed
         raise exitcodes.ResultsNotSaved(f"could not write the rerun recording {path} ({exc}); the results are "
                                         "printed above (--rerun FILE names another file, --no-rerun skips it)") from exc
+    if written is None:  # nothing to record
+        return None
     say(f"cable-robot: wrote the rerun recording {written} ({what}); open it with: cable-robot view {written}")
     return written
 
@@ -147,6 +149,15 @@ def _node_cap(args) -> dict:
     return {} if args.max_nodes is None else {"max_nodes": args.max_nodes}
 
 
+def _precompile(robot, kinds, boundaries, say) -> None:
+    """Compile the Hamiltonian libraries the command needs, one per core, before the work starts
+    (`hold` searches start from a `rest` path, so `rest` is always among them)."""
+    from ..solvers.precompile import precompile
+
+    variants = [(k, b) for k in dict.fromkeys(kinds) for b in dict.fromkeys(("rest", *boundaries))]
+    precompile(robot, variants, progress=say)
+
+
 def _cmd_paper(args) -> int:
     from .report import write_study
     from ..codegen.loader import load_robot
@@ -167,7 +178,9 @@ def _cmd_paper(args) -> int:
     _warn("paper", resolution_warnings(args.intervals))
     robot = load_robot(args.robot, progress=say)
     say(f"cable-robot paper: the paper's study on {robot.name}; results go to {args.out}/")
-    study = run_study(robot, cfg, progress=None if args.quiet else say, jobs=max(1, args.jobs))
+    _precompile(robot, [kind for _, kind, _ in cfg.models] + (["flexible"] if cfg.verify else []), cfg.boundaries, say)
+    study = run_study(robot, cfg, progress=None if args.quiet else say, jobs=max(1, args.jobs),
+                      executor=args.scheduler)
     print(dumps(study.summary()) if args.json else study.table(), flush=True)  # printed before it is saved
     written: dict = {}
     from .recording import record_study

@@ -114,43 +114,54 @@ class _Context:
         return job, out, time.perf_counter() - t0
 
 
-_WORKER: dict = {}
+_CONTEXTS: dict = {}
 
 
-def _worker_init(robot_file: str, cfg: StudyConfig, quiet: bool) -> None:
-    import signal
+def _study_job(spec, cfg: StudyConfig, quiet: bool, job: tuple):
+    """One study job on a Dask worker; the worker keeps its robot and solvers for the next."""
     import sys
 
-    # Ctrl-C reaches the whole process group; the parent alone stops the study (_stop_pool)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    key = (spec.digest, cfg, quiet)
+    if key not in _CONTEXTS:
+        from ..codegen.loader import load_robot
 
-    from ..codegen.loader import load_robot
+        def say(msg: str) -> None:
+            if not quiet:
+                print(msg, file=sys.stderr, flush=True)
 
-    def say(msg: str) -> None:
-        if not quiet:
-            print(msg, file=sys.stderr, flush=True)
-
-    _WORKER["ctx"] = _Context(load_robot(robot_file, progress=say), cfg, say)
-
-
-def _worker_run(job: tuple):
-    return _WORKER["ctx"].run(job)
+        _CONTEXTS[key] = _Context(load_robot(spec.local_path(), progress=say), cfg, say)
+    return _CONTEXTS[key].run(job)
 
 
-def _stop_pool(pool) -> None:
-    """Cancel the jobs not started and terminate the workers (they ignore SIGINT), so that an
-    interrupted study leaves no process behind and no worker prints a traceback."""
-    procs = list((getattr(pool, "_processes", None) or {}).values())  # the executor has no public kill
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in procs:
-        proc.terminate()
-    for proc in procs:
-        proc.join(timeout=10)
-    pool.shutdown(wait=True)
+def _run_on(executor, jobs: int, robot, cfg: StudyConfig, work: list, quiet: bool, say) -> list:
+    """The jobs as Dask tasks (:mod:`.cluster`), one per free worker, longest first; their
+    results in ``work``'s order."""
+    from .cluster import Runner, client_for
+    from .robot_spec import RobotSpec
+
+    spec = RobotSpec.read(robot.config.source or robot.config.urdf)
+    with client_for(executor, jobs, say) as ex:
+        runner = Runner(ex)
+        queue = list(enumerate(work))[::-1]  # popped from the end: longest first
+        index: dict = {}
+        results: list = [None] * len(work)
+        try:
+            while index or queue:
+                while queue and len(index) < runner.capacity():  # one job per free worker, in order
+                    i, job = queue.pop()
+                    index[runner.submit(_study_job, spec, cfg, quiet, job, key=f"study-{i}-{time.time_ns()}",
+                                        priority=len(work) - i)] = i
+                done, _ = runner.wait(set(index), timeout=0.5)
+                for f in done:
+                    results[index.pop(f)] = f.result()
+        except BaseException:  # Ctrl-C (or SIGTERM through the CLI), or a job that raised
+            runner.cancel(index)
+            raise
+    return results
 
 
 def run_study(robot, config: StudyConfig | None = None, *, progress: Callable[[str], None] | None = None,
-              jobs: int = 1) -> StudyResult:
+              jobs: int = 1, executor=None) -> StudyResult:
     """Run the paper's study on ``robot`` (see the module docstring).
 
     Args:
@@ -158,10 +169,12 @@ def run_study(robot, config: StudyConfig | None = None, *, progress: Callable[[s
         config: What to compute; default :class:`StudyConfig`.
         progress: Message sink for progress (stage by stage, try by try).
         jobs: Worker processes. Each (model, boundary) capacity and the verification is
-            one job; with ``jobs > 1`` they run in that many spawned processes, each
-            loading the robot from its robot file (the compiled code is cached, so this is
-            cheap), and their progress goes straight to stderr unless ``progress`` is
-            None.
+            one job; with ``jobs > 1`` they run as tasks on a local Dask cluster of that
+            many single-threaded workers (:mod:`.cluster`), each loading the robot from
+            its robot file (the compiled code is cached, so this is cheap), and their
+            progress goes straight to the workers' stderr unless ``progress`` is None.
+        executor: Run the jobs on this Dask cluster instead: a :class:`distributed.Client`
+            or a scheduler address ``tcp://HOST:PORT`` (``jobs`` is then ignored).
 
     Returns:
         A :class:`StudyResult`. Failures of single solves are recorded in it, not raised.
@@ -175,35 +188,15 @@ def run_study(robot, config: StudyConfig | None = None, *, progress: Callable[[s
     work = [("capacity", label, kind, K, b) for label, kind, K in reversed(cfg.models) for b in cfg.boundaries]
     if cfg.verify:
         work.insert(len(work) - len(cfg.boundaries), ("verify",))
-    say(f"[paper] {len(work)} jobs on {jobs} process{'es' if jobs > 1 else ''}: "
+    where = (f"the Dask cluster {executor}" if isinstance(executor, str) else "a Dask cluster" if executor is not None
+             else f"{jobs} process{'es' if jobs > 1 else ''}")
+    say(f"[paper] {len(work)} jobs on {where}: "
         + ", ".join("verification" if j[0] == "verify" else f"{j[1]} {j[4]}" for j in work))
-    if jobs == 1:
+    if jobs == 1 and executor is None:
         ctx = _Context(robot, cfg, say)
         done = [ctx.run(j) for j in work]
     else:
-        import multiprocessing as mp
-        import signal
-        import threading
-        from concurrent.futures import ProcessPoolExecutor
-
-        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_worker_init,
-                                   initargs=(str(robot.config.source or robot.config.urdf), cfg, progress is None))
-        main = threading.current_thread() is threading.main_thread()
-        try:
-            # the workers start (in map) with SIGINT ignored, inherited, so that even a Ctrl-C
-            # before their initializer runs prints no traceback; on KeyboardInterrupt (Ctrl-C,
-            # or SIGTERM through the CLI) the parent stops them
-            old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
-            try:
-                results = pool.map(_worker_run, work)
-            finally:
-                if main:
-                    signal.signal(signal.SIGINT, signal.default_int_handler if old is None else old)
-            done = list(results)
-        except BaseException:
-            _stop_pool(pool)
-            raise
-        pool.shutdown(wait=True)
+        done = _run_on(executor, jobs, robot, cfg, work, progress is None, say)
     timings, rows, paths = {}, {}, {}
     ver = vpath = None
     for job, out, wall in done:

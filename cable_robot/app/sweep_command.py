@@ -1,0 +1,132 @@
+"""``cable-robot sweep``: the DLCC over robots x stiffness x duration x boundary, on Dask.
+
+The points run on a local Dask cluster (``--workers``, default one per core) or on a
+running one (``--scheduler tcp://HOST:PORT``). Each finished point is added to
+``OUT/points.parquet`` at once (the table is rewritten atomically); a rerun skips the
+points done. Before a local cluster starts, the Hamiltonian libraries the points need are
+compiled, one per core. The table, the exit status, the figures and the recording cover
+this command's grid (``OUT`` may hold other grids' points too). After the last point the
+table is printed (``--json``: one summary object), then the figures and the recording
+are written (:mod:`.sweep_report`). Exit status: 0 when every point converged, 1 when
+some did not or failed, 2 for bad input, 3 when the table could not be written, 130
+when interrupted (finished points kept).
+"""
+
+from __future__ import annotations
+
+import sys
+
+from ..atomic import dumps, write_text_atomic
+from . import exitcodes
+from .commands import _check_out, _deferred, _progress, _record, _rerun_path, _save, _warn
+from .argtypes import resolution_warnings
+
+
+def _cmd_sweep(args) -> int:
+    from .sweep import run_sweep
+    from .sweep_points import RobotSpec, grid, parse_boundaries, parse_durations, parse_stiffnesses
+    from .sweep_report import record_sweep, table_text, write_figures
+    from .sweep_store import PointStore
+    from .sweep_worker import SweepSettings
+
+    settings = SweepSettings(tol=args.tol, intervals=args.intervals, refine_direct=args.refine_direct,
+                             bvp=args.bvp, max_evaluations=args.max_evaluations, time_limit=args.time_limit,
+                             **({} if args.max_nodes is None else {"max_nodes": args.max_nodes}))
+    robots = [RobotSpec.read(p) for p in (args.robot or [None])]
+    points = grid(robots, parse_stiffnesses(args.stiffness), None if args.tf is None else parse_durations(args.tf),
+                  parse_boundaries(args.boundary))
+    _check_out(args.out)
+    _warn("sweep", resolution_warnings(args.intervals))
+    say = _progress(args.quiet)
+    where = args.scheduler or f"a local Dask cluster of {args.workers} worker{'s' if args.workers != 1 else ''}"
+    say(f"cable-robot sweep: {len(points)} points ({len(robots)} robot{'s' if len(robots) != 1 else ''}) on "
+        f"{where}; results go to {args.out}/")
+    store = PointStore(args.out, settings)  # refuses other settings, or a second driver, before any compile
+    todo = len({p.key for p in points} - store.done(retry_failed=args.retry_failed))
+    store.close()
+    if todo and args.scheduler is None:  # the local workers share this machine's cache
+        from ..codegen.loader import load_robot
+        from .commands import _precompile
+
+        for spec in robots:
+            _precompile(load_robot(spec.path, progress=say), [p.kind for p in points], [p.boundary for p in points], say)
+    result = run_sweep(points, args.scheduler, settings=settings, out=args.out, workers=args.workers,
+                       progress=not args.quiet, say=say, stop=args.stop_requested, retry_failed=args.retry_failed)
+    records = result.table.to_pylist()
+    text = table_text(records)
+    print(dumps(result.summary()) if args.json else text, flush=True)  # printed before the report is saved
+    if result.interrupted:  # the finished points are on disk (or, if a write failed, printed above)
+        if result.not_saved:
+            print(f"cable-robot sweep: error: {result.not_saved}; the results are printed above", file=sys.stderr)
+        return exitcodes.INTERRUPTED
+    if result.not_saved:
+        raise exitcodes.ResultsNotSaved(f"{result.not_saved}; the results are printed above")
+    if result.aborted:
+        print(f"cable-robot sweep: stopped early: {result.aborted}; rerun the same command to go on", file=sys.stderr)
+        return exitcodes.FAILED
+    unsaved = _deferred(lambda: _save(f"the sweep's table into {args.out}",
+                                      lambda: write_text_atomic(args.out / "table.txt", text + "\n")))
+    if unsaved is None and not args.no_figures and records:
+        figs: list = []
+        unsaved = _deferred(lambda: _save(f"the figures into {args.out / 'figures'}",
+                                          lambda: figs.extend(write_figures(records, args.out))))
+        if unsaved is None:
+            say(f"cable-robot sweep: wrote {len(figs)} figures into {args.out / 'figures'}")
+    if unsaved is None and records:
+        unsaved = _deferred(lambda: _record(say, "every point's path at its DLCC",
+                                            lambda p: record_sweep(records, args.out, p, say=say),
+                                            _rerun_path(args, "sweep.rrd")))
+    bad = sum(r["status"] != "ok" for r in records)
+    if bad:
+        print(f"cable-robot sweep: {bad} of {len(records)} points did not converge or failed; see the table",
+              file=sys.stderr)
+    if unsaved is not None:
+        raise unsaved
+    return exitcodes.FAILED if bad else exitcodes.OK
+
+
+def add_parser(sub, common_caps, add_bvp, add_rerun, types) -> None:
+    """Add the ``sweep`` subparser (called by :func:`cable_robot.app.cli.build_parser`).
+
+    Args:
+        sub: The parser's subparsers.
+        common_caps: Adds ``--max-evaluations`` and ``--time-limit``.
+        add_bvp: Adds ``--bvp``.
+        add_rerun: Adds ``--rerun`` / ``--no-rerun``.
+        types: :mod:`cable_robot.app.argtypes` (the range-checked converters).
+    """
+    import os
+    from pathlib import Path
+
+    p = sub.add_parser("sweep", help="DLCC over robots x stiffness x duration x boundary, on Dask (resumable)")
+    p.add_argument("--robot", type=Path, nargs="+", default=None, metavar="ROBOT.toml",
+                   help="robot files, one per geometry (default: the bundled robot)")
+    p.add_argument("--stiffness", default="20,5,rigid", metavar="K,K,...",
+                   help="drive stiffnesses [N m/rad], comma-separated; 'rigid' for the rigid model "
+                        "(default: %(default)s)")
+    p.add_argument("--tf", default=None, metavar="T,T,...",
+                   help="move durations [s], comma-separated (default: each robot's task duration)")
+    p.add_argument("--boundary", default="rest,hold", metavar="B,B",
+                   help="capacity definitions, comma-separated: rest, hold, or both (default: %(default)s)")
+    p.add_argument("--out", type=Path, default=Path("sweep"),
+                   help="output directory: points.parquet, paths/, figures/, sweep.rrd (default: %(default)s)")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="run on this running Dask cluster (default: a local cluster)")
+    p.add_argument("--workers", type=types.int_at_least(1, "worker processes"), default=os.cpu_count() or 1,
+                   help="worker processes of the local cluster (default: one per core, %(default)s)")
+    p.add_argument("--retry-failed", action="store_true", help="recompute the points recorded as failed")
+    p.add_argument("--tol", type=types.positive_float("[kg]"), default=0.1,
+                   help="bisection tolerance of the indirect DLCC [kg] (default: %(default)s)")
+    p.add_argument("--intervals", type=types.intervals, default=types.DEFAULT_INTERVALS,
+                   help="collocation intervals of the direct method (>= 4; below 20 under-resolved; "
+                        "default: %(default)s)")
+    p.add_argument("--refine-direct", action="store_true",
+                   help="double the direct grid, warm-started, until the DLCC changes by < 0.1%% (slow)")
+    p.add_argument("--max-nodes", type=types.int_at_least(2, "mesh nodes"), default=None,
+                   help="node cap per TPBVP try (default: the solver's, 20000)")
+    add_bvp(p)
+    common_caps(p)
+    p.add_argument("--no-figures", action="store_true", help="do not write the PNG figures")
+    p.add_argument("--json", action="store_true", help="print one JSON summary object on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or messages on stderr")
+    add_rerun(p, "sweep.rrd")

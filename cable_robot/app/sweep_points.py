@@ -1,0 +1,185 @@
+"""The points of a design sweep: robot files, drive stiffness, move duration and boundary.
+
+A :class:`SweepPoint` is one DLCC to find: one robot (a :class:`~.robot_spec.RobotSpec`,
+which carries the robot's file contents so that a worker without the driver's filesystem
+can still load it), one drive model (rigid, or flexible with stiffness K), one move duration tf
+and one capacity definition. :func:`grid` is the Cartesian product the ``sweep`` command
+asks for. A point's :attr:`~SweepPoint.key` names it in the result table, so that a
+rerun can skip the points already done; it holds the robot's content hash, so editing a
+robot file makes new points.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from typing import Iterable, Sequence
+
+from ..errors import ParameterError
+from ..names import boundary as _boundary
+from .robot_spec import RobotSpec
+
+__all__ = ["RIGID", "RobotSpec", "SweepPoint", "grid", "parse_boundaries", "parse_durations", "parse_stiffnesses"]
+
+#: The word for the rigid drive model in a stiffness list (``--stiffness 5,20,rigid``).
+RIGID = "rigid"
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepPoint:
+    """One DLCC of a sweep.
+
+    Attributes:
+        robot: The robot.
+        stiffness: K [N m/rad] of the flexible drives, or None for the rigid model.
+        tf: Move duration [s] (replaces the task's).
+        boundary: ``rest`` or ``hold`` (docs/model.md section 5).
+    """
+
+    robot: RobotSpec
+    stiffness: float | None
+    tf: float
+    boundary: str
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "boundary", _boundary(self.boundary).value)
+        if self.stiffness is not None and not (math.isfinite(self.stiffness) and self.stiffness > 0):
+            raise ParameterError(f"stiffness must be > 0 N m/rad or None (rigid), got {self.stiffness}",
+                                 value=self.stiffness, name="stiffness")
+        if not (math.isfinite(self.tf) and self.tf > 0):
+            raise ParameterError(f"tf must be a positive duration [s], got {self.tf}", value=self.tf, name="tf")
+
+    @property
+    def kind(self) -> str:
+        """``rigid`` or ``flexible``."""
+        return "rigid" if self.stiffness is None else "flexible"
+
+    @property
+    def model(self) -> str:
+        """The model's label: ``rigid`` or ``K=<K>``."""
+        return RIGID if self.stiffness is None else f"K={self.stiffness:.12g}"
+
+    @property
+    def key(self) -> str:
+        """``<robot ident>/<model>/tf=<tf>/<boundary>``: the point's name in the table."""
+        return f"{self.robot.ident}/{self.model}/tf={self.tf:.12g}/{self.boundary}"
+
+    @property
+    def slug(self) -> str:
+        """The key as a file name."""
+        return re.sub(r"[^A-Za-z0-9_.\-]+", "_", self.key.replace("/", "__"))
+
+    @property
+    def cost_rank(self) -> float:
+        """Larger for the points expected to take longest (soft drives, then `rest`), so
+        that they start first and the workers finish together."""
+        soft = 0.0 if self.stiffness is None else 1.0 + 100.0 / (1.0 + self.stiffness)
+        return soft + (0.5 if self.boundary == "rest" else 0.0) + 0.1 * self.tf
+
+
+def parse_stiffnesses(text: str) -> tuple[float | None, ...]:
+    """``"2,5,rigid"`` -> ``(2.0, 5.0, None)``.
+
+    Args:
+        text: Comma-separated K [N m/rad], or ``rigid`` for the rigid model.
+
+    Returns:
+        The values, each once, in order (None for rigid).
+
+    Raises:
+        ParameterError: An entry is neither ``rigid`` nor a number > 0.
+    """
+    out: list[float | None] = []
+    for item in _items(text, "stiffness"):
+        if item.lower() == RIGID:
+            out.append(None)
+            continue
+        k = _number(item, "stiffness", "[N m/rad]")
+        out.append(k)
+    return tuple(dict.fromkeys(out))
+
+
+def parse_durations(text: str) -> tuple[float, ...]:
+    """``"0.5,1,2"`` -> ``(0.5, 1.0, 2.0)`` [s].
+
+    Args:
+        text: Comma-separated move durations [s].
+
+    Returns:
+        The durations, each once, in order.
+
+    Raises:
+        ParameterError: An entry is not a number > 0.
+    """
+    return tuple(dict.fromkeys(_number(item, "tf", "[s]") for item in _items(text, "tf")))
+
+
+def parse_boundaries(text: str) -> tuple[str, ...]:
+    """``"rest,hold"`` -> ``("rest", "hold")``; ``"both"`` is both (case does not matter).
+
+    Args:
+        text: Comma-separated boundary names.
+
+    Returns:
+        The names, each once, in order.
+
+    Raises:
+        ParameterError: An entry is not ``rest``, ``hold`` or ``both``.
+    """
+    out: list[str] = []
+    for item in _items(text, "boundary"):
+        item = item.lower()
+        out += ["rest", "hold"] if item == "both" else [_boundary(item).value]
+    return tuple(dict.fromkeys(out))
+
+
+def _items(text: str, what: str) -> list[str]:
+    items = [s.strip() for s in str(text).split(",")]
+    if not items or any(not s for s in items):
+        raise ParameterError(f"--{what} must be a comma-separated list without empty entries, got {text!r}",
+                             value=text, name=what)
+    return items
+
+
+def _number(item: str, what: str, unit: str) -> float:
+    try:
+        v = float(item)
+    except ValueError:
+        v = math.nan
+    if not (math.isfinite(v) and v > 0):
+        extra = " or 'rigid'" if what == "stiffness" else ""
+        raise ParameterError(f"--{what}: each entry must be a number > 0 {unit}{extra}, got {item!r}",
+                             value=item, name=what)
+    return v
+
+
+def grid(robots: Sequence[RobotSpec], stiffnesses: Iterable[float | None], durations: Iterable[float] | None,
+         boundaries: Iterable[str]) -> tuple[SweepPoint, ...]:
+    """The Cartesian product robots x stiffnesses x durations x boundaries, in that order.
+
+    Args:
+        robots: The geometries.
+        stiffnesses: K [N m/rad] of the flexible model, None for the rigid one.
+        durations: Move durations tf [s]; None: each robot's own task duration.
+        boundaries: ``rest`` and/or ``hold``.
+
+    Returns:
+        The points.
+
+    Raises:
+        ParameterError: An axis is empty, or a robot (name and contents) is given twice.
+    """
+    axes = {"robot": list(robots), "stiffness": list(stiffnesses), "tf": [None] if durations is None else list(durations),
+            "boundary": list(boundaries)}
+    for name, values in axes.items():
+        if not values:
+            raise ParameterError(f"the sweep's {name} axis is empty; give at least one value", value=values,
+                                 name=name)
+    idents = [r.ident for r in axes["robot"]]
+    dup = sorted({i for i in idents if idents.count(i) > 1})
+    if dup:
+        raise ParameterError(f"--robot names the same robot twice ({', '.join(dup)}); give each geometry once",
+                             value=dup, name="robot")
+    return tuple(SweepPoint(r, k, r.tf if tf is None else tf, b) for r in axes["robot"] for k in axes["stiffness"]
+                 for tf in axes["tf"] for b in axes["boundary"])

@@ -1,0 +1,171 @@
+"""One point of a sweep, computed where a worker runs it.
+
+:func:`run_point` finds one DLCC the way the paper study does (:meth:`.study._Context.capacity`:
+the direct max-payload NLP, then the indirect TPBVP bisection seeded next to it, whose
+bracket ends are converged solutions checked by Eq. 18) and returns the point's record
+and its path at the DLCC. A worker process keeps the robots and TPBVP solvers it has
+built (one per robot, duration and settings), so the points after its first reuse them;
+the compiled code comes from the cache (:mod:`cable_robot.codegen`), shared when the
+workers share a filesystem and compiled by each worker when they do not.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import socket
+import time
+
+import numpy as np
+
+from ..atomic import dumps
+from ..errors import ParameterError
+from .study_config import StudyConfig
+from .sweep_points import SweepPoint
+
+#: Payload [kg] the search starts from when a robot's task has none.
+DEFAULT_START_KG = 13.0
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepSettings:
+    """How precisely every point of a sweep is computed: the study's options (and defaults), per point.
+
+    Attributes:
+        tol: Bracket width of the indirect bisection [kg].
+        intervals: Collocation intervals of the direct method.
+        refine_direct: Refine the direct grid until its DLCC changes by < 0.1 %.
+        max_nodes: Node cap per TPBVP try.
+        bvp: Collocation solver of the TPBVP (``native`` or ``scipy``).
+        max_evaluations: Work cap per TPBVP try [node evaluations].
+        adaptive_limit: Cap each try at this multiple of the most work of a feasible try.
+        min_evaluations: Floor of that adaptive cap [node evaluations].
+        time_limit: Safety-net CPU-time limit per TPBVP try [s] (None: none).
+    """
+
+    tol: float = StudyConfig.tol
+    intervals: int = StudyConfig.intervals
+    refine_direct: bool = StudyConfig.refine_direct
+    max_nodes: int = StudyConfig.max_nodes
+    bvp: str = StudyConfig.bvp
+    max_evaluations: int | None = StudyConfig.max_evaluations
+    adaptive_limit: float | None = StudyConfig.adaptive_limit
+    min_evaluations: int = StudyConfig.min_evaluations
+    time_limit: float | None = StudyConfig.time_limit
+
+    def __post_init__(self) -> None:
+        for name in ("tol", "adaptive_limit", "time_limit"):  # 1 and 1.0 are one setting (the fingerprint)
+            v = getattr(self, name)
+            if isinstance(v, int) and not isinstance(v, bool):
+                object.__setattr__(self, name, float(v))
+        self.study_config(DEFAULT_START_KG)  # the study's checks serve both
+
+    def study_config(self, payload: float) -> StudyConfig:
+        """The study configuration of the points of one robot and duration (no verification)."""
+        return StudyConfig(payload=payload, stiffnesses=(), verify=False, **dataclasses.asdict(self))
+
+    def fingerprint(self) -> str:
+        """sha256 of the settings (hex, 16 digits): points of other settings are not reused."""
+        return hashlib.sha256(json.dumps(dataclasses.asdict(self), sort_keys=True).encode()).hexdigest()[:16]
+
+
+_ROBOTS: dict = {}
+_CONTEXTS: dict = {}
+
+
+def _robot(point: SweepPoint):
+    """The point's robot, with the point's duration, loaded once per process."""
+    from ..codegen.loader import load_robot
+
+    spec = point.robot
+    if spec.digest not in _ROBOTS:
+        _ROBOTS[spec.digest] = load_robot(spec.local_path(), progress=lambda m: None)
+    base = _ROBOTS[spec.digest]
+    if point.tf == base.task.tf:
+        return base
+    task = dataclasses.replace(base.config.task, tf=point.tf)
+    # the drive models do not depend on tf: the new robot shares them
+    return dataclasses.replace(base, config=dataclasses.replace(base.config, task=task), _models=base._models)
+
+
+def _context(point: SweepPoint, settings: SweepSettings):
+    from .study import _Context
+
+    key = (point.robot.digest, point.tf, settings)  # rest and hold points share the 13 kg path
+    if key not in _CONTEXTS:
+        robot = _robot(point)
+        payload = robot.task.payload if robot.task.payload > 0 else DEFAULT_START_KG
+        _CONTEXTS[key] = _Context(robot, settings.study_config(payload), lambda m: None)
+    return _CONTEXTS[key]
+
+
+def point_fields(point: SweepPoint) -> dict:
+    """The record fields that name a point."""
+    return {"key": point.key, "robot": point.robot.name, "robot_id": point.robot.ident,
+            "robot_file": point.robot.path, "model": point.model,
+            "stiffness": point.stiffness, "tf": point.tf, "boundary": point.boundary}
+
+
+def run_point(point: SweepPoint, settings: SweepSettings, attempt: int = 1):
+    """Find the DLCC of one point (direct, then confirmed by the indirect method).
+
+    Args:
+        point: The point.
+        settings: How precisely.
+        attempt: Which attempt this is (1, or 2 on the retry), recorded.
+
+    Returns:
+        ``(record, path)``: the record (a flat dict of the study table's fields, see
+        :data:`cable_robot.app.sweep_store.SCHEMA`) and the path at the DLCC (the indirect
+        search's best converged solution, else the direct optimum; None if neither).
+    """
+    if not isinstance(point, SweepPoint) or not isinstance(settings, SweepSettings):
+        raise ParameterError(f"run_point needs a SweepPoint and SweepSettings, got {type(point).__name__} and "
+                             f"{type(settings).__name__}", value=point, name="point")
+    t0 = time.perf_counter()
+    ctx = _context(point, settings)
+    row, _ = ctx.capacity(point.model, point.kind, point.stiffness, point.boundary)
+    s = row.summary()
+    best = row.indirect.best
+    path = best if best is not None else (row.direct if row.direct.success else None)
+    ok = bool(s["indirect_success"] and s["direct_success"])
+    reasons = [f"{m}: {s[m + '_status']}" + (f" ({s[m + '_message']})" if s.get(m + "_message") else "")
+               for m in ("indirect", "direct") if not s[m + "_success"]]
+    record = point_fields(point) | {
+        "status": "ok" if ok else "unconverged",
+        "error": "; ".join(reasons) or None,
+        "indirect_kg": s["indirect_kg"], "indirect_upper_kg": s["indirect_upper_kg"],
+        "indirect_status": s["indirect_status"], "indirect_message": s["indirect_message"],
+        "indirect_tries": s["indirect_tries"], "indirect_nodes": s.get("indirect_nodes"),
+        "indirect_epsilon": s.get("indirect_epsilon"), "indirect_accuracy": s.get("indirect_accuracy"),
+        "indirect_min_tension_N": s.get("indirect_min_tension_N"),
+        "indirect_peak_torque_ratio": s.get("indirect_peak_torque_ratio"),
+        "indirect_wall_s": s["indirect_wall_s"],
+        "direct_kg": s["direct_kg"], "direct_status": s["direct_status"], "direct_N": s["direct_N"],
+        "direct_last_change": s["direct_last_change"], "direct_min_tension_N": s["direct_min_tension_N"],
+        "direct_wall_s": s["direct_wall_s"],
+        "relative_difference": s["relative_difference"], "static_capacity_kg": s["static_capacity_kg"],
+        "path_method": None if path is None else path.method,
+        "search_json": dumps(s["search"]),
+        "settings": settings.fingerprint(), "attempt": attempt,
+        "worker": f"{socket.gethostname()}:{os.getpid()}", "wall_s": time.perf_counter() - t0,
+    }
+    return {k: _finite(v) for k, v in record.items()}, path
+
+
+def failed_record(point: SweepPoint, settings: SweepSettings, error: str, attempt: int) -> dict:
+    """The record of a point whose computation raised (on every attempt)."""
+    return point_fields(point) | {"status": "failed", "error": error, "settings": settings.fingerprint(),
+                                  "attempt": attempt}
+
+
+def _finite(v):
+    """NaN and infinities become None (null in the table and in JSON)."""
+    if isinstance(v, (float, np.floating)):
+        return float(v) if np.isfinite(v) else None
+    if isinstance(v, np.integer):
+        return int(v)
+    return v
+
