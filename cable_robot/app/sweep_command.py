@@ -78,7 +78,7 @@ def _cmd_sweep(args) -> int:
                                             _rerun_path(args, "sweep.rrd")))
     bad = sum(r["status"] != "ok" for r in records)
     if bad:
-        print(f"cable-robot sweep: {bad} of {len(records)} points did not converge or failed; see the table",
+        print(f"cable-robot sweep: {bad} of {len(records)} points did not converge, failed, or gave two DLCC more than 1% apart; see the table",
               file=sys.stderr)
     if unsaved is not None:
         raise unsaved

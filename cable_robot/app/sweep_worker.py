@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 import os
 import socket
 import time
@@ -108,6 +109,36 @@ def point_fields(point: SweepPoint) -> dict:
             "stiffness": point.stiffness, "tf": point.tf, "boundary": point.boundary}
 
 
+#: Largest relative difference of the two methods' DLCC [-] for a point to be ``ok``; the
+#: paper study's check (``indirect_direct_within_1pct``) uses the same bound.
+AGREEMENT = 0.01
+
+
+def outcome(summary: dict) -> tuple[str, str | None]:
+    """The status and reason of a computed point, from its study-table summary.
+
+    Args:
+        summary: :meth:`cable_robot.app.study_result.CapacityRow.summary` of the point.
+
+    Returns:
+        ``("ok", None)``; ``("unconverged", reason)`` when a method did not converge; or
+        ``("disagree", reason)`` when both did but their DLCC differ by more than
+        :data:`AGREEMENT` (one of them stopped short of the capacity: often the indirect
+        search at its work cap, on a stiff drive).
+    """
+    reasons = [f"{m}: {summary[m + '_status']}" + (f" ({summary[m + '_message']})" if summary.get(m + "_message")
+                                                   else "")
+               for m in ("indirect", "direct") if not summary[m + "_success"]]
+    if reasons:
+        return "unconverged", "; ".join(reasons)
+    rel = summary.get("relative_difference")
+    if rel is not None and math.isfinite(rel) and abs(rel) > AGREEMENT:
+        return "disagree", (f"the direct DLCC is {100 * rel:+.2f}% off the indirect one, more than "
+                            f"{100 * AGREEMENT:g}%: the lower one stopped short of the capacity; try a larger "
+                            "--max-evaluations or a smaller --tol")
+    return "ok", None
+
+
 def run_point(point: SweepPoint, settings: SweepSettings, attempt: int = 1):
     """Find the DLCC of one point (direct, then confirmed by the indirect method).
 
@@ -130,12 +161,10 @@ def run_point(point: SweepPoint, settings: SweepSettings, attempt: int = 1):
     s = row.summary()
     best = row.indirect.best
     path = best if best is not None else (row.direct if row.direct.success else None)
-    ok = bool(s["indirect_success"] and s["direct_success"])
-    reasons = [f"{m}: {s[m + '_status']}" + (f" ({s[m + '_message']})" if s.get(m + "_message") else "")
-               for m in ("indirect", "direct") if not s[m + "_success"]]
+    status, error = outcome(s)
     record = point_fields(point) | {
-        "status": "ok" if ok else "unconverged",
-        "error": "; ".join(reasons) or None,
+        "status": status,
+        "error": error,
         "indirect_kg": s["indirect_kg"], "indirect_upper_kg": s["indirect_upper_kg"],
         "indirect_status": s["indirect_status"], "indirect_message": s["indirect_message"],
         "indirect_tries": s["indirect_tries"], "indirect_nodes": s.get("indirect_nodes"),

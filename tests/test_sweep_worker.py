@@ -1,0 +1,34 @@
+"""The verdict of a computed sweep point (cable_robot.app.sweep_worker.outcome)."""
+
+from __future__ import annotations
+
+import pytest
+
+from cable_robot.app.sweep_worker import AGREEMENT, outcome
+
+
+def _summary(rel=0.004, indirect=True, direct=True) -> dict:
+    return {"indirect_success": indirect, "indirect_status": "SUCCESS" if indirect else "WORK_LIMIT",
+            "indirect_message": None if indirect else "work cap reached",
+            "direct_success": direct, "direct_status": "SUCCESS" if direct else "Infeasible_Problem_Detected",
+            "direct_message": None, "relative_difference": rel}
+
+
+def test_two_converged_methods_that_agree_are_ok():
+    assert outcome(_summary(0.0054)) == ("ok", None)
+    assert outcome(_summary(-AGREEMENT)) == ("ok", None)
+
+
+@pytest.mark.parametrize("rel", [0.0859, -0.02])
+def test_two_converged_methods_more_than_one_percent_apart_disagree(rel):
+    """The K = 200 rest point of the bundled robot: indirect 21.938 kg, direct 23.821 kg
+    (+8.59%), both converged, was marked ok."""
+    status, why = outcome(_summary(rel))
+    assert status == "disagree" and f"{100 * rel:+.2f}%" in why and "--max-evaluations" in why
+
+
+def test_a_method_that_did_not_converge_is_named():
+    status, why = outcome(_summary(0.3, indirect=False))
+    assert status == "unconverged" and why == "indirect: WORK_LIMIT (work cap reached)"
+    status, why = outcome(_summary(None, direct=False))
+    assert status == "unconverged" and why.startswith("direct: Infeasible_Problem_Detected")
