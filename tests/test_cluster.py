@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -19,8 +20,19 @@ def _die():
     os._exit(3)
 
 
+def _sigint_bits(pid="self") -> tuple[int, int]:
+    """(ignored, blocked) of SIGINT in a process, from /proc."""
+    status = dict(line.split(":\t", 1) for line in open(f"/proc/{pid}/status").read().splitlines())
+    bit = 1 << (signal.SIGINT - 1)
+    return int(bool(int(status["SigIgn"], 16) & bit)), int(bool(int(status["SigBlk"], 16) & bit))
+
+
 def _pid_and_threads():
     return os.getpid(), os.environ.get("OPENBLAS_NUM_THREADS")
+
+
+def _sigint_blocked_in_task():
+    return _sigint_bits()[1]
 
 
 def test_a_local_cluster_runs_single_threaded_workers_and_gives_up_on_a_task_that_kills_twice():
@@ -30,6 +42,9 @@ def test_a_local_cluster_runs_single_threaded_workers_and_gives_up_on_a_task_tha
         done, _ = r.wait({f}, timeout=60)
         pid, threads = f.result()
         assert pid != os.getpid() and threads == "1"
+        if sys.platform.startswith("linux"):  # the workers never see a Ctrl-C (and the driver does)
+            assert r.submit(_sigint_blocked_in_task, key="sigint").result(timeout=60) == 1
+            assert _sigint_bits()[1] == 0
         bad = r.submit(_die, key="die")
         for _ in range(120):
             done, _ = r.wait({bad}, timeout=1)
@@ -79,24 +94,22 @@ _FORKSERVER_PROBE = textwrap.dedent("""
         if got:
             break
         time.sleep(0.01)
-    pid = forkserver._forkserver._forkserver_pid
-    for _ in range(600):  # the server ignores SIGINT once its preloads are imported
+    def bits(pid):
         status = dict(line.split(":\\t", 1) for line in open(f"/proc/{pid}/status").read().splitlines())
-        if int(status["SigIgn"], 16) & (1 << (signal.SIGINT - 1)):
-            break
-        time.sleep(0.1)
-    me = dict(line.split(":\\t", 1) for line in open("/proc/self/status").read().splitlines())
-    print(len(got), int(status["SigIgn"], 16) >> (signal.SIGINT - 1) & 1,
-          int(status["SigBlk"], 16) >> (signal.SIGINT - 1) & 1, int(me["SigBlk"], 16) >> (signal.SIGINT - 1) & 1)
+        return int(status["SigBlk"], 16) >> (signal.SIGINT - 1) & 1
+    print(len(got), bits(forkserver._forkserver._forkserver_pid), bits("self"))
 """)
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-def test_the_fork_server_ignores_sigint_and_a_ctrl_c_during_its_start_is_not_lost():
-    """The local workers' parent ignores SIGINT (and does not block it: it hands both to the
-    workers), while the driver keeps its handler throughout: a Ctrl-C during the start reaches
-    it once, afterwards. (It was lost while the driver ignored SIGINT for the start.)"""
-    p = subprocess.run([sys.executable, "-c", _FORKSERVER_PROBE], capture_output=True, text=True, timeout=180)
+def test_the_fork_server_blocks_sigint_and_a_ctrl_c_during_its_start_is_not_lost():
+    """The local workers' parent blocks SIGINT (and hands that to the workers), while the
+    driver keeps its handler throughout: a Ctrl-C during the start reaches it once,
+    afterwards. (It was lost while the driver ignored SIGINT for the start.) Run in the
+    repository's root, where ``cable_robot`` is also the source tree: nothing of it may be
+    imported by the server (Python 3.11's server has the current directory on sys.path)."""
+    p = subprocess.run([sys.executable, "-P", "-c", _FORKSERVER_PROBE], capture_output=True, text=True, timeout=180,
+                       cwd=Path(__file__).resolve().parents[1])
     assert p.returncode == 0, p.stderr
-    handled, ignored_by_server, blocked_in_server, blocked_in_driver = map(int, p.stdout.split())
-    assert (handled, ignored_by_server, blocked_in_server, blocked_in_driver) == (1, 1, 0, 0)
+    handled, blocked_in_server, blocked_in_driver = map(int, p.stdout.split())
+    assert (handled, blocked_in_server, blocked_in_driver) == (1, 1, 0)

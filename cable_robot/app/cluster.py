@@ -4,7 +4,7 @@
 scheduler address is given (``tcp://HOST:PORT``, as ``--scheduler`` takes it), else on a
 :class:`distributed.LocalCluster` of single-threaded worker processes, one per core by
 default, closed again on exit. The local workers are forked from a fork server that
-ignores SIGINT (:func:`start_forkserver`), so a Ctrl-C in the terminal reaches the
+blocks SIGINT (:func:`start_forkserver`), so a Ctrl-C in the terminal reaches the
 driver alone, which cancels the work and closes the cluster; a Ctrl-C while the cluster
 starts or closes is held until it has (:func:`_sigint_deferred`). They run with one BLAS
 thread. A local worker that dies is restarted by its nanny and its task is retried by
@@ -99,31 +99,27 @@ def _environ(values: dict) -> Iterator[None]:
                 os.environ[k] = v
 
 
-#: Imported by the fork server as it starts: SIGINT ignored there and in all it forks.
-FORKSERVER_PRELOAD = "cable_robot.app.forkserver_signals"
-
-
 def start_forkserver() -> None:
     """Start multiprocessing's fork server, the parent of the local workers (Dask's
-    ``forkserver`` method), with SIGINT ignored and :data:`WORKER_ENV`.
+    ``forkserver`` method), with SIGINT blocked and :data:`WORKER_ENV`.
 
-    The server imports :data:`FORKSERVER_PRELOAD` after Dask's preloads, which ignores
-    SIGINT; the server hands that to every process it forks, so the workers (and a
-    nanny's restart of a dead one) ignore a Ctrl-C in the terminal, whenever it comes.
-    The server is spawned with SIGINT blocked, so that a Ctrl-C before that import cannot
-    kill it, while the driver keeps its own handler: a Ctrl-C during the start is held
-    and handled when the start is over, never lost. A no-op when the server already runs. Call with the
-    ``forkserver`` method configured.
+    The server inherits the blocked SIGINT and hands it to every process it forks, so
+    the workers (and a nanny's restart of a dead one) never see a Ctrl-C in the
+    terminal, whenever it comes: it reaches the driver alone. The driver blocks SIGINT
+    only in its own thread and only while it spawns the server, keeping its handler, so
+    a Ctrl-C meanwhile is held and handled when the start is over, never lost. A no-op
+    when the server already runs. Call with the ``forkserver`` method configured.
+
+    (Not a preload module of the server that ignores SIGINT: Python 3.11's server
+    imports its preloads with the current directory first on ``sys.path``, so in a
+    clone of this repository it imported the source tree, not the installed package.)
     """
     from multiprocessing import forkserver, resource_tracker
     from distributed.utils import get_mp_context
 
-    ctx = get_mp_context()  # sets Dask's preload list of the server (distributed, numpy, ...)
-    preload = list(getattr(forkserver._forkserver, "_preload_modules", []))
-    if FORKSERVER_PRELOAD not in preload:
-        ctx.set_forkserver_preload(preload + [FORKSERVER_PRELOAD])
-    # the resource tracker first: the server's start would start it otherwise, which
-    # unblocks SIGINT after its own spawn, before the server's
+    get_mp_context()  # sets Dask's preload list of the server (distributed, numpy, ...)
+    # the resource tracker first: the server's start would start it otherwise, and the
+    # tracker's start unblocks SIGINT after its own spawn, before the server's
     resource_tracker.ensure_running()
     with _sigint_deferred(), _sigint_blocked(), _environ(WORKER_ENV):
         forkserver.ensure_running()
@@ -164,7 +160,7 @@ def open_client(scheduler: str | None = None, workers: int | None = None, *,
     n = workers or os.cpu_count() or 1
     # worker-saturation 1.0: a worker holds only the task it runs (the sweep and the study
     # also feed one task per free thread, Runner.capacity); the workers are forked from a
-    # server that ignores SIGINT (start_forkserver), restarts included, so the method
+    # server that blocks SIGINT (start_forkserver), restarts included, so the method
     # stays configured while the cluster runs
     config = {"distributed.scheduler.allowed-failures": 1, "distributed.scheduler.worker-saturation": 1.0,
               "distributed.admin.system-monitor.gil.enabled": False,
