@@ -7,8 +7,10 @@ import pytest
 from cable_robot.app.sweep_worker import AGREEMENT, outcome
 
 
-def _summary(rel=0.004, indirect=True, direct=True) -> dict:
-    return {"indirect_success": indirect, "indirect_status": "SUCCESS" if indirect else "WORK_LIMIT",
+def _summary(rel=0.004, indirect=True, direct=True, ind=21.938, upper=None) -> dict:
+    upper = ind + 0.1 if upper is None else upper
+    return {"indirect_kg": ind, "indirect_upper_kg": upper, "direct_kg": None if rel is None else ind * (1 + rel),
+            "indirect_success": indirect, "indirect_status": "SUCCESS" if indirect else "WORK_LIMIT",
             "indirect_message": None if indirect else "work cap reached",
             "direct_success": direct, "direct_status": "SUCCESS" if direct else "Infeasible_Problem_Detected",
             "direct_message": None, "relative_difference": rel}
@@ -19,10 +21,16 @@ def test_two_converged_methods_that_agree_are_ok():
     assert outcome(_summary(-AGREEMENT)) == ("ok", None)
 
 
+def test_the_bracket_of_a_coarse_search_is_not_a_disagreement():
+    """--tol 1: the bisection ends at [17.629, 18.629] kg for a direct 18.629 kg (+5.67%)."""
+    assert outcome(_summary(18.629 / 17.629 - 1, ind=17.629, upper=18.629)) == ("ok", None)
+    assert outcome(_summary(19.0 / 17.629 - 1, ind=17.629, upper=18.629))[0] == "disagree"
+
+
 @pytest.mark.parametrize("rel", [0.0859, -0.02])
 def test_two_converged_methods_more_than_one_percent_apart_disagree(rel):
-    """The K = 200 rest point of the bundled robot: indirect 21.938 kg, direct 23.821 kg
-    (+8.59%), both converged, was marked ok."""
+    """The K = 200 rest point of the bundled robot: indirect 21.938 kg (tol 0.1 kg), direct
+    23.821 kg (+8.59%), both converged, was marked ok."""
     status, why = outcome(_summary(rel))
     assert status == "disagree" and f"{100 * rel:+.2f}%" in why and "--max-evaluations" in why
 

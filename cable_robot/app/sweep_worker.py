@@ -109,8 +109,8 @@ def point_fields(point: SweepPoint) -> dict:
             "stiffness": point.stiffness, "tf": point.tf, "boundary": point.boundary}
 
 
-#: Largest relative difference of the two methods' DLCC [-] for a point to be ``ok``; the
-#: paper study's check (``indirect_direct_within_1pct``) uses the same bound.
+#: Largest relative distance [-] of the direct DLCC from the indirect bracket for a point
+#: to be ``ok``; the paper study's check (``indirect_direct_within_1pct``) uses 1% too.
 AGREEMENT = 0.01
 
 
@@ -122,20 +122,23 @@ def outcome(summary: dict) -> tuple[str, str | None]:
 
     Returns:
         ``("ok", None)``; ``("unconverged", reason)`` when a method did not converge; or
-        ``("disagree", reason)`` when both did but their DLCC differ by more than
-        :data:`AGREEMENT` (one of them stopped short of the capacity: often the indirect
-        search at its work cap, on a stiff drive).
+        ``("disagree", reason)`` when both did but the direct DLCC lies outside the
+        indirect bisection's bracket (``indirect_kg`` to ``indirect_upper_kg``, as wide as
+        the search tolerance) by more than :data:`AGREEMENT` (one method stopped short of
+        the capacity: often the indirect search at its work cap, on a stiff drive).
     """
     reasons = [f"{m}: {summary[m + '_status']}" + (f" ({summary[m + '_message']})" if summary.get(m + "_message")
                                                    else "")
                for m in ("indirect", "direct") if not summary[m + "_success"]]
     if reasons:
         return "unconverged", "; ".join(reasons)
-    rel = summary.get("relative_difference")
-    if rel is not None and math.isfinite(rel) and abs(rel) > AGREEMENT:
-        return "disagree", (f"the direct DLCC is {100 * rel:+.2f}% off the indirect one, more than "
-                            f"{100 * AGREEMENT:g}%: the lower one stopped short of the capacity; try a larger "
-                            "--max-evaluations or a smaller --tol")
+    ind, upper, direct = (summary.get(k) for k in ("indirect_kg", "indirect_upper_kg", "direct_kg"))
+    upper = ind if upper is None else upper  # the bisection's bracket [ind, upper] holds the DLCC
+    if None not in (ind, direct) and not (ind * (1 - AGREEMENT) <= direct <= upper * (1 + AGREEMENT)):
+        rel = (direct - ind) / ind
+        return "disagree", (f"the direct DLCC is {100 * rel:+.2f}% off the indirect one, outside the indirect "
+                            f"bracket [{ind:.3f}, {upper:.3f}] kg by more than {100 * AGREEMENT:g}%: one method "
+                            "stopped short of the capacity; try a larger --max-evaluations or a smaller --tol")
     return "ok", None
 
 
