@@ -6,7 +6,9 @@ in this process:
 
 - the flexible `rest` Hamiltonian of the bundled robot (docs/model.md section 4): the
   compile wall time, and the time of one call of its right-hand side and of its Jacobian
-  mapped over ``--nodes`` mesh nodes (minimum of ``--repeat`` calls);
+  mapped over ``--nodes`` mesh nodes (minimum of ``--repeat`` calls), and the largest
+  difference of their values from the -O1 build's on the same inputs
+  (``max_abs_difference_vs_O1``; 0 means bit for bit the same numbers);
 - the Pinocchio-CasADi bridge (C++): the compile wall time, and the time of one run on the
   bundled URDF (the bridge runs once per URDF, so its speed barely matters).
 
@@ -46,10 +48,10 @@ def _hamiltonian(level: str, robot, nodes: int, repeat: int) -> dict:
             y = rng.normal(scale=0.01, size=(system.ny, nodes))
             y[:6] += np.array(robot.task.x0)[:, None]
             p = system.layout.pack(**robot.flexible_parameters(13.0, 20.0))
-            out = {}
+            out = {"values": {}}
             for name, f in (("rhs", rhs), ("jac", jac)):
                 fm = f.map(f"{f.name()}_map", "serial", nodes, [1], [])  # p once, not per node
-                fm(y, p)
+                out["values"][name] = np.array(fm(y, p))
                 times = []
                 for _ in range(repeat):
                     t = time.perf_counter()
@@ -96,12 +98,18 @@ def main(argv=None) -> int:
     robot = load_robot(progress=lambda m: print(m, file=sys.stderr))
     levels = [lv.strip().lstrip("-") for lv in args.levels.split(",") if lv.strip()]
     res: dict = {"nodes": args.nodes, "hamiltonian": {}, "bridge": {}}
+    values: dict = {}
     for lv in levels:
         res["hamiltonian"][lv] = _hamiltonian(lv, robot, args.nodes, args.repeat)
+        values[lv] = res["hamiltonian"][lv].pop("values")
         print(f"hamiltonian -{lv}: {res['hamiltonian'][lv]}", file=sys.stderr, flush=True)
         if not args.no_bridge:
             res["bridge"][lv] = _bridge(lv, robot)
             print(f"bridge -{lv}: {res['bridge'][lv]}", file=sys.stderr, flush=True)
+    if "O1" in values:  # the same inputs through every build: are the numbers the same?
+        for lv, v in values.items():
+            res["hamiltonian"][lv]["max_abs_difference_vs_O1"] = max(
+                float(np.max(np.abs(v[k] - values["O1"][k]))) for k in v)
     for part in ("hamiltonian", "bridge"):
         ref = res[part].get("O1")
         if ref:
