@@ -55,11 +55,11 @@ def _sigint_blocked() -> Iterator[None]:
     if not _main_thread():
         yield
         return
-    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        signal.pthread_sigmask(signal.SIG_SETMASK, before)  # as it was (unblocked, unless a caller had blocked it)
 
 
 @contextlib.contextmanager
