@@ -14,7 +14,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import math
 import os
 import socket
 import time
@@ -135,7 +134,7 @@ def outcome(summary: dict) -> tuple[str, str | None]:
     ind, upper, direct = (summary.get(k) for k in ("indirect_kg", "indirect_upper_kg", "direct_kg"))
     upper = ind if upper is None else upper  # the bisection's bracket [ind, upper] holds the DLCC
     if None not in (ind, direct) and not (ind * (1 - AGREEMENT) <= direct <= upper * (1 + AGREEMENT)):
-        rel = (direct - ind) / ind
+        rel = summary["relative_difference"]  # (direct - indirect) / indirect
         return "disagree", (f"the direct DLCC is {100 * rel:+.2f}% off the indirect one, outside the indirect "
                             f"bracket [{ind:.3f}, {upper:.3f}] kg by more than {100 * AGREEMENT:g}%: one method "
                             "stopped short of the capacity; try a larger --max-evaluations or a smaller --tol")
