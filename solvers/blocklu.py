@@ -25,17 +25,18 @@ n = 48), with no fill outside the staircase.
 The factorisation is flop-bound, so it calls LAPACK block by block. A solve with the
 factors does only O(n^2) work per block, which a Python loop of LAPACK calls would spend
 on call overhead, so its two sweeps (row swaps, unit-lower forward substitution and
-carry; coupling and upper back substitution) are compiled loops (numba, cached on disk).
-The same sweeps through LAPACK calls are kept as :meth:`BlockLU.solve_lapack`, the
-reference the tests hold the compiled ones to.
+carry; coupling and upper back substitution) are compiled C loops
+(:func:`cable_robot.codegen.kernels.block_sweeps`, compiled once into the cache). The same
+sweeps through LAPACK calls are kept as :meth:`BlockLU.solve_lapack`, the reference the
+tests hold the compiled ones to, and the fallback when there is no C compiler.
 """
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 from scipy.linalg import lapack
 
+from ..codegen.kernels import block_sweeps
 from ..errors import ParameterError
 
 
@@ -104,11 +105,14 @@ class BlockLU:
         Returns:
             dy, shape (m, n).
         """
+        sweeps = block_sweeps()
+        if sweeps is None:
+            return self.solve_lapack(ra, r, rb)
         r = np.ascontiguousarray(r, dtype=float)
-        g, e = _forward(self._lu, self._piv, np.asarray(ra, dtype=float).copy(), r)
+        g, e = sweeps.forward(self._lu, self._piv, np.asarray(ra, dtype=float), r)
         lu_last, piv_last, _ = self._last
         y_last = lapack.dgetrs(lu_last, piv_last, np.r_[e, np.asarray(rb, dtype=float)])[0]
-        return _backward(self._lu, self._F, g, y_last)
+        return sweeps.backward(self._lu, self._F, g, y_last)
 
     def solve_lapack(self, ra: np.ndarray, r: np.ndarray, rb: np.ndarray) -> np.ndarray:
         """:meth:`solve` (same arguments and result) by a Python loop of LAPACK calls: the
@@ -130,56 +134,6 @@ class BlockLU:
         for i in range(k - 1, -1, -1):
             y[i] = lapack.dtrtrs(self._lu[i][:n], g[i] - self._F[i] @ y[i + 1], lower=0)[0]
         return y
-
-
-@numba.njit(cache=True)
-def _forward(lu, piv, e, r):  # pragma: no cover - compiled
-    """Forward sweep: per block, swap rows, forward-substitute L1, carry e (see solve_lapack)."""
-    k, rows, n = lu.shape
-    na = rows - n
-    g = np.empty((k, n))
-    w = np.empty(rows)
-    for i in range(k):
-        w[:na] = e
-        w[na:] = r[i]
-        for j in range(n):  # LAPACK's row interchanges, in order (0-based pivots)
-            q = piv[i, j]
-            if q != j:
-                w[j], w[q] = w[q], w[j]
-        for j in range(n):  # unit lower triangle L1 = lu[i, :n, :n]
-            acc = w[j]
-            for c in range(j):
-                acc -= lu[i, j, c] * w[c]
-            w[j] = acc
-        for j in range(na):  # the carried rows: w[n:] - L2 @ top
-            acc = w[n + j]
-            for c in range(n):
-                acc -= lu[i, n + j, c] * w[c]
-            e[j] = acc
-        g[i] = w[:n]
-    return g, e
-
-
-@numba.njit(cache=True)
-def _backward(lu, F, g, y_last):  # pragma: no cover - compiled
-    """Backward sweep: y_i = U_i^{-1} (g_i - F_i y_{i+1}) from the last block down."""
-    k, _, n = lu.shape
-    y = np.empty((k + 1, n))
-    y[k] = y_last
-    v = np.empty(n)
-    for i in range(k - 1, -1, -1):
-        for j in range(n):
-            acc = g[i, j]
-            for c in range(n):
-                acc -= F[i, j, c] * y[i + 1, c]
-            v[j] = acc
-        for j in range(n - 1, -1, -1):  # upper triangle U = lu[i, :n, :n]
-            acc = v[j]
-            for c in range(j + 1, n):
-                acc -= lu[i, j, c] * v[c]
-            v[j] = acc / lu[i, j, j]
-        y[i] = v
-    return y
 
 
 def assemble_dense(Ba: np.ndarray, A: np.ndarray, C: np.ndarray, Bb: np.ndarray) -> np.ndarray:

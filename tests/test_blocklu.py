@@ -66,7 +66,7 @@ def test_memory_is_linear_in_the_nodes():
 
 @pytest.mark.parametrize("n, na, m", [(3, 1, 4), (48, 24, 40)])
 def test_compiled_sweeps_match_the_lapack_loop(n, na, m):
-    """solve (numba sweeps) against solve_lapack (a Python loop of LAPACK calls) on a
+    """solve (the compiled C sweeps) against solve_lapack (a Python loop of LAPACK calls) on a
     collocation-like staircase (A ~ -I, C ~ I), where the two differ by rounding only."""
     rng = np.random.default_rng(7 + m)
     h = 1.0 / m

@@ -1,0 +1,79 @@
+"""The hand-written C kernels (codegen/kernels.py): compiled once, cached, healed, optional."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from cable_robot.codegen import kernels
+from cable_robot.errors import CompilerNotFoundError
+from cable_robot.solvers.blocklu import BlockLU
+
+
+def _staircase(rng, n=5, na=2, m=30):
+    h = 1.0 / m
+    A = -np.eye(n) - h * rng.normal(size=(m - 1, n, n))
+    C = np.eye(n) - h * rng.normal(size=(m - 1, n, n))
+    lu = BlockLU(np.eye(n)[:na], A, C, np.eye(n)[na:])
+    b = rng.normal(size=m * n)
+    return lu, (b[:na], b[na:na + (m - 1) * n].reshape(m - 1, n), b[na + (m - 1) * n:])
+
+
+@pytest.fixture
+def fresh(monkeypatch, tmp_path):
+    """An empty cache and nothing loaded in this process."""
+    monkeypatch.setattr(kernels, "_LOADED", {})
+    monkeypatch.setenv("CABLE_ROBOT_CACHE", str(tmp_path / "cache"))
+    return tmp_path / "cache"
+
+
+def test_the_sweeps_compile_once_into_the_cache_and_are_reused(fresh):
+    said: list[str] = []
+    first = kernels.block_sweeps(fresh, progress=said.append)
+    assert first is not None and first.path.parent == fresh and first.path.is_file()
+    assert any("compiling blocklu_sweeps" in m for m in said)
+    assert kernels.block_sweeps(fresh) is first  # once per process
+    # a new process finds it cached: no compile
+    code = ("import sys; from cable_robot.codegen import kernels; "
+            "s = kernels.block_sweeps(progress=lambda m: print(m, file=sys.stderr)); print(s.path)")
+    proc = subprocess.run([sys.executable, "-P", "-c", code], capture_output=True, text=True,
+                          env={**__import__("os").environ, "CABLE_ROBOT_CACHE": str(fresh)})
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == str(first.path) and "compiling" not in proc.stderr
+
+
+def test_the_compiled_sweeps_give_the_lapack_loops_numbers(fresh):
+    lu, args = _staircase(np.random.default_rng(3))
+    sweeps = kernels.block_sweeps(fresh, progress=lambda m: None)
+    g, e = sweeps.forward(lu._lu, lu._piv, args[0], np.ascontiguousarray(args[1]))
+    assert g.shape == (lu.m - 1, lu.n) and e.shape == (lu.na,)
+    np.testing.assert_allclose(lu.solve(*args), lu.solve_lapack(*args), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(args[0], _staircase(np.random.default_rng(3))[1][0])  # ra is not overwritten
+
+
+def test_a_corrupt_cached_library_is_moved_aside_and_rebuilt(fresh, capfd):
+    path = kernels.block_sweeps(fresh, progress=lambda m: None).path
+    head = path.read_bytes()[:100]
+    path.unlink()  # a new inode: this process has the old one mapped
+    path.write_bytes(head)  # truncated: its record no longer matches
+    kernels._LOADED.clear()
+    again = kernels.block_sweeps(fresh, progress=lambda m: None)
+    assert again.path == path and path.stat().st_size > 100
+    assert list(fresh.glob(f"{path.name}.corrupt-*")), "the damaged file is kept aside"
+    assert "corrupt" in capfd.readouterr().err
+    lu, args = _staircase(np.random.default_rng(4))
+    np.testing.assert_allclose(lu.solve(*args), lu.solve_lapack(*args), rtol=0, atol=1e-12)
+
+
+def test_without_a_compiler_the_block_solve_falls_back_to_the_lapack_loop(fresh, monkeypatch):
+    def no_compiler(*args, **kwargs):
+        raise CompilerNotFoundError("No C compiler found (cc).")
+
+    monkeypatch.setattr(kernels, "compile_cached", no_compiler)
+    with pytest.warns(RuntimeWarning, match="falls back to a loop of LAPACK calls"):
+        assert kernels.block_sweeps() is None
+    lu, args = _staircase(np.random.default_rng(5))
+    np.testing.assert_array_equal(lu.solve(*args), lu.solve_lapack(*args))
