@@ -14,6 +14,12 @@ def indirect_13(robot):
     return TPBVPSolver(robot, "rigid").solve(13.0)
 
 
+@pytest.fixture(scope="module")
+def rigid_rest_cap(robot, indirect_13):
+    """The rigid `rest` max-payload NLP at N = 30 (shared by two tests)."""
+    return solve_direct(robot, "rigid", problem="max_payload", payload=20.0, N=30, guess=indirect_13)
+
+
 def test_minimum_effort_reproduces_indirect(robot, indirect_13):
     d = solve_direct(robot, "rigid", payload=13.0, N=40)
     assert d.success, d.message
@@ -42,8 +48,8 @@ def test_rigid_dlcc_indirect_and_direct_agree(robot, indirect_13):
     assert np.max(d.tau / np.asarray(upper)) > 0.999
 
 
-def test_hold_capacity_below_rest_and_static(robot, indirect_13):
-    rest = solve_direct(robot, "rigid", problem="max_payload", payload=20.0, N=30, guess=indirect_13)
+def test_hold_capacity_below_rest_and_static(robot, indirect_13, rigid_rest_cap):
+    rest = rigid_rest_cap
     hold = solve_direct(robot, "rigid", problem="max_payload", payload=15.0, N=30, boundary="hold",
                         guess=indirect_13)
     assert rest.success and hold.success, (rest.message, hold.message)
@@ -57,15 +63,16 @@ def test_ipopt_failure_is_reported_not_raised(robot):
     assert not d.success and d.status is SolveStatus.WORK_LIMIT and "Maximum_Iterations" in d.message
 
 
-def test_flexibility_lowers_the_direct_capacity(robot, indirect_13):
+def test_flexibility_lowers_the_direct_capacity(robot, rigid_rest_cap):
     """The order found on the default robot (docs/model.md 6): rigid >= K = 20 >= K = 5 (rest).
 
-    The differences are small (tenths of a kilogram at N = 40), far below the paper's
-    22.9 / 19 / 17.7 kg; this tests the order, not the paper's magnitudes.
+    The differences are small (tenths of a kilogram), far below the paper's 22.9 / 19 /
+    17.7 kg; this tests the order, not the paper's magnitudes. N = 30 (measured: 23.856,
+    23.827, 23.674 kg; at N = 40: 23.855, 23.817, 23.653 kg).
     """
-    caps = [solve_direct(robot, "rigid", problem="max_payload", payload=13.0, N=40, guess=indirect_13)]
+    caps = [rigid_rest_cap]
     for K in (20.0, 5.0):
-        caps.append(solve_direct(robot, "flexible", problem="max_payload", payload=13.0, stiffness=K, N=40))
+        caps.append(solve_direct(robot, "flexible", problem="max_payload", payload=13.0, stiffness=K, N=30))
     assert all(c.success for c in caps), [c.message for c in caps]
     m = [c.payload for c in caps]
     assert m[0] >= m[1] >= m[2], m

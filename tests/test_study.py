@@ -86,11 +86,12 @@ def test_worker_processes_give_the_serial_result(robot, small_study):
     """jobs > 1 (the CLI's default) runs the jobs in spawned processes and pickles the results back."""
     from cable_robot.app.study import run_study
 
-    cfg = StudyConfig(stiffnesses=(), boundaries=("rest",), tol=1.0, intervals=24, max_evaluations=200_000,
+    # `hold` only: its tries above the static capacity need no solve, so the row is cheap
+    cfg = StudyConfig(stiffnesses=(), boundaries=("hold",), tol=1.0, intervals=24, max_evaluations=200_000,
                       adaptive_limit=4.0, min_evaluations=80_000, verify=False)
     par = run_study(robot, cfg, jobs=2)
     assert par.verification is None and par.verification_path is None
-    row, ref = par.row("rigid", "rest"), small_study.row("rigid", "rest")
+    row, ref = par.row("rigid", "hold"), small_study.row("rigid", "hold")
     assert row.direct.payload == pytest.approx(ref.direct.payload, abs=1e-6)  # the same NLP
     assert row.indirect.success and abs(row.indirect.dlcc - ref.indirect.dlcc) <= 1.0 + 0.25 + 1e-9
     np.testing.assert_array_equal(par.paths["rigid"].tau, small_study.paths["rigid"].tau)

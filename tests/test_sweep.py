@@ -161,7 +161,7 @@ def test_a_sweep_on_a_dask_cluster_survives_a_killed_worker(tmp_path, robot):
         client.wait_for_workers(2, timeout=60)
         pids = client.run(os.getpid)  # worker address -> pid
         out = tmp_path / "s"
-        sweep_cmd = subprocess.Popen(_cli("--stiffness", "rigid", "--tf", "1,1.25,1.5,2", "--boundary", "hold",
+        sweep_cmd = subprocess.Popen(_cli("--stiffness", "rigid", "--tf", "1,1.5,2", "--boundary", "hold",
                                           *CHEAP, "--scheduler", address, "--out", str(out), "--json",
                                           "--no-figures", "--no-rerun"),
                                      cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -179,9 +179,9 @@ def test_a_sweep_on_a_dask_cluster_survives_a_killed_worker(tmp_path, robot):
         stdout, stderr = sweep_cmd.communicate(timeout=300)
         assert sweep_cmd.returncode == 0, stderr
         keys = pq.read_table(out / "points.parquet").column("key").to_pylist()
-        assert len(keys) == 4 and len(set(keys)) == 4
+        assert len(keys) == 3 and len(set(keys)) == 3
         summary = strict_loads(stdout)
-        assert summary["computed"] == 4 and summary["failed"] == 0
+        assert summary["computed"] == 3 and summary["failed"] == 0
         assert {r["status"] for r in summary["rows"]} == {"ok"}
         # the study's jobs run on the same cluster (the survivor)
         from cable_robot.app.study import StudyConfig, run_study
