@@ -10,6 +10,9 @@ per temporary directory. A value that is already set is left alone.
 from __future__ import annotations
 
 import os
+import signal
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -92,6 +95,51 @@ def small_study(robot):
 #: tests that use one run on one worker, so the other workers never wait for it.
 _HEAVY_FIXTURES = ("small_study",)
 
+#: Test modules that need no robot and no compiled artefact of the shared cache. They run
+#: first, while the background compile (:func:`_start_background_compile`) builds the bridge.
+_ROBOT_FREE = ("test_atomic", "test_blocklu", "test_budget", "test_cluster", "test_collocation", "test_compiler",
+               "test_errors", "test_figures", "test_guesses", "test_kernels", "test_result", "test_sweep_store",
+               "test_cache_faults", "test_layers")
+
+#: What the background compile builds: the block LU kernel, the bundled robot's bridge and
+#: model, then every Hamiltonian library the suite uses, two at a time. A SIGTERM ends it
+#: with every compiler it started (they run in sessions of their own).
+_COMPILE_ALL = """
+import signal, sys
+signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # so that the compilers it started are killed too
+import cable_robot
+from cable_robot.codegen.kernels import block_sweeps
+from cable_robot.solvers.precompile import precompile
+block_sweeps()
+robot = cable_robot.load_robot()
+precompile(robot, [(k, b) for k in ("rigid", "flexible") for b in ("rest", "hold")], jobs=2)
+"""
+
+
+def _start_background_compile(config) -> None:
+    """From an empty cache, compile everything the suite needs in one child process while the
+    first tests (:data:`_ROBOT_FREE`) run, instead of each worker waiting for the compile its
+    next test needs. A test that needs an artefact still being built waits for its build lock
+    (:func:`cable_robot.codegen.artefacts.build_lock`), so nothing is compiled twice; with a
+    warm cache the child only finds everything cached. Started by one process only (xdist
+    worker gw0, or the only process); ended with the session. ``CABLE_ROBOT_TEST_PRECOMPILE=0``
+    turns it off."""
+    worker = getattr(config, "workerinput", {}).get("workerid", "gw0")
+    if worker != "gw0" or os.environ.get("CABLE_ROBOT_TEST_PRECOMPILE", "1") == "0":
+        return
+    env = dict(os.environ)
+    env.setdefault("CABLE_ROBOT_CACHE", str(_persistent_cache()))
+    Path(env["CABLE_ROBOT_CACHE"]).mkdir(parents=True, exist_ok=True)
+    log = open(Path(env["CABLE_ROBOT_CACHE"]) / "test-precompile.log", "w")
+    config._cable_robot_compile = subprocess.Popen([sys.executable, "-P", "-c", _COMPILE_ALL], env=env,
+                                                   stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    log.close()
+
+
+def _module(item) -> str:
+    module = getattr(item, "module", None)
+    return module.__name__.rpartition(".")[2] if module is not None else ""
+
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
@@ -99,3 +147,19 @@ def pytest_collection_modifyitems(config, items):
             if name in getattr(item, "fixturenames", ()):
                 item.add_marker(pytest.mark.xdist_group(name))
                 break
+    items.sort(key=lambda item: _module(item) not in _ROBOT_FREE)  # stable
+    if any(_module(item) not in _ROBOT_FREE for item in items):
+        _start_background_compile(config)
+
+
+def pytest_sessionfinish(session):
+    proc = getattr(session.config, "_cable_robot_compile", None)
+    if proc is not None and proc.poll() is None:  # a short run: stop the compile (its builds are atomic)
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)
+            proc.wait(timeout=20)
+        except (ProcessLookupError, subprocess.TimeoutExpired):
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
