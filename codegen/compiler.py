@@ -44,13 +44,14 @@ import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from importlib import metadata
 from pathlib import Path
 from typing import Callable
 
 from ..errors import BuildError, CompilerNotFoundError, ParameterError
-from .artefacts import (DLOPEN_TEST, build_lock, describe_exit, fallback_cache, install, notice, one_line,
-                        quarantine, read_record, run_child, sidecar, smoke_test, verify, writable_root)
+from .artefacts import (DLOPEN_TEST, build_lock, describe_exit, fallback_cache, install, kill_children, notice,
+                        one_line, quarantine, read_record, run_child, sidecar, smoke_test, verify, writable_root)
 
 #: Optimisation flags for generated code. -O1 keeps compile times of large generated
 #: expression graphs reasonable; -O2/-O3 gain little on straight-line CasADi code.
@@ -159,6 +160,9 @@ class BuildSpec:
         libraries: ``-l`` libraries.
         defines: Preprocessor definitions, ``NAME`` or ``NAME=VALUE``.
         flags: Extra compiler flags (optimisation flags go here).
+        headers: Headers the sources include (not compiled; part of the cache key).
+
+    Several sources are compiled to objects in parallel, one compiler per source, then linked.
     """
 
     name: str
@@ -170,6 +174,7 @@ class BuildSpec:
     libraries: tuple[str, ...] = ()
     defines: tuple[str, ...] = ()
     flags: tuple[str, ...] = DEFAULT_OPT_FLAGS
+    headers: tuple[Path, ...] = ()
 
     def __post_init__(self) -> None:
         if self.kind not in ("shared", "executable"):
@@ -178,7 +183,7 @@ class BuildSpec:
         if self.language not in ("c", "c++"):
             raise ParameterError(f"BuildSpec.language must be 'c' or 'c++', got {self.language!r}",
                                  value=self.language, name="language")
-        for src in self.sources:
+        for src in (*self.sources, *self.headers):
             if not Path(src).is_file():
                 raise BuildError(f"BuildSpec source {src} does not exist", value=str(src), name="sources")
 
@@ -203,7 +208,7 @@ def _cache_key(spec: BuildSpec, compiler: str | None = None) -> str:
         compiler: Ignored: the compiler is not part of the key (see the module docstring).
     """
     h = hashlib.sha256()
-    for src in spec.sources:
+    for src in (*spec.sources, *spec.headers):
         h.update(Path(src).read_bytes())
     h.update(json.dumps(_key_inputs(spec), sort_keys=True).encode())
     return h.hexdigest()[:16]
@@ -339,43 +344,68 @@ def _adopt_legacy(spec: BuildSpec, compiler: str, version: str | None, target: P
     return True
 
 
+def _run_compiler(args: list[str], compiler: str, name: str, out: Path) -> None:
+    """Run one compiler command that must write ``out``; a failure is a BuildError with its output."""
+    try:
+        proc = run_child(args)
+    except OSError as exc:
+        raise CompilerNotFoundError(f"Compiler {compiler!r} does not run: {exc}. {_INSTALL_HINT}") from exc
+    if proc.returncode != 0 or not out.is_file():
+        tail = (proc.stderr or proc.stdout)[-4000:]
+        raise BuildError(f"Compiling {name} failed ({describe_exit(proc).split(':')[0]}).\n"
+                         f"Command: {args}\nCompiler output (tail):\n{tail}")
+
+
+def _compile(spec: BuildSpec, compiler: str, out: Path, tmp: Path) -> None:
+    """Compile and link ``spec`` into ``out``: one command for one source; for several, one
+    compiler per source in parallel (threads waiting on child processes), then the link."""
+    common: list[str] = [compiler, *spec.flags]
+    if spec.language == "c++":
+        common.append("-std=c++17")
+    if spec.kind == "shared":
+        common.append("-fPIC")
+    common += [f"-D{d}" for d in spec.defines]
+    common += [f"-I{p}" for p in spec.include_dirs]
+    link = ["-shared"] if spec.kind == "shared" else []
+    link += [f"-L{p}" for p in spec.library_dirs]
+    link += [f"-Wl,-rpath,{p}" for p in spec.library_dirs]
+    link += [f"-l{lib}" for lib in spec.libraries]
+    if len(spec.sources) == 1:
+        _run_compiler([*common, str(spec.sources[0]), "-o", str(out), *link], compiler, spec.name, out)
+        return
+    objects = [tmp / f"{i}-{Path(src).stem}.o" for i, src in enumerate(spec.sources)]
+    with ThreadPoolExecutor(len(objects), thread_name_prefix=f"compile-{spec.name}") as pool:
+        futures = [pool.submit(_run_compiler, [*common, "-c", str(src), "-o", str(obj)], compiler, spec.name, obj)
+                   for src, obj in zip(spec.sources, objects)]
+        try:
+            for f in futures:
+                f.result()
+        except BaseException:  # a failed source, or Ctrl-C: stop the other compilers now
+            kill_children()
+            raise
+    _run_compiler([compiler, *spec.flags, *[str(o) for o in objects], "-o", str(out), *link], compiler, spec.name,
+                  out)
+
+
 def _build(spec: BuildSpec, compiler: str, version: str | None, target: Path,
            check: Callable[[Path], str | None] | None, say) -> Path:
     """Compile ``spec`` into a temporary directory beside ``target``, check it, install it."""
-    args: list[str] = [compiler]
-    args += list(spec.flags)
-    if spec.language == "c++":
-        args.append("-std=c++17")
-    if spec.kind == "shared":
-        args += ["-shared", "-fPIC"]
-    args += [f"-D{d}" for d in spec.defines]
-    args += [f"-I{p}" for p in spec.include_dirs]
-    args += [str(s) for s in spec.sources]
     with tempfile.TemporaryDirectory(prefix=f".build-{spec.name}-", dir=target.parent) as tmp:
         out = Path(tmp) / target.name
-        args += ["-o", str(out)]
-        args += [f"-L{p}" for p in spec.library_dirs]
-        args += [f"-Wl,-rpath,{p}" for p in spec.library_dirs]
-        args += [f"-l{lib}" for lib in spec.libraries]
         last = last_build_seconds(target.parent, spec.name)
         expect = f"; it took {last:.0f} s last time" if last is not None else ""
-        say(f"cable-robot: compiling {spec.name} with {Path(compiler).name} (cached in {target.parent}{expect}) ...")
+        parts = f" ({len(spec.sources)} sources in parallel)" if len(spec.sources) > 1 else ""
+        say(f"cable-robot: compiling {spec.name}{parts} with {Path(compiler).name} (cached in {target.parent}"
+            f"{expect}) ...")
         t0 = time.perf_counter()
-        try:
-            proc = run_child(args)
-        except OSError as exc:
-            raise CompilerNotFoundError(f"Compiler {compiler!r} does not run: {exc}. {_INSTALL_HINT}") from exc
-        if proc.returncode != 0 or not out.is_file():
-            tail = (proc.stderr or proc.stdout)[-4000:]
-            raise BuildError(f"Compiling {spec.name} failed ({describe_exit(proc).split(':')[0]}).\n"
-                             f"Command: {args}\nCompiler output (tail):\n{tail}")
+        _compile(spec, compiler, out, Path(tmp))
         why = _check(spec, out, check)
         if why is not None:
             raise BuildError(f"The freshly compiled {target.name} fails its load test in a child process ({why}). "
                              f"The compiler ({compiler}) or the libraries it links against are broken: reinstall "
                              "them (e.g. `pip install --force-reinstall pin casadi`) and run again.",
                              value=str(target))
-        inputs = {"sources": [str(s) for s in spec.sources], **_key_inputs(spec)}
+        inputs = {"sources": [str(s) for s in (*spec.sources, *spec.headers)], **_key_inputs(spec)}
         seconds = round(time.perf_counter() - t0, 2)
         try:
             install(out, target, compiler=compiler, compiler_version=version, inputs=inputs, build_seconds=seconds)

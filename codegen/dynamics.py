@@ -5,8 +5,8 @@ docs/model.md sections 1-2, paper Eq. 1: D(X) Xdd + C(X, Xd) + G(X) = -J^T T.
 Pinocchio's CasADi interface is used to cast the URDF model to ``casadi::SX``. The pip
 wheels of ``pin`` ship no ``pinocchio.casadi`` Python module (and cmeel-casadi-kin-dyn,
 which has one, pins pin 2.6), so by default a small C++ program
-(``pinocchio_bridge.cpp``) is compiled once per environment against the wheels' headers
-and run once per URDF; it saves a serialized ``casadi.Function``. Where ``pinocchio.casadi`` imports (conda installs), it is used
+(``pinocchio_bridge.cpp``, with ``pinocchio_bridge_dynamics.cpp`` compiled beside it in
+parallel) is compiled once per environment against the wheels' headers and run once per URDF; it saves a serialized ``casadi.Function``. Where ``pinocchio.casadi`` imports (conda installs), it is used
 instead and no compiler is needed.
 
 Both artefacts (the bridge executable and the per-URDF Function ``models/<stem>-<hash>.casadi``)
@@ -37,6 +37,9 @@ from .artefacts import (describe_exit, fallback_cache, install, notice, one_line
 from .compiler import BuildSpec, cache_dir, compile_cached
 
 BRIDGE_SOURCE = Path(__file__).with_name("pinocchio_bridge.cpp")
+#: The bridge's other translation unit and their shared header (compiled in parallel).
+BRIDGE_SOURCES = (BRIDGE_SOURCE, Path(__file__).with_name("pinocchio_bridge_dynamics.cpp"))
+BRIDGE_HEADER = Path(__file__).with_name("pinocchio_bridge.hpp")
 
 _BRIDGE_DEFINES = (
     "BOOST_MPL_LIMIT_LIST_SIZE=30",
@@ -79,7 +82,8 @@ def bridge_spec() -> BuildSpec:
         )
     return BuildSpec(
         name="pinocchio_bridge",
-        sources=(BRIDGE_SOURCE,),
+        sources=BRIDGE_SOURCES,
+        headers=(BRIDGE_HEADER,),
         kind="executable",
         language="c++",
         include_dirs=(cmeel / "include", casadi_dir / "include",

@@ -20,17 +20,13 @@
 // Errors go to stderr with exit status 2 (bad arguments) or 3 (model error, including a
 // joint type outside the collection).
 //
-// Data asks the variant for a mimic joint, which the collection leaves out: a relaxed get
-// answers "none" instead of a compile error.
-#define BOOST_VARIANT_USE_RELAXED_GET_BY_DEFAULT
-#include <pinocchio/autodiff/casadi.hpp>
-#include <pinocchio/parsers/urdf.hpp>
-#include <pinocchio/algorithm/crba.hpp>
-#include <pinocchio/algorithm/rnea.hpp>
-#include <pinocchio/algorithm/frames.hpp>
-#include <pinocchio/algorithm/kinematics.hpp>
+// The algorithms on the casadi::SX model (D, C, G, frame placements) are in
+// pinocchio_bridge_dynamics.cpp, a second translation unit compiled beside this one (about
+// 26 s and 20 s at -O1 against 45 s for the two in one file); pinocchio_bridge.hpp holds
+// what both share.
+#include "pinocchio_bridge.hpp"
 
-#include <casadi/casadi.hpp>
+#include <pinocchio/parsers/urdf.hpp>
 
 #include <exception>
 #include <iostream>
@@ -38,55 +34,8 @@
 #include <vector>
 
 
-namespace cable_robot {
-
-// The joint types a cable robot's platform chain is built from: revolute and prismatic,
-// about a coordinate axis or any other (what Pinocchio's URDF parser makes of `revolute`
-// and `prismatic` joints; cable_robot/urdf_model.py admits no others). Instantiating the
-// algorithms for these 8 types instead of Pinocchio's 25 (composite, mimic, spherical,
-// free-flyer, continuous, helical, ...) cuts this file's compile from about 140 s to 40 s
-// on 2 cores. Any other joint type ends the bridge with exit 3.
-template <typename _Scalar, int _Options>
-struct CableJointCollectionTpl {
-  typedef _Scalar Scalar;
-  static constexpr int Options = _Options;
-
-  typedef pinocchio::JointModelRevoluteTpl<Scalar, Options, 0> JointModelRX;
-  typedef pinocchio::JointModelRevoluteTpl<Scalar, Options, 1> JointModelRY;
-  typedef pinocchio::JointModelRevoluteTpl<Scalar, Options, 2> JointModelRZ;
-  typedef pinocchio::JointModelRevoluteUnalignedTpl<Scalar, Options> JointModelRevoluteUnaligned;
-  typedef pinocchio::JointModelPrismaticTpl<Scalar, Options, 0> JointModelPX;
-  typedef pinocchio::JointModelPrismaticTpl<Scalar, Options, 1> JointModelPY;
-  typedef pinocchio::JointModelPrismaticTpl<Scalar, Options, 2> JointModelPZ;
-  typedef pinocchio::JointModelPrismaticUnalignedTpl<Scalar, Options> JointModelPrismaticUnaligned;
-  typedef boost::variant<JointModelRX, JointModelRY, JointModelRZ, JointModelRevoluteUnaligned, JointModelPX,
-                         JointModelPY, JointModelPZ, JointModelPrismaticUnaligned>
-      JointModelVariant;
-
-  typedef pinocchio::JointDataRevoluteTpl<Scalar, Options, 0> JointDataRX;
-  typedef pinocchio::JointDataRevoluteTpl<Scalar, Options, 1> JointDataRY;
-  typedef pinocchio::JointDataRevoluteTpl<Scalar, Options, 2> JointDataRZ;
-  typedef pinocchio::JointDataRevoluteUnalignedTpl<Scalar, Options> JointDataRevoluteUnaligned;
-  typedef pinocchio::JointDataPrismaticTpl<Scalar, Options, 0> JointDataPX;
-  typedef pinocchio::JointDataPrismaticTpl<Scalar, Options, 1> JointDataPY;
-  typedef pinocchio::JointDataPrismaticTpl<Scalar, Options, 2> JointDataPZ;
-  typedef pinocchio::JointDataPrismaticUnalignedTpl<Scalar, Options> JointDataPrismaticUnaligned;
-  typedef boost::variant<JointDataRX, JointDataRY, JointDataRZ, JointDataRevoluteUnaligned, JointDataPX,
-                         JointDataPY, JointDataPZ, JointDataPrismaticUnaligned>
-      JointDataVariant;
-};
-
-}  // namespace cable_robot
 
 namespace {
-
-template <typename Derived>
-casadi::SX to_sx(const Eigen::MatrixBase<Derived>& m) {
-  casadi::SX out = casadi::SX::zeros(m.rows(), m.cols());
-  for (Eigen::Index i = 0; i < m.rows(); ++i)
-    for (Eigen::Index j = 0; j < m.cols(); ++j) out(i, j) = m(i, j);
-  return out;
-}
 
 pinocchio::FrameIndex frame_id(const pinocchio::Model& model, const std::string& name) {
   if (!model.existFrame(name)) throw std::runtime_error("frame '" + name + "' not found in the model");
@@ -108,11 +57,12 @@ int main(int argc, char** argv) {
     pinocchio::Model model;
     pinocchio::urdf::buildModel(urdf, model);
 
-    typedef casadi::SX ADScalar;
-    typedef pinocchio::ModelTpl<ADScalar, 0, cable_robot::CableJointCollectionTpl> ADModel;
-    typedef ADModel::Data ADData;
-    typedef ADModel::ConfigVectorType ConfigVector;
-    typedef ADModel::TangentVectorType TangentVector;
+    using cable_robot::ADData;
+    using cable_robot::ADModel;
+    using cable_robot::ADScalar;
+    using cable_robot::ConfigVector;
+    using cable_robot::TangentVector;
+    using cable_robot::to_sx;
 
     typedef pinocchio::ModelTpl<double, 0, cable_robot::CableJointCollectionTpl> ChainModel;
     for (pinocchio::JointIndex i = 1; i < static_cast<pinocchio::JointIndex>(model.njoints); ++i) {
@@ -158,26 +108,13 @@ int main(int argc, char** argv) {
     for (int i = 0; i < model.nq; ++i) q[i] = q_sx(i);
     for (int i = 0; i < model.nv; ++i) v[i] = v_sx(i);
 
-    pinocchio::crba(ad_model, ad_data, q);
-    ad_data.M.triangularView<Eigen::StrictlyLower>() =
-        ad_data.M.transpose().triangularView<Eigen::StrictlyLower>();
-    casadi::SX D = to_sx(ad_data.M);
-    pinocchio::nonLinearEffects(ad_model, ad_data, q, v);
-    casadi::SX nle = to_sx(ad_data.nle);
-    pinocchio::computeGeneralizedGravity(ad_model, ad_data, q);
-    casadi::SX G = to_sx(ad_data.g);
+    casadi::SX D, nle, G;
+    cable_robot::dynamics_terms(ad_model, ad_data, q, v, D, nle, G);
 
-    pinocchio::framesForwardKinematics(ad_model, ad_data, q);
-    const pinocchio::SE3Tpl<ADScalar> base_inv = ad_data.oMf[frame_id(model, base)].inverse();
-    casadi::SX P = casadi::SX::zeros(3, frames.size());
-    casadi::SX Rs = casadi::SX::zeros(3, 3 * frames.size());
-    for (std::size_t k = 0; k < frames.size(); ++k) {
-      const pinocchio::SE3Tpl<ADScalar> bMf = base_inv * ad_data.oMf[frame_id(model, frames[k])];
-      for (int i = 0; i < 3; ++i) {
-        P(i, k) = bMf.translation()[i];
-        for (int j = 0; j < 3; ++j) Rs(i, 3 * k + j) = bMf.rotation()(i, j);
-      }
-    }
+    std::vector<pinocchio::FrameIndex> frame_ids;
+    for (const std::string& name : frames) frame_ids.push_back(frame_id(model, name));
+    casadi::SX P, Rs;
+    cable_robot::frame_placements(ad_model, ad_data, q, frame_id(model, base), frame_ids, P, Rs);
 
     casadi::Function f("pinocchio_dynamics", {q_sx, v_sx, m_p, pi_sx, off_sx}, {D, nle, G, P, Rs},
                        {"q", "v", "m_p", "inertia", "payload_offset"},

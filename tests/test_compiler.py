@@ -153,3 +153,49 @@ def test_a_rebuild_says_how_long_the_last_build_took(tmp_path, source):
     source.write_text(SRC + "double thrice(double x) { return 3.0 * x; }\n")  # another key, same name
     compile_cached(spec, cache=tmp_path / "cache", progress=said.append)
     assert "it took" in said[-2] and "s last time" in said[-2], said
+
+
+def _two_sources(tmp_path, second: str):
+    (tmp_path / "scale.h").write_text("#define SCALE 2.0\n")
+    a = tmp_path / "twice.c"
+    a.write_text('#include "scale.h"\ndouble half(double x);\ndouble twice(double x) { return SCALE * x; }\n'
+                 "double quarter_of_twice(double x) { return half(half(twice(x))); }\n")
+    b = tmp_path / "half.c"
+    b.write_text(second)
+    return BuildSpec(name="two", sources=(a, b), headers=(tmp_path / "scale.h",))
+
+
+def test_several_sources_compile_in_parallel_and_link_into_one_artefact(tmp_path, monkeypatch):
+    from cable_robot.codegen import compiler
+
+    spec = _two_sources(tmp_path, "double half(double x) { return 0.5 * x; }\n")
+    running, peak, real = [0], [0], compiler.run_child
+
+    def counting(args, **kwargs):
+        running[0] += 1
+        peak[0] = max(peak[0], running[0])
+        try:
+            import time
+            time.sleep(0.2)  # long enough for the other compile to start beside it
+            return real(args, **kwargs)
+        finally:
+            running[0] -= 1
+
+    monkeypatch.setattr(compiler, "run_child", counting)
+    said: list[str] = []
+    lib = compile_cached(spec, cache=tmp_path / "cache", progress=said.append)
+    assert peak[0] == 2 and "2 sources in parallel" in said[0]
+    f = ctypes.CDLL(str(lib)).quarter_of_twice
+    f.restype, f.argtypes = ctypes.c_double, [ctypes.c_double]
+    assert f(8.0) == 4.0
+    assert not list((tmp_path / "cache").glob(".build-*"))
+    # the header is part of the key: editing it makes a new artefact
+    (tmp_path / "scale.h").write_text("#define SCALE 4.0\n")
+    assert compile_cached(spec, cache=tmp_path / "cache", progress=lambda m: None) != lib
+
+
+def test_a_failing_source_of_several_is_a_build_error_with_its_output(tmp_path):
+    spec = _two_sources(tmp_path, "double half(double x) { return 0.5 * undeclared; }\n")
+    with pytest.raises(BuildError, match="undeclared"):
+        compile_cached(spec, cache=tmp_path / "cache", progress=lambda m: None)
+    assert not list((tmp_path / "cache").glob("two-*"))
