@@ -39,7 +39,8 @@ def _cmd_sweep(args) -> int:
     _warn("sweep", resolution_warnings(args.intervals))
     say = _progress(args.quiet)
     where = args.scheduler or f"a local Dask cluster of {args.workers} worker{'s' if args.workers != 1 else ''}"
-    say(f"cable-robot sweep: {len(points)} points ({len(robots)} robot{'s' if len(robots) != 1 else ''}) on "
+    n_points = f"{len(points)} point{'s' if len(points) != 1 else ''}"
+    say(f"cable-robot sweep: {n_points} ({len(robots)} robot{'s' if len(robots) != 1 else ''}) on "
         f"{where}; results go to {args.out}/")
     store = PointStore(args.out, settings)  # refuses other settings, or a second driver, before any compile
     todo = len({p.key for p in points} - store.done(retry_failed=args.retry_failed))
