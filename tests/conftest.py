@@ -102,8 +102,7 @@ _ROBOT_FREE = ("test_atomic", "test_blocklu", "test_budget", "test_cluster", "te
                "test_cache_faults", "test_layers")
 
 #: What the background compile builds: the block LU kernel, the bundled robot's bridge and
-#: model, then every Hamiltonian library the suite uses, two at a time, the two `rest` ones
-#: first (most tests, and the small study's verification, need those). A SIGTERM ends it
+#: model, then every Hamiltonian library the suite uses, two at a time. A SIGTERM ends it
 #: with every compiler it started (they run in sessions of their own).
 _COMPILE_ALL = """
 import signal, sys
@@ -113,7 +112,7 @@ from cable_robot.codegen.kernels import block_sweeps
 from cable_robot.solvers.precompile import precompile
 block_sweeps()
 robot = cable_robot.load_robot()
-precompile(robot, [(k, b) for b in ("rest", "hold") for k in ("rigid", "flexible")], jobs=2)
+precompile(robot, [(k, b) for k in ("rigid", "flexible") for b in ("rest", "hold")], jobs=2)
 """
 
 
