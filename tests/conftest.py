@@ -99,7 +99,7 @@ _HEAVY_FIXTURES = ("small_study",)
 #: first, while the background compile (:func:`_start_background_compile`) builds the bridge.
 _ROBOT_FREE = ("test_atomic", "test_blocklu", "test_budget", "test_cluster", "test_collocation", "test_compiler",
                "test_errors", "test_figures", "test_guesses", "test_kernels", "test_result", "test_sweep_store",
-               "test_cache_faults", "test_layers")
+               "test_layers")
 
 #: What the background compile builds: the block LU kernel, the bundled robot's bridge and
 #: model, then every Hamiltonian library the suite uses, two at a time. A SIGTERM ends it
