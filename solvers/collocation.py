@@ -341,7 +341,7 @@ def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: 
     last = (t, y, np.zeros_like(y), np.full(t.size - 1, np.inf), float("inf"))
     status, message = NOT_CONVERGED, _MESSAGES[NOT_CONVERGED]
     removal_after_success = True
-    stays = 0
+    stays = stuck = 0  # Newton runs again on the same mesh: still taking full steps; stuck
     failed_rms = None  # the largest residual of the last pass, while Newton keeps failing
     try:
         while passes < o.max_passes:
@@ -390,11 +390,17 @@ def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: 
             if t_new.size > o.max_nodes:
                 status, message = MAX_NODES, _MESSAGES[MAX_NODES]
                 break
+            if a == 0 and r == 0 and stuck < o.newton_restarts:
+                # a mesh that needs no refinement, and Newton not converged on it: start Newton again
+                # from its last iterate with a fresh Jacobian (near a saturation switch the damped
+                # steps of one run can stall where a new linearisation goes on)
+                stuck += 1
+                continue
             if a == 0 and r == 0:  # nothing to change and not converged: Newton is stuck
                 status = NOT_CONVERGED
                 message = "The Newton iteration does not converge on a mesh whose residuals need no refinement."
                 break
-            t, y, added, removed = t_new, y_new, added + a, removed + r
+            t, y, added, removed, stuck = t_new, y_new, added + a, removed + r, 0
     except WorkLimitReached as exc:
         status, message = WORK_LIMIT, f"work cap reached ({exc}); returning the last iterate"
     except TimeLimitReached as exc:

@@ -183,3 +183,37 @@ def test_a_diverging_newton_stops_early_and_a_solvable_problem_is_untouched():
     assert all(s.success for s in sols) and np.array_equal(sols[0].y, sols[1].y)
     with pytest.raises(ParameterError):
         CollocationOptions(diverge_ratio=1.0)
+
+
+def test_newton_stalled_on_a_mesh_that_needs_nothing_starts_again():
+    """A Newton run that ends on a damped step, on a mesh whose residuals need no node,
+    starts again from its iterate with a fresh Jacobian (``newton_restarts``) instead of
+    giving up. The stall is forced: the first Jacobian is half the true one, so the full
+    step overshoots and the line search halves it, and ``jacobians=1`` ends the run there.
+    The problem is linear with a cubic solution (the double integrator), so any mesh is
+    fine enough and one fresh Jacobian solves it."""
+    A = np.array([[0, 1, 0, 0], [0, 0, 0, -1], [0, 0, 0, 0], [0, 0, -1, 0]], dtype=float)
+    t = np.linspace(0.0, 1.0, 11)
+    exact = np.vstack([3 * t**2 - 2 * t**3, 6 * t - 6 * t**2, np.full(t.size, -12.0), 12 * t - 6])
+    guess = exact + 1e-5 * np.sin(7 * t)
+
+    def run(restarts):
+        calls = []
+
+        def jac(tt, y):
+            calls.append(tt.size)
+            scale = 0.4 if len(calls) <= 2 else 1.0  # nodes and midpoints of the first factorisation
+            return np.repeat(scale * A[:, :, None], y.shape[1], axis=2)
+
+        lines = []
+        res = solve_collocation(lambda tt, y: A @ y, jac, _fix([0, 0], 4), _fix([1, 0], 4), t, guess,
+                                CollocationOptions(jacobians=1, newton_restarts=restarts), progress=lines.append)
+        return res, lines
+
+    stalled, lines = run(0)
+    assert stalled.status == 3 and "need no refinement" in stalled.message
+    assert "steps 0.0625)" in lines[0] and "not converged" in lines[0]  # a damped step ended the run
+    res, lines = run(3)
+    assert res.success, lines
+    assert "11 nodes" in lines[1] and "(converged" in lines[1]  # the same mesh, again
+    assert np.max(np.abs(res.sol(t) - exact)) < 1e-9
