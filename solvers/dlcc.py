@@ -10,7 +10,8 @@ one:
 - ``bisect``: the same stepping brackets the limit, then bisection narrows the bracket
   to ``tol`` [kg]. A width within 1e-9 (relative) of ``tol`` counts as done, so the
   rounding of the last digit of a hint cannot decide whether one more try is made. Given
-  a ``hint`` (the direct method's DLCC), it jumps straight to a bracket around it.
+  a ``hint`` (the direct method's DLCC), it jumps to just below it and climbs in steps
+  of ``tol``, so that one infeasible try ends the search.
 
 For ``hold`` a payload above the static capacity (:meth:`cable_robot.robot.Robot.static_capacity`)
 is infeasible without a solve: the motors must hold the load at both ends.
@@ -178,15 +179,18 @@ class PayloadSearch:
                 re-checked against the feasibility rule, not re-solved.
             hint: An estimate of the DLCC [kg] (e.g. the direct method's), ``bisect`` only.
                 The search jumps from m0 to ``hint - hint_margin`` (with payload
-                continuation if the warm start fails) and then steps by
-                ``2 hint_margin``, so a good hint brackets the limit in two tries.
+                continuation if the warm start fails) and then steps up by ``tol``
+                until a payload fails, the step doubling once past ``hint + hint_margin``.
+                A good hint thus brackets the limit with one infeasible try, the
+                expensive kind near the capacity (it runs to a cap), where bisecting a
+                bracket of ``2 hint_margin`` costs about two.
                 If that jump fails it bounds nothing (a far warm start that does not
                 converge says nothing about the payload): the search goes on with its
                 increments of ``step`` from m0, as without a hint.
                 A wrong hint costs tries, never correctness: every bracket end is a
                 solved TPBVP (or, for `hold`, a payload above the static capacity,
                 which no trajectory can carry).
-            hint_margin: Half-width of the hinted bracket [kg]; default ``max(2 tol, 0.005 hint)``.
+            hint_margin: How far below the hint the jump lands [kg]; default ``max(2 tol, 0.005 hint)``.
             hint_seed: ``payload [kg] -> warm start`` (or None) for the hint jump, e.g. the
                 direct method's minimum-effort solution at that payload, whose costates
                 (from its multipliers) put the TPBVP next to its solution. Without one, or
@@ -259,6 +263,7 @@ class PayloadSearch:
                               f"the starting payload {m0:g} kg is already infeasible ({why.status}: {why.message}); "
                               f"{advice}", DLCCStatus.START_INFEASIBLE)
         lo, hi = m0, float("nan")
+        climb = None  # above this payload the step doubles after every feasible try
         if hint is not None:
             margin = max(2 * tol, 0.005 * hint) if hint_margin is None else float(hint_margin)
             a = hint - margin
@@ -268,7 +273,7 @@ class PayloadSearch:
                 if self._timed_out():
                     return self._stopped(method, lo, best, t_start)
                 if res is not None and res.success:
-                    lo, best, step = a, res, 2 * margin
+                    lo, best, step, climb = a, res, tol, hint + margin
                 # else: a jump that far from its converged neighbour failing says nothing about the
                 # payload (it failed to converge, not to exist): no bracket end; the increments go
                 # on from lo and reach it again from a neighbour within one step
@@ -282,6 +287,8 @@ class PayloadSearch:
                 hi = self._hi = lo + step
                 break
             lo, best = lo + step, res
+            if climb is not None and lo >= climb - 1e-9 * tol:
+                step *= 2  # far above the hint: bracket the limit in fewer tries
         if np.isnan(hi):
             return self._done(method, lo, hi, best, t_start, f"no infeasible payload up to {max_payload:g} kg",
                               DLCCStatus.NO_INFEASIBLE_PAYLOAD)

@@ -281,3 +281,59 @@ def test_a_stop_request_ends_the_search_before_the_next_try(robot):
                stop=lambda: asked.append(1) or len(asked) > 2)
     assert res.status is DLCCStatus.INTERRUPTED and len(res.tries) == 2 and res.dlcc == 21.0
     assert "between tries" in res.message
+
+
+class _Threshold:
+    """A stand-in for a TPBVP solver whose payloads are feasible up to ``capacity`` [kg]:
+    it returns ``start`` relabelled, so the search's logic is checked exactly, in no time."""
+
+    def __init__(self, start, capacity: float):
+        self.kind, self.robot, self.start, self.capacity = start.model, None, start, capacity
+        self.options = TPBVPOptions()
+
+    def solve(self, payload, stiffness=None, boundary="rest", guess=None, **caps):
+        ok = payload <= self.capacity
+        return dataclasses.replace(self.start, payload=float(payload), success=ok,
+                                   status=SolveStatus.SUCCESS if ok else SolveStatus.WORK_LIMIT,
+                                   message="ok" if ok else "capped")
+
+    def solve_continued(self, payload, stiffness=None, boundary="rest", guess=None, **caps):
+        return self.solve(payload, stiffness, boundary, guess)
+
+
+@pytest.fixture(scope="module")
+def start_13(robot):
+    return TPBVPSolver(robot, "rigid", FAST).solve(13.0)
+
+
+def _search(start, capacity, hint, tol=0.1):
+    from cable_robot.solvers.dlcc import PayloadSearch
+
+    return PayloadSearch(_Threshold(start, capacity), None, "rest").run(13.0, tol=tol, start=start, hint=hint)
+
+
+def test_a_good_hint_climbs_in_steps_of_tol_to_one_infeasible_try(start_13):
+    """From hint - margin the search steps up by tol: the first infeasible payload ends it
+    (an infeasible try near the capacity runs to a cap, so it is the costly kind)."""
+    res = _search(start_13, capacity=23.87, hint=23.9)  # margin max(2 tol, 0.5% hint) = 0.2
+    pay = [t.payload for t in res.tries]
+    assert pay == pytest.approx([13.0, 23.7, 23.8, 23.9])
+    assert [t.feasible for t in res.tries] == [True, True, True, False]
+    assert res.success and res.dlcc == pytest.approx(23.8) and res.upper == pytest.approx(23.9)
+
+
+def test_far_above_the_hint_the_climb_doubles_its_step(start_13):
+    """Past hint + margin each feasible step doubles the next, then bisection closes the bracket."""
+    res = _search(start_13, capacity=26.0, hint=23.0)
+    pay = np.array([t.payload for t in res.tries])
+    climb = np.diff(pay[1:next(i for i, t in enumerate(res.tries) if not t.feasible) + 1])
+    assert climb == pytest.approx([0.1, 0.1, 0.1, 0.1, 0.2, 0.4, 0.8, 1.6])  # 22.8 -> 26.2
+    assert res.success and res.dlcc <= 26.0 < res.upper and res.upper - res.dlcc <= 0.1 + 1e-9
+    assert sum(not t.feasible for t in res.tries) <= 4  # bisecting 1.6 kg to 0.1 kg
+
+
+def test_a_hint_above_the_capacity_still_brackets_it(start_13):
+    """The jump itself infeasible: no bracket end (see the next test), the increments go on."""
+    res = _search(start_13, capacity=20.5, hint=23.0, tol=0.5)
+    assert not res.tries[1].feasible and res.tries[1].payload == pytest.approx(22.0)
+    assert res.success and res.dlcc <= 20.5 < res.upper and res.upper - res.dlcc <= 0.5 + 1e-9
