@@ -8,8 +8,10 @@ fresh code (truncated, edited) is moved aside and rewritten; the compiler is alw
 code identical to the fresh code, so a damaged copy can neither hide a valid library nor
 be compiled. The C goes through the single compile function
 :func:`cable_robot.codegen.compiler.compile_cached` (cache keyed by the code, the flags and
-the pin/casadi/Python versions). The code takes the robot's numbers as inputs (the
-``theta`` block of the parameter vector, :func:`cable_robot.drives.build_parametric_drive_model`),
+the pin/casadi/Python versions). A small index file beside the copy,
+``<name>-<fingerprint>.source``, names the C that the serialised Functions generate, so a
+warm start loads the cached library without generating the code again (about 2 s per
+Hamiltonian). The code takes the robot's numbers as inputs (the ``theta`` block of the parameter vector, :func:`cable_robot.drives.build_parametric_drive_model`),
 so robots of one topology generate the same code and share one library. A new library is loaded and evaluated once on zeros in a
 child process before it enters the cache; a cached one is hash-checked before
 ``casadi.external`` loads it here, and a load that fails anyway counts as corrupt (moved
@@ -20,6 +22,7 @@ time for little speed.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shlex
 import sys
@@ -29,15 +32,44 @@ from pathlib import Path
 
 import casadi as ca
 
-from ..atomic import write_bytes_atomic
+from ..atomic import write_bytes_atomic, write_text_atomic
 from ..errors import BuildError, CompilerNotFoundError
 from .artefacts import EXTERNAL_TEST, heal_on_load_failure, notice, quarantine, sha256_file, smoke_test, writable
 from .compiler import BuildSpec, cache_dir, compile_cached
 
 
+_CODEGEN_OPTIONS = {"with_header": False, "casadi_real": "double"}
+
+
+def _fingerprint(functions: list[ca.Function], name: str) -> str:
+    """What the generated code is a function of: the serialised Functions (their exact
+    expression graphs), the generator's options and the CasADi version.
+
+    Serialising (0.3-0.5 s for a Hamiltonian and its Jacobian) is about 5 times cheaper
+    than generating the C (about 2 s), so a cached library is found without generating.
+    """
+    h = hashlib.sha256(f"{name}\0{ca.__version__}\0{sorted(_CODEGEN_OPTIONS.items())}".encode())
+    for f in functions:
+        h.update(b"\0")
+        h.update(f.serialize().encode())
+    return h.hexdigest()
+
+
+def _indexed_source(index: Path, name: str) -> Path | None:
+    """The cached C copy that ``index`` names, if it is intact (its content hash matches the
+    prefix in its name, ``<name>-<sha256 prefix>.c``); None otherwise."""
+    try:
+        src = index.parent / index.read_text().strip()
+        if not (src.name.startswith(f"{name}-") and src.suffix == ".c" and src.is_file()):
+            return None
+        return src if sha256_file(src)[:16] == src.stem[len(name) + 1:] else None
+    except (OSError, UnicodeDecodeError):
+        return None
+
+
 def _generate(functions: list[ca.Function], name: str, directory: Path) -> Path:
     """Write the C code of ``functions`` to ``directory/<name>-<sha256 prefix>.c``."""
-    cg = ca.CodeGenerator(f"{name}.c", {"with_header": False, "casadi_real": "double"})
+    cg = ca.CodeGenerator(f"{name}.c", dict(_CODEGEN_OPTIONS))
     for f in functions:
         cg.add(f)
     cg.generate(str(directory) + os.sep)
@@ -109,9 +141,19 @@ def compile_functions(functions: list[ca.Function], name: str, *, cache: Path | 
     cache = Path(cache) if cache is not None else cache_dir()
     flags = tuple(shlex.split(os.environ.get("CABLE_ROBOT_CFLAGS", "-O1")))
     names = [f.name() for f in functions]
+    # the index maps the Functions' fingerprint to the C they generate, so that a warm start
+    # skips the generation; the C it names is hash-checked, and anything amiss regenerates
+    index = cache / "generated" / f"{name}-{_fingerprint(functions, name)[:16]}.source"
     with tempfile.TemporaryDirectory(prefix="cable_robot-gen-") as tmp:
-        fresh = _generate(functions, name, Path(tmp))
-        src = _keep_copy(fresh, cache / "generated") or fresh
+        src = _indexed_source(index, name)
+        if src is None:
+            fresh = _generate(functions, name, Path(tmp))
+            src = _keep_copy(fresh, cache / "generated") or fresh
+            if src is not fresh and writable(index.parent):
+                try:
+                    write_text_atomic(index, src.name + "\n")
+                except OSError:  # a read-only cache: generate again next time
+                    pass
         spec = BuildSpec(name=name, sources=(src,), kind="shared", language="c", flags=flags)
 
         def check(lib: Path) -> str | None:
@@ -124,9 +166,23 @@ def compile_functions(functions: list[ca.Function], name: str, *, cache: Path | 
                                     "compiled Hamiltonian")
 
 
+#: Libraries loaded in this process: (id(system), cache) -> (system, (rhs, jac)).
+_LOADED: dict = {}
+
+
 def compiled_functions(system, *, cache: Path | None = None, progress=None):
-    """Compiled (rhs, jac) of a Hamiltonian system, or None (with a warning) without a compiler."""
+    """Compiled (rhs, jac) of a Hamiltonian system, or None (with a warning) without a compiler.
+
+    Loaded once per system, cache directory and process: a second solver of the same
+    system reuses the loaded library.
+    """
     name = f"hamiltonian_{system.model.kind}_{system.boundary}_{system.costate}"
+    key = (id(system), str(Path(cache) if cache is not None else cache_dir()))
+    hit = _LOADED.get(key)
+    if hit is not None and hit[0] is system:
+        if progress is not None and system.model.n_theta:
+            progress(f"cable-robot: {name}: no compile, the cached library serves every robot of this topology")
+        return hit[1]
     said: list[str] = []
 
     def watch(msg: str) -> None:
@@ -140,4 +196,5 @@ def compiled_functions(system, *, cache: Path | None = None, progress=None):
         return None
     if progress is not None and system.model.n_theta and not any("compiling" in m for m in said):
         progress(f"cable-robot: {name}: no compile, the cached library serves every robot of this topology")
+    _LOADED[key] = (system, (rhs, jac))
     return rhs, jac

@@ -186,8 +186,23 @@ class HamiltonianSystem:
         return 2 * self.n_state
 
 
+#: Systems built in this process: (id(model), boundary, costate) -> (model, system). A
+#: system is a pure function of its drive model (robots cache theirs), so every solver of
+#: one model shares one build instead of spending 0.2-0.5 s of CasADi AD on each.
+_BUILT: dict = {}
+
+
+def _memoised(model: DriveModel, boundary: str, costate: str, build) -> HamiltonianSystem:
+    key = (id(model), boundary, costate)
+    hit = _BUILT.get(key)
+    if hit is None or hit[0] is not model:  # the model holds the id, so a hit is this model
+        hit = _BUILT[key] = (model, build())
+    return hit[1]
+
+
 def build_hamiltonian(model: DriveModel, *, costate: str = "minimized") -> HamiltonianSystem:
-    """Build the Hamiltonian system of a drive model (docs/model.md section 4).
+    """Build the Hamiltonian system of a drive model (docs/model.md section 4), once per
+    model and process.
 
     Args:
         model: Rigid or flexible drive model.
@@ -198,6 +213,11 @@ def build_hamiltonian(model: DriveModel, *, costate: str = "minimized") -> Hamil
     """
     if costate not in ("minimized", "paper"):
         raise ParameterError(f"costate must be 'minimized' or 'paper', got {costate!r}", value=costate, name="costate")
+    return _memoised(model, "rest", costate, lambda: _build_rest(model, costate))
+
+
+def _build_rest(model: DriveModel, costate: str) -> HamiltonianSystem:
+    """The body of :func:`build_hamiltonian`."""
     nx, n = model.nx, model.n
     layout = ParamLayout(nx=nx, n=n, n_theta=model.n_theta)
     y = ca.SX.sym("y", 2 * nx)
@@ -258,8 +278,13 @@ def build_hold_hamiltonian(model: DriveModel) -> HamiltonianSystem:
     exceeds the static one. R_u (``R_rate`` in p) sets the torque-rate penalty; as it
     shrinks, the solution approaches the `rest` one away from thin boundary layers.
     The costate equations are psid = -dH*/dx by algorithmic differentiation (u* is
-    unconstrained, so both costate variants coincide here).
+    unconstrained, so both costate variants coincide here). Built once per model and process.
     """
+    return _memoised(model, "hold", "minimized", lambda: _build_hold(model))
+
+
+def _build_hold(model: DriveModel) -> HamiltonianSystem:
+    """The body of :func:`build_hold_hamiltonian`."""
     nx, n = model.nx, model.n
     na = nx + n
     layout = ParamLayout(nx=nx, n=n, n_theta=model.n_theta)

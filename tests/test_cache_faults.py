@@ -134,6 +134,53 @@ def test_a_truncated_generated_c_file_is_rewritten_and_not_compiled(tmp_path, ca
     assert list(tmp_path.glob("tiny-*.so")) == [lib]
 
 
+def test_a_warm_start_finds_the_cached_c_without_generating_it(tmp_path, monkeypatch):
+    """The index ``generated/<name>-<fingerprint>.source`` names the C of the serialised
+    Functions, so a second load neither generates code (about 2 s for a Hamiltonian) nor
+    compiles."""
+    import cable_robot.codegen.hamiltonian_c as hc
+
+    lib, src = build_tiny(tmp_path)
+    (index,) = (tmp_path / "generated").glob("tiny-*.source")
+    assert index.read_text().strip() == src.name
+
+    def no_generation(*args):
+        raise AssertionError("generated again")
+
+    monkeypatch.setattr(hc, "_generate", no_generation)
+    said = []
+    rhs, _ = compile_functions(tiny_functions(), "tiny", cache=tmp_path, progress=said.append)
+    assert not said and float(rhs([1, 2], 3)[0]) == 3.0
+
+
+@pytest.mark.parametrize("entry", ["missing", "foreign", "garbage"])
+def test_an_index_naming_no_intact_c_file_regenerates_it(tmp_path, entry):
+    """An index naming a missing file, another artefact's file, or garbage: the code is
+    generated again (the C the library is compiled from is always the Functions' own) and
+    the index rewritten."""
+    lib, src = build_tiny(tmp_path)
+    (index,) = (tmp_path / "generated").glob("tiny-*.source")
+    foreign = tmp_path / "generated" / "other-0123456789abcdef.c"
+    foreign.write_text("int x;\n")
+    index.write_text({"missing": "tiny-0000000000000000.c", "foreign": foreign.name,
+                      "garbage": "../../../etc/passwd"}[entry])
+    said = []
+    rhs, _ = compile_functions(tiny_functions(), "tiny", cache=tmp_path, progress=said.append)
+    assert not said and float(rhs([1, 2], 3)[0]) == 3.0  # the same C, so the cached library
+    assert index.read_text().strip() == src.name
+
+
+def test_other_functions_under_the_same_name_are_not_served_the_cached_code(tmp_path):
+    """The fingerprint is of the expression graphs: a changed Function gets its own C and library."""
+    build_tiny(tmp_path)
+    x, p = ca.SX.sym("x", 2), ca.SX.sym("p")
+    changed = [ca.Function("tiny_rhs", [x, p], [2 * p * x]), ca.Function("tiny_jac", [x, p], [ca.jacobian(2 * p * x, x)])]
+    rhs, _ = compile_functions(changed, "tiny", cache=tmp_path, progress=lambda m: None)
+    assert float(rhs([1, 2], 3)[0]) == 6.0
+    assert len(list((tmp_path / "generated").glob("tiny-*.source"))) == 2
+    assert len(list(tmp_path.glob("tiny-*.so"))) == 2
+
+
 def _read_only(monkeypatch, cache: Path) -> None:
     """Make ``cache`` unwritable for this process, also for root (who writes through a chmod)."""
     import cable_robot.codegen.hamiltonian_c as hc
