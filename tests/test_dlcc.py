@@ -72,16 +72,6 @@ def test_require_tension_rejects_slack_flexible_paths(robot):
     assert "already infeasible" in res.message
 
 
-def test_hint_jumps_to_a_bracket(robot):
-    start = TPBVPSolver(robot, "rigid").solve(13.0)
-    res = dlcc(robot, "rigid", m0=13.0, tol=0.5, start=start, hint=23.0, options=FAST)
-    assert res.success, res.message
-    pay = [t.payload for t in res.tries]
-    assert pay[0] == 13.0 and res.tries[0].feasible  # the start, judged, not re-solved
-    assert pay[1] == pytest.approx(23.0 - 1.0)  # hint - max(2 tol, 0.5% hint)
-    assert res.upper - res.dlcc <= 0.5 + 1e-9 and len(res.tries) <= 6
-
-
 def test_a_direct_seed_lands_the_hint_jump_with_less_work(robot):
     """The jump seeded by the direct minimum-effort path (multiplier costates) converges with
     less work than the same jump continued in payload from the 13 kg start."""
@@ -190,18 +180,6 @@ def test_a_start_stopped_by_a_cap_says_which_cap(robot):
     res = dlcc(robot, "rigid", m0=13.0, options=dataclasses.replace(FAST, max_nodes=60))
     assert res.status is DLCCStatus.START_INFEASIBLE and res.tries[0].status == "MAX_NODES"
     assert "--max-nodes" in res.message and "start lower" not in res.message
-
-
-def test_a_failed_hint_jump_is_no_bracket_end(robot):
-    """A hint jump that does not converge must not cap the search below what the increments reach."""
-    start = TPBVPSolver(robot, "rigid").solve(13.0)
-    # a work cap the 13 -> 22 kg jump cannot meet, but one-kilogram steps can
-    opts = dataclasses.replace(FAST, max_evaluations=15_000)
-    res = dlcc(robot, "rigid", m0=13.0, tol=0.5, start=start, hint=23.0, options=opts)
-    jump = res.tries[1]
-    assert jump.payload == pytest.approx(22.0) and not jump.feasible
-    assert res.dlcc > 22.0 or res.upper != pytest.approx(22.0)
-    assert [t.payload for t in res.tries[2:4]] == [14.0, 15.0]  # the increments go on from m0
 
 
 def _interrupt_on_call(solver, n: int, monkeypatch):
@@ -332,8 +310,23 @@ def test_far_above_the_hint_the_climb_doubles_its_step(start_13):
     assert sum(not t.feasible for t in res.tries) <= 4  # bisecting 1.6 kg to 0.1 kg
 
 
-def test_a_hint_above_the_capacity_still_brackets_it(start_13):
-    """The jump itself infeasible: no bracket end (see the next test), the increments go on."""
+def test_the_start_is_judged_not_solved_again(start_13):
+    solver = _Threshold(start_13, capacity=23.87)
+    calls = []
+    real = solver.solve
+    solver.solve = lambda payload, *a, **k: calls.append(payload) or real(payload, *a, **k)
+    from cable_robot.solvers.dlcc import PayloadSearch
+
+    res = PayloadSearch(solver, None, "rest").run(13.0, tol=0.5, start=start_13, hint=23.0)
+    assert res.tries[0].payload == 13.0 and res.tries[0].feasible and 13.0 not in calls
+    assert res.tries[1].payload == pytest.approx(23.0 - 1.0)  # hint - max(2 tol, 0.5% hint)
+    assert res.success and res.upper - res.dlcc <= 0.5 + 1e-9
+
+
+def test_a_failed_hint_jump_is_no_bracket_end(start_13):
+    """A jump that fails says nothing about the payload (a far warm start that does not
+    converge): it must not cap the search below what the increments from m0 reach."""
     res = _search(start_13, capacity=20.5, hint=23.0, tol=0.5)
     assert not res.tries[1].feasible and res.tries[1].payload == pytest.approx(22.0)
+    assert [t.payload for t in res.tries[2:4]] == [14.0, 15.0]  # the increments go on from m0
     assert res.success and res.dlcc <= 20.5 < res.upper and res.upper - res.dlcc <= 0.5 + 1e-9
