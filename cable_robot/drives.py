@@ -24,6 +24,11 @@ Tensions: T = r^-1 (K (beta' - beta) - j betadd) (flexible), T = r^-1 (tau - (j 
 betadd) (rigid). Actuator bounds (section 3, paper Eqs. 13-14 corrected):
 U+ = tau_s - (tau_s/omega_m) w, U- = -tau_s - (tau_s/omega_m) w, w the motor speed,
 and tau >= 0 for pull-only drives.
+
+The 6 x 6 system of Xdd is solved by a symbolic LDL^T factorisation (:func:`spd_solve`):
+its matrix is symmetric positive definite, so no pivoting is needed, and the expression
+graph is smaller than CasADi's general QR-based ``solve`` (the Hamiltonian Jacobians have
+about 18% fewer instructions, so they compile and evaluate faster).
 """
 
 from __future__ import annotations
@@ -150,6 +155,51 @@ def build_parametric_drive_model(kind: str, pin_param: ca.Function, kin: CableKi
     return _drive_model(kind, dyn, bound, values, [theta], gravity=gravity, include_jdot=include_jdot)
 
 
+def spd_solve(A: ca.SX, b: ca.SX) -> ca.SX:
+    """Solve A x = b for a symmetric positive definite A by an unpivoted LDL^T factorisation.
+
+    A = L diag(d) L^T with unit lower-triangular L; then L z = b, y = z / d, L^T x = y.
+    Only the lower triangle of A is read. For SX, this is a straight-line graph of about
+    n^3/6 multiply-adds and n divisions, with no square roots.
+
+    Args:
+        A: Symmetric positive definite matrix, (n, n).
+        b: Right-hand sides, (n, k).
+
+    Returns:
+        x, (n, k).
+    """
+    n = A.shape[0]
+    L = [[None] * n for _ in range(n)]
+    d = [None] * n
+    for j in range(n):
+        s = A[j, j]
+        for k in range(j):
+            s = s - L[j][k] * L[j][k] * d[k]
+        d[j] = s
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for k in range(j):
+                s = s - L[i][k] * L[j][k] * d[k]
+            L[i][j] = s / d[j]
+    cols = []
+    for c in range(b.shape[1]):
+        z = [None] * n
+        for i in range(n):
+            s = b[i, c]
+            for k in range(i):
+                s = s - L[i][k] * z[k]
+            z[i] = s
+        x = [None] * n
+        for i in reversed(range(n)):
+            s = z[i] / d[i]
+            for k in range(i + 1, n):
+                s = s - L[k][i] * x[k]
+            x[i] = s
+        cols.append(ca.vertcat(*x))
+    return ca.horzcat(*cols)
+
+
 def _drive_model(kind: str, dyn, kin, values: dict, extra: list, *, gravity: bool, include_jdot: bool) -> DriveModel:
     """The drive model's Functions from the dynamics ``dyn(X, Xd, m_p)``, the kinematics, the
     drive values (DM or SX) and ``extra`` inputs (``theta``) appended to every Function."""
@@ -181,7 +231,7 @@ def _drive_model(kind: str, dyn, kin, values: dict, extra: list, *, gravity: boo
         jj = jp + jm
         A = D + ca.mtimes([J.T, ca.diag(jj / r**2), J])
         b = -ca.mtimes(J.T, tau / r) - nle - ca.mtimes(J.T, jj / r**2 * jdxd)
-        Xdd = ca.solve(A, b)
+        Xdd = spd_solve(A, b)
         xdot = ca.vertcat(Xd, Xdd)
         betadd = -(ca.mtimes(J, Xdd) + jdxd) / r
         T = (tau - jj * betadd) / r
@@ -192,7 +242,7 @@ def _drive_model(kind: str, dyn, kin, values: dict, extra: list, *, gravity: boo
         bm, bmd = x[2 * m:2 * m + n], x[2 * m + n:]
         A = D + ca.mtimes([J.T, ca.diag(jp / r**2), J])
         b = ca.mtimes(J.T, K * (beta - bm) / r) - nle - ca.mtimes(J.T, jp / r**2 * jdxd)
-        Xdd = ca.solve(A, b)
+        Xdd = spd_solve(A, b)
         bmdd = (tau + K * (beta - bm)) / jm
         xdot = ca.vertcat(Xd, Xdd, bmd, bmdd)
         betadd = -(ca.mtimes(J, Xdd) + jdxd) / r

@@ -3,7 +3,9 @@
 import numpy as np
 import pytest
 
-from cable_robot.drives import build_drive_model
+import casadi as ca
+
+from cable_robot.drives import build_drive_model, spd_solve
 from cable_robot.errors import ParameterError
 
 
@@ -81,3 +83,23 @@ def test_unknown_kind_is_a_parameter_error(robot):
         build_drive_model("elastic", robot.pin_function, robot.kinematics, robot.drives)
     with pytest.raises(ParameterError, match="kind"):
         robot.drive_model("stiff")
+
+
+@pytest.mark.parametrize("n, k", [(1, 1), (6, 1), (6, 7)])
+def test_spd_solve_matches_a_dense_solve(n, k):
+    """The symbolic LDL^T solve of Xdd against NumPy, on ill-scaled SPD matrices like
+    D + J^T diag J (platform and motor inertias differ by orders of magnitude)."""
+    rng = np.random.default_rng(n * 10 + k)
+    M = rng.normal(size=(n, n)) * np.logspace(0, 3, n)
+    A = M @ M.T + 1e-2 * np.eye(n)
+    b = rng.normal(size=(n, k))
+    As, bs = ca.SX.sym("A", n, n), ca.SX.sym("b", n, k)
+    x = np.asarray(ca.Function("f", [As, bs], [spd_solve(As, bs)])(A, b))
+    ref = np.linalg.solve(A, b)
+    # backward stable: the error is a small multiple of cond(A) times the rounding unit
+    err = np.max(np.abs(x - ref)) / np.max(np.abs(ref))
+    assert err < 100 * np.linalg.cond(A) * np.finfo(float).eps, (err, np.linalg.cond(A))
+    np.testing.assert_allclose(A @ x, b, atol=1e-9 * np.max(np.abs(A)) * np.max(np.abs(x)))
+    # only the lower triangle is read
+    upper_junk = A + np.triu(rng.normal(size=(n, n)), 1)
+    np.testing.assert_array_equal(np.asarray(ca.Function("g", [As, bs], [spd_solve(As, bs)])(upper_junk, b)), x)
