@@ -29,6 +29,7 @@ import json
 import platform
 import statistics
 import sys
+import time
 import timeit
 
 import cable_robot  # installed: pip install .
@@ -164,8 +165,8 @@ def generated_c(robot, payload: float, stiffness: float, nodes: int = 2000, repe
     folded into the code) against parametric (the numbers in p, one library per topology).
 
     Both are compiled (or found in the cache) at the default flags, mapped over ``nodes``
-    mesh nodes, and timed like the rest (:func:`_time`: ``repeat`` runs, the minimum per
-    call is kept). Their outputs must agree to 1e-9 (scaled) first.
+    mesh nodes, and timed call by call, the two builds alternated (``2 repeat`` calls
+    each, the minimum kept). Their outputs must agree to 1e-9 (scaled).
     """
     from cable_robot.codegen.hamiltonian_c import compile_functions
     from cable_robot.solvers.hamiltonian import build_hamiltonian
@@ -173,6 +174,7 @@ def generated_c(robot, payload: float, stiffness: float, nodes: int = 2000, repe
     rng = np.random.default_rng(0)
     out = {}
     values = {}
+    calls = {}
     for label, model in (("specialised", robot.drive_model("flexible")),
                          ("parametric", robot.parametric_drive_model("flexible"))):
         system = build_hamiltonian(model)
@@ -184,12 +186,19 @@ def generated_c(robot, payload: float, stiffness: float, nodes: int = 2000, repe
             values["y"] = y
         theta = robot.theta() if model.n_theta else None
         p = system.layout.pack(**robot.flexible_parameters(payload, stiffness), theta=theta)
-        res = {}
         for name, f in (("rhs", rhs), ("jac", jac)):
             fm = f.map(f"{f.name()}_map", "serial", nodes, [1], [])
             values.setdefault(name, []).append(np.asarray(fm(y, p)))
-            res[f"{name}_ms"] = _time(lambda: fm(y, p), repeat)["min_us"] * 1e-3
-        out[label] = res
+            calls[(label, name)] = (fm, y, p)
+    # the two builds' calls alternated, so that the machine's drift hits both alike
+    times: dict = {key: [] for key in calls}
+    for _ in range(2 * repeat):
+        for key, (fm, y, p) in calls.items():
+            t = time.perf_counter()
+            fm(y, p)
+            times[key].append(time.perf_counter() - t)
+    for (label, name), ts in times.items():
+        out.setdefault(label, {})[f"{name}_ms"] = 1e3 * min(ts)
     for name in ("rhs", "jac"):
         a, b = values[name]
         err = float(np.max(np.abs(a - b)) / max(1.0, np.max(np.abs(a))))
