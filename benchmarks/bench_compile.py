@@ -6,7 +6,8 @@ in this process:
 
 - the flexible `rest` Hamiltonian of the bundled robot (docs/model.md section 4): the
   compile wall time, and the time of one call of its right-hand side and of its Jacobian
-  mapped over ``--nodes`` mesh nodes (minimum of ``--repeat`` calls), and the largest
+  mapped over ``--nodes`` mesh nodes (minimum of ``--repeat`` calls, the levels' calls
+  alternated after every build is done, so that drift hits them alike), and the largest
   difference of their values from the -O1 build's on the same inputs
   (``max_abs_difference_vs_O1``; 0 means bit for bit the same numbers);
 - the Pinocchio-CasADi bridge (C++): the compile wall time, and the time of one run on the
@@ -31,7 +32,8 @@ from pathlib import Path
 import numpy as np
 
 
-def _hamiltonian(level: str, robot, nodes: int, repeat: int) -> dict:
+def _hamiltonian(level: str, robot, nodes: int, tmp: Path) -> dict:
+    """Compile the flexible `rest` Hamiltonian at one level; its compile time and mapped calls."""
     from cable_robot.codegen.hamiltonian_c import compile_functions
     from cable_robot.solvers.hamiltonian import build_hamiltonian
 
@@ -39,31 +41,37 @@ def _hamiltonian(level: str, robot, nodes: int, repeat: int) -> dict:
     old = os.environ.get("CABLE_ROBOT_CFLAGS")
     os.environ["CABLE_ROBOT_CFLAGS"] = f"-{level}"
     try:
-        with tempfile.TemporaryDirectory(prefix="bench-compile-") as cache:
-            t0 = time.perf_counter()
-            rhs, jac = compile_functions([system.rhs, system.jac], f"bench_{level}", cache=Path(cache),
-                                         progress=lambda m: None)
-            compile_s = time.perf_counter() - t0
-            rng = np.random.default_rng(0)
-            y = rng.normal(scale=0.01, size=(system.ny, nodes))
-            y[:6] += np.array(robot.task.x0)[:, None]
-            p = system.layout.pack(**robot.flexible_parameters(13.0, 20.0))
-            out = {"values": {}}
-            for name, f in (("rhs", rhs), ("jac", jac)):
-                fm = f.map(f"{f.name()}_map", "serial", nodes, [1], [])  # p once, not per node
-                out["values"][name] = np.array(fm(y, p))
-                times = []
-                for _ in range(repeat):
-                    t = time.perf_counter()
-                    fm(y, p)
-                    times.append(time.perf_counter() - t)
-                out[f"{name}_ms"] = 1e3 * min(times)
+        t0 = time.perf_counter()
+        rhs, jac = compile_functions([system.rhs, system.jac], f"bench_{level}", cache=tmp / level,
+                                     progress=lambda m: None)
+        compile_s = time.perf_counter() - t0
     finally:
         if old is None:
             os.environ.pop("CABLE_ROBOT_CFLAGS", None)
         else:
             os.environ["CABLE_ROBOT_CFLAGS"] = old
-    return {"compile_s": compile_s, **out}
+    rng = np.random.default_rng(0)
+    y = rng.normal(scale=0.01, size=(system.ny, nodes))
+    y[:6] += np.array(robot.task.x0)[:, None]
+    p = system.layout.pack(**robot.flexible_parameters(13.0, 20.0))
+    maps = {name: f.map(f"{f.name()}_map", "serial", nodes, [1], []) for name, f in (("rhs", rhs), ("jac", jac))}
+    return {"compile_s": compile_s, "maps": maps, "y": y, "p": p}
+
+
+def _time_alternated(builds: dict, repeat: int) -> dict:
+    """The mapped calls of every level, alternated call by call (the machine's drift hits all
+    alike); the minimum per call [ms] and the values of the first call."""
+    times = {(lv, name): [] for lv in builds for name in ("rhs", "jac")}
+    values = {lv: {name: np.array(fm(b["y"], b["p"])) for name, fm in b["maps"].items()} for lv, b in builds.items()}
+    for _ in range(repeat):
+        for lv, b in builds.items():
+            for name, fm in b["maps"].items():
+                t = time.perf_counter()
+                fm(b["y"], b["p"])
+                times[(lv, name)].append(time.perf_counter() - t)
+    for (lv, name), ts in times.items():
+        builds[lv][f"{name}_ms"] = 1e3 * min(ts)
+    return values
 
 
 def _bridge(level: str, robot) -> dict:
@@ -98,14 +106,17 @@ def main(argv=None) -> int:
     robot = load_robot(progress=lambda m: print(m, file=sys.stderr))
     levels = [lv.strip().lstrip("-") for lv in args.levels.split(",") if lv.strip()]
     res: dict = {"nodes": args.nodes, "hamiltonian": {}, "bridge": {}}
-    values: dict = {}
-    for lv in levels:
-        res["hamiltonian"][lv] = _hamiltonian(lv, robot, args.nodes, args.repeat)
-        values[lv] = res["hamiltonian"][lv].pop("values")
-        print(f"hamiltonian -{lv}: {res['hamiltonian'][lv]}", file=sys.stderr, flush=True)
-        if not args.no_bridge:
-            res["bridge"][lv] = _bridge(lv, robot)
-            print(f"bridge -{lv}: {res['bridge'][lv]}", file=sys.stderr, flush=True)
+    with tempfile.TemporaryDirectory(prefix="bench-compile-") as tmp:
+        builds = {}
+        for lv in levels:
+            builds[lv] = _hamiltonian(lv, robot, args.nodes, Path(tmp))
+            print(f"hamiltonian -{lv}: compiled in {builds[lv]['compile_s']:.1f} s", file=sys.stderr, flush=True)
+            if not args.no_bridge:
+                res["bridge"][lv] = _bridge(lv, robot)
+                print(f"bridge -{lv}: {res['bridge'][lv]}", file=sys.stderr, flush=True)
+        values = _time_alternated(builds, args.repeat)
+    for lv, b in builds.items():
+        res["hamiltonian"][lv] = {k: v for k, v in b.items() if k not in ("maps", "y", "p")}
     if "O1" in values:  # the same inputs through every build: are the numbers the same?
         for lv, v in values.items():
             res["hamiltonian"][lv]["max_abs_difference_vs_O1"] = max(
