@@ -179,9 +179,13 @@ def compiled_functions(system, *, cache: Path | None = None, progress=None):
     name = f"hamiltonian_{system.model.kind}_{system.boundary}_{system.costate}"
     key = (id(system), str(Path(cache) if cache is not None else cache_dir()))
     hit = _LOADED.get(key)
-    if hit is not None and hit[0] is system:
+
+    def say_shared() -> None:
         if progress is not None and system.model.n_theta:
             progress(f"cable-robot: {name}: no compile, the cached library serves every robot of this topology")
+
+    if hit is not None and hit[0] is system:
+        say_shared()
         return hit[1]
     said: list[str] = []
 
@@ -194,7 +198,7 @@ def compiled_functions(system, *, cache: Path | None = None, progress=None):
     except CompilerNotFoundError as exc:
         warnings.warn(f"{exc} Falling back to the CasADi virtual machine (slower).", RuntimeWarning)
         return None
-    if progress is not None and system.model.n_theta and not any("compiling" in m for m in said):
-        progress(f"cable-robot: {name}: no compile, the cached library serves every robot of this topology")
+    if not any("compiling" in m for m in said):
+        say_shared()
     _LOADED[key] = (system, (rhs, jac))
     return rhs, jac
