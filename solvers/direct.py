@@ -57,9 +57,10 @@ IPOPT_STATUS = {"Solve_Succeeded": SolveStatus.SUCCESS, "Solved_To_Acceptable_Le
 
 def _static(robot, X, m_p):
     """Static tensions T_s(X; m_p), symbolic in m_p (J is numeric at a fixed pose)."""
-    J = robot.jacobian(X)
+    J = np.asarray(robot.jacobian(X), dtype=float)
     G = robot.dynamics.G(np.asarray(X, dtype=float), m_p)
-    return ca.solve(ca.DM(J).T, -G)
+    # J^-T as a numeric matrix: no linear-solve node in the graph, so the NLP can be expanded to SX
+    return ca.mtimes(ca.DM(np.linalg.solve(J.T, np.eye(J.shape[1]))), -G)
 
 
 def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: float | None = None,

@@ -12,6 +12,21 @@ controller would be commanded, and it is the only torque the replay ever integra
 full state equation; :func:`terminal_error` is the Eq. 18 measure 1/2 |x(tf) - xf|^2.
 The TPBVP's accuracy test and the verification (:mod:`.verify`) both call it, so they
 answer one question one way.
+
+The integrator steps along the torque's own mesh: the Dormand-Prince 5(4) pair (the
+scheme of MATLAB's ode45 and scipy's RK45) with a whole number of equal substeps per mesh
+interval, so that no step straddles a node, where the torque's slope jumps. Every substep
+of the trajectory is one call of a CasADi ``mapaccum`` of the step function, so the
+integration runs in CasADi, not in a Python loop. Each substep's local error estimate
+(the 4th-order companion) is held to ``atol + rtol |x|`` in the root-mean-square norm over
+the states, as ``solve_ivp`` measures it; intervals above it get twice the substeps and
+the trajectory is integrated again. A general-purpose integrator that steps across the
+nodes (``solve_ivp``'s DOP853 at rtol = atol = 1e-10, the earlier replay) loses accuracy
+at the slope jumps: on the 13 kg K = 20 path its terminal state was 1.7e-5 off, against
+3.5e-6 here at 1e-7, and the replay took 2.2x less time there and 30x less on the rigid
+paths (``python -P benchmarks/bench_replay.py --json``, against an interval-by-interval
+DOP853 at 1e-12). ``tests/test_replay.py`` checks it against closed forms and that
+reference.
 """
 
 from __future__ import annotations
@@ -19,11 +34,22 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ParameterError
-from .simulate import SimulationResult, simulate
+from .simulate import SimulationResult
 
-#: Tolerances of the replay integrator (DOP853): far below the Eq. 18 threshold 1e-6.
-RTOL = 1e-10
-ATOL = 1e-10
+#: Local error tolerances of a replay substep (RMS norm over the states). The Eq. 18 test
+#: is 1/2 |x(tf) - xf|^2 <= 1e-6, i.e. |x(tf) - xf| ~ 1e-3: the replay is far finer.
+RTOL = 1e-7
+ATOL = 1e-7
+#: Most substeps per mesh interval before a replay gives up (success False).
+MAX_SUBSTEPS = 1024
+
+# Dormand-Prince 5(4): nodes c, stage matrix a, 5th-order weights b, error weights e (b - b*)
+_C = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0)
+_A = ((), (1 / 5,), (3 / 40, 9 / 40), (44 / 45, -56 / 15, 32 / 9),
+      (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
+      (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656))
+_B = (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84)
+_E = (71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40)
 
 
 class TorqueInterpolant:
@@ -66,6 +92,10 @@ class TorqueInterpolant:
         """Torques at many times [s], shape (n, len(s))."""
         return np.column_stack([self(float(v)) for v in np.atleast_1d(s)])
 
+    def on_intervals(self, k: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Torques at the fractions ``u`` in [0, 1] of the mesh intervals ``k``, shape (n, len(k))."""
+        return self._a[:, k] + u * (self._b[:, k] + u * self._c[:, k])
+
 
 def midpoint_linear(tau: np.ndarray) -> np.ndarray:
     """Midpoint values of the linear interpolant, for results that stored none (n, N - 1)."""
@@ -73,8 +103,40 @@ def midpoint_linear(tau: np.ndarray) -> np.ndarray:
     return 0.5 * (tau[:, :-1] + tau[:, 1:])
 
 
+_STEPS: dict[int, tuple] = {}
+
+
+def _step_function(model):
+    """The Dormand-Prince step of ``model.ode`` as a CasADi Function, built once per model.
+
+    ``dp5(x, tau (n x 6, vectorised), dt, m_p, K, beta0, q0) -> (x_next, err)``: the
+    torques at the six stage times t + c dt, the 5th-order state after dt and the local
+    error estimate.
+    """
+    import casadi as ca
+
+    key = id(model.ode)
+    if key not in _STEPS:
+        ode = model.ode
+        x = ca.SX.sym("x", model.nx)
+        taus = ca.SX.sym("tau", model.n, len(_C))
+        dt = ca.SX.sym("dt")
+        p = [ca.SX.sym(name, ode.size1_in(2 + i)) for i, name in enumerate(("m_p", "K", "beta0", "q0"))]
+        k = []
+        for i, row in enumerate(_A):
+            xi = x + dt * sum((a * k[j] for j, a in enumerate(row) if a), ca.SX.zeros(model.nx))
+            k.append(ode(xi, taus[:, i], *p))
+        x_next = x + dt * sum(b * kj for b, kj in zip(_B, k) if b)
+        k.append(ode(x_next, taus[:, -1], *p))  # FSAL: f at the new state, for the estimate
+        err = dt * sum(e * kj for e, kj in zip(_E, k) if e)
+        step = ca.Function("dp5_step", [x, ca.vec(taus), dt, *p], [x_next, err],
+                           ["x", "tau", "dt", "m_p", "K", "beta0", "q0"], ["x_next", "err"])
+        _STEPS[key] = (ode, step)  # the ode is kept alive, so its id is not reused
+    return _STEPS[key][1]
+
+
 def replay(model, x0: np.ndarray, params: dict, t: np.ndarray, tau: np.ndarray, tau_mid: np.ndarray, *,
-           rtol: float = RTOL, atol: float = ATOL) -> SimulationResult:
+           rtol: float = RTOL, atol: float = ATOL, max_substeps: int = MAX_SUBSTEPS) -> SimulationResult:
     """Integrate the torques open loop through the drive model from ``x0``.
 
     Args:
@@ -82,14 +144,57 @@ def replay(model, x0: np.ndarray, params: dict, t: np.ndarray, tau: np.ndarray, 
         x0: Start state (the model's, nx).
         params: Runtime parameters ``m_p``, ``K``, ``beta0``, ``q0``.
         t, tau, tau_mid: The torque, as for :class:`TorqueInterpolant`.
-        rtol, atol: Integrator tolerances (DOP853).
+        rtol, atol: Local error tolerances of a substep (RMS norm over the states).
+        max_substeps: Most substeps of one mesh interval.
 
     Returns:
-        The :class:`~cable_robot.solvers.simulate.SimulationResult` over [t[0], t[-1]].
+        The :class:`~cable_robot.solvers.simulate.SimulationResult` over [t[0], t[-1]], at
+        every substep; ``success`` False (with the message) if an interval needs more than
+        ``max_substeps`` substeps or the states stop being finite.
     """
+    if not (rtol > 0 and atol > 0):
+        raise ParameterError(f"replay tolerances must be > 0, got rtol={rtol!r}, atol={atol!r}",
+                             value=(rtol, atol), name="rtol")
     torque = TorqueInterpolant(t, tau, tau_mid)
-    return simulate(model, np.asarray(x0, dtype=float)[:model.nx], lambda s, x: torque(s), params,
-                    (float(t[0]), float(t[-1])), method="DOP853", rtol=rtol, atol=atol)
+    x0 = np.asarray(x0, dtype=float)[:model.nx]
+    step = _step_function(model)
+    p = [np.asarray(params[name], dtype=float) for name in ("m_p", "K", "beta0", "q0")]
+    h = np.diff(torque.t)
+    subs = np.ones(h.size, dtype=int)
+    nfev = 0
+    while True:
+        k = np.repeat(np.arange(h.size), subs)              # interval of each substep
+        j = np.arange(k.size) - np.repeat(np.cumsum(subs) - subs, subs)  # its index in the interval
+        dt = h[k] / subs[k]
+        taus = np.concatenate([torque.on_intervals(k, (j + c) / subs[k]) for c in _C])  # (6 n, M)
+        X, err = step.mapaccum(k.size)(x0, taus, dt[None, :], *p)
+        X = np.column_stack([x0, np.asarray(X)])
+        nfev += 7 * k.size
+        scale = atol + rtol * np.maximum(np.abs(X[:, :-1]), np.abs(X[:, 1:]))
+        norm = np.sqrt(np.mean((np.asarray(err) / scale) ** 2, axis=0))
+        bad = ~np.isfinite(norm) | (norm > 1.0)
+        if not bad.any():
+            success, message = True, f"replayed with {k.size} substeps on {h.size} intervals"
+            break
+        # the estimates after the first non-finite substep mean nothing: refine up to it
+        finite = np.isfinite(norm)
+        first_nan = int(np.argmin(finite)) if not finite.all() else k.size
+        worse = np.unique(k[:first_nan + 1][bad[:first_nan + 1]])
+        if np.any(subs[worse] * 2 > max_substeps):
+            success = False
+            message = (f"the replay needs more than {max_substeps} substeps on an interval at t = "
+                       f"{torque.t[worse[0]]:.6g} s (local error {float(np.nanmax(norm[bad])):.3g} of the "
+                       "tolerance, or non-finite states)")
+            break
+        subs[worse] *= 2
+    ts = torque.t[k] + j * dt
+    ts = np.r_[ts, torque.t[-1]]
+    kk = np.r_[k, h.size - 1]
+    uu = np.r_[j / subs[k], 1.0]
+    ok = np.all(np.isfinite(X), axis=0)
+    last = X.shape[1] if ok.all() else int(np.argmin(ok))
+    return SimulationResult(t=ts[:last], x=X[:, :last], tau=torque.on_intervals(kk, uu)[:, :last],
+                            success=success, message=message, nfev=nfev)
 
 
 def terminal_error(rep: SimulationResult, xf: np.ndarray) -> float:
