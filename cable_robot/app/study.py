@@ -184,10 +184,14 @@ def run_study(robot, config: StudyConfig | None = None, *, progress: Callable[[s
     if not (isinstance(jobs, int) and jobs >= 1):
         raise ParameterError(f"jobs must be an int >= 1, got {jobs!r}", value=jobs, name="jobs")
     t_start = time.perf_counter()
-    # longest first, so that the workers finish together: flexible models, then rigid
-    work = [("capacity", label, kind, K, b) for label, kind, K in reversed(cfg.models) for b in cfg.boundaries]
+    # longest first, so that the workers finish together (measured on the bundled robot: K = 20
+    # rest 125 s, K = 5 rest 82 s, K = 20 hold 60 s, K = 5 hold 26 s, rigid rest 26 s, rigid
+    # hold 12 s, the verification 6 s): flexible before rigid, rest before hold, the stiffer
+    # drive (the faster motor mode, the finer mesh) first, the verification last
+    work = sorted((("capacity", label, kind, K, b) for label, kind, K in cfg.models for b in cfg.boundaries),
+                  key=lambda j: (j[2] == "rigid", j[4] != "rest", -(j[3] or 0.0)))
     if cfg.verify:
-        work.insert(len(work) - len(cfg.boundaries), ("verify",))
+        work.append(("verify",))
     where = (f"the Dask cluster {executor}" if isinstance(executor, str) else "a Dask cluster" if executor is not None
              else f"{jobs} process{'es' if jobs > 1 else ''}")
     say(f"[paper] {len(work)} jobs on {where}: "
