@@ -17,9 +17,10 @@ What differs from solve_bvp:
   row pivoting) in O(m n^3) time and O(m n^2) memory instead of a general sparse LU.
   The interval blocks dR_i/dy_i, dR_i/dy_{i+1} come from the node and midpoint
   Jacobians by batched matrix products, with no Python loop over intervals.
-- **Mesh control in both directions.** Intervals whose residual exceeds tol are split
-  in as many parts as the h^3 scaling of the residual asks for (solve_bvp adds one or
-  two nodes); pairs of adjacent intervals whose residuals
+- **Mesh control in both directions** (:mod:`.mesh`). Intervals whose residual exceeds
+  tol are split in as many parts as the h^3 scaling of the residual asks for (solve_bvp
+  adds one or two nodes), or the lower order a previous split showed there (a switch of
+  the torque clip); pairs of adjacent intervals whose residuals
   are below ``tol * remove_ratio`` lose their shared node, so a warm start from a
   neighbouring solution does not keep the neighbour's refinements where they are no
   longer needed. While Newton still takes full steps it goes on on the same mesh instead
@@ -47,6 +48,7 @@ from scipy.interpolate import CubicHermiteSpline
 from ..errors import ParameterError
 from .blocklu import BlockLU, SingularMatrixError
 from .budget import TimeLimitReached, WorkLimitReached
+from .mesh import Splits, refine
 
 #: Status codes, shared with :mod:`cable_robot.solvers.bvp_scipy` (solve_bvp's 0-3; ours 6-8).
 SUCCESS, MAX_NODES, SINGULAR, NOT_CONVERGED, TIME_LIMIT, WORK_LIMIT = 0, 1, 2, 3, 6, 8
@@ -274,43 +276,6 @@ def _newton(o: CollocationOptions, sys_: _System, y: np.ndarray):
     return y, alphas, False, res
 
 
-def _refine(t, y, f, rms, o: CollocationOptions, converged: bool):
-    """New mesh and values from the residuals: insert where rms > tol, merge where tiny.
-
-    An interval above tol is split into k + 1 equal parts, with k + 1 = (2 rms / tol)^(1/3)
-    rounded up (the residual of the cubic scales like h^3), at most 5 parts; solve_bvp
-    adds one node, or two above 100 tol, which takes more passes where a residual is
-    large. While Newton has not converged its residuals overstate what the mesh needs,
-    and every interval above tol gets one node.
-
-    Returns (t, y, added, removed).
-    """
-    h = np.diff(t)
-    if converged:
-        parts = np.ceil(np.cbrt(2.0 * rms / o.tol))
-        add = np.where(rms > o.tol, np.clip(parts - 1, 1, 4), 0).astype(int)
-    else:
-        add = (rms > o.tol).astype(int)
-    keep = np.ones(t.size, dtype=bool)
-    if converged and o.remove_ratio > 0:  # an unconverged iterate's small residuals mean nothing
-        small = rms < o.remove_ratio * o.tol
-        i = 0
-        while i + 1 < small.size:  # merge interval pairs (i, i+1): drop node i+1
-            if small[i] and small[i + 1]:
-                keep[i + 1] = False
-                i += 2
-            else:
-                i += 1
-    new_t = [t[keep]]
-    for k in range(1, 5):
-        idx = np.flatnonzero(add == k)
-        for j in range(1, k + 1):
-            new_t.append(t[idx] + h[idx] * j / (k + 1))
-    t_new = np.unique(np.concatenate(new_t))
-    y_new = CubicHermiteSpline(t, y, f, axis=1)(t_new)
-    return t_new, y_new, int(add.sum()), int((~keep).sum())
-
-
 def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: np.ndarray,
                       options: CollocationOptions | None = None,
                       progress: Callable[[str], None] | None = None) -> CollocationResult:
@@ -343,6 +308,7 @@ def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: 
     removal_after_success = True
     stays = stuck = 0  # Newton runs again on the same mesh: still taking full steps; stuck
     failed_rms = None  # the largest residual of the last pass, while Newton keeps failing
+    splits = Splits.none(t.size - 1)  # what the last refinement split (:mod:`.mesh`)
     try:
         while passes < o.max_passes:
             passes += 1
@@ -386,7 +352,8 @@ def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: 
                 stays += 1
                 continue
             stays = 0
-            t_new, y_new, a, r = _refine(t, y, f, rms, o, converged=newton_ok)
+            t_new, y_new, a, r, new_splits = refine(t, y, f, rms, tol=o.tol, remove_ratio=o.remove_ratio,
+                                                    converged=newton_ok, splits=splits)
             if t_new.size > o.max_nodes:
                 status, message = MAX_NODES, _MESSAGES[MAX_NODES]
                 break
@@ -400,7 +367,7 @@ def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: 
                 status = NOT_CONVERGED
                 message = "The Newton iteration does not converge on a mesh whose residuals need no refinement."
                 break
-            t, y, added, removed, stuck = t_new, y_new, added + a, removed + r, 0
+            t, y, added, removed, stuck, splits = t_new, y_new, added + a, removed + r, 0, new_splits
     except WorkLimitReached as exc:
         status, message = WORK_LIMIT, f"work cap reached ({exc}); returning the last iterate"
     except TimeLimitReached as exc:
