@@ -1,4 +1,4 @@
-"""Verified, self-healing cache artefacts and interrupt-safe child processes.
+"""Verified, self-healing cache artefacts.
 
 Every artefact in the cache of :mod:`cable_robot.codegen.compiler` (the compiled bridge,
 compiled Hamiltonian libraries, per-URDF CasADi models) has a JSON *sidecar*
@@ -21,9 +21,9 @@ written, :func:`writable_root` picks the place: the cache itself, else (read-onl
 uncreatable) the per-user temporary cache ``<tmp>/cable_robot-<uid>``, with a one-line
 warning.
 
-Children (compiler, bridge, smoke tests) run through :func:`run_child` in a session of
-their own: on any exception in the parent (Ctrl-C, SIGTERM, a timeout) the whole process
-group is terminated, then killed, before the exception goes on.
+Children (compiler, bridge, smoke tests) run through
+:func:`cable_robot.codegen.children.run_child` in a session of their own (re-exported
+here with the other names of :mod:`.children`).
 """
 
 from __future__ import annotations
@@ -35,47 +35,27 @@ import hashlib
 import json
 import os
 import shutil
-import signal
 import stat
-import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 from typing import Callable, Iterator, TypeVar
 
 from ..atomic import write_json_atomic
 from ..errors import BuildError
+from .children import (DLOPEN_TEST, EXTERNAL_TEST, describe_exit, kill_children, one_line, run_child,  # noqa: F401
+                       smoke_test)
 
 T = TypeVar("T")
 
 _HASHES: dict[tuple, str] = {}
 _WARNED: set[str] = set()
 
-#: Child-process test of a shared library: dlopen it.
-DLOPEN_TEST = "import ctypes, sys; ctypes.CDLL(sys.argv[1])"
-
-#: Child-process test of CasADi externals: load each named function and evaluate it on zeros.
-EXTERNAL_TEST = (
-    "import sys, casadi as ca\n"
-    "for n in sys.argv[2:]:\n"
-    "    f = ca.external(n, sys.argv[1])\n"
-    "    f(*[ca.DM.zeros(f.sparsity_in(i)) for i in range(f.n_in())])\n"
-)
-
 
 def notice(message: str) -> None:
     """Print a one-line warning or healing report on stderr."""
     print(message, file=sys.stderr, flush=True)
-
-
-def one_line(exc: BaseException | str, limit: int = 200) -> str:
-    """The first non-empty line of an exception message (or string), cut to ``limit`` characters."""
-    text = str(exc).strip()
-    line = next((ln.strip() for ln in text.splitlines() if ln.strip()), type(exc).__name__ if
-                isinstance(exc, BaseException) else "")
-    return line if len(line) <= limit else line[:limit - 3] + "..."
 
 
 def sha256_file(path: Path) -> str:
@@ -257,144 +237,6 @@ def writable_root(cache: Path, sub: str = "") -> Path:
         _WARNED.add(str(cache))
         notice(f"cable-robot: warning: cache {cache} is not writable; using the temporary cache {fb}")
     return fb
-
-
-def _group_alive(pgid: int) -> bool:
-    """Whether a process group has a live (not zombie) member; Linux /proc, else ``killpg(0)``."""
-    try:
-        entries = os.listdir("/proc")
-    except OSError:
-        entries = None
-    if entries is None:
-        try:
-            os.killpg(pgid, 0)
-        except (ProcessLookupError, PermissionError):
-            return False
-        return True
-    for entry in entries:
-        if not entry.isdigit():
-            continue
-        try:
-            fields = Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()
-        except (OSError, IndexError):
-            continue
-        if len(fields) > 2 and fields[2] == str(pgid) and fields[0] not in ("Z", "X"):
-            return True
-    return False
-
-
-def _kill_group(proc: subprocess.Popen) -> None:
-    """SIGTERM the child's process group, SIGKILL it if still alive after 2 s, reap the child."""
-    for sig in (signal.SIGTERM, signal.SIGKILL):
-        try:
-            os.killpg(proc.pid, sig)
-        except (ProcessLookupError, PermissionError):
-            break
-        deadline = time.monotonic() + 2.0
-        while time.monotonic() < deadline:
-            proc.poll()
-            if not _group_alive(proc.pid):
-                break
-            time.sleep(0.02)
-        else:
-            continue
-        break
-    with contextlib.suppress(Exception):
-        proc.wait(timeout=1.0)
-
-
-@contextlib.contextmanager
-def _sigterm_raises() -> Iterator[None]:
-    """While a child runs, turn a default-handled SIGTERM into SystemExit(143) (main thread only)."""
-    if threading.current_thread() is not threading.main_thread() or \
-            signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL:
-        yield
-        return
-
-    def handler(signum, frame):
-        raise SystemExit(128 + signum)
-
-    old = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)
-
-
-_LIVE: set = set()
-_LIVE_LOCK = threading.Lock()
-
-
-def kill_children() -> None:
-    """Kill the process group of every child :func:`run_child` is running, in any thread.
-
-    A thread's child does not see the main thread's Ctrl-C; whoever catches it (e.g.
-    :func:`cable_robot.solvers.precompile.precompile`) calls this before waiting for the
-    threads, so that no compiler is left running.
-    """
-    with _LIVE_LOCK:
-        live = list(_LIVE)
-    for proc in live:
-        _kill_group(proc)
-
-
-def run_child(args: list[str], *, timeout: float | None = None, cwd: Path | None = None,
-              on_start: Callable[[subprocess.Popen], None] | None = None) -> subprocess.CompletedProcess:
-    """Run a program in its own session, capture its output (text), kill its group on any exception.
-
-    Args:
-        args: Program and arguments (never a shell string).
-        timeout: Seconds before ``subprocess.TimeoutExpired`` (None: no limit).
-        cwd: Working directory of the child.
-        on_start: Called with the Popen object once it runs (tests use it to see the pid).
-
-    Raises:
-        OSError: The program cannot be started.
-    """
-    with _sigterm_raises():
-        proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                text=True, errors="replace", cwd=cwd, start_new_session=True)
-        with _LIVE_LOCK:
-            _LIVE.add(proc)
-        try:
-            if on_start is not None:
-                on_start(proc)
-            out, err = proc.communicate(timeout=timeout)
-        except BaseException:
-            _kill_group(proc)
-            raise
-        finally:
-            with _LIVE_LOCK:
-                _LIVE.discard(proc)
-    return subprocess.CompletedProcess(args, proc.returncode, out, err)
-
-
-def describe_exit(proc: subprocess.CompletedProcess) -> str:
-    """``"killed by SIGBUS"`` or ``"exit 1: <last line of its output>"``."""
-    rc = proc.returncode
-    if rc < 0:
-        try:
-            return f"killed by {signal.Signals(-rc).name}"
-        except ValueError:
-            return f"killed by signal {-rc}"
-    lines = [ln for ln in ((proc.stderr or "") + "\n" + (proc.stdout or "")).splitlines() if ln.strip()]
-    return f"exit {rc}" + (f": {one_line(lines[-1])}" if lines else "")
-
-
-def smoke_test(code: str, *args: str, timeout: float = 300.0) -> str | None:
-    """Run ``python -P -c code args...`` in a child; None if it exits 0, else why not.
-
-    Skipped (None) where there is no Python executable to run (an embedded interpreter).
-    """
-    if not sys.executable:
-        return None
-    try:
-        proc = run_child([sys.executable, "-P", "-c", code, *args], timeout=timeout)
-    except subprocess.TimeoutExpired:
-        return f"test did not finish in {timeout:.0f} s"
-    except OSError as exc:
-        return f"cannot run the test: {one_line(exc)}"
-    return None if proc.returncode == 0 else describe_exit(proc)
 
 
 def heal_on_load_failure(obtain: Callable[[Path | None], Path], use: Callable[[Path], T], what: str) -> T:
