@@ -1,7 +1,9 @@
 """Forward simulation of the state equations with scipy's ``solve_ivp``.
 
 Used for physics checks (energy conservation, flexible -> rigid as K grows; docs/model.md
-section 2) and for the open-loop verification of optimal torques (paper, VERIFICATION).
+section 2). The open-loop replay of optimal torques (Eq. 18 and the verification) has an
+integrator of its own that steps along the torque's mesh (:mod:`.replay`); it returns the
+same :class:`SimulationResult`.
 The ODE Jacobian comes from CasADi algorithmic differentiation, so stiff flexible drives
 (large K) integrate with implicit methods efficiently.
 """
