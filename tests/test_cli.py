@@ -188,6 +188,12 @@ def test_view_without_display_says_how_to_open(capsys, tmp_path, monkeypatch):
     assert "/rest/rigid/13_00kg" in out and "rerun" in out and "cannot open a viewer" in out
 
 
+def test_an_unknown_option_points_at_the_subcommand_help(capsys):
+    assert main(["info", "--bogus"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["cable-robot info: error: unrecognized arguments: --bogus (see cable-robot info --help)"]
+
+
 def test_an_unwritable_out_is_refused_before_the_work(capsys, tmp_path):
     f = tmp_path / "a_file"
     f.write_text("x")

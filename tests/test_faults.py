@@ -16,6 +16,7 @@ import sys
 import threading
 import time
 import types
+from pathlib import Path
 
 import pytest
 
@@ -145,6 +146,22 @@ def test_an_out_that_is_a_file_is_refused_up_front(capsys, tmp_path, no_robot, a
     assert main(argv + ["--out", str(f), "--quiet", "--no-rerun"]) == exitcodes.USAGE
     line = one_line(capsys.readouterr().err)
     assert str(f) in line and "existing file" in line
+
+
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux /proc")
+def test_an_out_where_nothing_can_be_created_is_refused_up_front(capsys, no_robot):
+    """os.access says yes to root in /proc: the check makes (and removes) a directory there."""
+    assert main(["solve", *RIGID, "--payload", "13", "--out", "/proc/cable-robot-x", "--quiet",
+                 "--no-rerun"]) == exitcodes.USAGE
+    line = one_line(capsys.readouterr().err)
+    assert "/proc/cable-robot-x" in line and ("nothing can be created in /proc" in line or "not writable" in line)
+
+
+def test_the_out_check_leaves_nothing_behind(tmp_path):
+    from cable_robot.app.commands import _check_out
+
+    _check_out(tmp_path / "new" / "dir")
+    assert list(tmp_path.iterdir()) == []
 
 
 def _deny(*args, **kwargs):

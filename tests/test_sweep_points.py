@@ -27,7 +27,7 @@ def test_lists_parse_with_rigid_and_drop_duplicates():
     (parse_stiffnesses, "stiff", ("--stiffness", "'stiff'")),
     (parse_durations, "1,0", ("--tf", "'0'", "[s]")),
     (parse_durations, "1,nan", ("--tf", "'nan'")),
-    (parse_boundaries, "rest,held", ("boundary", "'held'", "'rest'", "'hold'")),
+    (parse_boundaries, "rest,held", ("--boundary", "'held'", "'rest'", "'hold'")),
 ])
 def test_bad_lists_are_parameter_errors_naming_the_value(fn, text, words):
     with pytest.raises(ParameterError) as exc:

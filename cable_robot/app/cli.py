@@ -57,6 +57,16 @@ class _Parser(argparse.ArgumentParser):
         print(f"{self.prog}: error: {message} (see {self.prog} --help)", file=sys.stderr)
         raise SystemExit(exitcodes.USAGE)
 
+    def parse_args(self, args=None, namespace=None):
+        """As argparse's, but an unknown option after a subcommand points at that subcommand's help."""
+        ns, extras = self.parse_known_args(args, namespace)
+        if extras:
+            command = getattr(ns, "command", None)
+            prog = f"{self.prog} {command}" if command else self.prog
+            print(f"{prog}: error: unrecognized arguments: {' '.join(extras)} (see {prog} --help)", file=sys.stderr)
+            raise SystemExit(exitcodes.USAGE)
+        return ns
+
 
 def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", type=Path, default=None,

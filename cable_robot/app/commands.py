@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+import tempfile
 from pathlib import Path
 
 from ..atomic import dumps
@@ -82,6 +83,11 @@ def _check_out(out: Path | None) -> None:
     if not os.access(probe, os.W_OK | os.X_OK):
         raise ParameterError(f"--out {out}: {probe} is not writable; choose a directory you can write to",
                              value=str(out), name="--out")
+    try:  # access() says yes to root everywhere (/proc, /sys): make and remove a directory there
+        os.rmdir(tempfile.mkdtemp(prefix=".cable-robot-probe-", dir=probe))
+    except OSError as exc:
+        raise ParameterError(f"--out {out}: nothing can be created in {probe} ({exc.strerror or exc}); choose a "
+                             "directory you can write to", value=str(out), name="--out") from exc
 
 
 def _save(what: str, fn) -> None:

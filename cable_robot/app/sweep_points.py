@@ -130,6 +130,9 @@ def parse_boundaries(text: str) -> tuple[str, ...]:
     out: list[str] = []
     for item in _items(text, "boundary"):
         item = item.lower()
+        if item not in ("rest", "hold", "both"):
+            raise ParameterError(f"--boundary takes 'rest', 'hold' or 'both', comma-separated; got {item!r} in {text!r}",
+                                 value=item, name="--boundary")
         out += ["rest", "hold"] if item == "both" else [_boundary(item).value]
     return tuple(dict.fromkeys(out))
 
