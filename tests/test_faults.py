@@ -148,6 +148,29 @@ def test_an_out_that_is_a_file_is_refused_up_front(capsys, tmp_path, no_robot, a
     assert str(f) in line and "existing file" in line
 
 
+def test_a_ctrl_c_that_ipopt_swallows_ends_a_direct_dlcc_as_interrupted(capsys, tmp_path, monkeypatch):
+    """IPOPT catches the KeyboardInterrupt of a Ctrl-C and returns its unfinished iterate
+    (NonIpopt_Exception_Thrown). That iterate is no DLCC: nothing is printed or saved as one."""
+    from cable_robot.solvers.method import DirectSolver
+
+    def swallowing(self, *args, **kwargs):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5)
+        except KeyboardInterrupt:  # as CasADi's IPOPT interface does: an unfinished iterate
+            return types.SimpleNamespace(payload=23.75, summary=lambda: {"success": False, "status": "NLP_FAILED"},
+                                         stats={"N": 40, "iterations": 6, "ipopt_status": "NonIpopt_Exception_Thrown"},
+                                         save=lambda *a, **k: None)
+        raise AssertionError("SIGINT did not arrive")
+
+    monkeypatch.setattr(DirectSolver, "max_payload", swallowing)
+    rc = main(["dlcc", *RIGID, "--method", "direct", "--json", "--quiet", "--no-rerun", "--out", str(tmp_path / "o")])
+    cap = capsys.readouterr()
+    assert rc == exitcodes.INTERRUPTED and cap.out == ""
+    assert one_line(cap.err) == "cable-robot dlcc: interrupted"
+    assert not (tmp_path / "o" / "dlcc.json").exists()
+
+
 @pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux /proc")
 def test_an_out_where_nothing_can_be_created_is_refused_up_front(capsys, no_robot):
     """os.access says yes to root in /proc: the check makes (and removes) a directory there."""

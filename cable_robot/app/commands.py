@@ -220,7 +220,12 @@ def _direct_optimum(args, robot, say):
 
     say(f"cable-robot: direct max-payload NLP ({args.model}, {args.boundary}, N = {args.intervals}) with IPOPT ...")
     method = DirectSolver(robot, args.model, N=args.intervals, require_tension=args.require_tension)
-    return method, method.max_payload(args.stiffness, args.boundary, refine=args.refine, progress=say)
+    optimum = method.max_payload(args.stiffness, args.boundary, refine=args.refine, progress=say)
+    if getattr(args, "stop_requested", lambda: False)():
+        # IPOPT swallows a Ctrl-C (status NonIpopt_Exception_Thrown) and returns its unfinished
+        # iterate: that is no DLCC to print or save, so the command ends as interrupted
+        raise KeyboardInterrupt
+    return method, optimum
 
 
 def _cmd_dlcc(args) -> int:
