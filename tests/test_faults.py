@@ -102,6 +102,8 @@ RIGID = ["--model", "rigid"]
     (["paper", "--stiffness", "20", "-5"], ("--stiffness", "'-5'", "> 0")),
     (["paper", "--intervals", "2"], ("--intervals", "'2'", ">= 4")),
     (["solve"], ("required", "--model")),
+    (["solve", *RIGID, "--payload", "13", "--stiffness", "20"], ("--stiffness", "'20'", "rigid", "--model flexible")),
+    (["dlcc", *RIGID, "--stiffness", "5"], ("--stiffness", "'5'", "rigid", "--model flexible")),
     (["dlcc", "--model", "rigid", "--method", "increment", "--from-direct"], ("--from-direct", "--method bisect")),
     (["dlcc", "--model", "rigid", "--refine"], ("--refine", "--method direct")),
 ])

@@ -209,6 +209,10 @@ def _begin(args):
     """What a solving command starts with: its progress sink, the ``--out`` check, the robot."""
     from ..codegen.loader import load_robot
 
+    if getattr(args, "model", None) == "rigid" and getattr(args, "stiffness", None) is not None:
+        raise ParameterError(f"--stiffness '{args.stiffness:g}' sets K of the flexible model's drives; the rigid "
+                             "model has none: drop it, or use --model flexible", value=args.stiffness,
+                             name="--stiffness")
     say = _progress(args.quiet)
     _check_out(args.out)
     return say, load_robot(args.robot, progress=say)
