@@ -82,15 +82,17 @@ class TorqueInterpolant:
         self._c = 2 * (left + right) - 4 * mid
 
     def __call__(self, s: float) -> np.ndarray:
-        """Torques at time ``s`` [s] (clamped to the mesh), shape (n,)."""
+        """Torques at time ``s`` [s] (clamped to the mesh), shape (n,); scalar, for per-step callbacks."""
         t = self.t
         k = int(np.clip(np.searchsorted(t, s, side="right") - 1, 0, t.size - 2))
-        u = min(max((s - t[k]) / (t[k + 1] - t[k]), 0.0), 1.0)
-        return self._a[:, k] + u * (self._b[:, k] + u * self._c[:, k])
+        return self.on_intervals(k, min(max((s - t[k]) / (t[k + 1] - t[k]), 0.0), 1.0))
 
     def at(self, s: np.ndarray) -> np.ndarray:
-        """Torques at many times [s], shape (n, len(s))."""
-        return np.column_stack([self(float(v)) for v in np.atleast_1d(s)])
+        """Torques at many times [s] (clamped to the mesh), shape (n, len(s))."""
+        t = self.t
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        k = np.clip(np.searchsorted(t, s, side="right") - 1, 0, t.size - 2)
+        return self.on_intervals(k, np.clip((s - t[k]) / (t[k + 1] - t[k]), 0.0, 1.0))
 
     def on_intervals(self, k: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Torques at the fractions ``u`` in [0, 1] of the mesh intervals ``k``, shape (n, len(k))."""
@@ -180,10 +182,11 @@ def replay(model, x0: np.ndarray, params: dict, t: np.ndarray, tau: np.ndarray, 
         finite = np.isfinite(norm)
         first_nan = int(np.argmin(finite)) if not finite.all() else k.size
         worse = np.unique(k[:first_nan + 1][bad[:first_nan + 1]])
-        if np.any(subs[worse] * 2 > max_substeps):
+        capped = worse[subs[worse] * 2 > max_substeps]
+        if capped.size:
             success = False
-            message = (f"the replay needs more than {max_substeps} substeps on an interval at t = "
-                       f"{torque.t[worse[0]]:.6g} s (local error {float(np.nanmax(norm[bad])):.3g} of the "
+            message = (f"the replay needs more than {max_substeps} substeps on the interval at t = "
+                       f"{torque.t[capped[0]]:.6g} s (local error {float(np.nanmax(norm[bad])):.3g} of the "
                        "tolerance, or non-finite states)")
             break
         subs[worse] *= 2
