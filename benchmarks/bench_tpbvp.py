@@ -289,7 +289,8 @@ def run_native(S: dict, log) -> tuple[list[dict], dict, dict]:
     rows, sols, extra = [], {}, {}
     sol, wall, tr = _solve_native(S, S["t"], S["y"])
     rows.append(_row("(d) native collocation, generated C", sol, wall, tr, passes=sol.passes,
-                     nodes_added=sol.nodes_added, nodes_removed=sol.nodes_removed))
+                     factorizations=sol.factorizations, nodes_added=sol.nodes_added,
+                     nodes_removed=sol.nodes_removed))
     sols["d"] = sol
     log(f"(d): {wall:.2f} s, {sol.message} ({sol.x.size} nodes)")
     # the neighbour: the 12 kg solution of the TPBVP solver (native back end), then 13 kg from it
@@ -298,7 +299,8 @@ def run_native(S: dict, log) -> tuple[list[dict], dict, dict]:
                           "nodes": int(neighbour.t.size)}
     solw, wallw, trw = _solve_native(S, neighbour.t, np.vstack([neighbour.x, neighbour.psi]))
     rows.append(_row("(d warm) from the converged 12 kg neighbour", solw, wallw, trw, passes=solw.passes,
-                     nodes_added=solw.nodes_added, nodes_removed=solw.nodes_removed))
+                     factorizations=solw.factorizations, nodes_added=solw.nodes_added,
+                     nodes_removed=solw.nodes_removed))
     sols["d_warm"] = solw
     log(f"(d warm): {wallw:.2f} s, {solw.message} ({solw.x.size} nodes)")
     # 20,000 nodes: (d)'s solution on a uniform 20,000-node mesh, one converging solve, no removal

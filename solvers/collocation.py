@@ -3,12 +3,8 @@
 Solves y' = f(t, y) on [a, b] with g_a(y(a)) = 0 (na conditions) and g_b(y(b)) = 0 (nb
 conditions), na + nb = n, by the same 4th-order collocation as ``scipy.integrate.solve_bvp``
 (and MATLAB's bvp4c, which the paper used): a C^1 cubic through the nodes that satisfies
-the ODE at the nodes and interval midpoints (three-stage Lobatto IIIA). On interval
-[t_i, t_i + h] the residual is
-
-.. math::
-    y_{m} = \\tfrac12 (y_i + y_{i+1}) - \\tfrac{h}{8} (f_{i+1} - f_i), \\qquad
-    R_i = y_{i+1} - y_i - \\tfrac{h}{6} (f_i + 4 f(t_i + h/2, y_m) + f_{i+1}).
+the ODE at the nodes and interval midpoints (three-stage Lobatto IIIA; the equations of one
+mesh are :class:`~cable_robot.solvers.collocation_system.CollocationSystem`).
 
 What differs from solve_bvp:
 
@@ -24,16 +20,24 @@ What differs from solve_bvp:
   are below ``tol * remove_ratio`` lose their shared node, so a warm start from a
   neighbouring solution does not keep the neighbour's refinements where they are no
   longer needed. While Newton still takes full steps it goes on on the same mesh instead
-  of refining from the residuals of an unconverged iterate.
+  of refining from the residuals of an unconverged iterate, unless the iterate is within
+  :data:`NEAR` times the Newton criterion: then its residuals already say what the mesh
+  needs, and it is refined at once.
+- **Jacobians carried across meshes.** The Jacobians of f cost about 15 right-hand sides
+  per node on the flexible system. A run on a mesh goes on with the matrix the last run
+  ended with (the same chord), and after a refinement from a (nearly) converged iterate
+  the Jacobians are evaluated only at the nodes and midpoints the refinement made; the
+  others are the last ones, evaluated at values that the refinement barely moved.
 - **Caps that return the best iterate.** A work or time cap of the
   :class:`~cable_robot.solvers.budget.Meter` that ``fun`` charges ends the solve with the
   current iterate and a status instead of an exception, as does the node cap.
 
 The Newton iteration is solve_bvp's: the step is damped by an affine-invariant
 backtracking line search on |J^{-1} R|^2 (Armijo constant sigma, halving), and the
-Jacobian is kept while full steps are accepted. A mesh is accepted when the relative
-residual of the cubic, estimated by 5-point Lobatto quadrature of
-|S' - f(t, S)| / (1 + |f|) over each interval, is at most tol everywhere.
+matrix is kept while full steps are accepted (a chord iteration). A mesh is accepted
+when the relative residual of the cubic, estimated by 5-point Lobatto quadrature of
+|S' - f(t, S)| / (1 + |f|) over each interval, is at most tol everywhere, and Newton has
+converged on it.
 """
 
 from __future__ import annotations
@@ -48,6 +52,7 @@ from scipy.interpolate import CubicHermiteSpline
 from ..errors import ParameterError
 from .blocklu import BlockLU, SingularMatrixError
 from .budget import TimeLimitReached, WorkLimitReached
+from .collocation_system import BC, CollocationSystem, Fun, NodeJacobians
 from .mesh import Splits, refine
 
 #: Status codes, shared with :mod:`cable_robot.solvers.bvp_scipy` (solve_bvp's 0-3; ours 6-8).
@@ -68,7 +73,8 @@ class CollocationOptions:
         bc_tol: Absolute tolerance of the boundary conditions.
         max_nodes: Node cap; a mesh refinement past it ends with ``MAX_NODES``.
         newton_iterations: Newton iterations per mesh (solve_bvp: 8).
-        jacobians: Jacobian evaluations per mesh (solve_bvp: 4).
+        jacobians: Factorisations of the Newton matrix per mesh (solve_bvp: 4 Jacobians); after
+            the last one a damped step ends the run on that mesh, full steps go on.
         max_passes: Meshes tried before giving up with ``NOT_CONVERGED``.
         midpoint_jacobian: ``"exact"`` (J at the collocation midpoints, Newton's matrix) or
             ``"average"`` (the mean of the two node Jacobians, O(h^2) from it: half the
@@ -136,6 +142,7 @@ class CollocationResult:
         nodes_added: Nodes inserted over all passes.
         nodes_removed: Nodes removed over all passes.
         max_bc_residual: Largest boundary-condition residual of the final iterate.
+        factorizations: Newton matrices factored over all meshes.
     """
 
     x: np.ndarray
@@ -149,6 +156,7 @@ class CollocationResult:
     nodes_added: int
     nodes_removed: int
     max_bc_residual: float
+    factorizations: int = 0
 
     @property
     def success(self) -> bool:
@@ -161,96 +169,71 @@ class CollocationResult:
         return CubicHermiteSpline(self.x, self.y, self.yp, axis=1)
 
 
-#: Right-hand side f(t (m,), y (n, m)) -> (n, m) and its Jacobian -> (n, n, m).
-Fun = Callable[[np.ndarray, np.ndarray], np.ndarray]
-#: Boundary conditions g(y_end (n,)) -> (residual (k,), Jacobian (k, n)).
-BC = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
-
-
-class _System:
-    """The collocation equations of one mesh (values of f, midpoints and residuals)."""
-
-    def __init__(self, fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray,
-                 exact_midpoint_jacobian: bool = True) -> None:
-        self.fun, self.jac, self.bc_a, self.bc_b = fun, jac, bc_a, bc_b
-        self.exact_midpoint_jacobian = exact_midpoint_jacobian
-        self.t = t
-        self.h = np.diff(t)
-        self.t_mid = t[:-1] + 0.5 * self.h
-
-    def residuals(self, y: np.ndarray):
-        """(ra, R (m-1, n), rb, f (n, m), y_mid (n, m-1), f_mid (n, m-1)) at values y (n, m)."""
-        h = self.h
-        f = self.fun(self.t, y)
-        y_mid = 0.5 * (y[:, 1:] + y[:, :-1]) - 0.125 * h * (f[:, 1:] - f[:, :-1])
-        f_mid = self.fun(self.t_mid, y_mid)
-        R = y[:, 1:] - y[:, :-1] - h / 6.0 * (f[:, :-1] + f[:, 1:] + 4.0 * f_mid)
-        ra = np.asarray(self.bc_a(y[:, 0])[0], dtype=float)
-        rb = np.asarray(self.bc_b(y[:, -1])[0], dtype=float)
-        return ra, R.T.copy(), rb, f, y_mid, f_mid
-
-    def factor(self, y: np.ndarray, y_mid: np.ndarray) -> BlockLU:
-        """Block LU of the Newton matrix at y (the midpoints y_mid belong to y)."""
-        n = y.shape[0]
-        h = self.h[:, None, None]
-        J = np.moveaxis(self.jac(self.t, y), 2, 0)            # (m, n, n)
-        if self.exact_midpoint_jacobian:
-            Jm = np.moveaxis(self.jac(self.t_mid, y_mid), 2, 0)   # (m-1, n, n)
-        else:  # O(h^2) from J(y_mid): a Newton-like iteration at half the Jacobian evaluations
-            Jm = 0.5 * (J[:-1] + J[1:])
-        # dR_i/dy_i = -I - h/6 (J_i + 4 Jm (I/2 + h/8 J_i)) = -I - h/6 J_i - h/3 Jm - h^2/12 Jm J_i,
-        # dR_i/dy_{i+1} = I - h/6 J_{i+1} - h/3 Jm + h^2/12 Jm J_{i+1}: two batched products, in place
-        J = np.ascontiguousarray(J)
-        Jm = np.ascontiguousarray(Jm)
-        diag = np.arange(n)
-        A = Jm @ J[:-1]
-        A *= -h * h / 12.0
-        A -= (h / 6.0) * J[:-1]
-        A -= (h / 3.0) * Jm
-        A[:, diag, diag] -= 1.0
-        C = Jm @ J[1:]
-        C *= h * h / 12.0
-        C -= (h / 6.0) * J[1:]
-        C -= (h / 3.0) * Jm
-        C[:, diag, diag] += 1.0
-        Ba = np.atleast_2d(self.bc_a(y[:, 0])[1])
-        Bb = np.atleast_2d(self.bc_b(y[:, -1])[1])
-        return BlockLU(Ba, A, C, Bb)
-
-    def rms_residuals(self, y: np.ndarray, f: np.ndarray, R: np.ndarray, f_mid: np.ndarray) -> np.ndarray:
-        """Relative rms residual of the cubic on each interval (solve_bvp's estimate)."""
-        h = self.h
-        r_mid = 1.5 * R.T / h / (1.0 + np.abs(f_mid))  # S'(mid) - f(mid): 3 R / (2 h)
-        total = 32.0 / 45.0 * np.sum(r_mid**2, axis=0)
-        for s in (0.5 - np.sqrt(21.0) / 14.0, 0.5 + np.sqrt(21.0) / 14.0):
-            h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
-            d00, d10, d01, d11 = 6 * s**2 - 6 * s, 3 * s**2 - 4 * s + 1, -6 * s**2 + 6 * s, 3 * s**2 - 2 * s
-            S = h00 * y[:, :-1] + h10 * h * f[:, :-1] + h01 * y[:, 1:] + h11 * h * f[:, 1:]
-            dS = (d00 * y[:, :-1] + d01 * y[:, 1:]) / h + d10 * f[:, :-1] + d11 * f[:, 1:]
-            fs = self.fun(self.t[:-1] + s * h, S)
-            total += 49.0 / 90.0 * np.sum(((dS - fs) / (1.0 + np.abs(fs)))**2, axis=0)
-        return np.sqrt(0.5 * total)
-
-
-def _converged(o: CollocationOptions, h, R, f_mid, ra, rb) -> bool:
-    """solve_bvp's Newton criterion: residuals below 2/3 h 5e-2 tol (1 + |f_mid|), and the BCs."""
-    tol_r = (2.0 / 3.0 * h * 5e-2 * o.tol)[:, None]
+def _converged(o: CollocationOptions, h, R, f_mid, ra, rb, slack: float = 1.0) -> bool:
+    """solve_bvp's Newton criterion: residuals below 2/3 h 5e-2 tol (1 + |f_mid|), and the BCs
+    below bc_tol (both times ``slack``)."""
+    tol_r = (2.0 / 3.0 * h * 5e-2 * o.tol * slack)[:, None]
+    bc = o.bc_tol * slack
     return bool(np.all(np.abs(R) < tol_r * (1.0 + np.abs(f_mid.T)))
-                and np.all(np.abs(ra) < o.bc_tol) and np.all(np.abs(rb) < o.bc_tol))
+                and np.all(np.abs(ra) < bc) and np.all(np.abs(rb) < bc))
 
 
-def _newton(o: CollocationOptions, sys_: _System, y: np.ndarray):
-    """Damped Newton on one mesh. Returns (y, step lengths taken, converged, residual tuple)."""
+#: An unconverged iterate within this factor of the Newton criterion has residual estimates
+#: that are good enough to refine the mesh from: its collocation residual adds at most
+#: 0.5 tol to an interval's relative residual (the criterion itself: 0.05 tol).
+NEAR = 10.0
+
+
+@dataclasses.dataclass(frozen=True)
+class _Chord:
+    """The Newton matrix a run on one mesh ended with, for the next run to go on from.
+
+    Attributes:
+        lu: Its factors, valid on the mesh ``jacobians.t`` only (None once the mesh changed:
+            only the Jacobians carry over).
+        jacobians: The node and midpoint Jacobians it was built from.
+    """
+
+    lu: BlockLU | None
+    jacobians: NodeJacobians
+
+
+def _newton(o: CollocationOptions, sys_: CollocationSystem, y: np.ndarray, chord: _Chord | None = None):
+    """Damped Newton on one mesh (solve_bvp's iteration; module docstring).
+
+    Args:
+        o: The options.
+        sys_: The equations of this mesh.
+        y: The starting values (n, m).
+        chord: What the last run ended with. On the same mesh its factors are used as they
+            are (the chord iteration goes on); on another mesh its Jacobians are reused at
+            the nodes and intervals the two meshes share, so only those a refinement made
+            are evaluated. None: a fresh Newton matrix.
+
+    Returns:
+        (y, step lengths taken, converged, residual tuple, the :class:`_Chord` it ended with
+        (None if it ended on a step that asked for a new matrix), Jacobian evaluations
+        [nodes + midpoints], factorizations).
+    """
     sigma, shrink, n_trial = 0.2, 0.5, 4
     res = sys_.residuals(y)
     alphas: list[float] = []
     if _converged(o, sys_.h, res[1], res[5], res[0], res[2]):
-        return y, alphas, True, res
-    lu, step, cost, njev = None, None, 0.0, 0
+        return y, alphas, True, res, chord, 0, 0
+    lu, jacobians, prior = None, None, None
+    if chord is not None and chord.lu is not None and np.array_equal(chord.jacobians.t, sys_.t):
+        lu, jacobians = chord.lu, chord.jacobians
+    elif chord is not None:
+        prior = chord.jacobians
+    del chord  # an old mesh's factors are freed before new ones are made
+    step, cost, njev, evaluated = None, 0.0, 0, 0
     for _ in range(o.newton_iterations):
         if lu is None:
-            lu = sys_.factor(y, res[4])
+            lu, jacobians = sys_.factor(y, res[4], prior)
+            prior = None
             njev += 1
+            evaluated += jacobians.evaluated
+        if step is None:
             step = lu.solve(res[0], res[1], res[2]).T
             cost = float(np.sum(step**2))
         alpha = 1.0
@@ -266,14 +249,16 @@ def _newton(o: CollocationOptions, sys_: _System, y: np.ndarray):
         y, res = y_new, res_new
         alphas.append(alpha)
         if _converged(o, sys_.h, res[1], res[5], res[0], res[2]):
-            return y, alphas, True, res
-        if njev >= o.jacobians:
-            break
-        if alpha == 1.0:  # keep the Jacobian while full steps are accepted (BVP_SOLVER's rule)
+            return y, alphas, True, res, _Chord(lu, jacobians), evaluated, njev
+        if alpha == 1.0:  # keep the matrix while full steps are accepted (BVP_SOLVER's rule)
             step, cost = step_new, cost_new
-        else:
+        elif njev >= o.jacobians:
             lu = None
-    return y, alphas, False, res
+            break
+        else:
+            lu, step = None, None
+    chord = _Chord(lu, jacobians) if lu is not None else None
+    return y, alphas, False, res, chord, evaluated, njev
 
 
 def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: np.ndarray,
@@ -309,16 +294,19 @@ def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: 
     stays = stuck = 0  # Newton runs again on the same mesh: still taking full steps; stuck
     failed_rms = None  # the largest residual of the last pass, while Newton keeps failing
     splits = Splits.none(t.size - 1)  # what the last refinement split (:mod:`.mesh`)
+    chord = None  # the Newton matrix the last pass ended with, and its Jacobians
+    factorizations = 0
     try:
         while passes < o.max_passes:
             passes += 1
-            sys_ = _System(fun, jac, bc_a, bc_b, t, o.midpoint_jacobian == "exact")
+            sys_ = CollocationSystem(fun, jac, bc_a, bc_b, t, o.midpoint_jacobian == "exact")
             try:
-                y, alphas, newton_ok, res = _newton(o, sys_, y)
+                y, alphas, newton_ok, res, chord, evaluated, njev = _newton(o, sys_, y, chord)
             except SingularMatrixError:
                 status, message = SINGULAR, _MESSAGES[SINGULAR]
                 break
             niter += len(alphas)
+            factorizations += njev
             f = res[3]
             if not (np.all(np.isfinite(y)) and np.all(np.isfinite(f))):  # f overflows before y does
                 status, message = SINGULAR, "The Newton iteration diverged (non-finite values)."
@@ -326,10 +314,13 @@ def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: 
             rms = sys_.rms_residuals(y, f, res[1], res[5])
             last = (t, y, f, rms, float(np.max(np.abs(np.r_[res[0], res[2]]), initial=0.0)))
             worst = float(np.max(rms))
+            # close enough to the solution of this mesh for its residuals to say what the mesh needs
+            near = newton_ok or _converged(o, sys_.h, res[1], res[5], res[0], res[2], slack=NEAR)
             if progress is not None:
-                progress(f"  mesh pass {passes}: {t.size} nodes, {len(alphas)} Newton iterations "
-                         f"({'converged' if newton_ok else 'not converged'}; steps "
-                         f"{' '.join(f'{a:g}' for a in alphas) or '-'}), max rms residual {worst:.2e}")
+                state = "converged" if newton_ok else ("nearly converged" if near else "not converged")
+                progress(f"  mesh pass {passes}: {t.size} nodes, {len(alphas)} Newton iterations ({state}; steps "
+                         f"{' '.join(f'{a:g}' for a in alphas) or '-'}; {njev} factorizations, {evaluated} "
+                         f"Jacobians), max rms residual {worst:.2e}")
             if not newton_ok and failed_rms is not None and o.diverge_ratio is not None \
                     and worst > o.diverge_ratio * failed_rms:
                 status = NOT_CONVERGED
@@ -345,15 +336,17 @@ def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: 
                     status, message = SUCCESS, _MESSAGES[SUCCESS]
                     break
                 removal_after_success = False
-            if not newton_ok and alphas and alphas[-1] == 1.0 and stays < o.newton_restarts:
-                # Newton is still taking full steps: its residuals say nothing about the mesh yet, so
-                # keep iterating on this mesh rather than refining everywhere (which multiplies the
-                # node count far from the solution)
+            if not newton_ok and alphas and alphas[-1] == 1.0 and stays < o.newton_restarts \
+                    and not (near and worst > o.tol):
+                # Newton is still taking full steps, and either its residuals say nothing about the
+                # mesh yet or the mesh needs nothing: go on iterating on this mesh (with the matrix
+                # it ended with) rather than refining everywhere (which multiplies the node count
+                # far from the solution)
                 stays += 1
                 continue
             stays = 0
             t_new, y_new, a, r, new_splits = refine(t, y, f, rms, tol=o.tol, remove_ratio=o.remove_ratio,
-                                                    converged=newton_ok, splits=splits)
+                                                    converged=near, splits=splits)
             if t_new.size > o.max_nodes:
                 status, message = MAX_NODES, _MESSAGES[MAX_NODES]
                 break
@@ -362,16 +355,22 @@ def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: 
                 # from its last iterate with a fresh Jacobian (near a saturation switch the damped
                 # steps of one run can stall where a new linearisation goes on)
                 stuck += 1
+                chord = None
                 continue
             if a == 0 and r == 0:  # nothing to change and not converged: Newton is stuck
                 status = NOT_CONVERGED
                 message = "The Newton iteration does not converge on a mesh whose residuals need no refinement."
                 break
             t, y, added, removed, stuck, splits = t_new, y_new, added + a, removed + r, 0, new_splits
+            if not near or chord is None:  # the Jacobians of an iterate far from this mesh's solution: none
+                chord = None
+            else:  # keep only the Jacobians: the factors belong to the old mesh
+                chord = _Chord(None, chord.jacobians)
     except WorkLimitReached as exc:
         status, message = WORK_LIMIT, f"work cap reached ({exc}); returning the last iterate"
     except TimeLimitReached as exc:
         status, message = TIME_LIMIT, f"time limit reached ({exc}); returning the last iterate"
     t, y, f, rms, bc_res = last
     return CollocationResult(x=t, y=y, yp=f, status=status, message=message, niter=niter, rms_residuals=rms,
-                             passes=passes, nodes_added=added, nodes_removed=removed, max_bc_residual=bc_res)
+                             passes=passes, nodes_added=added, nodes_removed=removed, max_bc_residual=bc_res,
+                             factorizations=factorizations)

@@ -212,7 +212,7 @@ def test_newton_stalled_on_a_mesh_that_needs_nothing_starts_again():
 
     stalled, lines = run(0)
     assert stalled.status == 3 and "need no refinement" in stalled.message
-    assert "steps 0.0625)" in lines[0] and "not converged" in lines[0]  # a damped step ended the run
+    assert "steps 0.0625;" in lines[0] and "not converged" in lines[0]  # a damped step ended the run
     res, lines = run(3)
     assert res.success, lines
     assert "11 nodes" in lines[1] and "(converged" in lines[1]  # the same mesh, again

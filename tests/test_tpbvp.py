@@ -216,7 +216,7 @@ def test_out_of_memory_in_solve_bvp_is_a_failed_result(robot, monkeypatch):
 
 def test_native_solver_is_out_of_memory_safe(robot, monkeypatch):
     """Factors that do not fit in memory end the native solve with OUT_OF_MEMORY, not an exception."""
-    import cable_robot.solvers.collocation as native
+    import cable_robot.solvers.collocation_system as native
 
     class Exhausted:
         def __init__(self, *args, **kwargs):

@@ -1,0 +1,162 @@
+"""The collocation equations of one mesh and their Newton matrix (:mod:`.collocation`).
+
+On interval [t_i, t_i + h] of the mesh, the C^1 cubic through the nodes satisfies the ODE
+at both nodes and at the midpoint (three-stage Lobatto IIIA, as ``solve_bvp``):
+
+.. math::
+    y_{m} = \\tfrac12 (y_i + y_{i+1}) - \\tfrac{h}{8} (f_{i+1} - f_i), \\qquad
+    R_i = y_{i+1} - y_i - \\tfrac{h}{6} (f_i + 4 f(t_i + h/2, y_m) + f_{i+1}).
+
+The Newton matrix takes the node and midpoint Jacobians of f. Those are the dearest part
+of a Newton step (about 15 right-hand sides per node for the 48-state flexible system),
+so :meth:`CollocationSystem.factor` can take the :class:`NodeJacobians` of an earlier
+factorisation and evaluate only where they do not apply: at nodes and midpoints that a
+mesh refinement created. The reused ones belong to an earlier iterate, which makes the
+Newton matrix a chord (simplified Newton) matrix; :func:`cable_robot.solvers.collocation`
+refreshes it as soon as a full step fails to reduce the residual.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable
+
+import numpy as np
+
+from .blocklu import BlockLU
+
+#: Right-hand side f(t (m,), y (n, m)) -> (n, m) and its Jacobian -> (n, n, m).
+Fun = Callable[[np.ndarray, np.ndarray], np.ndarray]
+#: Boundary conditions g(y_end (n,)) -> (residual (k,), Jacobian (k, n)).
+BC = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+@dataclasses.dataclass(frozen=True)
+class NodeJacobians:
+    """The Jacobians of f behind one factorisation, for reuse on a refined mesh.
+
+    Attributes:
+        t: The mesh they were evaluated on, (m,).
+        J: df/dy at the nodes, (m, n, n).
+        Jm: df/dy at the interval midpoints, (m - 1, n, n) (None: the midpoint
+            Jacobians were the mean of the node ones).
+        evaluated: Nodes plus midpoints whose Jacobian was evaluated for this
+            factorisation (the rest were reused).
+    """
+
+    t: np.ndarray
+    J: np.ndarray
+    Jm: np.ndarray | None
+    evaluated: int
+
+
+class CollocationSystem:
+    """The collocation equations of one mesh: residuals, Newton matrix, residual estimate.
+
+    Args:
+        fun: f over nodes, (m,), (n, m) -> (n, m).
+        jac: df/dy over nodes -> (n, n, m).
+        bc_a, bc_b: The separated boundary conditions at t[0] and t[-1].
+        t: The mesh (m,).
+        exact_midpoint_jacobian: Evaluate df/dy at the midpoints (Newton's matrix) rather
+            than averaging the node Jacobians (O(h^2) from it, half the evaluations).
+    """
+
+    def __init__(self, fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray,
+                 exact_midpoint_jacobian: bool = True) -> None:
+        self.fun, self.jac, self.bc_a, self.bc_b = fun, jac, bc_a, bc_b
+        self.exact_midpoint_jacobian = exact_midpoint_jacobian
+        self.t = t
+        self.h = np.diff(t)
+        self.t_mid = t[:-1] + 0.5 * self.h
+
+    def residuals(self, y: np.ndarray):
+        """(ra, R (m-1, n), rb, f (n, m), y_mid (n, m-1), f_mid (n, m-1)) at values y (n, m)."""
+        h = self.h
+        f = self.fun(self.t, y)
+        y_mid = 0.5 * (y[:, 1:] + y[:, :-1]) - 0.125 * h * (f[:, 1:] - f[:, :-1])
+        f_mid = self.fun(self.t_mid, y_mid)
+        R = y[:, 1:] - y[:, :-1] - h / 6.0 * (f[:, :-1] + f[:, 1:] + 4.0 * f_mid)
+        ra = np.asarray(self.bc_a(y[:, 0])[0], dtype=float)
+        rb = np.asarray(self.bc_b(y[:, -1])[0], dtype=float)
+        return ra, R.T.copy(), rb, f, y_mid, f_mid
+
+    def _jac_at(self, t: np.ndarray, y: np.ndarray, reuse: np.ndarray | None,
+                prior: np.ndarray | None) -> tuple[np.ndarray, int]:
+        """df/dy (k, n, n) at points (t, y); where ``reuse`` >= 0, row ``reuse`` of ``prior``."""
+        if reuse is None or prior is None or not np.any(reuse >= 0):
+            return np.ascontiguousarray(np.moveaxis(self.jac(t, y), 2, 0)), t.size
+        n = y.shape[0]
+        out = np.empty((t.size, n, n))
+        old = reuse >= 0
+        out[old] = prior[reuse[old]]
+        new = np.flatnonzero(~old)
+        if new.size:
+            out[new] = np.moveaxis(self.jac(t[new], y[:, new]), 2, 0)
+        return out, int(new.size)
+
+    def _reuse_maps(self, prior: NodeJacobians | None):
+        """Which nodes and midpoints of this mesh were nodes and intervals of ``prior``'s
+        mesh: (node map (m,), midpoint map (m-1,)), each the old index or -1."""
+        if prior is None:
+            return None, None
+        t_old = prior.t
+        idx = np.clip(np.searchsorted(t_old, self.t), 0, t_old.size - 1)
+        node = np.where(t_old[idx] == self.t, idx, -1)
+        same = (node[:-1] >= 0) & (node[1:] == node[:-1] + 1)
+        mid = np.where(same, node[:-1], -1)
+        return node, mid
+
+    def factor(self, y: np.ndarray, y_mid: np.ndarray,
+               prior: NodeJacobians | None = None) -> tuple[BlockLU, NodeJacobians]:
+        """Block LU of the Newton matrix at y (the midpoints y_mid belong to y).
+
+        Args:
+            y: Values at the nodes (n, m).
+            y_mid: The cubic's midpoint values of y (n, m - 1).
+            prior: Jacobians of an earlier factorisation to reuse at the nodes and
+                intervals this mesh shares with its mesh (None: evaluate all).
+
+        Returns:
+            (the factors, the Jacobians they were built from).
+        """
+        n = y.shape[0]
+        h = self.h[:, None, None]
+        node_map, mid_map = self._reuse_maps(prior)
+        J, evaluated = self._jac_at(self.t, y, node_map, prior.J if prior is not None else None)
+        if self.exact_midpoint_jacobian:
+            Jm, k = self._jac_at(self.t_mid, y_mid, mid_map, prior.Jm if prior is not None else None)
+            evaluated += k
+        else:  # O(h^2) from J(y_mid): a Newton-like iteration at half the Jacobian evaluations
+            Jm = 0.5 * (J[:-1] + J[1:])
+        # dR_i/dy_i = -I - h/6 (J_i + 4 Jm (I/2 + h/8 J_i)) = -I - h/6 J_i - h/3 Jm - h^2/12 Jm J_i,
+        # dR_i/dy_{i+1} = I - h/6 J_{i+1} - h/3 Jm + h^2/12 Jm J_{i+1}: two batched products, in place
+        diag = np.arange(n)
+        A = Jm @ J[:-1]
+        A *= -h * h / 12.0
+        A -= (h / 6.0) * J[:-1]
+        A -= (h / 3.0) * Jm
+        A[:, diag, diag] -= 1.0
+        C = Jm @ J[1:]
+        C *= h * h / 12.0
+        C -= (h / 6.0) * J[1:]
+        C -= (h / 3.0) * Jm
+        C[:, diag, diag] += 1.0
+        Ba = np.atleast_2d(self.bc_a(y[:, 0])[1])
+        Bb = np.atleast_2d(self.bc_b(y[:, -1])[1])
+        jacobians = NodeJacobians(self.t, J, Jm if self.exact_midpoint_jacobian else None, evaluated)
+        return BlockLU(Ba, A, C, Bb), jacobians
+
+    def rms_residuals(self, y: np.ndarray, f: np.ndarray, R: np.ndarray, f_mid: np.ndarray) -> np.ndarray:
+        """Relative rms residual of the cubic on each interval (solve_bvp's estimate)."""
+        h = self.h
+        r_mid = 1.5 * R.T / h / (1.0 + np.abs(f_mid))  # S'(mid) - f(mid): 3 R / (2 h)
+        total = 32.0 / 45.0 * np.sum(r_mid**2, axis=0)
+        for s in (0.5 - np.sqrt(21.0) / 14.0, 0.5 + np.sqrt(21.0) / 14.0):
+            h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+            d00, d10, d01, d11 = 6 * s**2 - 6 * s, 3 * s**2 - 4 * s + 1, -6 * s**2 + 6 * s, 3 * s**2 - 2 * s
+            S = h00 * y[:, :-1] + h10 * h * f[:, :-1] + h01 * y[:, 1:] + h11 * h * f[:, 1:]
+            dS = (d00 * y[:, :-1] + d01 * y[:, 1:]) / h + d10 * f[:, :-1] + d11 * f[:, 1:]
+            fs = self.fun(self.t[:-1] + s * h, S)
+            total += 49.0 / 90.0 * np.sum(((dS - fs) / (1.0 + np.abs(fs)))**2, axis=0)
+        return np.sqrt(0.5 * total)
