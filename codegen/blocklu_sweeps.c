@@ -1,17 +1,75 @@
-/* The two sweeps of a solve with the block LU factors of a collocation Newton matrix.
+/* Block LU of a collocation Newton matrix: the factorisation and the two sweeps of a solve.
  *
- * cable_robot.solvers.blocklu.BlockLU factors the staircase matrix block by block with
- * LAPACK; a solve then does O(n^2) work per block, which a Python loop of LAPACK calls
- * spends on call overhead. These loops do it in one call each. The arrays are NumPy's
- * C-contiguous (row-major) arrays; BlockLU.solve_lapack does the same by LAPACK calls and
- * is the reference the tests hold these to.
+ * cable_robot.solvers.blocklu.BlockLU factors the staircase matrix block by block. Step i
+ * stacks the na rows carried from step i - 1 on the n rows of interval i, factors that
+ * (rows = na + n) x n block with LAPACK dgetrf (rows pivoted), applies the same row
+ * interchanges to [0; C_i], solves its top with the unit lower factor L1 (dtrsm) for the
+ * coupling F_i, and carries E = bottom - L2 F_i (dgemm) to step i + 1. The LAPACK and BLAS
+ * routines are scipy's (scipy.linalg.cython_lapack / cython_blas), passed in as function
+ * pointers, so this is the same arithmetic as a Python loop of LAPACK calls without the
+ * loop's call and copy overhead, which was two thirds of its time on 48 x 48 blocks.
  *
- * lu:  (k, rows, n) dgetrf factors of each (rows = na + n) x n pivot block: unit lower
- *      L1 = lu[i, :n, :n] below the diagonal, upper U = lu[i, :n, :n] on and above it,
- *      L2 = lu[i, n:, :].
- * piv: (k, n) 0-based row interchanges of each block, in the order LAPACK applies them.
- * F:   (k, n, n) coupling of y_i to y_{i+1}.
+ * Storage is column-major per block (what LAPACK writes), in NumPy C-contiguous arrays:
+ * lu:  (k, n, rows): lu[i, c, r] is row r, column c of block i's dgetrf factors: unit
+ *      lower L1 = rows 0..n-1 below the diagonal, upper U on and above it, L2 = rows n..;
+ * piv: (k, n) 0-based row interchanges of each block, in the order LAPACK applies them;
+ * F:   (k, n, n): F[i, c, r] is row r, column c of the coupling of y_i to y_{i+1}.
+ * The sweeps run down columns, so their inner loops are contiguous (axpy) loops.
  */
+
+typedef void (*dgetrf_t)(int *m, int *n, double *a, int *lda, int *ipiv, int *info);
+typedef void (*dtrsm_t)(char *side, char *uplo, char *transa, char *diag, int *m, int *n, double *alpha,
+                        double *a, int *lda, double *b, int *ldb);
+typedef void (*dgemm_t)(char *transa, char *transb, int *m, int *n, int *k, double *alpha, double *a, int *lda,
+                        double *b, int *ldb, double *beta, double *c, int *ldc);
+
+/* Factor blocks 0..k-1.
+ *   Ba: (na, n) row-major conditions at a; A, C: (k, n, n) row-major interval blocks.
+ *   lu, piv, F: outputs as above; E: (n, na) out, column-major na x n rows carried out of
+ *   the last block; M, Z: (rows * n) workspaces; ipiv: (n) workspace.
+ * Returns 0, or i + 1 if block i has a zero pivot.
+ */
+long blocklu_factor(long k, long n, long na, const double *Ba, const double *A, const double *C,
+                    double *lu, int *piv, double *F, double *E, double *M, double *Z, int *ipiv,
+                    void *dgetrf_p, void *dtrsm_p, void *dgemm_p)
+{
+    dgetrf_t dgetrf = (dgetrf_t)dgetrf_p;
+    dtrsm_t dtrsm = (dtrsm_t)dtrsm_p;
+    dgemm_t dgemm = (dgemm_t)dgemm_p;
+    long rows = na + n;
+    int m_ = (int)rows, n_ = (int)n, na_ = (int)na, lda = (int)rows, info = 0;
+    double one = 1.0, minus_one = -1.0;
+    char L = 'L', N = 'N', U = 'U';
+    for (long c = 0; c < n; ++c)  /* rows carried into block 0: Ba */
+        for (long r = 0; r < na; ++r) E[c * na + r] = Ba[r * n + c];
+    for (long i = 0; i < k; ++i) {
+        const double *Ai = A + i * n * n, *Ci = C + i * n * n;
+        for (long c = 0; c < n; ++c) {
+            double *Mc = M + c * rows, *Zc = Z + c * rows;
+            for (long r = 0; r < na; ++r) { Mc[r] = E[c * na + r]; Zc[r] = 0.0; }
+            for (long r = 0; r < n; ++r) { Mc[na + r] = Ai[r * n + c]; Zc[na + r] = Ci[r * n + c]; }
+        }
+        dgetrf(&m_, &n_, M, &lda, ipiv, &info);
+        if (info > 0) return i + 1;
+        for (long j = 0; j < n; ++j) {  /* LAPACK's interchanges on Z, in order */
+            long q = ipiv[j] - 1;
+            piv[i * n + j] = (int)q;
+            if (q != j)
+                for (long c = 0; c < n; ++c) {
+                    double t = Z[c * rows + j]; Z[c * rows + j] = Z[c * rows + q]; Z[c * rows + q] = t;
+                }
+        }
+        dtrsm(&L, &L, &N, &U, &n_, &n_, &one, M, &lda, Z, &lda);            /* Z_top = L1^-1 Z_top */
+        dgemm(&N, &N, &na_, &n_, &n_, &minus_one, M + n, &lda, Z, &lda, &one, Z + n, &lda);  /* Z_bot -= L2 Z_top */
+        double *lui = lu + i * rows * n, *Fi = F + i * n * n;
+        for (long e = 0; e < rows * n; ++e) lui[e] = M[e];
+        for (long c = 0; c < n; ++c) {
+            for (long r = 0; r < n; ++r) Fi[c * n + r] = Z[c * rows + r];
+            for (long r = 0; r < na; ++r) E[c * na + r] = Z[c * rows + n + r];
+        }
+    }
+    return 0;
+}
 
 /* Forward sweep: per block, swap rows, forward-substitute L1, carry e.
  *   e: (na) rows carried into block 0 on entry; the rows carried out of the last on exit.
@@ -22,7 +80,7 @@ void blocklu_forward(long k, long rows, long n, const double *lu, const int *piv
 {
     long na = rows - n;
     for (long i = 0; i < k; ++i) {
-        const double *L = lu + i * rows * n;
+        const double *Lb = lu + i * rows * n;
         const int *p = piv + i * n;
         for (long j = 0; j < na; ++j) w[j] = e[j];
         for (long j = 0; j < n; ++j) w[na + j] = r[i * n + j];
@@ -30,18 +88,12 @@ void blocklu_forward(long k, long rows, long n, const double *lu, const int *piv
             long q = p[j];
             if (q != j) { double t = w[j]; w[j] = w[q]; w[q] = t; }
         }
-        for (long j = 0; j < n; ++j) {  /* unit lower triangle L1 */
-            double acc = w[j];
-            const double *row = L + j * n;
-            for (long c = 0; c < j; ++c) acc -= row[c] * w[c];
-            w[j] = acc;
+        for (long c = 0; c < n; ++c) {  /* unit lower L1, then the carried rows w[n:] - L2 w[:n], by columns */
+            const double *col = Lb + c * rows;
+            double wc = w[c];
+            for (long j = c + 1; j < rows; ++j) w[j] -= col[j] * wc;
         }
-        for (long j = 0; j < na; ++j) {  /* the carried rows: w[n:] - L2 w[:n] */
-            double acc = w[n + j];
-            const double *row = L + (n + j) * n;
-            for (long c = 0; c < n; ++c) acc -= row[c] * w[c];
-            e[j] = acc;
-        }
+        for (long j = 0; j < na; ++j) e[j] = w[n + j];
         for (long j = 0; j < n; ++j) g[i * n + j] = w[j];
     }
 }
@@ -53,20 +105,20 @@ void blocklu_backward(long k, long rows, long n, const double *lu, const double 
                       double *y, double *v)
 {
     for (long i = k - 1; i >= 0; --i) {
-        const double *U = lu + i * rows * n;
+        const double *Ub = lu + i * rows * n;
         const double *Fi = F + i * n * n;
         const double *next = y + (i + 1) * n;
-        for (long j = 0; j < n; ++j) {
-            double acc = g[i * n + j];
-            const double *row = Fi + j * n;
-            for (long c = 0; c < n; ++c) acc -= row[c] * next[c];
-            v[j] = acc;
+        for (long j = 0; j < n; ++j) v[j] = g[i * n + j];
+        for (long c = 0; c < n; ++c) {  /* v -= F_i y_{i+1}, by columns */
+            const double *col = Fi + c * n;
+            double yc = next[c];
+            for (long j = 0; j < n; ++j) v[j] -= col[j] * yc;
         }
-        for (long j = n - 1; j >= 0; --j) {  /* upper triangle U */
-            double acc = v[j];
-            const double *row = U + j * n;
-            for (long c = j + 1; c < n; ++c) acc -= row[c] * v[c];
-            v[j] = acc / row[j];
+        for (long c = n - 1; c >= 0; --c) {  /* upper triangle U, by columns */
+            const double *col = Ub + c * rows;
+            v[c] /= col[c];
+            double vc = v[c];
+            for (long j = 0; j < c; ++j) v[j] -= col[j] * vc;
         }
         for (long j = 0; j < n; ++j) y[i * n + j] = v[j];
     }

@@ -1,10 +1,12 @@
 """Hand-written C kernels of the solvers, compiled once through the one compile function.
 
-Today there is one: the two sweeps of a solve with the block LU factors of a collocation
-Newton matrix (``blocklu_sweeps.c``, used by :class:`cable_robot.solvers.blocklu.BlockLU`).
-It is compiled by :func:`cable_robot.codegen.compiler.compile_cached` (about a second,
-cached and verified like every artefact, with a build lock) and loaded with
-:mod:`ctypes`; a library that fails to load counts as corrupt and is rebuilt once
+Both serve the collocation Newton matrix and are built into one library: the two sweeps
+of a solve with its block LU factors (``blocklu_sweeps.c``, used by
+:class:`cable_robot.solvers.blocklu.BlockLU`), and its interval blocks from the sparse node
+and midpoint Jacobians (``collocation_blocks.c``, used by
+:class:`cable_robot.solvers.collocation_system.CollocationSystem`). The library is compiled by
+:func:`cable_robot.codegen.compiler.compile_cached` (about a second, cached and verified like
+every artefact, with a build lock) and loaded with :mod:`ctypes`; a library that fails to load counts as corrupt and is rebuilt once
 (:func:`cable_robot.codegen.artefacts.heal_on_load_failure`). It replaces numba, whose
 just-in-time compile cost a cold start about 12 s and every process about 0.7 s of import.
 """
@@ -13,6 +15,7 @@ from __future__ import annotations
 
 import ctypes
 import dataclasses
+import functools
 import threading
 import warnings
 from pathlib import Path
@@ -25,6 +28,8 @@ from .compiler import BuildSpec, cache_dir, compile_cached
 
 #: Source of the block LU sweeps.
 SWEEPS_SOURCE = Path(__file__).with_name("blocklu_sweeps.c")
+#: Source of the interval blocks of the Newton matrix.
+BLOCKS_SOURCE = Path(__file__).with_name("collocation_blocks.c")
 
 _LOCK = threading.Lock()
 _LOADED: dict[str, "BlockSweeps | None"] = {}
@@ -36,7 +41,7 @@ def _pointer(a: np.ndarray) -> ctypes.c_void_p:
 
 @dataclasses.dataclass(frozen=True)
 class BlockSweeps:
-    """The compiled sweeps (``blocklu_sweeps.c``) of one loaded library.
+    """The compiled kernels (``blocklu_sweeps.c``, ``collocation_blocks.c``) of one loaded library.
 
     Attributes:
         path: The cached shared library.
@@ -45,14 +50,42 @@ class BlockSweeps:
     path: Path
     _lib: ctypes.CDLL = dataclasses.field(repr=False)
 
+    def factor(self, Ba: np.ndarray, A: np.ndarray, C: np.ndarray):
+        """Block LU factors of the staircase matrix without its last block (``blocklu_factor``).
+
+        Args:
+            Ba: (na, n) conditions at a.
+            A, C: (k, n, n) interval blocks.
+
+        Returns:
+            (lu (k, n, na + n), piv (k, n) int32 0-based, F (k, n, n), E (na, n)): the
+            column-major factors of every block (``blocklu_sweeps.c``), and the rows carried
+            out of the last block; or None if block ``i`` has a zero pivot, as ``(i,)``.
+        """
+        k, n = A.shape[0], A.shape[1]
+        na = Ba.shape[0]
+        rows = na + n
+        Ba = np.ascontiguousarray(Ba, dtype=float)
+        A, C = np.ascontiguousarray(A, dtype=float), np.ascontiguousarray(C, dtype=float)
+        lu, piv, F = np.empty((k, n, rows)), np.empty((k, n), dtype=np.int32), np.empty((k, n, n))
+        E = np.empty((n, na))  # column-major na x n
+        M, Z, ipiv = np.empty(rows * n), np.empty(rows * n), np.empty(n, dtype=np.int32)
+        dgetrf, dtrsm, dgemm = _lapack_pointers()
+        bad = self._lib.blocklu_factor(k, n, na, _pointer(Ba), _pointer(A), _pointer(C), _pointer(lu), _pointer(piv),
+                                       _pointer(F), _pointer(E), _pointer(M), _pointer(Z), _pointer(ipiv),
+                                       dgetrf, dtrsm, dgemm)
+        if bad:
+            return (bad - 1,)
+        return lu, piv, F, E.T.copy()
+
     def forward(self, lu: np.ndarray, piv: np.ndarray, e: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Forward sweep. lu (k, na + n, n), piv (k, n) int32 0-based, e (na,), r (k, n).
+        """Forward sweep. lu (k, n, na + n) column-major blocks, piv (k, n) int32 0-based, e (na,), r (k, n).
 
         Returns:
             (g (k, n), e (na,)): the substituted interval rows and the rows carried out of
             the last block.
         """
-        k, rows, n = lu.shape
+        k, n, rows = lu.shape
         e = np.array(e, dtype=float)  # a copy: the kernel overwrites it
         g = np.empty((k, n))
         w = np.empty(rows)
@@ -61,8 +94,8 @@ class BlockSweeps:
         return g, e
 
     def backward(self, lu: np.ndarray, F: np.ndarray, g: np.ndarray, y_last: np.ndarray) -> np.ndarray:
-        """Backward sweep y_i = U_i^{-1} (g_i - F_i y_{i+1}). Returns y (k + 1, n)."""
-        k, rows, n = lu.shape
+        """Backward sweep y_i = U_i^{-1} (g_i - F_i y_{i+1}) (column-major lu and F). Returns y (k + 1, n)."""
+        k, n, rows = lu.shape
         y = np.empty((k + 1, n))
         y[k] = y_last
         v = np.empty(n)
@@ -70,18 +103,66 @@ class BlockSweeps:
         return y
 
 
+    def interval_blocks(self, J: np.ndarray, Jm: np.ndarray, h: np.ndarray,
+                        pattern: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """The blocks A_i = dR_i/dy_i and C_i = dR_i/dy_{i+1} of every interval.
+
+        Args:
+            J: df/dy at the nodes, C-contiguous (k + 1, n, n).
+            Jm: df/dy at the midpoints, C-contiguous (k, n, n).
+            h: Interval lengths (k,).
+            pattern: (row pointers (n + 1,), columns) int64 of the CSR pattern that holds
+                every nonzero of J and Jm at every node.
+
+        Returns:
+            (A, C), each (k, n, n).
+        """
+        k, n = Jm.shape[0], Jm.shape[1]
+        A, C = np.empty((k, n, n)), np.empty((k, n, n))
+        ptr, cols = pattern
+        h = np.ascontiguousarray(h, dtype=float)
+        self._lib.collocation_blocks(k, n, _pointer(J), _pointer(Jm), _pointer(h), _pointer(ptr), _pointer(cols),
+                                     _pointer(A), _pointer(C))
+        return A, C
+
+
+def _capsule_pointer(module, name: str) -> int:
+    """The address of the C function ``name`` that a Cython module exports in ``__pyx_capi__``."""
+    capsule = module.__pyx_capi__[name]
+    get_name = ctypes.pythonapi.PyCapsule_GetName
+    get_name.restype, get_name.argtypes = ctypes.c_char_p, [ctypes.py_object]
+    get_pointer = ctypes.pythonapi.PyCapsule_GetPointer
+    get_pointer.restype, get_pointer.argtypes = ctypes.c_void_p, [ctypes.py_object, ctypes.c_char_p]
+    return get_pointer(capsule, get_name(capsule))
+
+
+@functools.lru_cache(maxsize=1)
+def _lapack_pointers() -> tuple[ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]:
+    """scipy's dgetrf, dtrsm and dgemm (``scipy.linalg.cython_lapack`` / ``cython_blas``), as
+    function pointers for ``blocklu_factor``: the LAPACK the rest of the solver uses."""
+    from scipy.linalg import cython_blas, cython_lapack
+
+    return (ctypes.c_void_p(_capsule_pointer(cython_lapack, "dgetrf")),
+            ctypes.c_void_p(_capsule_pointer(cython_blas, "dtrsm")),
+            ctypes.c_void_p(_capsule_pointer(cython_blas, "dgemm")))
+
+
 def _load(path: Path) -> BlockSweeps:
     lib = ctypes.CDLL(str(path))
     long_, ptr = ctypes.c_long, ctypes.c_void_p
+    lib.blocklu_factor.argtypes = [long_, long_, long_, *[ptr] * 13]
+    lib.blocklu_factor.restype = long_
     lib.blocklu_forward.argtypes = [long_, long_, long_, ptr, ptr, ptr, ptr, ptr, ptr]
     lib.blocklu_forward.restype = None
     lib.blocklu_backward.argtypes = [long_, long_, long_, ptr, ptr, ptr, ptr, ptr]
     lib.blocklu_backward.restype = None
+    lib.collocation_blocks.argtypes = [long_, long_, ptr, ptr, ptr, ptr, ptr, ptr, ptr]
+    lib.collocation_blocks.restype = None
     return BlockSweeps(path=path, _lib=lib)
 
 
 def block_sweeps(cache: Path | None = None, progress=None) -> BlockSweeps | None:
-    """The compiled block LU sweeps, compiled into ``cache`` on first use (once per process).
+    """The compiled kernels of the Newton matrix, compiled into ``cache`` on first use (once per process).
 
     Args:
         cache: Cache directory (default :func:`cable_robot.codegen.compiler.cache_dir`).
@@ -98,13 +179,14 @@ def block_sweeps(cache: Path | None = None, progress=None) -> BlockSweeps | None
     with _LOCK:
         if str(root) in _LOADED:
             return _LOADED[str(root)]
-        spec = BuildSpec(name="blocklu_sweeps", sources=(SWEEPS_SOURCE,), kind="shared", language="c",
-                         flags=("-O2",))
+        spec = BuildSpec(name="newton_kernels", sources=(SWEEPS_SOURCE, BLOCKS_SOURCE), kind="shared",
+                         language="c", flags=("-O3",))
         try:
             sweeps = heal_on_load_failure(lambda r: compile_cached(spec, cache=r or root, progress=progress), _load,
                                           "block LU sweeps")
         except CompilerNotFoundError as exc:
-            warnings.warn(f"{exc} The block solve falls back to a loop of LAPACK calls (slower).", RuntimeWarning)
+            warnings.warn(f"{exc} The block solve falls back to a loop of LAPACK calls and the interval "
+                          "blocks to dense NumPy products (slower).", RuntimeWarning)
             sweeps = None
         _LOADED[str(root)] = sweeps
         return sweeps

@@ -12,7 +12,8 @@ What differs from solve_bvp:
   factored by :class:`~cable_robot.solvers.blocklu.BlockLU` (block elimination with
   row pivoting) in O(m n^3) time and O(m n^2) memory instead of a general sparse LU.
   The interval blocks dR_i/dy_i, dR_i/dy_{i+1} come from the node and midpoint
-  Jacobians by batched matrix products, with no Python loop over intervals.
+  Jacobians in one compiled loop over the Jacobians' nonzeros (``codegen/collocation_blocks.c``),
+  with no Python loop over intervals.
 - **Mesh control in both directions** (:mod:`.mesh`). Intervals whose residual exceeds
   tol are split in as many parts as the h^3 scaling of the residual asks for (solve_bvp
   adds one or two nodes), or the lower order a previous split showed there (a switch of

@@ -23,6 +23,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..codegen.kernels import block_sweeps
 from .blocklu import BlockLU
 
 #: Right-hand side f(t (m,), y (n, m)) -> (n, m) and its Jacobian -> (n, n, m).
@@ -48,6 +49,49 @@ class NodeJacobians:
     J: np.ndarray
     Jm: np.ndarray | None
     evaluated: int
+
+
+def sparsity_pattern(J: np.ndarray, Jm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The CSR pattern (row pointers (n + 1,), columns) int64 of the entries that are nonzero
+    (or not finite) at any node of J (m, n, n) or midpoint of Jm (m - 1, n, n)."""
+    used = np.any(J != 0, axis=0) | np.any(Jm != 0, axis=0)
+    rows, cols = np.nonzero(used)
+    ptr = np.zeros(used.shape[0] + 1, dtype=np.int64)
+    np.cumsum(np.bincount(rows, minlength=used.shape[0]), out=ptr[1:])
+    return ptr, cols.astype(np.int64)
+
+
+def interval_blocks_dense(J: np.ndarray, Jm: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A_i = dR_i/dy_i and C_i = dR_i/dy_{i+1} (each (m - 1, n, n)) by dense batched products.
+
+    dR_i/dy_i = -I - h/6 (J_i + 4 Jm (I/2 + h/8 J_i)) = -I - h/6 J_i - h/3 Jm - h^2/12 Jm J_i and
+    dR_i/dy_{i+1} = I - h/6 J_{i+1} - h/3 Jm + h^2/12 Jm J_{i+1}, with J_i the node and Jm
+    the midpoint Jacobians (m, n, n) and (m - 1, n, n), and h the interval lengths [s].
+    """
+    n = J.shape[1]
+    h = np.asarray(h, dtype=float)[:, None, None]
+    diag = np.arange(n)
+    A = Jm @ J[:-1]
+    A *= -h * h / 12.0
+    A -= (h / 6.0) * J[:-1]
+    A -= (h / 3.0) * Jm
+    A[:, diag, diag] -= 1.0
+    C = Jm @ J[1:]
+    C *= h * h / 12.0
+    C -= (h / 6.0) * J[1:]
+    C -= (h / 3.0) * Jm
+    C[:, diag, diag] += 1.0
+    return A, C
+
+
+def interval_blocks(J: np.ndarray, Jm: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`interval_blocks_dense` over the nonzeros of the Jacobians only, in compiled C
+    (``codegen/collocation_blocks.c``; the dense products where there is no compiler)."""
+    kernels = block_sweeps()
+    if kernels is None:
+        return interval_blocks_dense(J, Jm, h)
+    J, Jm = np.ascontiguousarray(J, dtype=float), np.ascontiguousarray(Jm, dtype=float)
+    return kernels.interval_blocks(J, Jm, h, sparsity_pattern(J, Jm))
 
 
 class CollocationSystem:
@@ -120,8 +164,6 @@ class CollocationSystem:
         Returns:
             (the factors, the Jacobians they were built from).
         """
-        n = y.shape[0]
-        h = self.h[:, None, None]
         node_map, mid_map = self._reuse_maps(prior)
         J, evaluated = self._jac_at(self.t, y, node_map, prior.J if prior is not None else None)
         if self.exact_midpoint_jacobian:
@@ -129,19 +171,7 @@ class CollocationSystem:
             evaluated += k
         else:  # O(h^2) from J(y_mid): a Newton-like iteration at half the Jacobian evaluations
             Jm = 0.5 * (J[:-1] + J[1:])
-        # dR_i/dy_i = -I - h/6 (J_i + 4 Jm (I/2 + h/8 J_i)) = -I - h/6 J_i - h/3 Jm - h^2/12 Jm J_i,
-        # dR_i/dy_{i+1} = I - h/6 J_{i+1} - h/3 Jm + h^2/12 Jm J_{i+1}: two batched products, in place
-        diag = np.arange(n)
-        A = Jm @ J[:-1]
-        A *= -h * h / 12.0
-        A -= (h / 6.0) * J[:-1]
-        A -= (h / 3.0) * Jm
-        A[:, diag, diag] -= 1.0
-        C = Jm @ J[1:]
-        C *= h * h / 12.0
-        C -= (h / 6.0) * J[1:]
-        C -= (h / 3.0) * Jm
-        C[:, diag, diag] += 1.0
+        A, C = interval_blocks(J, Jm, self.h)
         Ba = np.atleast_2d(self.bc_a(y[:, 0])[1])
         Bb = np.atleast_2d(self.bc_b(y[:, -1])[1])
         jacobians = NodeJacobians(self.t, J, Jm if self.exact_midpoint_jacobian else None, evaluated)

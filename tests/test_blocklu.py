@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 from cable_robot.errors import ParameterError
 from cable_robot.solvers.blocklu import BlockLU, SingularMatrixError, assemble_dense
@@ -81,3 +82,34 @@ def test_compiled_sweeps_match_the_lapack_loop(n, na, m):
     assert np.max(np.abs(fast - ref)) <= 1e-12 * np.max(np.abs(ref))
     dense = np.linalg.solve(assemble_dense(Ba, A, C, Bb), b).reshape(m, n)
     assert np.max(np.abs(fast - dense)) <= 1e-10 * np.max(np.abs(dense))
+
+
+@pytest.mark.parametrize("n, na, m", [(3, 1, 4), (4, 2, 6), (48, 24, 40)])
+def test_compiled_factorisation_matches_the_lapack_loop(n, na, m):
+    """blocklu_factor (C calling scipy's LAPACK through function pointers) against the Python
+    loop of LAPACK calls it replaced: the same pivots and, to rounding, the same factors."""
+    rng = np.random.default_rng(11 + m)
+    Ba, A, C, Bb = _blocks(rng, n, na, m)
+    A[:, :, 0] *= 1e-3  # make row interchanges happen
+    fast = BlockLU(Ba, A, C, Bb)
+    lu, piv, F, E = BlockLU._factor_lapack(Ba, A, C)
+    assert np.array_equal(fast._piv, piv)
+    scale = np.max(np.abs(lu))
+    assert np.max(np.abs(fast._lu - lu)) <= 1e-12 * scale
+    assert np.max(np.abs(fast._F - F)) <= 1e-12 * max(1.0, np.max(np.abs(F)))
+    assert fast._lu.shape == (m - 1, n, n + na)  # column-major blocks: [i, column, row]
+    # column-major storage: entry (row r, column c) of block i is _lu[i, c, r]; block 0 is the
+    # partially pivoted LU of [Ba; A_0], whose U scipy's dense LU finds too
+    U = scipy.linalg.lu(np.vstack([Ba, A[0]]))[2]
+    assert np.allclose(np.triu(fast._lu[0].T[:n]), U, rtol=1e-12, atol=1e-12)
+
+
+def test_a_zero_pivot_in_the_compiled_factorisation_names_its_block():
+    n, na, m = 3, 1, 5
+    rng = np.random.default_rng(5)
+    Ba, A, C, Bb = _blocks(rng, n, na, m)
+    A[2] = 0.0
+    C[1] = 0.0
+    with pytest.raises(SingularMatrixError, match="block 2"):
+        BlockLU(Ba, A, C, Bb)
+    assert BlockLU._factor_lapack(Ba, A, C) == (2,)

@@ -163,7 +163,7 @@ def test_a_diverging_newton_stops_early_and_a_solvable_problem_is_untouched():
     for ratio in (None, 10.0, 100.0):
         fun, jac, bc, count = _bratu(20.0)
         with np.errstate(all="ignore"):
-            res = solve_collocation(fun, jac, bc, bc, t, y, CollocationOptions(diverge_ratio=ratio, max_nodes=5000),
+            res = solve_collocation(fun, jac, bc, bc, t, y, CollocationOptions(diverge_ratio=ratio, max_nodes=20_000),
                                     progress=lines.append if ratio is None else None)
         assert not res.success
         work[ratio], passes[ratio] = count["n"], res.passes

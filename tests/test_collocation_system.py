@@ -183,3 +183,23 @@ def test_rms_residual_is_zero_for_a_cubic_solution(exact):
     R = (y[:, 1:] - y[:, :-1] - h / 6 * (f[:, :-1] + f[:, 1:] + 4 * fm)).T
     assert np.max(np.abs(R)) < 1e-14
     assert np.max(sys_.rms_residuals(y, f, R, fm)) < 1e-12
+
+
+def test_the_compiled_interval_blocks_are_the_dense_products():
+    """collocation_blocks.c over a sparse pattern against the dense batched products, with
+    the pattern of a Hamiltonian-like Jacobian (a quarter nonzero, the same at every node)
+    and one entry that is nonzero at one node only."""
+    from cable_robot.solvers.collocation_system import interval_blocks, interval_blocks_dense, sparsity_pattern
+
+    rng = np.random.default_rng(3)
+    m, n = 9, 12
+    mask = rng.random((n, n)) < 0.25
+    J = rng.standard_normal((m, n, n)) * mask
+    Jm = rng.standard_normal((m - 1, n, n)) * mask
+    J[4, 0, n - 1] = 2.5  # outside the common pattern, at one node
+    h = rng.uniform(0.01, 0.2, m - 1)
+    ptr, cols = sparsity_pattern(J, Jm)
+    assert ptr[-1] == np.count_nonzero(mask | (np.arange(n)[:, None] == 0) & (np.arange(n) == n - 1))
+    A, C = interval_blocks(J, Jm, h)
+    A0, C0 = interval_blocks_dense(J, Jm, h)
+    assert np.allclose(A, A0, rtol=1e-14, atol=1e-14) and np.allclose(C, C0, rtol=1e-14, atol=1e-14)

@@ -34,7 +34,7 @@ def test_the_sweeps_compile_once_into_the_cache_and_are_reused(fresh):
     said: list[str] = []
     first = kernels.block_sweeps(fresh, progress=said.append)
     assert first is not None and first.path.parent == fresh and first.path.is_file()
-    assert any("compiling blocklu_sweeps" in m for m in said)
+    assert any("compiling newton_kernels" in m for m in said)
     assert kernels.block_sweeps(fresh) is first  # once per process
     # a new process finds it cached: no compile
     code = ("import sys; from cable_robot.codegen import kernels; "

@@ -1,0 +1,48 @@
+/* The interval blocks of a collocation Newton matrix from the node and midpoint Jacobians.
+ *
+ * cable_robot.solvers.collocation_system builds, for every interval i of length h,
+ *   A_i = dR_i/dy_i     = -I - h/6 J_i     - h/3 Jm_i - h^2/12 Jm_i J_i,
+ *   C_i = dR_i/dy_{i+1} =  I - h/6 J_{i+1} - h/3 Jm_i + h^2/12 Jm_i J_{i+1},
+ * where J_i is df/dy at node i and Jm_i at the midpoint of interval i. The products
+ * Jm_i J_i are what costs: as dense n x n products (n = 48 for the flexible system) they
+ * took a quarter of a Newton matrix. The Jacobians of a Hamiltonian system are sparse
+ * (a quarter of the entries are nonzero on the flexible one), with the same pattern at
+ * every node, so the products run over the nonzeros of one pattern shared by all nodes
+ * (entries outside it are zero at every node), in CSR form: row r has the columns
+ * cols[ptr[r]] ... cols[ptr[r + 1] - 1].
+ *
+ * Arrays are NumPy's C-contiguous (row-major) arrays: J (k + 1, n, n), Jm (k, n, n),
+ * h (k), A and C (k, n, n) outputs.
+ */
+
+void collocation_blocks(long k, long n, const double *J, const double *Jm, const double *h,
+                        const long *ptr, const long *cols, double *A, double *C)
+{
+    long nn = n * n;
+    for (long i = 0; i < k; ++i) {
+        const double *L = J + i * nn, *R = J + (i + 1) * nn, *M = Jm + i * nn;
+        double *a = A + i * nn, *c = C + i * nn;
+        double c6 = h[i] / 6.0, c3 = h[i] / 3.0, c12 = h[i] * h[i] / 12.0;
+        for (long e = 0; e < nn; ++e) {
+            a[e] = -c6 * L[e] - c3 * M[e];
+            c[e] = -c6 * R[e] - c3 * M[e];
+        }
+        for (long d = 0; d < n; ++d) {
+            a[d * n + d] -= 1.0;
+            c[d * n + d] += 1.0;
+        }
+        for (long r = 0; r < n; ++r) {  /* row r of h^2/12 Jm J: Jm[r, q] times row q of J */
+            double *ar = a + r * n, *cr = c + r * n;
+            for (long p = ptr[r]; p < ptr[r + 1]; ++p) {
+                long q = cols[p];
+                double v = c12 * M[r * n + q];
+                const double *Lq = L + q * n, *Rq = R + q * n;
+                for (long s = ptr[q]; s < ptr[q + 1]; ++s) {
+                    long col = cols[s];
+                    ar[col] -= v * Lq[col];
+                    cr[col] += v * Rq[col];
+                }
+            }
+        }
+    }
+}
