@@ -32,8 +32,10 @@ exact clip). Each way then calls ``scipy.integrate.solve_bvp`` directly with the
 (d) the native collocation solver (:mod:`cable_robot.solvers.collocation`, block LU, the
     default back end of the TPBVP) on the generated C, from the same start, with the
     same tol, bc_tol and max_nodes;
-(d warm) the native solver at 13 kg started from the converged 12 kg solution (what one
-    step of a payload search costs);
+(d warm) the native solver at 13 kg started from the converged 12 kg solution, prepared
+    as the TPBVP solver prepares a same-model warm start (``guesses.thin`` to
+    ``TPBVPOptions.warm_nodes``: 2,548 -> 638 nodes): what one step of a payload search
+    costs. For information also (d warm, full mesh): from all of the 12 kg nodes;
 (d 20k) the native solver started from (d)'s solution on a uniform 20,000-node mesh
     (node removal off): the memory and time of a solve at that size.
 
@@ -95,7 +97,7 @@ from scipy.integrate import solve_bvp
 from cable_robot.atomic import dumps as strict_dumps
 from cable_robot.solvers.evaluator import MeshEvaluator
 from cable_robot.solvers.bvp_scipy import endpoint_conditions
-from cable_robot.solvers.guesses import coarse, flexible_from_rigid
+from cable_robot.solvers.guesses import coarse, flexible_from_rigid, thin
 from cable_robot.solvers.tpbvp import TPBVPOptions, TPBVPSolver
 from cable_robot.solvers.bvp_native import end_conditions
 from cable_robot.solvers.collocation import CollocationOptions, solve_collocation
@@ -297,12 +299,21 @@ def run_native(S: dict, log) -> tuple[list[dict], dict, dict]:
     neighbour = S["solver"].solve(PAYLOAD - 1.0, STIFFNESS)
     extra["neighbour"] = {"payload_kg": PAYLOAD - 1.0, "status": neighbour.status.name,
                           "nodes": int(neighbour.t.size)}
-    solw, wallw, trw = _solve_native(S, neighbour.t, np.vstack([neighbour.x, neighbour.psi]))
+    y12 = np.vstack([neighbour.x, neighbour.psi])
+    t_w, y_w = thin(neighbour.t, y12, S["options"].warm_limit())  # what TPBVPSolver.solve starts from
+    solw, wallw, trw = _solve_native(S, t_w, y_w)
     rows.append(_row("(d warm) from the converged 12 kg neighbour", solw, wallw, trw, passes=solw.passes,
                      factorizations=solw.factorizations, nodes_added=solw.nodes_added,
-                     nodes_removed=solw.nodes_removed))
+                     nodes_removed=solw.nodes_removed, start_nodes=int(t_w.size)))
     sols["d_warm"] = solw
-    log(f"(d warm): {wallw:.2f} s, {solw.message} ({solw.x.size} nodes)")
+    log(f"(d warm): {wallw:.2f} s from {t_w.size} of the neighbour's {neighbour.t.size} nodes, {solw.message} "
+        f"({solw.x.size} nodes)")
+    solf, wallf, trf = _solve_native(S, neighbour.t, y12)
+    rows.append(_row("(d warm, full mesh) [info]", solf, wallf, trf, passes=solf.passes,
+                     factorizations=solf.factorizations, nodes_added=solf.nodes_added,
+                     nodes_removed=solf.nodes_removed, start_nodes=int(neighbour.t.size)))
+    sols["d_warm_full"] = solf
+    log(f"(d warm, full mesh): {wallf:.2f} s from all {neighbour.t.size} nodes ({solf.x.size} nodes)")
     # 20,000 nodes: (d)'s solution on a uniform 20,000-node mesh, one converging solve, no removal
     t20 = np.linspace(S["t"][0], S["t"][-1], 20_000)
     try:

@@ -200,8 +200,8 @@ class TPBVPSolver:
             if guess.model == "rigid" and self.kind == "flexible":
                 t, y = flexible_from_rigid(self.robot, guess, params, self.options.R)
                 t, y = coarse(t, y, o.initial_nodes)
-            else:  # same model: keep the converged mesh (re-meshing coarse costs a cold solve)
-                t, y = thin(guess.t, np.vstack([guess.x, guess.psi]), o.max_nodes)
+            else:  # same model: its converged mesh, thinned (TPBVPOptions.warm_nodes)
+                t, y = thin(guess.t, np.vstack([guess.x, guess.psi]), o.warm_limit())
             schedule = [(1.0 if o.bounds else 0.0, o.final_width("rest"))]
 
         sol, completed = self._homotopy(t, y, x0, xf, params, schedule, ev=self.evaluator, stats=stats,
@@ -326,7 +326,7 @@ class TPBVPSolver:
         label = f"{self.kind} hold" + (f" K={float(np.atleast_1d(K)[0]):g}" if self.kind == "flexible" else "")
         same = guess is not None and guess.model == self.kind
         if same and guess.boundary == "hold" and guess.method == "indirect":
-            t, y = thin(guess.t, np.vstack([guess.x, guess.psi]), o.max_nodes)
+            t, y = thin(guess.t, np.vstack([guess.x, guess.psi]), o.warm_limit())
         else:  # seeded by a rest path, or by a direct one (which has no torque states)
             rest = guess if (same and (guess.boundary == "rest" or guess.method == "direct")) \
                 else self._solve(payload, K, "rest", guess, meter)

@@ -193,7 +193,9 @@ def test_continuation_stops_at_the_time_limit(robot, solutions):
 
 @pytest.mark.parametrize("kwargs, match", [({"max_evaluations": 0}, "max_evaluations"),
                                            ({"max_evaluations": 1.5}, "max_evaluations"),
-                                           ({"time_limit": -1.0}, "time_limit")])
+                                           ({"time_limit": -1.0}, "time_limit"),
+                                           ({"warm_nodes": 1}, "warm_nodes"),
+                                           ({"warm_nodes": 100.0}, "warm_nodes")])
 def test_bad_caps_are_parameter_errors(kwargs, match):
     from cable_robot.errors import ParameterError
 
@@ -251,3 +253,29 @@ def test_native_solver_matches_solve_bvp_at_13kg(solutions, reference_solutions,
         assert np.max(err / scale) < rel
     assert 0.8 * ref.t.size <= nat.t.size <= 1.25 * ref.t.size
     assert nat.accuracy <= 1e-6 and ref.accuracy <= 1e-6
+
+
+def test_a_same_model_warm_start_is_thinned_to_the_warm_nodes(robot, monkeypatch):
+    """A warm start from a converged mesh of the same model starts from every other node while
+    it has more than ``warm_nodes`` (dense where it was dense), and converges to the same path
+    as from the whole mesh."""
+    import cable_robot.solvers.tpbvp as tp
+
+    guess = TPBVPSolver(robot, "rigid", TPBVPOptions(smoothing=(0.0,))).solve(13.0)
+    assert guess.success and guess.t.size > 40
+    starts = []
+    real = tp.TPBVPSolver._homotopy
+
+    def spy(self, t, y, *args, **kwargs):
+        starts.append(np.array(t))
+        return real(self, t, y, *args, **kwargs)
+
+    monkeypatch.setattr(tp.TPBVPSolver, "_homotopy", spy)
+    thinned = TPBVPSolver(robot, "rigid", TPBVPOptions(smoothing=(0.0,), warm_nodes=20)).solve(13.5, guess=guess)
+    whole = TPBVPSolver(robot, "rigid", TPBVPOptions(smoothing=(0.0,), warm_nodes=None)).solve(13.5, guess=guess)
+    assert 10 < starts[0].size <= 20 and set(starts[0]) <= set(guess.t)  # every other node, repeatedly
+    assert np.array_equal(starts[1], guess.t)
+    assert thinned.success and whole.success
+    tt = np.linspace(0.0, robot.task.tf, 50)
+    for k in range(robot.n):
+        assert np.max(np.abs(np.interp(tt, thinned.t, thinned.tau[k]) - np.interp(tt, whole.t, whole.tau[k]))) < 1e-3
