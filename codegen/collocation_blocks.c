@@ -46,3 +46,28 @@ void collocation_blocks(long k, long n, const double *J, const double *Jm, const
         }
     }
 }
+
+/* Jacobians at points inside the intervals of an earlier mesh, interpolated from that
+ * mesh's node and midpoint Jacobians: for a point at fraction s of old interval i, the
+ * quadratic through J_i (s = 0), Jm_i (s = 1/2) and J_{i+1} (s = 1); linear in J_i and
+ * J_{i+1} when Jm is NULL.
+ *   J: (m, nn) old node Jacobians, Jm: (m - 1, nn) old midpoint Jacobians or NULL,
+ *   idx: (k) old interval of each point, s: (k) its fraction, out: (k, nn).
+ */
+void jacobian_interpolate(long k, long nn, const double *J, const double *Jm, const long *idx, const double *s,
+                          double *out)
+{
+    for (long p = 0; p < k; ++p) {
+        long i = idx[p];
+        double u = s[p];
+        const double *J0 = J + i * nn, *J1 = J + (i + 1) * nn;
+        double *o = out + p * nn;
+        if (Jm) {
+            const double *M = Jm + i * nn;
+            double w0 = 2.0 * (u - 0.5) * (u - 1.0), wm = -4.0 * u * (u - 1.0), w1 = 2.0 * u * (u - 0.5);
+            for (long e = 0; e < nn; ++e) o[e] = w0 * J0[e] + wm * M[e] + w1 * J1[e];
+        } else {
+            for (long e = 0; e < nn; ++e) o[e] = (1.0 - u) * J0[e] + u * J1[e];
+        }
+    }
+}

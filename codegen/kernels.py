@@ -125,6 +125,25 @@ class BlockSweeps:
                                      _pointer(A), _pointer(C))
         return A, C
 
+    def interpolate(self, J: np.ndarray, Jm: np.ndarray | None, idx: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """Jacobians at points inside the intervals of an earlier mesh (``jacobian_interpolate``).
+
+        Args:
+            J: That mesh's node Jacobians, C-contiguous (m, n, n).
+            Jm: Its midpoint Jacobians, C-contiguous (m - 1, n, n), or None (linear).
+            idx: The old interval of each point (k,).
+            s: Each point's fraction of its interval, in [0, 1] (k,).
+
+        Returns:
+            (k, n, n): the quadratic through J_i, Jm_i and J_{i+1} at s (linear without Jm).
+        """
+        n = J.shape[1]
+        idx, s = np.ascontiguousarray(idx, dtype=np.int64), np.ascontiguousarray(s, dtype=float)
+        out = np.empty((idx.size, n, n))
+        self._lib.jacobian_interpolate(idx.size, n * n, _pointer(J), None if Jm is None else _pointer(Jm),
+                                       _pointer(idx), _pointer(s), _pointer(out))
+        return out
+
 
 def _capsule_pointer(module, name: str) -> int:
     """The address of the C function ``name`` that a Cython module exports in ``__pyx_capi__``."""
@@ -158,6 +177,8 @@ def _load(path: Path) -> BlockSweeps:
     lib.blocklu_backward.restype = None
     lib.collocation_blocks.argtypes = [long_, long_, ptr, ptr, ptr, ptr, ptr, ptr, ptr]
     lib.collocation_blocks.restype = None
+    lib.jacobian_interpolate.argtypes = [long_, long_, ptr, ptr, ptr, ptr, ptr]
+    lib.jacobian_interpolate.restype = None
     return BlockSweeps(path=path, _lib=lib)
 
 

@@ -27,8 +27,11 @@ What differs from solve_bvp:
 - **Jacobians carried across meshes.** The Jacobians of f cost about 15 right-hand sides
   per node on the flexible system. A run on a mesh goes on with the matrix the last run
   ended with (the same chord), and after a refinement from a (nearly) converged iterate
-  the Jacobians are evaluated only at the nodes and midpoints the refinement made; the
-  others are the last ones, evaluated at values that the refinement barely moved.
+  the next matrix is built from the last Jacobians without evaluating any: as they are at
+  the nodes and intervals the meshes share, interpolated at the nodes and midpoints the
+  refinement made (:func:`~cable_robot.solvers.collocation_system.interpolated_jacobians`).
+  The values there barely move, so the chord converges; a damped step rebuilds it from
+  evaluated Jacobians.
 - **Caps that return the best iterate.** A work or time cap of the
   :class:`~cable_robot.solvers.budget.Meter` that ``fun`` charges ends the solve with the
   current iterate and a status instead of an exception, as does the node cap.

@@ -10,10 +10,13 @@ at both nodes and at the midpoint (three-stage Lobatto IIIA, as ``solve_bvp``):
 The Newton matrix takes the node and midpoint Jacobians of f. Those are the dearest part
 of a Newton step (about 15 right-hand sides per node for the 48-state flexible system),
 so :meth:`CollocationSystem.factor` can take the :class:`NodeJacobians` of an earlier
-factorisation and evaluate only where they do not apply: at nodes and midpoints that a
-mesh refinement created. The reused ones belong to an earlier iterate, which makes the
-Newton matrix a chord (simplified Newton) matrix; :func:`cable_robot.solvers.collocation`
-refreshes it as soon as a full step fails to reduce the residual.
+factorisation on another mesh and evaluate none: at the nodes and intervals the two
+meshes share it takes them as they are, and at the nodes and midpoints a refinement made
+(or a merge moved) it interpolates them, by the quadratic through the old interval's node,
+midpoint and node Jacobians (:func:`interpolated_jacobians`, O(h^3) off where f is
+smooth). Both belong to an earlier iterate, which makes the matrix a chord (simplified
+Newton) matrix; :mod:`cable_robot.solvers.collocation` rebuilds it from evaluated
+Jacobians as soon as a step has to be damped.
 """
 
 from __future__ import annotations
@@ -94,6 +97,28 @@ def interval_blocks(J: np.ndarray, Jm: np.ndarray, h: np.ndarray) -> tuple[np.nd
     return kernels.interval_blocks(J, Jm, h, sparsity_pattern(J, Jm))
 
 
+def interpolated_jacobians(prior: NodeJacobians, tp: np.ndarray) -> np.ndarray:
+    """The prior's Jacobians interpolated to the points tp (k,): for a point at fraction s of
+    the old interval i, the quadratic through J_i, Jm_i and J_{i+1} (linear where the prior
+    has no midpoint Jacobians). Compiled (``codegen/collocation_blocks.c``) where possible.
+
+    Returns:
+        (k, n, n).
+    """
+    t_old = prior.t
+    h = np.diff(t_old)
+    j = np.clip(np.searchsorted(t_old, tp, side="right") - 1, 0, h.size - 1)
+    s = np.clip((tp - t_old[j]) / h[j], 0.0, 1.0)
+    kernels = block_sweeps()
+    if kernels is not None:
+        return kernels.interpolate(prior.J, prior.Jm, j, s)
+    s = s[:, None, None]
+    J0, J1 = prior.J[j], prior.J[j + 1]
+    if prior.Jm is None:
+        return (1.0 - s) * J0 + s * J1
+    return 2.0 * (s - 0.5) * (s - 1.0) * J0 - 4.0 * s * (s - 1.0) * prior.Jm[j] + 2.0 * s * (s - 0.5) * J1
+
+
 class CollocationSystem:
     """The collocation equations of one mesh: residuals, Newton matrix, residual estimate.
 
@@ -126,18 +151,20 @@ class CollocationSystem:
         return ra, R.T.copy(), rb, f, y_mid, f_mid
 
     def _jac_at(self, t: np.ndarray, y: np.ndarray, reuse: np.ndarray | None,
-                prior: np.ndarray | None) -> tuple[np.ndarray, int]:
-        """df/dy (k, n, n) at points (t, y); where ``reuse`` >= 0, row ``reuse`` of ``prior``."""
-        if reuse is None or prior is None or not np.any(reuse >= 0):
+                prior: NodeJacobians | None, which: str) -> tuple[np.ndarray, int]:
+        """df/dy (k, n, n) at points (t, y), and how many were evaluated: all without a prior;
+        with one, row ``reuse`` of its ``which`` ("J" or "Jm") where ``reuse`` >= 0 and its
+        interpolation (:func:`interpolated_jacobians`) elsewhere, none evaluated."""
+        if prior is None:
             return np.ascontiguousarray(np.moveaxis(self.jac(t, y), 2, 0)), t.size
         n = y.shape[0]
         out = np.empty((t.size, n, n))
         old = reuse >= 0
-        out[old] = prior[reuse[old]]
+        out[old] = getattr(prior, which)[reuse[old]]
         new = np.flatnonzero(~old)
         if new.size:
-            out[new] = np.moveaxis(self.jac(t[new], y[:, new]), 2, 0)
-        return out, int(new.size)
+            out[new] = interpolated_jacobians(prior, t[new])
+        return out, 0
 
     def _reuse_maps(self, prior: NodeJacobians | None):
         """Which nodes and midpoints of this mesh were nodes and intervals of ``prior``'s
@@ -158,16 +185,16 @@ class CollocationSystem:
         Args:
             y: Values at the nodes (n, m).
             y_mid: The cubic's midpoint values of y (n, m - 1).
-            prior: Jacobians of an earlier factorisation to reuse at the nodes and
-                intervals this mesh shares with its mesh (None: evaluate all).
+            prior: Jacobians of an earlier factorisation, reused where the meshes agree and
+                interpolated elsewhere (None: evaluate all).
 
         Returns:
             (the factors, the Jacobians they were built from).
         """
         node_map, mid_map = self._reuse_maps(prior)
-        J, evaluated = self._jac_at(self.t, y, node_map, prior.J if prior is not None else None)
-        if self.exact_midpoint_jacobian:
-            Jm, k = self._jac_at(self.t_mid, y_mid, mid_map, prior.Jm if prior is not None else None)
+        J, evaluated = self._jac_at(self.t, y, node_map, prior, "J")
+        if self.exact_midpoint_jacobian and (prior is None or prior.Jm is not None):
+            Jm, k = self._jac_at(self.t_mid, y_mid, mid_map, prior, "Jm")
             evaluated += k
         else:  # O(h^2) from J(y_mid): a Newton-like iteration at half the Jacobian evaluations
             Jm = 0.5 * (J[:-1] + J[1:])

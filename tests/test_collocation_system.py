@@ -82,7 +82,7 @@ def test_the_newton_matrix_is_the_derivative_of_the_residuals():
     assert np.allclose(fd @ dy.ravel(), rhs, atol=1e-6)
 
 
-def test_a_refined_mesh_evaluates_only_its_new_nodes_and_midpoints():
+def test_a_refined_mesh_reuses_shared_jacobians_and_interpolates_the_new_ones():
     t = np.linspace(0.0, 1.0, 9)
     y = _values(t)
     sys_ = _system(t)
@@ -93,17 +93,37 @@ def test_a_refined_mesh_evaluates_only_its_new_nodes_and_midpoints():
     fine = _system(t_new, counting)
     y_new = _values(t_new)
     lu, jac = fine.factor(y_new, fine.residuals(y_new)[4], prior)
-    assert jac.evaluated == 2 + 4
-    evaluated = np.concatenate(counting.points)
-    assert np.allclose(np.sort(evaluated), np.sort(np.r_[t_new[[3, 7]], fine.t_mid[[2, 3, 6, 7]]]))
-    # the shared nodes and intervals keep the prior's Jacobians exactly, the new ones are fresh
+    assert jac.evaluated == 0 and counting.points == []
+    # the shared nodes and intervals keep the prior's Jacobians exactly
     old = np.searchsorted(t_new, t)
     assert np.array_equal(jac.J[old], prior.J)
     kept = [0, 1, 4, 5, 8, 9]  # intervals of the new mesh that were intervals of the old one
     assert np.array_equal(jac.Jm[kept], prior.Jm[[0, 1, 3, 4, 6, 7]])
-    fresh = _system(t_new).factor(y_new, fine.residuals(y_new)[4])[1]
-    assert np.array_equal(jac.J[[3, 7]], fresh.J[[3, 7]])
-    assert np.array_equal(jac.Jm[[2, 3, 6, 7]], fresh.Jm[[2, 3, 6, 7]])
+    # a new node at the midpoint of old interval 2 takes that interval's midpoint Jacobian
+    assert np.allclose(jac.J[3], prior.Jm[2], rtol=1e-14, atol=1e-14)
+    # a new midpoint at a quarter of old interval 2: the quadratic through J_2, Jm_2, J_3
+    q = 0.375 * prior.J[2] + 0.75 * prior.Jm[2] - 0.125 * prior.J[3]
+    assert np.allclose(jac.Jm[2], q, rtol=1e-14, atol=1e-14)
+
+
+def test_interpolated_jacobians_are_exact_for_a_quadratic_in_time(monkeypatch):
+    """A Jacobian quadratic in t is reproduced exactly anywhere in the old intervals (the
+    compiled kernel and the NumPy fallback alike); linear without midpoint Jacobians."""
+    import cable_robot.solvers.collocation_system as cs
+    from cable_robot.solvers.collocation_system import NodeJacobians, interpolated_jacobians
+
+    rng = np.random.default_rng(2)
+    a, b, c = rng.standard_normal((3, 3, 3))
+    exact = lambda tt: a + b * tt[:, None, None] + c * tt[:, None, None] ** 2  # noqa: E731
+    t = np.array([0.0, 0.3, 0.45, 1.0])
+    prior = NodeJacobians(t, exact(t), exact(t[:-1] + 0.5 * np.diff(t)), 7)
+    tp = np.array([0.0, 0.1, 0.3, 0.31, 0.6, 0.999, 1.0])
+    assert np.allclose(interpolated_jacobians(prior, tp), exact(tp), rtol=1e-13, atol=1e-13)
+    linear = NodeJacobians(t, a + b * t[:, None, None], None, 4)
+    assert np.allclose(interpolated_jacobians(linear, tp), a + b * tp[:, None, None], rtol=1e-13, atol=1e-13)
+    monkeypatch.setattr(cs, "block_sweeps", lambda *args, **kwargs: None)  # no compiler: NumPy
+    assert np.allclose(interpolated_jacobians(prior, tp), exact(tp), rtol=1e-13, atol=1e-13)
+    assert np.allclose(interpolated_jacobians(linear, tp), a + b * tp[:, None, None], rtol=1e-13, atol=1e-13)
 
 
 def test_reused_jacobians_on_the_same_values_give_the_newton_matrix():
@@ -138,8 +158,8 @@ def test_average_midpoint_jacobians_are_the_mean_of_the_node_ones():
 
 def test_a_solve_that_refines_reuses_jacobians_and_matches_a_fresh_newton_solve():
     """The pendulum's optimality system needs refinement from 5 nodes; with the Jacobians
-    carried over, the passes after the first evaluate fewer Jacobians than they have nodes
-    plus midpoints, and the solution is the one solve_bvp's rule of fresh matrices finds."""
+    carried over, the passes after the first evaluate none (the chord matrix converges), and
+    the solution is the one solve_bvp's rule of fresh matrices finds."""
     fun, jac = _pendulum()
     counting = _Counting(jac)
     t = np.linspace(0.0, 1.0, 5)
@@ -151,7 +171,8 @@ def test_a_solve_that_refines_reuses_jacobians_and_matches_a_fresh_newton_solve(
     reused = [line for line in lines[1:] if "factorizations" in line]
     nodes = [int(line.split(" nodes")[0].split()[-1]) for line in reused]
     jacs = [int(line.split(" Jacobians")[0].split()[-1]) for line in reused]
-    assert any(0 < j < 2 * n - 1 for j, n in zip(jacs, nodes)), lines
+    assert len(reused) >= 2 and all(j == 0 for j in jacs) and nodes[-1] > nodes[0], lines
+    assert counting.points and sum(p.size for p in counting.points) == 9  # the first pass's 5 + 4 only
     # the same BVP with a fresh Newton matrix at every factorisation (no reuse)
     from scipy.integrate import solve_bvp
 
