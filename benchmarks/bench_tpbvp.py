@@ -34,7 +34,7 @@ exact clip). Each way then calls ``scipy.integrate.solve_bvp`` directly with the
     same tol, bc_tol and max_nodes;
 (d warm) the native solver at 13 kg started from the converged 12 kg solution, prepared
     as the TPBVP solver prepares a same-model warm start (``guesses.thin`` to
-    ``TPBVPOptions.warm_nodes``: 2,548 -> 638 nodes): what one step of a payload search
+    ``TPBVPOptions.warm_nodes``: 2,549 -> 41 nodes): what one step of a payload search
     costs. For information also (d warm, full mesh): from all of the 12 kg nodes;
 (d 20k) the native solver started from (d)'s solution on a uniform 20,000-node mesh
     (node removal off): the memory and time of a solve at that size.

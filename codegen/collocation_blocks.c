@@ -50,7 +50,8 @@ void collocation_blocks(long k, long n, const double *J, const double *Jm, const
 /* Jacobians at points inside the intervals of an earlier mesh, interpolated from that
  * mesh's node and midpoint Jacobians: for a point at fraction s of old interval i, the
  * quadratic through J_i (s = 0), Jm_i (s = 1/2) and J_{i+1} (s = 1); linear in J_i and
- * J_{i+1} when Jm is NULL.
+ * J_{i+1} when Jm is NULL. At s = 0, 1 (and 1/2 with Jm) the old Jacobian is copied as it
+ * is, so a point the two meshes share gets exactly the old value.
  *   J: (m, nn) old node Jacobians, Jm: (m - 1, nn) old midpoint Jacobians or NULL,
  *   idx: (k) old interval of each point, s: (k) its fraction, out: (k, nn).
  */
@@ -62,7 +63,10 @@ void jacobian_interpolate(long k, long nn, const double *J, const double *Jm, co
         double u = s[p];
         const double *J0 = J + i * nn, *J1 = J + (i + 1) * nn;
         double *o = out + p * nn;
-        if (Jm) {
+        const double *exact = u == 0.0 ? J0 : u == 1.0 ? J1 : (Jm && u == 0.5) ? Jm + i * nn : 0;
+        if (exact) {
+            for (long e = 0; e < nn; ++e) o[e] = exact[e];
+        } else if (Jm) {
             const double *M = Jm + i * nn;
             double w0 = 2.0 * (u - 0.5) * (u - 1.0), wm = -4.0 * u * (u - 1.0), w1 = 2.0 * u * (u - 0.5);
             for (long e = 0; e < nn; ++e) o[e] = w0 * J0[e] + wm * M[e] + w1 * J1[e];

@@ -97,26 +97,39 @@ def interval_blocks(J: np.ndarray, Jm: np.ndarray, h: np.ndarray) -> tuple[np.nd
     return kernels.interval_blocks(J, Jm, h, sparsity_pattern(J, Jm))
 
 
-def interpolated_jacobians(prior: NodeJacobians, tp: np.ndarray) -> np.ndarray:
+def interpolated_jacobians(prior: NodeJacobians, tp: np.ndarray, idx: np.ndarray | None = None,
+                           s: np.ndarray | None = None) -> np.ndarray:
     """The prior's Jacobians interpolated to the points tp (k,): for a point at fraction s of
     the old interval i, the quadratic through J_i, Jm_i and J_{i+1} (linear where the prior
-    has no midpoint Jacobians). Compiled (``codegen/collocation_blocks.c``) where possible.
+    has no midpoint Jacobians); at s = 0, 1 (and 1/2 with midpoint Jacobians) the old one
+    as it is. Compiled (``codegen/collocation_blocks.c``) where possible.
+
+    Args:
+        prior: The Jacobians of the old mesh.
+        tp: The points [same unit as ``prior.t``].
+        idx, s: Each point's old interval and fraction where the caller knows them exactly
+            (as for the nodes and midpoints the meshes share); None: from tp.
 
     Returns:
         (k, n, n).
     """
     t_old = prior.t
-    h = np.diff(t_old)
-    j = np.clip(np.searchsorted(t_old, tp, side="right") - 1, 0, h.size - 1)
-    s = np.clip((tp - t_old[j]) / h[j], 0.0, 1.0)
+    if idx is None or s is None:
+        h = np.diff(t_old)
+        idx = np.clip(np.searchsorted(t_old, tp, side="right") - 1, 0, h.size - 1)
+        s = np.clip((tp - t_old[idx]) / h[idx], 0.0, 1.0)
     kernels = block_sweeps()
     if kernels is not None:
-        return kernels.interpolate(prior.J, prior.Jm, j, s)
-    s = s[:, None, None]
-    J0, J1 = prior.J[j], prior.J[j + 1]
+        return kernels.interpolate(prior.J, prior.Jm, idx, s)
+    w = s[:, None, None]
+    J0, J1 = prior.J[idx], prior.J[idx + 1]
     if prior.Jm is None:
-        return (1.0 - s) * J0 + s * J1
-    return 2.0 * (s - 0.5) * (s - 1.0) * J0 - 4.0 * s * (s - 1.0) * prior.Jm[j] + 2.0 * s * (s - 0.5) * J1
+        out = (1.0 - w) * J0 + w * J1
+    else:
+        out = 2.0 * (w - 0.5) * (w - 1.0) * J0 - 4.0 * w * (w - 1.0) * prior.Jm[idx] + 2.0 * w * (w - 0.5) * J1
+        out[s == 0.5] = prior.Jm[idx[s == 0.5]]
+    out[s == 0.0], out[s == 1.0] = J0[s == 0.0], J1[s == 1.0]
+    return out
 
 
 class CollocationSystem:
@@ -153,18 +166,20 @@ class CollocationSystem:
     def _jac_at(self, t: np.ndarray, y: np.ndarray, reuse: np.ndarray | None,
                 prior: NodeJacobians | None, which: str) -> tuple[np.ndarray, int]:
         """df/dy (k, n, n) at points (t, y), and how many were evaluated: all without a prior;
-        with one, row ``reuse`` of its ``which`` ("J" or "Jm") where ``reuse`` >= 0 and its
-        interpolation (:func:`interpolated_jacobians`) elsewhere, none evaluated."""
+        with one, none: the prior's node (``which`` "J") or midpoint ("Jm") Jacobian ``reuse``
+        where ``reuse`` >= 0, and its interpolation (:func:`interpolated_jacobians`) elsewhere."""
         if prior is None:
             return np.ascontiguousarray(np.moveaxis(self.jac(t, y), 2, 0)), t.size
-        n = y.shape[0]
-        out = np.empty((t.size, n, n))
+        h = np.diff(prior.t)
+        idx = np.clip(np.searchsorted(prior.t, t, side="right") - 1, 0, h.size - 1)
+        s = np.clip((t - prior.t[idx]) / h[idx], 0.0, 1.0)
         old = reuse >= 0
-        out[old] = getattr(prior, which)[reuse[old]]
-        new = np.flatnonzero(~old)
-        if new.size:
-            out[new] = interpolated_jacobians(prior, t[new])
-        return out, 0
+        if which == "J":  # the shared nodes: s = 0 of the interval they start (the last: s = 1 of the last)
+            idx[old] = np.minimum(reuse[old], h.size - 1)
+            s[old] = np.where(reuse[old] > h.size - 1, 1.0, 0.0)
+        else:  # the shared intervals: their midpoints
+            idx[old], s[old] = reuse[old], 0.5
+        return interpolated_jacobians(prior, t, idx, s), 0
 
     def _reuse_maps(self, prior: NodeJacobians | None):
         """Which nodes and midpoints of this mesh were nodes and intervals of ``prior``'s
