@@ -42,12 +42,12 @@ class TPBVPOptions:
         warm_nodes: A warm start from a solution of the same model is thinned (every other
             node dropped, so it stays dense where it was dense) while it has more than this
             many nodes (None: only to half of ``max_nodes``). The first Newton steps, which
-            carry the solution to the new payload and evaluate Jacobians, then run on a few
-            dozen nodes, and the refinement passes after them evaluate none
+            carry the solution to the new payload and evaluate Jacobians, then run on a
+            quarter of the nodes, and the refinement passes after them evaluate none
             (:mod:`cable_robot.solvers.collocation`): the 13 kg K = 20 solve from the 12 kg
-            one took 0.8-1.0 s from 41 of its 2,549 nodes against 1.85 s from all of them
-            (``benchmarks/bench_tpbvp.py``). A coarse start is what a cold solve does too,
-            from the rigid path; the neighbour's values put it closer.
+            one took about 1 s from 638 of its 2,549 nodes against 1.85 s from all of them
+            (``benchmarks/bench_tpbvp.py``). Thinning further was faster still (0.8 s from
+            41 nodes) but moved a K = 5 capacity try by one bisection step.
         backend: ``"c"`` (generated C) or ``"vm"`` (CasADi virtual machine).
         costate: ``"minimized"`` (dH*/dx) or ``"paper"`` (dH/dx at fixed tau).
         W: Diagonal state weights (nx,), default 0.
