@@ -23,6 +23,42 @@ typedef void (*dtrsm_t)(char *side, char *uplo, char *transa, char *diag, int *m
 typedef void (*dgemm_t)(char *transa, char *transb, int *m, int *n, int *k, double *alpha, double *a, int *lda,
                         double *b, int *ldb, double *beta, double *c, int *ldc);
 
+/* One step of the factorisation: block i from the carried rows E and the interval's
+ * blocks Ai, Ci (row-major n x n). Returns 0, or 1 for a zero pivot. */
+static long factor_step(long i, long n, long na, const double *Ai, const double *Ci, double *lu, int *piv,
+                        double *F, double *E, double *M, double *Z, int *ipiv, dgetrf_t dgetrf, dtrsm_t dtrsm,
+                        dgemm_t dgemm)
+{
+    long rows = na + n;
+    int m_ = (int)rows, n_ = (int)n, na_ = (int)na, lda = (int)rows, info = 0;
+    double one = 1.0, minus_one = -1.0;
+    char L = 'L', N = 'N', U = 'U';
+    for (long c = 0; c < n; ++c) {
+        double *Mc = M + c * rows, *Zc = Z + c * rows;
+        for (long r = 0; r < na; ++r) { Mc[r] = E[c * na + r]; Zc[r] = 0.0; }
+        for (long r = 0; r < n; ++r) { Mc[na + r] = Ai[r * n + c]; Zc[na + r] = Ci[r * n + c]; }
+    }
+    dgetrf(&m_, &n_, M, &lda, ipiv, &info);
+    if (info > 0) return 1;
+    for (long j = 0; j < n; ++j) {  /* LAPACK's interchanges on Z, in order */
+        long q = ipiv[j] - 1;
+        piv[i * n + j] = (int)q;
+        if (q != j)
+            for (long c = 0; c < n; ++c) {
+                double t = Z[c * rows + j]; Z[c * rows + j] = Z[c * rows + q]; Z[c * rows + q] = t;
+            }
+    }
+    dtrsm(&L, &L, &N, &U, &n_, &n_, &one, M, &lda, Z, &lda);            /* Z_top = L1^-1 Z_top */
+    dgemm(&N, &N, &na_, &n_, &n_, &minus_one, M + n, &lda, Z, &lda, &one, Z + n, &lda);  /* Z_bot -= L2 Z_top */
+    double *lui = lu + i * rows * n, *Fi = F + i * n * n;
+    for (long e = 0; e < rows * n; ++e) lui[e] = M[e];
+    for (long c = 0; c < n; ++c) {
+        for (long r = 0; r < n; ++r) Fi[c * n + r] = Z[c * rows + r];
+        for (long r = 0; r < na; ++r) E[c * na + r] = Z[c * rows + n + r];
+    }
+    return 0;
+}
+
 /* Factor blocks 0..k-1.
  *   Ba: (na, n) row-major conditions at a; A, C: (k, n, n) row-major interval blocks.
  *   lu, piv, F: outputs as above; E: (n, na) out, column-major na x n rows carried out of
@@ -33,40 +69,38 @@ long blocklu_factor(long k, long n, long na, const double *Ba, const double *A, 
                     double *lu, int *piv, double *F, double *E, double *M, double *Z, int *ipiv,
                     void *dgetrf_p, void *dtrsm_p, void *dgemm_p)
 {
-    dgetrf_t dgetrf = (dgetrf_t)dgetrf_p;
-    dtrsm_t dtrsm = (dtrsm_t)dtrsm_p;
-    dgemm_t dgemm = (dgemm_t)dgemm_p;
-    long rows = na + n;
-    int m_ = (int)rows, n_ = (int)n, na_ = (int)na, lda = (int)rows, info = 0;
-    double one = 1.0, minus_one = -1.0;
-    char L = 'L', N = 'N', U = 'U';
     for (long c = 0; c < n; ++c)  /* rows carried into block 0: Ba */
         for (long r = 0; r < na; ++r) E[c * na + r] = Ba[r * n + c];
+    for (long i = 0; i < k; ++i)
+        if (factor_step(i, n, na, A + i * n * n, C + i * n * n, lu, piv, F, E, M, Z, ipiv, (dgetrf_t)dgetrf_p,
+                        (dtrsm_t)dtrsm_p, (dgemm_t)dgemm_p))
+            return i + 1;
+    return 0;
+}
+
+void collocation_block(long n, const double *L, const double *R, const double *M, double h, const long *ptr,
+                       const long *cols, double *a, double *c);  /* collocation_blocks.c */
+
+/* blocklu_factor of a collocation Newton matrix given by its Jacobians: the blocks of each
+ * interval are formed (collocation_block) just before their step, into the workspaces
+ * Ab, Cb (n * n), so the blocks of all intervals are never held at once (at 20,000 nodes of
+ * n = 48 they took 0.74 GB).
+ *   J: (k + 1, n, n) node Jacobians, Jm: (k, n, n) midpoint Jacobians, h: (k) lengths,
+ *   ptr, cols: their common CSR pattern; the rest as blocklu_factor.
+ */
+long blocklu_factor_jacobians(long k, long n, long na, const double *Ba, const double *J, const double *Jm,
+                              const double *h, const long *ptr, const long *cols, double *lu, int *piv, double *F,
+                              double *E, double *M, double *Z, int *ipiv, double *Ab, double *Cb,
+                              void *dgetrf_p, void *dtrsm_p, void *dgemm_p)
+{
+    long nn = n * n;
+    for (long c = 0; c < n; ++c)
+        for (long r = 0; r < na; ++r) E[c * na + r] = Ba[r * n + c];
     for (long i = 0; i < k; ++i) {
-        const double *Ai = A + i * n * n, *Ci = C + i * n * n;
-        for (long c = 0; c < n; ++c) {
-            double *Mc = M + c * rows, *Zc = Z + c * rows;
-            for (long r = 0; r < na; ++r) { Mc[r] = E[c * na + r]; Zc[r] = 0.0; }
-            for (long r = 0; r < n; ++r) { Mc[na + r] = Ai[r * n + c]; Zc[na + r] = Ci[r * n + c]; }
-        }
-        dgetrf(&m_, &n_, M, &lda, ipiv, &info);
-        if (info > 0) return i + 1;
-        for (long j = 0; j < n; ++j) {  /* LAPACK's interchanges on Z, in order */
-            long q = ipiv[j] - 1;
-            piv[i * n + j] = (int)q;
-            if (q != j)
-                for (long c = 0; c < n; ++c) {
-                    double t = Z[c * rows + j]; Z[c * rows + j] = Z[c * rows + q]; Z[c * rows + q] = t;
-                }
-        }
-        dtrsm(&L, &L, &N, &U, &n_, &n_, &one, M, &lda, Z, &lda);            /* Z_top = L1^-1 Z_top */
-        dgemm(&N, &N, &na_, &n_, &n_, &minus_one, M + n, &lda, Z, &lda, &one, Z + n, &lda);  /* Z_bot -= L2 Z_top */
-        double *lui = lu + i * rows * n, *Fi = F + i * n * n;
-        for (long e = 0; e < rows * n; ++e) lui[e] = M[e];
-        for (long c = 0; c < n; ++c) {
-            for (long r = 0; r < n; ++r) Fi[c * n + r] = Z[c * rows + r];
-            for (long r = 0; r < na; ++r) E[c * na + r] = Z[c * rows + n + r];
-        }
+        collocation_block(n, J + i * nn, J + (i + 1) * nn, Jm + i * nn, h[i], ptr, cols, Ab, Cb);
+        if (factor_step(i, n, na, Ab, Cb, lu, piv, F, E, M, Z, ipiv, (dgetrf_t)dgetrf_p, (dtrsm_t)dtrsm_p,
+                        (dgemm_t)dgemm_p))
+            return i + 1;
     }
     return 0;
 }

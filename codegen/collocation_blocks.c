@@ -15,36 +15,43 @@
  * h (k), A and C (k, n, n) outputs.
  */
 
+/* The blocks a, c (n x n, row-major) of one interval of length h from its node Jacobians
+ * L, R and midpoint Jacobian M (also used, interval by interval, by blocklu_factor_jacobians
+ * in blocklu_sweeps.c, so the blocks of all intervals are never held at once). */
+void collocation_block(long n, const double *L, const double *R, const double *M, double h, const long *ptr,
+                       const long *cols, double *a, double *c)
+{
+    long nn = n * n;
+    double c6 = h / 6.0, c3 = h / 3.0, c12 = h * h / 12.0;
+    for (long e = 0; e < nn; ++e) {
+        a[e] = -c6 * L[e] - c3 * M[e];
+        c[e] = -c6 * R[e] - c3 * M[e];
+    }
+    for (long d = 0; d < n; ++d) {
+        a[d * n + d] -= 1.0;
+        c[d * n + d] += 1.0;
+    }
+    for (long r = 0; r < n; ++r) {  /* row r of h^2/12 Jm J: Jm[r, q] times row q of J */
+        double *ar = a + r * n, *cr = c + r * n;
+        for (long p = ptr[r]; p < ptr[r + 1]; ++p) {
+            long q = cols[p];
+            double v = c12 * M[r * n + q];
+            const double *Lq = L + q * n, *Rq = R + q * n;
+            for (long s = ptr[q]; s < ptr[q + 1]; ++s) {
+                long col = cols[s];
+                ar[col] -= v * Lq[col];
+                cr[col] += v * Rq[col];
+            }
+        }
+    }
+}
+
 void collocation_blocks(long k, long n, const double *J, const double *Jm, const double *h,
                         const long *ptr, const long *cols, double *A, double *C)
 {
     long nn = n * n;
-    for (long i = 0; i < k; ++i) {
-        const double *L = J + i * nn, *R = J + (i + 1) * nn, *M = Jm + i * nn;
-        double *a = A + i * nn, *c = C + i * nn;
-        double c6 = h[i] / 6.0, c3 = h[i] / 3.0, c12 = h[i] * h[i] / 12.0;
-        for (long e = 0; e < nn; ++e) {
-            a[e] = -c6 * L[e] - c3 * M[e];
-            c[e] = -c6 * R[e] - c3 * M[e];
-        }
-        for (long d = 0; d < n; ++d) {
-            a[d * n + d] -= 1.0;
-            c[d * n + d] += 1.0;
-        }
-        for (long r = 0; r < n; ++r) {  /* row r of h^2/12 Jm J: Jm[r, q] times row q of J */
-            double *ar = a + r * n, *cr = c + r * n;
-            for (long p = ptr[r]; p < ptr[r + 1]; ++p) {
-                long q = cols[p];
-                double v = c12 * M[r * n + q];
-                const double *Lq = L + q * n, *Rq = R + q * n;
-                for (long s = ptr[q]; s < ptr[q + 1]; ++s) {
-                    long col = cols[s];
-                    ar[col] -= v * Lq[col];
-                    cr[col] += v * Rq[col];
-                }
-            }
-        }
-    }
+    for (long i = 0; i < k; ++i)
+        collocation_block(n, J + i * nn, J + (i + 1) * nn, Jm + i * nn, h[i], ptr, cols, A + i * nn, C + i * nn);
 }
 
 /* Jacobians at points inside the intervals of an earlier mesh, interpolated from that

@@ -60,20 +60,49 @@ class BlockSweeps:
         Returns:
             (lu (k, n, na + n), piv (k, n) int32 0-based, F (k, n, n), E (na, n)): the
             column-major factors of every block (``blocklu_sweeps.c``), and the rows carried
-            out of the last block; or None if block ``i`` has a zero pivot, as ``(i,)``.
+            out of the last block; or ``(i,)`` if block ``i`` has a zero pivot.
         """
-        k, n = A.shape[0], A.shape[1]
+        A, C = np.ascontiguousarray(A, dtype=float), np.ascontiguousarray(C, dtype=float)
+        return self._factor("blocklu_factor", Ba, A.shape[0], A.shape[1], (_pointer(A), _pointer(C)))
+
+    def factor_jacobians(self, Ba: np.ndarray, J: np.ndarray, Jm: np.ndarray, h: np.ndarray,
+                         pattern: tuple[np.ndarray, np.ndarray]):
+        """:meth:`factor` of a collocation Newton matrix given by its node and midpoint
+        Jacobians (``blocklu_factor_jacobians``): each interval's blocks are formed as in
+        :meth:`interval_blocks` just before their step, never all at once.
+
+        Args:
+            Ba: (na, n) conditions at a.
+            J: (k + 1, n, n) C-contiguous node Jacobians.
+            Jm: (k, n, n) C-contiguous midpoint Jacobians.
+            h: (k,) interval lengths.
+            pattern: The CSR pattern of :meth:`interval_blocks`.
+
+        Returns:
+            As :meth:`factor`.
+        """
+        n = J.shape[1]
+        ptr, cols = pattern
+        h = np.ascontiguousarray(h, dtype=float)
+        work = np.empty(2 * n * n)
+        return self._factor("blocklu_factor_jacobians", Ba, Jm.shape[0], n,
+                            (_pointer(J), _pointer(Jm), _pointer(h), _pointer(ptr), _pointer(cols)),
+                            (_pointer(work), _pointer(work[n * n:])), keep=(J, Jm, h, ptr, cols, work))
+
+    def _factor(self, name: str, Ba: np.ndarray, k: int, n: int, inputs: tuple, extra: tuple = (), keep=()):
+        """Call the factorisation ``name`` with its outputs and workspaces (``keep``: arrays
+        the pointers in ``inputs`` and ``extra`` point into, held until the call returns)."""
+        Ba = np.ascontiguousarray(Ba, dtype=float)
         na = Ba.shape[0]
         rows = na + n
-        Ba = np.ascontiguousarray(Ba, dtype=float)
-        A, C = np.ascontiguousarray(A, dtype=float), np.ascontiguousarray(C, dtype=float)
         lu, piv, F = np.empty((k, n, rows)), np.empty((k, n), dtype=np.int32), np.empty((k, n, n))
         E = np.empty((n, na))  # column-major na x n
         M, Z, ipiv = np.empty(rows * n), np.empty(rows * n), np.empty(n, dtype=np.int32)
         dgetrf, dtrsm, dgemm = _lapack_pointers()
-        bad = self._lib.blocklu_factor(k, n, na, _pointer(Ba), _pointer(A), _pointer(C), _pointer(lu), _pointer(piv),
-                                       _pointer(F), _pointer(E), _pointer(M), _pointer(Z), _pointer(ipiv),
+        bad = getattr(self._lib, name)(k, n, na, _pointer(Ba), *inputs, _pointer(lu), _pointer(piv), _pointer(F),
+                                       _pointer(E), _pointer(M), _pointer(Z), _pointer(ipiv), *extra,
                                        dgetrf, dtrsm, dgemm)
+        del keep
         if bad:
             return (bad - 1,)
         return lu, piv, F, E.T.copy()
@@ -171,6 +200,8 @@ def _load(path: Path) -> BlockSweeps:
     long_, ptr = ctypes.c_long, ctypes.c_void_p
     lib.blocklu_factor.argtypes = [long_, long_, long_, *[ptr] * 13]
     lib.blocklu_factor.restype = long_
+    lib.blocklu_factor_jacobians.argtypes = [long_, long_, long_, *[ptr] * 18]
+    lib.blocklu_factor_jacobians.restype = long_
     lib.blocklu_forward.argtypes = [long_, long_, long_, ptr, ptr, ptr, ptr, ptr, ptr]
     lib.blocklu_forward.restype = None
     lib.blocklu_backward.argtypes = [long_, long_, long_, ptr, ptr, ptr, ptr, ptr]

@@ -64,26 +64,54 @@ class BlockLU:
         SingularMatrixError: A zero pivot.
     """
 
-    def __init__(self, Ba: np.ndarray, A: np.ndarray, C: np.ndarray, Bb: np.ndarray) -> None:
+    def __init__(self, Ba: np.ndarray, A: np.ndarray | None, C: np.ndarray | None, Bb: np.ndarray,
+                 _factors: tuple | None = None) -> None:
         Ba, Bb = np.atleast_2d(np.asarray(Ba, dtype=float)), np.atleast_2d(np.asarray(Bb, dtype=float))
-        A, C = np.asarray(A, dtype=float), np.asarray(C, dtype=float)
-        k, n = A.shape[0], Ba.shape[1]
-        na, nb = Ba.shape[0], Bb.shape[0]
-        if A.shape != (k, n, n) or C.shape != (k, n, n) or Bb.shape[1] != n or na + nb != n:
-            raise ParameterError(f"staircase blocks do not fit: Ba {Ba.shape}, A {A.shape}, C {C.shape}, "
-                                 f"Bb {Bb.shape} (need na + nb = n and A, C of shape (m-1, n, n))",
-                                 value=(Ba.shape, A.shape, C.shape, Bb.shape), name="blocks")
-        self.n, self.na, self.nb, self.m = n, na, nb, k + 1
-        # per block, column-major (what LAPACK writes): _lu[i, c, r] is row r, column c
-        kernels = block_sweeps()
-        factors = kernels.factor(Ba, A, C) if kernels is not None else self._factor_lapack(Ba, A, C)
-        if len(factors) == 1:
-            raise SingularMatrixError(f"zero pivot in block {factors[0]} of the Newton matrix")
-        self._lu, self._piv, self._F, E = factors
+        n, na, nb = Ba.shape[1], Ba.shape[0], Bb.shape[0]
+        if _factors is None:
+            A, C = np.asarray(A, dtype=float), np.asarray(C, dtype=float)
+            k = A.shape[0]
+            if A.shape != (k, n, n) or C.shape != (k, n, n) or Bb.shape[1] != n or na + nb != n:
+                raise ParameterError(f"staircase blocks do not fit: Ba {Ba.shape}, A {A.shape}, C {C.shape}, "
+                                     f"Bb {Bb.shape} (need na + nb = n and A, C of shape (m-1, n, n))",
+                                     value=(Ba.shape, A.shape, C.shape, Bb.shape), name="blocks")
+            # per block, column-major (what LAPACK writes): _lu[i, c, r] is row r, column c
+            kernels = block_sweeps()
+            _factors = kernels.factor(Ba, A, C) if kernels is not None else self._factor_lapack(Ba, A, C)
+        if len(_factors) == 1:
+            raise SingularMatrixError(f"zero pivot in block {_factors[0]} of the Newton matrix")
+        self._lu, self._piv, self._F, E = _factors
+        self.n, self.na, self.nb, self.m = n, na, nb, self._lu.shape[0] + 1
         last = np.vstack([E, Bb])
         self._last = lapack.dgetrf(last)
         if self._last[2] > 0:
             raise SingularMatrixError("zero pivot in the last block of the Newton matrix")
+
+    @classmethod
+    def from_jacobians(cls, Ba: np.ndarray, J: np.ndarray, Jm: np.ndarray, h: np.ndarray, Bb: np.ndarray,
+                       pattern: tuple[np.ndarray, np.ndarray], blocks) -> "BlockLU":
+        """The factors of a collocation Newton matrix given by its node Jacobians J (m, n, n),
+        midpoint Jacobians Jm (m - 1, n, n) and interval lengths h (m - 1,): each interval's
+        blocks are formed just before their elimination step, so the blocks of all
+        intervals are never held at once (compiled, over the CSR ``pattern`` that holds
+        every nonzero of J and Jm; without a compiler, ``blocks(J, Jm, h)`` forms them all
+        and the LAPACK loop factors them).
+
+        Raises:
+            ParameterError: Inconsistent shapes.
+            SingularMatrixError: A zero pivot.
+        """
+        Ba, Bb = np.atleast_2d(np.asarray(Ba, dtype=float)), np.atleast_2d(np.asarray(Bb, dtype=float))
+        J, Jm = np.ascontiguousarray(J, dtype=float), np.ascontiguousarray(Jm, dtype=float)
+        n, k = Ba.shape[1], Jm.shape[0]
+        if J.shape != (k + 1, n, n) or Jm.shape != (k, n, n) or Bb.shape[1] != n or Ba.shape[0] + Bb.shape[0] != n:
+            raise ParameterError(f"Jacobians do not fit: Ba {Ba.shape}, J {J.shape}, Jm {Jm.shape}, Bb {Bb.shape}",
+                                 value=(Ba.shape, J.shape, Jm.shape, Bb.shape), name="jacobians")
+        kernels = block_sweeps()
+        if kernels is None:
+            A, C = blocks(J, Jm, h)
+            return cls(Ba, A, C, Bb)
+        return cls(Ba, None, None, Bb, _factors=kernels.factor_jacobians(Ba, J, Jm, h, pattern))
 
     @staticmethod
     def _factor_lapack(Ba: np.ndarray, A: np.ndarray, C: np.ndarray):

@@ -210,9 +210,9 @@ def _newton(o: CollocationOptions, sys_: CollocationSystem, y: np.ndarray, chord
         sys_: The equations of this mesh.
         y: The starting values (n, m).
         chord: What the last run ended with. On the same mesh its factors are used as they
-            are (the chord iteration goes on); on another mesh its Jacobians are reused at
-            the nodes and intervals the two meshes share, so only those a refinement made
-            are evaluated. None: a fresh Newton matrix.
+            are (the chord iteration goes on); on another mesh its Jacobians are copied at
+            the nodes and intervals the two meshes share and interpolated at the others,
+            and none is evaluated. None: a Newton matrix of evaluated Jacobians.
 
     Returns:
         (y, step lengths taken, converged, residual tuple, the :class:`_Chord` it ended with

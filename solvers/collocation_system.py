@@ -213,11 +213,12 @@ class CollocationSystem:
             evaluated += k
         else:  # O(h^2) from J(y_mid): a Newton-like iteration at half the Jacobian evaluations
             Jm = 0.5 * (J[:-1] + J[1:])
-        A, C = interval_blocks(J, Jm, self.h)
         Ba = np.atleast_2d(self.bc_a(y[:, 0])[1])
         Bb = np.atleast_2d(self.bc_b(y[:, -1])[1])
         jacobians = NodeJacobians(self.t, J, Jm if self.exact_midpoint_jacobian else None, evaluated)
-        return BlockLU(Ba, A, C, Bb), jacobians
+        J, Jm = np.ascontiguousarray(J, dtype=float), np.ascontiguousarray(Jm, dtype=float)
+        lu = BlockLU.from_jacobians(Ba, J, Jm, self.h, Bb, sparsity_pattern(J, Jm), interval_blocks_dense)
+        return lu, jacobians
 
     def rms_residuals(self, y: np.ndarray, f: np.ndarray, R: np.ndarray, f_mid: np.ndarray) -> np.ndarray:
         """Relative rms residual of the cubic on each interval (solve_bvp's estimate)."""

@@ -113,3 +113,34 @@ def test_a_zero_pivot_in_the_compiled_factorisation_names_its_block():
     with pytest.raises(SingularMatrixError, match="block 2"):
         BlockLU(Ba, A, C, Bb)
     assert BlockLU._factor_lapack(Ba, A, C) == (2,)
+
+
+def test_factors_from_jacobians_match_factors_from_blocks(monkeypatch):
+    """BlockLU.from_jacobians (the blocks formed interval by interval inside the compiled
+    factorisation) against BlockLU of the blocks formed first, and against the fallback
+    without a compiler; the solves agree with a dense solve."""
+    import cable_robot.solvers.blocklu as blocklu
+    from cable_robot.solvers.collocation_system import interval_blocks_dense, sparsity_pattern
+
+    rng = np.random.default_rng(21)
+    m, n, na = 30, 8, 4
+    mask = rng.random((n, n)) < 0.3
+    J = rng.standard_normal((m, n, n)) * mask
+    Jm = rng.standard_normal((m - 1, n, n)) * mask
+    h = rng.uniform(0.01, 0.05, m - 1)
+    Ba, Bb = np.eye(n)[:na], np.eye(n)[na:]
+    A, C = interval_blocks_dense(J, Jm, h)
+    ref = BlockLU(Ba, A, C, Bb)
+    fused = BlockLU.from_jacobians(Ba, J, Jm, h, Bb, sparsity_pattern(J, Jm), interval_blocks_dense)
+    assert np.array_equal(fused._piv, ref._piv)
+    assert np.allclose(fused._lu, ref._lu, rtol=1e-12, atol=1e-12) and np.allclose(fused._F, ref._F, rtol=1e-12,
+                                                                                   atol=1e-12)
+    b = rng.normal(size=m * n)
+    args = (b[:na], b[na:na + (m - 1) * n].reshape(m - 1, n), b[na + (m - 1) * n:])
+    dense = np.linalg.solve(assemble_dense(Ba, A, C, Bb), b).reshape(m, n)
+    assert np.allclose(fused.solve(*args), dense, rtol=1e-9, atol=1e-9)
+    monkeypatch.setattr(blocklu, "block_sweeps", lambda *a, **k: None)  # no compiler
+    slow = BlockLU.from_jacobians(Ba, J, Jm, h, Bb, sparsity_pattern(J, Jm), interval_blocks_dense)
+    assert np.allclose(slow.solve_lapack(*args), dense, rtol=1e-9, atol=1e-9)
+    with pytest.raises(ParameterError, match="Jacobians do not fit"):
+        BlockLU.from_jacobians(Ba, J[:-1], Jm, h, Bb, sparsity_pattern(J, Jm), interval_blocks_dense)

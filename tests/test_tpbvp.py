@@ -224,6 +224,10 @@ def test_native_solver_is_out_of_memory_safe(robot, monkeypatch):
         def __init__(self, *args, **kwargs):
             raise MemoryError("no room for the factors")
 
+        @classmethod
+        def from_jacobians(cls, *args, **kwargs):
+            return cls()
+
     monkeypatch.setattr(native, "BlockLU", Exhausted)
     res = TPBVPSolver(robot, "rigid", TPBVPOptions(smoothing=(0.0,))).solve(13.0)
     assert not res.success and res.status is SolveStatus.OUT_OF_MEMORY and "max_nodes" in res.message
