@@ -321,11 +321,23 @@ def run_native(S: dict, log) -> tuple[list[dict], dict, dict]:
         extra["nodes_20000"] = {"wall_s": wall20, "status": int(sol20.status), "nodes": int(sol20.x.size),
                                 "memory_error": False,
                                 # what BlockLU holds: per interval the (na + n) x n pivot block and the n x n coupling
-                                "factor_bytes": 19_999 * ((S["nx"] + S["ny"]) * S["ny"] + S["ny"] ** 2) * 8}
+                                "factor_bytes": 19_999 * ((S["nx"] + S["ny"]) * S["ny"] + S["ny"] ** 2) * 8,
+                                # the process's peak resident memory so far (Linux: kB), the 20k solve's
+                                # peak unless an earlier way used more
+                                "peak_rss_bytes_after": _peak_rss_bytes()}
     except MemoryError:
         extra["nodes_20000"] = {"memory_error": True}
     log(f"(d 20k): {extra['nodes_20000']}")
     return rows, sols, extra
+
+
+def _peak_rss_bytes() -> int | None:
+    """The process's peak resident set size [bytes] (None where ``resource`` is missing)."""
+    try:
+        import resource
+    except ImportError:
+        return None
+    return int(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss) * 1024
 
 
 # ---------------------------------------------------------------------- projection of (a)
