@@ -87,11 +87,12 @@ class BlockSweeps:
         work = np.empty(2 * n * n)
         return self._factor("blocklu_factor_jacobians", Ba, Jm.shape[0], n,
                             (_pointer(J), _pointer(Jm), _pointer(h), _pointer(ptr), _pointer(cols)),
-                            (_pointer(work), _pointer(work[n * n:])), keep=(J, Jm, h, ptr, cols, work))
+                            (_pointer(work), _pointer(work[n * n:])))
 
-    def _factor(self, name: str, Ba: np.ndarray, k: int, n: int, inputs: tuple, extra: tuple = (), keep=()):
-        """Call the factorisation ``name`` with its outputs and workspaces (``keep``: arrays
-        the pointers in ``inputs`` and ``extra`` point into, held until the call returns)."""
+    def _factor(self, name: str, Ba: np.ndarray, k: int, n: int, inputs: tuple, extra: tuple = ()):
+        """Call the factorisation ``name`` (k blocks of n) with the pointers ``inputs`` after
+        Ba, its outputs and workspaces, and the pointers ``extra`` before LAPACK's (the
+        caller holds the arrays they point into)."""
         Ba = np.ascontiguousarray(Ba, dtype=float)
         na = Ba.shape[0]
         rows = na + n
@@ -102,7 +103,6 @@ class BlockSweeps:
         bad = getattr(self._lib, name)(k, n, na, _pointer(Ba), *inputs, _pointer(lu), _pointer(piv), _pointer(F),
                                        _pointer(E), _pointer(M), _pointer(Z), _pointer(ipiv), *extra,
                                        dgetrf, dtrsm, dgemm)
-        del keep
         if bad:
             return (bad - 1,)
         return lu, piv, F, E.T.copy()
