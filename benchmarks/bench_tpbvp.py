@@ -34,8 +34,9 @@ exact clip). Each way then calls ``scipy.integrate.solve_bvp`` directly with the
     same tol, bc_tol and max_nodes;
 (d warm) the native solver at 13 kg started from the converged 12 kg solution, prepared
     as the TPBVP solver prepares a same-model warm start (``guesses.thin`` to
-    ``TPBVPOptions.warm_nodes``: 2,549 -> 41 nodes): what one step of a payload search
-    costs. For information also (d warm, full mesh): from all of the 12 kg nodes;
+    ``TPBVPOptions.warm_nodes``: 2,549 -> 638 nodes): what one step of a payload search
+    costs; run 5 times (the same iterates each time), the median reported with every time.
+    For information also (d warm, full mesh): from all of the 12 kg nodes;
 (d 20k) the native solver started from (d)'s solution on a uniform 20,000-node mesh
     (node removal off): the memory and time of a solve at that size.
 
@@ -107,6 +108,8 @@ PAYLOAD = 13.0
 STIFFNESS = 20.0
 TARGET_SPEEDUP = 30.0
 TARGET_WARM_S = 1.0
+#: Runs of the warm native solve; its row reports their median and every wall time.
+WARM_RUNS = 5
 X_TOL = 1e-3
 TAU_TOL = 1e-2
 N_COMMON = 201
@@ -301,13 +304,18 @@ def run_native(S: dict, log) -> tuple[list[dict], dict, dict]:
                           "nodes": int(neighbour.t.size)}
     y12 = np.vstack([neighbour.x, neighbour.psi])
     t_w, y_w = thin(neighbour.t, y12, S["options"].warm_limit())  # what TPBVPSolver.solve starts from
-    solw, wallw, trw = _solve_native(S, t_w, y_w)
+    # the same solve WARM_RUNS times (deterministic: the same iterates each time); a run is a
+    # second long, where this machine's speed scatters by 10-30 %, so the row is the median
+    runs = [_solve_native(S, t_w, y_w) for _ in range(WARM_RUNS)]
+    walls = [r[1] for r in runs]
+    solw, trw = runs[0][0], runs[0][2]
+    wallw = float(np.median(walls))
     rows.append(_row("(d warm) from the converged 12 kg neighbour", solw, wallw, trw, passes=solw.passes,
                      factorizations=solw.factorizations, nodes_added=solw.nodes_added,
-                     nodes_removed=solw.nodes_removed, start_nodes=int(t_w.size)))
+                     nodes_removed=solw.nodes_removed, start_nodes=int(t_w.size), wall_s_runs=walls))
     sols["d_warm"] = solw
-    log(f"(d warm): {wallw:.2f} s from {t_w.size} of the neighbour's {neighbour.t.size} nodes, {solw.message} "
-        f"({solw.x.size} nodes)")
+    log(f"(d warm): median {wallw:.2f} s of {' '.join(f'{w:.2f}' for w in walls)} s, from {t_w.size} of the "
+        f"neighbour's {neighbour.t.size} nodes, {solw.message} ({solw.x.size} nodes)")
     solf, wallf, trf = _solve_native(S, neighbour.t, y12)
     rows.append(_row("(d warm, full mesh) [info]", solf, wallf, trf, passes=solf.passes,
                      factorizations=solf.factorizations, nodes_added=solf.nodes_added,
