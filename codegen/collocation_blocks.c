@@ -11,13 +11,13 @@
  * (entries outside it are zero at every node), in CSR form: row r has the columns
  * cols[ptr[r]] ... cols[ptr[r + 1] - 1].
  *
- * Arrays are NumPy's C-contiguous (row-major) arrays: J (k + 1, n, n), Jm (k, n, n),
- * h (k), A and C (k, n, n) outputs.
+ * Arrays are NumPy's C-contiguous (row-major) arrays. collocation_block forms one
+ * interval's blocks; blocklu_factor_jacobians (blocklu_sweeps.c) calls it interval by
+ * interval, just before each elimination step.
  */
 
 /* The blocks a, c (n x n, row-major) of one interval of length h from its node Jacobians
- * L, R and midpoint Jacobian M (also used, interval by interval, by blocklu_factor_jacobians
- * in blocklu_sweeps.c, so the blocks of all intervals are never held at once). */
+ * L, R and midpoint Jacobian M, over the CSR pattern (ptr, cols) of their nonzeros. */
 void collocation_block(long n, const double *L, const double *R, const double *M, double h, const long *ptr,
                        const long *cols, double *a, double *c)
 {
@@ -44,14 +44,6 @@ void collocation_block(long n, const double *L, const double *R, const double *M
             }
         }
     }
-}
-
-void collocation_blocks(long k, long n, const double *J, const double *Jm, const double *h,
-                        const long *ptr, const long *cols, double *A, double *C)
-{
-    long nn = n * n;
-    for (long i = 0; i < k; ++i)
-        collocation_block(n, J + i * nn, J + (i + 1) * nn, Jm + i * nn, h[i], ptr, cols, A + i * nn, C + i * nn);
 }
 
 /* Jacobians at points inside the intervals of an earlier mesh, interpolated from that

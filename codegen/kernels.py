@@ -68,15 +68,17 @@ class BlockSweeps:
     def factor_jacobians(self, Ba: np.ndarray, J: np.ndarray, Jm: np.ndarray, h: np.ndarray,
                          pattern: tuple[np.ndarray, np.ndarray]):
         """:meth:`factor` of a collocation Newton matrix given by its node and midpoint
-        Jacobians (``blocklu_factor_jacobians``): each interval's blocks are formed as in
-        :meth:`interval_blocks` just before their step, never all at once.
+        Jacobians (``blocklu_factor_jacobians``): each interval's blocks are formed
+        (``collocation_block``, as :func:`cable_robot.solvers.collocation_system.interval_blocks_dense`
+        forms them all) just before their step, never all at once.
 
         Args:
             Ba: (na, n) conditions at a.
             J: (k + 1, n, n) C-contiguous node Jacobians.
             Jm: (k, n, n) C-contiguous midpoint Jacobians.
             h: (k,) interval lengths.
-            pattern: The CSR pattern of :meth:`interval_blocks`.
+            pattern: (row pointers (n + 1,), columns) int64 of the CSR pattern that holds
+                every nonzero of J and Jm at every node.
 
         Returns:
             As :meth:`factor`.
@@ -132,28 +134,6 @@ class BlockSweeps:
         return y
 
 
-    def interval_blocks(self, J: np.ndarray, Jm: np.ndarray, h: np.ndarray,
-                        pattern: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        """The blocks A_i = dR_i/dy_i and C_i = dR_i/dy_{i+1} of every interval.
-
-        Args:
-            J: df/dy at the nodes, C-contiguous (k + 1, n, n).
-            Jm: df/dy at the midpoints, C-contiguous (k, n, n).
-            h: Interval lengths (k,).
-            pattern: (row pointers (n + 1,), columns) int64 of the CSR pattern that holds
-                every nonzero of J and Jm at every node.
-
-        Returns:
-            (A, C), each (k, n, n).
-        """
-        k, n = Jm.shape[0], Jm.shape[1]
-        A, C = np.empty((k, n, n)), np.empty((k, n, n))
-        ptr, cols = pattern
-        h = np.ascontiguousarray(h, dtype=float)
-        self._lib.collocation_blocks(k, n, _pointer(J), _pointer(Jm), _pointer(h), _pointer(ptr), _pointer(cols),
-                                     _pointer(A), _pointer(C))
-        return A, C
-
     def interpolate(self, J: np.ndarray, Jm: np.ndarray | None, idx: np.ndarray, s: np.ndarray) -> np.ndarray:
         """Jacobians at points inside the intervals of an earlier mesh (``jacobian_interpolate``).
 
@@ -206,8 +186,6 @@ def _load(path: Path) -> BlockSweeps:
     lib.blocklu_forward.restype = None
     lib.blocklu_backward.argtypes = [long_, long_, long_, ptr, ptr, ptr, ptr, ptr]
     lib.blocklu_backward.restype = None
-    lib.collocation_blocks.argtypes = [long_, long_, ptr, ptr, ptr, ptr, ptr, ptr, ptr]
-    lib.collocation_blocks.restype = None
     lib.jacobian_interpolate.argtypes = [long_, long_, ptr, ptr, ptr, ptr, ptr]
     lib.jacobian_interpolate.restype = None
     return BlockSweeps(path=path, _lib=lib)

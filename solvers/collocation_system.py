@@ -45,7 +45,7 @@ class NodeJacobians:
         Jm: df/dy at the interval midpoints, (m - 1, n, n) (None: the midpoint
             Jacobians were the mean of the node ones).
         evaluated: Nodes plus midpoints whose Jacobian was evaluated for this
-            factorisation (the rest were reused).
+            factorisation (the rest were copied or interpolated from an earlier one).
     """
 
     t: np.ndarray
@@ -85,16 +85,6 @@ def interval_blocks_dense(J: np.ndarray, Jm: np.ndarray, h: np.ndarray) -> tuple
     C -= (h / 3.0) * Jm
     C[:, diag, diag] += 1.0
     return A, C
-
-
-def interval_blocks(J: np.ndarray, Jm: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`interval_blocks_dense` over the nonzeros of the Jacobians only, in compiled C
-    (``codegen/collocation_blocks.c``; the dense products where there is no compiler)."""
-    kernels = block_sweeps()
-    if kernels is None:
-        return interval_blocks_dense(J, Jm, h)
-    J, Jm = np.ascontiguousarray(J, dtype=float), np.ascontiguousarray(Jm, dtype=float)
-    return kernels.interval_blocks(J, Jm, h, sparsity_pattern(J, Jm))
 
 
 def interpolated_jacobians(prior: NodeJacobians, tp: np.ndarray, idx: np.ndarray | None = None,

@@ -207,13 +207,14 @@ def test_rms_residual_is_zero_for_a_cubic_solution(exact):
 
 
 def test_the_compiled_interval_blocks_are_the_dense_products():
-    """collocation_blocks.c over a sparse pattern against the dense batched products, with
-    the pattern of a Hamiltonian-like Jacobian (a quarter nonzero, the same at every node)
-    and one entry that is nonzero at one node only."""
-    from cable_robot.solvers.collocation_system import interval_blocks, interval_blocks_dense, sparsity_pattern
+    """collocation_block (C, over the pattern the Jacobians share) against the dense batched
+    products, through the factors it feeds: a Hamiltonian-like pattern (a quarter nonzero,
+    the same at every node) plus one entry that is nonzero at one node only."""
+    from cable_robot.solvers.blocklu import BlockLU
+    from cable_robot.solvers.collocation_system import interval_blocks_dense, sparsity_pattern
 
     rng = np.random.default_rng(3)
-    m, n = 9, 12
+    m, n, na = 9, 12, 6
     mask = rng.random((n, n)) < 0.25
     J = rng.standard_normal((m, n, n)) * mask
     Jm = rng.standard_normal((m - 1, n, n)) * mask
@@ -221,6 +222,9 @@ def test_the_compiled_interval_blocks_are_the_dense_products():
     h = rng.uniform(0.01, 0.2, m - 1)
     ptr, cols = sparsity_pattern(J, Jm)
     assert ptr[-1] == np.count_nonzero(mask | (np.arange(n)[:, None] == 0) & (np.arange(n) == n - 1))
-    A, C = interval_blocks(J, Jm, h)
-    A0, C0 = interval_blocks_dense(J, Jm, h)
-    assert np.allclose(A, A0, rtol=1e-14, atol=1e-14) and np.allclose(C, C0, rtol=1e-14, atol=1e-14)
+    Ba, Bb = np.eye(n)[:na], np.eye(n)[na:]
+    fused = BlockLU.from_jacobians(Ba, J, Jm, h, Bb, (ptr, cols), interval_blocks_dense)
+    ref = BlockLU(Ba, *interval_blocks_dense(J, Jm, h), Bb)
+    assert np.array_equal(fused._piv, ref._piv)
+    assert np.allclose(fused._lu, ref._lu, rtol=1e-13, atol=1e-13)
+    assert np.allclose(fused._F, ref._F, rtol=1e-13, atol=1e-13)
