@@ -59,6 +59,13 @@ static long factor_step(long i, long n, long na, const double *Ai, const double 
     return 0;
 }
 
+/* The rows carried into block 0: Ba (na x n, row-major) into E (column-major). */
+static void carry_in(long n, long na, const double *Ba, double *E)
+{
+    for (long c = 0; c < n; ++c)
+        for (long r = 0; r < na; ++r) E[c * na + r] = Ba[r * n + c];
+}
+
 /* Factor blocks 0..k-1.
  *   Ba: (na, n) row-major conditions at a; A, C: (k, n, n) row-major interval blocks.
  *   lu, piv, F: outputs as above; E: (n, na) out, column-major na x n rows carried out of
@@ -69,8 +76,7 @@ long blocklu_factor(long k, long n, long na, const double *Ba, const double *A, 
                     double *lu, int *piv, double *F, double *E, double *M, double *Z, int *ipiv,
                     void *dgetrf_p, void *dtrsm_p, void *dgemm_p)
 {
-    for (long c = 0; c < n; ++c)  /* rows carried into block 0: Ba */
-        for (long r = 0; r < na; ++r) E[c * na + r] = Ba[r * n + c];
+    carry_in(n, na, Ba, E);
     for (long i = 0; i < k; ++i)
         if (factor_step(i, n, na, A + i * n * n, C + i * n * n, lu, piv, F, E, M, Z, ipiv, (dgetrf_t)dgetrf_p,
                         (dtrsm_t)dtrsm_p, (dgemm_t)dgemm_p))
@@ -94,8 +100,7 @@ long blocklu_factor_jacobians(long k, long n, long na, const double *Ba, const d
                               void *dgetrf_p, void *dtrsm_p, void *dgemm_p)
 {
     long nn = n * n;
-    for (long c = 0; c < n; ++c)
-        for (long r = 0; r < na; ++r) E[c * na + r] = Ba[r * n + c];
+    carry_in(n, na, Ba, E);
     for (long i = 0; i < k; ++i) {
         collocation_block(n, J + i * nn, J + (i + 1) * nn, Jm + i * nn, h[i], ptr, cols, Ab, Cb);
         if (factor_step(i, n, na, Ab, Cb, lu, piv, F, E, M, Z, ipiv, (dgetrf_t)dgetrf_p, (dtrsm_t)dtrsm_p,

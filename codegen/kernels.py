@@ -1,9 +1,10 @@
 """Hand-written C kernels of the solvers, compiled once through the one compile function.
 
-Both serve the collocation Newton matrix and are built into one library: the two sweeps
-of a solve with its block LU factors (``blocklu_sweeps.c``, used by
-:class:`cable_robot.solvers.blocklu.BlockLU`), and its interval blocks from the sparse node
-and midpoint Jacobians (``collocation_blocks.c``, used by
+They serve the collocation Newton matrix and are built into one library: the block LU
+factorisation and the two sweeps of a solve (``blocklu_sweeps.c``, used by
+:class:`cable_robot.solvers.blocklu.BlockLU`), the interval blocks from the sparse node and
+midpoint Jacobians, formed inside the factorisation, and the interpolation of Jacobians
+onto a refined mesh (``collocation_blocks.c``, the latter used by
 :class:`cable_robot.solvers.collocation_system.CollocationSystem`). The library is compiled by
 :func:`cable_robot.codegen.compiler.compile_cached` (about a second, cached and verified like
 every artefact, with a build lock) and loaded with :mod:`ctypes`; a library that fails to load counts as corrupt and is rebuilt once

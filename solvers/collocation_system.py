@@ -153,35 +153,30 @@ class CollocationSystem:
         rb = np.asarray(self.bc_b(y[:, -1])[0], dtype=float)
         return ra, R.T.copy(), rb, f, y_mid, f_mid
 
-    def _jac_at(self, t: np.ndarray, y: np.ndarray, reuse: np.ndarray | None,
-                prior: NodeJacobians | None, which: str) -> tuple[np.ndarray, int]:
+    def _jac_at(self, t: np.ndarray, y: np.ndarray, prior: NodeJacobians | None,
+                shared: np.ndarray | None = None) -> tuple[np.ndarray, int]:
         """df/dy (k, n, n) at points (t, y), and how many were evaluated: all without a prior;
-        with one, none: the prior's node (``which`` "J") or midpoint ("Jm") Jacobian ``reuse``
-        where ``reuse`` >= 0, and its interpolation (:func:`interpolated_jacobians`) elsewhere."""
+        with one, none: its interpolation (:func:`interpolated_jacobians`), which at a node
+        the meshes share (s = 0 or 1 exactly) is the prior's node Jacobian, and where
+        ``shared`` >= 0 (midpoints of shared intervals) the prior's midpoint Jacobian ``shared``."""
         if prior is None:
             return np.ascontiguousarray(np.moveaxis(self.jac(t, y), 2, 0)), t.size
         h = np.diff(prior.t)
         idx = np.clip(np.searchsorted(prior.t, t, side="right") - 1, 0, h.size - 1)
         s = np.clip((t - prior.t[idx]) / h[idx], 0.0, 1.0)
-        old = reuse >= 0
-        if which == "J":  # the shared nodes: s = 0 of the interval they start (the last: s = 1 of the last)
-            idx[old] = np.minimum(reuse[old], h.size - 1)
-            s[old] = np.where(reuse[old] > h.size - 1, 1.0, 0.0)
-        else:  # the shared intervals: their midpoints
-            idx[old], s[old] = reuse[old], 0.5
+        if shared is not None:
+            old = shared >= 0
+            idx[old], s[old] = shared[old], 0.5
         return interpolated_jacobians(prior, t, idx, s), 0
 
-    def _reuse_maps(self, prior: NodeJacobians | None):
-        """Which nodes and midpoints of this mesh were nodes and intervals of ``prior``'s
-        mesh: (node map (m,), midpoint map (m-1,)), each the old index or -1."""
-        if prior is None:
-            return None, None
-        t_old = prior.t
-        idx = np.clip(np.searchsorted(t_old, self.t), 0, t_old.size - 1)
-        node = np.where(t_old[idx] == self.t, idx, -1)
+    @staticmethod
+    def _shared_intervals(t: np.ndarray, t_old: np.ndarray) -> np.ndarray:
+        """For each interval of the mesh t, the index of the same interval of the mesh t_old,
+        or -1 (its midpoint is not an old midpoint)."""
+        idx = np.clip(np.searchsorted(t_old, t), 0, t_old.size - 1)
+        node = np.where(t_old[idx] == t, idx, -1)
         same = (node[:-1] >= 0) & (node[1:] == node[:-1] + 1)
-        mid = np.where(same, node[:-1], -1)
-        return node, mid
+        return np.where(same, node[:-1], -1)
 
     def factor(self, y: np.ndarray, y_mid: np.ndarray,
                prior: NodeJacobians | None = None) -> tuple[BlockLU, NodeJacobians]:
@@ -196,17 +191,16 @@ class CollocationSystem:
         Returns:
             (the factors, the Jacobians they were built from).
         """
-        node_map, mid_map = self._reuse_maps(prior)
-        J, evaluated = self._jac_at(self.t, y, node_map, prior, "J")
+        J, evaluated = self._jac_at(self.t, y, prior)
         if self.exact_midpoint_jacobian and (prior is None or prior.Jm is not None):
-            Jm, k = self._jac_at(self.t_mid, y_mid, mid_map, prior, "Jm")
+            shared = self._shared_intervals(self.t, prior.t) if prior is not None else None
+            Jm, k = self._jac_at(self.t_mid, y_mid, prior, shared)
             evaluated += k
         else:  # O(h^2) from J(y_mid): a Newton-like iteration at half the Jacobian evaluations
             Jm = 0.5 * (J[:-1] + J[1:])
         Ba = np.atleast_2d(self.bc_a(y[:, 0])[1])
         Bb = np.atleast_2d(self.bc_b(y[:, -1])[1])
         jacobians = NodeJacobians(self.t, J, Jm if self.exact_midpoint_jacobian else None, evaluated)
-        J, Jm = np.ascontiguousarray(J, dtype=float), np.ascontiguousarray(Jm, dtype=float)
         lu = BlockLU.from_jacobians(Ba, J, Jm, self.h, Bb, sparsity_pattern(J, Jm), interval_blocks_dense)
         return lu, jacobians
 
