@@ -1,8 +1,10 @@
 """Compile time against run time of the generated code, per optimisation level.
 
-Run with the package installed: ``python benchmarks/bench_compile.py [--levels O0,O1,O2]
-[--no-bridge] [--json]``. For each level, in a fresh temporary cache, one after the other
-in this process:
+Run with the package installed: ``python benchmarks/bench_compile.py [--levels O1,default,O2]
+[--no-bridge] [--json]``. A level is an optimisation level (``O2``: the flag ``-O2``) or
+``default``, the flags the package picks for this compiler and CPU
+(:func:`cable_robot.codegen.hamiltonian_c.default_flags`; the bridge then builds at its own
+default). For each level, in a fresh temporary cache, one after the other in this process:
 
 - the flexible `rest` Hamiltonian of the bundled robot (docs/model.md section 4): the
   compile wall time, and the time of one call of its right-hand side and of its Jacobian
@@ -13,7 +15,7 @@ in this process:
 - the Pinocchio-CasADi bridge (C++): the compile wall time, and the time of one run on the
   bundled URDF (the bridge runs once per URDF, so its speed barely matters).
 
-The ratios are against -O1, the default of both. The machine's other load moves the
+The ratios are against -O1. The machine's other load moves the
 numbers; compare the levels of one run.
 """
 
@@ -38,8 +40,8 @@ def _hamiltonian(level: str, robot, nodes: int, tmp: Path) -> dict:
     from cable_robot.solvers.hamiltonian import build_hamiltonian
 
     system = build_hamiltonian(robot.drive_model("flexible"))
-    old = os.environ.get("CABLE_ROBOT_CFLAGS")
-    os.environ["CABLE_ROBOT_CFLAGS"] = f"-{level}"
+    old = os.environ.pop("CABLE_ROBOT_CFLAGS", None)
+    os.environ["CABLE_ROBOT_CFLAGS"] = " ".join(_flags(level))
     try:
         t0 = time.perf_counter()
         rhs, jac = compile_functions([system.rhs, system.jac], f"bench_{level}", cache=tmp / level,
@@ -55,7 +57,21 @@ def _hamiltonian(level: str, robot, nodes: int, tmp: Path) -> dict:
     y[:6] += np.array(robot.task.x0)[:, None]
     p = system.layout.pack(**robot.flexible_parameters(13.0, 20.0))
     maps = {name: f.map(f"{f.name()}_map", "serial", nodes, [1], []) for name, f in (("rhs", rhs), ("jac", jac))}
-    return {"compile_s": compile_s, "maps": maps, "y": y, "p": p}
+    return {"compile_s": compile_s, "flags": " ".join(_flags(level)), "maps": maps, "y": y, "p": p}
+
+
+def _flags(level: str) -> tuple[str, ...]:
+    """The compiler flags of a level (``default``: the package's own, whatever the environment says)."""
+    if level != "default":
+        return (f"-{level}",)
+    from cable_robot.codegen.hamiltonian_c import default_flags
+
+    saved = os.environ.pop("CABLE_ROBOT_CFLAGS", None)
+    try:
+        return default_flags()
+    finally:
+        if saved is not None:
+            os.environ["CABLE_ROBOT_CFLAGS"] = saved
 
 
 def _time_alternated(builds: dict, repeat: int) -> dict:
@@ -78,7 +94,7 @@ def _bridge(level: str, robot) -> dict:
     from cable_robot.codegen.compiler import compile_cached
     from cable_robot.codegen.dynamics import bridge_spec
 
-    spec = dataclasses.replace(bridge_spec(), flags=(f"-{level}", "-w"))
+    spec = bridge_spec() if level == "default" else dataclasses.replace(bridge_spec(), flags=(f"-{level}", "-w"))
     with tempfile.TemporaryDirectory(prefix="bench-bridge-") as cache:
         t0 = time.perf_counter()
         exe = compile_cached(spec, cache=Path(cache), progress=lambda m: None, check=lambda p: None)
@@ -95,7 +111,7 @@ def _bridge(level: str, robot) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--levels", default="O0,O1,O2", help="optimisation levels, comma-separated")
+    ap.add_argument("--levels", default="O1,default,O2", help="optimisation levels (or 'default'), comma-separated")
     ap.add_argument("--nodes", type=int, default=2000, help="mesh nodes of one mapped evaluation")
     ap.add_argument("--repeat", type=int, default=20)
     ap.add_argument("--no-bridge", action="store_true", help="skip the bridge (its compiles take minutes)")

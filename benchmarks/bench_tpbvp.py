@@ -96,6 +96,7 @@ import scipy.integrate._bvp as _bvp
 from scipy.integrate import solve_bvp
 
 from cable_robot.atomic import dumps as strict_dumps
+from cable_robot.codegen.hamiltonian_c import default_flags
 from cable_robot.solvers.evaluator import MeshEvaluator
 from cable_robot.solvers.bvp_scipy import endpoint_conditions
 from cable_robot.solvers.guesses import coarse, flexible_from_rigid, thin
@@ -548,7 +549,7 @@ def run(quick: bool = False, a_time_limit: float = A_TIME_LIMIT_S, profile: bool
                     "rigid_nodes": int(S["rigid"].t.size)},
         "versions": {"python": platform.python_version(), "numpy": np.__version__,
                      "scipy": scipy.__version__, "casadi": ca.__version__,
-                     "cflags": os.environ.get("CABLE_ROBOT_CFLAGS", "-O1"),
+                     "cflags": " ".join(default_flags()),
                      "machine": platform.machine(), "cpus": os.cpu_count()},
         "setup": S["timings"], "projection_a": proj, "a_lower_bound": a_lower_bound,
         "a_mark": "~" if a["row"].get("projected") else (">" if a_lower_bound else ""), "rows": rows,

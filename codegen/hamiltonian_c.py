@@ -15,15 +15,15 @@ Hamiltonian). The code takes the robot's numbers as inputs (the ``theta`` block 
 so robots of one topology generate the same code and share one library. A new library is loaded and evaluated once on zeros in a
 child process before it enters the cache; a cached one is hash-checked before
 ``casadi.external`` loads it here, and a load that fails anyway counts as corrupt (moved
-aside, rebuilt once). Flags: ``-O1`` by default (``$CABLE_ROBOT_CFLAGS`` overrides, e.g.
-``"-O2 -march=native"``): on CasADi's straight-line code -O2/-O3 cost much more compile
-time for little speed.
+aside, rebuilt once). Flags: :func:`default_flags` (``$CABLE_ROBOT_CFLAGS`` overrides, e.g.
+``"-O1"``).
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import platform
 import shlex
 import sys
 import tempfile
@@ -37,18 +37,68 @@ from ..errors import BuildError, CompilerNotFoundError
 from .artefacts import EXTERNAL_TEST, heal_on_load_failure, notice, quarantine, sha256_file, smoke_test, writable
 from .compiler import BuildSpec, cache_dir, compile_cached
 
+#: Flags of the generated code where the CPU has AVX: -O2 with AVX's three-operand
+#: instructions, without contraction to fused multiply-adds, so that the numbers are bit
+#: for bit those of -O1 (``benchmarks/bench_compile.py``). They depend on the machine only,
+#: not on the compiler, so that a complete cache needs no compiler to be found.
+AVX_FLAGS: tuple[str, ...] = ("-O2", "-ffp-contract=off", "-mavx")
+
+#: First lines of every generated file: GCC (8 or later) skips the two -O2 passes whose
+#: compile time grows worst on CasADi's one long basic block (partial redundancy
+#: elimination and code hoisting took 30 of the 54 s of -O2 on the flexible Hamiltonian);
+#: other compilers ignore it.
+PRELUDE = ("/* cable_robot: GCC's partial redundancy elimination and code hoisting cost most of -O2's\n"
+           "   compile time on this straight-line code, for no speed */\n"
+           "#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 8\n"
+           "#pragma GCC optimize (\"no-tree-pre\", \"no-code-hoisting\")\n"
+           "#endif\n")
+
+
+def _x86_avx() -> bool:
+    """Whether this is an x86-64 machine whose kernel reports AVX (Linux's /proc/cpuinfo)."""
+    if platform.machine().lower() not in ("x86_64", "amd64"):
+        return False
+    try:
+        with open("/proc/cpuinfo", encoding="ascii", errors="replace") as fh:
+            for line in fh:
+                if line.startswith("flags"):
+                    return "avx" in line.split(":", 1)[1].split()
+    except OSError:
+        pass
+    return False
+
+
+def default_flags(avx: bool | None = None) -> tuple[str, ...]:
+    """Compiler flags of the generated Hamiltonian C: ``$CABLE_ROBOT_CFLAGS`` if set, else
+    :data:`AVX_FLAGS` on an x86-64 CPU with AVX, else ``-O1``.
+
+    On the flexible Hamiltonian (``benchmarks/bench_compile.py``, GCC 12, one AMD EPYC
+    core) they evaluate the right-hand side and its Jacobian about 25% faster than -O1,
+    with the same numbers; with :data:`PRELUDE` the compile takes 24-28 s against 21 s
+    (54 s without it). The gain is AVX at -O2: -O2 alone, or -O1 with AVX, gained nothing.
+    The flags are part of the cache key, so a machine without AVX builds (and caches) its
+    own library.
+
+    Args:
+        avx: Whether the CPU has AVX (None: ask this machine).
+    """
+    env = os.environ.get("CABLE_ROBOT_CFLAGS")
+    if env is not None:
+        return tuple(shlex.split(env))
+    return AVX_FLAGS if (_x86_avx() if avx is None else avx) else ("-O1",)
+
 
 _CODEGEN_OPTIONS = {"with_header": False, "casadi_real": "double"}
 
 
 def _fingerprint(functions: list[ca.Function], name: str) -> str:
     """What the generated code is a function of: the serialised Functions (their exact
-    expression graphs), the generator's options and the CasADi version.
+    expression graphs), the generator's options, :data:`PRELUDE` and the CasADi version.
 
     Serialising (0.3-0.5 s for a Hamiltonian and its Jacobian) is about 5 times cheaper
     than generating the C (about 2 s), so a cached library is found without generating.
     """
-    h = hashlib.sha256(f"{name}\0{ca.__version__}\0{sorted(_CODEGEN_OPTIONS.items())}".encode())
+    h = hashlib.sha256(f"{name}\0{ca.__version__}\0{sorted(_CODEGEN_OPTIONS.items())}\0{PRELUDE}".encode())
     for f in functions:
         h.update(b"\0")
         h.update(f.serialize().encode())
@@ -74,6 +124,7 @@ def _generate(functions: list[ca.Function], name: str, directory: Path) -> Path:
         cg.add(f)
     cg.generate(str(directory) + os.sep)
     src = directory / f"{name}.c"
+    src.write_text(PRELUDE + src.read_text())
     out = directory / f"{name}-{sha256_file(src)[:16]}.c"
     os.replace(src, out)
     return out
@@ -139,7 +190,7 @@ def compile_functions(functions: list[ca.Function], name: str, *, cache: Path | 
         BuildError: Compilation failed, or the rebuilt library does not load either.
     """
     cache = Path(cache) if cache is not None else cache_dir()
-    flags = tuple(shlex.split(os.environ.get("CABLE_ROBOT_CFLAGS", "-O1")))
+    flags = default_flags()
     names = [f.name() for f in functions]
     # the index maps the Functions' fingerprint to the C they generate, so that a warm start
     # skips the generation; the C it names is hash-checked, and anything amiss regenerates

@@ -202,7 +202,8 @@ class _Chord:
     jacobians: NodeJacobians
 
 
-def _newton(o: CollocationOptions, sys_: CollocationSystem, y: np.ndarray, chord: _Chord | None = None):
+def _newton(o: CollocationOptions, sys_: CollocationSystem, y: np.ndarray, chord: _Chord | None = None,
+            res: tuple | None = None):
     """Damped Newton on one mesh (solve_bvp's iteration; module docstring).
 
     Args:
@@ -213,6 +214,7 @@ def _newton(o: CollocationOptions, sys_: CollocationSystem, y: np.ndarray, chord
             are (the chord iteration goes on); on another mesh its Jacobians are copied at
             the nodes and intervals the two meshes share and interpolated at the others,
             and none is evaluated. None: a Newton matrix of evaluated Jacobians.
+        res: ``sys_.residuals(y)`` if the caller has it (a run again on the same mesh).
 
     Returns:
         (y, step lengths taken, converged, residual tuple, the :class:`_Chord` it ended with
@@ -220,7 +222,7 @@ def _newton(o: CollocationOptions, sys_: CollocationSystem, y: np.ndarray, chord
         [nodes + midpoints], factorizations).
     """
     sigma, shrink, n_trial = 0.2, 0.5, 4
-    res = sys_.residuals(y)
+    res = sys_.residuals(y) if res is None else res
     alphas: list[float] = []
     if _converged(o, sys_.h, res[1], res[5], res[0], res[2]):
         return y, alphas, True, res, chord, 0, 0
@@ -299,13 +301,14 @@ def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: 
     failed_rms = None  # the largest residual of the last pass, while Newton keeps failing
     splits = Splits.none(t.size - 1)  # what the last refinement split (:mod:`.mesh`)
     chord = None  # the Newton matrix the last pass ended with, and its Jacobians
+    res = None  # the residuals of y on the mesh t, when the last pass ended on it
     factorizations = 0
     try:
         while passes < o.max_passes:
             passes += 1
             sys_ = CollocationSystem(fun, jac, bc_a, bc_b, t, o.midpoint_jacobian == "exact")
             try:
-                y, alphas, newton_ok, res, chord, evaluated, njev = _newton(o, sys_, y, chord)
+                y, alphas, newton_ok, res, chord, evaluated, njev = _newton(o, sys_, y, chord, res)
             except SingularMatrixError:
                 status, message = SINGULAR, _MESSAGES[SINGULAR]
                 break
@@ -366,6 +369,7 @@ def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: 
                 message = "The Newton iteration does not converge on a mesh whose residuals need no refinement."
                 break
             t, y, added, removed, stuck, splits = t_new, y_new, added + a, removed + r, 0, new_splits
+            res = None
             if not near or chord is None:  # the Jacobians of an iterate far from this mesh's solution: none
                 chord = None
             else:  # keep only the Jacobians: the factors belong to the old mesh

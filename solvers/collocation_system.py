@@ -46,12 +46,15 @@ class NodeJacobians:
             Jacobians were the mean of the node ones).
         evaluated: Nodes plus midpoints whose Jacobian was evaluated for this
             factorisation (the rest were copied or interpolated from an earlier one).
+        pattern: The CSR pattern of their nonzeros (:func:`sparsity_pattern`), which the
+            Jacobians interpolated from them share (None: not known yet).
     """
 
     t: np.ndarray
     J: np.ndarray
     Jm: np.ndarray | None
     evaluated: int
+    pattern: tuple[np.ndarray, np.ndarray] | None = None
 
 
 def sparsity_pattern(J: np.ndarray, Jm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -200,8 +203,10 @@ class CollocationSystem:
             Jm = 0.5 * (J[:-1] + J[1:])
         Ba = np.atleast_2d(self.bc_a(y[:, 0])[1])
         Bb = np.atleast_2d(self.bc_b(y[:, -1])[1])
-        jacobians = NodeJacobians(self.t, J, Jm if self.exact_midpoint_jacobian else None, evaluated)
-        lu = BlockLU.from_jacobians(Ba, J, Jm, self.h, Bb, sparsity_pattern(J, Jm), interval_blocks_dense)
+        # interpolation keeps the zeros of the prior's Jacobians (and a mean of them, too)
+        pattern = prior.pattern if prior is not None and prior.pattern is not None else sparsity_pattern(J, Jm)
+        jacobians = NodeJacobians(self.t, J, Jm if self.exact_midpoint_jacobian else None, evaluated, pattern)
+        lu = BlockLU.from_jacobians(Ba, J, Jm, self.h, Bb, pattern, interval_blocks_dense)
         return lu, jacobians
 
     def rms_residuals(self, y: np.ndarray, f: np.ndarray, R: np.ndarray, f_mid: np.ndarray) -> np.ndarray:

@@ -104,6 +104,11 @@ def test_a_refined_mesh_reuses_shared_jacobians_and_interpolates_the_new_ones():
     # a new midpoint at a quarter of old interval 2: the quadratic through J_2, Jm_2, J_3
     q = 0.375 * prior.J[2] + 0.75 * prior.Jm[2] - 0.125 * prior.J[3]
     assert np.allclose(jac.Jm[2], q, rtol=1e-14, atol=1e-14)
+    # the nonzero pattern is carried, not scanned again, and is that of the new Jacobians
+    from cable_robot.solvers.collocation_system import sparsity_pattern
+
+    assert jac.pattern is prior.pattern
+    assert all(np.array_equal(u, v) for u, v in zip(jac.pattern, sparsity_pattern(jac.J, jac.Jm)))
 
 
 def test_interpolated_jacobians_are_exact_for_a_quadratic_in_time(monkeypatch):

@@ -1,0 +1,53 @@
+"""The compiler flags and prelude of the generated Hamiltonian C (codegen/hamiltonian_c.py).
+
+That these flags give the same numbers as -O1, bit for bit, is measured by
+``benchmarks/bench_compile.py --levels O1,default`` (``max_abs_difference_vs_O1``): two
+builds of the flexible Hamiltonian take about a minute, too long for the default suite.
+The suite checks the choice of flags, the prelude on a small Function, and (in
+tests/test_evaluator.py) that the library built with them agrees with the CasADi virtual
+machine.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import pytest
+
+from cable_robot.codegen import hamiltonian_c as hc
+
+
+@pytest.fixture(autouse=True)
+def _no_override(monkeypatch):
+    monkeypatch.delenv("CABLE_ROBOT_CFLAGS", raising=False)
+
+
+def test_an_avx_cpu_gets_o2_with_avx_and_without_fused_multiply_adds():
+    flags = hc.default_flags(avx=True)
+    assert flags == hc.AVX_FLAGS == ("-O2", "-ffp-contract=off", "-mavx")
+    assert "-mfma" not in flags and "-march=native" not in flags  # the roundings of -O1
+
+
+def test_other_cpus_keep_o1():
+    assert hc.default_flags(avx=False) == ("-O1",)
+
+
+def test_the_flags_do_not_ask_the_compiler(monkeypatch):
+    """A complete cache must be found on a machine with no compiler (tests/test_cache_faults.py),
+    so the flags, part of the cache key, depend on the CPU only."""
+    monkeypatch.setenv("PATH", "/nonexistent")
+    monkeypatch.setenv("CC", "/nonexistent/cc")
+    assert hc.default_flags() in (("-O1",), hc.AVX_FLAGS)
+
+
+def test_the_environment_overrides_the_choice(monkeypatch):
+    monkeypatch.setenv("CABLE_ROBOT_CFLAGS", "-O0 -g")
+    assert hc.default_flags(avx=True) == ("-O0", "-g")
+
+
+def test_generated_code_starts_with_the_gcc_prelude(tmp_path):
+    x = ca.SX.sym("x", 2)
+    f = ca.Function("tiny_rhs", [x], [x * x])
+    src = hc._generate([f], "tiny", tmp_path).read_text()
+    assert src.startswith(hc.PRELUDE)
+    assert '#pragma GCC optimize ("no-tree-pre", "no-code-hoisting")' in src
+    assert "__clang__" in src.splitlines()[2]  # clang, which defines __GNUC__ too, skips the pragma
