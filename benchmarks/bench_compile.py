@@ -2,13 +2,14 @@
 
 Run with the package installed: ``python benchmarks/bench_compile.py [--levels O1,default,O2]
 [--no-bridge] [--json]``. A level is an optimisation level (``O2``: the flag ``-O2``) or
-``default``, the flags the package picks for this compiler and CPU
+``default``, the flags the package picks for this CPU
 (:func:`cable_robot.codegen.hamiltonian_c.default_flags`; the bridge then builds at its own
 default). For each level, in a fresh temporary cache, one after the other in this process:
 
 - the flexible `rest` Hamiltonian of the bundled robot (docs/model.md section 4): the
   compile wall time, and the time of one call of its right-hand side and of its Jacobian
-  mapped over ``--nodes`` mesh nodes (minimum of ``--repeat`` calls, the levels' calls
+  mapped over ``--nodes`` mesh nodes, called through ``Function.buffer()`` as the solver
+  calls them (minimum of ``--repeat`` calls, the levels' calls
   alternated after every build is done, so that drift hits them alike), and the largest
   difference of their values from the -O1 build's on the same inputs
   (``max_abs_difference_vs_O1``; 0 means bit for bit the same numbers);
@@ -74,17 +75,33 @@ def _flags(level: str) -> tuple[str, ...]:
             os.environ["CABLE_ROBOT_CFLAGS"] = saved
 
 
+def _buffered(fm, y: np.ndarray, p: np.ndarray):
+    """A call of the mapped Function fm through ``Function.buffer()`` (NumPy arrays bound once,
+    no DM conversion, as the solver's evaluator calls it): (trigger, output, what must stay
+    alive while it is called: the buffer and the inputs)."""
+    buf, trigger = fm.buffer()
+    args = [np.asfortranarray(y).ravel(order="F").copy(), np.array(p, dtype=float)]
+    for k, a in enumerate(args):
+        buf.set_arg(k, memoryview(a))
+    out = np.zeros(fm.sparsity_out(0).nnz())
+    buf.set_res(0, memoryview(out))
+    return trigger, out, (buf, args)
+
+
 def _time_alternated(builds: dict, repeat: int) -> dict:
     """The mapped calls of every level, alternated call by call (the machine's drift hits all
     alike); the minimum per call [ms] and the values of the first call."""
     times = {(lv, name): [] for lv in builds for name in ("rhs", "jac")}
-    values = {lv: {name: np.array(fm(b["y"], b["p"])) for name, fm in b["maps"].items()} for lv, b in builds.items()}
+    calls = {(lv, name): _buffered(fm, b["y"], b["p"]) for lv, b in builds.items() for name, fm in b["maps"].items()}
+    values = {}
+    for (lv, name), (trigger, out, _) in calls.items():
+        trigger()
+        values.setdefault(lv, {})[name] = out.copy()
     for _ in range(repeat):
-        for lv, b in builds.items():
-            for name, fm in b["maps"].items():
-                t = time.perf_counter()
-                fm(b["y"], b["p"])
-                times[(lv, name)].append(time.perf_counter() - t)
+        for key, (trigger, _, _) in calls.items():
+            t = time.perf_counter()
+            trigger()
+            times[key].append(time.perf_counter() - t)
     for (lv, name), ts in times.items():
         builds[lv][f"{name}_ms"] = 1e3 * min(ts)
     return values
