@@ -102,11 +102,14 @@ class TPBVPSolver:
         backend = bvp_native if o.bvp == "native" else bvp_scipy
         return backend.run(ev, p, t, y, x0, xf, tol=o.tol, bc_tol=o.bc_tol, max_nodes=o.max_nodes, meter=meter)
 
-    def _near_bounds(self, y, p_on) -> bool:
+    def _near_bounds(self, y, p_on, margin=None) -> bool:
+        """Whether an unconstrained torque of y comes within ``margin`` [N m] of a bound
+        (default 5% of the stall torque)."""
         c = self.evaluator.control(y, p_on)
-        margin = 0.05 * self.robot.drives.array("stall_torque")[:, None]
-        return bool(np.any(c["tau_unconstrained"] > c["upper"] - margin)
-                    or np.any(c["tau_unconstrained"] < c["lower"] + margin))
+        if margin is None:
+            margin = 0.05 * self.robot.drives.array("stall_torque")[:, None]
+        return bool(np.any(c["tau_unconstrained"] >= c["upper"] - margin)
+                    or np.any(c["tau_unconstrained"] <= c["lower"] + margin))
 
     def _homotopy(self, t, y, x0, xf, params, schedule, *, ev, stats, label, payload, meter: Meter,
                   tried_full):
@@ -114,10 +117,15 @@ class TPBVPSolver:
 
         A failed stage restarts once from the same guess through the full smoothing
         schedule (unless ``tried_full``). After an unconstrained first stage with no node
-        near a bound, the schedule jumps to the exact clip. Returns (solution, completed).
+        near a bound, the schedule jumps to the exact clip. One whose torques come near a
+        bound but stay inside it (by twice the final width) already solves the clipped
+        problem: if a smoothing stage after it fails (a light payload, whose torques lie in
+        the widest smoothing band of the pull-only bound 0), the schedule jumps from it to
+        the final width. Returns (solution, completed).
         """
         o = self.options
         sol, k = None, 0
+        admissible = None  # (t, y) of an unconstrained first stage whose torques are inside the bounds
         while k < len(schedule):
             bounds_on, eps = schedule[k]
             if sol is not None and meter.exhausted:
@@ -134,11 +142,21 @@ class TPBVPSolver:
                     schedule, k = [(1.0, e) for e in o.smoothing], 0
                     stats["continuation_steps"] += 1
                     continue
+                if admissible is not None and sol.status not in ABANDONED:
+                    (t, y), admissible = admissible, None
+                    schedule, k = schedule[:1] + [(1.0, o.epsilon)], 1
+                    self.progress(f"[{label} m_p={payload:g} kg] the unconstrained torques are inside the bounds: "
+                                  f"on to eps={o.epsilon:g} from them")
+                    stats["continuation_steps"] += 1
+                    continue
                 break
             t, y = coarse(sol.x, sol.y, o.initial_nodes) if k + 1 < len(schedule) else (sol.x, sol.y)
-            if (bounds_on == 0.0 and o.bounds and k == 0
-                    and not self._near_bounds(sol.y, self._params(params, 1.0, 0.0))):
-                schedule = schedule[:1] + [(1.0, o.epsilon)]  # no node near a bound: go to the final width
+            if bounds_on == 0.0 and o.bounds and k == 0:
+                p_on = self._params(params, 1.0, 0.0)
+                if not self._near_bounds(sol.y, p_on):
+                    schedule = schedule[:1] + [(1.0, o.epsilon)]  # no node near a bound: go to the final width
+                elif not self._near_bounds(sol.y, p_on, margin=2.0 * o.epsilon):
+                    admissible = (t, y)
             k += 1
             stats["continuation_steps"] += 1
         return sol, k == len(schedule)

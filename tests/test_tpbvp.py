@@ -166,6 +166,24 @@ def test_work_cap_stops_the_solve_the_same_way_every_time(robot):
     assert solver.solve(13.0, max_evaluations=10**7).success and solver.options.max_evaluations == 3000
 
 
+def test_an_empty_platform_solves_from_its_admissible_unconstrained_path(robot):
+    """At 0 kg the torques lie near the pull-only bound 0, in the widest smoothing band, and
+    the first smoothing stage diverges; the unconstrained path is inside the bounds, so the
+    schedule goes on from it to the exact clip. The same path as a continuation from 2 kg."""
+    solver = TPBVPSolver(robot, "rigid")
+    res = solver.solve(0.0)
+    stages = res.stats["stages"]
+    assert res.success and res.status is SolveStatus.SUCCESS
+    assert stages[0]["bounds_on"] == 0.0 and stages[0]["status"] == 0
+    assert stages[1]["smoothing"] == 1.0 and stages[1]["status"] != 0  # the stage that fails
+    assert stages[-1]["smoothing"] == 0.0 and stages[-1]["status"] == 0
+    assert np.all(res.tau > 0) and np.min(res.tension) > 0
+    continued = solver.solve_continued(0.0, None, "rest", solver.solve(2.0))
+    assert continued.success
+    assert abs(np.min(continued.tension) - np.min(res.tension)) < 1e-3
+    assert abs(np.max(continued.tau) - np.max(res.tau)) < 1e-3 * np.max(res.tau)
+
+
 def test_work_is_counted_and_reproducible(robot, solutions):
     res = TPBVPSolver(robot, "rigid").solve(13.0)
     assert res.success and res.stats["node_evaluations"] == solutions["rigid"].stats["node_evaluations"] > 0
