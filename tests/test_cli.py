@@ -162,6 +162,8 @@ def test_paper_command(capsys, tmp_path, small_study, monkeypatch):
     (["dlcc", "--model", "rigid", "--max-nodes", "0", "--no-rerun"], "--max-nodes"),
     (["paper", "--max-nodes", "1", "--no-rerun"], "--max-nodes"),
     (["dlcc", "--model", "rigid", "--refine", "--no-rerun"], "--method direct"),
+    (["dlcc", "--model", "rigid", "--method", "direct", "--tol", "0.1", "--no-rerun"], "--tol"),
+    (["dlcc", "--model", "rigid", "--method", "direct", "--m0", "3", "--step", "2", "--no-rerun"], "--m0 --step"),
 ])
 def test_misuse_exits_2_with_one_line(capsys, argv, match):
     assert main(argv + ["--quiet"]) == 2

@@ -17,6 +17,8 @@ import argparse
 import math
 from typing import Callable
 
+from ..errors import ParameterError
+
 #: Fewest collocation intervals of the direct method that are accepted.
 MIN_INTERVALS = 4
 #: Below this many intervals the direct DLCC is under-resolved (a warning).
@@ -102,3 +104,24 @@ def resolution_warnings(n: int) -> list[str]:
     return [f"--intervals {n} under-resolves the direct DLCC (the motor mode, about 158 rad/s over tf = 1 s, "
             f"needs at least {COARSE_INTERVALS} intervals; it comes out too high): use --intervals "
             f"{DEFAULT_INTERVALS} (the default) or more"]
+
+
+def check_dlcc_options(args: argparse.Namespace) -> None:
+    """Refuse ``cable-robot dlcc`` options that the chosen method does not take.
+
+    Raises:
+        ParameterError: ``--refine`` without the direct method, ``--from-direct`` without
+            bisection, or a payload-search option (``--m0``, ``--step``, ``--tol``) with
+            ``--method direct``, which maximises the payload in one NLP.
+    """
+    if args.refine and not (args.method == "direct" or args.from_direct):
+        raise ParameterError(f"--refine refines the direct method's grid; it needs --method direct or --from-direct, "
+                             f"got --method {args.method}", value=args.method, name="refine")
+    if args.from_direct and args.method != "bisect":
+        raise ParameterError(f"--from-direct starts the bisection next to the direct DLCC; it needs --method bisect, "
+                             f"got --method {args.method}", value=args.method, name="from_direct")
+    search = [f"--{name}" for name in ("m0", "step", "tol") if getattr(args, name) is not None]
+    if args.method == "direct" and search:
+        raise ParameterError(f"{' '.join(search)}: options of the TPBVP payload search; --method direct maximises the "
+                             f"payload in one NLP and takes none of them (its accuracy: --intervals, --refine)",
+                             value=search, name="method")

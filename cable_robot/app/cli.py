@@ -128,8 +128,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", choices=("increment", "bisect", "direct"), default="bisect")
     p.add_argument("--boundary", choices=("rest", "hold"), default="rest")
     p.add_argument("--m0", type=positive_float(_KG), default=None, help="starting payload [kg]; default: the task's")
-    p.add_argument("--step", type=positive_float(_KG), default=1.0, help="payload increment [kg]")
-    p.add_argument("--tol", type=positive_float(_KG), default=0.01, help="bisection tolerance [kg]")
+    p.add_argument("--step", type=positive_float(_KG), default=None, help="payload increment [kg] (default 1)")
+    p.add_argument("--tol", type=positive_float(_KG), default=None, help="bisection tolerance [kg] (default 0.01)")
     p.add_argument("--max-nodes", type=int_at_least(2, "mesh nodes"), default=None,
                    help="node cap per TPBVP try (default: the "
                    "solver's, 20000)")

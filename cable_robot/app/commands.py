@@ -18,7 +18,7 @@ from pathlib import Path
 from ..atomic import dumps
 from ..errors import ParameterError
 from . import exitcodes
-from .argtypes import resolution_warnings
+from .argtypes import check_dlcc_options, resolution_warnings
 
 
 def _progress(quiet: bool):
@@ -236,12 +236,8 @@ def _cmd_dlcc(args) -> int:
     from ..solvers.dlcc import DLCCStatus, dlcc
     from ..solvers.tpbvp import TPBVPOptions
 
-    if args.refine and not (args.method == "direct" or args.from_direct):
-        raise ParameterError(f"--refine refines the direct method's grid; it needs --method direct or --from-direct, "
-                             f"got --method {args.method}", value=args.method, name="refine")
-    if args.from_direct and args.method != "bisect":
-        raise ParameterError(f"--from-direct starts the bisection next to the direct DLCC; it needs --method bisect, "
-                             f"got --method {args.method}", value=args.method, name="from_direct")
+    check_dlcc_options(args)
+    step, tol = (1.0 if args.step is None else args.step), (0.01 if args.tol is None else args.tol)
     uses_direct = args.method == "direct" or args.from_direct
     args.warnings = _warn("dlcc", resolution_warnings(args.intervals)) if uses_direct else []
     say, robot = _begin(args)
@@ -276,7 +272,7 @@ def _cmd_dlcc(args) -> int:
     elif args.from_direct:
         say(f"cable-robot: the direct method failed ({d.message}); the search climbs from m0 without it")
     res = dlcc(robot, args.model, args.stiffness, args.boundary, method=args.method, m0=args.m0,
-               step=args.step, tol=args.tol, **hinted,
+               step=step, tol=tol, **hinted,
                options=TPBVPOptions(max_evaluations=args.max_evaluations, time_limit=args.time_limit,
                                     bvp=args.bvp, **_node_cap(args)),
                require_tension=args.require_tension, progress=say, partial_on_interrupt=True,
