@@ -63,6 +63,19 @@ def test_solve_rigid_json(capsys, tmp_path):
     assert (tmp_path / "result.json").exists() and (tmp_path / "result.npz").exists()
 
 
+def test_solve_warns_when_a_cable_would_push(capsys):
+    """An empty platform on flexible drives converges with a negative spring tension: the
+    path is returned (exit 0) and one warning line says so, also with --quiet."""
+    assert main(["solve", "--model", "flexible", "--payload", "0", "--json", "--quiet", "--no-rerun"]) == 0
+    out, err = capsys.readouterr()
+    d = json.loads(out)
+    assert d["success"] is True and d["min_tension_N"] < 0
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "warning: the cable tension" in lines[0] and f"{d['min_tension_N']:.3g} N" in lines[0]
+    assert main(["solve", "--model", "rigid", "--payload", "13", "--quiet", "--no-rerun"]) == 0
+    assert "warning" not in capsys.readouterr().err
+
+
 def test_solve_not_converged_exits_nonzero(capsys):
     # 200 kg needs about ten times the stall torque just to hold: the TPBVP cannot converge
     rc = main(["solve", "--model", "rigid", "--payload", "200", "--quiet"])

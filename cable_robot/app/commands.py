@@ -367,7 +367,7 @@ def _above_static_capacity(args, robot, cap: float) -> int:
 def _cmd_solve(args) -> int:
     from ..solvers.tpbvp import TPBVPOptions, TPBVPSolver
 
-    from .diagnosis import capacity_hint
+    from .diagnosis import capacity_hint, tension_warnings
 
     say, robot = _begin(args)
     cap = robot.static_capacity()
@@ -380,6 +380,7 @@ def _cmd_solve(args) -> int:
     s = result.summary()
     s["hint"] = None if result.success else capacity_hint(args.model, args.boundary, args.payload, cap)
     _print_solve(args, s)
+    _warn("solve", tension_warnings(args.model, s.get("min_tension_N")) if result.success else [])
     from .recording import record_trajectory
 
     unsaved = None
