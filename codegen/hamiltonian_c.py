@@ -73,9 +73,9 @@ def default_flags(avx: bool | None = None) -> tuple[str, ...]:
     :data:`AVX_FLAGS` on an x86-64 CPU with AVX, else ``-O1``.
 
     On the flexible Hamiltonian (``benchmarks/bench_compile.py``, GCC 12, one AMD EPYC
-    core) they evaluate the right-hand side and its Jacobian about 25% faster than -O1,
-    with the same numbers; with :data:`PRELUDE` the compile takes 24-28 s against 21 s
-    (54 s without it). The gain is AVX at -O2: -O2 alone, or -O1 with AVX, gained nothing.
+    core) they evaluate the right-hand side in 0.84x and its Jacobian in 0.80x the time of
+    -O1, with the same numbers; with :data:`PRELUDE` the compile takes 20 s against 18 s
+    (-O2 without it: 54 s). The gain is AVX at -O2: -O2 alone, or -O1 with AVX, gained nothing.
     The flags are part of the cache key, so a machine without AVX builds (and caches) its
     own library.
 
