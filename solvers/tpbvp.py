@@ -102,14 +102,11 @@ class TPBVPSolver:
         backend = bvp_native if o.bvp == "native" else bvp_scipy
         return backend.run(ev, p, t, y, x0, xf, tol=o.tol, bc_tol=o.bc_tol, max_nodes=o.max_nodes, meter=meter)
 
-    def _near_bounds(self, y, p_on, margin=None) -> bool:
-        """Whether an unconstrained torque of y comes within ``margin`` [N m] of a bound
-        (default 5% of the stall torque)."""
+    def _bound_gap(self, y, p_on) -> np.ndarray:
+        """How far each unconstrained torque of y stays inside its nearer bound [N m], (n, m)
+        (<= 0: on or past it)."""
         c = self.evaluator.control(y, p_on)
-        if margin is None:
-            margin = 0.05 * self.robot.drives.array("stall_torque")[:, None]
-        return bool(np.any(c["tau_unconstrained"] >= c["upper"] - margin)
-                    or np.any(c["tau_unconstrained"] <= c["lower"] + margin))
+        return np.minimum(c["upper"] - c["tau_unconstrained"], c["tau_unconstrained"] - c["lower"])
 
     def _homotopy(self, t, y, x0, xf, params, schedule, *, ev, stats, label, payload, meter: Meter,
                   tried_full):
@@ -152,10 +149,10 @@ class TPBVPSolver:
                 break
             t, y = coarse(sol.x, sol.y, o.initial_nodes) if k + 1 < len(schedule) else (sol.x, sol.y)
             if bounds_on == 0.0 and o.bounds and k == 0:
-                p_on = self._params(params, 1.0, 0.0)
-                if not self._near_bounds(sol.y, p_on):
+                gap = self._bound_gap(sol.y, self._params(params, 1.0, 0.0))
+                if np.all(gap > 0.05 * self.robot.drives.array("stall_torque")[:, None]):
                     schedule = schedule[:1] + [(1.0, o.epsilon)]  # no node near a bound: go to the final width
-                elif not self._near_bounds(sol.y, p_on, margin=2.0 * o.epsilon):
+                elif np.all(gap > 2.0 * o.epsilon):
                     admissible = (t, y)
             k += 1
             stats["continuation_steps"] += 1
