@@ -17,7 +17,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .errors import ParameterError, RobotDescriptionError
-from .toml_schema import DRIVE_KEYS, TEXT_KEYS, check_layout, unknown_keys_error
+from .toml_schema import DRIVE_KEYS, TENSION_KEYS, TEXT_KEYS, check_layout, unknown_keys_error
 
 BUNDLED_DIR = Path(__file__).resolve().parent.parent / "urdf"
 #: Entries of a pose X = [x, y, z, psi, theta, phi] (six 1-DOF chain joints, docs/model.md section 1).
@@ -91,6 +91,30 @@ def _vector(value: Any, n: int, what: str, source: str, *, positive: bool = True
     return tuple(float(a) for a in arr)
 
 
+def _tension_vector(value: Any, n: int, what: str, source: str = "drives", *,
+                    allow_inf: bool = False) -> tuple[float, ...]:
+    """A tension bound [N]: one number or n, each >= 0 (``max_tension`` may be ``inf``)."""
+    if _not_numeric(value):
+        raise ParameterError(f"{source}: {what} must be one number or {n} numbers [N] (one per cable), "
+                             f"not a boolean or text; got {_shown(value)}", value=value, name=what)
+    try:
+        arr = np.atleast_1d(np.asarray(value, dtype=float))
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"{source}: {what} must be one number or {n} numbers [N] (one per cable), "
+                             f"got {_shown(value)} ({exc})", value=value, name=what) from exc
+    if arr.size == 1 and arr.ndim == 1:
+        arr = np.full(n, float(arr[0]))
+    if arr.shape != (n,):
+        raise ParameterError(f"{source}: {what} must be one number or {n} numbers [N] (one per cable), "
+                             f"got {_shown(value)}", value=value, name=what)
+    ok = ~np.isnan(arr) & (np.isfinite(arr) | (allow_inf & (arr > 0)))
+    if not np.all(ok) or np.any(arr < 0):
+        raise ParameterError(f"{source}: {what} must be a tension >= 0 N for every cable"
+                             + (" (or inf: no bound)" if allow_inf else "") + f", got {arr.tolist()}; "
+                             "fix the value in the [drives] table", value=arr.tolist(), name=what)
+    return tuple(float(a) for a in arr)
+
+
 def _pose_numbers(value: Any, what: str) -> tuple[float, ...]:
     """A task pose as a tuple of finite floats, or :class:`ParameterError`."""
     msg = f"task: {what} must be a list of finite numbers [x, y, z, psi, theta, phi] [m, rad]"
@@ -131,6 +155,10 @@ class DriveParameters:
         stiffness: K [N m/rad], the default of the flexible model (a runtime parameter).
         stall_torque: tau_s [N m].
         no_load_speed: omega_m [rad/s].
+        min_tension: T_min [N], the least tension each cable must keep (a cable only
+            pulls; default 0 for every cable). Optional key of ``[drives]``.
+        max_tension: T_max [N], the cable's safe working load (default: none, ``inf``).
+            Optional key of ``[drives]``; it must exceed ``min_tension``.
     """
 
     pulley_radius: tuple[float, ...]
@@ -139,8 +167,25 @@ class DriveParameters:
     stiffness: tuple[float, ...]
     stall_torque: tuple[float, ...]
     no_load_speed: tuple[float, ...]
+    min_tension: tuple[float, ...] | None = None
+    max_tension: tuple[float, ...] | None = None
 
     FIELDS = DRIVE_KEYS
+    OPTIONAL = TENSION_KEYS
+
+    def __post_init__(self) -> None:
+        n = len(self.pulley_radius)
+        lo = (0.0,) * n if self.min_tension is None else _tension_vector(self.min_tension, n, "min_tension")
+        hi = (math.inf,) * n if self.max_tension is None else _tension_vector(self.max_tension, n, "max_tension",
+                                                                                 allow_inf=True)
+        bad = [i for i in range(n) if not hi[i] > lo[i]]
+        if bad:
+            raise ParameterError(f"drives: max_tension must exceed min_tension for every cable; cable(s) {bad} have "
+                                 f"min {[lo[i] for i in bad]} N >= max {[hi[i] for i in bad]} N. Fix: raise "
+                                 "max_tension or lower min_tension in the [drives] table",
+                                 value=[hi[i] for i in bad], name="max_tension")
+        object.__setattr__(self, "min_tension", lo)
+        object.__setattr__(self, "max_tension", hi)
 
     @classmethod
     def from_mapping(cls, data: dict, n: int, source: str = "drives") -> "DriveParameters":
@@ -153,14 +198,18 @@ class DriveParameters:
         if not isinstance(data, dict):
             raise RobotDescriptionError(f"{source}: the drive parameters must be a table of {list(cls.FIELDS)}, "
                                         f"got {data!r}", value=data, name="drives")
-        unknown = set(data) - set(cls.FIELDS)
+        unknown = set(data) - set(cls.FIELDS) - set(cls.OPTIONAL)
         if unknown:
-            raise unknown_keys_error(source, unknown, cls.FIELDS, "drives")
+            raise unknown_keys_error(source, unknown, cls.FIELDS + cls.OPTIONAL, "drives")
         missing = [f for f in cls.FIELDS if f not in data]
         if missing:
             raise RobotDescriptionError(f"{source}: missing drive parameter(s) {missing}; add them to the "
                                         "[drives] table", value=missing, name="drives")
-        return cls(**{f: _vector(data[f], n, f, source) for f in cls.FIELDS})
+        values = {f: _vector(data[f], n, f, source) for f in cls.FIELDS}
+        for f in cls.OPTIONAL:
+            if f in data:
+                values[f] = _tension_vector(data[f], n, f, source, allow_inf=f == "max_tension")
+        return cls(**values)
 
     @property
     def n(self) -> int:
@@ -170,6 +219,11 @@ class DriveParameters:
     def array(self, name: str) -> np.ndarray:
         """One field as a NumPy array of shape (n,)."""
         return np.asarray(getattr(self, name), dtype=float)
+
+    def with_tension_bounds(self, min_tension=None, max_tension=None) -> "DriveParameters":
+        """A copy with other tension bounds [N] (scalar or per cable; None keeps the field)."""
+        return dataclasses.replace(self, min_tension=self.min_tension if min_tension is None else min_tension,
+                                   max_tension=self.max_tension if max_tension is None else max_tension)
 
     def with_stiffness(self, stiffness: float | Sequence[float]) -> "DriveParameters":
         """A copy with another stiffness K [N m/rad] (scalar or per cable)."""

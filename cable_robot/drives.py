@@ -64,6 +64,12 @@ class DriveModel:
         include_jdot: Whether the Jd Xd term is included.
         n_theta: Length of the ``theta`` input every Function takes last (0: none; see
             :func:`build_parametric_drive_model`).
+        ode_tension: ``f(x, tau, m_p, K, beta0, q0) -> (xdot, T)`` from one expression graph,
+            so that a caller that needs both (the tension barrier of the Hamiltonian)
+            shares their common terms.
+        tension_depends_on_tau: Whether T depends on the torque (rigid: T = r^-1 (tau -
+            (j + j') betadd), a mixed constraint) or on the state alone (flexible: a pure
+            state constraint).
     """
 
     kind: str
@@ -77,6 +83,8 @@ class DriveModel:
     gravity: bool
     include_jdot: bool
     n_theta: int = 0
+    ode_tension: ca.Function | None = None
+    tension_depends_on_tau: bool = True
 
     PARAMS = ("m_p", "K", "beta0", "q0")
 
@@ -269,4 +277,6 @@ def _drive_model(kind: str, dyn, kin, values: dict, extra: list, *, gravity: boo
         energy=ca.Function(f"{kind}_energy", [x, m_p, K, beta0, q0, *extra], [energy],
                            ["x", "m_p", "K", "beta0", "q0", *extra_names], ["E"]),
         gravity=gravity, include_jdot=include_jdot, n_theta=sum(e.numel() for e in extra),
+        ode_tension=ca.Function(f"{kind}_ode_tension", args, [xdot, T], names, ["xdot", "T"]),
+        tension_depends_on_tau=bool(ca.depends_on(T, tau)),
     )

@@ -17,12 +17,14 @@ from .errors import RobotDescriptionError
 
 #: Keys of the ``[drives]`` table (docs/model.md sections 2-3, paper Table 2).
 DRIVE_KEYS = ("pulley_radius", "pulley_inertia", "motor_inertia", "stiffness", "stall_torque", "no_load_speed")
+#: Optional keys of the ``[drives]`` table: the cable tension bounds [N] (docs/model.md section 3).
+TENSION_KEYS = ("min_tension", "max_tension")
 #: Keys of the ``[task]`` table (docs/model.md section 7); ``payload`` is optional.
 TASK_KEYS = ("x0", "xf", "tf", "payload")
 #: Text-valued top-level keys and their defaults (None: the URDF of the TOML's stem).
 TEXT_KEYS = {"urdf": None, "base_frame": "base", "platform_frame": "platform", "payload_frame": "payload"}
 #: The tables of the file and their keys.
-TABLES = {"drives": DRIVE_KEYS, "task": TASK_KEYS}
+TABLES = {"drives": DRIVE_KEYS + TENSION_KEYS, "task": TASK_KEYS}
 #: Frame keys, in the order of :data:`TEXT_KEYS`.
 FRAME_KEYS = ("base_frame", "platform_frame", "payload_frame")
 

@@ -47,6 +47,10 @@ from .guesses import quintic_guess
 from .replay import replay, terminal_error
 from .result import SolveStatus, TrajectoryResult
 
+#: Eq. 18 threshold of a verified direct result: the TPBVP's epsilon (``TPBVPOptions.accuracy``), so
+#: that both methods' paths pass the same open-loop test of reaching the goal.
+ACCURACY_THRESHOLD = 1e-6
+
 #: IPOPT return status -> our status (anything else is NLP_FAILED).
 IPOPT_STATUS = {"Solve_Succeeded": SolveStatus.SUCCESS, "Solved_To_Acceptable_Level": SolveStatus.SUCCESS,
                 "Maximum_Iterations_Exceeded": SolveStatus.WORK_LIMIT,
@@ -77,7 +81,8 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         stiffness: K [N m/rad] (flexible).
         boundary: ``"rest"`` or ``"hold"``.
         N: Number of intervals.
-        require_tension: Impose T >= 0 at every node and midpoint.
+        require_tension: Impose T_min <= T <= T_max (``[drives] min_tension``, ``max_tension``) at
+            every node and midpoint.
         R: Torque weights (n,), default 1.
         payload_bounds: Bounds of m_p for ``max_payload`` [kg].
         effort_weight: Weight of the effort term in ``max_payload`` (regularisation).
@@ -148,9 +153,13 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         upper, lower = b(xs, 1.0)
         opti.subject_to(ca.vec(us) <= ca.vec(upper))
         opti.subject_to(ca.vec(us) >= ca.vec(lower))
-    if require_tension:
-        opti.subject_to(ca.vec(model.tension.map(N + 1)(x, u, *params)) >= 0)
-        opti.subject_to(ca.vec(model.tension.map(N)(xm, um, *params)) >= 0)
+    if require_tension:  # T_min <= T (<= T_max where one is set) at every node and midpoint
+        lo, hi = robot.drives.array("min_tension"), robot.drives.array("max_tension")
+        for T, cols in ((model.tension.map(N + 1)(x, u, *params), N + 1), (model.tension.map(N)(xm, um, *params), N)):
+            opti.subject_to(ca.vec(T - ca.repmat(ca.DM(lo), 1, cols)) >= 0)
+            capped = np.flatnonzero(np.isfinite(hi))
+            if capped.size:
+                opti.subject_to(ca.vec(T[capped.tolist(), :] - ca.repmat(ca.DM(hi[capped]), 1, cols)) <= 0)
 
     w = ca.DM(Rw)
     effort = h / 6 * ca.sum2(ca.sum1(w * u[:, :-1] ** 2) + 4 * ca.sum1(w * um**2) + ca.sum1(w * u[:, 1:] ** 2)) / 2
@@ -209,6 +218,9 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
                        message=f"IPOPT: {status}",
                        max_residual=float(inf_pr[-1]) if inf_pr else float("nan"),
                        stats={"method": "direct", "problem": problem, "N": N,
+                              "tension": {"required": bool(require_tension),
+                                          "min_tension_N": robot.drives.min_tension,
+                                          "max_tension_N": robot.drives.max_tension},
                               "iterations": int(stats.get("iter_count", -1)), "ipopt_status": status,
                               "wall_time_s": time.perf_counter() - t_start})
 
@@ -230,6 +242,11 @@ def _trajectory(robot, model, kind, boundary, t, x, u, um, nu, params, x0, xf, K
     upper, lower = (np.asarray(v) for v in model.bounds.map(N1)(x, 1.0))
     finite = bool(np.all(np.isfinite(x)) and np.all(np.isfinite(u)) and np.all(np.isfinite(um)))
     accuracy = terminal_error(replay(model, x0, params, t, u, um), xf) if finite else float("inf")
+    threshold = float(stats.get("accuracy_threshold", ACCURACY_THRESHOLD))
+    stats = dict(stats, accuracy_threshold=threshold, verified=bool(accuracy <= threshold))
+    if not accuracy <= threshold:  # IPOPT's success must not hide a replay that misses the goal
+        message = (f"{message}; NOT verified: its torques, replayed open loop, miss the goal (Eq. 18 accuracy "
+                   f"{accuracy:.3g} > {threshold:g})")
     return TrajectoryResult(
         model=kind, payload=float(params["m_p"]), stiffness=None if kind == "rigid" else float(K[0]),
         boundary=boundary, t=t, x=x, psi=_costates(nu), tau=u, tau_mid=um, upper=upper, lower=lower,

@@ -55,7 +55,9 @@ class PayloadSearch:
         solver: The TPBVP solver of the model.
         stiffness: K [N m/rad] for the flexible model.
         boundary: ``"rest"`` or ``"hold"``.
-        require_tension: Also require T >= -``tension_tol`` at every node.
+        require_tension: Require every tension within its bounds (None: as the solver's
+            ``options.tension``). The solver certifies it (``TENSION_VIOLATED``, on the mesh
+            and on the replayed path); the search checks the result's slack again.
         tension_tol: Tolerance of the tension check [N].
         progress: Message sink.
         adaptive_limit: Cap each try's work at this multiple of the most work a feasible
@@ -76,7 +78,7 @@ class PayloadSearch:
     """
 
     def __init__(self, solver: TPBVPSolver, stiffness=None, boundary: str = "rest", *,
-                 require_tension: bool = False, tension_tol: float = 1e-6,
+                 require_tension: bool | None = None, tension_tol: float = 1e-6,
                  progress: Callable[[str], None] | None = None, adaptive_limit: float | None = None,
                  min_evaluations: int = 100_000, stop: Callable[[], bool] | None = None) -> None:
         if adaptive_limit is not None and not adaptive_limit >= 1:
@@ -91,7 +93,11 @@ class PayloadSearch:
         self.solver = solver
         self.stiffness = stiffness
         self.boundary = parse_boundary(boundary).value
-        self.require_tension = require_tension
+        if require_tension is not None and bool(require_tension) and not solver.options.tension:
+            raise ParameterError("require_tension needs a solver whose options require it "
+                                 "(TPBVPOptions(tension=True)): it keeps the tensions in bounds during the solve",
+                                 value=require_tension, name="require_tension")
+        self.require_tension = solver.options.tension if require_tension is None else bool(require_tension)
         self.tension_tol = tension_tol
         self.progress = progress or (lambda msg: None)
         self.tries: list[PayloadTry] = []
@@ -143,9 +149,11 @@ class PayloadSearch:
     def _judge(self, res: TrajectoryResult, wall: float, cpu: float, limit: int | None) -> TrajectoryResult:
         """Apply the feasibility rule to one solve and record it."""
         feasible, status, message = res.success, res.status.name, res.message
-        if feasible and self.require_tension and res.min_tension < -self.tension_tol:
-            feasible, status = False, "NEGATIVE_TENSION"
-            message = f"a cable goes slack: min tension {res.min_tension:.3g} N"
+        slack = (res.stats.get("tension") or {}).get("min_slack_mesh_N")
+        slack = res.min_tension if slack is None else slack
+        if feasible and self.require_tension and slack < -self.tension_tol:
+            feasible, status = False, SolveStatus.TENSION_VIOLATED.name
+            message = f"a cable tension leaves its bounds by {-slack:.3g} N (min tension {res.min_tension:.3g} N)"
         work = int(res.stats.get("node_evaluations", 0))
         self.tries.append(PayloadTry(payload=float(res.payload), feasible=feasible, status=status, message=message,
                                      wall_time_s=wall, nodes=int(res.t.size), cpu_time_s=cpu, evaluations=work,
@@ -336,7 +344,7 @@ class PayloadSearch:
 
 def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: str = "bisect",
          m0: float | None = None, step: float = 1.0, tol: float = 0.01,
-         options: TPBVPOptions | None = None, require_tension: bool = False,
+         options: TPBVPOptions | None = None, require_tension: bool | None = None,
          progress: Callable[[str], None] | None = None, start: TrajectoryResult | None = None,
          hint: float | None = None, solver: TPBVPSolver | None = None,
          adaptive_limit: float | None = None, min_evaluations: int = 100_000,
@@ -355,7 +363,8 @@ def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: st
         tol: Bisection tolerance [kg].
         options: TPBVP options (the per-try caps ``max_nodes`` and ``max_evaluations``,
             and the safety-net ``time_limit``).
-        require_tension: Also require T >= 0 along the path.
+        require_tension: Require every cable tension within its bounds (None: as
+            ``options.tension``, default True; it sets ``options.tension``).
         progress: Message sink.
         start: A converged result at m0 to start from (see :meth:`PayloadSearch.run`).
         hint: A DLCC estimate to bracket around (see :meth:`PayloadSearch.run`).
@@ -372,6 +381,9 @@ def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: st
         A :class:`DLCCResult`.
     """
     if solver is None:
+        options = options or TPBVPOptions()
+        if require_tension is not None and bool(require_tension) != options.tension:
+            options = dataclasses.replace(options, tension=bool(require_tension))
         solver = TPBVPSolver(robot, kind, options, progress=None)
     elif solver.kind != kind or solver.robot is not robot:
         raise ParameterError(f"the solver is for {solver.kind} on {solver.robot.name}; need {kind} on {robot.name}",

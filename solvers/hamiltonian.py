@@ -22,8 +22,24 @@ paper's psid = -dH/dx with tau held fixed (``costate="paper"``). Both by CasADi
 algorithmic differentiation of the whole state equation; the hand-derived Eq. 16 is not
 used.
 
+Cable tensions (docs/model.md section 3): where the tension T depends on the state alone
+(flexible drives, and the ``hold`` system of either model, whose applied torque is a
+function of its torque state) the running cost carries a relaxed logarithmic barrier on
+T - T_min (and on T_max - T where a safe working load is set),
+
+.. math::
+    L_T = \\mu \\sum_i b_\\delta(T_i - T_{\\min,i}) + \\mu \\sum_i [T_{\\max,i} < \\infty]\\,
+          b_\\delta(T_{\\max,i} - T_i)
+
+with :func:`relaxed_log_barrier` b_delta (a log barrier truncated to 0 above a cap sigma, and
+continued by its Taylor polynomial below delta, so the TPBVP is defined on infeasible
+iterates too; docs/model.md section 4.1). mu = 0 switches it off. A solution whose slack
+stays above delta everywhere is the exact barrier optimum: strictly feasible, and its cost
+is within n mu tf (first order) of the tension-constrained optimum.
+
 All runtime parameters are packed into one vector p (:class:`ParamLayout`), so changing
-the payload, K, W, R, a bound switch or the smoothing never rebuilds or recompiles.
+the payload, K, W, R, a bound switch, the smoothing or the tension bounds and barrier never
+rebuilds or recompiles.
 """
 
 from __future__ import annotations
@@ -47,6 +63,10 @@ class ParamLayout:
     ``pull_only`` (1, 1 = tau >= 0), ``bounds_on`` (1, 1 = clip to the motor line),
     ``smoothing`` [N m] (1, epsilon of the smoothed clip; 0 = exact clip),
     ``R_rate`` (n, weights of the torque rate; used by the ``hold`` system only),
+    ``T_min`` [N] (n), ``T_max`` [N] (n; only where ``T_max_on``), ``T_max_on`` (n, 1 = the
+    upper tension bound is set), ``barrier`` (1, mu of the tension barrier [N^2 m^2], 0 = off),
+    ``barrier_relax`` [N] (1, delta of the relaxed barrier, > 0), ``barrier_cap`` [N] (1, sigma:
+    the barrier is 0 for slacks above it),
     ``theta`` (n_theta, the robot's numbers of a parametric drive model; none otherwise).
     """
 
@@ -59,7 +79,8 @@ class ParamLayout:
         """Name -> length."""
         n = self.n
         return {"m_p": 1, "K": n, "beta0": n, "q0": n, "W": self.nx, "R": n, "pull_only": 1,
-                "bounds_on": 1, "smoothing": 1, "R_rate": n, "theta": self.n_theta}
+                "bounds_on": 1, "smoothing": 1, "R_rate": n, "T_min": n, "T_max": n, "T_max_on": n,
+                "barrier": 1, "barrier_relax": 1, "barrier_cap": 1, "theta": self.n_theta}
 
     @property
     def size(self) -> int:
@@ -75,14 +96,26 @@ class ParamLayout:
         return out
 
     def pack(self, *, m_p, K, beta0, q0, W=None, R=None, pull_only=1.0, bounds_on=1.0,
-             smoothing=0.0, R_rate=None, theta=None) -> np.ndarray:
+             smoothing=0.0, R_rate=None, T_min=0.0, T_max=np.inf, barrier=0.0, barrier_relax=1.0,
+             barrier_cap=10.0, theta=None) -> np.ndarray:
         """Pack parameters into p (defaults: W = 0, R = I, bounds on, pull-only, exact clip,
-        R_rate = 1e-3 I).
+        R_rate = 1e-3 I, T_min = 0 N, no T_max, tension barrier off).
+
+        ``T_max`` may be ``inf`` (no upper bound): it is packed as ``T_max_on`` = 0.
 
         Raises:
-            ParameterError: Non-positive weights, or ``theta`` missing or of the wrong length
-                for a parametric system.
+            ParameterError: Non-positive weights, a negative barrier weight, a relaxation
+                width not > 0, or ``theta`` missing or of the wrong length for a parametric system.
         """
+        if not (np.isfinite(barrier) and barrier >= 0):
+            raise ParameterError(f"the tension barrier weight must be >= 0 (0 = off), got {barrier!r}",
+                                 value=barrier, name="barrier")
+        if not (np.isfinite(barrier_relax) and np.isfinite(barrier_cap) and 0 < barrier_relax < barrier_cap):
+            raise ParameterError(f"the barrier relaxation width must be > 0 N and below its cap, got "
+                                 f"{barrier_relax!r} and {barrier_cap!r}", value=barrier_relax, name="barrier_relax")
+        T_max = np.broadcast_to(np.asarray(T_max, dtype=float).ravel(), (self.n,))
+        T_max_on = np.isfinite(T_max).astype(float)
+        T_max = np.where(T_max_on > 0, T_max, 0.0)
         theta = np.zeros(0) if theta is None else np.asarray(theta, dtype=float).ravel()
         if theta.size != self.n_theta:
             raise ParameterError(f"theta must have {self.n_theta} entries (the robot's numbers, Robot.theta()), "
@@ -90,7 +123,9 @@ class ParamLayout:
         vals = {"m_p": m_p, "K": K, "beta0": beta0, "q0": q0,
                 "W": np.zeros(self.nx) if W is None else W, "R": np.ones(self.n) if R is None else R,
                 "pull_only": pull_only, "bounds_on": bounds_on, "smoothing": smoothing,
-                "R_rate": np.full(self.n, 1e-3) if R_rate is None else R_rate, "theta": theta}
+                "R_rate": np.full(self.n, 1e-3) if R_rate is None else R_rate, "T_min": T_min, "T_max": T_max,
+                "T_max_on": T_max_on, "barrier": barrier, "barrier_relax": barrier_relax,
+                "barrier_cap": barrier_cap, "theta": theta}
         p = np.empty(self.size)
         for name, sl in self.slices().items():
             v = np.broadcast_to(np.asarray(vals[name], dtype=float).ravel(), (sl.stop - sl.start,))
@@ -143,6 +178,55 @@ def inverse_smooth_clip(v, lower, upper, eps):
     return lift + (4 * r**2 - eps**2) / (4 * r)
 
 
+def _phi(z, sigma, log, fmin):
+    """The truncated barrier: -log(z/sigma) + (z/sigma - 1) - (z/sigma - 1)^2 / 2 for z < sigma,
+    0 above (C2 at sigma); its first and second derivatives."""
+    w = fmin(z / sigma, 1.0)
+    value = -log(w) + (w - 1) - 0.5 * (w - 1) ** 2
+    d1 = (-1.0 / w + 1 - (w - 1)) / sigma
+    d2 = (1.0 / w**2 - 1) / sigma**2
+    return value, d1, d2
+
+
+def relaxed_log_barrier(s, delta, sigma):
+    """The relaxed, truncated logarithmic barrier b(s) of a slack s [N].
+
+    For delta <= s: phi(s) = -log(s/sigma) + (s/sigma - 1) - (s/sigma - 1)^2 / 2 below the
+    cap sigma [N] and 0 above it, so that the barrier acts only on tensions near their
+    bound (a plain -log s would pull every tension of the path up); phi has the
+    singularity of -log s at 0, and value, slope and curvature 0 at sigma. Below delta
+    [N] (0 < delta < sigma) it is continued by its second-order Taylor polynomial at
+    delta (Hauser and Saccon's relaxed barrier), so it is finite for every s and an
+    infeasible iterate has a finite cost Newton can return from. C2 everywhere. Works on
+    CasADi SX and on NumPy arrays.
+    """
+    if isinstance(s, (ca.SX, ca.MX, ca.DM)):
+        log, fmax, fmin = ca.log, ca.fmax, ca.fmin
+    else:
+        s = np.asarray(s, dtype=float)
+        log, fmax, fmin = np.log, np.maximum, np.minimum
+    v, _, _ = _phi(fmax(s, delta), sigma, log, fmin)
+    v0, d1, d2 = _phi(delta + 0 * s, sigma, log, fmin)
+    e = s - delta
+    return v + (s < delta) * (d1 * e + 0.5 * d2 * e**2)
+
+
+def barrier_multiplier(s, delta, sigma, mu):
+    """-mu b'(s): the multiplier estimate of a tension bound whose slack is s [N] (NumPy)."""
+    s = np.asarray(s, dtype=float)
+    _, d1, _ = _phi(np.maximum(s, delta), sigma, np.log, np.minimum)
+    _, d1d, d2d = _phi(np.full_like(s, delta), sigma, np.log, np.minimum)
+    return -mu * np.where(s >= delta, d1, d1d + d2d * (s - delta))
+
+
+def _tension_barrier(T, P):
+    """mu sum_i b(T_i - T_min,i) + mu sum_i on_i b(T_max,i - T_i): the barrier term of L."""
+    d, cap = P["barrier_relax"], P["barrier_cap"]
+    lower = ca.sum1(relaxed_log_barrier(T - P["T_min"], d, cap))
+    upper = ca.sum1(P["T_max_on"] * relaxed_log_barrier(P["T_max"] - T, d, cap))
+    return P["barrier"] * (lower + upper)
+
+
 def _smax(a, b, eps):
     smooth = 0.5 * (a + b + ca.sqrt((a - b) ** 2 + eps**2))
     return ca.if_else(eps > 0, smooth, ca.fmax(a, b))
@@ -168,6 +252,10 @@ class HamiltonianSystem:
         jac: ``hamiltonian_jac(y, p) -> dydot_dy[2nx x 2nx]``.
         control: ``optimal_control(y, p) -> (tau, upper, lower, tau_unconstrained)`` [N m].
         hamiltonian: ``hamiltonian(y, p) -> (H, L)``: H* and the running cost L.
+        tension_barrier: Whether L carries the tension barrier (the tension is a function
+            of the state: flexible drives, and every ``hold`` system). Where it is not (rigid
+            ``rest``, whose tension depends on the torque) the tensions are checked on the
+            result only.
     """
 
     model: DriveModel
@@ -179,6 +267,7 @@ class HamiltonianSystem:
     jac: ca.Function
     control: ca.Function
     hamiltonian: ca.Function
+    tension_barrier: bool = False
 
     @property
     def ny(self) -> int:
@@ -228,8 +317,11 @@ def _build_rest(model: DriveModel, costate: str) -> HamiltonianSystem:
     th = [P["theta"]] if model.n_theta else []
     tau = ca.SX.sym("tau", n)
 
-    f = model.ode(x, tau, P["m_p"], P["K"], P["beta0"], P["q0"], *th)
+    f, T = model.ode_tension(x, tau, P["m_p"], P["K"], P["beta0"], P["q0"], *th)
+    barrier = not model.tension_depends_on_tau  # a state constraint: the barrier goes into L
     L = 0.5 * ca.dot(P["W"] * x, x) + 0.5 * ca.dot(P["R"] * tau, tau)
+    if barrier:
+        L = L + _tension_barrier(T, P)
     H = L + ca.dot(psi, f)
     B = ca.jacobian(f, tau)  # df/dtau, independent of tau (f is affine in tau)
     B = ca.substitute(B, tau, ca.DM.zeros(n))
@@ -254,6 +346,7 @@ def _build_rest(model: DriveModel, costate: str) -> HamiltonianSystem:
         control=ca.Function("optimal_control", [y, p], [tau_star, upper, lower, tau_u], ["y", "p"],
                             ["tau", "upper", "lower", "tau_unconstrained"]),
         hamiltonian=ca.Function("hamiltonian", [y, p], [H_star, L_star], ["y", "p"], ["H", "L"]),
+        tension_barrier=barrier,
     )
 
 
@@ -300,9 +393,9 @@ def _build_hold(model: DriveModel) -> HamiltonianSystem:
     clipped = smooth_clip(c, lower, upper, eps)
     tau_a = P["bounds_on"] * clipped + (1 - P["bounds_on"]) * c
     u = -psi_c / P["R_rate"]
-    f = model.ode(x, tau_a, P["m_p"], P["K"], P["beta0"], P["q0"], *th)
+    f, T = model.ode_tension(x, tau_a, P["m_p"], P["K"], P["beta0"], P["q0"], *th)
     L = (0.5 * ca.dot(P["W"] * x, x) + 0.5 * ca.dot(P["R"] * tau_a, tau_a)
-         + 0.5 * ca.dot(P["R_rate"] * u, u))
+         + 0.5 * ca.dot(P["R_rate"] * u, u) + _tension_barrier(T, P))
     H = L + ca.dot(psi_a, ca.vertcat(f, u))
     ydot = ca.vertcat(f, u, -ca.gradient(H, xa))
     return HamiltonianSystem(
@@ -312,4 +405,5 @@ def _build_hold(model: DriveModel) -> HamiltonianSystem:
         control=ca.Function("hold_optimal_control", [y, p], [tau_a, upper, lower, c], ["y", "p"],
                             ["tau", "upper", "lower", "tau_unconstrained"]),
         hamiltonian=ca.Function("hold_hamiltonian", [y, p], [H, L], ["y", "p"], ["H", "L"]),
+        tension_barrier=True,
     )

@@ -58,7 +58,8 @@ class IndirectSolver:
         m0: Payload the search starts from [kg] (None: the task's payload).
         step: Increment of the search until a payload fails [kg].
         tol: Bisection tolerance [kg].
-        require_tension: Also require T >= 0 along a feasible path.
+        require_tension: Require every cable tension within its bounds along a feasible path
+            (the default; False: the torque-only definition). It sets ``options.tension``.
     """
 
     robot: object
@@ -67,11 +68,12 @@ class IndirectSolver:
     m0: float | None = None
     step: float = 1.0
     tol: float = 0.01
-    require_tension: bool = False
+    require_tension: bool = True
 
     def __post_init__(self) -> None:
         # the compiled TPBVP, built once here; no call changes it
-        object.__setattr__(self, "_tpbvp", TPBVPSolver(self.robot, self.kind, self.options, progress=None))
+        options = dataclasses.replace(self.options or TPBVPOptions(), tension=bool(self.require_tension))
+        object.__setattr__(self, "_tpbvp", TPBVPSolver(self.robot, self.kind, options, progress=None))
 
     def solve(self, payload: float, stiffness=None, boundary: str = "rest",
               guess: TrajectoryResult | None = None) -> TrajectoryResult:

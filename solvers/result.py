@@ -30,7 +30,9 @@ class SolveStatus(enum.Enum):
     outcome that can depend on the machine's speed. ``INFEASIBLE`` and ``NLP_FAILED`` are
     the direct method's: IPOPT found the constraints locally infeasible, or stopped for
     another reason (its own status is in ``stats["ipopt_status"]``); it reports its
-    iteration cap as ``WORK_LIMIT``.
+    iteration cap as ``WORK_LIMIT``. ``TENSION_VIOLATED``: converged and accurate, but a cable
+    tension leaves its bounds [T_min, T_max] on the mesh or on the replayed path while the
+    tension bounds are required (docs/model.md section 3).
     """
 
     SUCCESS = 0
@@ -44,6 +46,7 @@ class SolveStatus(enum.Enum):
     WORK_LIMIT = 8
     INFEASIBLE = 9
     NLP_FAILED = 10
+    TENSION_VIOLATED = 11
 
 
 ARRAYS = ("t", "x", "psi", "tau", "tau_mid", "upper", "lower", "tension", "cable_lengths", "motor_speed")
@@ -121,6 +124,19 @@ class TrajectoryResult:
         return TorqueInterpolant(self.t, self.tau, self.tau_mid)
 
     @property
+    def verified(self) -> bool:
+        """Whether the torques, replayed open loop from x0, reach the goal: the Eq. 18 accuracy
+        within ``stats["accuracy_threshold"]`` (default 1e-6, the TPBVP's epsilon). An indirect
+        result that succeeded always is; a direct one says here whether its torques do."""
+        return bool(np.isfinite(self.accuracy) and self.accuracy <= float(self.stats.get("accuracy_threshold", 1e-6)))
+
+    @property
+    def tension_definition(self) -> str:
+        """``"tension"`` (every cable tension required within its bounds) or ``"torque-only"``."""
+        required = (self.stats.get("tension") or {}).get("required", False)
+        return "tension" if required else "torque-only"
+
+    @property
     def min_tension(self) -> float:
         """Smallest cable tension along the path [N]."""
         return float(np.min(self.tension))
@@ -131,7 +147,8 @@ class TrajectoryResult:
                 "boundary": self.boundary, "success": self.success, "status": self.status.name,
                 "message": self.message, "accuracy": self.accuracy, "max_residual": self.max_residual,
                 "cost": self.cost, "peak_torque_ratio": self.peak_torque_ratio,
-                "min_tension_N": self.min_tension, "solve_time_s": self.stats.get("wall_time_s"),
+                "min_tension_N": self.min_tension, "verified": self.verified,
+                "tension_definition": self.tension_definition, "solve_time_s": self.stats.get("wall_time_s"),
                 "stats": self.stats}
 
     def save(self, directory: str | Path, stem: str = "result") -> Path:

@@ -89,11 +89,111 @@ class TPBVPSolver:
         return self._hold
 
     # ------------------------------------------------------------------ helpers
-    def _params(self, params: dict, bounds_on: float, smoothing: float) -> np.ndarray:
+    def _params(self, params: dict, bounds_on: float, smoothing: float,
+                barrier: tuple[float, float] = (0.0, 1.0)) -> np.ndarray:
         o = self.options
+        d = self.robot.drives
         return self.system.layout.pack(m_p=params["m_p"], K=params["K"], beta0=params["beta0"],
                                        q0=params["q0"], W=o.W, R=o.R, pull_only=float(o.pull_only),
-                                       bounds_on=bounds_on, smoothing=smoothing, theta=self._theta)
+                                       bounds_on=bounds_on, smoothing=smoothing, T_min=d.array("min_tension"),
+                                       T_max=d.array("max_tension"), barrier=barrier[0],
+                                       barrier_relax=barrier[1], barrier_cap=o.barrier_cap, theta=self._theta)
+
+    def _slack(self, tension: np.ndarray) -> np.ndarray:
+        """The distance of each tension [N] from its nearer bound, (n, m) (< 0: outside)."""
+        d = self.robot.drives
+        lo, hi = d.array("min_tension")[:, None], d.array("max_tension")[:, None]
+        return np.minimum(tension - lo, hi - tension)
+
+    def _mesh_tension(self, sol, params, boundary: str, barrier) -> np.ndarray:
+        """The cable tensions [N] of a collocation solution at its nodes, (n, m)."""
+        system, ev = self._machinery(boundary)
+        o = self.options
+        c = ev.control(sol.y, self._params(params, 1.0 if o.bounds else 0.0, o.final_width(boundary), barrier))
+        args = [params[k_] for k_ in ("m_p", "K", "beta0", "q0")]
+        return np.asarray(self.model.tension.map(sol.x.size)(sol.y[:self.nx], c["tau"], *args))
+
+    @staticmethod
+    def _guess_barrier(guess: TrajectoryResult | None) -> tuple[float, float]:
+        """The (mu, delta) a warm start was solved with ((0, 1): no barrier)."""
+        ten = (guess.stats.get("tension") or {}) if guess is not None else {}
+        mu = float(ten.get("barrier_mu") or 0.0)
+        return (mu, float(ten.get("barrier_delta") or 1.0)) if mu > 0 else (0.0, 1.0)
+
+    def _tension_stages(self, sol, x0, xf, params, barrier, *, boundary, stats, label, payload, meter: Meter):
+        """Continue a converged solution through the tension barrier if its tensions leave
+        their bounds (docs/model.md section 3): the stages of ``TPBVPOptions.barrier`` from it,
+        each warm-starting the next. Returns (solution, barrier, completed)."""
+        o = self.options
+        system, ev = self._machinery(boundary)
+        if not (o.tension and system.tension_barrier) or sol.status != 0 or not np.all(np.isfinite(sol.y)):
+            return sol, barrier, True
+        eps = o.final_width(boundary)
+        on = 1.0 if o.bounds else 0.0
+        if barrier[0] > 0:  # warm-started with the barrier on: only tighten it if needed
+            return self._tighten(sol, x0, xf, params, barrier, boundary=boundary, stats=stats, label=label,
+                                 payload=payload, meter=meter)
+        slack = float(np.min(self._slack(self._mesh_tension(sol, params, boundary, barrier))))
+        if slack >= o.barrier_final[1]:
+            return sol, barrier, True  # the tension bounds are inactive: this is the constrained optimum
+        self.progress(f"[{label} m_p={payload:g} kg] a tension leaves its bounds by {-slack:.3g} N: "
+                      f"on through the tension barrier")
+        start = sol
+        final = [o.barrier_final]
+        full = list(zip(o.barrier, o.barrier_relax))
+        # the final barrier straight from the unconstrained path (it converged on every path
+        # tried, 13 kg K = 20 and K = 5); the whole schedule from that path if it does not
+        for schedule in (final, full) if len(full) > 1 else (final,):
+            sol = start
+            for mu, delta in schedule:
+                if meter.exhausted:
+                    return sol, barrier, False
+                new = self._bvp(sol.x, sol.y, x0, xf, self._params(params, on, eps, (mu, delta)), ev, meter)
+                stats["newton_iterations"] += int(new.niter)
+                stats["stages"].append({"bounds_on": on, "smoothing": eps, "barrier_mu": mu, "barrier_delta": delta,
+                                        "status": int(new.status), "nodes": int(new.x.size),
+                                        "iterations": int(new.niter)})
+                stats["continuation_steps"] += 1
+                self.progress(f"[{label} m_p={payload:g} kg] stage barrier mu={mu:g} delta={delta:g} N: "
+                              f"{new.message} ({new.x.size} nodes, {new.niter} iterations)")
+                sol, barrier = new, (mu, delta)
+                if new.status != 0:
+                    break
+            if sol.status == 0 or sol.status in ABANDONED:
+                break
+        if sol.status != 0:
+            return sol, barrier, True
+        return self._tighten(sol, x0, xf, params, barrier, boundary=boundary, stats=stats, label=label,
+                             payload=payload, meter=meter)
+
+    def _tighten(self, sol, x0, xf, params, barrier, *, boundary, stats, label, payload, meter: Meter):
+        """Shrink the relaxation width delta of a converged barrier solution whose tension still
+        leaves its bounds (the relaxed barrier's slope at a zero slack is finite, about
+        20 mu / delta, so near the capacity its optimum can dip below T_min): delta / 10 per
+        stage, at most ``TPBVPOptions.barrier_tighten`` times. A log barrier (delta -> 0) keeps
+        every strictly feasible problem's optimum inside. Returns (solution, barrier, completed)."""
+        o = self.options
+        system, ev = self._machinery(boundary)
+        eps, on = o.final_width(boundary), 1.0 if o.bounds else 0.0
+        for _ in range(o.barrier_tighten):
+            slack = float(np.min(self._slack(self._mesh_tension(sol, params, boundary, barrier))))
+            if slack >= 0:
+                break
+            if meter.exhausted:
+                return sol, barrier, False
+            mu, delta = barrier[0], barrier[1] / 10
+            new = self._bvp(sol.x, sol.y, x0, xf, self._params(params, on, eps, (mu, delta)), ev, meter)
+            stats["newton_iterations"] += int(new.niter)
+            stats["stages"].append({"bounds_on": on, "smoothing": eps, "barrier_mu": mu, "barrier_delta": delta,
+                                    "status": int(new.status), "nodes": int(new.x.size),
+                                    "iterations": int(new.niter)})
+            stats["continuation_steps"] += 1
+            self.progress(f"[{label} m_p={payload:g} kg] tension {-slack:.3g} N below its bound: barrier "
+                          f"delta={delta:g} N: {new.message} ({new.x.size} nodes, {new.niter} iterations)")
+            if new.status != 0:
+                break  # keep the converged solution: it is judged as it is
+            sol, barrier = new, (mu, delta)
+        return sol, barrier, True
 
     def _bvp(self, t, y, x0, xf, p, ev: MeshEvaluator, meter: Meter):
         """One collocation run of the chosen back end, charged to ``meter``
@@ -109,7 +209,7 @@ class TPBVPSolver:
         return np.minimum(c["upper"] - c["tau_unconstrained"], c["tau_unconstrained"] - c["lower"])
 
     def _homotopy(self, t, y, x0, xf, params, schedule, *, ev, stats, label, payload, meter: Meter,
-                  tried_full):
+                  tried_full, barrier: tuple[float, float] = (0.0, 1.0)):
         """Run the stages (bounds_on, smoothing) of ``schedule``, each warm-starting the next.
 
         A failed stage restarts once from the same guess through the full smoothing
@@ -127,7 +227,7 @@ class TPBVPSolver:
             bounds_on, eps = schedule[k]
             if sol is not None and meter.exhausted:
                 break
-            sol = self._bvp(t, y, x0, xf, self._params(params, bounds_on, eps), ev, meter)
+            sol = self._bvp(t, y, x0, xf, self._params(params, bounds_on, eps, barrier), ev, meter)
             stats["newton_iterations"] += int(sol.niter)
             stats["stages"].append({"bounds_on": bounds_on, "smoothing": eps, "status": int(sol.status),
                                     "nodes": int(sol.x.size), "iterations": int(sol.niter)})
@@ -218,11 +318,17 @@ class TPBVPSolver:
             else:  # same model: its converged mesh, thinned (TPBVPOptions.warm_nodes)
                 t, y = thin(guess.t, np.vstack([guess.x, guess.psi]), o.warm_limit())
             schedule = [(1.0 if o.bounds else 0.0, o.final_width("rest"))]
-
+        barrier = self._guess_barrier(guess) if (o.tension and self.system.tension_barrier
+                                                 and guess is not None and guess.model == self.kind) else (0.0, 1.0)
         sol, completed = self._homotopy(t, y, x0, xf, params, schedule, ev=self.evaluator, stats=stats,
-                                        label=label, payload=payload, meter=meter, tried_full=guess is None)
+                                        label=label, payload=payload, meter=meter, tried_full=guess is None,
+                                        barrier=barrier)
+        if completed:
+            sol, barrier, completed = self._tension_stages(sol, x0, xf, params, barrier, boundary="rest",
+                                                           stats=stats, label=label, payload=payload, meter=meter)
         self._account(stats, sol, meter, t_start, cpu_start, self.evaluator)
-        return self._result(sol, payload, K, boundary, x0, xf, params, stats, completed=completed, meter=meter)
+        return self._result(sol, payload, K, boundary, x0, xf, params, stats, completed=completed, meter=meter,
+                            barrier=barrier)
 
     @staticmethod
     def _account(stats: dict, sol, meter: Meter, t_start: float, cpu_start: float, ev: MeshEvaluator) -> None:
@@ -236,12 +342,15 @@ class TPBVPSolver:
 
     # ------------------------------------------------------------------ post-process
     def _result(self, sol, payload, K, boundary, x0, xf, params, stats, completed,
-                meter: Meter, holding: tuple | None = None) -> TrajectoryResult:
-        """The trajectory result of a finished solve (``holding``: the end torques of ``hold``)."""
+                meter: Meter, holding: tuple | None = None,
+                barrier: tuple[float, float] = (0.0, 1.0)) -> TrajectoryResult:
+        """The trajectory result of a finished solve (``holding``: the end torques of ``hold``;
+        ``barrier``: the (mu, delta) of the tension barrier it was solved with)."""
         o, nx = self.options, self.nx
         system, ev = self._machinery(boundary)
         ns = system.n_state
-        p = self._params(params, 1.0 if o.bounds else 0.0, o.final_width(boundary))
+        p = self._params(params, 1.0 if o.bounds else 0.0, o.final_width(boundary), barrier)
+        p_effort = self._params(params, 1.0 if o.bounds else 0.0, o.final_width(boundary))
         t, y = sol.x, sol.y
         c = ev.control(y, p)
         args = [params[k_] for k_ in ("m_p", "K", "beta0", "q0")]
@@ -249,8 +358,9 @@ class TPBVPSolver:
         tension = np.asarray(self.model.tension.map(N)(y[:nx], c["tau"], *args))
         w = np.asarray(self.model.motor_speed.map(N)(y[:nx]))
         lengths = np.asarray(self.robot.kinematics.lengths.map(N)(y[:self.robot.kinematics.nx]))
-        L = np.asarray(system.hamiltonian.map(N)(y, p)[1]).ravel()
+        L = np.asarray(system.hamiltonian.map(N)(y, p_effort)[1]).ravel()  # the effort, without the barrier
         cost = float(np.trapezoid(L, t))
+        L_barrier = np.asarray(system.hamiltonian.map(N)(y, p)[1]).ravel() - L
         # what the smoothing changes: the torques of the exact clip at the same states and costates
         exact = ev.control(y, self._params(params, 1.0 if o.bounds else 0.0, 0.0))["tau"]
         stats["epsilon"] = o.final_width(boundary)
@@ -259,8 +369,25 @@ class TPBVPSolver:
         # the replay of a diverged solution can take minutes and means nothing: skip it
         tau_mid = self._midpoint_torques(sol, p, ev) if np.all(np.isfinite(y)) else \
             np.full((c["tau"].shape[0], max(N - 1, 0)), np.nan)
-        accuracy = self._accuracy(t, c["tau"], tau_mid, x0, xf, params) if converged else float("inf")
+        if converged:
+            accuracy, rep = self._accuracy(t, c["tau"], tau_mid, x0, xf, params)
+            replay_tension = np.asarray(self.model.tension.map(rep.t.size)(rep.x, rep.tau, *args)) \
+                if rep.t.size else np.zeros((self.robot.n, 0))
+        else:
+            accuracy, replay_tension = float("inf"), np.zeros((self.robot.n, 0))
         max_res = float(np.max(sol.rms_residuals)) if sol.rms_residuals.size else float("nan")
+        slack_mesh = float(np.min(self._slack(tension))) if N else float("nan")
+        slack_replay = float(np.min(self._slack(replay_tension))) if replay_tension.size else float("nan")
+        mu, delta = barrier
+        stats["tension"] = {
+            "required": bool(o.tension), "barrier": bool(system.tension_barrier),
+            "min_tension_N": self.robot.drives.min_tension, "max_tension_N": self.robot.drives.max_tension,
+            "barrier_mu": mu, "barrier_delta": delta if mu > 0 else None,
+            "gap_bound": float(mu * self.robot.n * (t[-1] - t[0])) if mu > 0 and N else 0.0,
+            "barrier_cost": float(np.trapezoid(L_barrier, t)) if mu > 0 and N else 0.0,
+            "min_slack_mesh_N": slack_mesh, "min_slack_replay_N": slack_replay,
+            "min_tension_replay_N": float(np.min(replay_tension)) if replay_tension.size else None}
+        tension_bad = min(slack_mesh, slack_replay if np.isfinite(slack_replay) else slack_mesh)
         violation = float(max(np.max(c["tau"] - c["upper"]), np.max(c["lower"] - c["tau"]), 0.0))
         status = STATUS.get(int(sol.status), SolveStatus.TOLERANCE_NOT_MET)
         message = str(sol.message)
@@ -282,6 +409,12 @@ class TPBVPSolver:
         elif status is SolveStatus.SUCCESS and violation > o.bound_tol:
             status = SolveStatus.BOUNDS_VIOLATED
             message = f"torques leave their bounds by {violation:.3g} N m"
+        elif status is SolveStatus.SUCCESS and o.tension and tension_bad < -o.tension_tol:
+            status = SolveStatus.TENSION_VIOLATED
+            where = "on the mesh" if slack_mesh < -o.tension_tol else "on the replayed path"
+            message = (f"a cable tension leaves its bounds by {-tension_bad:.3g} N {where} (min tension "
+                       f"{float(np.min(tension)):.3g} N on the mesh; tension bounds required, "
+                       f"{'barrier mu=' + format(mu, 'g') if mu > 0 else 'no barrier'})")
         elif status is SolveStatus.SUCCESS and hold_gap > o.bound_tol:
             status = SolveStatus.BOUNDS_VIOLATED
             message = (f"the motors cannot hold the load at the ends (applied torque differs from the "
@@ -304,7 +437,7 @@ class TPBVPSolver:
             return midpoint_linear(ev.control(sol.y, p)["tau"])
         return ev.control(sol.sol(0.5 * (t[:-1] + t[1:])), p)["tau"]
 
-    def _accuracy(self, t, tau, tau_mid, x0, xf, params) -> float:
+    def _accuracy(self, t, tau, tau_mid, x0, xf, params):
         """Eq. 18: replay the torques open loop through the state equation.
 
         x' = f(x, tau(t)) from x(0) = x0, with tau(t) the one torque interpolant of
@@ -312,9 +445,12 @@ class TPBVPSolver:
         docs/model.md section 4); returns 1/2 |x(tf) - xf|^2 over the model states.
         (Integrating the Hamiltonian system itself forward is unstable for the `hold`
         system, whose torque-rate costates grow like exp(t sqrt(R/R_u)).)
+
+        Returns:
+            (accuracy, the replay's :class:`~cable_robot.solvers.simulate.SimulationResult`).
         """
         rep = replay(self.model, x0[:self.nx], params, t, tau, tau_mid)
-        return terminal_error(rep, xf[:self.nx])
+        return terminal_error(rep, xf[:self.nx]), rep
 
     # ------------------------------------------------------------------ hold
     def _solve_hold(self, payload: float, stiffness, guess: TrajectoryResult | None,
@@ -340,11 +476,13 @@ class TPBVPSolver:
                  "stages": []}
         label = f"{self.kind} hold" + (f" K={float(np.atleast_1d(K)[0]):g}" if self.kind == "flexible" else "")
         same = guess is not None and guess.model == self.kind
+        rest_seed = None
         if same and guess.boundary == "hold" and guess.method == "indirect":
             t, y = thin(guess.t, np.vstack([guess.x, guess.psi]), o.warm_limit())
         else:  # seeded by a rest path, or by a direct one (which has no torque states)
             rest = guess if (same and (guess.boundary == "rest" or guess.method == "direct")) \
                 else self._solve(payload, K, "rest", guess, meter)
+            rest_seed = rest
             stats["newton_iterations"] += rest.stats.get("newton_iterations", 0)
             self.progress(f"[{label} m_p={payload:g} kg] seeded by the rest solution ({rest.status.name})")
             R_rate = system.layout.unpack(self._params(params, 1.0, 0.0))["R_rate"]
@@ -353,11 +491,19 @@ class TPBVPSolver:
             y = np.vstack([rest.x, rest.tau, rest.psi, psi_c])
             t, y = coarse(t, y, o.initial_nodes)
         schedule = [(1.0 if o.bounds else 0.0, eps)]
+        barrier = (0.0, 1.0)
+        if o.tension:  # the barrier its seed had, or the final one if the seed was a rest barrier path
+            src = guess if (same and guess.boundary == "hold" and guess.method == "indirect") else rest_seed
+            mu = self._guess_barrier(src)[0] if src is not None else 0.0
+            barrier = o.barrier_final if mu > 0 else (0.0, 1.0)
         sol, completed = self._homotopy(t, y, x0a, xfa, params, schedule, ev=ev, stats=stats, label=label,
-                                        payload=payload, meter=meter, tried_full=False)
+                                        payload=payload, meter=meter, tried_full=False, barrier=barrier)
+        if completed:
+            sol, barrier, completed = self._tension_stages(sol, x0a, xfa, params, barrier, boundary="hold",
+                                                           stats=stats, label=label, payload=payload, meter=meter)
         self._account(stats, sol, meter, t_start, cpu_start, ev)
         return self._result(sol, payload, K, "hold", x0a, xfa, params, stats, completed=completed, meter=meter,
-                            holding=holding)
+                            holding=holding, barrier=barrier)
 
     # ------------------------------------------------------------------ continuation
     def solve_continued(self, payload: float, stiffness=None, boundary: str = "rest",

@@ -73,6 +73,28 @@ class TPBVPOptions:
             width > 0 keeps it smooth; the end values of the commanded torque are set so
             that the smoothed clip applies exactly the holding torques
             (:func:`cable_robot.solvers.hamiltonian.inverse_smooth_clip`).
+        tension: Require every cable tension within its bounds [T_min, T_max] (the
+            ``[drives]`` keys ``min_tension``, default 0 N, and ``max_tension``, default none;
+            docs/model.md section 3). A result whose tension leaves them, on the mesh or on
+            the replayed path, fails with ``TENSION_VIOLATED``. Where the tension is a
+            function of the state (flexible drives; every ``hold`` system) a solution that
+            leaves the bounds is continued through the relaxed log barrier of
+            :mod:`cable_robot.solvers.hamiltonian` (``barrier``, ``barrier_relax``). False:
+            the torque-only definition of the paper's table (tensions reported, not required).
+        barrier: Schedule of the tension barrier weight mu [N^2 m^2], decreasing, > 0; the last
+            is the final weight of a solution whose unconstrained path leaves the tension
+            bounds. The cost of the result is then within about n mu tf of the
+            tension-constrained optimum (``stats["tension"]["gap_bound"]``).
+        barrier_relax: The relaxation width delta [N] of each stage of ``barrier`` (same length,
+            decreasing, > 0): below a slack of delta the barrier is continued by a quadratic,
+            so that an infeasible iterate is defined.
+        barrier_cap: sigma [N]: the barrier acts only on slacks below it (it is 0, with zero
+            slope and curvature, above), so it does not pull up the tensions far from their
+            bounds.
+        barrier_tighten: How many times a converged barrier solution whose tension still
+            leaves its bounds is solved again with delta / 10 (near the capacity the relaxed
+            barrier's finite slope at zero slack lets the optimum dip below T_min).
+        tension_tol: Allowed tension violation [N] when checking a result.
         time_limit: Safety-net CPU-time limit of one solve [s] (None, the default: none),
             checked at every model evaluation. A solve past it stops with ``TIME_LIMIT``,
             which depends on the machine; a payload search stops at such a try and
@@ -98,8 +120,28 @@ class TPBVPOptions:
     max_evaluations: int | None = DEFAULT_MAX_EVALUATIONS
     time_limit: float | None = None
     hold_epsilon: float | None = 0.05
+    tension: bool = True
+    barrier: tuple[float, ...] = (1.0, 0.1, 0.01)
+    barrier_relax: tuple[float, ...] = (1.0, 0.3, 0.1)
+    barrier_cap: float = 10.0
+    barrier_tighten: int = 3
+    tension_tol: float = 1e-6
 
     def __post_init__(self) -> None:
+        mu, de = tuple(self.barrier), tuple(self.barrier_relax)
+        for name, seq in (("barrier", mu), ("barrier_relax", de)):
+            if not seq or any(not (v > 0 and v < float("inf")) for v in seq) or any(a < b for a, b in zip(seq, seq[1:])):
+                raise ParameterError(f"{name} must be a non-empty decreasing schedule of values > 0, got {seq}",
+                                     value=seq, name=name)
+        if len(mu) != len(de):
+            raise ParameterError(f"barrier and barrier_relax must have one entry per stage, got {len(mu)} and "
+                                 f"{len(de)}", value=(mu, de), name="barrier_relax")
+        if not (de[0] < self.barrier_cap < float("inf")):
+            raise ParameterError(f"barrier_cap must be finite and above every barrier_relax width, got "
+                                 f"{self.barrier_cap!r}", value=self.barrier_cap, name="barrier_cap")
+        if not self.tension_tol >= 0:
+            raise ParameterError(f"tension_tol must be >= 0 N, got {self.tension_tol!r}", value=self.tension_tol,
+                                 name="tension_tol")
         if not (isinstance(self.max_nodes, int) and self.max_nodes >= 2):
             raise ParameterError(f"max_nodes must be an int >= 2, got {self.max_nodes!r}", value=self.max_nodes,
                                  name="max_nodes")
@@ -122,6 +164,11 @@ class TPBVPOptions:
         if self.time_limit is not None and not self.time_limit > 0:
             raise ParameterError(f"time_limit must be > 0 s or None (no limit), got {self.time_limit!r}",
                                  value=self.time_limit, name="time_limit")
+
+    @property
+    def barrier_final(self) -> tuple[float, float]:
+        """The final (mu [N^2 m^2], delta [N]) of the tension barrier."""
+        return float(self.barrier[-1]), float(self.barrier_relax[-1])
 
     @property
     def epsilon(self) -> float:

@@ -94,6 +94,13 @@ def _add_caps(p: argparse.ArgumentParser) -> None:
                         "it stops the search, which then reports a lower bound; it depends on the machine")
 
 
+def _add_tension(p) -> None:
+    p.add_argument("--tension", choices=("on", "off"), default="on",
+                   help="on (default): a path counts only if every cable tension stays within its bounds "
+                        "([drives] min_tension, default 0 N, and max_tension), on the mesh and on the replayed "
+                        "path; off: the torque-only definition of the paper's table (tensions reported only)")
+
+
 def _add_bvp(p) -> None:
     p.add_argument("--bvp", choices=("native", "scipy"), default="native",
                    help="collocation solver of the TPBVP: the native block-structured one (default, "
@@ -120,6 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--costate", choices=("minimized", "paper"), default="minimized",
                    help="differentiate H* (default) or H at fixed tau (the paper)")
     _add_bvp(p)
+    _add_tension(p)
     _add_rerun(p, "solve.rrd")
     p = sub.add_parser("dlcc", help="dynamic load carrying capacity (payload search over TPBVPs)")
     _add_common(p)
@@ -135,7 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "solver's, 20000)")
     _add_bvp(p)
     _add_caps(p)
-    p.add_argument("--require-tension", action="store_true", help="also require T >= 0 along the path")
+    _add_tension(p)
     p.add_argument("--intervals", type=intervals, default=DEFAULT_INTERVALS,
                    help="collocation intervals (direct method, >= 4; below 20 under-resolved)")
     p.add_argument("--refine", action="store_true",
@@ -171,10 +179,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run the capacity searches on this running Dask cluster instead")
     p.add_argument("--no-figures", action="store_true", help="do not write the PNG figures")
     p.add_argument("--no-verify", action="store_true", help="skip the verification at 8.65 kg (and Fig. 9)")
-    p.add_argument("--tension", action="store_true",
-                   help="also compute the direct DLCC with T >= 0 imposed (rest; about 1.5 min per flexible model)")
+    _add_tension(p)
+    p.add_argument("--direct-tension", action="store_true",
+                   help="also compute the direct DLCC with T >= 0 imposed (rest; minutes per flexible model)")
     _add_rerun(p, "paper.rrd")
-    _add_sweep(sub, _add_caps, _add_bvp, _add_rerun, argtypes)
+    _add_sweep(sub, _add_caps, _add_bvp, _add_rerun, argtypes, _add_tension)
     p = sub.add_parser("view", help="open a rerun recording (.rrd) in the viewer, or say how to")
     p.add_argument("file", type=Path, help="the .rrd file")
     p.add_argument("--print", dest="print_only", action="store_true",

@@ -174,7 +174,7 @@ def _cmd_paper(args) -> int:
         cfg = StudyConfig(tol=args.tol, stiffnesses=tuple(args.stiffness), intervals=args.intervals,
                           max_evaluations=args.max_evaluations,
                           time_limit=args.time_limit, bvp=args.bvp, refine_direct=args.refine_direct,
-                          **_node_cap(args), tension_rows=args.tension,
+                          **_node_cap(args), tension=args.tension == "on", tension_rows=args.direct_tension,
                           verify=not args.no_verify,
                           boundaries=("rest", "hold") if args.boundary == "both" else (args.boundary,))
     except ValueError as exc:
@@ -223,7 +223,7 @@ def _direct_optimum(args, robot, say):
     from ..solvers.method import DirectSolver
 
     say(f"cable-robot: direct max-payload NLP ({args.model}, {args.boundary}, N = {args.intervals}) with IPOPT ...")
-    method = DirectSolver(robot, args.model, N=args.intervals, require_tension=args.require_tension)
+    method = DirectSolver(robot, args.model, N=args.intervals, require_tension=args.tension == "on")
     optimum = method.max_payload(args.stiffness, args.boundary, refine=args.refine, progress=say)
     if getattr(args, "stop_requested", lambda: False)():
         # IPOPT swallows a Ctrl-C (status NonIpopt_Exception_Thrown) and returns its unfinished
@@ -274,8 +274,8 @@ def _cmd_dlcc(args) -> int:
     res = dlcc(robot, args.model, args.stiffness, args.boundary, method=args.method, m0=args.m0,
                step=step, tol=tol, **hinted,
                options=TPBVPOptions(max_evaluations=args.max_evaluations, time_limit=args.time_limit,
-                                    bvp=args.bvp, **_node_cap(args)),
-               require_tension=args.require_tension, progress=say, partial_on_interrupt=True,
+                                    bvp=args.bvp, tension=args.tension == "on", **_node_cap(args)),
+               progress=say, partial_on_interrupt=True,
                stop=getattr(args, "stop_requested", None))
     interrupted = res.status is DLCCStatus.INTERRUPTED
     out = _dlcc_summary(res, args.warnings)
@@ -373,7 +373,7 @@ def _cmd_solve(args) -> int:
     cap = robot.static_capacity()
     if args.boundary == "hold" and args.payload > cap:
         return _above_static_capacity(args, robot, cap)
-    options = TPBVPOptions(backend=args.backend, costate=args.costate, bvp=args.bvp)
+    options = TPBVPOptions(backend=args.backend, costate=args.costate, bvp=args.bvp, tension=args.tension == "on")
     solver = TPBVPSolver(robot, args.model, options, progress=say)
     say(f"cable-robot: solving the {args.model} TPBVP for {args.payload:g} kg on {robot.name} ...")
     result = solver.solve(args.payload, stiffness=args.stiffness, boundary=args.boundary)

@@ -31,7 +31,7 @@ def info_data(robot, payload: float) -> dict:
         "cables": [{"index": i, "base_anchor_m": a[i].tolist(), "platform_anchor_m": c[i].tolist(),
                     "pulley_radius_m": float(r[i]), "stall_torque_Nm": float(tau_s[i])}
                    for i in range(robot.n)],
-        "drives": {f: list(getattr(robot.drives, f)) for f in robot.drives.FIELDS},
+        "drives": {f: list(getattr(robot.drives, f)) for f in robot.drives.FIELDS + robot.drives.OPTIONAL},
         "ends": ends,
     }
 

@@ -36,6 +36,9 @@ class StudyConfig:
         time_limit: Safety-net CPU-time limit per TPBVP try [s]; None (the default): none.
             A search whose try reaches it stops there and says so; it depends on the
             machine, so a study that should reproduce leaves it off.
+        tension: Require every cable tension within its bounds in the indirect searches (the
+            default, docs/model.md section 3; False: the torque-only definition of the
+            paper's table).
         tension_rows: Also compute the direct DLCC with T >= 0 along the path (`rest`).
         verify_payload: Payload of the verification [kg] (paper: 8.65).
         verify_stiffness: K of the verification [N m/rad] (paper: 20).
@@ -55,6 +58,7 @@ class StudyConfig:
     adaptive_limit: float | None = 10.0
     min_evaluations: int = 100_000
     time_limit: float | None = None
+    tension: bool = True
     tension_rows: bool = False
     verify_payload: float = 8.65
     verify_stiffness: float = 20.0
@@ -83,7 +87,7 @@ class StudyConfig:
     def tpbvp_options(self) -> TPBVPOptions:
         """The TPBVP options of every try: the node cap, the work cap and the time limit."""
         return TPBVPOptions(max_nodes=self.max_nodes, max_evaluations=self.max_evaluations,
-                            time_limit=self.time_limit, bvp=self.bvp)
+                            time_limit=self.time_limit, bvp=self.bvp, tension=self.tension)
 
     @property
     def models(self) -> tuple[tuple[str, str, float | None], ...]:

@@ -31,6 +31,7 @@ def _cmd_sweep(args) -> int:
 
     settings = SweepSettings(tol=args.tol, intervals=args.intervals, refine_direct=args.refine_direct,
                              bvp=args.bvp, max_evaluations=args.max_evaluations, time_limit=args.time_limit,
+                             tension=getattr(args, "tension", "on") == "on",
                              **({} if args.max_nodes is None else {"max_nodes": args.max_nodes}))
     robots = [RobotSpec.read(p) for p in (args.robot or [None])]
     points = grid(robots, parse_stiffnesses(args.stiffness), None if args.tf is None else parse_durations(args.tf),
@@ -86,7 +87,7 @@ def _cmd_sweep(args) -> int:
     return exitcodes.FAILED if bad else exitcodes.OK
 
 
-def add_parser(sub, common_caps, add_bvp, add_rerun, types) -> None:
+def add_parser(sub, common_caps, add_bvp, add_rerun, types, add_tension=None) -> None:
     """Add the ``sweep`` subparser (called by :func:`cable_robot.app.cli.build_parser`).
 
     Args:
@@ -95,6 +96,7 @@ def add_parser(sub, common_caps, add_bvp, add_rerun, types) -> None:
         add_bvp: Adds ``--bvp``.
         add_rerun: Adds ``--rerun`` / ``--no-rerun``.
         types: :mod:`cable_robot.app.argtypes` (the range-checked converters).
+        add_tension: Adds ``--tension on|off``.
     """
     import os
     from pathlib import Path
@@ -126,6 +128,8 @@ def add_parser(sub, common_caps, add_bvp, add_rerun, types) -> None:
     p.add_argument("--max-nodes", type=types.int_at_least(2, "mesh nodes"), default=None,
                    help="node cap per TPBVP try (default: the solver's, 20000)")
     add_bvp(p)
+    if add_tension is not None:
+        add_tension(p)
     common_caps(p)
     p.add_argument("--no-figures", action="store_true", help="do not write the PNG figures")
     p.add_argument("--json", action="store_true", help="print one JSON summary object on stdout")

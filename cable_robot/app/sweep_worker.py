@@ -43,6 +43,8 @@ class SweepSettings:
         adaptive_limit: Cap each try at this multiple of the most work of a feasible try.
         min_evaluations: Floor of that adaptive cap [node evaluations].
         time_limit: Safety-net CPU-time limit per TPBVP try [s] (None: none).
+        tension: Require the cable tension bounds in the indirect searches (default; False:
+            the torque-only definition).
     """
 
     tol: float = StudyConfig.tol
@@ -54,6 +56,7 @@ class SweepSettings:
     adaptive_limit: float | None = StudyConfig.adaptive_limit
     min_evaluations: int = StudyConfig.min_evaluations
     time_limit: float | None = StudyConfig.time_limit
+    tension: bool = StudyConfig.tension
 
     def __post_init__(self) -> None:
         for name in ("tol", "adaptive_limit", "time_limit"):  # 1 and 1.0 are one setting (the fingerprint)
@@ -180,6 +183,9 @@ def run_point(point: SweepPoint, settings: SweepSettings, attempt: int = 1):
         "relative_difference": s["relative_difference"], "static_capacity_kg": s["static_capacity_kg"],
         "path_method": None if path is None else path.method,
         "search_json": dumps(s["search"]),
+        "tension_definition": "tension" if settings.tension else "torque-only",
+        "min_tension_bound_N": float(np.min(ctx.robot.drives.array("min_tension"))),
+        "max_tension_bound_N": float(np.min(ctx.robot.drives.array("max_tension"))),
         "settings": settings.fingerprint(), "attempt": attempt,
         "worker": f"{socket.gethostname()}:{os.getpid()}", "wall_s": time.perf_counter() - t0,
     }

@@ -1,0 +1,151 @@
+"""Cable tension bounds: the relaxed barrier, its use in the TPBVP, and the certificate.
+
+docs/model.md section 3: a cable only pulls. With the tension bounds required (the
+default) a result is carried only if every tension stays within [T_min, T_max] on the
+mesh and on the replayed path; where the tension is a state function (flexible drives)
+the TPBVP keeps it there through a relaxed, truncated log barrier.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from cable_robot.errors import ParameterError
+from cable_robot.solvers.hamiltonian import ParamLayout, barrier_multiplier, relaxed_log_barrier
+from cable_robot.solvers.result import SolveStatus
+from cable_robot.solvers.tpbvp import TPBVPOptions, TPBVPSolver
+
+
+# ---------------------------------------------------------------- the barrier function
+@pytest.mark.parametrize("delta, sigma", [(0.1, 10.0), (1.0, 5.0), (1e-3, 1.0)])
+def test_the_barrier_is_c2_and_its_multiplier_is_its_slope(delta, sigma):
+    s = np.concatenate([np.linspace(-3 * sigma, 2 * sigma, 2001), [delta, sigma]])
+    h = 1e-6 * max(delta, 1e-2)
+    b = lambda z: relaxed_log_barrier(z, delta, sigma)  # noqa: E731
+    slope = (b(s + h) - b(s - h)) / (2 * h)
+    np.testing.assert_allclose(-slope, barrier_multiplier(s, delta, sigma, 1.0), rtol=1e-5, atol=1e-6 / h * 1e-6)
+    for knot in (delta, sigma):  # value, slope and curvature agree on both sides of each knot
+        e = 1e-7 * knot
+        assert abs(b(knot - e) - b(knot + e)) < 1e-5
+        d_left = (b(knot - e) - b(knot - 3 * e)) / (2 * e)
+        d_right = (b(knot + 3 * e) - b(knot + e)) / (2 * e)
+        assert abs(d_left - d_right) < 1e-3 * (1 + abs(d_left))
+
+
+def test_the_barrier_is_a_log_near_zero_and_nothing_above_its_cap():
+    delta, sigma = 1e-4, 10.0
+    s = np.array([1e-3, 1e-2, 1e-1])
+    # the truncated barrier differs from -log(s / sigma) by a bounded polynomial in s / sigma
+    w = s / sigma
+    np.testing.assert_allclose(relaxed_log_barrier(s, delta, sigma), -np.log(w) + (w - 1) - 0.5 * (w - 1) ** 2)
+    assert np.all(relaxed_log_barrier(np.array([sigma, 2 * sigma, 1e6]), delta, sigma) == 0)
+    assert np.all(barrier_multiplier(np.array([sigma, 50.0]), delta, sigma, 1.0) == 0)
+    # finite (and decreasing) on infeasible slacks, so Newton can come back from them
+    v = relaxed_log_barrier(np.array([-100.0, -1.0, 0.0]), delta, sigma)
+    assert np.all(np.isfinite(v)) and v[0] > v[1] > v[2]
+
+
+def test_the_casadi_barrier_is_the_numpy_one():
+    import casadi as ca
+
+    z = ca.SX.sym("z")
+    f = ca.Function("b", [z], [relaxed_log_barrier(z, 0.1, 10.0)])
+    s = np.array([-5.0, 0.0, 0.05, 0.1, 3.0, 9.99, 10.0, 40.0])
+    np.testing.assert_allclose(np.asarray(f(s.reshape(1, -1))).ravel(), relaxed_log_barrier(s, 0.1, 10.0))
+
+
+def test_the_layout_packs_the_tension_bounds_and_refuses_bad_barriers():
+    lay = ParamLayout(nx=24, n=6)
+    p = lay.pack(m_p=1.0, K=20.0, beta0=0.0, q0=1.0, T_min=2.0, T_max=[np.inf, 100, np.inf, 100, 100, 100],
+                 barrier=0.01, barrier_relax=0.1)
+    u = lay.unpack(p)
+    assert np.all(u["T_min"] == 2.0) and u["barrier"][0] == 0.01 and u["barrier_relax"][0] == 0.1
+    np.testing.assert_array_equal(u["T_max_on"], [0, 1, 0, 1, 1, 1])
+    assert np.all(np.isfinite(p))  # an absent upper bound is a flag, not an inf in the generated code
+    with pytest.raises(ParameterError, match="barrier weight"):
+        lay.pack(m_p=1.0, K=20.0, beta0=0.0, q0=1.0, barrier=-1.0)
+    with pytest.raises(ParameterError, match="relaxation width"):
+        lay.pack(m_p=1.0, K=20.0, beta0=0.0, q0=1.0, barrier=0.01, barrier_relax=0.0)
+
+
+@pytest.mark.parametrize("kwargs, match", [({"barrier": ()}, "barrier must be"),
+                                           ({"barrier": (0.1, 1.0), "barrier_relax": (1.0, 0.1)}, "barrier must be"),
+                                           ({"barrier": (1.0, 0.1), "barrier_relax": (0.1,)}, "one entry per stage"),
+                                           ({"barrier_cap": 0.5}, "barrier_cap"),
+                                           ({"tension_tol": -1.0}, "tension_tol")])
+def test_bad_barrier_options_are_parameter_errors(kwargs, match):
+    with pytest.raises(ParameterError, match=match):
+        TPBVPOptions(**kwargs)
+
+
+def test_the_hamiltonians_carry_the_barrier_only_where_the_tension_is_a_state(robot):
+    from cable_robot.solvers.hamiltonian import build_hamiltonian, build_hold_hamiltonian
+
+    rigid, flex = robot.drive_model("rigid"), robot.drive_model("flexible")
+    assert rigid.tension_depends_on_tau and not flex.tension_depends_on_tau
+    assert not build_hamiltonian(rigid).tension_barrier  # a mixed constraint: checked on the result
+    assert build_hamiltonian(flex).tension_barrier
+    assert build_hold_hamiltonian(rigid).tension_barrier and build_hold_hamiltonian(flex).tension_barrier
+
+
+# ---------------------------------------------------------------- the TPBVP
+def _with_tension_bounds(robot, lo=None, hi=None):
+    drives = robot.drives.with_tension_bounds(lo, hi)
+    return dataclasses.replace(robot, config=dataclasses.replace(robot.config, drives=drives),
+                               _models=robot._models)
+
+
+def test_a_path_below_min_tension_is_refused_with_tension_required_and_carried_without(robot):
+    # the rigid 13 kg optimum keeps every cable above 15 N; asking for 20 N makes it slack
+    strict = _with_tension_bounds(robot, lo=20.0)
+    free = TPBVPSolver(strict, "rigid", TPBVPOptions(tension=False)).solve(13.0)
+    assert free.success and free.min_tension < 20.0
+    req = TPBVPSolver(strict, "rigid", TPBVPOptions(tension=True)).solve(13.0)
+    assert not req.success and req.status is SolveStatus.TENSION_VIOLATED
+    assert "tension" in req.message and req.stats["tension"]["required"]
+    assert req.stats["tension"]["min_slack_mesh_N"] < 0
+    # the torque-only result is the same path; it says the bounds were not required
+    np.testing.assert_allclose(req.tension, free.tension)
+    assert free.stats["tension"]["required"] is False
+
+
+def test_a_max_tension_is_checked_too(robot):
+    res = TPBVPSolver(robot, "rigid", TPBVPOptions(tension=False)).solve(13.0)
+    cap = float(np.max(res.tension)) - 1.0  # just below the path's highest tension
+    capped = _with_tension_bounds(robot, hi=cap)
+    req = TPBVPSolver(capped, "rigid").solve(13.0)
+    assert req.status is SolveStatus.TENSION_VIOLATED
+    assert req.stats["tension"]["max_tension_N"] == (cap,) * robot.n
+
+
+@pytest.fixture(scope="module")
+def flexible_13kg(robot):
+    rigid = TPBVPSolver(robot, "rigid").solve(13.0)
+    free = TPBVPSolver(robot, "flexible", TPBVPOptions(tension=False)).solve(13.0, 20.0, guess=rigid)
+    req = TPBVPSolver(robot, "flexible").solve(13.0, 20.0, guess=rigid)
+    return free, req
+
+
+def test_the_flexible_13kg_path_keeps_its_cables_taut(flexible_13kg):
+    free, req = flexible_13kg
+    # the minimum-effort path without the bounds rings the springs and pushes on a cable
+    assert free.success and free.min_tension < -5.0
+    assert req.success, req.message
+    ten = req.stats["tension"]
+    assert ten["barrier_mu"] > 0 and ten["required"]
+    assert ten["min_slack_mesh_N"] >= 0 and ten["min_slack_replay_N"] >= 0  # on the mesh and on the replay
+    assert req.min_tension >= 0 and req.accuracy <= 1e-6
+    # it is feasible for the constrained problem, so it costs at least the unconstrained
+    # optimum, and the barrier moves the effort by little more than its gap bound
+    assert req.cost >= free.cost - 1e-6
+    assert req.cost - free.cost <= 0.01 * free.cost + ten["gap_bound"]
+
+
+def test_a_warm_start_keeps_the_barrier_of_its_neighbour(robot, flexible_13kg):
+    _, req = flexible_13kg
+    nxt = TPBVPSolver(robot, "flexible").solve(14.0, 20.0, guess=req)
+    assert nxt.success, nxt.message
+    assert nxt.stats["tension"]["barrier_mu"] == req.stats["tension"]["barrier_mu"]
+    assert nxt.min_tension >= 0
+    assert all("barrier_mu" in s for s in nxt.stats["stages"])  # no unconstrained stage first
