@@ -97,11 +97,12 @@ class ParamLayout:
 
     def pack(self, *, m_p, K, beta0, q0, W=None, R=None, pull_only=1.0, bounds_on=1.0,
              smoothing=0.0, R_rate=None, T_min=0.0, T_max=np.inf, barrier=0.0, barrier_relax=1.0,
-             barrier_cap=10.0, theta=None) -> np.ndarray:
+             barrier_cap=10.0, T_max_on=None, theta=None) -> np.ndarray:
         """Pack parameters into p (defaults: W = 0, R = I, bounds on, pull-only, exact clip,
         R_rate = 1e-3 I, T_min = 0 N, no T_max, tension barrier off).
 
-        ``T_max`` may be ``inf`` (no upper bound): it is packed as ``T_max_on`` = 0.
+        ``T_max`` may be ``inf`` (no upper bound): it is packed as ``T_max_on`` = 0. ``T_max_on``
+        (the flags of an unpacked p) marks the bounds of ``T_max`` that are set; None: the finite ones.
 
         Raises:
             ParameterError: Non-positive weights, a negative barrier weight, a relaxation
@@ -114,6 +115,8 @@ class ParamLayout:
             raise ParameterError(f"the barrier relaxation width must be > 0 N and below its cap, got "
                                  f"{barrier_relax!r} and {barrier_cap!r}", value=barrier_relax, name="barrier_relax")
         T_max = np.broadcast_to(np.asarray(T_max, dtype=float).ravel(), (self.n,))
+        if T_max_on is not None:  # a packed vector unpacked again: its flags say which bounds are set
+            T_max = np.where(np.broadcast_to(np.asarray(T_max_on, dtype=float).ravel(), (self.n,)) > 0, T_max, np.inf)
         T_max_on = np.isfinite(T_max).astype(float)
         T_max = np.where(T_max_on > 0, T_max, 0.0)
         theta = np.zeros(0) if theta is None else np.asarray(theta, dtype=float).ravel()

@@ -229,7 +229,8 @@ class TPBVPSolver:
                 break
             sol = self._bvp(t, y, x0, xf, self._params(params, bounds_on, eps, barrier), ev, meter)
             stats["newton_iterations"] += int(sol.niter)
-            stats["stages"].append({"bounds_on": bounds_on, "smoothing": eps, "status": int(sol.status),
+            stats["stages"].append({"bounds_on": bounds_on, "smoothing": eps, "barrier_mu": barrier[0],
+                                    "status": int(sol.status),
                                     "nodes": int(sol.x.size), "iterations": int(sol.niter)})
             self.progress(f"[{label} m_p={payload:g} kg] stage bounds={'on' if bounds_on else 'off'} "
                           f"eps={eps:g}: {sol.message} ({sol.x.size} nodes, {sol.niter} iterations)")

@@ -86,7 +86,8 @@ def small_study(robot):
     computes it once per run."""
     from cable_robot.app.study import StudyConfig, run_study
 
-    cfg = StudyConfig(stiffnesses=(), tol=0.25, intervals=24, max_evaluations=400_000, adaptive_limit=4.0,
+    # 700k: the tension-feasible 8.65 kg K = 20 verification path takes about 560k node evaluations
+    cfg = StudyConfig(stiffnesses=(), tol=0.25, intervals=24, max_evaluations=700_000, adaptive_limit=4.0,
                       min_evaluations=80_000)
     return run_study(robot, cfg)
 

@@ -64,12 +64,18 @@ def test_bad_arguments(robot):
         dlcc(robot, "rigid", method="golden")
 
 
-def test_require_tension_rejects_slack_flexible_paths(robot):
-    """docs/model.md 3: the flexible `rest` optimum at 13 kg drives cables slack, so T >= 0 rejects it."""
-    res = dlcc(robot, "flexible", 5.0, m0=13.0, require_tension=True, options=TPBVPOptions(max_nodes=3000))
+def test_require_tension_rejects_paths_below_min_tension(robot):
+    """docs/model.md 3: the rigid 13 kg optimum keeps its cables above 15 N, so a min_tension of
+    20 N refuses it (rigid tensions are checked, not barriered), and the torque-only definition
+    accepts it."""
+    drives = robot.drives.with_tension_bounds(20.0)
+    strict = dataclasses.replace(robot, config=dataclasses.replace(robot.config, drives=drives), _models=robot._models)
+    res = dlcc(strict, "rigid", m0=13.0, require_tension=True, options=FAST)
     assert not res.success and len(res.tries) == 1
-    assert res.tries[0].status == "NEGATIVE_TENSION" and "slack" in res.tries[0].message
+    assert res.tries[0].status == "TENSION_VIOLATED" and "tension" in res.tries[0].message
     assert "already infeasible" in res.message
+    free = TPBVPSolver(strict, "rigid", dataclasses.replace(FAST, tension=False)).solve(13.0)
+    assert free.success and free.min_tension < 20.0
 
 
 def test_a_direct_seed_lands_the_hint_jump_with_less_work(robot):

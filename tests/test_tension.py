@@ -148,4 +148,4 @@ def test_a_warm_start_keeps_the_barrier_of_its_neighbour(robot, flexible_13kg):
     assert nxt.success, nxt.message
     assert nxt.stats["tension"]["barrier_mu"] == req.stats["tension"]["barrier_mu"]
     assert nxt.min_tension >= 0
-    assert all("barrier_mu" in s for s in nxt.stats["stages"])  # no unconstrained stage first
+    assert all(s["barrier_mu"] > 0 for s in nxt.stats["stages"])  # no unconstrained stage first

@@ -9,8 +9,10 @@ from cable_robot.solvers.tpbvp import TPBVPOptions, TPBVPSolver
 
 @pytest.fixture(scope="module")
 def solutions(robot):
-    rigid = TPBVPSolver(robot, "rigid").solve(13.0)
-    flex = TPBVPSolver(robot, "flexible")
+    """The torque-only 13 kg optima (``tension=False``): these tests are about the solver and the
+    physics of the minimum-effort problem; tests/test_tension.py has the tension-feasible ones."""
+    rigid = TPBVPSolver(robot, "rigid", TPBVPOptions(tension=False)).solve(13.0)
+    flex = TPBVPSolver(robot, "flexible", TPBVPOptions(tension=False))
     return {"rigid": rigid, 20.0: flex.solve(13.0, 20.0, guess=rigid), 5.0: flex.solve(13.0, 5.0, guess=rigid)}
 
 
@@ -254,7 +256,7 @@ def test_native_solver_is_out_of_memory_safe(robot, monkeypatch):
 @pytest.fixture(scope="module")
 def reference_solutions(robot, solutions):
     """The 13 kg rigid and K = 20 solutions of scipy's solve_bvp (the reference back end)."""
-    opts = TPBVPOptions(bvp="scipy")
+    opts = TPBVPOptions(bvp="scipy", tension=False)
     rigid = TPBVPSolver(robot, "rigid", opts).solve(13.0)
     return {"rigid": rigid, 20.0: TPBVPSolver(robot, "flexible", opts).solve(13.0, 20.0, guess=rigid)}
 
