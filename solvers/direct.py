@@ -51,6 +51,12 @@ from .result import SolveStatus, TrajectoryResult
 #: that both methods' paths pass the same open-loop test of reaching the goal.
 ACCURACY_THRESHOLD = 1e-6
 
+#: Tension constraints are divided by this [N], so that they are of the order of the other
+#: constraints (torques of a few N m, states of order 1) for IPOPT. Unscaled, the K = 5
+#: tension-constrained DLCC (N = 40) took IPOPT 349 iterations and 94 s; scaled, 43
+#: iterations and 14 s, the same 23.521 kg.
+TENSION_SCALE = 100.0
+
 #: IPOPT return status -> our status (anything else is NLP_FAILED).
 IPOPT_STATUS = {"Solve_Succeeded": SolveStatus.SUCCESS, "Solved_To_Acceptable_Level": SolveStatus.SUCCESS,
                 "Maximum_Iterations_Exceeded": SolveStatus.WORK_LIMIT,
@@ -156,10 +162,11 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
     if require_tension:  # T_min <= T (<= T_max where one is set) at every node and midpoint
         lo, hi = robot.drives.array("min_tension"), robot.drives.array("max_tension")
         for T, cols in ((model.tension.map(N + 1)(x, u, *params), N + 1), (model.tension.map(N)(xm, um, *params), N)):
-            opti.subject_to(ca.vec(T - ca.repmat(ca.DM(lo), 1, cols)) >= 0)
+            opti.subject_to(ca.vec(T - ca.repmat(ca.DM(lo), 1, cols)) / TENSION_SCALE >= 0)
             capped = np.flatnonzero(np.isfinite(hi))
             if capped.size:
-                opti.subject_to(ca.vec(T[capped.tolist(), :] - ca.repmat(ca.DM(hi[capped]), 1, cols)) <= 0)
+                opti.subject_to(ca.vec(T[capped.tolist(), :] - ca.repmat(ca.DM(hi[capped]), 1, cols))
+                                / TENSION_SCALE <= 0)
 
     w = ca.DM(Rw)
     effort = h / 6 * ca.sum2(ca.sum1(w * u[:, :-1] ** 2) + 4 * ca.sum1(w * um**2) + ca.sum1(w * u[:, 1:] ** 2)) / 2
@@ -265,7 +272,8 @@ def max_payload_refined(robot, kind: str, *, stiffness=None, boundary: str = "re
                         require_tension: bool = False, guess=None, progress=None,
                         ipopt_options: dict | None = None) -> TrajectoryResult:
     """The direct DLCC, refined: N, 2N, 4N, ... intervals, each warm-started from the last,
-    until the payload changes by less than ``rel_tol`` (relative) or N would pass ``max_N``.
+    until the payload changes by less than ``rel_tol`` (relative) *and* the finest grid's
+    torques replay open loop to the goal (``verified``), or N would pass ``max_N``.
 
     N = 40 under-resolves the fast motor mode of the flexible drives (about 158 rad/s on
     the default robot: omega h = 4 at N = 40, tf = 1 s), so one grid is not enough to call
@@ -286,7 +294,7 @@ def max_payload_refined(robot, kind: str, *, stiffness=None, boundary: str = "re
 
     Returns:
         The :class:`~cable_robot.solvers.result.TrajectoryResult` of the finest grid solved, with ``stats["refinement"]``
-        (one entry per grid: N, payload, success, iterations, wall time),
+        (one entry per grid: N, payload, success, iterations, wall time, Eq. 18 accuracy, verified),
         ``stats["last_change"]`` (relative change of the last refinement, None after one
         grid) and ``stats["converged_in_N"]`` (the change fell below ``rel_tol``).
         ``success`` is that of the finest grid.
@@ -307,7 +315,8 @@ def max_payload_refined(robot, kind: str, *, stiffness=None, boundary: str = "re
                            guess=guess if res is None else res,
                            ipopt_options=None if res is None else (ipopt_options or REFINED_IPOPT))
         history.append({"N": N, "payload_kg": new.payload, "success": new.success,
-                        "iterations": new.stats["iterations"], "wall_time_s": new.stats["wall_time_s"]})
+                        "iterations": new.stats["iterations"], "wall_time_s": new.stats["wall_time_s"],
+                        "accuracy": new.accuracy, "verified": new.verified})
         say(f"[direct {kind} {boundary}] N = {N}: {new.payload:.4f} kg ({new.message}, "
             f"{new.stats['wall_time_s']:.1f} s)")
         if not new.success:  # keep the last converged grid, if any
@@ -316,7 +325,7 @@ def max_payload_refined(robot, kind: str, *, stiffness=None, boundary: str = "re
         if res is not None and res.success:
             change = abs(new.payload - res.payload) / max(abs(res.payload), 1e-12)
         res = new
-        if change is not None and change < rel_tol:
+        if change is not None and change < rel_tol and new.verified:
             break
         N *= 2
     stats = dict(res.stats, refinement=history, last_change=change,
@@ -325,11 +334,11 @@ def max_payload_refined(robot, kind: str, *, stiffness=None, boundary: str = "re
 
 
 def seeder(robot, kind: str, optimum: TrajectoryResult, *, stiffness=None, boundary: str = "rest",
-           progress=None):
+           require_tension: bool = False, progress=None):
     """Warm starts for the indirect search from a direct max-payload solution.
 
     Args:
-        robot, kind, stiffness, boundary: As in :func:`solve_direct`.
+        robot, kind, stiffness, boundary, require_tension: As in :func:`solve_direct`.
         optimum: The direct ``max_payload`` result (its grid N is reused).
         progress: Message sink, or None.
 
@@ -343,7 +352,7 @@ def seeder(robot, kind: str, optimum: TrajectoryResult, *, stiffness=None, bound
 
     def seed(payload: float) -> TrajectoryResult | None:
         s = solve_direct(robot, kind, payload=payload, stiffness=stiffness, boundary=boundary,
-                         N=int(optimum.stats["N"]), guess=optimum)
+                         N=int(optimum.stats["N"]), guess=optimum, require_tension=require_tension)
         say(f"direct seed at {payload:.4g} kg: {s.status.name} ({s.message}, {s.stats['wall_time_s']:.1f} s)")
         return s if s.success else None
 

@@ -349,7 +349,8 @@ def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: st
          hint: float | None = None, solver: TPBVPSolver | None = None,
          adaptive_limit: float | None = None, min_evaluations: int = 100_000,
          hint_seed: Callable[[float], TrajectoryResult | None] | None = None,
-         partial_on_interrupt: bool = False, stop: Callable[[], bool] | None = None) -> DLCCResult:
+         partial_on_interrupt: bool = False, stop: Callable[[], bool] | None = None,
+         hint_margin: float | None = None) -> DLCCResult:
     """The DLCC of one model on one robot (docs/model.md section 6).
 
     Args:
@@ -369,6 +370,7 @@ def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: st
         start: A converged result at m0 to start from (see :meth:`PayloadSearch.run`).
         hint: A DLCC estimate to bracket around (see :meth:`PayloadSearch.run`).
         hint_seed: Warm starts for the hint jump (see :meth:`PayloadSearch.run`).
+        hint_margin: How far below the hint the jump lands [kg] (see :meth:`PayloadSearch.run`).
         solver: A TPBVP solver of ``kind`` on ``robot`` to reuse (its compiled
             Functions); ``options`` is ignored then.
         adaptive_limit, min_evaluations: Per-try work cap relative to the most work of a
@@ -391,4 +393,5 @@ def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: st
     search = PayloadSearch(solver, stiffness, boundary, require_tension=require_tension, progress=progress,
                            adaptive_limit=adaptive_limit, min_evaluations=min_evaluations, stop=stop)
     return search.run(robot.task.payload if m0 is None else m0, step, method=method, tol=tol, start=start,
-                      hint=hint, hint_seed=hint_seed, partial_on_interrupt=partial_on_interrupt)
+                      hint=hint, hint_margin=hint_margin, hint_seed=hint_seed,
+                      partial_on_interrupt=partial_on_interrupt)

@@ -155,4 +155,5 @@ class DirectSolver:
     def seeder(self, optimum: TrajectoryResult, stiffness=None, boundary: str = "rest",
                progress: Callable[[str], None] | None = None):
         """Warm starts for the indirect search next to ``optimum`` (:func:`.direct.seeder`)."""
-        return seeder(self.robot, self.kind, optimum, stiffness=stiffness, boundary=boundary, progress=progress)
+        return seeder(self.robot, self.kind, optimum, stiffness=stiffness, boundary=boundary,
+                      require_tension=self.require_tension, progress=progress)

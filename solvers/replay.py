@@ -173,7 +173,8 @@ def replay(model, x0: np.ndarray, params: dict, t: np.ndarray, tau: np.ndarray, 
         X = np.column_stack([x0, np.asarray(X)])
         nfev += 7 * k.size
         scale = atol + rtol * np.maximum(np.abs(X[:, :-1]), np.abs(X[:, 1:]))
-        norm = np.sqrt(np.mean((np.asarray(err) / scale) ** 2, axis=0))
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverging replay: inf, refined below
+            norm = np.sqrt(np.mean((np.asarray(err) / scale) ** 2, axis=0))
         bad = ~np.isfinite(norm) | (norm > 1.0)
         if not bad.any():
             success, message = True, f"replayed with {k.size} substeps on {h.size} intervals"

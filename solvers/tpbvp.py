@@ -113,10 +113,13 @@ class TPBVPSolver:
         args = [params[k_] for k_ in ("m_p", "K", "beta0", "q0")]
         return np.asarray(self.model.tension.map(sol.x.size)(sol.y[:self.nx], c["tau"], *args))
 
-    @staticmethod
-    def _guess_barrier(guess: TrajectoryResult | None) -> tuple[float, float]:
-        """The (mu, delta) a warm start was solved with ((0, 1): no barrier)."""
+    def _guess_barrier(self, guess: TrajectoryResult | None) -> tuple[float, float]:
+        """The (mu, delta) to start from a warm start with: the one it was solved with, the final
+        one for a direct path solved with the tension bounds (its tensions are already inside
+        them, and an unconstrained first solve would only lead away), else (0, 1): no barrier."""
         ten = (guess.stats.get("tension") or {}) if guess is not None else {}
+        if guess is not None and guess.method == "direct":
+            return self.options.barrier_final if ten.get("required") else (0.0, 1.0)
         mu = float(ten.get("barrier_mu") or 0.0)
         return (mu, float(ten.get("barrier_delta") or 1.0)) if mu > 0 else (0.0, 1.0)
 

@@ -251,8 +251,9 @@ def _cmd_dlcc(args) -> int:
                 "ipopt_status": d.stats["ipopt_status"], "refinement": d.stats.get("refinement"),
                 "last_change": d.stats.get("last_change"), "incomplete": False, "warnings": list(args.warnings)}
         print(dumps(out) if args.json else
-              f"DLCC (direct, {d.model}, {d.boundary}): {d.payload:.4g} kg ({d.message}, N = {d.stats['N']}, "
-              f"Eq. 18 accuracy of the replayed torques {d.accuracy:.3g})", flush=True)
+              f"DLCC (direct, {d.model}, {d.boundary}, {d.tension_definition}): {d.payload:.4g} kg ({d.message}, "
+              f"N = {d.stats['N']}, Eq. 18 accuracy of the replayed torques {d.accuracy:.3g}: "
+              f"{'verified' if d.verified else 'NOT verified'})", flush=True)
         if args.out is not None:
             def write():
                 d.save(args.out, stem="dlcc_path")

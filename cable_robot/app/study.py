@@ -75,21 +75,35 @@ class _Context:
                              boundary=boundary, N=cfg.intervals, guess=guess)
         say(f"  [{label} {boundary}] direct: {d.payload:.3f} kg ({d.status.name}, {d.stats['wall_time_s']:.1f} s)")
         dt = None
-        if cfg.tension_rows and boundary == "rest":
-            dt = solve_direct(robot, kind, problem="max_payload", payload=cfg.payload, stiffness=K,
-                              boundary=boundary, N=cfg.intervals, guess=guess, require_tension=True)
-            say(f"  [{label} {boundary}] direct with T >= 0: {dt.payload:.3f} kg ({dt.status.name}, "
+        if cfg.tension or (cfg.tension_rows and boundary == "rest"):  # the direct DLCC with the tension bounds
+            if cfg.refine_direct:
+                dt = max_payload_refined(robot, kind, payload=d.payload if d.success else cfg.payload, stiffness=K,
+                                         boundary=boundary, N=cfg.intervals, guess=d if d.success else guess,
+                                         require_tension=True, progress=lambda m: say("  " + m))
+            else:
+                dt = solve_direct(robot, kind, problem="max_payload", payload=d.payload if d.success else cfg.payload,
+                                  stiffness=K, boundary=boundary, N=cfg.intervals, guess=d if d.success else guess,
+                                  require_tension=True)
+            say(f"  [{label} {boundary}] direct with the tension bounds: {dt.payload:.3f} kg ({dt.status.name}, "
                 f"{dt.stats['wall_time_s']:.1f} s)")
-        seed = seeder(robot, kind, d, stiffness=K, boundary=boundary,
+        hint = dt if cfg.tension else d  # the direct value of the search's own definition
+        seed = seeder(robot, kind, hint, stiffness=K, boundary=boundary, require_tension=cfg.tension,
                       progress=lambda m: say(f"  [{label} {boundary}] {m}"))
         ind = dlcc(robot, kind, K, boundary, method="bisect", m0=cfg.payload, step=1.0, tol=cfg.tol,
-                   start=guess, hint=d.payload if d.success else None, hint_seed=seed if d.success else None,
+                   start=guess, hint=hint.payload if hint.success else None,
+                   hint_seed=seed if hint.success else None,
+                   # a flexible tension-constrained NLP at N = 40 lands about 1 % above the TPBVP's
+                   # reach, so the jump goes 1.5 % below it (0.2 kg below, the default, failed at
+                   # the work cap); the rigid and hold values have no barrier and keep the default
+                   hint_margin=(max(2 * cfg.tol, 0.015 * hint.payload)
+                                if cfg.tension and hint.success and kind == "flexible" and boundary == "rest"
+                                else None),
                    solver=self.solvers[kind],
                    progress=lambda m: say("  " + m), adaptive_limit=cfg.adaptive_limit,
                    min_evaluations=cfg.min_evaluations)
         say(f"  [{label} {boundary}] indirect: {ind.dlcc:.3f} kg ({len(ind.tries)} tries, "
             f"{ind.wall_time_s:.1f} s)")
-        row = CapacityRow(model=label, boundary=boundary, indirect=ind, direct=d, direct_tension=dt,
+        row = CapacityRow(model=label, boundary=boundary, indirect=ind, direct=d, direct_tension=dt, tension=cfg.tension,
                           static_capacity=robot.static_capacity(),
                           paper=PAPER_DLCC_KG.get(label) if boundary == "rest" else None)
         return row, path

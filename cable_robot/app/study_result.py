@@ -21,9 +21,11 @@ class CapacityRow:
     Attributes:
         model: Label (``rigid``, ``K=20``, ...).
         boundary: ``rest`` or ``hold``.
-        indirect: The TPBVP bisection.
-        direct: The max-payload NLP.
-        direct_tension: The NLP with T >= 0 imposed (None if not computed).
+        indirect: The TPBVP bisection (tension bounds required if ``tension``).
+        direct: The max-payload NLP with the torque bounds only (the paper's definition).
+        direct_tension: The NLP with the tension bounds imposed as well (None if not computed).
+        tension: Whether the indirect search required the tension bounds (the study's
+            definition); its cross-check is then ``direct_tension``.
         static_capacity: The largest payload held at rest at both ends [kg].
         paper: The paper's value [kg] (rest only; None otherwise).
     """
@@ -35,11 +37,29 @@ class CapacityRow:
     direct_tension: TrajectoryResult | None
     static_capacity: float
     paper: float | None
+    tension: bool = False
+
+    @property
+    def same_direct(self) -> TrajectoryResult:
+        """The direct result of the indirect search's own definition."""
+        return self.direct_tension if (self.tension and self.direct_tension is not None) else self.direct
 
     @property
     def relative_difference(self) -> float:
-        """(direct - indirect) / indirect."""
-        return (self.direct.payload - self.indirect.dlcc) / self.indirect.dlcc
+        """(direct - indirect) / indirect, the direct value of the same definition."""
+        return (self.same_direct.payload - self.indirect.dlcc) / self.indirect.dlcc
+
+    @property
+    def taut_at_dlcc(self) -> bool:
+        """The paper's check (Figs. 7-8): every cable tension within its bounds on the path at the
+        indirect DLCC (mesh and replay) and on the direct path of the same definition."""
+        b = self.indirect.best
+        if b is None:
+            return False
+        ten = b.stats.get("tension") or {}
+        slack = min(ten.get("min_slack_mesh_N", b.min_tension), ten.get("min_slack_replay_N", b.min_tension)
+                    if ten.get("min_slack_replay_N") is not None else b.min_tension)
+        return bool(slack >= -1e-6 and self.same_direct.min_tension >= -1e-6)
 
     def summary(self) -> dict:
         """JSON-serialisable."""
@@ -54,15 +74,21 @@ class CapacityRow:
                "direct_N": d.stats["N"], "direct_last_change": d.stats.get("last_change"),
                "direct_refinement": d.stats.get("refinement"),
                "relative_difference": self.relative_difference, "static_capacity_kg": self.static_capacity,
-               "paper_kg": self.paper, "search": self.indirect.summary()}
+               "paper_kg": self.paper, "search": self.indirect.summary(),
+               "tension_definition": "tension" if self.tension else "torque-only",
+               "direct_verified": d.verified, "direct_accuracy": d.accuracy,
+               "taut_at_dlcc": self.taut_at_dlcc}
         if self.indirect.best is not None:
             b = self.indirect.best
             out.update({"indirect_min_tension_N": b.min_tension, "indirect_peak_torque_ratio": b.peak_torque_ratio,
                         "indirect_accuracy": b.accuracy, "indirect_epsilon": b.stats.get("epsilon"),
                         "indirect_nodes": b.t.size, "indirect_clip_torque_gap_Nm": b.stats.get("clip_torque_gap_Nm")})
         if self.direct_tension is not None:
-            out.update({"direct_tension_kg": self.direct_tension.payload,
-                        "direct_tension_success": self.direct_tension.success})
+            dt = self.direct_tension
+            out.update({"direct_tension_kg": dt.payload, "direct_tension_success": dt.success,
+                        "direct_tension_status": dt.status.name, "direct_tension_wall_s": dt.stats["wall_time_s"],
+                        "direct_tension_min_tension_N": dt.min_tension, "direct_tension_verified": dt.verified,
+                        "direct_tension_accuracy": dt.accuracy})
         return out
 
 
@@ -106,40 +132,47 @@ class StudyResult:
         if "rest" in bnds and "hold" in bnds:
             out["hold_le_rest_indirect"] = all(self.row(m, "hold").indirect.dlcc <= self.row(m, "rest").indirect.dlcc
                                                + self.config.tol for m in labels)
-            out["hold_le_rest_direct"] = all(self.row(m, "hold").direct.payload <= self.row(m, "rest").direct.payload
-                                             + 1e-6 for m in labels)
+            out["hold_le_rest_direct"] = all(self.row(m, "hold").same_direct.payload
+                                             <= self.row(m, "rest").same_direct.payload + 1e-6 for m in labels)
         if "hold" in bnds:
             out["hold_le_static_capacity"] = all(
                 self.row(m, "hold").indirect.dlcc <= self.row(m, "hold").static_capacity + 1e-9
-                and self.row(m, "hold").direct.payload <= self.row(m, "hold").static_capacity + 1e-6
+                and self.row(m, "hold").same_direct.payload <= self.row(m, "hold").static_capacity + 1e-6
                 for m in labels)
         for b in bnds:  # the paper's trend rigid >= K = 20 >= K = 5, as found (within the tolerance)
             ind = [self.row(m, b).indirect.dlcc for m in labels]
-            dire = [self.row(m, b).direct.payload for m in labels]
+            dire = [self.row(m, b).same_direct.payload for m in labels]
             out[f"stiffer_carries_more_{b}_indirect"] = bool(all(a >= c - self.config.tol
                                                                  for a, c in zip(ind, ind[1:])))
             out[f"stiffer_carries_more_{b}_direct"] = bool(all(a >= c - 1e-6 for a, c in zip(dire, dire[1:])))
         for r in self.rows:
             out[f"indirect_direct_within_1pct_{r.model}_{r.boundary}"] = bool(abs(r.relative_difference) <= 0.01)
-        out["all_converged"] = (all(r.indirect.success and r.direct.success for r in self.rows)
+        if self.config.tension:  # the paper's own check: "the tension of whole cables ... is positive"
+            out["tensions_positive_at_dlcc"] = all(r.taut_at_dlcc for r in self.rows)
+        out["all_converged"] = (all(r.indirect.success and r.same_direct.success for r in self.rows)
                                 and all(p.success for p in self.paths.values())
                                 and (self.verification_path is None or self.verification_path.success))
         return out
 
     def table(self) -> str:
         """The DLCC table beside the paper's numbers, as text."""
+        definition = ("cables taut (T within its bounds, mesh and replay)" if self.config.tension
+                      else "torque bounds only (the paper's definition)")
         lines = [f"DLCC on {self.robot}: indirect (TPBVP bisection, tol {self.config.tol:g} kg) vs direct "
-                 f"(Hermite-Simpson NLP, N = {self.config.intervals})",
+                 f"(Hermite-Simpson NLP, N = {self.config.intervals}); definition: {definition}",
                  f"{'model':<7} {'boundary':<8} {'indirect [kg]':>13} {'direct [kg]':>11} {'diff':>7} "
-                 f"{'T>=0 direct':>11} {'static':>7} {'paper':>6}  min T [N]"]
+                 f"{'torque-only direct':>18} {'static':>7} {'paper':>6}  min T [N]"]
         for r in self.rows:
-            flag = "" if (r.indirect.success and r.direct.success) else "  (not converged: see summary.json)"
+            flag = "" if (r.indirect.success and r.same_direct.success) else "  (not converged: see summary.json)"
             tmin = r.indirect.best.min_tension if r.indirect.best is not None else float("nan")
-            dt = "-" if r.direct_tension is None else f"{r.direct_tension.payload:.3f}"
+            other = r.direct if self.config.tension else r.direct_tension
+            other_txt = "-" if other is None else f"{other.payload:.3f}"
             paper = "-" if r.paper is None else f"{r.paper:g}"
-            lines.append(f"{r.model:<7} {r.boundary:<8} {r.indirect.dlcc:>13.3f} {r.direct.payload:>11.3f} "
-                         f"{100 * r.relative_difference:>6.2f}% {dt:>11} {r.static_capacity:>7.3f} {paper:>6}  "
-                         f"{tmin:9.2f}{flag}")
+            lines.append(f"{r.model:<7} {r.boundary:<8} {r.indirect.dlcc:>13.3f} {r.same_direct.payload:>11.3f} "
+                         f"{100 * r.relative_difference:>6.2f}% {other_txt:>18} {r.static_capacity:>7.3f} "
+                         f"{paper:>6}  {tmin:9.2f}{flag}")
+        if not self.config.tension:
+            lines[1] = lines[1].replace("torque-only direct", "  tension direct  ")
         v = self.verification
         if v is not None:
             lines.append(f"verification at {self.config.verify_payload:g} kg, K = {self.config.verify_stiffness:g} "
