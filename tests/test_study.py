@@ -72,6 +72,22 @@ def test_table_and_summary(small_study):
     assert all(t["message"] for row in s["dlcc"] for t in row["search"]["tries"] if not t["feasible"])
 
 
+def test_the_study_requires_taut_cables_and_says_so(small_study):
+    """The default definition is tension-feasible: every row's indirect path keeps T >= T_min on
+    its mesh and replay, the direct cross-check is the tension-constrained NLP, the torque-only
+    direct value sits beside it, and the paper's own check is among the checks."""
+    assert small_study.config.tension
+    assert small_study.checks["tensions_positive_at_dlcc"]
+    for r in small_study.rows:
+        s = r.summary()
+        assert s["tension_definition"] == "tension" and r.same_direct is r.direct_tension
+        assert r.direct_tension.stats["tension"]["required"] and not r.direct.stats["tension"]["required"]
+        assert r.direct_tension.payload <= r.direct.payload + 1e-6  # more constraints carry no more
+        best = r.indirect.best
+        assert best.stats["tension"]["required"] and best.stats["tension"]["min_slack_replay_N"] >= 0
+    assert "torque-only direct" in small_study.table() and "cables taut" in small_study.table()
+
+
 @pytest.mark.parametrize("kwargs, match", [
     ({"payload": 0.0}, "payload"), ({"stiffnesses": (20.0, -1.0)}, "stiffnesses"),
     ({"boundaries": ("rest", "free")}, "boundaries"), ({"tol": 0.0}, "tol"), ({"time_limit": -1.0}, "time_limit"),
@@ -112,5 +128,6 @@ def test_full_paper_study(robot):
     assert c["all_converged"] and c["hold_le_rest_direct"] and c["hold_le_static_capacity"]
     assert c["indirect_direct_within_1pct_rigid_rest"]
     for r in study.rows:  # every indirect value is certified by a converged TPBVP: never above the NLP
-        assert r.indirect.dlcc <= r.direct.payload + study.config.tol
+        assert r.indirect.dlcc <= r.same_direct.payload + study.config.tol
+    assert c["tensions_positive_at_dlcc"]
     assert study.verification.max_diff < 1e-3

@@ -62,8 +62,9 @@ class CapacityRow:
         return bool(slack >= -1e-6 and self.same_direct.min_tension >= -1e-6)
 
     def summary(self) -> dict:
-        """JSON-serialisable."""
-        d = self.direct
+        """JSON-serialisable. The ``direct_*`` fields are the direct result of the search's own
+        definition; ``direct_torque_only_kg`` is the torque-only NLP's value beside it."""
+        d = self.same_direct
         out = {"model": self.model, "boundary": self.boundary, "indirect_kg": self.indirect.dlcc,
                "indirect_upper_kg": self.indirect.upper, "indirect_success": self.indirect.success,
                "indirect_status": self.indirect.status.name,
@@ -76,6 +77,7 @@ class CapacityRow:
                "relative_difference": self.relative_difference, "static_capacity_kg": self.static_capacity,
                "paper_kg": self.paper, "search": self.indirect.summary(),
                "tension_definition": "tension" if self.tension else "torque-only",
+               "direct_torque_only_kg": self.direct.payload, "direct_torque_only_success": self.direct.success,
                "direct_verified": d.verified, "direct_accuracy": d.accuracy,
                "taut_at_dlcc": self.taut_at_dlcc}
         if self.indirect.best is not None:

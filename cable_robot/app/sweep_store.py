@@ -35,7 +35,7 @@ SCHEMA = (
     ("direct_last_change", "float64"), ("direct_min_tension_N", "float64"), ("direct_wall_s", "float64"),
     ("relative_difference", "float64"), ("static_capacity_kg", "float64"),
     ("path_method", "string"), ("path_file", "string"), ("search_json", "string"),
-    ("tension_definition", "string"), ("min_tension_bound_N", "float64"), ("max_tension_bound_N", "float64"),
+    ("tension_definition", "string"), ("direct_torque_only_kg", "float64"), ("min_tension_bound_N", "float64"), ("max_tension_bound_N", "float64"),
     ("settings", "string"), ("attempt", "int64"), ("worker", "string"), ("wall_s", "float64"),
     ("finished_at", "string"),
 )

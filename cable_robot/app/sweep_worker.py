@@ -184,6 +184,7 @@ def run_point(point: SweepPoint, settings: SweepSettings, attempt: int = 1):
         "path_method": None if path is None else path.method,
         "search_json": dumps(s["search"]),
         "tension_definition": "tension" if settings.tension else "torque-only",
+        "direct_torque_only_kg": s["direct_torque_only_kg"],
         "min_tension_bound_N": float(np.min(ctx.robot.drives.array("min_tension"))),
         "max_tension_bound_N": float(np.min(ctx.robot.drives.array("max_tension"))),
         "settings": settings.fingerprint(), "attempt": attempt,
