@@ -69,20 +69,24 @@ def _not_numeric(value: Any) -> bool:
     return False
 
 
-def _vector(value: Any, n: int, what: str, source: str, *, positive: bool = True) -> tuple[float, ...]:
+def _per_cable(value: Any, n: int, what: str, source: str, unit: str = "") -> np.ndarray:
+    """One number or n numbers (one per cable) as an array of shape (n,), or :class:`ParameterError`."""
+    need = f"{source}: {what} must be one number or {n} numbers{unit} (one per cable)"
     if _not_numeric(value):
-        raise ParameterError(f"{source}: {what} must be one number or {n} numbers (one per cable), "
-                             f"not a boolean or text; got {_shown(value)}", value=value, name=what)
+        raise ParameterError(f"{need}, not a boolean or text; got {_shown(value)}", value=value, name=what)
     try:
         arr = np.atleast_1d(np.asarray(value, dtype=float))
     except (TypeError, ValueError) as exc:
-        raise ParameterError(f"{source}: {what} must be one number or {n} numbers (one per cable), "
-                             f"got {_shown(value)} ({exc})", value=value, name=what) from exc
+        raise ParameterError(f"{need}, got {_shown(value)} ({exc})", value=value, name=what) from exc
     if arr.size == 1 and arr.ndim == 1:
         arr = np.full(n, float(arr[0]))
     if arr.shape != (n,):
-        raise ParameterError(f"{source}: {what} must be one number or {n} numbers (one per cable), "
-                             f"got {_shown(value)}", value=value, name=what)
+        raise ParameterError(f"{need}, got {_shown(value)}", value=value, name=what)
+    return arr
+
+
+def _vector(value: Any, n: int, what: str, source: str, *, positive: bool = True) -> tuple[float, ...]:
+    arr = _per_cable(value, n, what, source)
     if not np.all(np.isfinite(arr)):
         raise ParameterError(f"{source}: {what} must be finite, got {arr.tolist()}", value=arr.tolist(), name=what)
     if positive and np.any(arr <= 0):
@@ -94,19 +98,7 @@ def _vector(value: Any, n: int, what: str, source: str, *, positive: bool = True
 def _tension_vector(value: Any, n: int, what: str, source: str = "drives", *,
                     allow_inf: bool = False) -> tuple[float, ...]:
     """A tension bound [N]: one number or n, each >= 0 (``max_tension`` may be ``inf``)."""
-    if _not_numeric(value):
-        raise ParameterError(f"{source}: {what} must be one number or {n} numbers [N] (one per cable), "
-                             f"not a boolean or text; got {_shown(value)}", value=value, name=what)
-    try:
-        arr = np.atleast_1d(np.asarray(value, dtype=float))
-    except (TypeError, ValueError) as exc:
-        raise ParameterError(f"{source}: {what} must be one number or {n} numbers [N] (one per cable), "
-                             f"got {_shown(value)} ({exc})", value=value, name=what) from exc
-    if arr.size == 1 and arr.ndim == 1:
-        arr = np.full(n, float(arr[0]))
-    if arr.shape != (n,):
-        raise ParameterError(f"{source}: {what} must be one number or {n} numbers [N] (one per cable), "
-                             f"got {_shown(value)}", value=value, name=what)
+    arr = _per_cable(value, n, what, source, " [N]")
     ok = ~np.isnan(arr) & (np.isfinite(arr) | (allow_inf & (arr > 0)))
     if not np.all(ok) or np.any(arr < 0):
         raise ParameterError(f"{source}: {what} must be a tension >= 0 N for every cable"

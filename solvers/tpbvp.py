@@ -131,8 +131,6 @@ class TPBVPSolver:
         system, ev = self._machinery(boundary)
         if not (o.tension and system.tension_barrier) or sol.status != 0 or not np.all(np.isfinite(sol.y)):
             return sol, barrier, True
-        eps = o.final_width(boundary)
-        on = 1.0 if o.bounds else 0.0
         if barrier[0] > 0:  # warm-started with the barrier on: only tighten it if needed
             return self._tighten(sol, x0, xf, params, barrier, boundary=boundary, stats=stats, label=label,
                                  payload=payload, meter=meter)
@@ -151,14 +149,8 @@ class TPBVPSolver:
             for mu, delta in schedule:
                 if meter.exhausted:
                     return sol, barrier, False
-                new = self._bvp(sol.x, sol.y, x0, xf, self._params(params, on, eps, (mu, delta)), ev, meter)
-                stats["newton_iterations"] += int(new.niter)
-                stats["stages"].append({"bounds_on": on, "smoothing": eps, "barrier_mu": mu, "barrier_delta": delta,
-                                        "status": int(new.status), "nodes": int(new.x.size),
-                                        "iterations": int(new.niter)})
-                stats["continuation_steps"] += 1
-                self.progress(f"[{label} m_p={payload:g} kg] stage barrier mu={mu:g} delta={delta:g} N: "
-                              f"{new.message} ({new.x.size} nodes, {new.niter} iterations)")
+                new = self._barrier_stage(sol, x0, xf, params, (mu, delta), boundary=boundary, stats=stats,
+                                          meter=meter, say=f"[{label} m_p={payload:g} kg] stage barrier")
                 sol, barrier = new, (mu, delta)
                 if new.status != 0:
                     break
@@ -169,30 +161,37 @@ class TPBVPSolver:
         return self._tighten(sol, x0, xf, params, barrier, boundary=boundary, stats=stats, label=label,
                              payload=payload, meter=meter)
 
+    def _barrier_stage(self, sol, x0, xf, params, barrier, *, boundary, stats, meter: Meter, say: str):
+        """One collocation run from ``sol`` with the tension barrier (mu, delta), recorded in
+        ``stats`` and reported after the prefix ``say``."""
+        o = self.options
+        _, ev = self._machinery(boundary)
+        eps, on = o.final_width(boundary), 1.0 if o.bounds else 0.0
+        mu, delta = barrier
+        new = self._bvp(sol.x, sol.y, x0, xf, self._params(params, on, eps, barrier), ev, meter)
+        stats["newton_iterations"] += int(new.niter)
+        stats["stages"].append({"bounds_on": on, "smoothing": eps, "barrier_mu": mu, "barrier_delta": delta,
+                                "status": int(new.status), "nodes": int(new.x.size), "iterations": int(new.niter)})
+        stats["continuation_steps"] += 1
+        self.progress(f"{say} mu={mu:g} delta={delta:g} N: {new.message} ({new.x.size} nodes, {new.niter} iterations)")
+        return new
+
     def _tighten(self, sol, x0, xf, params, barrier, *, boundary, stats, label, payload, meter: Meter):
         """Shrink the relaxation width delta of a converged barrier solution whose tension still
         leaves its bounds (the relaxed barrier's slope at a zero slack is finite, about
         20 mu / delta, so near the capacity its optimum can dip below T_min): delta / 10 per
         stage, at most ``TPBVPOptions.barrier_tighten`` times. A log barrier (delta -> 0) keeps
         every strictly feasible problem's optimum inside. Returns (solution, barrier, completed)."""
-        o = self.options
-        system, ev = self._machinery(boundary)
-        eps, on = o.final_width(boundary), 1.0 if o.bounds else 0.0
-        for _ in range(o.barrier_tighten):
+        for _ in range(self.options.barrier_tighten):
             slack = float(np.min(self._slack(self._mesh_tension(sol, params, boundary, barrier))))
             if slack >= 0:
                 break
             if meter.exhausted:
                 return sol, barrier, False
             mu, delta = barrier[0], barrier[1] / 10
-            new = self._bvp(sol.x, sol.y, x0, xf, self._params(params, on, eps, (mu, delta)), ev, meter)
-            stats["newton_iterations"] += int(new.niter)
-            stats["stages"].append({"bounds_on": on, "smoothing": eps, "barrier_mu": mu, "barrier_delta": delta,
-                                    "status": int(new.status), "nodes": int(new.x.size),
-                                    "iterations": int(new.niter)})
-            stats["continuation_steps"] += 1
-            self.progress(f"[{label} m_p={payload:g} kg] tension {-slack:.3g} N below its bound: barrier "
-                          f"delta={delta:g} N: {new.message} ({new.x.size} nodes, {new.niter} iterations)")
+            new = self._barrier_stage(sol, x0, xf, params, (mu, delta), boundary=boundary, stats=stats, meter=meter,
+                                      say=f"[{label} m_p={payload:g} kg] tension {-slack:.3g} N below its bound: "
+                                          "barrier")
             if new.status != 0:
                 break  # keep the converged solution: it is judged as it is
             sol, barrier = new, (mu, delta)

@@ -212,3 +212,41 @@ def test_task_names_every_pose_of_wrong_length(x0, xf, named):
     assert info.value.name == named
     for key in named.split(", "):
         assert f"{key} has {len(x0 if key == 'x0' else xf)} entries" in str(info.value)
+
+
+def test_tension_bounds_default_to_taut_cables_with_no_upper_bound(robot):
+    assert robot.drives.min_tension == (0.0,) * robot.n
+    assert robot.drives.max_tension == (float("inf"),) * robot.n
+
+
+def test_tension_bounds_are_read_per_cable_or_for_all(tmp_path):
+    caps = [300, 300, 250, 250, 300, "inf"]
+    path = _copy(tmp_path, ("no_load_speed = 330.0", f"no_load_speed = 330.0\nmin_tension = 2.5\n"
+                                                     f"max_tension = [{', '.join(map(str, caps))}]"))
+    text = path.read_text().replace('"inf"', "inf")  # TOML's own infinity
+    path.write_text(text)
+    rob = cable_robot.load_robot(path)
+    assert rob.drives.min_tension == (2.5,) * 6
+    np.testing.assert_array_equal(rob.drives.array("max_tension"), [300, 300, 250, 250, 300, np.inf])
+
+
+@pytest.mark.parametrize("line, match", [
+    ("min_tension = -1.0", "min_tension must be a tension >= 0 N"),
+    ("min_tension = inf", "min_tension must be a tension >= 0 N"),
+    ("min_tension = nan", "min_tension"),
+    ('min_tension = "0"', "not a boolean or text"),
+    ("max_tension = [100.0, 100.0]", "one number or 6 numbers"),
+    ("max_tension = -5.0", "max_tension must be a tension >= 0 N"),
+    ("min_tension = 50.0\nmax_tension = 40.0", "max_tension must exceed min_tension"),
+])
+def test_bad_tension_bounds_name_the_key_and_value(tmp_path, line, match):
+    path = _copy(tmp_path, ("no_load_speed = 330.0", f"no_load_speed = 330.0\n{line}"))
+    with pytest.raises(ParameterError, match=match) as info:
+        cable_robot.load_robot(path)
+    assert isinstance(info.value, ValueError)
+
+
+def test_a_misspelt_tension_key_suggests_the_right_one(tmp_path):
+    path = _copy(tmp_path, ("no_load_speed = 330.0", "no_load_speed = 330.0\nmin_tensoin = 1.0"))
+    with pytest.raises(RobotDescriptionError, match="min_tension"):
+        cable_robot.load_robot(path)
