@@ -8,7 +8,11 @@ one:
 - ``increment`` (the paper): from m0, raise the payload by a step until a payload fails;
   the DLCC is the last feasible payload (resolution: the step).
 - ``bisect``: the same stepping brackets the limit, then bisection narrows the bracket
-  to ``tol`` [kg]. A width within 1e-9 (relative) of ``tol`` counts as done, so the
+  to ``tol`` [kg]. If the bracket's upper end stopped at a node or work cap and was tried
+  from a neighbour farther away than the bracket's feasible end, it is tried once more
+  from that end (a warm start from 1 kg below can run out of work where one from 0.06 kg
+  below converges: K = 5 with the tension bounds, 23 kg from 22 kg), and the search goes
+  on above it if it converges. A width within 1e-9 (relative) of ``tol`` counts as done, so the
   rounding of the last digit of a hint cannot decide whether one more try is made. Given
   a ``hint`` (the direct method's DLCC), it jumps to just below it and climbs in steps
   of ``tol``, so that one infeasible try ends the search.
@@ -102,6 +106,7 @@ class PayloadSearch:
         self.progress = progress or (lambda msg: None)
         self.tries: list[PayloadTry] = []
         self._best, self._hi, self._current = None, float("nan"), None  # what an interrupt keeps
+        self._guesses: dict[float, float] = {}  # payload -> the payload of its warm start
         K = "" if stiffness is None or solver.kind == "rigid" else f" K={float(np.atleast_1d(stiffness)[0]):g}"
         self._label = f"{solver.kind}{K} {boundary}"
         self.static_capacity = solver.robot.static_capacity() if boundary == "hold" else float("inf")
@@ -124,6 +129,7 @@ class PayloadSearch:
                           "(above the static capacity, not solved)")
             return None
         self._current = payload  # the try an interrupt cuts short
+        self._guesses[float(payload)] = float(guess.payload) if guess is not None else float("nan")
         limit = self._work_limit()
         if continued:
             # a long jump: continue in payload if the direct warm start fails; the whole try
@@ -134,6 +140,11 @@ class PayloadSearch:
         else:
             res = self.solver.solve(payload, self.stiffness, self.boundary, guess, max_evaluations=limit)
         return self._judge(res, time.perf_counter() - t0, time.process_time() - c0, limit)
+
+    def _capped(self, payload: float) -> bool:
+        """Whether the last try of ``payload`` stopped at a node or work cap."""
+        last = [t for t in self.tries if t.payload == payload]
+        return bool(last) and last[-1].status in (SolveStatus.WORK_LIMIT.name, SolveStatus.MAX_NODES.name)
 
     def _work_limit(self) -> int | None:
         """The work cap of the next try [node evaluations]: ``adaptive_limit`` times the most
@@ -287,20 +298,23 @@ class PayloadSearch:
                 # on from lo and reach it again from a neighbour within one step
             else:
                 step = 2 * margin
-        while np.isnan(hi) and lo + step <= max_payload:
-            res = self._try(lo + step, best)
-            if self._timed_out():
-                return self._stopped(method, lo, best, t_start)
-            if res is None or not res.success:
-                hi = self._hi = lo + step
+        retried: set[float] = set()
+        while True:
+            while np.isnan(hi) and lo + step <= max_payload:
+                res = self._try(lo + step, best)
+                if self._timed_out():
+                    return self._stopped(method, lo, best, t_start)
+                if res is None or not res.success:
+                    hi = self._hi = lo + step
+                    break
+                lo, best = lo + step, res
+                if climb is not None and lo >= climb - 1e-9 * tol:
+                    step *= 2  # far above the hint: bracket the limit in fewer tries
+            if np.isnan(hi):
+                return self._done(method, lo, hi, best, t_start, f"no infeasible payload up to {max_payload:g} kg",
+                                  DLCCStatus.NO_INFEASIBLE_PAYLOAD)
+            if method != "bisect":
                 break
-            lo, best = lo + step, res
-            if climb is not None and lo >= climb - 1e-9 * tol:
-                step *= 2  # far above the hint: bracket the limit in fewer tries
-        if np.isnan(hi):
-            return self._done(method, lo, hi, best, t_start, f"no infeasible payload up to {max_payload:g} kg",
-                              DLCCStatus.NO_INFEASIBLE_PAYLOAD)
-        if method == "bisect":
             while hi - lo > tol * (1 + 1e-9):  # a bracket of tol, up to rounding, is done
                 mid = 0.5 * (lo + hi)
                 res = self._try(mid, best)
@@ -310,6 +324,20 @@ class PayloadSearch:
                     lo, best = mid, res
                 else:
                     hi = self._hi = mid
+            # A capped upper end tried from a farther neighbour than the bracket's feasible end
+            # says the warm start was too far, not that the payload is infeasible: try it once
+            # more from that end (a rule on work counts and payloads, the same on every machine)
+            if not (self._capped(hi) and self._guesses.get(hi, lo) < lo - 1e-12 and hi not in retried):
+                break
+            retried.add(hi)
+            self.progress(f"[dlcc {self._label}] {hi:.4g} kg stopped at a cap from {self._guesses[hi]:.4g} kg: "
+                          f"once more from {lo:.4g} kg")
+            res = self._try(hi, best)
+            if self._timed_out():
+                return self._stopped(method, lo, best, t_start, hi)
+            if res is None or not res.success:
+                break
+            lo, best, hi, step, climb = hi, res, float("nan"), tol, None
         why = next(t.message for t in self.tries if t.payload == hi and not t.feasible)
         return self._done(method, lo, hi, best, t_start, f"DLCC {lo:.4g} kg: {hi:.4g} kg is infeasible ({why})",
                           DLCCStatus.BRACKETED)
@@ -339,7 +367,7 @@ class PayloadSearch:
         ok = status is DLCCStatus.BRACKETED
         return DLCCResult(method=method, model=solver.kind, stiffness=K, boundary=self.boundary, dlcc=float(lo),
                           upper=float(hi), success=ok, message=message, tries=tuple(self.tries), best=best,
-                          wall_time_s=time.perf_counter() - t_start, status=status)
+                          wall_time_s=time.perf_counter() - t_start, status=status, require_tension=self.require_tension)
 
 
 def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: str = "bisect",

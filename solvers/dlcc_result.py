@@ -31,7 +31,7 @@ class PayloadTry:
         payload: m_p [kg].
         feasible: Whether it counts as carried.
         status: The solver status name (:class:`cable_robot.solvers.result.SolveStatus`), or
-            ``NEGATIVE_TENSION`` (``require_tension``), or ``STATIC_CAPACITY`` (a `hold`
+            ``TENSION_VIOLATED`` (``require_tension``), or ``STATIC_CAPACITY`` (a `hold`
             payload above the static capacity, rejected without a solve).
         message: Why it failed (or the solver's message).
         wall_time_s: Solve time [s] (informative; no decision uses it).
@@ -73,6 +73,8 @@ class DLCCResult:
         best: The optimal trajectory at ``dlcc`` (None if none).
         wall_time_s: Total time [s].
         status: How the search ended.
+        require_tension: Whether a feasible payload had to keep every cable tension within
+            its bounds (``tension_definition``).
     """
 
     method: str
@@ -87,10 +89,18 @@ class DLCCResult:
     best: TrajectoryResult | None
     wall_time_s: float
     status: DLCCStatus = DLCCStatus.BRACKETED
+    require_tension: bool = True
+
+    @property
+    def tension_definition(self) -> str:
+        """``"tension"`` (a payload counts only with every cable tension within its bounds) or
+        ``"torque-only"`` (the paper's definition)."""
+        return "tension" if self.require_tension else "torque-only"
 
     def summary(self) -> dict:
         """JSON-serialisable summary (without the trajectory)."""
         return {"method": self.method, "model": self.model, "stiffness": self.stiffness,
                 "boundary": self.boundary, "dlcc_kg": self.dlcc, "upper_kg": self.upper,
                 "success": self.success, "search_status": self.status.name, "message": self.message,
-                "wall_time_s": self.wall_time_s, "tries": [dataclasses.asdict(t) for t in self.tries]}
+                "wall_time_s": self.wall_time_s, "tension_definition": self.tension_definition,
+                "tries": [dataclasses.asdict(t) for t in self.tries]}

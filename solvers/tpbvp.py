@@ -168,7 +168,11 @@ class TPBVPSolver:
         _, ev = self._machinery(boundary)
         eps, on = o.final_width(boundary), 1.0 if o.bounds else 0.0
         mu, delta = barrier
-        new = self._bvp(sol.x, sol.y, x0, xf, self._params(params, on, eps, barrier), ev, meter)
+        # from the solution thinned as a warm start is (TPBVPOptions.warm_nodes): the first Newton
+        # steps, which carry it to the new barrier, run on fewer nodes (the cold 20 kg K = 20
+        # solve then converges within its work cap, where from all 4,644 nodes it did not)
+        t, y = thin(sol.x, sol.y, o.warm_limit())
+        new = self._bvp(t, y, x0, xf, self._params(params, on, eps, barrier), ev, meter)
         stats["newton_iterations"] += int(new.niter)
         stats["stages"].append({"bounds_on": on, "smoothing": eps, "barrier_mu": mu, "barrier_delta": delta,
                                 "status": int(new.status), "nodes": int(new.x.size), "iterations": int(new.niter)})
@@ -192,6 +196,8 @@ class TPBVPSolver:
             new = self._barrier_stage(sol, x0, xf, params, (mu, delta), boundary=boundary, stats=stats, meter=meter,
                                       say=f"[{label} m_p={payload:g} kg] tension {-slack:.3g} N below its bound: "
                                           "barrier")
+            if new.status in ABANDONED:  # a cap stopped it: the solve ends there, as a capped one
+                return sol, barrier, False
             if new.status != 0:
                 break  # keep the converged solution: it is judged as it is
             sol, barrier = new, (mu, delta)

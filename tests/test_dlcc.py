@@ -51,7 +51,7 @@ def test_increment_matches_bisect_to_its_step(robot, rigid_bisect):
     # the paper's rule: every try up to the first failure is feasible, and the DLCC is the last of them
     assert [t.feasible for t in res.tries] == [True] * (len(res.tries) - 1) + [False]
     assert res.dlcc == res.tries[-2].payload and res.upper == res.tries[-1].payload == res.dlcc + 1.0
-    assert res.tries[-1].status not in ("SUCCESS", "NEGATIVE_TENSION", "STATIC_CAPACITY")
+    assert res.tries[-1].status not in ("SUCCESS", "TENSION_VIOLATED", "STATIC_CAPACITY")
 
 
 def test_infeasible_start_is_reported(robot):
@@ -336,3 +336,36 @@ def test_a_failed_hint_jump_is_no_bracket_end(start_13):
     assert not res.tries[1].feasible and res.tries[1].payload == pytest.approx(22.0)
     assert [t.payload for t in res.tries[2:4]] == [14.0, 15.0]  # the increments go on from m0
     assert res.success and res.dlcc <= 20.5 < res.upper and res.upper - res.dlcc <= 0.5 + 1e-9
+
+
+class _FarJumpsCap(_Threshold):
+    """Feasible up to ``capacity``, but a warm start from more than ``reach`` kg below runs out
+    of work (status WORK_LIMIT), as a far jump near the capacity does."""
+
+    def __init__(self, start, capacity: float, reach: float):
+        super().__init__(start, capacity)
+        self.reach = reach
+
+    def solve(self, payload, stiffness=None, boundary="rest", guess=None, **caps):
+        if guess is not None and payload - guess.payload > self.reach + 1e-12:
+            return dataclasses.replace(self.start, payload=float(payload), success=False,
+                                       status=SolveStatus.WORK_LIMIT, message="capped: too far a jump")
+        return super().solve(payload, stiffness, boundary, guess)
+
+
+def test_a_capped_upper_end_is_tried_again_from_the_bracket(start_13):
+    """A 1 kg step that stops at the work cap is no proof of infeasibility: once the bisection
+    has closed on it, the upper end is tried again from the nearest feasible payload, and the
+    search climbs on from there to the same DLCC a close start finds."""
+    from cable_robot.solvers.dlcc import PayloadSearch
+
+    far = PayloadSearch(_FarJumpsCap(start_13, capacity=15.6, reach=0.5), None, "rest").run(
+        13.0, step=1.0, tol=0.1, start=start_13)
+    assert far.success and 15.5 <= far.dlcc <= 15.6 + 1e-9, far.tries
+    # 14 kg failed from 13 kg, then converged from 13.94 kg; the climb went on above it
+    fourteen = [t for t in far.tries if t.payload == 14.0]
+    assert [t.feasible for t in fourteen] == [False, True]
+    assert any(t.feasible and t.payload > 15.0 for t in far.tries)
+    # a truly infeasible upper end is tried once more and no further
+    capped = [t for t in far.tries if not t.feasible and t.payload == far.upper]
+    assert 1 <= len(capped) <= 2

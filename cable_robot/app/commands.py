@@ -320,8 +320,9 @@ def _dlcc_summary(res, warnings: list[str]) -> dict:
     out["payload_kg"] = res.dlcc
     best = res.best.summary() if res.best is not None else {}
     out["status"] = best.get("status", "NO_FEASIBLE_PAYLOAD")
-    for k in ("accuracy", "max_residual", "peak_torque_ratio", "min_tension_N", "solve_time_s"):
+    for k in ("accuracy", "max_residual", "peak_torque_ratio", "min_tension_N", "verified", "solve_time_s"):
         out[k] = best.get(k)
+    out["tension"] = (res.best.stats.get("tension") if res.best is not None else None)
     out["incomplete"] = res.status is DLCCStatus.INTERRUPTED
     out["warnings"] = list(warnings)
     return out
@@ -339,7 +340,8 @@ def _print_dlcc(res) -> None:
 
 
 _SOLVE_KEYS = ("model", "stiffness", "payload_kg", "boundary", "success", "accuracy", "max_residual",
-               "peak_torque_ratio", "min_tension_N", "solve_time_s", "status", "message", "hint")
+               "peak_torque_ratio", "min_tension_N", "tension_definition", "tension", "verified", "solve_time_s",
+               "status", "message", "hint")
 
 
 def _print_solve(args, s: dict) -> None:
@@ -379,6 +381,7 @@ def _cmd_solve(args) -> int:
     say(f"cable-robot: solving the {args.model} TPBVP for {args.payload:g} kg on {robot.name} ...")
     result = solver.solve(args.payload, stiffness=args.stiffness, boundary=args.boundary)
     s = result.summary()
+    s["tension"] = result.stats.get("tension")  # the bounds, the barrier and the slack on mesh and replay
     s["hint"] = None if result.success else capacity_hint(args.model, args.boundary, args.payload, cap)
     _print_solve(args, s)
     _warn("solve", tension_warnings(args.model, s.get("min_tension_N")) if result.success else [])
