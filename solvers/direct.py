@@ -215,6 +215,13 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
     pv = {"m_p": mpv, "K": K, "beta0": np.asarray(val(beta0)).ravel() if kind == "flexible" else np.zeros(n),
           "q0": q0}
     x0v, xfv = np.asarray(val(x0)).ravel(), np.asarray(val(xf)).ravel()
+    # the tensions at the midpoints too, where the NLP imposes its bounds as well: their
+    # smallest slack says whether the bounds are inactive at an optimum solved without them
+    pargs = [pv[k] for k in ("m_p", "K", "beta0", "q0")]
+    T_nodes = np.asarray(model.tension.map(N + 1)(xv, uv, *pargs))
+    T_mid = np.asarray(model.tension.map(N)(np.asarray(val(xm)).reshape(nx, N), umv, *pargs))
+    lo_T, hi_T = robot.drives.array("min_tension")[:, None], robot.drives.array("max_tension")[:, None]
+    slack = float(min(np.min(np.minimum(T - lo_T, hi_T - T)) for T in (T_nodes, T_mid)))
     inf_pr = stats.get("iterations", {}).get("inf_pr") if isinstance(stats.get("iterations"), dict) else None
     code = IPOPT_STATUS.get(status, SolveStatus.NLP_FAILED)
     ok = ok and bool(stats.get("success", ok)) and code is SolveStatus.SUCCESS
@@ -227,7 +234,8 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
                        stats={"method": "direct", "problem": problem, "N": N,
                               "tension": {"required": bool(require_tension),
                                           "min_tension_N": robot.drives.min_tension,
-                                          "max_tension_N": robot.drives.max_tension},
+                                          "max_tension_N": robot.drives.max_tension,
+                                          "min_slack_N": slack if np.isfinite(slack) else None},
                               "iterations": int(stats.get("iter_count", -1)), "ipopt_status": status,
                               "wall_time_s": time.perf_counter() - t_start})
 

@@ -22,6 +22,7 @@ rigid >= K = 20 >= K = 5 as found, not as forced) and a JSON summary.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Callable
 
@@ -76,7 +77,13 @@ class _Context:
         say(f"  [{label} {boundary}] direct: {d.payload:.3f} kg ({d.status.name}, {d.stats['wall_time_s']:.1f} s)")
         dt = None
         if cfg.tension or (cfg.tension_rows and boundary == "rest"):  # the direct DLCC with the tension bounds
-            if cfg.refine_direct:
+            slack = (d.stats.get("tension") or {}).get("min_slack_N")
+            if d.success and slack is not None and slack >= 1.0:
+                # every node and midpoint of the torque-only optimum keeps its cables 1 N inside their
+                # bounds: it is the constrained optimum too (its KKT point, with zero multipliers)
+                dt = dataclasses.replace(d, stats=dict(d.stats, tension=dict(d.stats["tension"], required=True,
+                                                                            inactive=True)))
+            elif cfg.refine_direct:
                 dt = max_payload_refined(robot, kind, payload=d.payload if d.success else cfg.payload, stiffness=K,
                                          boundary=boundary, N=cfg.intervals, guess=d if d.success else guess,
                                          require_tension=True, progress=lambda m: say("  " + m))
@@ -84,8 +91,9 @@ class _Context:
                 dt = solve_direct(robot, kind, problem="max_payload", payload=d.payload if d.success else cfg.payload,
                                   stiffness=K, boundary=boundary, N=cfg.intervals, guess=d if d.success else guess,
                                   require_tension=True)
-            say(f"  [{label} {boundary}] direct with the tension bounds: {dt.payload:.3f} kg ({dt.status.name}, "
-                f"{dt.stats['wall_time_s']:.1f} s)")
+            say(f"  [{label} {boundary}] direct with the tension bounds: {dt.payload:.3f} kg ({dt.status.name}"
+                + (", the bounds inactive at the torque-only optimum)" if dt.stats["tension"].get("inactive")
+                   else f", {dt.stats['wall_time_s']:.1f} s)"))
         hint = dt if cfg.tension else d  # the direct value of the search's own definition
         seed = seeder(robot, kind, hint, stiffness=K, boundary=boundary, require_tension=cfg.tension,
                       progress=lambda m: say(f"  [{label} {boundary}] {m}"))
