@@ -31,7 +31,7 @@ T - T_min (and on T_max - T where a safe working load is set),
     L_T = \\mu \\sum_i b_\\delta(T_i - T_{\\min,i}) + \\mu \\sum_i [T_{\\max,i} < \\infty]\\,
           b_\\delta(T_{\\max,i} - T_i)
 
-with :func:`relaxed_log_barrier` b_delta (a log barrier truncated to 0 above a cap sigma, and
+with :func:`cable_robot.solvers.barrier.relaxed_log_barrier` b_delta (a log barrier truncated to 0 above a cap sigma, and
 continued by its Taylor polynomial below delta, so the TPBVP is defined on infeasible
 iterates too; docs/model.md section 4.1). mu = 0 switches it off. A solution whose slack
 stays above delta everywhere is the exact barrier optimum: strictly feasible, and its cost
@@ -52,6 +52,7 @@ import numpy as np
 from ..errors import ParameterError
 
 from ..drives import DriveModel
+from .barrier import tension_barrier
 
 
 @dataclasses.dataclass(frozen=True)
@@ -181,55 +182,6 @@ def inverse_smooth_clip(v, lower, upper, eps):
     return lift + (4 * r**2 - eps**2) / (4 * r)
 
 
-def _phi(z, sigma, log, fmin):
-    """The truncated barrier: -log(z/sigma) + (z/sigma - 1) - (z/sigma - 1)^2 / 2 for z < sigma,
-    0 above (C2 at sigma); its first and second derivatives."""
-    w = fmin(z / sigma, 1.0)
-    value = -log(w) + (w - 1) - 0.5 * (w - 1) ** 2
-    d1 = (-1.0 / w + 1 - (w - 1)) / sigma
-    d2 = (1.0 / w**2 - 1) / sigma**2
-    return value, d1, d2
-
-
-def relaxed_log_barrier(s, delta, sigma):
-    """The relaxed, truncated logarithmic barrier b(s) of a slack s [N].
-
-    For delta <= s: phi(s) = -log(s/sigma) + (s/sigma - 1) - (s/sigma - 1)^2 / 2 below the
-    cap sigma [N] and 0 above it, so that the barrier acts only on tensions near their
-    bound (a plain -log s would pull every tension of the path up); phi has the
-    singularity of -log s at 0, and value, slope and curvature 0 at sigma. Below delta
-    [N] (0 < delta < sigma) it is continued by its second-order Taylor polynomial at
-    delta (Hauser and Saccon's relaxed barrier), so it is finite for every s and an
-    infeasible iterate has a finite cost Newton can return from. C2 everywhere. Works on
-    CasADi SX and on NumPy arrays.
-    """
-    if isinstance(s, (ca.SX, ca.MX, ca.DM)):
-        log, fmax, fmin = ca.log, ca.fmax, ca.fmin
-    else:
-        s = np.asarray(s, dtype=float)
-        log, fmax, fmin = np.log, np.maximum, np.minimum
-    v, _, _ = _phi(fmax(s, delta), sigma, log, fmin)
-    v0, d1, d2 = _phi(delta + 0 * s, sigma, log, fmin)
-    e = s - delta
-    return v + (s < delta) * (d1 * e + 0.5 * d2 * e**2)
-
-
-def barrier_multiplier(s, delta, sigma, mu):
-    """-mu b'(s): the multiplier estimate of a tension bound whose slack is s [N] (NumPy)."""
-    s = np.asarray(s, dtype=float)
-    _, d1, _ = _phi(np.maximum(s, delta), sigma, np.log, np.minimum)
-    _, d1d, d2d = _phi(np.full_like(s, delta), sigma, np.log, np.minimum)
-    return -mu * np.where(s >= delta, d1, d1d + d2d * (s - delta))
-
-
-def _tension_barrier(T, P):
-    """mu sum_i b(T_i - T_min,i) + mu sum_i on_i b(T_max,i - T_i): the barrier term of L."""
-    d, cap = P["barrier_relax"], P["barrier_cap"]
-    lower = ca.sum1(relaxed_log_barrier(T - P["T_min"], d, cap))
-    upper = ca.sum1(P["T_max_on"] * relaxed_log_barrier(P["T_max"] - T, d, cap))
-    return P["barrier"] * (lower + upper)
-
-
 def _smax(a, b, eps):
     smooth = 0.5 * (a + b + ca.sqrt((a - b) ** 2 + eps**2))
     return ca.if_else(eps > 0, smooth, ca.fmax(a, b))
@@ -324,7 +276,7 @@ def _build_rest(model: DriveModel, costate: str) -> HamiltonianSystem:
     barrier = not model.tension_depends_on_tau  # a state constraint: the barrier goes into L
     L = 0.5 * ca.dot(P["W"] * x, x) + 0.5 * ca.dot(P["R"] * tau, tau)
     if barrier:
-        L = L + _tension_barrier(T, P)
+        L = L + tension_barrier(T, P)
     H = L + ca.dot(psi, f)
     B = ca.jacobian(f, tau)  # df/dtau, independent of tau (f is affine in tau)
     B = ca.substitute(B, tau, ca.DM.zeros(n))
@@ -398,7 +350,7 @@ def _build_hold(model: DriveModel) -> HamiltonianSystem:
     u = -psi_c / P["R_rate"]
     f, T = model.ode_tension(x, tau_a, P["m_p"], P["K"], P["beta0"], P["q0"], *th)
     L = (0.5 * ca.dot(P["W"] * x, x) + 0.5 * ca.dot(P["R"] * tau_a, tau_a)
-         + 0.5 * ca.dot(P["R_rate"] * u, u) + _tension_barrier(T, P))
+         + 0.5 * ca.dot(P["R_rate"] * u, u) + tension_barrier(T, P))
     H = L + ca.dot(psi_a, ca.vertcat(f, u))
     ydot = ca.vertcat(f, u, -ca.gradient(H, xa))
     return HamiltonianSystem(
