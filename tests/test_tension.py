@@ -112,3 +112,18 @@ def test_a_warm_start_keeps_the_barrier_of_its_neighbour(robot, flexible_13kg):
     assert nxt.stats["tension"]["barrier_mu"] == req.stats["tension"]["barrier_mu"]
     assert nxt.min_tension >= 0
     assert all(s["barrier_mu"] > 0 for s in nxt.stats["stages"])  # no unconstrained stage first
+
+
+def test_the_barrier_path_reaches_the_tension_constrained_direct_optimum(robot, flexible_13kg):
+    """Independent check: the direct NLP with T >= 0 as a path constraint (N = 80, no barrier)
+    finds the same minimum effort as the barrier TPBVP, to well inside the barrier's gap bound
+    (measured: 7.71499 against 7.71500; torque-only 7.71392 against 7.71383)."""
+    from cable_robot.solvers.direct import solve_direct
+
+    free, req = flexible_13kg
+    d = solve_direct(robot, "flexible", payload=13.0, stiffness=20.0, N=80, require_tension=True, guess=req)
+    assert d.success, d.message
+    assert d.min_tension >= -1e-6 and d.stats["tension"]["required"]
+    assert abs(d.cost - req.cost) <= 2e-4 * req.cost
+    assert abs(d.cost - req.cost) < req.stats["tension"]["gap_bound"]
+    assert d.cost > free.cost  # the bound is active: taut cables cost effort, in both methods
