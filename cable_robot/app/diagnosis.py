@@ -30,12 +30,13 @@ def capacity_hint(model: str, boundary: str, payload: float, capacity: float) ->
 
 
 def tension_warnings(model: str, min_tension: float | None) -> list[str]:
-    """What a converged path with a cable tension below 0 [N] should tell its user (else nothing).
+    """What a converged torque-only path (``--tension off``) with a cable tension below 0 [N]
+    should tell its user (else nothing).
 
     The motor bounds (the pull-only bound on the torque included) do not keep the tension
-    of the flexible model, which goes through the spring, >= 0.
+    of the flexible model, which goes through the spring, >= 0; the tension bounds do.
     """
     if min_tension is None or not min_tension < 0:
         return []
     return [f"the cable tension of this {model} path falls to {min_tension:.3g} N: a cable would have to push; the "
-            f"torque bounds do not keep it >= 0 (`dlcc --method direct --require-tension` adds T >= 0)"]
+            f"torque bounds do not keep it >= 0 (`--tension on`, the default, requires it)"]
