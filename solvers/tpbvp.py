@@ -270,6 +270,7 @@ class TPBVPSolver(TensionStages):
         # what the smoothing changes: the torques of the exact clip at the same states and costates
         exact = ev.control(y, self._params(params, 1.0 if o.bounds else 0.0, 0.0))["tau"]
         stats["epsilon"] = o.final_width(boundary)
+        stats["accuracy_threshold"] = o.accuracy  # what TrajectoryResult.verified tests the replay against
         stats["clip_torque_gap_Nm"] = float(np.max(np.abs(c["tau"] - exact))) if N else 0.0
         converged = sol.status == 0 and bool(np.all(np.isfinite(y)))
         # the replay of a diverged solution can take minutes and means nothing: skip it
