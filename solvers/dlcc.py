@@ -78,7 +78,8 @@ class PayloadSearch:
             ``DM.__array__`` into a ``SystemError``).
 
     Raises:
-        ParameterError: ``adaptive_limit`` below 1 or ``min_evaluations`` not positive.
+        ParameterError: ``adaptive_limit`` below 1, ``min_evaluations`` not positive, or a
+            ``require_tension`` that differs from the solver's ``options.tension``.
     """
 
     def __init__(self, solver: TPBVPSolver, stiffness=None, boundary: str = "rest", *,
@@ -97,10 +98,10 @@ class PayloadSearch:
         self.solver = solver
         self.stiffness = stiffness
         self.boundary = parse_boundary(boundary).value
-        if require_tension is not None and bool(require_tension) and not solver.options.tension:
-            raise ParameterError("require_tension needs a solver whose options require it "
-                                 "(TPBVPOptions(tension=True)): it keeps the tensions in bounds during the solve",
-                                 value=require_tension, name="require_tension")
+        if require_tension is not None and bool(require_tension) != solver.options.tension:
+            raise ParameterError(f"require_tension={bool(require_tension)} needs a solver whose options say the same "
+                                 f"(TPBVPOptions(tension={bool(require_tension)})): the solver keeps the tensions in "
+                                 "bounds, or not, during the solve", value=require_tension, name="require_tension")
         self.require_tension = solver.options.tension if require_tension is None else bool(require_tension)
         self.tension_tol = tension_tol
         self.progress = progress or (lambda msg: None)

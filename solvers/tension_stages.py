@@ -18,6 +18,9 @@ from .bvp_scipy import ABANDONED
 from .guesses import thin
 from .result import TrajectoryResult
 
+#: (mu, delta) of a solve without the tension barrier (mu = 0 switches it off; delta must stay > 0).
+NO_BARRIER = (0.0, 1.0)
+
 
 class TensionStages:
     """Tension-barrier continuation, mixed into the TPBVP solver.
@@ -33,13 +36,19 @@ class TensionStages:
         lo, hi = d.array("min_tension")[:, None], d.array("max_tension")[:, None]
         return np.minimum(tension - lo, hi - tension)
 
+    def _tensions(self, x: np.ndarray, tau: np.ndarray, params: dict) -> np.ndarray:
+        """The cable tensions [N] at the model states x (nx, m) under the torques tau (n, m), (n, m)."""
+        if x.shape[1] == 0:
+            return np.zeros((self.robot.n, 0))
+        args = [params[k_] for k_ in ("m_p", "K", "beta0", "q0")]
+        return np.asarray(self.model.tension.map(x.shape[1])(x[:self.nx], tau, *args))
+
     def _mesh_tension(self, sol, params, boundary: str, barrier) -> np.ndarray:
         """The cable tensions [N] of a collocation solution at its nodes, (n, m)."""
-        system, ev = self._machinery(boundary)
+        _, ev = self._machinery(boundary)
         o = self.options
         c = ev.control(sol.y, self._params(params, 1.0 if o.bounds else 0.0, o.final_width(boundary), barrier))
-        args = [params[k_] for k_ in ("m_p", "K", "beta0", "q0")]
-        return np.asarray(self.model.tension.map(sol.x.size)(sol.y[:self.nx], c["tau"], *args))
+        return self._tensions(sol.y, c["tau"], params)
 
     def _guess_barrier(self, guess: TrajectoryResult | None) -> tuple[float, float]:
         """The (mu, delta) to start from a warm start with: the one it was solved with, the final
@@ -47,9 +56,9 @@ class TensionStages:
         them, and an unconstrained first solve would only lead away), else (0, 1): no barrier."""
         ten = (guess.stats.get("tension") or {}) if guess is not None else {}
         if guess is not None and guess.method == "direct":
-            return self.options.barrier_final if ten.get("required") else (0.0, 1.0)
+            return self.options.barrier_final if ten.get("required") else NO_BARRIER
         mu = float(ten.get("barrier_mu") or 0.0)
-        return (mu, float(ten.get("barrier_delta") or 1.0)) if mu > 0 else (0.0, 1.0)
+        return (mu, float(ten.get("barrier_delta") or 1.0)) if mu > 0 else NO_BARRIER
 
     def _tension_stages(self, sol, x0, xf, params, barrier, *, boundary, stats, label, payload, meter: Meter):
         """Continue a converged solution through the tension barrier if its tensions leave

@@ -46,7 +46,7 @@ from .guesses import coarse, flexible_from_rigid, quintic_guess, thin
 from .hamiltonian import HamiltonianSystem, build_hamiltonian, build_hold_hamiltonian, inverse_smooth_clip
 from .result import SolveStatus, TrajectoryResult
 from .replay import midpoint_linear, replay, terminal_error
-from .tension_stages import TensionStages
+from .tension_stages import NO_BARRIER, TensionStages
 from .tpbvp_options import DEFAULT_MAX_EVALUATIONS, TPBVPOptions
 
 __all__ = ["DEFAULT_MAX_EVALUATIONS", "TPBVPOptions", "TPBVPSolver"]
@@ -91,7 +91,7 @@ class TPBVPSolver(TensionStages):
 
     # ------------------------------------------------------------------ helpers
     def _params(self, params: dict, bounds_on: float, smoothing: float,
-                barrier: tuple[float, float] = (0.0, 1.0)) -> np.ndarray:
+                barrier: tuple[float, float] = NO_BARRIER) -> np.ndarray:
         o = self.options
         d = self.robot.drives
         return self.system.layout.pack(m_p=params["m_p"], K=params["K"], beta0=params["beta0"],
@@ -114,7 +114,7 @@ class TPBVPSolver(TensionStages):
         return np.minimum(c["upper"] - c["tau_unconstrained"], c["tau_unconstrained"] - c["lower"])
 
     def _homotopy(self, t, y, x0, xf, params, schedule, *, ev, stats, label, payload, meter: Meter,
-                  tried_full, barrier: tuple[float, float] = (0.0, 1.0)):
+                  tried_full, barrier: tuple[float, float] = NO_BARRIER):
         """Run the stages (bounds_on, smoothing) of ``schedule``, each warm-starting the next.
 
         A failed stage restarts once from the same guess through the full smoothing
@@ -225,7 +225,7 @@ class TPBVPSolver(TensionStages):
                 t, y = thin(guess.t, np.vstack([guess.x, guess.psi]), o.warm_limit())
             schedule = [(1.0 if o.bounds else 0.0, o.final_width("rest"))]
         barrier = self._guess_barrier(guess) if (o.tension and self.system.tension_barrier
-                                                 and guess is not None and guess.model == self.kind) else (0.0, 1.0)
+                                                 and guess is not None and guess.model == self.kind) else NO_BARRIER
         sol, completed = self._homotopy(t, y, x0, xf, params, schedule, ev=self.evaluator, stats=stats,
                                         label=label, payload=payload, meter=meter, tried_full=guess is None,
                                         barrier=barrier)
@@ -249,24 +249,24 @@ class TPBVPSolver(TensionStages):
     # ------------------------------------------------------------------ post-process
     def _result(self, sol, payload, K, boundary, x0, xf, params, stats, completed,
                 meter: Meter, holding: tuple | None = None,
-                barrier: tuple[float, float] = (0.0, 1.0)) -> TrajectoryResult:
+                barrier: tuple[float, float] = NO_BARRIER) -> TrajectoryResult:
         """The trajectory result of a finished solve (``holding``: the end torques of ``hold``;
         ``barrier``: the (mu, delta) of the tension barrier it was solved with)."""
         o, nx = self.options, self.nx
         system, ev = self._machinery(boundary)
         ns = system.n_state
         p = self._params(params, 1.0 if o.bounds else 0.0, o.final_width(boundary), barrier)
-        p_effort = self._params(params, 1.0 if o.bounds else 0.0, o.final_width(boundary))
+        p_effort = self._params(params, 1.0 if o.bounds else 0.0, o.final_width(boundary)) if barrier[0] > 0 else p
         t, y = sol.x, sol.y
         c = ev.control(y, p)
-        args = [params[k_] for k_ in ("m_p", "K", "beta0", "q0")]
         N = t.size
-        tension = np.asarray(self.model.tension.map(N)(y[:nx], c["tau"], *args))
+        tension = self._tensions(y, c["tau"], params)
         w = np.asarray(self.model.motor_speed.map(N)(y[:nx]))
         lengths = np.asarray(self.robot.kinematics.lengths.map(N)(y[:self.robot.kinematics.nx]))
         L = np.asarray(system.hamiltonian.map(N)(y, p_effort)[1]).ravel()  # the effort, without the barrier
         cost = float(np.trapezoid(L, t))
-        L_barrier = np.asarray(system.hamiltonian.map(N)(y, p)[1]).ravel() - L
+        barrier_cost = (float(np.trapezoid(np.asarray(system.hamiltonian.map(N)(y, p)[1]).ravel() - L, t))
+                        if barrier[0] > 0 and N else 0.0)
         # what the smoothing changes: the torques of the exact clip at the same states and costates
         exact = ev.control(y, self._params(params, 1.0 if o.bounds else 0.0, 0.0))["tau"]
         stats["epsilon"] = o.final_width(boundary)
@@ -278,8 +278,7 @@ class TPBVPSolver(TensionStages):
             np.full((c["tau"].shape[0], max(N - 1, 0)), np.nan)
         if converged:
             accuracy, rep = self._accuracy(t, c["tau"], tau_mid, x0, xf, params)
-            replay_tension = np.asarray(self.model.tension.map(rep.t.size)(rep.x, rep.tau, *args)) \
-                if rep.t.size else np.zeros((self.robot.n, 0))
+            replay_tension = self._tensions(rep.x, rep.tau, params)
         else:
             accuracy, replay_tension = float("inf"), np.zeros((self.robot.n, 0))
         max_res = float(np.max(sol.rms_residuals)) if sol.rms_residuals.size else float("nan")
@@ -291,7 +290,7 @@ class TPBVPSolver(TensionStages):
             "min_tension_N": self.robot.drives.min_tension, "max_tension_N": self.robot.drives.max_tension,
             "barrier_mu": mu, "barrier_delta": delta if mu > 0 else None,
             "gap_bound": float(mu * self.robot.n * (t[-1] - t[0])) if mu > 0 and N else 0.0,
-            "barrier_cost": float(np.trapezoid(L_barrier, t)) if mu > 0 and N else 0.0,
+            "barrier_cost": barrier_cost,
             "min_slack_mesh_N": slack_mesh, "min_slack_replay_N": slack_replay,
             "min_tension_replay_N": float(np.min(replay_tension)) if replay_tension.size else None}
         tension_bad = min(slack_mesh, slack_replay if np.isfinite(slack_replay) else slack_mesh)
@@ -398,11 +397,11 @@ class TPBVPSolver(TensionStages):
             y = np.vstack([rest.x, rest.tau, rest.psi, psi_c])
             t, y = coarse(t, y, o.initial_nodes)
         schedule = [(1.0 if o.bounds else 0.0, eps)]
-        barrier = (0.0, 1.0)
+        barrier = NO_BARRIER
         if o.tension:  # the barrier its seed had, or the final one if the seed was a rest barrier path
             src = guess if (same and guess.boundary == "hold" and guess.method == "indirect") else rest_seed
             mu = self._guess_barrier(src)[0] if src is not None else 0.0
-            barrier = o.barrier_final if mu > 0 else (0.0, 1.0)
+            barrier = o.barrier_final if mu > 0 else NO_BARRIER
         sol, completed = self._homotopy(t, y, x0a, xfa, params, schedule, ev=ev, stats=stats, label=label,
                                         payload=payload, meter=meter, tried_full=False, barrier=barrier)
         if completed:

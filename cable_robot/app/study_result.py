@@ -57,8 +57,8 @@ class CapacityRow:
         if b is None:
             return False
         ten = b.stats.get("tension") or {}
-        slack = min(ten.get("min_slack_mesh_N", b.min_tension), ten.get("min_slack_replay_N", b.min_tension)
-                    if ten.get("min_slack_replay_N") is not None else b.min_tension)
+        slacks = [ten.get(k) for k in ("min_slack_mesh_N", "min_slack_replay_N")]
+        slack = min([s for s in slacks if s is not None] or [b.min_tension])
         return bool(slack >= -1e-6 and self.same_direct.min_tension >= -1e-6)
 
     def summary(self) -> dict:
@@ -163,7 +163,8 @@ class StudyResult:
         lines = [f"DLCC on {self.robot}: indirect (TPBVP bisection, tol {self.config.tol:g} kg) vs direct "
                  f"(Hermite-Simpson NLP, N = {self.config.intervals}); definition: {definition}",
                  f"{'model':<7} {'boundary':<8} {'indirect [kg]':>13} {'direct [kg]':>11} {'diff':>7} "
-                 f"{'torque-only direct':>18} {'static':>7} {'paper':>6}  min T [N]"]
+                 f"{'torque-only direct' if self.config.tension else 'tension direct':>18} {'static':>7} "
+                 f"{'paper':>6}  min T [N]"]
         for r in self.rows:
             flag = "" if (r.indirect.success and r.same_direct.success) else "  (not converged: see summary.json)"
             tmin = r.indirect.best.min_tension if r.indirect.best is not None else float("nan")
@@ -173,8 +174,6 @@ class StudyResult:
             lines.append(f"{r.model:<7} {r.boundary:<8} {r.indirect.dlcc:>13.3f} {r.same_direct.payload:>11.3f} "
                          f"{100 * r.relative_difference:>6.2f}% {other_txt:>18} {r.static_capacity:>7.3f} "
                          f"{paper:>6}  {tmin:9.2f}{flag}")
-        if not self.config.tension:
-            lines[1] = lines[1].replace("torque-only direct", "  tension direct  ")
         v = self.verification
         if v is not None:
             lines.append(f"verification at {self.config.verify_payload:g} kg, K = {self.config.verify_stiffness:g} "
