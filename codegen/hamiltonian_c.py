@@ -182,8 +182,10 @@ def generate_c(functions: list[ca.Function], name: str, directory: Path) -> Path
 
 
 def compile_functions(functions: list[ca.Function], name: str, *, cache: Path | None = None,
-                      progress=None) -> list[ca.Function]:
+                      progress=None, what: str = "compiled Hamiltonian") -> list[ca.Function]:
     """Generate, compile (cached, verified) and load ``functions`` as CasADi externals.
+
+    ``what`` names the library in the message of a load that fails.
 
     Raises:
         CompilerNotFoundError: No C compiler and no cached library.
@@ -214,11 +216,47 @@ def compile_functions(functions: list[ca.Function], name: str, *, cache: Path | 
             return compile_cached(spec, cache=root or cache, progress=progress, check=check)
 
         return heal_on_load_failure(obtain, lambda lib: [ca.external(n, str(lib)) for n in names],
-                                    "compiled Hamiltonian")
+                                    what)
 
 
 #: Libraries loaded in this process: (id(system), cache) -> (system, (rhs, jac)).
 _LOADED: dict = {}
+
+#: Other libraries loaded in this process (:func:`compiled_library`): (name, id(owner), cache) -> (owner, Functions).
+_LIBRARIES: dict = {}
+
+
+def compiled_library(owner, build, name: str, *, what: str, cache: Path | None = None,
+                     progress=None) -> list[ca.Function] | None:
+    """The compiled Functions ``build()`` returns, loaded once per ``owner``, name, cache and process.
+
+    Args:
+        owner: The object the Functions are built from (a drive model); it is kept alive
+            with them, so its id is not reused.
+        build: ``() -> [Function, ...]``, called only when the library is not loaded yet.
+        name: The library's base name.
+        what: What it is, for messages (``"compiled direct node function"``).
+        cache, progress: As for :func:`compile_functions` (progress default: stderr).
+
+    Returns:
+        The externals, or None (with a warning) when there is no compiler and no cached
+        library: the caller falls back to the CasADi virtual machine.
+
+    Raises:
+        BuildError: Compilation failed, or the rebuilt library does not load either.
+    """
+    key = (name, id(owner), str(Path(cache) if cache is not None else cache_dir()))
+    hit = _LIBRARIES.get(key)
+    if hit is not None and hit[0] is owner:
+        return hit[1]
+    say = progress or (lambda m: print(m, file=sys.stderr, flush=True))
+    try:
+        funcs = compile_functions(build(), name, cache=cache, progress=say, what=what)
+    except CompilerNotFoundError as exc:
+        warnings.warn(f"{exc} The {what} falls back to the CasADi virtual machine (slower).", RuntimeWarning)
+        funcs = None
+    _LIBRARIES[key] = (owner, funcs)
+    return funcs
 
 
 def compiled_functions(system, *, cache: Path | None = None, progress=None):

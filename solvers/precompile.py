@@ -21,8 +21,9 @@ from .hamiltonian import build_hamiltonian, build_hold_hamiltonian
 
 
 def precompile(robot, variants: Iterable[tuple[str, str]], *, costate: str = "minimized", jobs: int | None = None,
-               progress: Callable[[str], None] | None = None) -> int:
-    """Compile (or find cached) the Hamiltonian library of every ``(kind, boundary)`` in ``variants``.
+               progress: Callable[[str], None] | None = None, direct: bool = False) -> int:
+    """Compile (or find cached) the Hamiltonian library of every ``(kind, boundary)`` in ``variants``,
+    and the replay step of every kind (:func:`cable_robot.solvers.replay.compiled_step`).
 
     Args:
         robot: The robot.
@@ -30,6 +31,8 @@ def precompile(robot, variants: Iterable[tuple[str, str]], *, costate: str = "mi
         costate: Costate form of the `rest` systems (``minimized`` or ``paper``).
         jobs: Compiles at once (default: one per core).
         progress: Message sink of the compiles.
+        direct: Also the direct method's node function of every kind
+            (:mod:`cable_robot.codegen.node_c`).
 
     Returns:
         The number of distinct systems (all cached on return).
@@ -48,11 +51,21 @@ def precompile(robot, variants: Iterable[tuple[str, str]], *, costate: str = "mi
                for k, b in wanted]
     if not systems:
         return 0
-    jobs = max(1, min(len(systems), jobs or os.cpu_count() or 1))
+    tasks = [lambda s=s: compiled_functions(s, progress=progress) for s in systems]
+    if robot.parametric is not None:  # the direct node function (if asked) and the replay step of every kind
+        from ..codegen.node_c import compiled_node_function
+        from .replay import compiled_step
+
+        kinds = list(dict.fromkeys(k for k, _ in wanted))
+        if direct:
+            tasks += [lambda k=k: compiled_node_function(model(k), progress=progress) for k in kinds]
+        theta = robot.theta()
+        tasks += [lambda k=k: compiled_step(model(k), theta, progress=progress) for k in kinds]
+    jobs = max(1, min(len(tasks), jobs or os.cpu_count() or 1))
     pool = ThreadPoolExecutor(jobs, thread_name_prefix="precompile")
     futures: list = []
     try:
-        futures = [pool.submit(compiled_functions, s, progress=progress) for s in systems]
+        futures = [pool.submit(task) for task in tasks]  # the largest first, so that the compiles end together
         for f in futures:
             f.result()
     except (KeyboardInterrupt, SystemExit):  # Ctrl-C, SIGTERM: stop every compile now

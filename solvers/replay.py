@@ -108,37 +108,69 @@ def midpoint_linear(tau: np.ndarray) -> np.ndarray:
 _STEPS: dict[int, tuple] = {}
 
 
-def _step_function(model):
-    """The Dormand-Prince step of ``model.ode`` as a CasADi Function, built once per model.
+def dp5_step(model):
+    """The Dormand-Prince step of ``model.ode`` as an SX Function.
 
-    ``dp5(x, tau (n x 6, vectorised), dt, m_p, K, beta0, q0) -> (x_next, err)``: the
-    torques at the six stage times t + c dt, the 5th-order state after dt and the local
-    error estimate.
+    ``dp5_step(x, tau (n x 6, vectorised), dt, m_p, K, beta0, q0[, theta]) -> (x_next, err)``:
+    the torques at the six stage times t + c dt, the 5th-order state after dt and the
+    local error estimate. The trailing inputs are the ode's own after (x, tau).
     """
     import casadi as ca
 
+    ode = model.ode
+    x = ca.SX.sym("x", model.nx)
+    taus = ca.SX.sym("tau", model.n, len(_C))
+    dt = ca.SX.sym("dt")
+    names = [ode.name_in(i) for i in range(2, ode.n_in())]
+    p = [ca.SX.sym(name, ode.sparsity_in(2 + i)) for i, name in enumerate(names)]
+    k = []
+    for i, row in enumerate(_A):
+        xi = x + dt * sum((a * k[j] for j, a in enumerate(row) if a), ca.SX.zeros(model.nx))
+        k.append(ode(xi, taus[:, i], *p))
+    x_next = x + dt * sum(b * kj for b, kj in zip(_B, k) if b)
+    k.append(ode(x_next, taus[:, -1], *p))  # FSAL: f at the new state, for the estimate
+    err = dt * sum(e * kj for e, kj in zip(_E, k) if e)
+    return ca.Function(f"dp5_step_{getattr(model, 'kind', 'model')}", [x, ca.vec(taus), dt, *p], [x_next, err],
+                       ["x", "tau", "dt", *names], ["x_next", "err"])
+
+
+def _step_function(model):
+    """:func:`dp5_step` of ``model``, built once per model (CasADi's virtual machine)."""
     key = id(model.ode)
     if key not in _STEPS:
-        ode = model.ode
-        x = ca.SX.sym("x", model.nx)
-        taus = ca.SX.sym("tau", model.n, len(_C))
-        dt = ca.SX.sym("dt")
-        p = [ca.SX.sym(name, ode.size1_in(2 + i)) for i, name in enumerate(("m_p", "K", "beta0", "q0"))]
-        k = []
-        for i, row in enumerate(_A):
-            xi = x + dt * sum((a * k[j] for j, a in enumerate(row) if a), ca.SX.zeros(model.nx))
-            k.append(ode(xi, taus[:, i], *p))
-        x_next = x + dt * sum(b * kj for b, kj in zip(_B, k) if b)
-        k.append(ode(x_next, taus[:, -1], *p))  # FSAL: f at the new state, for the estimate
-        err = dt * sum(e * kj for e, kj in zip(_E, k) if e)
-        step = ca.Function("dp5_step", [x, ca.vec(taus), dt, *p], [x_next, err],
-                           ["x", "tau", "dt", "m_p", "K", "beta0", "q0"], ["x_next", "err"])
-        _STEPS[key] = (ode, step)  # the ode is kept alive, so its id is not reused
+        _STEPS[key] = (model.ode, dp5_step(model))  # the ode is kept alive, so its id is not reused
     return _STEPS[key][1]
 
 
+def compiled_step(model, theta, *, progress=None) -> tuple | None:
+    """The generated-C :func:`dp5_step` of a parametric drive model and its extra input,
+    ``(step, [theta])``, for :func:`replay`'s ``step``; None for a model without ``theta``
+    (its code would serve one robot only) or without a compiler (then the replay runs in
+    CasADi's virtual machine).
+
+    Args:
+        model: The parametric drive model (:meth:`cable_robot.robot.Robot.parametric_drive_model`).
+        theta: The robot's numbers (:meth:`cable_robot.robot.Robot.theta`).
+        progress: Message sink of a compile (default: stderr).
+
+    The library holds the parametric model's step, so robots of one topology share it
+    (:mod:`cable_robot.codegen.hamiltonian_c`).
+    """
+    if not model.n_theta:
+        return None
+    import casadi as ca
+
+    from ..codegen.hamiltonian_c import compiled_library
+
+    funcs = compiled_library(model, lambda: [dp5_step(model)],
+                             f"replay_step_{model.kind}{'' if model.include_jdot else '_nojdot'}",
+                             what="compiled replay step", progress=progress)
+    return None if funcs is None else (funcs[0], [ca.DM(np.asarray(theta, dtype=float))])
+
+
 def replay(model, x0: np.ndarray, params: dict, t: np.ndarray, tau: np.ndarray, tau_mid: np.ndarray, *,
-           rtol: float = RTOL, atol: float = ATOL, max_substeps: int = MAX_SUBSTEPS) -> SimulationResult:
+           rtol: float = RTOL, atol: float = ATOL, max_substeps: int = MAX_SUBSTEPS,
+           step: tuple | None = None) -> SimulationResult:
     """Integrate the torques open loop through the drive model from ``x0``.
 
     Args:
@@ -148,6 +180,9 @@ def replay(model, x0: np.ndarray, params: dict, t: np.ndarray, tau: np.ndarray, 
         t, tau, tau_mid: The torque, as for :class:`TorqueInterpolant`.
         rtol, atol: Local error tolerances of a substep (RMS norm over the states).
         max_substeps: Most substeps of one mesh interval.
+        step: ``(step Function, extra inputs)`` to integrate with, e.g. :func:`compiled_step`
+            of the same model (generated C); None: ``model.ode``'s step in CasADi's
+            virtual machine.
 
     Returns:
         The :class:`~cable_robot.solvers.simulate.SimulationResult` over [t[0], t[-1]], at
@@ -159,8 +194,8 @@ def replay(model, x0: np.ndarray, params: dict, t: np.ndarray, tau: np.ndarray, 
                              value=(rtol, atol), name="rtol")
     torque = TorqueInterpolant(t, tau, tau_mid)
     x0 = np.asarray(x0, dtype=float)[:model.nx]
-    step = _step_function(model)
-    p = [np.asarray(params[name], dtype=float) for name in ("m_p", "K", "beta0", "q0")]
+    step, extra = (_step_function(model), []) if step is None else step
+    p = [np.asarray(params[name], dtype=float) for name in ("m_p", "K", "beta0", "q0")] + list(extra)
     h = np.diff(torque.t)
     subs = np.ones(h.size, dtype=int)
     nfev = 0

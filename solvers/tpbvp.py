@@ -45,7 +45,7 @@ from .evaluator import MeshEvaluator
 from .guesses import coarse, flexible_from_rigid, quintic_guess, thin
 from .hamiltonian import HamiltonianSystem, build_hamiltonian, build_hold_hamiltonian, inverse_smooth_clip
 from .result import SolveStatus, TrajectoryResult
-from .replay import midpoint_linear, replay, terminal_error
+from .replay import compiled_step, midpoint_linear, replay, terminal_error
 from .tension_stages import NO_BARRIER, TensionStages
 from .tpbvp_options import DEFAULT_MAX_EVALUATIONS, TPBVPOptions
 
@@ -74,6 +74,7 @@ class TPBVPSolver(TensionStages):
         self._hmodel = (robot.parametric_drive_model(kind, include_jdot=self.options.include_jdot)
                         if robot.parametric is not None else model)
         self._theta = robot.theta() if robot.parametric is not None else None
+        self._step: tuple | None | bool = False  # the replay's compiled step, looked up at the first replay
         self.system = build_hamiltonian(self._hmodel, costate=self.options.costate)
         self.evaluator = MeshEvaluator(self.system, self.options.backend, progress=self.progress)
         self.nx = model.nx
@@ -355,7 +356,9 @@ class TPBVPSolver(TensionStages):
         Returns:
             (accuracy, the replay's :class:`~cable_robot.solvers.simulate.SimulationResult`).
         """
-        rep = replay(self.model, x0[:self.nx], params, t, tau, tau_mid)
+        if self._step is False:
+            self._step = compiled_step(self._hmodel, self._theta) if self.options.backend == "c" else None
+        rep = replay(self.model, x0[:self.nx], params, t, tau, tau_mid, step=self._step)
         return terminal_error(rep, xf[:self.nx]), rep
 
     # ------------------------------------------------------------------ hold

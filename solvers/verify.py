@@ -24,7 +24,7 @@ import pinocchio as pin
 
 from ..reference import NumericReference
 from .result import TrajectoryResult
-from .replay import replay as replay_torques
+from .replay import compiled_step, replay as replay_torques
 
 
 @dataclasses.dataclass(frozen=True)
@@ -86,7 +86,8 @@ def replay(robot, result: TrajectoryResult):
     a :class:`~cable_robot.solvers.simulate.SimulationResult`."""
     K = robot.drives.array("stiffness") if result.stiffness is None else result.stiffness
     x0, _, p = robot.boundary_states(result.model, result.payload, K)
-    return replay_torques(robot.drive_model(result.model), x0, p, result.t, result.tau, result.tau_mid)
+    step = compiled_step(robot.parametric_drive_model(result.model), robot.theta()) if robot.parametric else None
+    return replay_torques(robot.drive_model(result.model), x0, p, result.t, result.tau, result.tau_mid, step=step)
 
 
 def verify(robot, result: TrajectoryResult) -> Verification:

@@ -113,7 +113,7 @@ from cable_robot.codegen.kernels import block_sweeps
 from cable_robot.solvers.precompile import precompile
 block_sweeps()
 robot = cable_robot.load_robot()
-precompile(robot, [(k, b) for k in ("rigid", "flexible") for b in ("rest", "hold")], jobs=2)
+precompile(robot, [(k, b) for k in ("rigid", "flexible") for b in ("rest", "hold")], jobs=2, direct=True)
 """
 
 

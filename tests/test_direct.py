@@ -129,3 +129,24 @@ def test_multiplier_costates_match_the_tpbvp_and_seed_it(robot, indirect_13):
     assert seeded.stats["newton_iterations"] < ind.stats["newton_iterations"]
     assert seeded.stats["node_evaluations"] < ind.stats["node_evaluations"]
     assert abs(seeded.cost - ind.cost) < 1e-6 * ind.cost
+
+
+@pytest.mark.parametrize("kind, problem, tension", [("rigid", "max_payload", True), ("flexible", "minimum_effort", False)])
+def test_generated_c_node_function_gives_the_virtual_machine_optimum(robot, kind, problem, tension):
+    """The compiled node function with its compiled derivatives (codegen/node_c.py) against
+    CasADi's AD in its virtual machine: the same NLP, so the same optimum."""
+    kw = dict(problem=problem, payload=13.0, stiffness=20.0, N=12, require_tension=tension)
+    c, vm = solve_direct(robot, kind, backend="c", **kw), solve_direct(robot, kind, backend="vm", **kw)
+    assert c.stats["backend"] == "c" and vm.stats["backend"] == "vm"
+    assert c.success and vm.success, (c.message, vm.message)
+    assert c.payload == pytest.approx(vm.payload, rel=1e-7)
+    assert c.cost == pytest.approx(vm.cost, rel=1e-6)
+    assert np.max(np.abs(c.tau - vm.tau)) < 1e-4 * np.max(np.abs(vm.tau))
+    assert c.accuracy == pytest.approx(vm.accuracy, rel=1e-6, abs=1e-12)
+
+
+def test_an_unknown_backend_is_refused(robot):
+    from cable_robot.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="backend must be 'c'"):
+        solve_direct(robot, "rigid", payload=13.0, N=4, backend="gpu")

@@ -83,3 +83,22 @@ def test_tolerances_must_be_positive():
     with pytest.raises(ParameterError, match="tolerances must be > 0"):
         replay(_model(lambda x, u: ca.vertcat(x[1], u)), np.zeros(2), PARAMS, t, np.zeros((1, 3)), np.zeros((1, 2)),
                rtol=0.0)
+
+
+def test_the_generated_c_step_replays_as_the_virtual_machine_does(robot):
+    """replay's compiled Dormand-Prince step (the parametric model, theta as an input) against
+    the robot's own model.ode in CasADi's virtual machine, on the 13 kg K = 20 path."""
+    from cable_robot.solvers.replay import compiled_step
+    from cable_robot.solvers.tpbvp import TPBVPOptions, TPBVPSolver
+
+    res = TPBVPSolver(robot, "flexible", TPBVPOptions(tension=False)).solve(13.0, 20.0)
+    model = robot.drive_model("flexible")
+    x0, xf, params = robot.boundary_states("flexible", 13.0, np.full(robot.n, 20.0))
+    step = compiled_step(robot.parametric_drive_model("flexible"), robot.theta())
+    assert step is not None and step[0].is_a("External")
+    vm = replay(model, x0, params, res.t, res.tau, res.tau_mid)
+    c = replay(model, x0, params, res.t, res.tau, res.tau_mid, step=step)
+    assert vm.success and c.success and c.t.size == vm.t.size
+    assert np.max(np.abs(c.x - vm.x)) < 1e-10 * max(1.0, np.max(np.abs(vm.x)))
+    assert terminal_error(c, xf) == pytest.approx(res.accuracy, rel=1e-6)
+    assert compiled_step(robot.drive_model("flexible"), robot.theta()) is None  # no theta: no shared code

@@ -155,13 +155,14 @@ def _node_cap(args) -> dict:
     return {} if args.max_nodes is None else {"max_nodes": args.max_nodes}
 
 
-def _precompile(robot, kinds, boundaries, say) -> None:
-    """Compile the Hamiltonian libraries the command needs, one per core, before the work starts
-    (`hold` searches start from a `rest` path, so `rest` is always among them)."""
+def _precompile(robot, kinds, boundaries, say, direct: bool = False) -> None:
+    """Compile the libraries the command needs, one per core, before the work starts: the
+    Hamiltonians (`hold` searches start from a `rest` path, so `rest` is always among them),
+    the replay steps and, with ``direct``, the direct method's node functions."""
     from ..solvers.precompile import precompile
 
     variants = [(k, b) for k in dict.fromkeys(kinds) for b in dict.fromkeys(("rest", *boundaries))]
-    precompile(robot, variants, progress=say)
+    precompile(robot, variants, progress=say, direct=direct)
 
 
 def _cmd_paper(args) -> int:
@@ -184,7 +185,8 @@ def _cmd_paper(args) -> int:
     _warn("paper", resolution_warnings(args.intervals))
     robot = load_robot(args.robot, progress=say)
     say(f"cable-robot paper: the paper's study on {robot.name}; results go to {args.out}/")
-    _precompile(robot, [kind for _, kind, _ in cfg.models] + (["flexible"] if cfg.verify else []), cfg.boundaries, say)
+    _precompile(robot, [kind for _, kind, _ in cfg.models] + (["flexible"] if cfg.verify else []), cfg.boundaries, say,
+                direct=True)
     study = run_study(robot, cfg, progress=None if args.quiet else say, jobs=max(1, args.jobs),
                       executor=args.scheduler)
     print(dumps(study.summary()) if args.json else study.table(), flush=True)  # printed before it is saved

@@ -78,9 +78,10 @@ class _Context:
         dt = None
         if cfg.tension or (cfg.tension_rows and boundary == "rest"):  # the direct DLCC with the tension bounds
             slack = (d.stats.get("tension") or {}).get("min_slack_N")
-            if d.success and slack is not None and slack >= 1.0:
-                # every node and midpoint of the torque-only optimum keeps its cables 1 N inside their
-                # bounds: it is the constrained optimum too (its KKT point, with zero multipliers)
+            if d.success and slack is not None and slack > 0.0:
+                # every node and midpoint of the torque-only optimum, the points where the NLP imposes
+                # the bounds, keeps its cables strictly inside them: it is the constrained optimum too
+                # (its KKT point, with zero multipliers on the inactive bounds)
                 dt = dataclasses.replace(d, stats=dict(d.stats, tension=dict(d.stats["tension"], required=True,
                                                                             inactive=True)))
             elif cfg.refine_direct:

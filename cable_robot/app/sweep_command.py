@@ -51,7 +51,8 @@ def _cmd_sweep(args) -> int:
         from .commands import _precompile
 
         for spec in robots:
-            _precompile(load_robot(spec.path, progress=say), [p.kind for p in points], [p.boundary for p in points], say)
+            _precompile(load_robot(spec.path, progress=say), [p.kind for p in points], [p.boundary for p in points], say,
+                        direct=True)
     result = run_sweep(points, args.scheduler, settings=settings, out=args.out, workers=args.workers,
                        progress=not args.quiet, say=say, stop=args.stop_requested, retry_failed=args.retry_failed)
     records = result.table.to_pylist()
