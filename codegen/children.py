@@ -101,6 +101,36 @@ def _sigterm_raises() -> Iterator[None]:
         signal.signal(signal.SIGTERM, old)
 
 
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM while the block runs (main thread only; elsewhere the main
+    thread gets them anyway), then deliver them again to the handlers they would have met.
+
+    The handlers are Python-level: a signal that arrives is recorded, not acted on, and
+    :func:`signal.raise_signal` sends it again once the old handlers are back, so the
+    exception (KeyboardInterrupt, SystemExit) is raised right after the block.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held: list[int] = []
+
+    def hold(signum, frame):
+        held.append(signum)
+
+    old = {}
+    try:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            if signal.getsignal(sig) is not None:  # None: a handler set outside Python, left alone
+                old[sig] = signal.signal(sig, hold)
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+        for sig in dict.fromkeys(held):
+            signal.raise_signal(sig)
+
+
 _LIVE: set = set()
 _LIVE_LOCK = threading.Lock()
 
@@ -132,20 +162,28 @@ def run_child(args: list[str], *, timeout: float | None = None, cwd: Path | None
         OSError: The program cannot be started.
     """
     with _sigterm_raises():
-        proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                text=True, errors="replace", cwd=cwd, start_new_session=True)
-        with _LIVE_LOCK:
-            _LIVE.add(proc)
+        proc = None
         try:
+            # a Ctrl-C or SIGTERM that lands while the child starts is held until the child is
+            # registered, then raised here, inside the cleanup (a busy machine can run the child
+            # long before Popen returns to us: the signal used to escape and orphan it)
+            with _signals_held():
+                proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                        stderr=subprocess.PIPE, text=True, errors="replace", cwd=cwd,
+                                        start_new_session=True)
+                with _LIVE_LOCK:
+                    _LIVE.add(proc)
             if on_start is not None:
                 on_start(proc)
             out, err = proc.communicate(timeout=timeout)
         except BaseException:
-            _kill_group(proc)
+            if proc is not None:
+                _kill_group(proc)
             raise
         finally:
-            with _LIVE_LOCK:
-                _LIVE.discard(proc)
+            if proc is not None:
+                with _LIVE_LOCK:
+                    _LIVE.discard(proc)
     return subprocess.CompletedProcess(args, proc.returncode, out, err)
 
 
