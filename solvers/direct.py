@@ -73,7 +73,7 @@ def _static(robot, X, m_p):
     return ca.mtimes(ca.DM(np.linalg.solve(J.T, np.eye(J.shape[1]))), -G)
 
 
-def _node_function(robot, kind: str, backend: str) -> tuple[ca.Function, list]:
+def _node_function(robot, kind: str, backend: str, progress=None) -> tuple[ca.Function, list]:
     """The node function ``(x, tau, m_p, K, beta0, q0[, theta]) -> (xdot, T)`` of the NLP and its
     extra inputs: compiled with its derivatives (``backend="c"``, the parametric model with
     this robot's ``theta``), or the model's own ``ode_tension`` (``"vm"``, or no compiler)."""
@@ -81,7 +81,7 @@ def _node_function(robot, kind: str, backend: str) -> tuple[ca.Function, list]:
     if backend == "c" and robot.parametric is not None:
         from ..codegen.node_c import compiled_node_function
 
-        node = compiled_node_function(robot.parametric_drive_model(kind))
+        node = compiled_node_function(robot.parametric_drive_model(kind), progress=progress or (lambda m: None))
         if node is not None:
             return node, [ca.DM(robot.theta())]
     return model.ode_tension, []
@@ -90,7 +90,8 @@ def _node_function(robot, kind: str, backend: str) -> tuple[ca.Function, list]:
 def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: float | None = None,
                  stiffness=None, boundary: str = "rest", N: int = 40, require_tension: bool = False,
                  R=None, payload_bounds: tuple[float, float] = (0.0, 100.0), effort_weight: float = 1e-4,
-                 ipopt_options: dict | None = None, guess=None, backend: str = "c") -> TrajectoryResult:
+                 ipopt_options: dict | None = None, guess=None, backend: str = "c",
+                 progress=None) -> TrajectoryResult:
     """Solve the direct collocation problem.
 
     Args:
@@ -112,6 +113,7 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
             second derivatives, from generated C (:mod:`cable_robot.codegen.node_c`; about 4
             times faster, the same optimum); ``"vm"``: CasADi's AD and virtual machine. "c"
             falls back to "vm" (with a warning) without a compiler.
+        progress: Message sink of a compile of that code (None: silent).
 
     Returns:
         A :class:`~cable_robot.solvers.result.TrajectoryResult` on the N + 1 nodes;
@@ -134,7 +136,7 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
                              value=backend, name="backend")
     t_start = time.perf_counter()
     model = robot.drive_model(kind)
-    node, extra = _node_function(robot, kind, backend)
+    node, extra = _node_function(robot, kind, backend, progress)
     nx, n, m = model.nx, robot.n, robot.kinematics.nx
     tf = robot.task.tf
     h = tf / N
@@ -248,7 +250,7 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
     ok = ok and bool(stats.get("success", ok)) and code is SolveStatus.SUCCESS
     if not ok and code is SolveStatus.SUCCESS:  # IPOPT's status and its success flag disagree
         code = SolveStatus.NLP_FAILED
-    return _trajectory(robot, model, kind, boundary, tg, xv, uv, umv, nu, pv, x0v, xfv, K,
+    return _trajectory(robot, model, kind, boundary, tg, xv, uv, umv, nu, pv, x0v, xfv, K, progress,
                        cost=float(val(effort)), success=ok, status=code,
                        message=f"IPOPT: {status}",
                        max_residual=float(inf_pr[-1]) if inf_pr else float("nan"),
@@ -271,14 +273,14 @@ def _costates(nu: np.ndarray) -> np.ndarray:
     return np.column_stack([1.5 * mid[:, 0] - 0.5 * mid[:, 1], inner, 1.5 * mid[:, -1] - 0.5 * mid[:, -2]])
 
 
-def _trajectory(robot, model, kind, boundary, t, x, u, um, nu, params, x0, xf, K, *, cost, success, status,
+def _trajectory(robot, model, kind, boundary, t, x, u, um, nu, params, x0, xf, K, progress, *, cost, success, status,
                 message, max_residual, stats) -> TrajectoryResult:
     """The :class:`TrajectoryResult` of a direct solve: bounds, tensions, lengths, speeds, Eq. 18."""
     N1 = t.size
     args = [params[k] for k in ("m_p", "K", "beta0", "q0")]
     upper, lower = (np.asarray(v) for v in model.bounds.map(N1)(x, 1.0))
     finite = bool(np.all(np.isfinite(x)) and np.all(np.isfinite(u)) and np.all(np.isfinite(um)))
-    step = compiled_step(robot.parametric_drive_model(kind), robot.theta()) if (
+    step = compiled_step(robot.parametric_drive_model(kind), robot.theta(), progress=progress or (lambda m: None)) if (
         stats.get("backend") == "c" and robot.parametric is not None) else None
     accuracy = terminal_error(replay(model, x0, params, t, u, um, step=step), xf) if finite else float("inf")
     threshold = float(stats.get("accuracy_threshold", ACCURACY_THRESHOLD))
@@ -319,8 +321,9 @@ def max_payload_refined(robot, kind: str, *, stiffness=None, boundary: str = "re
         payload: Initial guess of m_p [kg] (default: the task's).
         guess: A trajectory to initialise the first grid from.
         progress: Message sink, or None.
-        ipopt_options: IPOPT options of the refined grids (default: adaptive barrier
-            parameter and 1500 iterations; the warm start is the coarser grid's solution
+        ipopt_options: IPOPT options of every grid. Default: :func:`solve_direct`'s on the
+            first grid, and on the refined ones an adaptive barrier parameter and 1500
+            iterations (:data:`REFINED_IPOPT`; the warm start is the coarser grid's solution
             interpolated linearly, which IPOPT's default monotone strategy, capped at 500
             iterations, did not finish from at N = 80 for K = 20).
 
@@ -345,7 +348,8 @@ def max_payload_refined(robot, kind: str, *, stiffness=None, boundary: str = "re
         new = solve_direct(robot, kind, problem="max_payload", stiffness=stiffness, boundary=boundary, N=N,
                            payload=payload if res is None else res.payload, require_tension=require_tension,
                            guess=guess if res is None else res,
-                           ipopt_options=None if res is None else (ipopt_options or REFINED_IPOPT))
+                           ipopt_options=ipopt_options if res is None else (ipopt_options or REFINED_IPOPT),
+                           progress=progress)
         history.append({"N": N, "payload_kg": new.payload, "success": new.success,
                         "iterations": new.stats["iterations"], "wall_time_s": new.stats["wall_time_s"],
                         "accuracy": new.accuracy, "verified": new.verified})
@@ -384,7 +388,7 @@ def seeder(robot, kind: str, optimum: TrajectoryResult, *, stiffness=None, bound
 
     def seed(payload: float) -> TrajectoryResult | None:
         s = solve_direct(robot, kind, payload=payload, stiffness=stiffness, boundary=boundary,
-                         N=int(optimum.stats["N"]), guess=optimum, require_tension=require_tension)
+                         N=int(optimum.stats["N"]), guess=optimum, require_tension=require_tension, progress=progress)
         say(f"direct seed at {payload:.4g} kg: {s.status.name} ({s.message}, {s.stats['wall_time_s']:.1f} s)")
         return s if s.success else None
 

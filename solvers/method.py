@@ -147,10 +147,11 @@ class DirectSolver:
         until the value changes by < 0.1 % (:func:`.direct.max_payload_refined`)."""
         if refine:
             return max_payload_refined(self.robot, self.kind, stiffness=stiffness, boundary=boundary, N=self.N,
-                                       require_tension=self.require_tension, guess=guess, progress=progress)
+                                       require_tension=self.require_tension, guess=guess, progress=progress,
+                                       ipopt_options=self.ipopt_options)
         return solve_direct(self.robot, self.kind, problem="max_payload", stiffness=stiffness, boundary=boundary,
                             N=self.N, require_tension=self.require_tension, ipopt_options=self.ipopt_options,
-                            guess=guess)
+                            guess=guess, progress=progress)
 
     def seeder(self, optimum: TrajectoryResult, stiffness=None, boundary: str = "rest",
                progress: Callable[[str], None] | None = None):

@@ -357,7 +357,8 @@ class TPBVPSolver(TensionStages):
             (accuracy, the replay's :class:`~cable_robot.solvers.simulate.SimulationResult`).
         """
         if self._step is False:
-            self._step = compiled_step(self._hmodel, self._theta) if self.options.backend == "c" else None
+            self._step = (compiled_step(self._hmodel, self._theta, progress=self.progress)
+                          if self.options.backend == "c" else None)
         rep = replay(self.model, x0[:self.nx], params, t, tau, tau_mid, step=self._step)
         return terminal_error(rep, xf[:self.nx]), rep
 
