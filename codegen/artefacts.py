@@ -22,8 +22,7 @@ uncreatable) the per-user temporary cache ``<tmp>/cable_robot-<uid>``, with a on
 warning.
 
 Children (compiler, bridge, smoke tests) run through
-:func:`cable_robot.codegen.children.run_child` in a session of their own (re-exported
-here with the other names of :mod:`.children`).
+:func:`cable_robot.codegen.children.run_child` in a session of their own.
 """
 
 from __future__ import annotations
@@ -44,8 +43,7 @@ from typing import Callable, Iterator, TypeVar
 
 from ..atomic import write_json_atomic
 from ..errors import BuildError
-from .children import (DLOPEN_TEST, EXTERNAL_TEST, describe_exit, kill_children, one_line, run_child,  # noqa: F401
-                       smoke_test)
+from .children import one_line, run_child
 
 T = TypeVar("T")
 

@@ -4,7 +4,7 @@ Everything the package compiles (the Pinocchio-CasADi bridge of docs/model.md se
 and generated C for the Hamiltonian systems of docs/model.md section 4) goes through
 :func:`compile_cached`. It never builds shell strings: the compiler is run with an
 argument list, in a session of its own, and killed with its children (``cc1``...) if the
-build is interrupted (:func:`cable_robot.codegen.artefacts.run_child`). A build happens in
+build is interrupted (:func:`cable_robot.codegen.children.run_child`). A build happens in
 a private temporary directory and the finished artefact is moved into place with an atomic
 :func:`os.replace`, followed by its sidecar record.
 
@@ -47,10 +47,9 @@ from pathlib import Path
 from typing import Callable
 
 from ..errors import BuildError, CompilerNotFoundError, ParameterError
-from .artefacts import (DLOPEN_TEST, build_lock, describe_exit, install, kill_children, notice,
-                        one_line, quarantine, read_record, run_child, sidecar, smoke_test, verify, writable_root)
-from .toolchain import (_INSTALL_HINT, _compiler_version, _current_compiler, _package_version,  # noqa: F401
-                        cache_dir, find_compiler)
+from .artefacts import build_lock, install, notice, quarantine, read_record, sidecar, verify, writable_root
+from .children import DLOPEN_TEST, describe_exit, kill_children, one_line, run_child, smoke_test
+from .toolchain import INSTALL_HINT, cache_dir, current_compiler, find_compiler, package_version
 
 #: Optimisation flags for generated code. -O1 keeps compile times of large generated
 #: expression graphs reasonable; -O2/-O3 gain little on straight-line CasADi code.
@@ -104,8 +103,8 @@ def _key_inputs(spec: BuildSpec) -> dict:
         "spec": [spec.kind, spec.language, [str(p) for p in spec.include_dirs],
                  [str(p) for p in spec.library_dirs], list(spec.libraries), list(spec.defines),
                  list(spec.flags)],
-        "pin": _package_version("pin"),
-        "casadi": _package_version("casadi"),
+        "pin": package_version("pin"),
+        "casadi": package_version("casadi"),
         "python": list(sys.version_info[:2]),
     }
 
@@ -164,7 +163,7 @@ def compile_cached(spec: BuildSpec, *, cache: Path | None = None, progress=None,
     cache = Path(cache) if cache is not None else cache_dir()
     suffix = ".so" if spec.kind == "shared" else ""
     name = f"{spec.name}-{_cache_key(spec)}{suffix}"
-    compiler, version = _current_compiler(spec.language)
+    compiler, version = current_compiler(spec.language)
     target = cache / name
     state, reason = _state(target, version)
     if state == "ok":
@@ -186,7 +185,7 @@ def compile_cached(spec: BuildSpec, *, cache: Path | None = None, progress=None,
         why = "missing" if state == "missing" else f"corrupt ({reason})"
         try:
             find_compiler(spec.language)
-            msg = f"The {spec.language} compiler does not run. {_INSTALL_HINT}"
+            msg = f"The {spec.language} compiler does not run. {INSTALL_HINT}"
         except CompilerNotFoundError as exc:
             msg = str(exc)
         raise CompilerNotFoundError(f"{msg} It is needed because {name} is {why} in the cache {root}.",
@@ -259,7 +258,7 @@ def _run_compiler(args: list[str], compiler: str, name: str, out: Path) -> None:
     try:
         proc = run_child(args)
     except OSError as exc:
-        raise CompilerNotFoundError(f"Compiler {compiler!r} does not run: {exc}. {_INSTALL_HINT}") from exc
+        raise CompilerNotFoundError(f"Compiler {compiler!r} does not run: {exc}. {INSTALL_HINT}") from exc
     if proc.returncode != 0 or not out.is_file():
         tail = (proc.stderr or proc.stdout)[-4000:]
         raise BuildError(f"Compiling {name} failed ({describe_exit(proc).split(':')[0]}).\n"

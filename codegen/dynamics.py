@@ -32,8 +32,8 @@ from typing import Callable, Sequence
 import casadi as ca
 
 from ..errors import BuildError, RobotDescriptionError
-from .artefacts import (describe_exit, fallback_cache, install, notice, one_line, quarantine, run_child, sha256_file,
-                        verify, writable_root)
+from .artefacts import fallback_cache, install, notice, quarantine, sha256_file, verify, writable_root
+from .children import describe_exit, one_line, run_child
 from .compiler import BuildSpec, cache_dir, compile_cached
 
 BRIDGE_SOURCE = Path(__file__).with_name("pinocchio_bridge.cpp")
@@ -210,7 +210,7 @@ def pinocchio_function(
     spec = bridge_spec()
 
     def bridge(root: Path | None = None) -> Path:
-        return compile_cached(spec, cache=root or cache, progress=progress, check=_bridge_check)
+        return compile_cached(spec, cache=root or cache, progress=progress, check=bridge_check)
 
     exe = bridge()
     h = hashlib.sha256()
@@ -247,7 +247,7 @@ def pinocchio_function(
     return fun
 
 
-def _bridge_check(exe: Path) -> str | None:
+def bridge_check(exe: Path) -> str | None:
     """Smoke test of a fresh bridge: run without arguments, it must print its usage and exit 2."""
     try:
         proc = run_child([str(exe)], timeout=120)

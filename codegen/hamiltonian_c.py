@@ -34,7 +34,8 @@ import casadi as ca
 
 from ..atomic import write_bytes_atomic, write_text_atomic
 from ..errors import BuildError, CompilerNotFoundError
-from .artefacts import EXTERNAL_TEST, heal_on_load_failure, notice, quarantine, sha256_file, smoke_test, writable
+from .artefacts import heal_on_load_failure, notice, quarantine, sha256_file, writable
+from .children import EXTERNAL_TEST, smoke_test
 from .compiler import BuildSpec, cache_dir, compile_cached
 
 #: Flags of the generated code where the CPU has AVX: -O2 with AVX's three-operand

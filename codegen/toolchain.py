@@ -16,9 +16,10 @@ from importlib import metadata
 from pathlib import Path
 
 from ..errors import CompilerNotFoundError, ParameterError
-from .artefacts import fallback_cache, notice, one_line
+from .artefacts import fallback_cache, notice
+from .children import one_line
 
-_INSTALL_HINT = (
+INSTALL_HINT = (
     "Install a C/C++ compiler, e.g. `sudo apt install g++` (Debian/Ubuntu), "
     "`sudo dnf install gcc-c++` (Fedora) or `conda install -c conda-forge cxx-compiler`, "
     "or point the CXX / CC environment variable at one."
@@ -74,11 +75,11 @@ def find_compiler(language: str = "c++") -> str:
         if found:
             return found
     tried = ", ".join(((env,) if env else ()) + candidates)
-    raise CompilerNotFoundError(f"No {language} compiler found (tried {tried}). {_INSTALL_HINT}")
+    raise CompilerNotFoundError(f"No {language} compiler found (tried {tried}). {INSTALL_HINT}")
 
 
 @functools.lru_cache(maxsize=None)
-def _compiler_version(compiler: str) -> str:
+def compiler_version(compiler: str) -> str:
     """First line of ``compiler --version`` (memoised per process).
 
     Raises:
@@ -87,20 +88,20 @@ def _compiler_version(compiler: str) -> str:
     try:
         out = subprocess.run([compiler, "--version"], capture_output=True, text=True, check=True, timeout=60)
     except (OSError, subprocess.SubprocessError) as exc:  # pragma: no cover - broken toolchain
-        raise CompilerNotFoundError(f"Compiler {compiler!r} does not run: {exc}. {_INSTALL_HINT}") from exc
+        raise CompilerNotFoundError(f"Compiler {compiler!r} does not run: {exc}. {INSTALL_HINT}") from exc
     return out.stdout.strip().splitlines()[0] if out.stdout.strip() else compiler
 
 
-def _current_compiler(language: str) -> tuple[str | None, str | None]:
+def current_compiler(language: str) -> tuple[str | None, str | None]:
     """(path, version) of the compiler for ``language``, or (None, None) if there is none that runs."""
     try:
         compiler = find_compiler(language)
-        return compiler, _compiler_version(compiler)
+        return compiler, compiler_version(compiler)
     except CompilerNotFoundError:
         return None, None
 
 
-def _package_version(name: str) -> str:
+def package_version(name: str) -> str:
     try:
         return metadata.version(name)
     except metadata.PackageNotFoundError:

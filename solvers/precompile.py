@@ -40,7 +40,7 @@ def precompile(robot, variants: Iterable[tuple[str, str]], *, costate: str = "mi
     Raises:
         BuildError: A compile failed (the first failure).
     """
-    from ..codegen.artefacts import kill_children
+    from ..codegen.children import kill_children
     from ..codegen.hamiltonian_c import compiled_functions
 
     wanted = list(dict.fromkeys((drive_kind(k).value, _boundary(b).value) for k, b in variants))

@@ -22,7 +22,7 @@ from pathlib import Path
 import casadi as ca
 import pytest
 
-from cable_robot.codegen import artefacts, compiler
+from cable_robot.codegen import artefacts, children, compiler, toolchain
 from cable_robot.codegen.hamiltonian_c import compile_functions
 from cable_robot.errors import BuildError, RobotDescriptionError
 
@@ -246,7 +246,7 @@ def _no_compiler(monkeypatch, tmp_path):
     monkeypatch.setenv("PATH", str(empty))
     monkeypatch.delenv("CC", raising=False)
     monkeypatch.delenv("CXX", raising=False)
-    compiler._compiler_version.cache_clear()
+    toolchain.compiler_version.cache_clear()
 
 
 def test_no_compiler_is_needed_with_a_complete_cache(tmp_path, monkeypatch):
@@ -311,7 +311,7 @@ def test_run_child_kills_the_group_on_keyboard_interrupt(tmp_path):
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        artefacts.run_child(["sh", "-c", f"sleep 300 & echo $! > {pidfile}; wait"], on_start=interrupt)
+        children.run_child(["sh", "-c", f"sleep 300 & echo $! > {pidfile}; wait"], on_start=interrupt)
     pid = int(pidfile.read_text())
     deadline = time.monotonic() + 5
     while not _gone(pid) and time.monotonic() < deadline:
@@ -323,9 +323,9 @@ def test_run_child_kills_the_group_on_keyboard_interrupt(tmp_path):
 
 @pytest.fixture(scope="module")
 def session_bridge(cable_robot_cache):
-    from cable_robot.codegen.dynamics import _bridge_check, bridge_spec
+    from cable_robot.codegen.dynamics import bridge_check, bridge_spec
 
-    return compiler.compile_cached(bridge_spec(), cache=cable_robot_cache, check=_bridge_check)
+    return compiler.compile_cached(bridge_spec(), cache=cable_robot_cache, check=bridge_check)
 
 
 @pytest.fixture
@@ -346,9 +346,9 @@ def bridge_cache(tmp_path, session_bridge, monkeypatch):
                     f"cp {pristine} \"$out\"\n")
     fake.chmod(0o755)
     monkeypatch.setenv("CXX", str(fake))
-    compiler._compiler_version.cache_clear()
+    toolchain.compiler_version.cache_clear()
     yield cache / session_bridge.name
-    compiler._compiler_version.cache_clear()
+    toolchain.compiler_version.cache_clear()
 
 
 def _load(cache):

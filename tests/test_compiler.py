@@ -101,11 +101,11 @@ def test_an_artefact_of_the_previous_layout_is_adopted_not_rebuilt(tmp_path, sou
     import shutil
     import sys
 
-    from cable_robot.codegen import compiler
+    from cable_robot.codegen import compiler, toolchain
 
     spec = BuildSpec(name="twice", sources=(source,))
     lib = compile_cached(spec, cache=tmp_path / "a", progress=lambda m: None)
-    version = compiler._compiler_version(find_compiler("c"))
+    version = toolchain.compiler_version(find_compiler("c"))
     h = hashlib.sha256(source.read_bytes())
     h.update(json.dumps({**compiler._key_inputs(spec), "compiler": version, "python": sys.version_info[:2]},
                         sort_keys=True).encode())

@@ -183,9 +183,9 @@ def test_an_out_where_nothing_can_be_created_is_refused_up_front(capsys, no_robo
 
 
 def test_the_out_check_leaves_nothing_behind(tmp_path):
-    from cable_robot.app.commands import _check_out
+    from cable_robot.app.command_support import check_out
 
-    _check_out(tmp_path / "new" / "dir")
+    check_out(tmp_path / "new" / "dir")
     assert list(tmp_path.iterdir()) == []
 
 
@@ -327,7 +327,7 @@ def _session_processes(sid: int) -> list[str]:
     return found
 
 
-def _run_and_signal(argv, marker: str, tmp_path, delay: float, sig=signal.SIGINT):
+def run_and_signal(argv, marker: str, tmp_path, delay: float, sig=signal.SIGINT):
     """Start ``cable-robot argv`` in its own session, wait for ``marker`` on stderr, then signal
     the whole process group (as Ctrl-C does); returns (exit status, stdout, stderr after the signal)."""
     p = subprocess.Popen([sys.executable, "-P", "-m", "cable_robot.app.cli", *argv], cwd=tmp_path,
@@ -367,7 +367,7 @@ def test_an_interrupt_that_left_code_run_from_a_string_still_exits_130_under_pyt
     clears the mark. A module run with ``python -m`` whose command raises the interrupt so."""
     (tmp_path / "interrupted_by_exec.py").write_text(
         "import cable_robot.app.cli as cli\n"
-        "cli._cmd_info = lambda args: exec('raise KeyboardInterrupt')\n"
+        "cli.cmd_info = lambda args: exec('raise KeyboardInterrupt')\n"
         "raise SystemExit(cli.main(['info']))\n")
     p = subprocess.run([sys.executable, "-m", "interrupted_by_exec"], cwd=tmp_path, capture_output=True,
                        text=True, timeout=120)
@@ -376,7 +376,7 @@ def test_an_interrupt_that_left_code_run_from_a_string_still_exits_130_under_pyt
 
 
 def test_ctrl_c_of_a_dlcc_subprocess(tmp_path):
-    rc, out, err = _run_and_signal(["dlcc", *RIGID, "--m0", "20", "--step", "1", "--no-rerun", "--out", "o"],
+    rc, out, err = run_and_signal(["dlcc", *RIGID, "--m0", "20", "--step", "1", "--no-rerun", "--out", "o"],
                                    "try 1:", tmp_path, delay=0.5)
     assert rc == exitcodes.INTERRUPTED and "Traceback" not in err
     mine = [x for x in err.splitlines() if x.startswith("cable-robot")]
@@ -390,7 +390,7 @@ def test_ctrl_c_of_the_paper_study_with_workers(tmp_path):
     the workers ignore it, the driver holds it until the cluster is up, then stops them;
     one line, no traceback. (It was lost while the driver ignored SIGINT for the start.)
     A Ctrl-C while the workers run: tests/test_sweep.py."""
-    rc, out, err = _run_and_signal(["paper", "--stiffness", "--jobs", "2", "--no-verify", "--no-figures",
+    rc, out, err = run_and_signal(["paper", "--stiffness", "--jobs", "2", "--no-verify", "--no-figures",
                                     "--no-rerun", "--tol", "1", "--out", "study"], "[paper] 2 jobs", tmp_path,
                                    delay=0.5)
     assert rc == exitcodes.INTERRUPTED and "Traceback" not in err and out == ""

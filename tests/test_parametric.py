@@ -94,14 +94,14 @@ def test_parametric_drive_models_equal_the_specialised_ones(which, kind, request
 
 
 def test_robots_of_one_topology_share_the_generated_code(robot, wide_robot):
-    from cable_robot.codegen.hamiltonian_c import _generate
+    from cable_robot.codegen.hamiltonian_c import generate_c
     from cable_robot.solvers.hamiltonian import build_hamiltonian
 
     names = []
     for rob in (robot, wide_robot):
         system = build_hamiltonian(rob.parametric_drive_model("rigid"))
         with tempfile.TemporaryDirectory() as d:
-            names.append(_generate([system.rhs, system.jac], "h", Path(d)).name)
+            names.append(generate_c([system.rhs, system.jac], "h", Path(d)).name)
     assert names[0] == names[1]  # the file name holds the code's sha256
     assert not np.allclose(robot.theta(), wide_robot.theta())  # different robots all the same
 

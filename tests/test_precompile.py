@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from cable_robot.codegen import artefacts, hamiltonian_c
+from cable_robot.codegen import children, hamiltonian_c
 from cable_robot.solvers.precompile import precompile
 
 
@@ -50,7 +50,7 @@ def test_kill_children_ends_a_child_another_thread_waits_for():
 
     def run():
         try:
-            artefacts.run_child([sys.executable, "-c", "import time; time.sleep(60)"],
+            children.run_child([sys.executable, "-c", "import time; time.sleep(60)"],
                                 on_start=lambda p: (result.update(pid=p.pid), started.set()))
         except BaseException as exc:  # noqa: BLE001 - reported to the test
             result["exc"] = exc
@@ -60,7 +60,7 @@ def test_kill_children_ends_a_child_another_thread_waits_for():
     t0 = time.monotonic()
     t.start()
     assert started.wait(10)
-    artefacts.kill_children()
+    children.kill_children()
     t.join(10)
     assert not t.is_alive() and result["done"] - t0 < 10
     assert subprocess.run(["kill", "-0", str(result["pid"])], capture_output=True).returncode != 0  # gone

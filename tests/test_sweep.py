@@ -107,11 +107,11 @@ def test_an_interrupted_sweep_resumes_without_recomputing(tmp_path):
     """Ctrl-C after the first point: exit 130 with that point kept and no process left; the
     rerun computes only the other, then writes the table, the figures and a recording with
     both paths."""
-    from test_faults import _run_and_signal  # signals the process group, checks that it empties
+    from test_faults import run_and_signal  # signals the process group, checks that it empties
 
     argv = ["sweep", "--stiffness", "rigid", "--tf", "1,1.5", "--boundary", "hold", "--workers", "1", *CHEAP,
             "--out", "s"]
-    rc, out, err = _run_and_signal(argv, "hold: indirect", tmp_path, delay=0.0)
+    rc, out, err = run_and_signal(argv, "hold: indirect", tmp_path, delay=0.0)
     assert rc == 130 and "Traceback" not in err, err
     assert "interrupted" in err and "rerun the same command" in err
     first = pq.read_table(tmp_path / "s" / "points.parquet").to_pylist()

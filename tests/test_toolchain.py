@@ -6,13 +6,8 @@ The cache location's precedence is tested in tests/test_compiler.py
 
 import pytest
 
-from cable_robot.codegen import compiler, toolchain
+from cable_robot.codegen import toolchain
 from cable_robot.errors import ParameterError
-
-
-def test_compiler_re_exports_the_toolchain():
-    assert compiler.find_compiler is toolchain.find_compiler and compiler.cache_dir is toolchain.cache_dir
-    assert compiler._compiler_version is toolchain._compiler_version  # one memo, one cache_clear
 
 
 def test_a_language_other_than_c_or_cpp_is_a_parameter_error():
@@ -22,7 +17,7 @@ def test_a_language_other_than_c_or_cpp_is_a_parameter_error():
 
 
 def test_versions_of_the_build_inputs():
-    assert toolchain._package_version("casadi")[0].isdigit()
-    assert toolchain._package_version("no-such-distribution-xyz") == "absent"
-    path, version = toolchain._current_compiler("c")
-    assert path is None or (version and toolchain._compiler_version(path) == version)
+    assert toolchain.package_version("casadi")[0].isdigit()
+    assert toolchain.package_version("no-such-distribution-xyz") == "absent"
+    path, version = toolchain.current_compiler("c")
+    assert path is None or (version and toolchain.compiler_version(path) == version)

@@ -43,9 +43,9 @@ from typing import Sequence
 from ..errors import CableRobotError
 from . import argtypes, exitcodes
 from .argtypes import DEFAULT_INTERVALS, int_at_least, intervals, nonneg_float, positive_float
-from .commands import _cmd_dlcc, _cmd_paper, _cmd_solve, _cmd_view
-from .info import _cmd_info
-from .sweep_command import _cmd_sweep, add_parser as _add_sweep
+from .commands import cmd_dlcc, cmd_paper, cmd_solve, cmd_view
+from .info import cmd_info
+from .sweep_command import add_parser as add_sweep_parser, cmd_sweep
 
 _KG, _STIFF = "[kg]", "[N m/rad]"
 
@@ -183,7 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--direct-tension", action="store_true",
                    help="also compute the direct DLCC with T >= 0 imposed (rest; minutes per flexible model)")
     _add_rerun(p, "paper.rrd")
-    _add_sweep(sub, _add_caps, _add_bvp, _add_rerun, argtypes, _add_tension)
+    add_sweep_parser(sub, _add_caps, _add_bvp, _add_rerun, argtypes, _add_tension)
     p = sub.add_parser("view", help="open a rerun recording (.rrd) in the viewer, or say how to")
     p.add_argument("file", type=Path, help="the .rrd file")
     p.add_argument("--print", dest="print_only", action="store_true",
@@ -231,8 +231,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:  # --help (0) or a usage error, already reported in one line
         return exc.code if isinstance(exc.code, int) else exitcodes.USAGE
-    handlers = {"info": _cmd_info, "solve": _cmd_solve, "dlcc": _cmd_dlcc, "paper": _cmd_paper,
-                "sweep": _cmd_sweep, "view": _cmd_view}
+    handlers = {"info": cmd_info, "solve": cmd_solve, "dlcc": cmd_dlcc, "paper": cmd_paper,
+                "sweep": cmd_sweep, "view": cmd_view}
     rc = _run(handlers[args.command], args)
     if rc == exitcodes.INTERRUPTED:
         _forget_unhandled_interrupt()

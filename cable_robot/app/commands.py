@@ -1,10 +1,9 @@
 """What the ``cable-robot`` subcommands do (:mod:`cable_robot.app.cli` parses their arguments).
 
-One ``_cmd_<name>(args) -> exit status`` per subcommand (:mod:`cable_robot.app.exitcodes`;
-``info`` is in :mod:`cable_robot.app.info`), and the helpers they share: progress on
-stderr, the checks before the work (the ``--out`` directory, the direct grid, a `hold`
-payload above the static capacity), saving after the results are printed (a failed write
-is exit status 3, after the verdict), and writing rerun recordings.
+One ``cmd_<name>(args) -> exit status`` per subcommand (:mod:`cable_robot.app.exitcodes`;
+``info`` is in :mod:`cable_robot.app.info`, ``sweep`` in :mod:`cable_robot.app.sweep_command`),
+with the checks of their own (the direct grid, a `hold` payload above the static
+capacity). The helpers every command shares are :mod:`cable_robot.app.command_support`.
 """
 
 from __future__ import annotations
@@ -12,103 +11,12 @@ from __future__ import annotations
 import math
 import os
 import sys
-import tempfile
-from pathlib import Path
 
 from ..atomic import dumps
 from ..errors import ParameterError
 from . import exitcodes
 from .argtypes import check_dlcc_options, resolution_warnings
-
-
-def _progress(quiet: bool):
-    if quiet:
-        return lambda msg: None
-    return lambda msg: print(msg, file=sys.stderr, flush=True)
-
-
-def _rerun_path(args, default_name: str) -> Path | None:
-    if args.no_rerun:
-        return None
-    if args.rerun is not None:
-        return args.rerun
-    out = getattr(args, "out", None)
-    return (out if out is not None else Path(".")) / default_name
-
-
-def _record(say, what: str, fn, path: Path | None):
-    """Write a recording with ``fn(path)`` (None: none) after the results are printed.
-
-    Raises:
-        ResultsNotSaved: The recording failed (exit status 3; the results are printed).
-    """
-    if path is None:
-        return None
-    try:
-        written = fn(path)
-    except Exception as exc:  # noqa: BLE001 - the recorder raises several types; the results are printed
-        raise exitcodes.ResultsNotSaved(f"could not write the rerun recording {path} ({exc}); the results are "
-                                        "printed above (--rerun FILE names another file, --no-rerun skips it)") from exc
-    if written is None:  # nothing to record
-        return None
-    say(f"cable-robot: wrote the rerun recording {written} ({what}); open it with: cable-robot view {written}")
-    return written
-
-
-def _deferred(write) -> exitcodes.ResultsNotSaved | None:
-    """Run ``write()``; return its failure instead of raising it, so that the command can give
-    its verdict first (the caller raises it at the end: exit status 3)."""
-    try:
-        write()
-    except exitcodes.ResultsNotSaved as exc:
-        return exc
-    return None
-
-
-def _check_out(out: Path | None) -> None:
-    """Check, before the work starts, that ``--out`` can be a results directory.
-
-    Raises:
-        ParameterError: It is an existing file, or lies under an unwritable directory
-            (:func:`main` turns it into one line and exit status 2).
-    """
-    if out is None:
-        return
-    if out.exists() and not out.is_dir():
-        raise ParameterError(f"--out {out} is an existing file, not a directory; name a directory (it is "
-                             "created if missing)", value=str(out), name="--out")
-    probe = out
-    while not probe.exists():
-        probe = probe.parent
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise ParameterError(f"--out {out}: {probe} is not writable; choose a directory you can write to",
-                             value=str(out), name="--out")
-    try:  # access() says yes to root everywhere (/proc, /sys): make and remove a directory there
-        os.rmdir(tempfile.mkdtemp(prefix=".cable-robot-probe-", dir=probe))
-    except OSError as exc:
-        raise ParameterError(f"--out {out}: nothing can be created in {probe} ({exc.strerror or exc}); choose a "
-                             "directory you can write to", value=str(out), name="--out") from exc
-
-
-def _save(what: str, fn) -> None:
-    """Run ``fn()`` to write results that were printed before.
-
-    Raises:
-        ResultsNotSaved: The write failed; :func:`cable_robot.app.cli.main` prints the path
-            and the reason in one line and exits with status 3.
-    """
-    try:
-        fn()
-    except OSError as exc:
-        raise exitcodes.ResultsNotSaved(f"could not write {what} ({exc}); the results are printed "
-                                        "above") from exc
-
-
-def _warn(cmd: str, warnings: list[str]) -> list[str]:
-    """Print each warning as one line on stderr (also with ``--quiet``); returns them."""
-    for w in warnings:
-        print(f"cable-robot {cmd}: warning: {w}", file=sys.stderr, flush=True)
-    return warnings
+from .command_support import check_out, deferred, node_cap, precompile_for, progress, record, rerun_path, save, warn
 
 
 def _has_display() -> bool:
@@ -117,7 +25,7 @@ def _has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def _cmd_view(args) -> int:
+def cmd_view(args) -> int:
     import shutil
     import subprocess
 
@@ -150,42 +58,27 @@ def _cmd_view(args) -> int:
     return exitcodes.OK
 
 
-def _node_cap(args) -> dict:
-    """``{"max_nodes": N}`` if --max-nodes was given, else nothing (the solver's default)."""
-    return {} if args.max_nodes is None else {"max_nodes": args.max_nodes}
-
-
-def _precompile(robot, kinds, boundaries, say, direct: bool = False) -> None:
-    """Compile the libraries the command needs, one per core, before the work starts: the
-    Hamiltonians (`hold` searches start from a `rest` path, so `rest` is always among them),
-    the replay steps and, with ``direct``, the direct method's node functions."""
-    from ..solvers.precompile import precompile
-
-    variants = [(k, b) for k in dict.fromkeys(kinds) for b in dict.fromkeys(("rest", *boundaries))]
-    precompile(robot, variants, progress=say, direct=direct)
-
-
-def _cmd_paper(args) -> int:
+def cmd_paper(args) -> int:
     from .report import write_study
     from ..codegen.loader import load_robot
     from .study import StudyConfig, run_study
 
-    say = _progress(args.quiet)
+    say = progress(args.quiet)
     try:
         cfg = StudyConfig(tol=args.tol, stiffnesses=tuple(args.stiffness), intervals=args.intervals,
                           max_evaluations=args.max_evaluations,
                           time_limit=args.time_limit, bvp=args.bvp, refine_direct=args.refine_direct,
-                          **_node_cap(args), tension=args.tension == "on", tension_rows=args.direct_tension,
+                          **node_cap(args), tension=args.tension == "on", tension_rows=args.direct_tension,
                           verify=not args.no_verify,
                           boundaries=("rest", "hold") if args.boundary == "both" else (args.boundary,))
     except ValueError as exc:
         print(f"cable-robot paper: error: {exc}", file=sys.stderr)
         return exitcodes.USAGE
-    _check_out(args.out)
-    _warn("paper", resolution_warnings(args.intervals))
+    check_out(args.out)
+    warn("paper", resolution_warnings(args.intervals))
     robot = load_robot(args.robot, progress=say)
     say(f"cable-robot paper: the paper's study on {robot.name}; results go to {args.out}/")
-    _precompile(robot, [kind for _, kind, _ in cfg.models] + (["flexible"] if cfg.verify else []), cfg.boundaries, say,
+    precompile_for(robot, [kind for _, kind, _ in cfg.models] + (["flexible"] if cfg.verify else []), cfg.boundaries, say,
                 direct=True)
     study = run_study(robot, cfg, progress=None if args.quiet else say, jobs=max(1, args.jobs),
                       executor=args.scheduler)
@@ -193,13 +86,13 @@ def _cmd_paper(args) -> int:
     written: dict = {}
     from .recording import record_study
 
-    unsaved = _deferred(lambda: _save(f"the study into {args.out}", lambda: written.update(
+    unsaved = deferred(lambda: save(f"the study into {args.out}", lambda: written.update(
         write_study(study, args.out, figures=not args.no_figures))))
     if unsaved is None:
         say(f"cable-robot paper: wrote {args.out / 'summary.json'}, {len(written['paths'])} trajectories and "
             f"{len(written['figures'])} figures")
-        unsaved = _deferred(lambda: _record(say, "every path of the study", lambda p: record_study(robot, study, p),
-                                            _rerun_path(args, "paper.rrd")))
+        unsaved = deferred(lambda: record(say, "every path of the study", lambda p: record_study(robot, study, p),
+                                            rerun_path(args, "paper.rrd")))
     if not study.checks["all_converged"]:
         print("cable-robot paper: some solves did not converge; see summary.json", file=sys.stderr)
     if unsaved is not None:
@@ -215,8 +108,8 @@ def _begin(args):
         raise ParameterError(f"--stiffness '{args.stiffness:g}' sets K of the flexible model's drives; the rigid "
                              "model has none: drop it, or use --model flexible", value=args.stiffness,
                              name="--stiffness")
-    say = _progress(args.quiet)
-    _check_out(args.out)
+    say = progress(args.quiet)
+    check_out(args.out)
     return say, load_robot(args.robot, progress=say)
 
 
@@ -234,14 +127,14 @@ def _direct_optimum(args, robot, say):
     return method, optimum
 
 
-def _cmd_dlcc(args) -> int:
+def cmd_dlcc(args) -> int:
     from ..solvers.dlcc import DLCCStatus, dlcc
     from ..solvers.tpbvp import TPBVPOptions
 
     check_dlcc_options(args)
     step, tol = (1.0 if args.step is None else args.step), (0.01 if args.tol is None else args.tol)
     uses_direct = args.method == "direct" or args.from_direct
-    args.warnings = _warn("dlcc", resolution_warnings(args.intervals)) if uses_direct else []
+    args.warnings = warn("dlcc", resolution_warnings(args.intervals)) if uses_direct else []
     say, robot = _begin(args)
     from ..atomic import write_json_atomic
 
@@ -261,13 +154,13 @@ def _cmd_dlcc(args) -> int:
                 d.save(args.out, stem="dlcc_path")
                 write_json_atomic(args.out / "dlcc.json", out)
 
-            _save(f"the direct result into {args.out}", write)
+            save(f"the direct result into {args.out}", write)
             say(f"cable-robot: wrote {args.out / 'dlcc.json'} and the path at the DLCC "
                 f"{args.out / 'dlcc_path.json'} (.npz)")
         from .recording import record_trajectory
 
-        _record(say, "the direct path at the DLCC", lambda p: record_trajectory(robot, d, p),
-                _rerun_path(args, "dlcc.rrd"))
+        record(say, "the direct path at the DLCC", lambda p: record_trajectory(robot, d, p),
+                rerun_path(args, "dlcc.rrd"))
         return 0 if d.success else 1
     hinted = {}
     if args.from_direct and d.success:
@@ -277,7 +170,7 @@ def _cmd_dlcc(args) -> int:
     res = dlcc(robot, args.model, args.stiffness, args.boundary, method=args.method, m0=args.m0,
                step=step, tol=tol, **hinted,
                options=TPBVPOptions(max_evaluations=args.max_evaluations, time_limit=args.time_limit,
-                                    bvp=args.bvp, tension=args.tension == "on", **_node_cap(args)),
+                                    bvp=args.bvp, tension=args.tension == "on", **node_cap(args)),
                progress=say, partial_on_interrupt=True,
                stop=getattr(args, "stop_requested", None))
     interrupted = res.status is DLCCStatus.INTERRUPTED
@@ -295,7 +188,7 @@ def _cmd_dlcc(args) -> int:
                 res.best.save(args.out, stem="dlcc_path")
             write_json_atomic(args.out / "dlcc.json", out)
 
-        unsaved = _deferred(lambda: _save(f"the search into {args.out}", write))
+        unsaved = deferred(lambda: save(f"the search into {args.out}", write))
     if interrupted:  # no recording: the user asked to stop
         saved = f"; saved to {args.out / 'dlcc.json'}" if args.out is not None and unsaved is None else ""
         print(f"cable-robot dlcc: interrupted: {res.message} (printed above{saved})", file=sys.stderr)
@@ -305,8 +198,8 @@ def _cmd_dlcc(args) -> int:
     if res.best is not None and unsaved is None:
         from .recording import record_trajectory
 
-        unsaved = _deferred(lambda: _record(say, "the path at the DLCC", lambda p: record_trajectory(
-            robot, res.best, p), _rerun_path(args, "dlcc.rrd")))
+        unsaved = deferred(lambda: record(say, "the path at the DLCC", lambda p: record_trajectory(
+            robot, res.best, p), rerun_path(args, "dlcc.rrd")))
     if not res.success:
         print(f"cable-robot dlcc: {res.message}", file=sys.stderr)
     if unsaved is not None:
@@ -369,7 +262,7 @@ def _above_static_capacity(args, robot, cap: float) -> int:
     return exitcodes.FAILED
 
 
-def _cmd_solve(args) -> int:
+def cmd_solve(args) -> int:
     from ..solvers.tpbvp import TPBVPOptions, TPBVPSolver
 
     from .diagnosis import capacity_hint, tension_warnings
@@ -386,17 +279,17 @@ def _cmd_solve(args) -> int:
     s["tension"] = result.stats.get("tension")  # the bounds, the barrier and the slack on mesh and replay
     s["hint"] = None if result.success else capacity_hint(args.model, args.boundary, args.payload, cap)
     _print_solve(args, s)
-    _warn("solve", tension_warnings(args.model, s.get("min_tension_N")) if result.success else [])
+    warn("solve", tension_warnings(args.model, s.get("min_tension_N")) if result.success else [])
     from .recording import record_trajectory
 
     unsaved = None
     if args.out is not None:  # after printing: a failed write loses nothing
-        unsaved = _deferred(lambda: _save(f"the result into {args.out}", lambda: result.save(args.out)))
+        unsaved = deferred(lambda: save(f"the result into {args.out}", lambda: result.save(args.out)))
         if unsaved is None:
             say(f"cable-robot: wrote {args.out / 'result.json'} and {args.out / 'result.npz'}")
     if unsaved is None:
-        unsaved = _deferred(lambda: _record(say, "the trajectory", lambda p: record_trajectory(robot, result, p),
-                                            _rerun_path(args, "solve.rrd")))
+        unsaved = deferred(lambda: record(say, "the trajectory", lambda p: record_trajectory(robot, result, p),
+                                            rerun_path(args, "solve.rrd")))
     if not result.success:
         why = f"{result.message.rstrip('.')}; hint: {s['hint']}" if s["hint"] else result.message
         print(f"cable-robot solve: not converged ({result.status.name}): {why}", file=sys.stderr)

@@ -22,7 +22,8 @@ from ..atomic import atomic_path
 MODEL_COLOURS = {"rigid": "#1f77b4", "K=20": "#d62728", "K=5": "#2ca02c"}
 
 
-def _plt():
+def pyplot():
+    """matplotlib's ``pyplot`` on the non-interactive Agg backend (unless one was chosen already)."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -36,7 +37,7 @@ def _colour(label: str, k: int) -> str:
 
 
 def _grid(n: int):
-    plt = _plt()
+    plt = pyplot()
     cols = 3 if n > 4 else 2
     rows = int(np.ceil(n / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 2.9 * rows), sharex=True, squeeze=False)
@@ -87,7 +88,7 @@ def fig_paths_xyz(paths: Mapping[str, object], title: str, *, x0=None, xf=None):
         title: Figure title.
         x0, xf: Start and goal poses to mark.
     """
-    plt = _plt()
+    plt = pyplot()
     fig = plt.figure(figsize=(11, 4.6))
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
     ax2 = fig.add_subplot(1, 2, 2)
@@ -136,7 +137,7 @@ def fig_torques_with_bounds(res, title: str):
 
 def fig_tensions(res, title: str):
     """Cable tensions along a path, with T = 0 marked (paper Figs. 7, 8)."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 4.4))
     for i in range(res.tension.shape[0]):
         ax.plot(res.t, res.tension[i], lw=1.3, label=f"cable {i + 1}")
@@ -174,7 +175,7 @@ def fig_capacity(rows: Sequence[dict], title: str, paper: Mapping[str, float] | 
         title: Figure title.
         paper: ``{label: kg}`` of the paper (rest).
     """
-    plt = _plt()
+    plt = pyplot()
     labels = list(dict.fromkeys(r["model"] for r in rows))
     bounds = list(dict.fromkeys(r["boundary"] for r in rows))
     fig, ax = plt.subplots(figsize=(8, 4.4))
@@ -205,7 +206,7 @@ def save_figure(fig, path: str | Path, dpi: int = 110) -> Path:
     Returns:
         The path written.
     """
-    plt = _plt()
+    plt = pyplot()
     try:
         with atomic_path(path) as tmp, open(tmp, "wb") as f:
             fig.savefig(f, format="png", dpi=dpi)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from ..atomic import dumps
 from . import exitcodes
-from .commands import _progress
+from .command_support import progress
 
 
 def info_data(robot, payload: float) -> dict:
@@ -55,10 +55,10 @@ def _print_info(d: dict) -> None:
                   f"  {e['holding_torques_Nm'][i]:20.4f}  {e['torque_over_stall'][i]:12.3f}")
 
 
-def _cmd_info(args) -> int:
+def cmd_info(args) -> int:
     from ..codegen.loader import load_robot
 
-    robot = load_robot(args.robot, progress=_progress(args.quiet))
+    robot = load_robot(args.robot, progress=progress(args.quiet))
     payload = robot.task.payload if args.payload is None else args.payload
     d = info_data(robot, payload)
     if args.json:

@@ -38,7 +38,7 @@ from .study_result import CapacityRow, StudyResult
 __all__ = ["PAPER_DLCC_KG", "CapacityRow", "StudyConfig", "StudyResult", "run_study"]
 
 
-class _Context:
+class StudyContext:
     """A robot with one TPBVP solver per model kind, in the parent or in a worker process."""
 
     def __init__(self, robot, cfg: StudyConfig, say: Callable[[str], None]) -> None:
@@ -152,7 +152,7 @@ def _study_job(spec, cfg: StudyConfig, quiet: bool, job: tuple):
             if not quiet:
                 print(msg, file=sys.stderr, flush=True)
 
-        _CONTEXTS[key] = _Context(load_robot(spec.local_path(), progress=say), cfg, say)
+        _CONTEXTS[key] = StudyContext(load_robot(spec.local_path(), progress=say), cfg, say)
     return _CONTEXTS[key].run(job)
 
 
@@ -220,7 +220,7 @@ def run_study(robot, config: StudyConfig | None = None, *, progress: Callable[[s
     say(f"[paper] {len(work)} jobs on {where}: "
         + ", ".join("verification" if j[0] == "verify" else f"{j[1]} {j[4]}" for j in work))
     if jobs == 1 and executor is None:
-        ctx = _Context(robot, cfg, say)
+        ctx = StudyContext(robot, cfg, say)
         done = [ctx.run(j) for j in work]
     else:
         done = _run_on(executor, jobs, robot, cfg, work, progress is None, say)

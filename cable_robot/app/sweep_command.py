@@ -18,11 +18,11 @@ import sys
 
 from ..atomic import dumps, write_text_atomic
 from . import exitcodes
-from .commands import _check_out, _deferred, _progress, _record, _rerun_path, _save, _warn
+from .command_support import check_out, deferred, precompile_for, progress, record, rerun_path, save, warn
 from .argtypes import resolution_warnings
 
 
-def _cmd_sweep(args) -> int:
+def cmd_sweep(args) -> int:
     from .sweep import run_sweep
     from .sweep_points import RobotSpec, grid, parse_boundaries, parse_durations, parse_stiffnesses
     from .sweep_report import record_sweep, table_text, write_figures
@@ -36,9 +36,9 @@ def _cmd_sweep(args) -> int:
     robots = [RobotSpec.read(p) for p in (args.robot or [None])]
     points = grid(robots, parse_stiffnesses(args.stiffness), None if args.tf is None else parse_durations(args.tf),
                   parse_boundaries(args.boundary))
-    _check_out(args.out)
-    _warn("sweep", resolution_warnings(args.intervals))
-    say = _progress(args.quiet)
+    check_out(args.out)
+    warn("sweep", resolution_warnings(args.intervals))
+    say = progress(args.quiet)
     where = args.scheduler or f"a local Dask cluster of {args.workers} worker{'s' if args.workers != 1 else ''}"
     n_points = f"{len(points)} point{'s' if len(points) != 1 else ''}"
     say(f"cable-robot sweep: {n_points} ({len(robots)} robot{'s' if len(robots) != 1 else ''}) on "
@@ -48,10 +48,8 @@ def _cmd_sweep(args) -> int:
     store.close()
     if todo and args.scheduler is None:  # the local workers share this machine's cache
         from ..codegen.loader import load_robot
-        from .commands import _precompile
-
         for spec in robots:
-            _precompile(load_robot(spec.path, progress=say), [p.kind for p in points], [p.boundary for p in points], say,
+            precompile_for(load_robot(spec.path, progress=say), [p.kind for p in points], [p.boundary for p in points], say,
                         direct=True)
     result = run_sweep(points, args.scheduler, settings=settings, out=args.out, workers=args.workers,
                        progress=not args.quiet, say=say, stop=args.stop_requested, retry_failed=args.retry_failed)
@@ -67,18 +65,18 @@ def _cmd_sweep(args) -> int:
     if result.aborted:
         print(f"cable-robot sweep: stopped early: {result.aborted}; rerun the same command to go on", file=sys.stderr)
         return exitcodes.FAILED
-    unsaved = _deferred(lambda: _save(f"the sweep's table into {args.out}",
+    unsaved = deferred(lambda: save(f"the sweep's table into {args.out}",
                                       lambda: write_text_atomic(args.out / "table.txt", text + "\n")))
     if unsaved is None and not args.no_figures and records:
         figs: list = []
-        unsaved = _deferred(lambda: _save(f"the figures into {args.out / 'figures'}",
+        unsaved = deferred(lambda: save(f"the figures into {args.out / 'figures'}",
                                           lambda: figs.extend(write_figures(records, args.out))))
         if unsaved is None:
             say(f"cable-robot sweep: wrote {len(figs)} figures into {args.out / 'figures'}")
     if unsaved is None and records:
-        unsaved = _deferred(lambda: _record(say, "every point's path at its DLCC",
+        unsaved = deferred(lambda: record(say, "every point's path at its DLCC",
                                             lambda p: record_sweep(records, args.out, p, say=say),
-                                            _rerun_path(args, "sweep.rrd")))
+                                            rerun_path(args, "sweep.rrd")))
     bad = sum(r["status"] != "ok" for r in records)
     if bad:
         print(f"cable-robot sweep: {bad} of {len(records)} points did not converge, failed, or gave two DLCC more than 1% apart; see the table",

@@ -22,7 +22,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .figures import _plt, fig_capacity, save_figure
+from .figures import pyplot, fig_capacity, save_figure
 from .recording import Recording, entity_name
 
 _BOUNDARY_STYLE = {"rest": "-", "hold": ":"}
@@ -68,7 +68,7 @@ def fig_dlcc_vs_stiffness(records: Sequence[dict], title: str):
     Returns:
         The ``matplotlib.figure.Figure``.
     """
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(10, 4.6))
     combos = sorted({(r["tf"], r["boundary"]) for r in records})
     for k, (tf, b) in enumerate(combos):
@@ -100,7 +100,7 @@ def fig_dlcc_vs_tf(records: Sequence[dict], title: str):
     Returns:
         The ``matplotlib.figure.Figure``.
     """
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(10, 4.6))
     combos = sorted({(r["stiffness"] is None, -(r["stiffness"] or 0.0), r["model"], r["boundary"])
                      for r in records})

@@ -1,6 +1,6 @@
 """One point of a sweep, computed where a worker runs it.
 
-:func:`run_point` finds one DLCC the way the paper study does (:meth:`.study._Context.capacity`:
+:func:`run_point` finds one DLCC the way the paper study does (:meth:`.study.StudyContext.capacity`:
 the direct max-payload NLP, then the indirect TPBVP bisection seeded next to it, whose
 bracket ends are converged solutions checked by Eq. 18) and returns the point's record
 and its path at the DLCC. A worker process keeps the robots and TPBVP solvers it has
@@ -94,13 +94,13 @@ def _robot(point: SweepPoint):
 
 
 def _context(point: SweepPoint, settings: SweepSettings):
-    from .study import _Context
+    from .study import StudyContext
 
     key = (point.robot.digest, point.tf, settings)  # rest and hold points share the 13 kg path
     if key not in _CONTEXTS:
         robot = _robot(point)
         payload = robot.task.payload if robot.task.payload > 0 else DEFAULT_START_KG
-        _CONTEXTS[key] = _Context(robot, settings.study_config(payload), lambda m: None)
+        _CONTEXTS[key] = StudyContext(robot, settings.study_config(payload), lambda m: None)
     return _CONTEXTS[key]
 
 
