@@ -1,22 +1,22 @@
 """The native back end of the TPBVP: :func:`cable_robot.solvers.collocation.solve_collocation`.
 
-:func:`run` has the signature and result fields of :func:`cable_robot.solvers.bvp_scipy.run`,
-so the TPBVP solver takes either. The right-hand side and its Jacobian come from a
+:func:`run` has the signature and the result type of :func:`cable_robot.solvers.bvp_scipy.run`
+(:class:`~cable_robot.solvers.bvp_outcome.BVPOutcome`), so the TPBVP solver takes either. The right-hand side and its Jacobian come from a
 :class:`~cable_robot.solvers.evaluator.MeshEvaluator` over all nodes (and midpoints) in
 one call; the end conditions x(0) = x0, x(tf) = xf are separated, which is what makes
 the Newton matrix almost block diagonal. Every model evaluation is charged to the
 solve's :class:`~cable_robot.solvers.budget.Meter`; a cap ends the run with the last
-iterate and status 8 (work) or 6 (time).
+iterate and the status WORK_LIMIT or TIME_LIMIT.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import warnings
 
 import numpy as np
 
 from .budget import Meter, charged
+from .bvp_outcome import BVPOutcome, BVPStatus
 from .collocation import CollocationOptions, CollocationResult, solve_collocation
 
 
@@ -29,7 +29,7 @@ def end_conditions(x_end: np.ndarray, ny: int):
 
 
 def run(ev, p: np.ndarray, t: np.ndarray, y: np.ndarray, x0: np.ndarray, xf: np.ndarray, *, tol: float,
-        bc_tol: float, max_nodes: int, meter: Meter, progress=None) -> CollocationResult:
+        bc_tol: float, max_nodes: int, meter: Meter, progress=None) -> BVPOutcome:
     """One native collocation run of the system of ``ev`` at parameters ``p``, charged to ``meter``.
 
     Args:
@@ -42,8 +42,8 @@ def run(ev, p: np.ndarray, t: np.ndarray, y: np.ndarray, x0: np.ndarray, xf: np.
         progress: Sink for one line per mesh pass, or None.
 
     Returns:
-        The :class:`~cable_robot.solvers.collocation.CollocationResult`; status 7
-        (OUT_OF_MEMORY) if the factors do not fit in memory.
+        The :class:`~cable_robot.solvers.bvp_outcome.BVPOutcome` (OUT_OF_MEMORY if the factors
+        do not fit in memory), with the collocation solver's C¹ interpolant.
     """
     bound = ev.at(p)
     ny = y.shape[0]
@@ -56,15 +56,21 @@ def run(ev, p: np.ndarray, t: np.ndarray, y: np.ndarray, x0: np.ndarray, xf: np.
             res = solve_collocation(fun, jac, end_conditions(np.asarray(x0, float), ny),
                                     end_conditions(np.asarray(xf, float), ny), t, y, options, progress)
         except MemoryError:
-            return CollocationResult(x=t, y=y, yp=np.zeros_like(y), status=7, niter=0,
-                                     rms_residuals=np.full(t.size - 1, np.inf), passes=0, nodes_added=0,
-                                     nodes_removed=0, max_bc_residual=float("inf"),
-                                     message=f"the collocation factors do not fit in memory at up to {max_nodes} "
-                                             "nodes; lower max_nodes")
-    if res.status == 8:
-        return dataclasses.replace(res, message=f"work cap of {meter.max_evaluations} node evaluations reached "
-                                                "inside the collocation solver (max_evaluations)")
-    if res.status == 6:
-        return dataclasses.replace(res, message=f"time limit {meter.time_limit:g} s reached inside the collocation "
-                                                "solver (the safety net time_limit; raise or remove it)")
-    return res
+            return BVPOutcome(x=t, y=y, status=BVPStatus.OUT_OF_MEMORY, niter=0,
+                              rms_residuals=np.full(t.size - 1, np.inf),
+                              message=f"the collocation factors do not fit in memory at up to {max_nodes} "
+                                      "nodes; lower max_nodes")
+    message = res.message
+    if res.status is BVPStatus.WORK_LIMIT:
+        message = (f"work cap of {meter.max_evaluations} node evaluations reached inside the collocation solver "
+                   "(max_evaluations)")
+    elif res.status is BVPStatus.TIME_LIMIT:
+        message = (f"time limit {meter.time_limit:g} s reached inside the collocation solver (the safety net "
+                   "time_limit; raise or remove it)")
+    return outcome(res, message)
+
+
+def outcome(res: CollocationResult, message: str | None = None) -> BVPOutcome:
+    """The :class:`BVPOutcome` of a collocation run (its interpolant built only when called)."""
+    return BVPOutcome(x=res.x, y=res.y, status=BVPStatus(res.status), message=res.message if message is None else message,
+                      niter=res.niter, rms_residuals=res.rms_residuals, interpolant=lambda s: res.sol(s))

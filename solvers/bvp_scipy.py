@@ -6,40 +6,19 @@ nodes at once, the boundary conditions are x(0) = x0, x(tf) = xf with constant
 Jacobians (:func:`endpoint_conditions`). solve_bvp cannot be interrupted, so every model
 evaluation is charged to a :class:`~cable_robot.solvers.budget.Meter`; a run past a cap,
 or one whose sparse LU runs out of memory, comes back as a failed solution on its
-starting mesh (:class:`Abandoned`) instead of an exception.
+starting mesh (a :class:`~cable_robot.solvers.bvp_outcome.BVPOutcome` that says so) instead of
+an exception.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import warnings
 
 import numpy as np
 from scipy.integrate import solve_bvp
 
 from .budget import Meter, TimeLimitReached, WorkLimitReached, charged
-from .result import SolveStatus
-
-#: solve_bvp's status codes (0-3) and ours for abandoned runs (6-8).
-STATUS = {0: SolveStatus.SUCCESS, 1: SolveStatus.MAX_NODES, 2: SolveStatus.SINGULAR_JACOBIAN,
-          3: SolveStatus.TOLERANCE_NOT_MET, 6: SolveStatus.TIME_LIMIT, 7: SolveStatus.OUT_OF_MEMORY,
-          8: SolveStatus.WORK_LIMIT}
-#: Runs stopped from outside solve_bvp's own logic: retrying them cannot help.
-ABANDONED = (6, 7, 8)
-
-
-@dataclasses.dataclass
-class Abandoned:
-    """Stands in for solve_bvp's result when a run is abandoned (a cap, or out of memory)."""
-
-    x: np.ndarray
-    y: np.ndarray
-    status: int
-    niter: int
-    rms_residuals: np.ndarray
-    message: str
-    sol: None = None
-
+from .bvp_outcome import BVPOutcome, BVPStatus
 
 def endpoint_conditions(x0: np.ndarray, xf: np.ndarray):
     """Boundary conditions x(0) = x0, x(tf) = xf on y = [x; psi] and their constant Jacobians.
@@ -61,7 +40,7 @@ def endpoint_conditions(x0: np.ndarray, xf: np.ndarray):
 
 
 def run(ev, p: np.ndarray, t: np.ndarray, y: np.ndarray, x0: np.ndarray, xf: np.ndarray, *, tol: float,
-        bc_tol: float, max_nodes: int, meter: Meter):
+        bc_tol: float, max_nodes: int, meter: Meter) -> BVPOutcome:
     """One solve_bvp run of the system of ``ev`` at parameters ``p``, charged to ``meter``.
 
     Args:
@@ -73,8 +52,9 @@ def run(ev, p: np.ndarray, t: np.ndarray, y: np.ndarray, x0: np.ndarray, xf: np.
         meter: The account of the solve this run belongs to.
 
     Returns:
-        solve_bvp's result, or an :class:`Abandoned` one: status 8 (WORK_LIMIT) past the work
-        cap, 6 (TIME_LIMIT) past the time limit, 7 (OUT_OF_MEMORY) when SuperLU runs out of
+        The :class:`~cable_robot.solvers.bvp_outcome.BVPOutcome` of solve_bvp's result (with
+        its interpolant), or of a run abandoned at the starting mesh: WORK_LIMIT past the
+        work cap, TIME_LIMIT past the time limit, OUT_OF_MEMORY when SuperLU runs out of
         memory (seen beyond about 15,000 nodes of the flexible model).
     """
     bound = ev.at(p)
@@ -85,17 +65,21 @@ def run(ev, p: np.ndarray, t: np.ndarray, y: np.ndarray, x0: np.ndarray, xf: np.
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         try:
-            return solve_bvp(fun, bc, t, y, fun_jac=fun_jac, bc_jac=bc_jac, tol=tol, bc_tol=bc_tol,
-                             max_nodes=max_nodes)
+            r = solve_bvp(fun, bc, t, y, fun_jac=fun_jac, bc_jac=bc_jac, tol=tol, bc_tol=bc_tol, max_nodes=max_nodes)
         except WorkLimitReached:
-            return Abandoned(x=t, y=y, status=8, niter=0, rms_residuals=np.array([]),
-                             message=f"work cap of {meter.max_evaluations} node evaluations reached inside "
-                                     "solve_bvp (max_evaluations)")
+            return _abandoned(t, y, BVPStatus.WORK_LIMIT, f"work cap of {meter.max_evaluations} node evaluations "
+                                                          "reached inside solve_bvp (max_evaluations)")
         except TimeLimitReached:
-            return Abandoned(x=t, y=y, status=6, niter=0, rms_residuals=np.array([]),
-                             message=f"time limit {meter.time_limit:g} s reached inside solve_bvp (the safety "
-                                     "net time_limit; raise or remove it)")
+            return _abandoned(t, y, BVPStatus.TIME_LIMIT, f"time limit {meter.time_limit:g} s reached inside "
+                                                          "solve_bvp (the safety net time_limit; raise or remove it)")
         except MemoryError:  # SuperLU's factorisation of the collocation Jacobian on a huge mesh
-            return Abandoned(x=t, y=y, status=7, niter=0, rms_residuals=np.array([]),
-                             message=(f"solve_bvp's sparse LU ran out of memory while refining the mesh "
-                                      f"(max_nodes = {max_nodes}); lower max_nodes"))
+            return _abandoned(t, y, BVPStatus.OUT_OF_MEMORY, f"solve_bvp's sparse LU ran out of memory while "
+                                                             f"refining the mesh (max_nodes = {max_nodes}); lower "
+                                                             "max_nodes")
+    return BVPOutcome(x=r.x, y=r.y, status=BVPStatus(int(r.status)), message=str(r.message), niter=int(r.niter),
+                      rms_residuals=np.asarray(r.rms_residuals), interpolant=r.sol)
+
+
+def _abandoned(t: np.ndarray, y: np.ndarray, status: BVPStatus, message: str) -> BVPOutcome:
+    """A run stopped before solve_bvp returned: the starting mesh, no interpolant."""
+    return BVPOutcome(x=t, y=y, status=status, message=message, niter=0, rms_residuals=np.array([]))

@@ -56,11 +56,14 @@ from scipy.interpolate import CubicHermiteSpline
 from ..errors import ParameterError
 from .blocklu import BlockLU, SingularMatrixError
 from .budget import TimeLimitReached, WorkLimitReached
+from .bvp_outcome import BVPStatus
 from .collocation_system import BC, CollocationSystem, Fun, NodeJacobians
 from .mesh import Splits, refine
 
-#: Status codes, shared with :mod:`cable_robot.solvers.bvp_scipy` (solve_bvp's 0-3; ours 6-8).
-SUCCESS, MAX_NODES, SINGULAR, NOT_CONVERGED, TIME_LIMIT, WORK_LIMIT = 0, 1, 2, 3, 6, 8
+#: The statuses a run ends with (:class:`cable_robot.solvers.bvp_outcome.BVPStatus`).
+SUCCESS, MAX_NODES, SINGULAR, NOT_CONVERGED, TIME_LIMIT, WORK_LIMIT = (
+    BVPStatus.SUCCESS, BVPStatus.MAX_NODES, BVPStatus.SINGULAR_JACOBIAN, BVPStatus.TOLERANCE_NOT_MET,
+    BVPStatus.TIME_LIMIT, BVPStatus.WORK_LIMIT)
 
 _MESSAGES = {SUCCESS: "The algorithm converged to the desired accuracy.",
              MAX_NODES: "The maximum number of mesh nodes is exceeded.",
@@ -137,8 +140,8 @@ class CollocationResult:
         x: Final mesh, shape (m,).
         y: Values at the mesh nodes, shape (n, m) (the last iterate if not converged).
         yp: f at the mesh nodes, shape (n, m).
-        status: 0 success, 1 node cap, 2 singular Newton matrix, 3 pass cap, 6 time cap,
-            8 work cap.
+        status: How it ended (:class:`~cable_robot.solvers.bvp_outcome.BVPStatus`: success,
+            node cap, singular Newton matrix, pass cap, time cap, work cap).
         message: Why it stopped.
         niter: Newton iterations over all meshes.
         rms_residuals: Relative rms residual per interval of the final mesh.
@@ -152,7 +155,7 @@ class CollocationResult:
     x: np.ndarray
     y: np.ndarray
     yp: np.ndarray
-    status: int
+    status: BVPStatus
     message: str
     niter: int
     rms_residuals: np.ndarray

@@ -14,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 
 from .budget import Meter
-from .bvp_scipy import ABANDONED
 from .guesses import thin
 from .result import TrajectoryResult
 
@@ -91,7 +90,7 @@ class TensionStages:
                 sol, barrier = new, (mu, delta)
                 if new.status != 0:
                     break
-            if sol.status == 0 or sol.status in ABANDONED:
+            if sol.status == 0 or sol.status.abandoned:
                 break
         if sol.status != 0:
             return sol, barrier, True
@@ -133,7 +132,7 @@ class TensionStages:
             new = self._barrier_stage(sol, x0, xf, params, (mu, delta), boundary=boundary, stats=stats, meter=meter,
                                       say=f"[{label} m_p={payload:g} kg] tension {-slack:.3g} N below its bound: "
                                           "barrier")
-            if new.status in ABANDONED:  # a cap stopped it: the solve ends there, as a capped one
+            if new.status.abandoned:  # a cap stopped it: the solve ends there, as a capped one
                 return sol, barrier, False
             if new.status != 0:
                 break  # keep the converged solution: it is judged as it is
