@@ -40,13 +40,13 @@ from ..names import boundary as parse_boundary
 from ..robot import Robot
 from . import bvp_native, bvp_scipy
 from .budget import Meter
-from .bvp_scipy import ABANDONED, STATUS
 from .evaluator import MeshEvaluator
 from .guesses import coarse, flexible_from_rigid, quintic_guess, thin
 from .hamiltonian import HamiltonianSystem, build_hamiltonian, build_hold_hamiltonian, inverse_smooth_clip
 from .result import SolveStatus, TrajectoryResult
 from .replay import compiled_step, midpoint_linear, replay, terminal_error
 from .tension_stages import NO_BARRIER, TensionStages
+from .tpbvp_outcome import Checks, classify
 from .tpbvp_options import DEFAULT_MAX_EVALUATIONS, TPBVPOptions
 
 __all__ = ["DEFAULT_MAX_EVALUATIONS", "TPBVPOptions", "TPBVPSolver"]
@@ -141,12 +141,12 @@ class TPBVPSolver(TensionStages):
             self.progress(f"[{label} m_p={payload:g} kg] stage bounds={'on' if bounds_on else 'off'} "
                           f"eps={eps:g}: {sol.message} ({sol.x.size} nodes, {sol.niter} iterations)")
             if sol.status != 0:
-                if not tried_full and o.bounds and sol.status not in ABANDONED:
+                if not tried_full and o.bounds and not sol.status.abandoned:
                     tried_full = True
                     schedule, k = [(1.0, e) for e in o.smoothing], 0
                     stats["continuation_steps"] += 1
                     continue
-                if admissible is not None and sol.status not in ABANDONED:
+                if admissible is not None and not sol.status.abandoned:
                     (t, y), admissible = admissible, None
                     schedule, k = schedule[:1] + [(1.0, o.epsilon)], 1
                     self.progress(f"[{label} m_p={payload:g} kg] the unconstrained torques are inside the bounds: "
@@ -294,38 +294,16 @@ class TPBVPSolver(TensionStages):
             "barrier_cost": barrier_cost,
             "min_slack_mesh_N": slack_mesh, "min_slack_replay_N": slack_replay,
             "min_tension_replay_N": float(np.min(replay_tension)) if replay_tension.size else None}
-        tension_bad = min(slack_mesh, slack_replay if np.isfinite(slack_replay) else slack_mesh)
-        violation = float(max(np.max(c["tau"] - c["upper"]), np.max(c["lower"] - c["tau"]), 0.0))
-        status = STATUS.get(int(sol.status), SolveStatus.TOLERANCE_NOT_MET)
-        message = str(sol.message)
         hold_gap = 0.0
         if boundary == "hold":  # the applied torque must equal the holding torque at both ends
             tau0, tauf = holding
             hold_gap = float(max(np.max(np.abs(c["tau"][:, 0] - tau0)), np.max(np.abs(c["tau"][:, -1] - tauf))))
-        if status is SolveStatus.SUCCESS and not completed:  # a cap stopped the homotopy between stages
-            if meter.passed() == "time":
-                status = SolveStatus.TIME_LIMIT
-                message = (f"time limit {meter.time_limit:g} s reached (the safety net time_limit; "
-                           "raise or remove it)")
-            else:
-                status = SolveStatus.WORK_LIMIT
-                message = f"work cap of {meter.max_evaluations} node evaluations reached (max_evaluations)"
-        elif status is SolveStatus.SUCCESS and not accuracy <= o.accuracy:
-            status = SolveStatus.ACCURACY_NOT_MET
-            message = f"Eq. 18 accuracy {accuracy:.3g} > epsilon {o.accuracy:.3g}"
-        elif status is SolveStatus.SUCCESS and violation > o.bound_tol:
-            status = SolveStatus.BOUNDS_VIOLATED
-            message = f"torques leave their bounds by {violation:.3g} N m"
-        elif status is SolveStatus.SUCCESS and o.tension and tension_bad < -o.tension_tol:
-            status = SolveStatus.TENSION_VIOLATED
-            where = "on the mesh" if slack_mesh < -o.tension_tol else "on the replayed path"
-            message = (f"a cable tension leaves its bounds by {-tension_bad:.3g} N {where} (min tension "
-                       f"{float(np.min(tension)):.3g} N on the mesh; tension bounds required, "
-                       f"{'barrier mu=' + format(mu, 'g') if mu > 0 else 'no barrier'})")
-        elif status is SolveStatus.SUCCESS and hold_gap > o.bound_tol:
-            status = SolveStatus.BOUNDS_VIOLATED
-            message = (f"the motors cannot hold the load at the ends (applied torque differs from the "
-                       f"holding torque by {hold_gap:.3g} N m): the payload exceeds the static capacity")
+        checks = Checks(completed=completed, accuracy=accuracy,
+                        bound_violation=float(max(np.max(c["tau"] - c["upper"]), np.max(c["lower"] - c["tau"]), 0.0)),
+                        slack_mesh=slack_mesh, slack_replay=slack_replay,
+                        min_tension_mesh=float(np.min(tension)) if tension.size else float("nan"),
+                        hold_gap=hold_gap, barrier_mu=mu)
+        status, message = classify(sol, checks, o, meter)
         K_out = None if self.kind == "rigid" else float(np.atleast_1d(K)[0])
         stats["hold_gap_Nm"] = hold_gap
         return TrajectoryResult(
@@ -340,9 +318,9 @@ class TPBVPSolver(TensionStages):
         t = sol.x
         if t.size < 2:
             return np.zeros((self.robot.n, 0))
-        if getattr(sol, "sol", None) is None:
+        if sol.interpolant is None:
             return midpoint_linear(ev.control(sol.y, p)["tau"])
-        return ev.control(sol.sol(0.5 * (t[:-1] + t[1:])), p)["tau"]
+        return ev.control(sol.interpolant(0.5 * (t[:-1] + t[1:])), p)["tau"]
 
     def _accuracy(self, t, tau, tau_mid, x0, xf, params):
         """Eq. 18: replay the torques open loop through the state equation.
