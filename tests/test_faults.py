@@ -1,5 +1,5 @@
 """Faults of the ``cable-robot`` command line: misuse, unwritable output, interrupts, strict
-JSON, infeasible requests (README, "Exit status").
+JSON, infeasible requests (docs/commands.md, "Exit status").
 
 In-process through ``main(argv)`` where possible; the signal tests start the console
 script in its own session and signal it as a terminal would.

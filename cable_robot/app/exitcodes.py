@@ -1,4 +1,4 @@
-"""Exit statuses of ``cable-robot`` (README, "Exit status"), in one place.
+"""Exit statuses of ``cable-robot`` (docs/commands.md, "Exit status"), in one place.
 
 =====  ====================================================================================
  0     success
