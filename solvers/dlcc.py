@@ -1,8 +1,8 @@
 """Dynamic load carrying capacity by repeated TPBVP solves (docs/model.md section 6, paper Fig. 2b).
 
-A payload is *feasible* when its TPBVP converges with the Eq. 18 accuracy and all
-torques inside their bounds (``TrajectoryResult.success``), and optionally with every
-cable tension >= 0. Two searches, both warm-starting each TPBVP from the last feasible
+A payload is *feasible* when its TPBVP converges with the Eq. 18 accuracy, all torques
+inside their bounds and, by default (``require_tension``), every cable tension within its
+bounds on the mesh and on the replayed path (``TrajectoryResult.success``). Two searches, both warm-starting each TPBVP from the last feasible
 one:
 
 - ``increment`` (the paper): from m0, raise the payload by a step until a payload fails;
@@ -409,7 +409,12 @@ def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: st
             :class:`PayloadSearch`).
 
     Returns:
-        A :class:`DLCCResult`.
+        A :class:`DLCCResult`; its ``status`` says how the search ended.
+
+    Raises:
+        ParameterError: A ``solver`` of another kind or robot, a ``require_tension`` that
+            differs from the solver's options, or bad search arguments (see
+            :meth:`PayloadSearch.run`).
     """
     if solver is None:
         options = options or TPBVPOptions()

@@ -78,9 +78,12 @@ def coarse(t: np.ndarray, y: np.ndarray, nodes: int) -> tuple[np.ndarray, np.nda
 def thin(t: np.ndarray, y: np.ndarray, max_nodes: int) -> tuple[np.ndarray, np.ndarray]:
     """Drop every other node of a warm start while it uses more than half of ``max_nodes``.
 
-    solve_bvp only adds nodes, so a guess at the cap leaves no room to refine: a
-    neighbouring payload then fails with MAX_NODES although it is feasible. Thinning
-    keeps the guess's node distribution (dense where it was dense).
+    Two reasons (``TPBVPOptions.warm_nodes`` sets the count the TPBVP solver passes here):
+    the first Newton steps of a warm start, which carry it to the new payload and evaluate
+    Jacobians, are cheaper on fewer nodes, and the mesh control refines what they need
+    afterwards; and a guess at the node cap would leave solve_bvp (which only adds nodes)
+    no room to refine. Dropping every other node keeps the guess's node distribution
+    (dense where it was dense).
     """
     while t.size > max_nodes // 2:
         keep = np.r_[np.arange(0, t.size - 1, 2), t.size - 1]

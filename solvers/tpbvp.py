@@ -192,6 +192,18 @@ class TPBVPSolver(TensionStages):
         with threadpool_limits(limits=1):
             return self._solve(payload, stiffness, boundary, guess, self.options.meter(max_evaluations, time_limit))
 
+    def _prologue(self, payload: float, stiffness, boundary: str) -> tuple:
+        """What every solve starts from: ``(K, x0, xf, params, stats, label)``, the stiffness, the
+        end states and runtime parameters of docs/model.md section 5, a fresh stats record and
+        the label of its progress lines."""
+        K = self.robot.drives.array("stiffness") if stiffness is None else stiffness
+        x0, xf, params = self.robot.boundary_states(self.kind, payload, K)
+        stats = {"method": "indirect", "newton_iterations": 0, "continuation_steps": 0,
+                 "backend": self._machinery(boundary)[1].backend, "stages": []}
+        label = (f"{self.kind}{' hold' if boundary == 'hold' else ''}"
+                 + (f" K={float(np.atleast_1d(K)[0]):g}" if self.kind == "flexible" else ""))
+        return K, x0, xf, params, stats, label
+
     def _solve(self, payload: float, stiffness, boundary: str, guess: TrajectoryResult | None,
                meter: Meter) -> TrajectoryResult:
         """:meth:`solve` with the account to charge (shared with a seeding solve)."""
@@ -199,13 +211,8 @@ class TPBVPSolver(TensionStages):
             return self._solve_hold(payload, stiffness, guess, meter)
         t_start, cpu_start = time.perf_counter(), time.process_time()
         o = self.options
-        K = self.robot.drives.array("stiffness") if stiffness is None else stiffness
-        x0, xf, params = self.robot.boundary_states(self.kind, payload, K)
+        K, x0, xf, params, stats, label = self._prologue(payload, stiffness, "rest")
         nx = self.nx
-        stats = {"method": "indirect", "newton_iterations": 0, "continuation_steps": 0,
-                 "backend": self.evaluator.backend,
-                 "stages": []}
-        label = f"{self.kind}" + (f" K={float(np.atleast_1d(K)[0]):g}" if self.kind == "flexible" else "")
 
         if guess is None and self.kind == "flexible":
             if self._rigid is None:
@@ -346,8 +353,7 @@ class TPBVPSolver(TensionStages):
         """The `hold` TPBVP: commanded torque as a state, fixed to the holding torques."""
         t_start, cpu_start = time.perf_counter(), time.process_time()
         o = self.options
-        K = self.robot.drives.array("stiffness") if stiffness is None else stiffness
-        x0, xf, params = self.robot.boundary_states(self.kind, payload, K)
+        K, x0, xf, params, stats, label = self._prologue(payload, stiffness, "hold")
         X0, Xf = x0[:self.robot.kinematics.nx], xf[:self.robot.kinematics.nx]
         eps = o.final_width("hold")
         holding = (self.robot.holding_torques(X0, payload), self.robot.holding_torques(Xf, payload))
@@ -360,9 +366,6 @@ class TPBVPSolver(TensionStages):
                 ends.append(np.r_[x_end, tau_hold])
         x0a, xfa = ends
         system, ev = self._machinery("hold")
-        stats = {"method": "indirect", "newton_iterations": 0, "continuation_steps": 0, "backend": ev.backend,
-                 "stages": []}
-        label = f"{self.kind} hold" + (f" K={float(np.atleast_1d(K)[0]):g}" if self.kind == "flexible" else "")
         same = guess is not None and guess.model == self.kind
         rest_seed = None
         if same and guess.boundary == "hold" and guess.method == "indirect":

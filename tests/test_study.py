@@ -47,8 +47,10 @@ def test_hold_search_rejects_payloads_above_statics_without_solving(small_study)
     tries = small_study.row("rigid", "hold").indirect.tries
     cap = small_study.row("rigid", "hold").static_capacity
     above = [t for t in tries if t.payload > cap]
-    # (whether the study's search reaches above the cap depends on its path; tests/test_dlcc.py
-    # has a search that must)
+    # this search climbs in steps of 0.25 kg from 0.5 kg below the direct value, which is the
+    # static capacity to IPOPT's tolerance (8e-8 kg above it at N = 24): its last try lands
+    # above the cap. Should another configuration change that, choose one whose search does.
+    assert above, f"no try above the static capacity {cap} kg: {[t.payload for t in tries]}"
     assert all(t.status == "STATIC_CAPACITY" and t.nodes == 0 and t.evaluations == 0 and not t.feasible
                for t in above)
     assert all(t.status != "STATIC_CAPACITY" for t in tries if t.payload <= cap)

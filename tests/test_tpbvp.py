@@ -58,9 +58,9 @@ def test_flexible_approaches_rigid_as_stiffness_grows(solutions):
     tau20, x20 = gap(solutions[20.0])
     assert tau20 < tau5
     assert x20 < x5
-    # costs: softer drives need more effort for the same motion
-    assert solutions["rigid"].cost < solutions[20.0].cost or np.isclose(solutions["rigid"].cost,
-                                                                         solutions[20.0].cost, rtol=0.05)
+    # costs: softer drives need more effort for the same motion (7.71332 < 7.71376 < 7.71451
+    # on the bundled robot: gaps of 6e-5 and 1e-4 relative, far above the cost's quadrature error)
+    assert solutions["rigid"].cost < solutions[20.0].cost < solutions[5.0].cost
 
 
 @pytest.mark.parametrize("kind", ["rigid", "flexible"])
