@@ -5,8 +5,8 @@ Run with the package installed: ``python benchmarks/bench_blocklu.py [--blocks 2
 Hamiltonian system, 24 boundary conditions at each end; A ~ -I, C ~ I) with m blocks, one
 BLAS thread, in this process:
 
-- ``factor_s``: one :class:`cable_robot.solvers.blocklu.BlockLU` factorisation;
-- ``solve_c_ms``: one :meth:`BlockLU.solve` (the compiled C sweeps, ``codegen/blocklu_sweeps.c``);
+- ``factor_s``: one :class:`cable_robot.solvers.bvp.blocklu.BlockLU` factorisation;
+- ``solve_c_ms``: one :meth:`BlockLU.solve` (the compiled C sweeps, ``solvers/bvp/blocklu_sweeps.c``);
 - ``solve_lapack_ms``: one :meth:`BlockLU.solve_lapack` (the same sweeps as a Python loop of
   LAPACK calls, the reference and the fallback without a compiler);
 - ``speedup``: solve_lapack / solve_c, both the minimum of ``--repeat`` calls, alternated;
@@ -30,7 +30,7 @@ from threadpoolctl import threadpool_limits
 
 
 def _case(m: int, repeat: int, n: int = 48, na: int = 24) -> dict:
-    from cable_robot.solvers.blocklu import BlockLU
+    from cable_robot.solvers.bvp.blocklu import BlockLU
 
     rng = np.random.default_rng(m)
     h = 1.0 / m
@@ -60,7 +60,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=5, help="calls per way; the minimum is reported (default 5)")
     ap.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     args = ap.parse_args(argv)
-    from cable_robot.codegen.kernels import block_sweeps
+    from cable_robot.solvers.bvp.kernels import block_sweeps
     from cable_robot.solvers import blocklu  # noqa: F401 - loads LAPACK before the thread limit is set
 
     if block_sweeps() is None:

@@ -20,9 +20,9 @@ import time
 
 def main(argv=None) -> int:
     from cable_robot.app.robot_spec import RobotSpec
-    from cable_robot.app.sweep import run_sweep
-    from cable_robot.app.sweep_points import grid, parse_durations
-    from cable_robot.app.sweep_worker import SweepSettings
+    from cable_robot.app.sweep.run import run_sweep
+    from cable_robot.app.sweep.points import grid, parse_durations
+    from cable_robot.app.sweep.worker import SweepSettings
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tf", default="1,1.25,1.5,2", help="durations [s] (with rest and hold: 2 points each)")

@@ -29,7 +29,7 @@ exact clip). Each way then calls ``scipy.integrate.solve_bvp`` directly with the
     of a load-capacity sweep). For information also (c warm, full mesh): started from
     (c)'s converged mesh itself.
 
-(d) the native collocation solver (:mod:`cable_robot.solvers.collocation`, block LU, the
+(d) the native collocation solver (:mod:`cable_robot.solvers.bvp.collocation`, block LU, the
     default back end of the TPBVP) on the generated C, from the same start, with the
     same tol, bc_tol and max_nodes;
 (d warm) the native solver at 13 kg started from the converged 12 kg solution, prepared
@@ -98,11 +98,11 @@ from scipy.integrate import solve_bvp
 from cable_robot.atomic import dumps as strict_dumps
 from cable_robot.codegen.hamiltonian_c import default_flags
 from cable_robot.solvers.evaluator import MeshEvaluator
-from cable_robot.solvers.bvp_scipy import endpoint_conditions
+from cable_robot.solvers.bvp.scipy_backend import endpoint_conditions
 from cable_robot.solvers.guesses import coarse, flexible_from_rigid, thin
 from cable_robot.solvers.tpbvp import TPBVPOptions, TPBVPSolver
-from cable_robot.solvers.bvp_native import end_conditions
-from cable_robot.solvers.collocation import CollocationOptions, solve_collocation
+from cable_robot.solvers.bvp.native import end_conditions
+from cable_robot.solvers.bvp.collocation import CollocationOptions, solve_collocation
 from threadpoolctl import threadpool_limits
 
 PAYLOAD = 13.0

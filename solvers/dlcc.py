@@ -25,7 +25,7 @@ Near the limit a failing TPBVP can grow to thousands of nodes; each try is cappe
 (``TPBVPOptions.max_evaluations``, optionally tightened by ``adaptive_limit``), and a
 capped try counts as infeasible. Both caps count work, not time, so the same inputs give
 the same tries and the same DLCC on every machine, however fast or loaded
-(:mod:`cable_robot.solvers.budget`). The optional CPU-time ``time_limit`` is a safety net only: a
+(:mod:`cable_robot.solvers.bvp.budget`). The optional CPU-time ``time_limit`` is a safety net only: a
 try that reaches it stops the search with :attr:`DLCCStatus.TIME_LIMIT`, and the result
 says the DLCC is at least the last feasible payload; it is never counted as infeasible.
 Every payload tried is recorded with the reason it failed. With ``partial_on_interrupt``

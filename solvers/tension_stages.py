@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .budget import Meter
+from .bvp.budget import Meter
 from .guesses import thin
 from .result import TrajectoryResult
 

@@ -4,7 +4,7 @@ docs/model.md sections 4-5, paper Eqs. 10-18 and the first algorithm of Fig. 2. 
 Hamiltonian ODE (:mod:`cable_robot.solvers.hamiltonian`) with x(0) = x0 and x(tf) = xf (``rest``
 boundary conditions, section 5) is solved by 4th-order collocation (the method of the
 paper's bvp4c), using the analytic ODE and boundary-condition Jacobians: by default with
-the package's own solver (:mod:`cable_robot.solvers.collocation`, docs/solver.md), or with
+the package's own solver (:mod:`cable_robot.solvers.bvp.collocation`, docs/solver.md), or with
 ``scipy.integrate.solve_bvp`` (``TPBVPOptions.bvp = "scipy"``, the reference).
 
 Continuation that makes it converge:
@@ -38,8 +38,8 @@ from threadpoolctl import threadpool_limits
 from ..errors import ParameterError
 from ..names import boundary as parse_boundary
 from ..robot import Robot
-from . import bvp_native, bvp_scipy
-from .budget import Meter
+from .bvp import native as bvp_native, scipy_backend as bvp_scipy
+from .bvp.budget import Meter
 from .evaluator import MeshEvaluator
 from .guesses import coarse, flexible_from_rigid, quintic_guess, thin
 from .hamiltonian import HamiltonianSystem, build_hamiltonian, build_hold_hamiltonian, inverse_smooth_clip
@@ -103,7 +103,7 @@ class TPBVPSolver(TensionStages):
 
     def _bvp(self, t, y, x0, xf, p, ev: MeshEvaluator, meter: Meter):
         """One collocation run of the chosen back end, charged to ``meter``
-        (:func:`cable_robot.solvers.bvp_native.run` or :func:`cable_robot.solvers.bvp_scipy.run`)."""
+        (:func:`cable_robot.solvers.bvp.native.run` or :func:`cable_robot.solvers.bvp.scipy_backend.run`)."""
         o = self.options
         backend = bvp_native if o.bvp == "native" else bvp_scipy
         return backend.run(ev, p, t, y, x0, xf, tol=o.tol, bc_tol=o.bc_tol, max_nodes=o.max_nodes, meter=meter)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 
 from ..errors import ParameterError
-from .budget import Meter
+from .bvp.budget import Meter
 
 #: Default work cap of one solve [node evaluations]; see :class:`TPBVPOptions`.
 DEFAULT_MAX_EVALUATIONS = 1_000_000
@@ -22,7 +22,7 @@ class TPBVPOptions:
 
     Attributes:
         bvp: The collocation solver: ``"native"`` (default,
-            :mod:`cable_robot.solvers.collocation`: block-structured LU, node removal) or
+            :mod:`cable_robot.solvers.bvp.collocation`: block-structured LU, node removal) or
             ``"scipy"`` (``scipy.integrate.solve_bvp``, kept as the reference). Both use
             the same 4th-order collocation and residual estimate.
         tol: Relative residual tolerance of the collocation cubic. 1e-4 meets the Eq. 18 accuracy 1e-6 on
@@ -44,7 +44,7 @@ class TPBVPOptions:
             many nodes (None: only to half of ``max_nodes``). The first Newton steps, which
             carry the solution to the new payload and evaluate Jacobians, then run on a
             quarter of the nodes, and the refinement passes after them evaluate none
-            (:mod:`cable_robot.solvers.collocation`): the 13 kg K = 20 solve from the 12 kg
+            (:mod:`cable_robot.solvers.bvp.collocation`): the 13 kg K = 20 solve from the 12 kg
             one took about 1 s from 638 of its 2,549 nodes against 1.85 s from all of them
             (``benchmarks/bench_tpbvp.py``). Thinning further was faster still (0.8 s from
             41 nodes) but moved a K = 5 capacity try by one bisection step.
@@ -60,7 +60,7 @@ class TPBVPOptions:
             the right-hand side or its Jacobian is evaluated, summed over every call of
             the solve (all continuation stages, and the rigid seed of a flexible solve).
             A solve past it stops with ``WORK_LIMIT``. The count is the same on every
-            machine, so the outcome is too (:mod:`cable_robot.solvers.budget`). None: no cap (a solve
+            machine, so the outcome is too (:mod:`cable_robot.solvers.bvp.budget`). None: no cap (a solve
             still ends when its mesh passes ``max_nodes``). A Newton iteration on m nodes
             costs about 4 m to 6 m (nodes and midpoints, right-hand side and Jacobian), so
             the default allows some 40 iterations on a 5,000-node mesh (one to two and a

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import dataclasses
 
-from .budget import Meter
-from .bvp_outcome import BVPOutcome
+from .bvp.budget import Meter
+from .bvp.outcome import BVPOutcome
 from .result import SolveStatus
 
 

@@ -84,7 +84,7 @@ def small_study(robot):
     """The paper study cut down to the rigid model and coarse tolerances (about a minute).
     Its tests share one xdist group (:func:`pytest_collection_modifyitems`), so one worker
     computes it once per run."""
-    from cable_robot.app.study import StudyConfig, run_study
+    from cable_robot.app.study.run import StudyConfig, run_study
 
     # 700k: the tension-feasible 8.65 kg K = 20 verification path takes about 560k node evaluations
     cfg = StudyConfig(stiffnesses=(), tol=0.25, intervals=24, max_evaluations=700_000, adaptive_limit=4.0,
@@ -109,7 +109,7 @@ _COMPILE_ALL = """
 import signal, sys
 signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # so that the compilers it started are killed too
 import cable_robot
-from cable_robot.codegen.kernels import block_sweeps
+from cable_robot.solvers.bvp.kernels import block_sweeps
 from cable_robot.solvers.precompile import precompile
 block_sweeps()
 robot = cable_robot.load_robot()

@@ -5,7 +5,7 @@ import pytest
 import scipy.linalg
 
 from cable_robot.errors import ParameterError
-from cable_robot.solvers.blocklu import BlockLU, SingularMatrixError, assemble_dense
+from cable_robot.solvers.bvp.blocklu import BlockLU, SingularMatrixError, assemble_dense
 
 
 def _blocks(rng, n, na, m):
@@ -119,8 +119,8 @@ def test_factors_from_jacobians_match_factors_from_blocks(monkeypatch):
     """BlockLU.from_jacobians (the blocks formed interval by interval inside the compiled
     factorisation) against BlockLU of the blocks formed first, and against the fallback
     without a compiler; the solves agree with a dense solve."""
-    import cable_robot.solvers.blocklu as blocklu
-    from cable_robot.solvers.collocation_system import interval_blocks_dense, sparsity_pattern
+    import cable_robot.solvers.bvp.blocklu as blocklu
+    from cable_robot.solvers.bvp.collocation_system import interval_blocks_dense, sparsity_pattern
 
     rng = np.random.default_rng(21)
     m, n, na = 30, 8, 4

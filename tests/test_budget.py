@@ -1,11 +1,11 @@
-"""The work account of one solve and the safety-net clock (solvers/budget.py)."""
+"""The work account of one solve and the safety-net clock (solvers/bvp/budget.py)."""
 
 import time
 
 import pytest
 
 from cable_robot.errors import ParameterError
-from cable_robot.solvers.budget import CLOCK_SCALE_ENV, Meter, TimeLimitReached, WorkLimitReached, clock_scale, cpu_time
+from cable_robot.solvers.bvp.budget import CLOCK_SCALE_ENV, Meter, TimeLimitReached, WorkLimitReached, clock_scale, cpu_time
 
 
 def test_meter_counts_nodes_and_stops_past_the_cap():

@@ -1,13 +1,13 @@
-"""One BVP outcome type and one status enum for both back ends (solvers/bvp_outcome.py)."""
+"""One BVP outcome type and one status enum for both back ends (solvers/bvp/outcome.py)."""
 
 import types
 
 import numpy as np
 import pytest
 
-from cable_robot.solvers import bvp_native, bvp_scipy
-from cable_robot.solvers.budget import Meter
-from cable_robot.solvers.bvp_outcome import BVPOutcome, BVPStatus
+from cable_robot.solvers.bvp import native as bvp_native, scipy_backend as bvp_scipy
+from cable_robot.solvers.bvp.budget import Meter
+from cable_robot.solvers.bvp.outcome import BVPOutcome, BVPStatus
 from cable_robot.solvers.result import SolveStatus
 
 

@@ -136,7 +136,7 @@ def test_solve_progress_on_stderr_and_quiet(capsys):
 def test_paper_command(capsys, tmp_path, small_study, monkeypatch):
     """The paper command: its options reach the study's configuration, and the session's small
     study (computed once, tests/conftest.py) is printed, written, recorded and viewable."""
-    import cable_robot.app.study as study_mod
+    import cable_robot.app.study.run as study_mod
 
     seen = {}
 

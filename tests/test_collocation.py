@@ -5,8 +5,8 @@ import pytest
 from scipy.integrate import solve_bvp
 
 from cable_robot.errors import ParameterError
-from cable_robot.solvers.budget import Meter
-from cable_robot.solvers.collocation import (MAX_NODES, SUCCESS, TIME_LIMIT, WORK_LIMIT, CollocationOptions,
+from cable_robot.solvers.bvp.budget import Meter
+from cable_robot.solvers.bvp.collocation import (MAX_NODES, SUCCESS, TIME_LIMIT, WORK_LIMIT, CollocationOptions,
                                              solve_collocation)
 
 
@@ -104,7 +104,7 @@ def test_a_cap_returns_the_last_iterate_with_a_status(cap):
     def fun(t, y):
         calls["n"] += 1
         if cap == "time" and calls["n"] > 12:
-            from cable_robot.solvers.budget import TimeLimitReached
+            from cable_robot.solvers.bvp.budget import TimeLimitReached
             raise TimeLimitReached("test clock")
         meter.charge(y.shape[1])
         return f(t, y)

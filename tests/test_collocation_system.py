@@ -1,11 +1,11 @@
-"""The collocation equations of one mesh (solvers/collocation_system.py): the Newton matrix
+"""The collocation equations of one mesh (solvers/bvp/collocation_system.py): the Newton matrix
 against finite differences of the residuals, and the reuse of Jacobians on a refined mesh."""
 
 import numpy as np
 import pytest
 
-from cable_robot.solvers.collocation import CollocationOptions, solve_collocation
-from cable_robot.solvers.collocation_system import CollocationSystem
+from cable_robot.solvers.bvp.collocation import CollocationOptions, solve_collocation
+from cable_robot.solvers.bvp.collocation_system import CollocationSystem
 
 
 def _pendulum():
@@ -105,7 +105,7 @@ def test_a_refined_mesh_reuses_shared_jacobians_and_interpolates_the_new_ones():
     q = 0.375 * prior.J[2] + 0.75 * prior.Jm[2] - 0.125 * prior.J[3]
     assert np.allclose(jac.Jm[2], q, rtol=1e-14, atol=1e-14)
     # the nonzero pattern is carried, not scanned again, and is that of the new Jacobians
-    from cable_robot.solvers.collocation_system import sparsity_pattern
+    from cable_robot.solvers.bvp.collocation_system import sparsity_pattern
 
     assert jac.pattern is prior.pattern
     assert all(np.array_equal(u, v) for u, v in zip(jac.pattern, sparsity_pattern(jac.J, jac.Jm)))
@@ -114,8 +114,8 @@ def test_a_refined_mesh_reuses_shared_jacobians_and_interpolates_the_new_ones():
 def test_interpolated_jacobians_are_exact_for_a_quadratic_in_time(monkeypatch):
     """A Jacobian quadratic in t is reproduced exactly anywhere in the old intervals (the
     compiled kernel and the NumPy fallback alike); linear without midpoint Jacobians."""
-    import cable_robot.solvers.collocation_system as cs
-    from cable_robot.solvers.collocation_system import NodeJacobians, interpolated_jacobians
+    import cable_robot.solvers.bvp.collocation_system as cs
+    from cable_robot.solvers.bvp.collocation_system import NodeJacobians, interpolated_jacobians
 
     rng = np.random.default_rng(2)
     a, b, c = rng.standard_normal((3, 3, 3))
@@ -215,8 +215,8 @@ def test_the_compiled_interval_blocks_are_the_dense_products():
     """collocation_block (C, over the pattern the Jacobians share) against the dense batched
     products, through the factors it feeds: a Hamiltonian-like pattern (a quarter nonzero,
     the same at every node) plus one entry that is nonzero at one node only."""
-    from cable_robot.solvers.blocklu import BlockLU
-    from cable_robot.solvers.collocation_system import interval_blocks_dense, sparsity_pattern
+    from cable_robot.solvers.bvp.blocklu import BlockLU
+    from cable_robot.solvers.bvp.collocation_system import interval_blocks_dense, sparsity_pattern
 
     rng = np.random.default_rng(3)
     m, n, na = 9, 12, 6

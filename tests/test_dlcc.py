@@ -121,12 +121,12 @@ def test_the_result_does_not_depend_on_machine_speed(robot, rigid_bisect, monkey
     """The same search on a machine 1000 times slower gives the same tries and the same DLCC.
 
     Every clock the solvers read runs 1000 times fast, as on a machine 1000 times slower,
-    and the safety-net clock of cable_robot.solvers.budget is slowed the same way again. Only the
+    and the safety-net clock of cable_robot.solvers.bvp.budget is slowed the same way again. Only the
     work counts (node evaluations, nodes, convergence) decide, so nothing may change.
     """
     import time
 
-    from cable_robot.solvers.budget import CLOCK_SCALE_ENV
+    from cable_robot.solvers.bvp.budget import CLOCK_SCALE_ENV
 
     real_cpu, real_wall = time.process_time, time.perf_counter
     monkeypatch.setattr(time, "process_time", lambda: 1000.0 * real_cpu())

@@ -221,8 +221,8 @@ def test_a_failed_dlcc_write_exits_3_with_the_search_printed(capsys, tmp_path, m
 
 
 def test_a_failed_study_write_exits_3_with_the_summary_printed(capsys, tmp_path, monkeypatch):
-    import cable_robot.app.report as report
-    import cable_robot.app.study as study_mod
+    import cable_robot.app.study.report as report
+    import cable_robot.app.study.run as study_mod
 
     fake = types.SimpleNamespace(summary=lambda: {"dlcc": [], "x": float("nan")}, table=lambda: "table",
                                  checks={"all_converged": True})
@@ -445,3 +445,4 @@ def test_a_hold_solve_above_the_static_capacity_is_refused_unsolved(capsys, monk
     assert (d["status"], d["success"], d["boundary"]) == ("STATIC_CAPACITY", False, "hold")
     assert "20 kg exceeds the static capacity 18.63 kg" in d["message"]
     assert one_line(cap.err).startswith("cable-robot solve: infeasible (STATIC_CAPACITY): 20 kg exceeds")
+

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from cable_robot.solvers.bvp_scipy import endpoint_conditions
+from cable_robot.solvers.bvp.scipy_backend import endpoint_conditions
 from cable_robot.solvers.guesses import coarse, quintic_guess, thin
 
 

@@ -1,4 +1,4 @@
-"""The hand-written C kernels (codegen/kernels.py): compiled once, cached, healed, optional."""
+"""The hand-written C kernels (solvers/bvp/kernels.py): compiled once, cached, healed, optional."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import sys
 import numpy as np
 import pytest
 
-from cable_robot.codegen import kernels
+from cable_robot.solvers.bvp import kernels
 from cable_robot.errors import CompilerNotFoundError
-from cable_robot.solvers.blocklu import BlockLU
+from cable_robot.solvers.bvp.blocklu import BlockLU
 
 
 def _staircase(rng, n=5, na=2, m=30):
@@ -37,7 +37,7 @@ def test_the_sweeps_compile_once_into_the_cache_and_are_reused(fresh):
     assert any("compiling newton_kernels" in m for m in said)
     assert kernels.block_sweeps(fresh) is first  # once per process
     # a new process finds it cached: no compile
-    code = ("import sys; from cable_robot.codegen import kernels; "
+    code = ("import sys; from cable_robot.solvers.bvp import kernels; "
             "s = kernels.block_sweeps(progress=lambda m: print(m, file=sys.stderr)); print(s.path)")
     proc = subprocess.run([sys.executable, "-P", "-c", code], capture_output=True, text=True,
                           env={**__import__("os").environ, "CABLE_ROBOT_CACHE": str(fresh)})

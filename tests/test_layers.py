@@ -30,23 +30,33 @@ def layer(module: str) -> int | None:
     return 0
 
 
+#: Packages: a module of one of them resolves ``from . import`` against it (its own name for
+#: an ``__init__``).
+PACKAGES: set[str] = set()
+
+
 def package_modules() -> dict[str, Path]:
-    """Installed module name -> source file, for every module of the package."""
+    """Installed module name -> source file, for every module of the package and its subpackages."""
     root = Path(cable_robot.__file__).resolve().parent
     out = {}
     for pkg in ["cable_robot", *LAYERS]:
         mod = __import__(pkg, fromlist=["_"])
         base = Path(mod.__file__).resolve().parent
-        for f in sorted(base.glob("*.py")):
-            name = pkg if f.stem == "__init__" else f"{pkg}.{f.stem}"
-            out[name] = f
+        for f in sorted(base.rglob("*.py")):
+            if f.parent != base and pkg == "cable_robot":  # app/ is a layer of its own, listed in LAYERS
+                continue
+            parts = [pkg, *f.relative_to(base).with_suffix("").parts]
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+                PACKAGES.add(".".join(parts))
+            out[".".join(parts)] = f
     assert out and root.is_dir()
     return out
 
 
 def imports_of(module: str, source: str) -> list[tuple[int, str]]:
     """(line, absolute module) of every import in ``source`` of ``module``."""
-    package = module if module in ["cable_robot", *LAYERS] else module.rsplit(".", 1)[0]
+    package = module if module in ["cable_robot", *LAYERS, *PACKAGES] else module.rsplit(".", 1)[0]
     found = []
     for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.Import):
@@ -79,7 +89,7 @@ def violations(module: str, source: str) -> list[str]:
 def test_every_layer_imports_only_the_layers_below_it():
     mods = package_modules()
     assert {"cable_robot.robot", "cable_robot.codegen.loader", "cable_robot.solvers.tpbvp",
-            "cable_robot.app.cli"} <= set(mods)
+            "cable_robot.solvers.bvp.collocation", "cable_robot.app.cli"} <= set(mods)
     bad = [v for m, f in mods.items() if m != "cable_robot" for v in violations(m, f.read_text())]
     assert not bad, "layer order model <- codegen <- solvers <- app broken:\n" + "\n".join(bad)
 

@@ -1,10 +1,10 @@
-"""Mesh control (solvers/mesh.py): the h^3 rule, the observed order after a split, removal."""
+"""Mesh control (solvers/bvp/mesh.py): the h^3 rule, the observed order after a split, removal."""
 
 import numpy as np
 
-from cable_robot.solvers import collocation as col
-from cable_robot.solvers import mesh
-from cable_robot.solvers.mesh import Splits, observed_order, refine
+from cable_robot.solvers.bvp import collocation as col
+from cable_robot.solvers.bvp import mesh
+from cable_robot.solvers.bvp.mesh import Splits, observed_order, refine
 
 TOL = 1e-4
 

@@ -6,7 +6,7 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
-from cable_robot.app.report import write_study
+from cable_robot.app.study.report import write_study
 from cable_robot.solvers.result import load_result
 
 

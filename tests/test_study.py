@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from cable_robot.app.study import PAPER_DLCC_KG, StudyConfig
+from cable_robot.app.study.run import PAPER_DLCC_KG, StudyConfig
 
 
 def test_rows_cover_every_boundary_and_model(small_study):
@@ -102,7 +102,7 @@ def test_bad_config_raises_value_error(kwargs, match):
 
 def test_worker_processes_give_the_serial_result(robot, small_study):
     """jobs > 1 (the CLI's default) runs the jobs in spawned processes and pickles the results back."""
-    from cable_robot.app.study import run_study
+    from cable_robot.app.study.run import run_study
 
     # `hold` only: its tries above the static capacity need no solve, so the row is cheap
     cfg = StudyConfig(stiffnesses=(), boundaries=("hold",), tol=1.0, intervals=24, max_evaluations=200_000,
@@ -123,7 +123,7 @@ def test_models_put_rigid_first():
 @pytest.mark.slow
 def test_full_paper_study(robot):
     """The whole study with its defaults (about 10 minutes on 2 cores): ``pytest -m slow``."""
-    from cable_robot.app.study import run_study
+    from cable_robot.app.study.run import run_study
 
     study = run_study(robot, StudyConfig(), jobs=2)
     c = study.checks

@@ -16,11 +16,11 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from cable_robot.app import sweep as sweep_mod
+from cable_robot.app.sweep import run as sweep_mod
 from cable_robot.app.robot_spec import RobotSpec
-from cable_robot.app.sweep import run_sweep, sweep
-from cable_robot.app.sweep_points import grid
-from cable_robot.app.sweep_worker import SweepSettings, point_fields
+from cable_robot.app.sweep.run import run_sweep, sweep
+from cable_robot.app.sweep.points import grid
+from cable_robot.app.sweep.worker import SweepSettings, point_fields
 
 #: Cheap settings for real points (a rigid `hold` DLCC takes about 5 s with them).
 CHEAP = ["--tol", "1", "--intervals", "16", "--max-evaluations", "200000"]
@@ -184,7 +184,7 @@ def test_a_sweep_on_a_dask_cluster_survives_a_killed_worker(tmp_path, robot):
         assert summary["computed"] == 3 and summary["failed"] == 0
         assert {r["status"] for r in summary["rows"]} == {"ok"}
         # the study's jobs run on the same cluster (the survivor)
-        from cable_robot.app.study import StudyConfig, run_study
+        from cable_robot.app.study.run import StudyConfig, run_study
 
         cfg = StudyConfig(stiffnesses=(), boundaries=("hold",), verify=False, tol=1.0, intervals=16,
                           max_evaluations=200_000)

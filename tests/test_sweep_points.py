@@ -8,7 +8,7 @@ import pickle
 import pytest
 
 from cable_robot.app.robot_spec import RobotSpec
-from cable_robot.app.sweep_points import (SweepPoint, grid, parse_boundaries, parse_durations,
+from cable_robot.app.sweep.points import (SweepPoint, grid, parse_boundaries, parse_durations,
                                           parse_stiffnesses)
 from cable_robot.config import bundled_robot_path, robot_files
 from cable_robot.errors import ParameterError

@@ -5,9 +5,9 @@ from __future__ import annotations
 import pyarrow.parquet as pq
 import pytest
 
-from cable_robot.app import sweep_store
-from cable_robot.app.sweep_store import SCHEMA, PointStore, to_table
-from cable_robot.app.sweep_worker import SweepSettings
+from cable_robot.app.sweep import store as sweep_store
+from cable_robot.app.sweep.store import SCHEMA, PointStore, to_table
+from cable_robot.app.sweep.worker import SweepSettings
 from cable_robot.errors import ParameterError
 
 

@@ -1,10 +1,10 @@
-"""The verdict of a computed sweep point (cable_robot.app.sweep_worker.outcome)."""
+"""The verdict of a computed sweep point (cable_robot.app.sweep.worker.outcome)."""
 
 from __future__ import annotations
 
 import pytest
 
-from cable_robot.app.sweep_worker import AGREEMENT, outcome
+from cable_robot.app.sweep.worker import AGREEMENT, outcome
 
 
 def _summary(rel=0.004, indirect=True, direct=True, ind=21.938, upper=None) -> dict:

@@ -225,7 +225,7 @@ def test_bad_caps_are_parameter_errors(kwargs, match):
 
 def test_out_of_memory_in_solve_bvp_is_a_failed_result(robot, monkeypatch):
     """SuperLU raises MemoryError on huge meshes; the solve reports it instead of raising."""
-    import cable_robot.solvers.bvp_scipy as backend
+    import cable_robot.solvers.bvp.scipy_backend as backend
 
     def exhausted(*args, **kwargs):
         raise MemoryError("Not enough memory to perform factorization.")
@@ -238,7 +238,7 @@ def test_out_of_memory_in_solve_bvp_is_a_failed_result(robot, monkeypatch):
 
 def test_native_solver_is_out_of_memory_safe(robot, monkeypatch):
     """Factors that do not fit in memory end the native solve with OUT_OF_MEMORY, not an exception."""
-    import cable_robot.solvers.collocation_system as native
+    import cable_robot.solvers.bvp.collocation_system as native
 
     class Exhausted:
         def __init__(self, *args, **kwargs):

@@ -5,8 +5,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from cable_robot.solvers.budget import Meter
-from cable_robot.solvers.bvp_outcome import BVPOutcome, BVPStatus
+from cable_robot.solvers.bvp.budget import Meter
+from cable_robot.solvers.bvp.outcome import BVPOutcome, BVPStatus
 from cable_robot.solvers.result import SolveStatus
 from cable_robot.solvers.tpbvp_options import TPBVPOptions
 from cable_robot.solvers.tpbvp_outcome import Checks, classify

@@ -14,7 +14,7 @@ Subcommands:
             and PNG figures like the paper's Figs. 3-9.
     sweep   The DLCC over robots x drive stiffness x move duration x boundary, as tasks
             on a Dask cluster (local, or ``--scheduler``), resumable, with a progress bar,
-            a parquet table, figures and a recording (:mod:`cable_robot.app.sweep`).
+            a parquet table, figures and a recording (:mod:`cable_robot.app.sweep.run`).
     view    Open a rerun recording; without a screen, list it and say how to open it.
 
 ``solve``, ``dlcc`` and ``paper`` write a rerun recording (.rrd) by default
@@ -45,7 +45,7 @@ from . import argtypes, exitcodes
 from .argtypes import DEFAULT_INTERVALS, int_at_least, intervals, nonneg_float, positive_float
 from .commands import cmd_dlcc, cmd_paper, cmd_solve, cmd_view
 from .info import cmd_info
-from .sweep_command import add_parser as add_sweep_parser, cmd_sweep
+from .sweep.command import add_parser as add_sweep_parser, cmd_sweep
 
 _KG, _STIFF = "[kg]", "[N m/rad]"
 

@@ -1,7 +1,7 @@
 """What the ``cable-robot`` subcommands do (:mod:`cable_robot.app.cli` parses their arguments).
 
 One ``cmd_<name>(args) -> exit status`` per subcommand (:mod:`cable_robot.app.exitcodes`;
-``info`` is in :mod:`cable_robot.app.info`, ``sweep`` in :mod:`cable_robot.app.sweep_command`),
+``info`` is in :mod:`cable_robot.app.info`, ``sweep`` in :mod:`cable_robot.app.sweep.command`),
 with the checks of their own (the direct grid, a `hold` payload above the static
 capacity). The helpers every command shares are :mod:`cable_robot.app.command_support`.
 """
@@ -59,9 +59,9 @@ def cmd_view(args) -> int:
 
 
 def cmd_paper(args) -> int:
-    from .report import write_study
+    from .study.report import write_study
     from ..codegen.loader import load_robot
-    from .study import StudyConfig, run_study
+    from .study.run import StudyConfig, run_study
 
     say = progress(args.quiet)
     try:

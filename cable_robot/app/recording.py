@@ -223,7 +223,7 @@ def _model_label(result) -> str:
 
 
 def record_study(robot, study, path: str | Path) -> Path:
-    """Write a :class:`cable_robot.app.study.StudyResult` to ``path``: every path under ``paper/...``.
+    """Write a :class:`cable_robot.app.study.result.StudyResult` to ``path``: every path under ``paper/...``.
 
     Entity paths: ``paper/paths_<payload>kg/<model>``, ``paper/dlcc/<boundary>/<model>``
     (the optimum at the indirect DLCC) and ``paper/verification/<model>_<payload>kg``.

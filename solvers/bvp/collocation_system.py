@@ -15,7 +15,7 @@ meshes share it takes them as they are, and at the nodes and midpoints a refinem
 (or a merge moved) it interpolates them, by the quadratic through the old interval's node,
 midpoint and node Jacobians (:func:`interpolated_jacobians`, O(h^3) off where f is
 smooth). Both belong to an earlier iterate, which makes the matrix a chord (simplified
-Newton) matrix; :mod:`cable_robot.solvers.collocation` rebuilds it from evaluated
+Newton) matrix; :mod:`cable_robot.solvers.bvp.collocation` rebuilds it from evaluated
 Jacobians as soon as a step has to be damped.
 """
 
@@ -26,7 +26,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..codegen.kernels import block_sweeps
+from .kernels import block_sweeps
 from .blocklu import BlockLU
 
 #: Right-hand side f(t (m,), y (n, m)) -> (n, m) and its Jacobian -> (n, n, m).
@@ -95,7 +95,7 @@ def interpolated_jacobians(prior: NodeJacobians, tp: np.ndarray, idx: np.ndarray
     """The prior's Jacobians interpolated to the points tp (k,): for a point at fraction s of
     the old interval i, the quadratic through J_i, Jm_i and J_{i+1} (linear where the prior
     has no midpoint Jacobians); at s = 0, 1 (and 1/2 with midpoint Jacobians) the old one
-    as it is. Compiled (``codegen/collocation_blocks.c``) where possible.
+    as it is. Compiled (``solvers/bvp/collocation_blocks.c``) where possible.
 
     Args:
         prior: The Jacobians of the old mesh.

@@ -7,11 +7,11 @@ import dataclasses
 
 import numpy as np
 
-from ..errors import NotFoundError
-from ..solvers.dlcc import DLCCResult
-from ..solvers.result import TrajectoryResult
-from ..solvers.verify import Verification
-from .study_config import PAPER_DLCC_KG, StudyConfig
+from ...errors import NotFoundError
+from ...solvers.dlcc import DLCCResult
+from ...solvers.result import TrajectoryResult
+from ...solvers.verify import Verification
+from .config import PAPER_DLCC_KG, StudyConfig
 
 
 @dataclasses.dataclass(frozen=True)

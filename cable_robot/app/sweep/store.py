@@ -19,8 +19,8 @@ import json
 import os
 from pathlib import Path
 
-from ..atomic import atomic_path, write_json_atomic
-from ..errors import ParameterError
+from ...atomic import atomic_path, write_json_atomic
+from ...errors import ParameterError
 
 #: Columns of the table: (name, arrow type name). The study table's fields plus the point.
 SCHEMA = (
@@ -122,7 +122,7 @@ class PointStore:
         """Keep one finished point: its path first, then the table (both atomically).
 
         Args:
-            record: The point's record (:func:`cable_robot.app.sweep_worker.run_point`).
+            record: The point's record (:func:`cable_robot.app.sweep.worker.run_point`).
             path: Its path at the DLCC (a TrajectoryResult) or None.
             slug: File stem of the path.
 

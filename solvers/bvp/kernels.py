@@ -2,10 +2,10 @@
 
 They serve the collocation Newton matrix and are built into one library: the block LU
 factorisation and the two sweeps of a solve (``blocklu_sweeps.c``, used by
-:class:`cable_robot.solvers.blocklu.BlockLU`), the interval blocks from the sparse node and
+:class:`cable_robot.solvers.bvp.blocklu.BlockLU`), the interval blocks from the sparse node and
 midpoint Jacobians, formed inside the factorisation, and the interpolation of Jacobians
 onto a refined mesh (``collocation_blocks.c``, the latter used by
-:class:`cable_robot.solvers.collocation_system.CollocationSystem`). The library is compiled by
+:class:`cable_robot.solvers.bvp.collocation_system.CollocationSystem`). The library is compiled by
 :func:`cable_robot.codegen.compiler.compile_cached` (about a second, cached and verified like
 every artefact, with a build lock) and loaded with :mod:`ctypes`; a library that fails to load counts as corrupt and is rebuilt once
 (:func:`cable_robot.codegen.artefacts.heal_on_load_failure`). It replaces numba, whose
@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import CompilerNotFoundError
-from .artefacts import heal_on_load_failure
-from .compiler import BuildSpec, cache_dir, compile_cached
+from ...errors import CompilerNotFoundError
+from ...codegen.artefacts import heal_on_load_failure
+from ...codegen.compiler import BuildSpec, cache_dir, compile_cached
 
 #: Source of the block LU sweeps.
 SWEEPS_SOURCE = Path(__file__).with_name("blocklu_sweeps.c")
@@ -70,7 +70,7 @@ class BlockSweeps:
                          pattern: tuple[np.ndarray, np.ndarray]):
         """:meth:`factor` of a collocation Newton matrix given by its node and midpoint
         Jacobians (``blocklu_factor_jacobians``): each interval's blocks are formed
-        (``collocation_block``, as :func:`cable_robot.solvers.collocation_system.interval_blocks_dense`
+        (``collocation_block``, as :func:`cable_robot.solvers.bvp.collocation_system.interval_blocks_dense`
         forms them all) just before their step, never all at once.
 
         Args:

@@ -24,13 +24,13 @@ n = 48), with no fill outside the staircase.
 
 The factorisation is flop-bound: per block it calls LAPACK (dgetrf, dtrsm, dgemm), from a
 compiled C loop that takes scipy's LAPACK as function pointers
-(``blocklu_factor`` in ``codegen/blocklu_sweeps.c``, 30 % faster than the same calls from
+(``blocklu_factor`` in ``solvers/bvp/blocklu_sweeps.c``, 30 % faster than the same calls from
 a Python loop, which copied each block twice between row- and column-major order). The
 factors are kept column-major per block, as LAPACK writes them. A solve with the factors
 does only O(n^2) work per block, which a Python loop of LAPACK calls would spend on call
 overhead, so its two sweeps (row swaps, unit-lower forward substitution and carry;
 coupling and upper back substitution) are compiled C loops too, down the columns
-(:func:`cable_robot.codegen.kernels.block_sweeps`, compiled once into the cache; a sweep
+(:func:`cable_robot.solvers.bvp.kernels.block_sweeps`, compiled once into the cache; a sweep
 reads the factors once and runs at about the machine's memory bandwidth). The same steps
 through LAPACK calls from Python are kept as :meth:`BlockLU._factor_lapack` and
 :meth:`BlockLU.solve_lapack`, the references the tests hold the compiled ones to, and the
@@ -42,8 +42,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import lapack
 
-from ..codegen.kernels import block_sweeps
-from ..errors import ParameterError
+from .kernels import block_sweeps
+from ...errors import ParameterError
 
 
 class SingularMatrixError(ArithmeticError):
@@ -116,7 +116,7 @@ class BlockLU:
     @staticmethod
     def _factor_lapack(Ba: np.ndarray, A: np.ndarray, C: np.ndarray):
         """The factorisation by a Python loop of LAPACK calls (without a C compiler): the
-        same steps as ``blocklu_factor`` in ``codegen/blocklu_sweeps.c``, the same storage.
+        same steps as ``blocklu_factor`` in ``solvers/bvp/blocklu_sweeps.c``, the same storage.
 
         Returns:
             (lu, piv, F, E) or ``(i,)`` for a zero pivot in block i.

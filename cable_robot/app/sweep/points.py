@@ -16,9 +16,9 @@ import math
 import re
 from typing import Iterable, Sequence
 
-from ..errors import ParameterError
-from ..names import boundary as _boundary
-from .robot_spec import RobotSpec
+from ...errors import ParameterError
+from ...names import boundary as _boundary
+from ..robot_spec import RobotSpec
 
 __all__ = ["RIGID", "RobotSpec", "SweepPoint", "grid", "parse_boundaries", "parse_durations", "parse_stiffnesses"]
 

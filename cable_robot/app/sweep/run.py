@@ -28,11 +28,11 @@ import warnings
 from pathlib import Path
 from typing import Callable, Sequence
 
-from ..errors import ParameterError
-from .cluster import Runner, client_for
-from .sweep_points import SweepPoint
-from .sweep_store import PointStore
-from .sweep_worker import SweepSettings, failed_record, run_point
+from ...errors import ParameterError
+from ..cluster import Runner, client_for
+from .points import SweepPoint
+from .store import PointStore
+from .worker import SweepSettings, failed_record, run_point
 
 #: Attempts per point before it is recorded as failed.
 ATTEMPTS = 2
@@ -85,7 +85,7 @@ class SweepResult:
 
 def _unique(points: Sequence[SweepPoint]) -> list[SweepPoint]:
     if not all(isinstance(p, SweepPoint) for p in points):
-        raise ParameterError("points must be SweepPoint objects (see cable_robot.app.sweep_points.grid)",
+        raise ParameterError("points must be SweepPoint objects (see cable_robot.app.sweep.points.grid)",
                              value=points, name="points")
     return list({p.key: p for p in points}.values())
 

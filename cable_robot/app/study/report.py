@@ -15,8 +15,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..atomic import write_json_atomic, write_text_atomic
-from .study import PAPER_DLCC_KG, StudyResult
+from ...atomic import write_json_atomic, write_text_atomic
+from .run import PAPER_DLCC_KG, StudyResult
 
 
 def _name(label: str) -> str:
@@ -36,7 +36,7 @@ def write_figures(study: StudyResult, directory: str | Path) -> list[Path]:
     Returns:
         The paths written.
     """
-    from . import figures as F
+    from .. import figures as F
 
     d = Path(directory)
     cfg = study.config

@@ -1,6 +1,6 @@
 /* Block LU of a collocation Newton matrix: the factorisation and the two sweeps of a solve.
  *
- * cable_robot.solvers.blocklu.BlockLU factors the staircase matrix block by block. Step i
+ * cable_robot.solvers.bvp.blocklu.BlockLU factors the staircase matrix block by block. Step i
  * stacks the na rows carried from step i - 1 on the n rows of interval i, factors that
  * (rows = na + n) x n block with LAPACK dgetrf (rows pivoted), applies the same row
  * interchanges to [0; C_i], solves its top with the unit lower factor L1 (dtrsm) for the

@@ -24,7 +24,7 @@ import math
 import os
 import time
 
-from ..errors import ParameterError
+from ...errors import ParameterError
 
 CLOCK_SCALE_ENV = "CABLE_ROBOT_CLOCK_SCALE"
 

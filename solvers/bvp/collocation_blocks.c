@@ -1,6 +1,6 @@
 /* The interval blocks of a collocation Newton matrix from the node and midpoint Jacobians.
  *
- * cable_robot.solvers.collocation_system builds, for every interval i of length h,
+ * cable_robot.solvers.bvp.collocation_system builds, for every interval i of length h,
  *   A_i = dR_i/dy_i     = -I - h/6 J_i     - h/3 Jm_i - h^2/12 Jm_i J_i,
  *   C_i = dR_i/dy_{i+1} =  I - h/6 J_{i+1} - h/3 Jm_i + h^2/12 Jm_i J_{i+1},
  * where J_i is df/dy at node i and Jm_i at the midpoint of interval i. The products

@@ -4,9 +4,9 @@
 its Jacobian come from a :class:`~cable_robot.solvers.evaluator.MeshEvaluator` over all
 nodes at once, the boundary conditions are x(0) = x0, x(tf) = xf with constant
 Jacobians (:func:`endpoint_conditions`). solve_bvp cannot be interrupted, so every model
-evaluation is charged to a :class:`~cable_robot.solvers.budget.Meter`; a run past a cap,
+evaluation is charged to a :class:`~cable_robot.solvers.bvp.budget.Meter`; a run past a cap,
 or one whose sparse LU runs out of memory, comes back as a failed solution on its
-starting mesh (a :class:`~cable_robot.solvers.bvp_outcome.BVPOutcome` that says so) instead of
+starting mesh (a :class:`~cable_robot.solvers.bvp.outcome.BVPOutcome` that says so) instead of
 an exception.
 """
 
@@ -18,7 +18,7 @@ import numpy as np
 from scipy.integrate import solve_bvp
 
 from .budget import Meter, TimeLimitReached, WorkLimitReached, charged
-from .bvp_outcome import BVPOutcome, BVPStatus
+from .outcome import BVPOutcome, BVPStatus
 
 def endpoint_conditions(x0: np.ndarray, xf: np.ndarray):
     """Boundary conditions x(0) = x0, x(tf) = xf on y = [x; psi] and their constant Jacobians.
@@ -52,7 +52,7 @@ def run(ev, p: np.ndarray, t: np.ndarray, y: np.ndarray, x0: np.ndarray, xf: np.
         meter: The account of the solve this run belongs to.
 
     Returns:
-        The :class:`~cable_robot.solvers.bvp_outcome.BVPOutcome` of solve_bvp's result (with
+        The :class:`~cable_robot.solvers.bvp.outcome.BVPOutcome` of solve_bvp's result (with
         its interpolant), or of a run abandoned at the starting mesh: WORK_LIMIT past the
         work cap, TIME_LIMIT past the time limit, OUT_OF_MEMORY when SuperLU runs out of
         memory (seen beyond about 15,000 nodes of the flexible model).

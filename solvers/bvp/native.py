@@ -1,11 +1,11 @@
-"""The native back end of the TPBVP: :func:`cable_robot.solvers.collocation.solve_collocation`.
+"""The native back end of the TPBVP: :func:`cable_robot.solvers.bvp.collocation.solve_collocation`.
 
-:func:`run` has the signature and the result type of :func:`cable_robot.solvers.bvp_scipy.run`
-(:class:`~cable_robot.solvers.bvp_outcome.BVPOutcome`), so the TPBVP solver takes either. The right-hand side and its Jacobian come from a
+:func:`run` has the signature and the result type of :func:`cable_robot.solvers.bvp.scipy_backend.run`
+(:class:`~cable_robot.solvers.bvp.outcome.BVPOutcome`), so the TPBVP solver takes either. The right-hand side and its Jacobian come from a
 :class:`~cable_robot.solvers.evaluator.MeshEvaluator` over all nodes (and midpoints) in
 one call; the end conditions x(0) = x0, x(tf) = xf are separated, which is what makes
 the Newton matrix almost block diagonal. Every model evaluation is charged to the
-solve's :class:`~cable_robot.solvers.budget.Meter`; a cap ends the run with the last
+solve's :class:`~cable_robot.solvers.bvp.budget.Meter`; a cap ends the run with the last
 iterate and the status WORK_LIMIT or TIME_LIMIT.
 """
 
@@ -16,7 +16,7 @@ import warnings
 import numpy as np
 
 from .budget import Meter, charged
-from .bvp_outcome import BVPOutcome, BVPStatus
+from .outcome import BVPOutcome, BVPStatus
 from .collocation import CollocationOptions, CollocationResult, solve_collocation
 
 
@@ -42,7 +42,7 @@ def run(ev, p: np.ndarray, t: np.ndarray, y: np.ndarray, x0: np.ndarray, xf: np.
         progress: Sink for one line per mesh pass, or None.
 
     Returns:
-        The :class:`~cable_robot.solvers.bvp_outcome.BVPOutcome` (OUT_OF_MEMORY if the factors
+        The :class:`~cable_robot.solvers.bvp.outcome.BVPOutcome` (OUT_OF_MEMORY if the factors
         do not fit in memory), with the collocation solver's C¹ interpolant.
     """
     bound = ev.at(p)

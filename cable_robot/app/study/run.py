@@ -26,14 +26,14 @@ import dataclasses
 import time
 from typing import Callable
 
-from ..errors import ParameterError
-from ..solvers.direct import max_payload_refined, seeder, solve_direct
-from ..solvers.dlcc import dlcc
-from ..solvers.result import TrajectoryResult
-from ..solvers.tpbvp import TPBVPSolver
-from ..solvers.verify import Verification, verify
-from .study_config import PAPER_DLCC_KG, StudyConfig
-from .study_result import CapacityRow, StudyResult
+from ...errors import ParameterError
+from ...solvers.direct import max_payload_refined, seeder, solve_direct
+from ...solvers.dlcc import dlcc
+from ...solvers.result import TrajectoryResult
+from ...solvers.tpbvp import TPBVPSolver
+from ...solvers.verify import Verification, verify
+from .config import PAPER_DLCC_KG, StudyConfig
+from .result import CapacityRow, StudyResult
 
 __all__ = ["PAPER_DLCC_KG", "CapacityRow", "StudyConfig", "StudyResult", "run_study"]
 
@@ -146,7 +146,7 @@ def _study_job(spec, cfg: StudyConfig, quiet: bool, job: tuple):
 
     key = (spec.digest, cfg, quiet)
     if key not in _CONTEXTS:
-        from ..codegen.loader import load_robot
+        from ...codegen.loader import load_robot
 
         def say(msg: str) -> None:
             if not quiet:
@@ -159,8 +159,8 @@ def _study_job(spec, cfg: StudyConfig, quiet: bool, job: tuple):
 def _run_on(executor, jobs: int, robot, cfg: StudyConfig, work: list, quiet: bool, say) -> list:
     """The jobs as Dask tasks (:mod:`.cluster`), one per free worker, longest first; their
     results in ``work``'s order."""
-    from .cluster import Runner, client_for
-    from .robot_spec import RobotSpec
+    from ..cluster import Runner, client_for
+    from ..robot_spec import RobotSpec
 
     spec = RobotSpec.read(robot.config.source or robot.config.urdf)
     with client_for(executor, jobs, say) as ex:

@@ -20,10 +20,10 @@ import time
 
 import numpy as np
 
-from ..atomic import dumps
-from ..errors import ParameterError
-from .study_config import StudyConfig
-from .sweep_points import SweepPoint
+from ...atomic import dumps
+from ...errors import ParameterError
+from ..study.config import StudyConfig
+from .points import SweepPoint
 
 #: Payload [kg] the search starts from when a robot's task has none.
 DEFAULT_START_KG = 13.0
@@ -80,7 +80,7 @@ _CONTEXTS: dict = {}
 
 def _robot(point: SweepPoint):
     """The point's robot, with the point's duration, loaded once per process."""
-    from ..codegen.loader import load_robot
+    from ...codegen.loader import load_robot
 
     spec = point.robot
     if spec.digest not in _ROBOTS:
@@ -94,7 +94,7 @@ def _robot(point: SweepPoint):
 
 
 def _context(point: SweepPoint, settings: SweepSettings):
-    from .study import StudyContext
+    from ..study.run import StudyContext
 
     key = (point.robot.digest, point.tf, settings)  # rest and hold points share the 13 kg path
     if key not in _CONTEXTS:
@@ -120,7 +120,7 @@ def outcome(summary: dict) -> tuple[str, str | None]:
     """The status and reason of a computed point, from its study-table summary.
 
     Args:
-        summary: :meth:`cable_robot.app.study_result.CapacityRow.summary` of the point.
+        summary: :meth:`cable_robot.app.study.result.CapacityRow.summary` of the point.
 
     Returns:
         ``("ok", None)``; ``("unconverged", reason)`` when a method did not converge; or
@@ -154,7 +154,7 @@ def run_point(point: SweepPoint, settings: SweepSettings, attempt: int = 1):
 
     Returns:
         ``(record, path)``: the record (a flat dict of the study table's fields, see
-        :data:`cable_robot.app.sweep_store.SCHEMA`) and the path at the DLCC (the indirect
+        :data:`cable_robot.app.sweep.store.SCHEMA`) and the path at the DLCC (the indirect
         search's best converged solution, else the direct optimum; None if neither).
     """
     if not isinstance(point, SweepPoint) or not isinstance(settings, SweepSettings):

@@ -14,7 +14,7 @@ from typing import Callable
 
 import numpy as np
 
-from .result import SolveStatus
+from ..result import SolveStatus
 
 
 class BVPStatus(enum.IntEnum):

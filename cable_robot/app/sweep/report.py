@@ -22,8 +22,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .figures import pyplot, fig_capacity, save_figure
-from .recording import Recording, entity_name
+from ..figures import pyplot, fig_capacity, save_figure
+from ..recording import Recording, entity_name
 
 _BOUNDARY_STYLE = {"rest": "-", "hold": ":"}
 
@@ -202,10 +202,10 @@ def record_sweep(records: Sequence[dict], out: Path, path: Path, *, say: Callabl
     Raises:
         OSError: The recording cannot be written.
     """
-    from ..solvers.result import load_result
+    from ...solvers.result import load_result
 
     if load is None:
-        from ..codegen.loader import load_robot
+        from ...codegen.loader import load_robot
 
         def load(f):
             return load_robot(f, progress=say)
@@ -217,7 +217,7 @@ def record_sweep(records: Sequence[dict], out: Path, path: Path, *, say: Callabl
         return None
     labels = _robots(records)
     robots: dict = {}
-    from .robot_spec import RobotSpec
+    from ..robot_spec import RobotSpec
 
     with Recording(path, name=f"cable_robot sweep of {len(records)} points") as rec:
         for r in with_path:

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 
-from ..errors import ParameterError
-from ..names import boundary
-from ..solvers.tpbvp import DEFAULT_MAX_EVALUATIONS, TPBVPOptions
+from ...errors import ParameterError
+from ...names import boundary
+from ...solvers.tpbvp import DEFAULT_MAX_EVALUATIONS, TPBVPOptions
 
 #: The paper's DLCC [kg] (rest definition), docs/model.md section 6.
 PAPER_DLCC_KG = {"rigid": 22.9, "K=20": 19.0, "K=5": 17.7}
@@ -27,7 +27,7 @@ class StudyConfig:
         max_nodes: Node cap per TPBVP try.
         bvp: Collocation solver of the TPBVP (``TPBVPOptions.bvp``): ``"native"`` or ``"scipy"``.
         max_evaluations: Work cap per TPBVP try [node evaluations] (a capped try is
-            infeasible; the same on every machine, :mod:`cable_robot.solvers.budget`). The
+            infeasible; the same on every machine, :mod:`cable_robot.solvers.bvp.budget`). The
             default is the solver's, as for ``cable-robot paper --max-evaluations``.
         adaptive_limit: Also cap each try's work at this multiple of the most work of a
             feasible try of the search (:class:`cable_robot.solvers.dlcc.PayloadSearch`); None: only

@@ -16,18 +16,18 @@ from __future__ import annotations
 
 import sys
 
-from ..atomic import dumps, write_text_atomic
-from . import exitcodes
-from .command_support import check_out, deferred, precompile_for, progress, record, rerun_path, save, warn
-from .argtypes import resolution_warnings
+from ...atomic import dumps, write_text_atomic
+from .. import exitcodes
+from ..command_support import check_out, deferred, precompile_for, progress, record, rerun_path, save, warn
+from ..argtypes import resolution_warnings
 
 
 def cmd_sweep(args) -> int:
-    from .sweep import run_sweep
-    from .sweep_points import RobotSpec, grid, parse_boundaries, parse_durations, parse_stiffnesses
-    from .sweep_report import record_sweep, table_text, write_figures
-    from .sweep_store import PointStore
-    from .sweep_worker import SweepSettings
+    from .run import run_sweep
+    from .points import RobotSpec, grid, parse_boundaries, parse_durations, parse_stiffnesses
+    from .report import record_sweep, table_text, write_figures
+    from .store import PointStore
+    from .worker import SweepSettings
 
     settings = SweepSettings(tol=args.tol, intervals=args.intervals, refine_direct=args.refine_direct,
                              bvp=args.bvp, max_evaluations=args.max_evaluations, time_limit=args.time_limit,
@@ -47,7 +47,7 @@ def cmd_sweep(args) -> int:
     todo = len({p.key for p in points} - store.done(retry_failed=args.retry_failed))
     store.close()
     if todo and args.scheduler is None:  # the local workers share this machine's cache
-        from ..codegen.loader import load_robot
+        from ...codegen.loader import load_robot
         for spec in robots:
             precompile_for(load_robot(spec.path, progress=say), [p.kind for p in points], [p.boundary for p in points], say,
                         direct=True)

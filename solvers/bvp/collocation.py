@@ -4,15 +4,15 @@ Solves y' = f(t, y) on [a, b] with g_a(y(a)) = 0 (na conditions) and g_b(y(b)) =
 conditions), na + nb = n, by the same 4th-order collocation as ``scipy.integrate.solve_bvp``
 (and MATLAB's bvp4c, which the paper used): a C^1 cubic through the nodes that satisfies
 the ODE at the nodes and interval midpoints (three-stage Lobatto IIIA; the equations of one
-mesh are :class:`~cable_robot.solvers.collocation_system.CollocationSystem`).
+mesh are :class:`~cable_robot.solvers.bvp.collocation_system.CollocationSystem`).
 
 What differs from solve_bvp:
 
 - **Structured linear algebra.** The Newton matrix is almost block diagonal; it is
-  factored by :class:`~cable_robot.solvers.blocklu.BlockLU` (block elimination with
+  factored by :class:`~cable_robot.solvers.bvp.blocklu.BlockLU` (block elimination with
   row pivoting) in O(m n^3) time and O(m n^2) memory instead of a general sparse LU.
   The interval blocks dR_i/dy_i, dR_i/dy_{i+1} come from the node and midpoint
-  Jacobians in one compiled loop over the Jacobians' nonzeros (``codegen/collocation_blocks.c``),
+  Jacobians in one compiled loop over the Jacobians' nonzeros (``solvers/bvp/collocation_blocks.c``),
   with no Python loop over intervals.
 - **Mesh control in both directions** (:mod:`.mesh`). Intervals whose residual exceeds
   tol are split in as many parts as the h^3 scaling of the residual asks for (solve_bvp
@@ -29,11 +29,11 @@ What differs from solve_bvp:
   ended with (the same chord), and after a refinement from a (nearly) converged iterate
   the next matrix is built from the last Jacobians without evaluating any: as they are at
   the nodes and intervals the meshes share, interpolated at the nodes and midpoints the
-  refinement made (:func:`~cable_robot.solvers.collocation_system.interpolated_jacobians`).
+  refinement made (:func:`~cable_robot.solvers.bvp.collocation_system.interpolated_jacobians`).
   The values there barely move, so the chord converges; a damped step rebuilds it from
   evaluated Jacobians.
 - **Caps that return the best iterate.** A work or time cap of the
-  :class:`~cable_robot.solvers.budget.Meter` that ``fun`` charges ends the solve with the
+  :class:`~cable_robot.solvers.bvp.budget.Meter` that ``fun`` charges ends the solve with the
   current iterate and a status instead of an exception, as does the node cap.
 
 The Newton iteration is solve_bvp's: the step is damped by an affine-invariant
@@ -53,14 +53,14 @@ from typing import Callable
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
-from ..errors import ParameterError
+from ...errors import ParameterError
 from .blocklu import BlockLU, SingularMatrixError
 from .budget import TimeLimitReached, WorkLimitReached
-from .bvp_outcome import BVPStatus
+from .outcome import BVPStatus
 from .collocation_system import BC, CollocationSystem, Fun, NodeJacobians
 from .mesh import Splits, refine
 
-#: The statuses a run ends with (:class:`cable_robot.solvers.bvp_outcome.BVPStatus`).
+#: The statuses a run ends with (:class:`cable_robot.solvers.bvp.outcome.BVPStatus`).
 SUCCESS, MAX_NODES, SINGULAR, NOT_CONVERGED, TIME_LIMIT, WORK_LIMIT = (
     BVPStatus.SUCCESS, BVPStatus.MAX_NODES, BVPStatus.SINGULAR_JACOBIAN, BVPStatus.TOLERANCE_NOT_MET,
     BVPStatus.TIME_LIMIT, BVPStatus.WORK_LIMIT)
@@ -140,7 +140,7 @@ class CollocationResult:
         x: Final mesh, shape (m,).
         y: Values at the mesh nodes, shape (n, m) (the last iterate if not converged).
         yp: f at the mesh nodes, shape (n, m).
-        status: How it ended (:class:`~cable_robot.solvers.bvp_outcome.BVPStatus`: success,
+        status: How it ended (:class:`~cable_robot.solvers.bvp.outcome.BVPStatus`: success,
             node cap, singular Newton matrix, pass cap, time cap, work cap).
         message: Why it stopped.
         niter: Newton iterations over all meshes.
@@ -285,8 +285,8 @@ def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: 
         progress: Message sink for one line per mesh pass, or None.
 
     Returns:
-        A :class:`CollocationResult`. A :class:`~cable_robot.solvers.budget.WorkLimitReached`
-        or :class:`~cable_robot.solvers.budget.TimeLimitReached` raised by ``fun`` or ``jac``
+        A :class:`CollocationResult`. A :class:`~cable_robot.solvers.bvp.budget.WorkLimitReached`
+        or :class:`~cable_robot.solvers.bvp.budget.TimeLimitReached` raised by ``fun`` or ``jac``
         ends the solve with status 8 or 6 and the last iterate.
     """
     o = options or CollocationOptions()
