@@ -446,3 +446,14 @@ def test_a_hold_solve_above_the_static_capacity_is_refused_unsolved(capsys, monk
     assert "20 kg exceeds the static capacity 18.63 kg" in d["message"]
     assert one_line(cap.err).startswith("cable-robot solve: infeasible (STATIC_CAPACITY): 20 kg exceeds")
 
+
+def test_a_reader_that_goes_away_ends_the_output_quietly():
+    """`cable-robot info | head -1`: stdout's reader is gone before the robot is printed. The
+    command stops with status 0 and no traceback (a broken pipe is no error of the user's)."""
+    proc = subprocess.Popen([sys.executable, "-P", "-c", "from cable_robot.app.cli import main; "
+                             "raise SystemExit(main(['info']))"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    proc.stdout.close()  # before the child has imported anything, let alone printed
+    err = proc.stderr.read()
+    assert proc.wait(timeout=120) == 0, err
+    assert "Traceback" not in err and "BrokenPipeError" not in err, err

@@ -251,6 +251,18 @@ def _forget_unhandled_interrupt() -> None:
     exec("pass", {})  # noqa: S102 - a constant string, run for its side effect above
 
 
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so that the interpreter's final flush of a closed pipe
+    raises nothing (the recipe of Python's signal documentation for SIGPIPE)."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # no real stdout (captured): nothing to flush
+        pass
+
+
 def _run(handler, args) -> int:
     """``handler(args)`` with the errors and interrupts of :func:`main` turned into statuses."""
     interrupted = f"cable-robot {args.command}: interrupted"
@@ -270,6 +282,9 @@ def _run(handler, args) -> int:
         except KeyboardInterrupt:
             print(interrupted, file=sys.stderr)
             return exitcodes.INTERRUPTED
+        except BrokenPipeError:  # the reader of stdout went away (`cable-robot info | head`): stop quietly
+            _silence_stdout()
+            return exitcodes.OK
         except Exception:
             if signals.received is None:
                 raise
