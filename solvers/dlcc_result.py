@@ -21,6 +21,11 @@ class DLCCStatus(enum.Enum):
     TIME_LIMIT = "time_limit"
     #: Interrupted (Ctrl-C): a partial result, the DLCC is at least ``dlcc``.
     INTERRUPTED = "interrupted"
+    #: The direct method's NLP converged: the payload is one of its unknowns, so its optimum is
+    #: the DLCC, with no bracket and no tries.
+    OPTIMUM = "optimum"
+    #: The direct method's NLP did not converge (IPOPT's status is in the message).
+    NLP_FAILED = "nlp_failed"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,23 +63,27 @@ class PayloadTry:
 
 @dataclasses.dataclass(frozen=True)
 class DLCCResult:
-    """Outcome of a payload search.
+    """The DLCC of one model, by either method: a payload search (indirect) or the
+    max-payload NLP (direct, :func:`direct_dlcc`).
 
     Attributes:
-        method: ``"increment"`` or ``"bisect"``.
+        method: ``"increment"`` or ``"bisect"`` (the indirect searches), or ``"direct"``.
         model: ``"rigid"`` or ``"flexible"``.
         stiffness: K [N m/rad] (None for rigid).
         boundary: ``"rest"`` or ``"hold"``.
         dlcc: The largest feasible payload found [kg] (nan if none).
         upper: The smallest infeasible payload found [kg] (nan if none).
-        success: A feasible payload and an infeasible one bracket the DLCC to the resolution.
+        success: A feasible payload and an infeasible one bracket the DLCC to the resolution
+            (direct: the NLP converged).
         message: Outcome in words.
-        tries: Every payload tried, in order.
+        tries: Every payload tried, in order (none for the direct method).
         best: The optimal trajectory at ``dlcc`` (None if none).
         wall_time_s: Total time [s].
         status: How the search ended.
         require_tension: Whether a feasible payload had to keep every cable tension within
             its bounds (``tension_definition``).
+        details: What only one method has (direct: ``intervals``, ``iterations``,
+            ``ipopt_status``, ``refinement``, ``last_change``, ``nlp_status``).
     """
 
     method: str
@@ -90,6 +99,7 @@ class DLCCResult:
     wall_time_s: float
     status: DLCCStatus = DLCCStatus.BRACKETED
     require_tension: bool = True
+    details: dict = dataclasses.field(default_factory=dict)
 
     @property
     def tension_definition(self) -> str:
@@ -103,4 +113,26 @@ class DLCCResult:
                 "boundary": self.boundary, "dlcc_kg": self.dlcc, "upper_kg": self.upper,
                 "success": self.success, "search_status": self.status.name, "message": self.message,
                 "wall_time_s": self.wall_time_s, "tension_definition": self.tension_definition,
-                "tries": [dataclasses.asdict(t) for t in self.tries]}
+                "tries": [dataclasses.asdict(t) for t in self.tries], **self.details}
+
+
+def direct_dlcc(optimum: TrajectoryResult) -> DLCCResult:
+    """The direct max-payload solution (:func:`cable_robot.solvers.direct.solve_direct` with
+    ``problem="max_payload"``, or its refinement) as a :class:`DLCCResult`.
+
+    Its ``dlcc`` is the optimal payload if IPOPT converged (:attr:`DLCCStatus.OPTIMUM`), nan
+    otherwise (:attr:`DLCCStatus.NLP_FAILED`: the last iterate is no DLCC, and ``best`` is
+    None). ``success`` is IPOPT's; whether the torques replay to the goal is the path's
+    ``verified``.
+    """
+    st = optimum.stats
+    ok = bool(optimum.success)
+    return DLCCResult(method="direct", model=optimum.model, stiffness=optimum.stiffness, boundary=optimum.boundary,
+                      dlcc=float(optimum.payload) if ok else float("nan"), upper=float("nan"), success=ok,
+                      message=optimum.message, tries=(), best=optimum if ok else None,
+                      wall_time_s=float(st.get("wall_time_s", 0.0)),
+                      status=DLCCStatus.OPTIMUM if ok else DLCCStatus.NLP_FAILED,
+                      require_tension=bool((st.get("tension") or {}).get("required", False)),
+                      details={"intervals": st.get("N"), "iterations": st.get("iterations"),
+                               "ipopt_status": st.get("ipopt_status"), "refinement": st.get("refinement"),
+                               "last_change": st.get("last_change"), "nlp_status": optimum.status.name})

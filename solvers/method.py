@@ -1,8 +1,10 @@
 """The one interface both methods implement (docs/model.md sections 4 and 6).
 
-:class:`TrajectoryMethod` is what the payload search, the figures, the recording, the report
-and the CLI need from a method: an optimal path for one payload, and the path at the
-method's DLCC, both as a :class:`~cable_robot.solvers.result.TrajectoryResult`. The indirect
+:class:`TrajectoryMethod` is what the figures, the recording, the report and the CLI need
+from a method: an optimal path for one payload, as a
+:class:`~cable_robot.solvers.result.TrajectoryResult`, and the method's DLCC, as the one
+:class:`~cable_robot.solvers.dlcc_result.DLCCResult` of both methods (its ``best`` is the
+path at the DLCC), so that one path prints, saves and records either. The indirect
 method (:class:`IndirectSolver`: the TPBVP of :class:`cable_robot.solvers.tpbvp.TPBVPSolver`
 and the payload search of :func:`cable_robot.solvers.dlcc.dlcc`) and the direct one
 (:class:`DirectSolver`) both implement it, so a caller can take either and compare them
@@ -19,7 +21,7 @@ from typing import Callable, Protocol, runtime_checkable
 from ..errors import ParameterError
 from .direct import max_payload_refined, seeder, solve_direct
 from .dlcc import dlcc
-from .dlcc_result import DLCCResult
+from .dlcc_result import DLCCResult, direct_dlcc
 from .result import TrajectoryResult
 from .tpbvp import TPBVPOptions, TPBVPSolver
 
@@ -42,8 +44,8 @@ class TrajectoryMethod(Protocol):
         ...
 
     def max_payload(self, stiffness=None, boundary: str = "rest",
-                    guess: TrajectoryResult | None = None) -> TrajectoryResult:
-        """The path at the method's DLCC [kg]; ``success`` says the capacity was found."""
+                    guess: TrajectoryResult | None = None) -> DLCCResult:
+        """The method's DLCC [kg]; ``success`` says the capacity was found, ``best`` is the path at it."""
         ...
 
 
@@ -89,23 +91,17 @@ class IndirectSolver:
                     solver=self._tpbvp)
 
     def max_payload(self, stiffness=None, boundary: str = "rest", guess: TrajectoryResult | None = None, *,
-                    hint: float | None = None, progress: Callable[[str], None] | None = None) -> TrajectoryResult:
-        """The path at the indirect DLCC: the bisection's largest feasible payload.
+                    hint: float | None = None, progress: Callable[[str], None] | None = None) -> DLCCResult:
+        """The indirect DLCC: the bisection's largest feasible payload (:meth:`search`, with
+        the first solve at ``m0`` warm-started from ``guess``).
 
-        ``guess`` warm-starts the first solve at ``m0``. ``success`` is the search's (a
-        feasible and an infeasible payload ``tol`` apart); ``message`` says how it ended and
-        ``stats["search"]`` holds the search's summary (tries, bracket). If ``m0`` itself
-        is infeasible, the result is that failed solve, with ``success`` False.
+        ``success`` is the search's (a feasible and an infeasible payload ``tol`` apart),
+        ``best`` the path at the DLCC. If ``m0`` itself is infeasible, the status is
+        :attr:`~.dlcc_result.DLCCStatus.START_INFEASIBLE` and the message says to start lower.
         """
         m0 = self.robot.task.payload if self.m0 is None else float(self.m0)
         first = self._tpbvp.solve(m0, stiffness, boundary, guess)
-        if not first.success:
-            return dataclasses.replace(first, message=f"the starting payload {m0:g} kg is already infeasible "
-                                                      f"({first.message}); start lower (m0)")
-        res = self.search(stiffness, boundary, start=first, hint=hint, progress=progress)
-        best = first if res.best is None else res.best
-        return dataclasses.replace(best, success=res.success and res.best is not None, message=res.message,
-                                   stats={**best.stats, "search": res.summary()})
+        return self.search(stiffness, boundary, start=first, hint=hint, progress=progress)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -142,16 +138,20 @@ class DirectSolver:
                             guess=guess)
 
     def max_payload(self, stiffness=None, boundary: str = "rest", guess: TrajectoryResult | None = None, *,
-                    refine: bool = False, progress: Callable[[str], None] | None = None) -> TrajectoryResult:
-        """The DLCC: the payload is a decision variable; with ``refine``, the grid is doubled
-        until the value changes by < 0.1 % (:func:`.direct.max_payload_refined`)."""
+                    refine: bool = False, progress: Callable[[str], None] | None = None) -> DLCCResult:
+        """The direct DLCC: the payload is a decision variable; with ``refine``, the grid is
+        doubled until the value changes by < 0.1 % (:func:`.direct.max_payload_refined`). As a
+        :class:`DLCCResult` (:func:`.dlcc_result.direct_dlcc`): no tries, ``best`` the optimal
+        path (None if IPOPT failed)."""
         if refine:
-            return max_payload_refined(self.robot, self.kind, stiffness=stiffness, boundary=boundary, N=self.N,
-                                       require_tension=self.require_tension, guess=guess, progress=progress,
-                                       ipopt_options=self.ipopt_options)
-        return solve_direct(self.robot, self.kind, problem="max_payload", stiffness=stiffness, boundary=boundary,
-                            N=self.N, require_tension=self.require_tension, ipopt_options=self.ipopt_options,
-                            guess=guess, progress=progress)
+            optimum = max_payload_refined(self.robot, self.kind, stiffness=stiffness, boundary=boundary, N=self.N,
+                                          require_tension=self.require_tension, guess=guess, progress=progress,
+                                          ipopt_options=self.ipopt_options)
+        else:
+            optimum = solve_direct(self.robot, self.kind, problem="max_payload", stiffness=stiffness,
+                                   boundary=boundary, N=self.N, require_tension=self.require_tension,
+                                   ipopt_options=self.ipopt_options, guess=guess, progress=progress)
+        return direct_dlcc(optimum)
 
     def seeder(self, optimum: TrajectoryResult, stiffness=None, boundary: str = "rest",
                progress: Callable[[str], None] | None = None):

@@ -1,9 +1,10 @@
-"""One interface for both methods (solvers/method.py): same protocol, same result type."""
+"""One interface for both methods (solvers/method.py): same protocol, same result types."""
 
 import numpy as np
 import pytest
 
 from cable_robot.errors import ParameterError
+from cable_robot.solvers.dlcc_result import DLCCResult, DLCCStatus
 from cable_robot.solvers.method import DirectSolver, IndirectSolver, TrajectoryMethod
 from cable_robot.solvers.result import TrajectoryResult, load_result
 from cable_robot.solvers.tpbvp import TPBVPOptions
@@ -33,25 +34,27 @@ def test_direct_solver_bad_arguments(robot):
 
 
 def test_both_methods_maximise_the_payload_through_the_protocol(robot, tmp_path):
-    """``max_payload`` of either method: the path at its DLCC, one result type. The indirect
-    bisection (tolerance 0.5 kg) lands below the direct optimum (the NLP's payload is a
-    decision variable; the work-capped TPBVP gives a lower bound) and within 5 % of it."""
+    """``max_payload`` of either method: one DLCC result type, whose ``best`` is the path at the
+    DLCC. The indirect bisection (tolerance 0.5 kg) lands below the direct optimum (the NLP's
+    payload is a decision variable; the work-capped TPBVP gives a lower bound) and within 5 %."""
     ind = IndirectSolver(robot, "rigid", TPBVPOptions(max_nodes=1500, smoothing=(0.0,)), m0=20.0, step=2.0, tol=0.5)
     dire = DirectSolver(robot, "rigid", N=20)
     got = [m.max_payload() for m in (ind, dire)]
-    assert all(isinstance(r, TrajectoryResult) and r.success for r in got), [r.message for r in got]
+    assert all(isinstance(r, DLCCResult) and r.success for r in got), [r.message for r in got]
     a, b = got
-    search = a.stats["search"]
-    assert search["search_status"] == "BRACKETED" and search["dlcc_kg"] == a.payload
-    assert search["upper_kg"] - a.payload <= 0.5 + 1e-9 and "infeasible" in a.message
-    assert b.stats["problem"] == "max_payload" and 20.0 < b.payload < 30.0
-    assert a.payload <= b.payload + 0.5 and a.payload > 0.95 * b.payload, (a.payload, b.payload)
-    assert set(a.summary()) == set(b.summary())
-    back = load_result(a.save(tmp_path))  # strict JSON: the search's summary, tries included, saves
-    assert back.stats["search"]["tries"] == search["tries"] and back.payload == a.payload
+    assert a.status is DLCCStatus.BRACKETED and a.best.payload == a.dlcc and a.tries
+    assert a.upper - a.dlcc <= 0.5 + 1e-9 and "infeasible" in a.message
+    assert b.status is DLCCStatus.OPTIMUM and b.tries == () and b.best.stats["problem"] == "max_payload"
+    assert 20.0 < b.dlcc < 30.0 and b.dlcc == b.best.payload
+    assert a.dlcc <= b.dlcc + 0.5 and a.dlcc > 0.95 * b.dlcc, (a.dlcc, b.dlcc)
+    assert set(a.best.summary()) == set(b.best.summary())
+    assert set(b.summary()) >= set(a.summary())  # the direct one adds its NLP's numbers
+    back = load_result(a.best.save(tmp_path))
+    assert back.payload == a.dlcc and isinstance(back, TrajectoryResult)
 
 
 def test_an_infeasible_start_is_a_failed_result_not_an_exception(robot):
     r = IndirectSolver(robot, "rigid", TPBVPOptions(max_nodes=300, smoothing=(0.0,)), m0=40.0).max_payload()
-    assert isinstance(r, TrajectoryResult) and not r.success and r.payload == 40.0
-    assert "starting payload 40 kg is already infeasible" in r.message and "m0" in r.message
+    assert isinstance(r, DLCCResult) and not r.success and r.status is DLCCStatus.START_INFEASIBLE
+    assert r.best is None and "starting payload 40 kg is already infeasible" in r.message
+    assert "start lower" in r.message or "raise the node cap" in r.message  # what to do about it

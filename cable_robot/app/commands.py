@@ -119,7 +119,7 @@ def _direct_optimum(args, robot, say):
 
     say(f"cable-robot: direct max-payload NLP ({args.model}, {args.boundary}, N = {args.intervals}) with IPOPT ...")
     method = DirectSolver(robot, args.model, N=args.intervals, require_tension=args.tension == "on")
-    optimum = method.max_payload(args.stiffness, args.boundary, refine=args.refine, progress=say)
+    optimum = method.max_payload(args.stiffness, args.boundary, refine=args.refine, progress=say)  # a DLCCResult
     if getattr(args, "stop_requested", lambda: False)():
         # IPOPT swallows a Ctrl-C (status NonIpopt_Exception_Thrown) and returns its unfinished
         # iterate: that is no DLCC to print or save, so the command ends as interrupted
@@ -141,38 +141,20 @@ def cmd_dlcc(args) -> int:
     if uses_direct:
         direct, d = _direct_optimum(args, robot, say)
     if args.method == "direct":
-        out = {"method": "direct", "dlcc_kg": d.payload} | {k: v for k, v in d.summary().items() if k != "stats"}
-        out |= {"intervals": d.stats["N"], "iterations": d.stats["iterations"],
-                "ipopt_status": d.stats["ipopt_status"], "refinement": d.stats.get("refinement"),
-                "last_change": d.stats.get("last_change"), "incomplete": False, "warnings": list(args.warnings)}
-        print(dumps(out) if args.json else
-              f"DLCC (direct, {d.model}, {d.boundary}, {d.tension_definition}): {d.payload:.4g} kg ({d.message}, "
-              f"N = {d.stats['N']}, Eq. 18 accuracy of the replayed torques {d.accuracy:.3g}: "
-              f"{'verified' if d.verified else 'NOT verified'})", flush=True)
-        if args.out is not None:
-            def write():
-                d.save(args.out, stem="dlcc_path")
-                write_json_atomic(args.out / "dlcc.json", out)
-
-            save(f"the direct result into {args.out}", write)
-            say(f"cable-robot: wrote {args.out / 'dlcc.json'} and the path at the DLCC "
-                f"{args.out / 'dlcc_path.json'} (.npz)")
-        from .recording import record_trajectory
-
-        record(say, "the direct path at the DLCC", lambda p: record_trajectory(robot, d, p),
-                rerun_path(args, "dlcc.rrd"))
-        return 0 if d.success else 1
-    hinted = {}
-    if args.from_direct and d.success:
-        hinted = {"hint": d.payload, "hint_seed": direct.seeder(d, args.stiffness, args.boundary, say)}
-    elif args.from_direct:
-        say(f"cable-robot: the direct method failed ({d.message}); the search climbs from m0 without it")
-    res = dlcc(robot, args.model, args.stiffness, args.boundary, method=args.method, m0=args.m0,
-               step=step, tol=tol, **hinted,
-               options=TPBVPOptions(max_evaluations=args.max_evaluations, time_limit=args.time_limit,
-                                    bvp=args.bvp, tension=args.tension == "on", **node_cap(args)),
-               progress=say, partial_on_interrupt=True,
-               stop=getattr(args, "stop_requested", None))
+        res = d
+    else:
+        hinted = {}
+        if args.from_direct and d.success:
+            hinted = {"hint": d.dlcc, "hint_seed": direct.seeder(d.best, args.stiffness, args.boundary, say)}
+        elif args.from_direct:
+            say(f"cable-robot: the direct method failed ({d.message}); the search climbs from m0 without it")
+        res = dlcc(robot, args.model, args.stiffness, args.boundary, method=args.method, m0=args.m0,
+                   step=step, tol=tol, **hinted,
+                   options=TPBVPOptions(max_evaluations=args.max_evaluations, time_limit=args.time_limit,
+                                        bvp=args.bvp, tension=args.tension == "on", **node_cap(args)),
+                   progress=say, partial_on_interrupt=True,
+                   stop=getattr(args, "stop_requested", None))
+    # one output path for both methods: print, then save, then record
     interrupted = res.status is DLCCStatus.INTERRUPTED
     out = _dlcc_summary(res, args.warnings)
     if args.json:
@@ -188,7 +170,10 @@ def cmd_dlcc(args) -> int:
                 res.best.save(args.out, stem="dlcc_path")
             write_json_atomic(args.out / "dlcc.json", out)
 
-        unsaved = deferred(lambda: save(f"the search into {args.out}", write))
+        unsaved = deferred(lambda: save(f"the DLCC into {args.out}", write))
+        if unsaved is None and not interrupted:
+            say(f"cable-robot: wrote {args.out / 'dlcc.json'}"
+                + (f" and the path at the DLCC {args.out / 'dlcc_path.json'} (.npz)" if res.best is not None else ""))
     if interrupted:  # no recording: the user asked to stop
         saved = f"; saved to {args.out / 'dlcc.json'}" if args.out is not None and unsaved is None else ""
         print(f"cable-robot dlcc: interrupted: {res.message} (printed above{saved})", file=sys.stderr)
@@ -214,7 +199,7 @@ def _dlcc_summary(res, warnings: list[str]) -> dict:
     out = res.summary()
     out["payload_kg"] = res.dlcc
     best = res.best.summary() if res.best is not None else {}
-    out["status"] = best.get("status", "NO_FEASIBLE_PAYLOAD")
+    out["status"] = best.get("status", res.details.get("nlp_status", "NO_FEASIBLE_PAYLOAD"))
     for k in ("accuracy", "max_residual", "peak_torque_ratio", "min_tension_N", "verified", "solve_time_s"):
         out[k] = best.get(k)
     out["tension"] = (res.best.stats.get("tension") if res.best is not None else None)
@@ -224,6 +209,14 @@ def _dlcc_summary(res, warnings: list[str]) -> dict:
 
 
 def _print_dlcc(res) -> None:
+    if res.method == "direct":
+        d, det = res.best, res.details
+        found = f"{res.dlcc:.4g} kg" if math.isfinite(res.dlcc) else "none"
+        replay = (f"Eq. 18 accuracy of the replayed torques {d.accuracy:.3g}: {'verified' if d.verified else 'NOT verified'}"
+                  if d is not None else "no path")
+        print(f"DLCC (direct, {res.model}{'' if res.stiffness is None else f' K={res.stiffness:g}'}, {res.boundary}, "
+              f"{res.tension_definition}): {found} ({res.message}, N = {det.get('intervals')}, {replay})")
+        return
     found = f"{res.dlcc:.4g} kg" if math.isfinite(res.dlcc) else "no feasible payload"
     above = f"{res.upper:.4g} kg infeasible" if math.isfinite(res.upper) else "no infeasible payload found"
     print(f"DLCC ({res.method}, {res.model}{'' if res.stiffness is None else f' K={res.stiffness:g}'}, "
