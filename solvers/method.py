@@ -112,14 +112,16 @@ class DirectSolver:
         robot: The robot.
         kind: ``"rigid"`` or ``"flexible"``.
         N: Collocation intervals.
-        require_tension: Impose T >= 0 at every node and midpoint.
+        require_tension: Impose the tension bounds (T_min <= T <= T_max) at every node and
+            midpoint (the default, as for :class:`IndirectSolver`; False: the torque-only
+            definition).
         ipopt_options: Options passed to IPOPT.
     """
 
     robot: object
     kind: str
     N: int = 40
-    require_tension: bool = False
+    require_tension: bool = True
     ipopt_options: dict | None = None
 
     def __post_init__(self) -> None:
