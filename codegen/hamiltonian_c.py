@@ -220,10 +220,8 @@ def compile_functions(functions: list[ca.Function], name: str, *, cache: Path | 
                                     what)
 
 
-#: Libraries loaded in this process: (id(system), cache) -> (system, (rhs, jac)).
-_LOADED: dict = {}
-
-#: Other libraries loaded in this process (:func:`compiled_library`): (name, id(owner), cache) -> (owner, Functions).
+#: Libraries loaded in this process (:func:`compiled_library`): (name, id(owner), cache) -> (owner,
+#: Functions, or None where there was no compiler).
 _LIBRARIES: dict = {}
 
 
@@ -263,32 +261,21 @@ def compiled_library(owner, build, name: str, *, what: str, cache: Path | None =
 def compiled_functions(system, *, cache: Path | None = None, progress=None):
     """Compiled (rhs, jac) of a Hamiltonian system, or None (with a warning) without a compiler.
 
-    Loaded once per system, cache directory and process: a second solver of the same
-    system reuses the loaded library.
+    Loaded once per system, cache directory and process (:func:`compiled_library`): a
+    second solver of the same system reuses the loaded library. Without a compile, a
+    ``progress`` sink hears that the cached library serves every robot of the topology.
     """
     name = f"hamiltonian_{system.model.kind}_{system.boundary}_{system.costate}"
-    key = (id(system), str(Path(cache) if cache is not None else cache_dir()))
-    hit = _LOADED.get(key)
-
-    def say_shared() -> None:
-        if progress is not None and system.model.n_theta:
-            progress(f"cable-robot: {name}: no compile, the cached library serves every robot of this topology")
-
-    if hit is not None and hit[0] is system:
-        say_shared()
-        return hit[1]
     said: list[str] = []
 
     def watch(msg: str) -> None:
         said.append(msg)
         (progress or (lambda m: print(m, file=sys.stderr, flush=True)))(msg)
 
-    try:
-        rhs, jac = compile_functions([system.rhs, system.jac], name, cache=cache, progress=watch)
-    except CompilerNotFoundError as exc:
-        warnings.warn(f"{exc} Falling back to the CasADi virtual machine (slower).", RuntimeWarning)
+    funcs = compiled_library(system, lambda: [system.rhs, system.jac], name, what="compiled Hamiltonian",
+                             cache=cache, progress=watch)
+    if funcs is None:
         return None
-    if not any("compiling" in m for m in said):
-        say_shared()
-    _LOADED[key] = (system, (rhs, jac))
-    return rhs, jac
+    if progress is not None and system.model.n_theta and not any("compiling" in m for m in said):
+        progress(f"cable-robot: {name}: no compile, the cached library serves every robot of this topology")
+    return funcs[0], funcs[1]

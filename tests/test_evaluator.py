@@ -252,7 +252,7 @@ def test_c_backend_falls_back_to_vm_without_compiler(monkeypatch, case):
         raise CompilerNotFoundError("No c compiler found (tried gcc). Install one, e.g. `sudo apt install g++`.")
 
     monkeypatch.setattr(cable_robot.codegen.hamiltonian_c, "compile_functions", no_compiler)
-    monkeypatch.setattr(cable_robot.codegen.hamiltonian_c, "_LOADED", {})  # as in a new process
+    monkeypatch.setattr(cable_robot.codegen.hamiltonian_c, "_LIBRARIES", {})  # as in a new process
     with pytest.warns(RuntimeWarning, match="virtual machine"):
         ev = MeshEvaluator(case.system, "c")
     assert ev.backend == "vm"
