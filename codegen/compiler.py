@@ -290,7 +290,11 @@ def _compile(spec: BuildSpec, compiler: str, out: Path, tmp: Path) -> None:
             for f in futures:
                 f.result()
         except BaseException:  # a failed source, or Ctrl-C: stop the other compilers now
-            kill_children()
+            # until every thread is done: a thread that starts its compiler after one
+            # kill_children() would otherwise run it to the end while the pool waits
+            while not all(f.done() for f in futures):
+                kill_children()
+                time.sleep(0.05)
             raise
     _run_compiler([compiler, *spec.flags, *[str(o) for o in objects], "-o", str(out), *link], compiler, spec.name,
                   out)
