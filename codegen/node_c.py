@@ -21,7 +21,8 @@ Only ``x``, ``tau``, ``m_p`` and ``beta0`` are differentiable inputs (CasADi's
 ``is_diff_in``): in the NLP they are decision variables or depend on them (``beta0`` on
 the payload through the static tensions). ``K``, ``q0`` and ``theta`` are fixed numbers of
 a solve; their derivative blocks are structurally zero, which keeps the second-derivative
-code at a third of its size. A caller that wants derivatives with respect to them (a
+code to about a quarter of its size (236k operations against 903k on the flexible model).
+A caller that wants derivatives with respect to them (a
 design optimisation, say) must use the model's own Functions instead.
 
 Like the Hamiltonians (:mod:`.hamiltonian_c`), the code is the parametric model's
