@@ -250,7 +250,7 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
     ok = ok and bool(stats.get("success", ok)) and code is SolveStatus.SUCCESS
     if not ok and code is SolveStatus.SUCCESS:  # IPOPT's status and its success flag disagree
         code = SolveStatus.NLP_FAILED
-    return _trajectory(robot, model, kind, boundary, tg, xv, uv, umv, nu, pv, x0v, xfv, K, progress,
+    return _trajectory(robot, model, kind, boundary, tg, xv, uv, umv, nu, pv, x0v, xfv, K, T_nodes, progress,
                        cost=float(val(effort)), success=ok, status=code,
                        message=f"IPOPT: {status}",
                        max_residual=float(inf_pr[-1]) if inf_pr else float("nan"),
@@ -273,11 +273,11 @@ def _costates(nu: np.ndarray) -> np.ndarray:
     return np.column_stack([1.5 * mid[:, 0] - 0.5 * mid[:, 1], inner, 1.5 * mid[:, -1] - 0.5 * mid[:, -2]])
 
 
-def _trajectory(robot, model, kind, boundary, t, x, u, um, nu, params, x0, xf, K, progress, *, cost, success, status,
-                message, max_residual, stats) -> TrajectoryResult:
-    """The :class:`TrajectoryResult` of a direct solve: bounds, tensions, lengths, speeds, Eq. 18."""
+def _trajectory(robot, model, kind, boundary, t, x, u, um, nu, params, x0, xf, K, tension, progress, *, cost,
+                success, status, message, max_residual, stats) -> TrajectoryResult:
+    """The :class:`TrajectoryResult` of a direct solve (``tension``: its cable tensions at the
+    nodes [N]): bounds, lengths, speeds, Eq. 18."""
     N1 = t.size
-    args = [params[k] for k in ("m_p", "K", "beta0", "q0")]
     upper, lower = (np.asarray(v) for v in model.bounds.map(N1)(x, 1.0))
     finite = bool(np.all(np.isfinite(x)) and np.all(np.isfinite(u)) and np.all(np.isfinite(um)))
     step = compiled_step(robot.parametric_drive_model(kind), robot.theta(), progress=progress or (lambda m: None)) if (
@@ -291,7 +291,7 @@ def _trajectory(robot, model, kind, boundary, t, x, u, um, nu, params, x0, xf, K
     return TrajectoryResult(
         model=kind, payload=float(params["m_p"]), stiffness=None if kind == "rigid" else float(K[0]),
         boundary=boundary, t=t, x=x, psi=_costates(nu), tau=u, tau_mid=um, upper=upper, lower=lower,
-        tension=np.asarray(model.tension.map(N1)(x, u, *args)),
+        tension=tension,
         cable_lengths=np.asarray(robot.kinematics.lengths.map(N1)(x[:robot.kinematics.nx])),
         motor_speed=np.asarray(model.motor_speed.map(N1)(x)), success=success, status=status, message=message,
         accuracy=accuracy, max_residual=max_residual, cost=cost, stats=stats)
