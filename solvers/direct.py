@@ -98,7 +98,8 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         robot: The robot.
         kind: ``"rigid"`` or ``"flexible"``.
         problem: ``"minimum_effort"`` (needs ``payload``) or ``"max_payload"``.
-        payload: m_p [kg] for ``minimum_effort``; initial guess for ``max_payload``.
+        payload: m_p [kg] for ``minimum_effort``; initial guess for ``max_payload`` (default:
+            ``guess``'s payload, else the task's).
         stiffness: K [N m/rad] (flexible).
         boundary: ``"rest"`` or ``"hold"``.
         N: Number of intervals.
@@ -196,7 +197,8 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
     if problem == "max_payload":
         opti.subject_to(opti.bounded(payload_bounds[0], mp, payload_bounds[1]))
         opti.minimize(-mp + effort_weight * effort)
-        opti.set_initial(mp, robot.task.payload if payload is None else payload)
+        first = payload if payload is not None else guess.payload if guess is not None else robot.task.payload
+        opti.set_initial(mp, first)
     else:
         opti.minimize(effort)
 
@@ -318,7 +320,7 @@ def max_payload_refined(robot, kind: str, *, stiffness=None, boundary: str = "re
         N: The first grid [intervals].
         rel_tol: Relative change of the DLCC between two grids that ends the refinement.
         max_N: The finest grid allowed [intervals].
-        payload: Initial guess of m_p [kg] (default: the task's).
+        payload: Initial guess of m_p [kg] (default: ``guess``'s payload, else the task's).
         guess: A trajectory to initialise the first grid from.
         progress: Message sink, or None.
         ipopt_options: IPOPT options of every grid. Default: :func:`solve_direct`'s on the
@@ -389,7 +391,8 @@ def seeder(robot, kind: str, optimum: TrajectoryResult, *, stiffness=None, bound
     def seed(payload: float) -> TrajectoryResult | None:
         s = solve_direct(robot, kind, payload=payload, stiffness=stiffness, boundary=boundary,
                          N=int(optimum.stats["N"]), guess=optimum, require_tension=require_tension, progress=progress)
-        say(f"direct seed at {payload:.4g} kg: {s.status.name} ({s.message}, {s.stats['wall_time_s']:.1f} s)")
+        say(f"[direct {kind} {boundary}] seed at {payload:.4g} kg: {s.status.name} ({s.message}, "
+            f"{s.stats['wall_time_s']:.1f} s)")
         return s if s.success else None
 
     return seed

@@ -184,7 +184,7 @@ class PayloadSearch:
 
     def run(self, m0: float, step: float = 1.0, *, method: str = "bisect", tol: float = 0.01,
             max_payload: float = 200.0, start: TrajectoryResult | None = None,
-            hint: float | None = None, hint_margin: float | None = None,
+            guess: TrajectoryResult | None = None, hint: float | None = None, hint_margin: float | None = None,
             hint_seed: Callable[[float], TrajectoryResult | None] | None = None,
             partial_on_interrupt: bool = False) -> DLCCResult:
         """Run the search.
@@ -197,6 +197,8 @@ class PayloadSearch:
             max_payload: Give up above this payload [kg].
             start: A converged result at ``m0`` of this model and boundary; it is
                 re-checked against the feasibility rule, not re-solved.
+            guess: Without ``start``: the warm start of the first try, at ``m0`` (any
+                trajectory of this model and boundary; None: the solver's own guess).
             hint: An estimate of the DLCC [kg] (e.g. the direct method's), ``bisect`` only.
                 The search jumps from m0 to ``hint - hint_margin`` (with payload
                 continuation if the warm start fails) and then steps up by ``tol``
@@ -241,8 +243,8 @@ class PayloadSearch:
         # on the machine's core count
         with threadpool_limits(limits=1):
             try:
-                return self._search(m0, step, method, tol, max_payload, start, (hint, hint_margin, hint_seed),
-                                    t_start)
+                return self._search(m0, step, method, tol, max_payload, start, guess,
+                                    (hint, hint_margin, hint_seed), t_start)
             except KeyboardInterrupt:
                 if not partial_on_interrupt:
                     raise
@@ -255,7 +257,7 @@ class PayloadSearch:
                     raise
                 return self._interrupted(method, t_start)
 
-    def _search(self, m0, step, method, tol, max_payload, start, hinted, t_start) -> DLCCResult:
+    def _search(self, m0, step, method, tol, max_payload, start, guess, hinted, t_start) -> DLCCResult:
         """The body of :meth:`run` (``hinted``: hint, hint_margin, hint_seed)."""
         hint, hint_margin, hint_seed = hinted
         if start is not None:
@@ -271,7 +273,7 @@ class PayloadSearch:
             best = self._judge(start, float(start.stats.get("wall_time_s", 0.0)),
                                float(start.stats.get("cpu_time_s", start.stats.get("wall_time_s", 0.0))), None)
         else:
-            best = self._try(m0, None)
+            best = self._try(m0, guess)
         if self._timed_out():
             return self._stopped(method, float("nan"), None, t_start)
         if best is None or not best.success:
@@ -379,7 +381,7 @@ def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: st
          adaptive_limit: float | None = None, min_evaluations: int = 100_000,
          hint_seed: Callable[[float], TrajectoryResult | None] | None = None,
          partial_on_interrupt: bool = False, stop: Callable[[], bool] | None = None,
-         hint_margin: float | None = None) -> DLCCResult:
+         hint_margin: float | None = None, guess: TrajectoryResult | None = None) -> DLCCResult:
     """The DLCC of one model on one robot (docs/model.md section 6).
 
     Args:
@@ -397,6 +399,7 @@ def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: st
             ``options.tension``, default True; it sets ``options.tension``).
         progress: Message sink.
         start: A converged result at m0 to start from (see :meth:`PayloadSearch.run`).
+        guess: Without ``start``, the warm start of the first try at m0.
         hint: A DLCC estimate to bracket around (see :meth:`PayloadSearch.run`).
         hint_seed: Warm starts for the hint jump (see :meth:`PayloadSearch.run`).
         hint_margin: How far below the hint the jump lands [kg] (see :meth:`PayloadSearch.run`).
@@ -427,5 +430,5 @@ def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: st
     search = PayloadSearch(solver, stiffness, boundary, require_tension=require_tension, progress=progress,
                            adaptive_limit=adaptive_limit, min_evaluations=min_evaluations, stop=stop)
     return search.run(robot.task.payload if m0 is None else m0, step, method=method, tol=tol, start=start,
-                      hint=hint, hint_margin=hint_margin, hint_seed=hint_seed,
+                      guess=guess, hint=hint, hint_margin=hint_margin, hint_seed=hint_seed,
                       partial_on_interrupt=partial_on_interrupt)

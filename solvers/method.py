@@ -18,6 +18,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Callable, Protocol, runtime_checkable
 
+import numpy as np
+
 from ..errors import ParameterError
 from .direct import max_payload_refined, seeder, solve_direct
 from .dlcc import dlcc
@@ -62,6 +64,11 @@ class IndirectSolver:
         tol: Bisection tolerance [kg].
         require_tension: Require every cable tension within its bounds along a feasible path
             (the default; False: the torque-only definition). It sets ``options.tension``.
+        search: ``"bisect"`` (the default) or ``"increment"`` (the paper's: steps of
+            ``step`` until a payload fails).
+        adaptive_limit: Cap each try's work at this multiple of the most work of a feasible
+            try (:class:`~.dlcc.PayloadSearch`; None: only ``options.max_evaluations``).
+        min_evaluations: Floor of that adaptive cap [node evaluations].
     """
 
     robot: object
@@ -71,37 +78,104 @@ class IndirectSolver:
     step: float = 1.0
     tol: float = 0.01
     require_tension: bool = True
+    search: str = "bisect"
+    adaptive_limit: float | None = None
+    min_evaluations: int = 100_000
 
     def __post_init__(self) -> None:
+        if self.search not in ("bisect", "increment"):
+            raise ParameterError(f"search must be 'bisect' or 'increment', got {self.search!r}", value=self.search,
+                                 name="search")
         # the compiled TPBVP, built once here; no call changes it
         options = dataclasses.replace(self.options or TPBVPOptions(), tension=bool(self.require_tension))
         object.__setattr__(self, "_tpbvp", TPBVPSolver(self.robot, self.kind, options, progress=None))
+
+    @property
+    def start_payload(self) -> float:
+        """The payload the search starts from [kg]: ``m0``, or the task's payload."""
+        return self.robot.task.payload if self.m0 is None else float(self.m0)
 
     def solve(self, payload: float, stiffness=None, boundary: str = "rest",
               guess: TrajectoryResult | None = None) -> TrajectoryResult:
         """The optimal path for ``payload`` [kg] (:meth:`.tpbvp.TPBVPSolver.solve`)."""
         return self._tpbvp.solve(payload, stiffness, boundary, guess)
 
-    def search(self, stiffness=None, boundary: str = "rest", *, start: TrajectoryResult | None = None,
-               hint: float | None = None, progress: Callable[[str], None] | None = None) -> DLCCResult:
-        """The payload search itself, with every try and the bracket (:func:`.dlcc.dlcc`,
-        bisection from ``m0``; ``start``: a converged result at ``m0``)."""
-        return dlcc(self.robot, self.kind, stiffness, boundary, m0=self.m0, step=self.step, tol=self.tol,
-                    require_tension=self.require_tension, progress=progress, start=start, hint=hint,
-                    solver=self._tpbvp)
+    def hint_margin(self, direct: DLCCResult, boundary: str) -> float | None:
+        """How far below the direct DLCC the search's first jump lands [kg] (None: the
+        search's default, ``max(2 tol, 0.005 hint)``).
+
+        A flexible NLP with the tension bounds, at N = 40, lands about 1 % above the TPBVP's
+        reach (its bounds hold at the nodes and midpoints only, the TPBVP's everywhere on
+        its finer mesh), so that jump goes 1.5 % below it; the rigid and `hold` values have
+        no such gap and keep the default.
+        """
+        if self.require_tension and self.kind == "flexible" and boundary == "rest":
+            return max(2 * self.tol, 0.015 * direct.dlcc)
+        return None
 
     def max_payload(self, stiffness=None, boundary: str = "rest", guess: TrajectoryResult | None = None, *,
-                    hint: float | None = None, progress: Callable[[str], None] | None = None) -> DLCCResult:
-        """The indirect DLCC: the bisection's largest feasible payload (:meth:`search`, with
-        the first solve at ``m0`` warm-started from ``guess``).
+                    direct: DLCCResult | None = None, progress: Callable[[str], None] | None = None,
+                    stop: Callable[[], bool] | None = None, partial_on_interrupt: bool = False) -> DLCCResult:
+        """The indirect DLCC: the payload search from ``m0`` (:func:`.dlcc.dlcc`).
 
-        ``success`` is the search's (a feasible and an infeasible payload ``tol`` apart),
-        ``best`` the path at the DLCC. If ``m0`` itself is infeasible, the status is
-        :attr:`~.dlcc_result.DLCCStatus.START_INFEASIBLE` and the message says to start lower.
+        Args:
+            stiffness: K [N m/rad] (flexible).
+            boundary: ``"rest"`` or ``"hold"``.
+            guess: A converged result of this model, boundary and K at ``m0`` starts the
+                search as its first try (re-checked, not re-solved); any other trajectory is
+                the warm start of the first solve at ``m0``.
+            direct: The direct method's DLCC of the same definition (``require_tension``),
+                :meth:`DirectSolver.max_payload`. If it succeeded, the search jumps to just
+                below it (:meth:`hint_margin`), warm-started by the direct minimum-effort
+                path there (:meth:`DirectSolver.seeder`), and brackets from there; every
+                bracket end is still a converged TPBVP checked by Eq. 18, so the two values
+                stay independent answers. ``bisect`` only.
+            progress: Message sink, try by try.
+            stop: Called before every try; True ends the search as if interrupted.
+            partial_on_interrupt: On Ctrl-C return the partial result
+                (:attr:`~.dlcc_result.DLCCStatus.INTERRUPTED`) instead of raising.
+
+        Returns:
+            A :class:`DLCCResult`: ``success`` is the search's (a feasible and an infeasible
+            payload ``tol`` apart), ``best`` the path at the DLCC. An infeasible ``m0`` gives
+            :attr:`~.dlcc_result.DLCCStatus.START_INFEASIBLE`, whose message says what to do.
+
+        Raises:
+            ParameterError: A ``direct`` result of another model, boundary or definition, or
+                with the ``increment`` search.
         """
-        m0 = self.robot.task.payload if self.m0 is None else float(self.m0)
-        first = self._tpbvp.solve(m0, stiffness, boundary, guess)
-        return self.search(stiffness, boundary, start=first, hint=hint, progress=progress)
+        m0 = self.start_payload
+        start = guess if guess is not None and self._at_start(guess, m0, stiffness, boundary) else None
+        hinted: dict = {}
+        if direct is not None:
+            if (direct.model, direct.boundary, bool(direct.require_tension)) != (
+                    self.kind, boundary, bool(self.require_tension)):
+                raise ParameterError(
+                    f"direct is the {direct.tension_definition} DLCC of the {direct.model} model ({direct.boundary}); "
+                    f"this search is for the {'tension' if self.require_tension else 'torque-only'} DLCC of the "
+                    f"{self.kind} model ({boundary}): pass the DirectSolver result of the same model, boundary and "
+                    "require_tension", value=direct, name="direct")
+            if self.search != "bisect":
+                raise ParameterError("a direct DLCC to bracket around needs search='bisect', got 'increment'",
+                                     value=self.search, name="direct")
+            if direct.success:
+                seed = DirectSolver(self.robot, self.kind, require_tension=self.require_tension).seeder(
+                    direct.best, stiffness, boundary, progress=progress)
+                hinted = {"hint": direct.dlcc, "hint_seed": seed, "hint_margin": self.hint_margin(direct, boundary)}
+        return dlcc(self.robot, self.kind, stiffness, boundary, method=self.search, m0=m0, step=self.step,
+                    tol=self.tol, require_tension=self.require_tension, progress=progress, start=start,
+                    guess=None if start is not None else guess, solver=self._tpbvp,
+                    adaptive_limit=self.adaptive_limit, min_evaluations=self.min_evaluations, stop=stop,
+                    partial_on_interrupt=partial_on_interrupt, **hinted)
+
+    def _at_start(self, res: TrajectoryResult, m0: float, stiffness, boundary: str) -> bool:
+        """Whether ``res`` is a converged result of this model and boundary at ``m0`` (and K)."""
+        if not (res.success and res.method == "indirect" and res.model == self.kind and res.boundary == boundary
+                and res.payload == m0):
+            return False
+        if self.kind == "flexible" and stiffness is not None:
+            return bool(np.isclose(res.stiffness, float(np.atleast_1d(stiffness)[0])))
+        return True
 
 
 @dataclasses.dataclass(frozen=True)

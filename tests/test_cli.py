@@ -252,6 +252,6 @@ def test_dlcc_from_direct_jumps_next_to_the_direct_optimum(capsys):
     cap = capsys.readouterr()
     d = json.loads(cap.out)
     assert rc == 0 and d["success"] is True, cap.err
-    assert "direct seed at" in cap.err and "direct max-payload NLP" in cap.err
+    assert "seed at" in cap.err and "[direct rigid" in cap.err and "direct max-payload NLP" in cap.err
     assert d["tries"][1]["feasible"] and d["tries"][1]["payload"] > 22.0  # the seeded jump, not 1 kg steps
     assert d["upper_kg"] - d["dlcc_kg"] <= 0.2 + 1e-9 and len(d["tries"]) <= 7

@@ -19,12 +19,12 @@ def test_hold_capacity_is_below_rest_and_static(small_study, robot):
     cap = robot.static_capacity()
     assert hold.static_capacity == pytest.approx(cap)
     for method in ("indirect", "direct"):
-        h = hold.indirect.dlcc if method == "indirect" else hold.direct.payload
-        r = rest.indirect.dlcc if method == "indirect" else rest.direct.payload
+        h = hold.indirect.dlcc if method == "indirect" else hold.direct.dlcc
+        r = rest.indirect.dlcc if method == "indirect" else rest.direct.dlcc
         assert h <= r, method
         assert h <= cap + 1e-6, method
     # rest can exceed statics (docs/model.md 5): the load may start falling
-    assert rest.direct.payload > cap
+    assert rest.direct.dlcc > cap
     checks = small_study.checks
     assert checks["hold_le_rest_indirect"] and checks["hold_le_rest_direct"] and checks["hold_le_static_capacity"]
 
@@ -36,11 +36,11 @@ def test_indirect_and_direct_agree_to_the_bisection_tolerance(small_study):
         assert r.indirect.upper - r.indirect.dlcc <= tol + 1e-9
     # rest: the two methods solve the same problem; the direct optimum lies in or near the bracket
     rest = small_study.row("rigid", "rest")
-    assert abs(rest.relative_difference) <= (tol + 0.01 * rest.direct.payload) / rest.indirect.dlcc
+    assert abs(rest.relative_difference) <= (tol + 0.01 * rest.direct.dlcc) / rest.indirect.dlcc
     # hold: the indirect formulation makes the torque a smooth state with a rate penalty, which
     # is more restrictive than the direct one (torques free between the held ends): not above it
     hold = small_study.row("rigid", "hold")
-    assert hold.indirect.dlcc <= hold.direct.payload + tol
+    assert hold.indirect.dlcc <= hold.direct.dlcc + tol
 
 
 def test_hold_search_rejects_payloads_above_statics_without_solving(small_study):
@@ -83,8 +83,10 @@ def test_the_study_requires_taut_cables_and_says_so(small_study):
     for r in small_study.rows:
         s = r.summary()
         assert s["tension_definition"] == "tension" and r.same_direct is r.direct_tension
-        assert r.direct_tension.stats["tension"]["required"] and not r.direct.stats["tension"]["required"]
-        assert r.direct_tension.payload <= r.direct.payload + 1e-6  # more constraints carry no more
+        assert r.direct_tension.require_tension and not r.direct.require_tension
+        assert r.direct_tension.best.stats["tension"]["required"] or s["direct_tension_tension_inactive"]
+        assert r.direct_tension.best.min_tension >= -1e-6
+        assert r.direct_tension.dlcc <= r.direct.dlcc + 1e-6  # more constraints carry no more
         best = r.indirect.best
         assert best.stats["tension"]["required"] and best.stats["tension"]["min_slack_replay_N"] >= 0
     assert "torque-only direct" in small_study.table() and "cables taut" in small_study.table()
@@ -110,7 +112,7 @@ def test_worker_processes_give_the_serial_result(robot, small_study):
     par = run_study(robot, cfg, jobs=2)
     assert par.verification is None and par.verification_path is None
     row, ref = par.row("rigid", "hold"), small_study.row("rigid", "hold")
-    assert row.direct.payload == pytest.approx(ref.direct.payload, abs=1e-6)  # the same NLP
+    assert row.direct.dlcc == pytest.approx(ref.direct.dlcc, abs=1e-6)  # the same NLP
     assert row.indirect.success and abs(row.indirect.dlcc - ref.indirect.dlcc) <= 1.0 + 0.25 + 1e-9
     np.testing.assert_array_equal(par.paths["rigid"].tau, small_study.paths["rigid"].tau)
     assert "verification" not in par.table()
@@ -130,6 +132,6 @@ def test_full_paper_study(robot):
     assert c["all_converged"] and c["hold_le_rest_direct"] and c["hold_le_static_capacity"]
     assert c["indirect_direct_within_1pct_rigid_rest"]
     for r in study.rows:  # every indirect value is certified by a converged TPBVP: never above the NLP
-        assert r.indirect.dlcc <= r.same_direct.payload + study.config.tol
+        assert r.indirect.dlcc <= r.same_direct.dlcc + study.config.tol
     assert c["tensions_positive_at_dlcc"]
     assert study.verification.max_diff < 1e-3

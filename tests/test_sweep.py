@@ -189,7 +189,7 @@ def test_a_sweep_on_a_dask_cluster_survives_a_killed_worker(tmp_path, robot):
         cfg = StudyConfig(stiffnesses=(), boundaries=("hold",), verify=False, tol=1.0, intervals=16,
                           max_evaluations=200_000)
         st = run_study(robot, cfg, executor=address)
-        assert st.rows[0].indirect.success and st.rows[0].direct.payload >= st.rows[0].indirect.dlcc
+        assert st.rows[0].indirect.success and st.rows[0].direct.dlcc >= st.rows[0].indirect.dlcc
         client.close()
     finally:
         for p in reversed(procs):

@@ -114,21 +114,22 @@ def _begin(args):
 
 
 def _direct_optimum(args, robot, say):
-    """The direct method of ``dlcc`` and its max-payload NLP (refined with ``--refine``)."""
+    """The direct DLCC of ``dlcc``: its max-payload NLP (refined with ``--refine``)."""
     from ..solvers.method import DirectSolver
 
     say(f"cable-robot: direct max-payload NLP ({args.model}, {args.boundary}, N = {args.intervals}) with IPOPT ...")
     method = DirectSolver(robot, args.model, N=args.intervals, require_tension=args.tension == "on")
-    optimum = method.max_payload(args.stiffness, args.boundary, refine=args.refine, progress=say)  # a DLCCResult
+    optimum = method.max_payload(args.stiffness, args.boundary, refine=args.refine, progress=say)
     if getattr(args, "stop_requested", lambda: False)():
         # IPOPT swallows a Ctrl-C (status NonIpopt_Exception_Thrown) and returns its unfinished
         # iterate: that is no DLCC to print or save, so the command ends as interrupted
         raise KeyboardInterrupt
-    return method, optimum
+    return optimum
 
 
 def cmd_dlcc(args) -> int:
-    from ..solvers.dlcc import DLCCStatus, dlcc
+    from ..solvers.dlcc import DLCCStatus
+    from ..solvers.method import IndirectSolver
     from ..solvers.tpbvp import TPBVPOptions
 
     check_dlcc_options(args)
@@ -138,22 +139,19 @@ def cmd_dlcc(args) -> int:
     say, robot = _begin(args)
     from ..atomic import write_json_atomic
 
-    if uses_direct:
-        direct, d = _direct_optimum(args, robot, say)
+    d = _direct_optimum(args, robot, say) if uses_direct else None
     if args.method == "direct":
         res = d
     else:
-        hinted = {}
-        if args.from_direct and d.success:
-            hinted = {"hint": d.dlcc, "hint_seed": direct.seeder(d.best, args.stiffness, args.boundary, say)}
-        elif args.from_direct:
+        if d is not None and not d.success:
             say(f"cable-robot: the direct method failed ({d.message}); the search climbs from m0 without it")
-        res = dlcc(robot, args.model, args.stiffness, args.boundary, method=args.method, m0=args.m0,
-                   step=step, tol=tol, **hinted,
-                   options=TPBVPOptions(max_evaluations=args.max_evaluations, time_limit=args.time_limit,
-                                        bvp=args.bvp, tension=args.tension == "on", **node_cap(args)),
-                   progress=say, partial_on_interrupt=True,
-                   stop=getattr(args, "stop_requested", None))
+        method = IndirectSolver(robot, args.model, TPBVPOptions(max_evaluations=args.max_evaluations,
+                                                                time_limit=args.time_limit, bvp=args.bvp,
+                                                                **node_cap(args)),
+                                m0=args.m0, step=step, tol=tol, require_tension=args.tension == "on",
+                                search=args.method)
+        res = method.max_payload(args.stiffness, args.boundary, direct=d, progress=say, partial_on_interrupt=True,
+                                 stop=getattr(args, "stop_requested", None))
     # one output path for both methods: print, then save, then record
     interrupted = res.status is DLCCStatus.INTERRUPTED
     out = _dlcc_summary(res, args.warnings)

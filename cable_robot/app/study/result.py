@@ -5,10 +5,8 @@ from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
-
 from ...errors import NotFoundError
-from ...solvers.dlcc import DLCCResult
+from ...solvers.dlcc_result import DLCCResult
 from ...solvers.result import TrajectoryResult
 from ...solvers.verify import Verification
 from .config import PAPER_DLCC_KG, StudyConfig
@@ -16,7 +14,8 @@ from .config import PAPER_DLCC_KG, StudyConfig
 
 @dataclasses.dataclass(frozen=True)
 class CapacityRow:
-    """The DLCC of one model under one boundary definition, by both methods.
+    """The DLCC of one model under one boundary definition, by both methods, each the
+    :class:`~cable_robot.solvers.dlcc_result.DLCCResult` of its ``max_payload``.
 
     Attributes:
         model: Label (``rigid``, ``K=20``, ...).
@@ -33,52 +32,52 @@ class CapacityRow:
     model: str
     boundary: str
     indirect: DLCCResult
-    direct: TrajectoryResult
-    direct_tension: TrajectoryResult | None
+    direct: DLCCResult
+    direct_tension: DLCCResult | None
     static_capacity: float
     paper: float | None
     tension: bool = False
 
     @property
-    def same_direct(self) -> TrajectoryResult:
+    def same_direct(self) -> DLCCResult:
         """The direct result of the indirect search's own definition."""
         return self.direct_tension if (self.tension and self.direct_tension is not None) else self.direct
 
     @property
     def relative_difference(self) -> float:
-        """(direct - indirect) / indirect, the direct value of the same definition."""
-        return (self.same_direct.payload - self.indirect.dlcc) / self.indirect.dlcc
+        """(direct - indirect) / indirect, the direct value of the same definition (nan if
+        either failed)."""
+        return (self.same_direct.dlcc - self.indirect.dlcc) / self.indirect.dlcc
 
     @property
     def taut_at_dlcc(self) -> bool:
         """The paper's check (Figs. 7-8): every cable tension within its bounds on the path at the
         indirect DLCC (mesh and replay) and on the direct path of the same definition."""
-        b = self.indirect.best
-        if b is None:
+        b, d = self.indirect.best, self.same_direct.best
+        if b is None or d is None:
             return False
         ten = b.stats.get("tension") or {}
         slacks = [ten.get(k) for k in ("min_slack_mesh_N", "min_slack_replay_N")]
         slack = min([s for s in slacks if s is not None] or [b.min_tension])
-        return bool(slack >= -1e-6 and self.same_direct.min_tension >= -1e-6)
+        return bool(slack >= -1e-6 and d.min_tension >= -1e-6)
 
     def summary(self) -> dict:
         """JSON-serialisable. The ``direct_*`` fields are the direct result of the search's own
-        definition; ``direct_torque_only_kg`` is the torque-only NLP's value beside it."""
+        definition; ``direct_torque_only_kg`` is the torque-only NLP's value beside it. The
+        values of a path (tension, replay) are None where the NLP failed and left none."""
         d = self.same_direct
         out = {"model": self.model, "boundary": self.boundary, "indirect_kg": self.indirect.dlcc,
                "indirect_upper_kg": self.indirect.upper, "indirect_success": self.indirect.success,
                "indirect_status": self.indirect.status.name,
                "indirect_message": self.indirect.message, "indirect_tries": len(self.indirect.tries),
                "indirect_wall_s": self.indirect.wall_time_s,
-               "direct_kg": d.payload, "direct_success": d.success, "direct_status": d.status.name,
-               "direct_wall_s": d.stats["wall_time_s"], "direct_min_tension_N": float(np.min(d.tension)),
-               "direct_N": d.stats["N"], "direct_last_change": d.stats.get("last_change"),
-               "direct_refinement": d.stats.get("refinement"),
+               **_direct_fields("direct", d),
+               "direct_N": d.details.get("intervals"), "direct_last_change": d.details.get("last_change"),
+               "direct_refinement": d.details.get("refinement"),
                "relative_difference": self.relative_difference, "static_capacity_kg": self.static_capacity,
                "paper_kg": self.paper, "search": self.indirect.summary(),
                "tension_definition": "tension" if self.tension else "torque-only",
-               "direct_torque_only_kg": self.direct.payload, "direct_torque_only_success": self.direct.success,
-               "direct_verified": d.verified, "direct_accuracy": d.accuracy,
+               "direct_torque_only_kg": self.direct.dlcc, "direct_torque_only_success": self.direct.success,
                "taut_at_dlcc": self.taut_at_dlcc}
         if self.indirect.best is not None:
             b = self.indirect.best
@@ -86,12 +85,20 @@ class CapacityRow:
                         "indirect_accuracy": b.accuracy, "indirect_epsilon": b.stats.get("epsilon"),
                         "indirect_nodes": b.t.size, "indirect_clip_torque_gap_Nm": b.stats.get("clip_torque_gap_Nm")})
         if self.direct_tension is not None:
-            dt = self.direct_tension
-            out.update({"direct_tension_kg": dt.payload, "direct_tension_success": dt.success,
-                        "direct_tension_status": dt.status.name, "direct_tension_wall_s": dt.stats["wall_time_s"],
-                        "direct_tension_min_tension_N": dt.min_tension, "direct_tension_verified": dt.verified,
-                        "direct_tension_accuracy": dt.accuracy})
+            out.update(_direct_fields("direct_tension", self.direct_tension))
         return out
+
+
+def _direct_fields(prefix: str, d: DLCCResult) -> dict:
+    """The summary fields of one direct DLCC, under ``prefix``."""
+    b = d.best
+    return {f"{prefix}_kg": d.dlcc, f"{prefix}_success": d.success, f"{prefix}_status": d.status.name,
+            f"{prefix}_nlp_status": d.details.get("nlp_status"), f"{prefix}_message": d.message,
+            f"{prefix}_wall_s": d.wall_time_s,
+            f"{prefix}_min_tension_N": None if b is None else b.min_tension,
+            f"{prefix}_verified": None if b is None else b.verified,
+            f"{prefix}_accuracy": None if b is None else b.accuracy,
+            f"{prefix}_tension_inactive": bool(d.details.get("tension_inactive", False))}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -134,16 +141,16 @@ class StudyResult:
         if "rest" in bnds and "hold" in bnds:
             out["hold_le_rest_indirect"] = all(self.row(m, "hold").indirect.dlcc <= self.row(m, "rest").indirect.dlcc
                                                + self.config.tol for m in labels)
-            out["hold_le_rest_direct"] = all(self.row(m, "hold").same_direct.payload
-                                             <= self.row(m, "rest").same_direct.payload + 1e-6 for m in labels)
+            out["hold_le_rest_direct"] = all(self.row(m, "hold").same_direct.dlcc
+                                             <= self.row(m, "rest").same_direct.dlcc + 1e-6 for m in labels)
         if "hold" in bnds:
             out["hold_le_static_capacity"] = all(
                 self.row(m, "hold").indirect.dlcc <= self.row(m, "hold").static_capacity + 1e-9
-                and self.row(m, "hold").same_direct.payload <= self.row(m, "hold").static_capacity + 1e-6
+                and self.row(m, "hold").same_direct.dlcc <= self.row(m, "hold").static_capacity + 1e-6
                 for m in labels)
         for b in bnds:  # the paper's trend rigid >= K = 20 >= K = 5, as found (within the tolerance)
             ind = [self.row(m, b).indirect.dlcc for m in labels]
-            dire = [self.row(m, b).same_direct.payload for m in labels]
+            dire = [self.row(m, b).same_direct.dlcc for m in labels]
             out[f"stiffer_carries_more_{b}_indirect"] = bool(all(a >= c - self.config.tol
                                                                  for a, c in zip(ind, ind[1:])))
             out[f"stiffer_carries_more_{b}_direct"] = bool(all(a >= c - 1e-6 for a, c in zip(dire, dire[1:])))
@@ -169,9 +176,9 @@ class StudyResult:
             flag = "" if (r.indirect.success and r.same_direct.success) else "  (not converged: see summary.json)"
             tmin = r.indirect.best.min_tension if r.indirect.best is not None else float("nan")
             other = r.direct if self.config.tension else r.direct_tension
-            other_txt = "-" if other is None else f"{other.payload:.3f}"
+            other_txt = "-" if other is None else f"{other.dlcc:.3f}"
             paper = "-" if r.paper is None else f"{r.paper:g}"
-            lines.append(f"{r.model:<7} {r.boundary:<8} {r.indirect.dlcc:>13.3f} {r.same_direct.payload:>11.3f} "
+            lines.append(f"{r.model:<7} {r.boundary:<8} {r.indirect.dlcc:>13.3f} {r.same_direct.dlcc:>11.3f} "
                          f"{100 * r.relative_difference:>6.2f}% {other_txt:>18} {r.static_capacity:>7.3f} "
                          f"{paper:>6}  {tmin:9.2f}{flag}")
         v = self.verification

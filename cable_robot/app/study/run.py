@@ -3,15 +3,16 @@
 :func:`run_study` does, in order:
 
 1. the optimal 13 kg paths of the rigid, K = 20 and K = 5 [N m/rad] models (`rest`, Fig. 3);
-2. for each boundary definition (`rest`, `hold`) and each model, the DLCC by the
-   direct method (max-payload NLP, :func:`cable_robot.solvers.direct.solve_direct`) and by the
-   indirect method (warm-started TPBVP bisection, :func:`cable_robot.solvers.dlcc.dlcc`). The
-   indirect search jumps next to the direct value, seeded by the direct minimum-effort
-   path there (states and multiplier costates), then brackets and bisects. Every
-   bracket end is still a converged TPBVP that passes Eq. 18, so the two values remain
-   independent answers to one problem, and their difference is reported;
-3. optionally the direct DLCC with T >= 0 imposed along the path (`rest`), since the
-   flexible `rest` optima drive cables slack;
+2. for each boundary definition (`rest`, `hold`) and each model, the DLCC by both methods,
+   each through its :meth:`~cable_robot.solvers.method.TrajectoryMethod.max_payload`: the
+   direct one (the max-payload NLP, torque-only and, with ``tension``, with the tension
+   bounds) and the indirect one (the warm-started TPBVP bisection). The indirect search
+   jumps next to the direct value of its own definition, seeded by the direct
+   minimum-effort path there (states and multiplier costates), then brackets and bisects.
+   Every bracket end is still a converged TPBVP that passes Eq. 18, so the two values
+   remain independent answers to one problem, and their difference is reported;
+3. with ``tension_rows`` and the torque-only definition, the direct DLCC with the tension
+   bounds beside it (`rest`), since the flexible `rest` optima drive cables slack;
 4. the verification at 8.65 kg and K = 20: optimal-control torques against numeric
    inverse dynamics (``pin.rnea``) and an open-loop replay (Fig. 9).
 
@@ -27,10 +28,9 @@ import time
 from typing import Callable
 
 from ...errors import ParameterError
-from ...solvers.direct import max_payload_refined, seeder, solve_direct
-from ...solvers.dlcc import dlcc
+from ...solvers.dlcc_result import DLCCResult
+from ...solvers.method import DirectSolver, IndirectSolver
 from ...solvers.result import TrajectoryResult
-from ...solvers.tpbvp import TPBVPSolver
 from ...solvers.verify import Verification, verify
 from .config import PAPER_DLCC_KG, StudyConfig
 from .result import CapacityRow, StudyResult
@@ -39,12 +39,21 @@ __all__ = ["PAPER_DLCC_KG", "CapacityRow", "StudyConfig", "StudyResult", "run_st
 
 
 class StudyContext:
-    """A robot with one TPBVP solver per model kind, in the parent or in a worker process."""
+    """A robot with both methods of each model kind, in the parent or in a worker process.
+
+    The indirect method (:class:`~cable_robot.solvers.method.IndirectSolver`, built once per
+    kind: its compiled TPBVP) and the direct one (:class:`~cable_robot.solvers.method.DirectSolver`,
+    torque-only and with the tension bounds) give each capacity through their one
+    :meth:`~cable_robot.solvers.method.TrajectoryMethod.max_payload`.
+    """
 
     def __init__(self, robot, cfg: StudyConfig, say: Callable[[str], None]) -> None:
         self.robot, self.cfg, self.say = robot, cfg, say
-        opts = cfg.tpbvp_options
-        self.solvers = {k: TPBVPSolver(robot, k, opts) for k in ("rigid", "flexible")}
+        self.indirect = {k: IndirectSolver(robot, k, cfg.tpbvp_options, m0=cfg.payload, step=1.0, tol=cfg.tol,
+                                           require_tension=cfg.tension, adaptive_limit=cfg.adaptive_limit,
+                                           min_evaluations=cfg.min_evaluations) for k in ("rigid", "flexible")}
+        self.direct = {(k, t): DirectSolver(robot, k, N=cfg.intervals, require_tension=t)
+                       for k in ("rigid", "flexible") for t in (False, True)}
         self._paths: dict[tuple, TrajectoryResult] = {}
 
     def path(self, label: str, kind: str, K, payload: float) -> TrajectoryResult:
@@ -53,11 +62,21 @@ class StudyContext:
         key = (kind, K, payload)
         if key not in self._paths:
             seed = self.path("rigid", "rigid", None, payload) if kind == "flexible" else None
-            res = self.solvers[kind].solve(payload, K, "rest", guess=seed)
+            res = self.indirect[kind].solve(payload, K, "rest", guess=seed)
             self.say(f"  {label} {payload:g} kg: {res.status.name}, {res.t.size} nodes, "
                      f"{res.stats['wall_time_s']:.1f} s")
             self._paths[key] = res
         return self._paths[key]
+
+    def _direct(self, label: str, kind: str, K, boundary: str, tension: bool, guess) -> DLCCResult:
+        """The direct DLCC of one definition (refined with ``refine_direct``)."""
+        say = self.say
+        d = self.direct[(kind, tension)].max_payload(K, boundary, guess, refine=self.cfg.refine_direct,
+                                                     progress=(lambda m: say("  " + m)) if self.cfg.refine_direct
+                                                     else None)
+        what = "direct with the tension bounds" if tension else "direct"
+        say(f"  [{label} {boundary}] {what}: {d.dlcc:.3f} kg ({d.status.name}, {d.wall_time_s:.1f} s)")
+        return d
 
     def capacity(self, label: str, kind: str, K, boundary: str) -> tuple[CapacityRow, TrajectoryResult]:
         """Direct NLP, then the indirect bisection bracketing around it."""
@@ -65,51 +84,24 @@ class StudyContext:
         path = self.path(label, kind, K, cfg.payload)
         start = path
         if boundary == "hold":
-            start = self.solvers[kind].solve(cfg.payload, K, "hold", guess=path if path.success else None)
+            start = self.indirect[kind].solve(cfg.payload, K, "hold", guess=path if path.success else None)
             say(f"  {label} hold {cfg.payload:g} kg: {start.status.name}, {start.stats['wall_time_s']:.1f} s")
         guess = start if start.success else None
-        if cfg.refine_direct:
-            d = max_payload_refined(robot, kind, payload=cfg.payload, stiffness=K, boundary=boundary,
-                                    N=cfg.intervals, guess=guess, progress=lambda m: say("  " + m))
-        else:
-            d = solve_direct(robot, kind, problem="max_payload", payload=cfg.payload, stiffness=K,
-                             boundary=boundary, N=cfg.intervals, guess=guess)
-        say(f"  [{label} {boundary}] direct: {d.payload:.3f} kg ({d.status.name}, {d.stats['wall_time_s']:.1f} s)")
+        d = self._direct(label, kind, K, boundary, False, guess)
         dt = None
         if cfg.tension or (cfg.tension_rows and boundary == "rest"):  # the direct DLCC with the tension bounds
-            slack = (d.stats.get("tension") or {}).get("min_slack_N")
-            if d.success and slack is not None and slack > 0.0:
+            slack = (d.best.stats.get("tension") or {}).get("min_slack_N") if d.success else None
+            if slack is not None and slack > 0.0:
                 # every node and midpoint of the torque-only optimum, the points where the NLP imposes
                 # the bounds, keeps its cables strictly inside them: it is the constrained optimum too
                 # (its KKT point, with zero multipliers on the inactive bounds)
-                dt = dataclasses.replace(d, stats=dict(d.stats, tension=dict(d.stats["tension"], required=True,
-                                                                            inactive=True)))
-            elif cfg.refine_direct:
-                dt = max_payload_refined(robot, kind, payload=d.payload if d.success else cfg.payload, stiffness=K,
-                                         boundary=boundary, N=cfg.intervals, guess=d if d.success else guess,
-                                         require_tension=True, progress=lambda m: say("  " + m))
+                dt = dataclasses.replace(d, require_tension=True, details=dict(d.details, tension_inactive=True))
+                say(f"  [{label} {boundary}] direct with the tension bounds: {dt.dlcc:.3f} kg (the bounds "
+                    "inactive at the torque-only optimum)")
             else:
-                dt = solve_direct(robot, kind, problem="max_payload", payload=d.payload if d.success else cfg.payload,
-                                  stiffness=K, boundary=boundary, N=cfg.intervals, guess=d if d.success else guess,
-                                  require_tension=True)
-            say(f"  [{label} {boundary}] direct with the tension bounds: {dt.payload:.3f} kg ({dt.status.name}"
-                + (", the bounds inactive at the torque-only optimum)" if dt.stats["tension"].get("inactive")
-                   else f", {dt.stats['wall_time_s']:.1f} s)"))
-        hint = dt if cfg.tension else d  # the direct value of the search's own definition
-        seed = seeder(robot, kind, hint, stiffness=K, boundary=boundary, require_tension=cfg.tension,
-                      progress=lambda m: say(f"  [{label} {boundary}] {m}"))
-        ind = dlcc(robot, kind, K, boundary, method="bisect", m0=cfg.payload, step=1.0, tol=cfg.tol,
-                   start=guess, hint=hint.payload if hint.success else None,
-                   hint_seed=seed if hint.success else None,
-                   # a flexible tension-constrained NLP at N = 40 lands about 1 % above the TPBVP's
-                   # reach, so the jump goes 1.5 % below it (0.2 kg below, the default, failed at
-                   # the work cap); the rigid and hold values have no barrier and keep the default
-                   hint_margin=(max(2 * cfg.tol, 0.015 * hint.payload)
-                                if cfg.tension and hint.success and kind == "flexible" and boundary == "rest"
-                                else None),
-                   solver=self.solvers[kind],
-                   progress=lambda m: say("  " + m), adaptive_limit=cfg.adaptive_limit,
-                   min_evaluations=cfg.min_evaluations)
+                dt = self._direct(label, kind, K, boundary, True, d.best if d.success else guess)
+        ind = self.indirect[kind].max_payload(K, boundary, guess, direct=dt if cfg.tension else d,
+                                              progress=lambda m: say("  " + m))
         say(f"  [{label} {boundary}] indirect: {ind.dlcc:.3f} kg ({len(ind.tries)} tries, "
             f"{ind.wall_time_s:.1f} s)")
         row = CapacityRow(model=label, boundary=boundary, indirect=ind, direct=d, direct_tension=dt, tension=cfg.tension,

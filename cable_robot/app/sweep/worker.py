@@ -155,7 +155,8 @@ def run_point(point: SweepPoint, settings: SweepSettings, attempt: int = 1):
     Returns:
         ``(record, path)``: the record (a flat dict of the study table's fields, see
         :data:`cable_robot.app.sweep.store.SCHEMA`) and the path at the DLCC (the indirect
-        search's best converged solution, else the direct optimum; None if neither).
+        search's best converged solution, else the direct optimum of the same definition;
+        None if neither).
     """
     if not isinstance(point, SweepPoint) or not isinstance(settings, SweepSettings):
         raise ParameterError(f"run_point needs a SweepPoint and SweepSettings, got {type(point).__name__} and "
@@ -165,7 +166,7 @@ def run_point(point: SweepPoint, settings: SweepSettings, attempt: int = 1):
     row, _ = ctx.capacity(point.model, point.kind, point.stiffness, point.boundary)
     s = row.summary()
     best = row.indirect.best
-    path = best if best is not None else (row.direct if row.direct.success else None)
+    path = best if best is not None else row.same_direct.best  # the direct path of the same definition
     status, error = outcome(s)
     record = point_fields(point) | {
         "status": status,
