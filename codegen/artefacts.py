@@ -146,7 +146,8 @@ def build_lock(target: Path, say: Callable[[str], None]) -> Iterator[None]:
 def install(src: Path, target: Path, **record: object) -> Path:
     """Move ``src`` to ``target`` atomically, then write the sidecar (sha256, size, ``record``).
 
-    ``src`` may be on another file system; it is then copied next to ``target`` first.
+    ``src`` may be on another file system; it is then copied next to ``target`` first and
+    left where it is (the caller's temporary build folder removes it).
     """
     target.parent.mkdir(parents=True, exist_ok=True)
     with cache_lock(target.parent):

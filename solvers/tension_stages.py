@@ -2,7 +2,7 @@
 
 :class:`TensionStages` is the part of :class:`cable_robot.solvers.tpbvp.TPBVPSolver` that keeps
 the cable tensions within their bounds: after a solve without the barrier, a path whose
-tension leaves the bounds is solved again with the barrier of
+tension leaves the bounds, or comes within the final barrier width of them, is solved again with the barrier of
 :mod:`cable_robot.solvers.barrier` (the final weight straight away, the whole schedule if that
 fails), and a converged path that still dips below a bound is tightened (delta / 10, at most
 ``TPBVPOptions.barrier_tighten`` times). Every stage starts from the thinned solution. Each
@@ -60,8 +60,9 @@ class TensionStages:
         return (mu, float(ten.get("barrier_delta") or 1.0)) if mu > 0 else NO_BARRIER
 
     def _tension_stages(self, sol, x0, xf, params, barrier, *, boundary, stats, label, payload, meter: Meter):
-        """Continue a converged solution through the tension barrier if its tensions leave
-        their bounds (docs/model.md section 3): the stages of ``TPBVPOptions.barrier`` from it,
+        """Continue a converged solution through the tension barrier if a tension leaves its
+        bounds or comes closer to them than the final barrier width (docs/model.md section 3,
+        ``TPBVPOptions.barrier_relax``): the stages of ``TPBVPOptions.barrier`` from it,
         each warm-starting the next. Returns (solution, barrier, completed)."""
         o = self.options
         system, _ = self._machinery(boundary)
@@ -73,8 +74,10 @@ class TensionStages:
         slack = float(np.min(self._slack(self._mesh_tension(sol, params, boundary, barrier))))
         if slack >= o.barrier_final[1]:
             return sol, barrier, True  # the tension bounds are inactive: this is the constrained optimum
-        self.progress(f"[{label} m_p={payload:g} kg] a tension leaves its bounds by {-slack:.3g} N: "
-                      f"on through the tension barrier")
+        where = (f"a tension leaves its bounds by {-slack:.3g} N" if slack < 0 else
+                 f"a tension comes within {slack:.3g} N of its bounds (the barrier's final width is "
+                 f"{o.barrier_final[1]:g} N)")
+        self.progress(f"[{label} m_p={payload:g} kg] {where}: on through the tension barrier")
         start = sol
         final = [o.barrier_final]
         full = list(zip(o.barrier, o.barrier_relax))

@@ -128,6 +128,25 @@ class TPBVPOptions:
     tension_tol: float = 1e-6
 
     def __post_init__(self) -> None:
+        for name in ("smoothing", "barrier", "barrier_relax"):  # schedules: a sequence of numbers
+            seq = getattr(self, name)
+            if isinstance(seq, (str, bytes)) or not isinstance(seq, (tuple, list)):
+                raise ParameterError(f"{name} must be a tuple of numbers (a schedule, e.g. ({seq!r},)), got {seq!r}",
+                                     value=seq, name=name)
+        for name in ("tol", "bc_tol", "accuracy", "bound_tol"):  # tolerances: finite and > 0
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v < float("inf")):
+                raise ParameterError(f"{name} must be a finite number > 0, got {v!r}", value=v, name=name)
+        for name, lowest in (("initial_nodes", 2), ("barrier_tighten", 0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < lowest:
+                raise ParameterError(f"{name} must be an int >= {lowest}, got {v!r}", value=v, name=name)
+        if self.backend not in ("c", "vm"):
+            raise ParameterError(f"backend must be 'c' (generated C) or 'vm' (CasADi virtual machine), got "
+                                 f"{self.backend!r}", value=self.backend, name="backend")
+        if self.costate not in ("minimized", "paper"):
+            raise ParameterError(f"costate must be 'minimized' or 'paper', got {self.costate!r}", value=self.costate,
+                                 name="costate")
         mu, de = tuple(self.barrier), tuple(self.barrier_relax)
         for name, seq in (("barrier", mu), ("barrier_relax", de)):
             if not seq or any(not (v > 0 and v < float("inf")) for v in seq) or any(a < b for a, b in zip(seq, seq[1:])):
@@ -142,7 +161,7 @@ class TPBVPOptions:
         if not self.tension_tol >= 0:
             raise ParameterError(f"tension_tol must be >= 0 N, got {self.tension_tol!r}", value=self.tension_tol,
                                  name="tension_tol")
-        if not (isinstance(self.max_nodes, int) and self.max_nodes >= 2):
+        if isinstance(self.max_nodes, bool) or not (isinstance(self.max_nodes, int) and self.max_nodes >= 2):
             raise ParameterError(f"max_nodes must be an int >= 2, got {self.max_nodes!r}", value=self.max_nodes,
                                  name="max_nodes")
         if self.warm_nodes is not None and not (isinstance(self.warm_nodes, int) and self.warm_nodes >= 2):
@@ -154,8 +173,8 @@ class TPBVPOptions:
         if not sm or any(not e >= 0 for e in sm) or any(a < b for a, b in zip(sm, sm[1:])):
             raise ParameterError(f"smoothing must be a non-empty decreasing schedule of widths >= 0 N m (the last is "
                                  f"the final epsilon; 0 = exact clip), got {sm}", value=sm, name="smoothing")
-        if self.max_evaluations is not None and not (isinstance(self.max_evaluations, int)
-                                                     and self.max_evaluations > 0):
+        if self.max_evaluations is not None and (isinstance(self.max_evaluations, bool) or not (
+                isinstance(self.max_evaluations, int) and self.max_evaluations > 0)):
             raise ParameterError(f"max_evaluations must be a positive int [node evaluations] or None, "
                                  f"got {self.max_evaluations!r}", value=self.max_evaluations, name="max_evaluations")
         if self.hold_epsilon is not None and not self.hold_epsilon >= 0:

@@ -1,4 +1,4 @@
-"""The helpers every ``cable-robot`` command shares (:mod:`.commands`, :mod:`.info`, :mod:`.sweep_command`).
+"""The helpers every ``cable-robot`` command shares (:mod:`.commands`, :mod:`.info`, :mod:`.sweep.command`).
 
 Progress on stderr, the checks before the work (the ``--out`` directory), saving after
 the results are printed (a failed write is exit status 3, after the verdict), rerun
@@ -77,6 +77,9 @@ def check_out(out: Path | None) -> None:
     probe = out
     while not probe.exists():
         probe = probe.parent
+    if not probe.is_dir():
+        raise ParameterError(f"--out {out}: {probe} is an existing file, so no directory can be made under it; "
+                             "name a directory elsewhere", value=str(out), name="--out")
     if not os.access(probe, os.W_OK | os.X_OK):
         raise ParameterError(f"--out {out}: {probe} is not writable; choose a directory you can write to",
                              value=str(out), name="--out")

@@ -9,7 +9,9 @@ from .command_support import progress
 
 
 def info_data(robot, payload: float) -> dict:
-    """Everything ``cable-robot info`` reports, as a JSON-serialisable dict."""
+    """Everything ``cable-robot info`` reports, as a dict of plain numbers, lists and strings
+    (an unbounded ``max_tension`` is ``inf``; :func:`cable_robot.atomic.dumps` writes it as
+    null in strict JSON)."""
     task = robot.task
     r = robot.drives.array("pulley_radius")
     tau_s = robot.drives.array("stall_torque")

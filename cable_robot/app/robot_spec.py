@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import math
 import re
 import tempfile
 from pathlib import Path
@@ -61,11 +62,12 @@ class RobotSpec:
         toml_path, data, urdf = robot_files(Path(path) if path is not None else default_robot_path())
         toml_text, urdf_text = toml_path.read_text(), urdf.read_text()
         digest = hashlib.sha256(toml_text.encode() + b"\0" + urdf_text.encode()).hexdigest()
-        try:
-            tf = float(data["task"]["tf"])
-        except (KeyError, TypeError, ValueError):
-            raise RobotDescriptionError(f"{toml_path}: [task] needs tf = <move duration in s>", value=str(toml_path),
-                                        name="tf") from None
+        raw = (data.get("task") or {}).get("tf") if isinstance(data.get("task"), dict) else None
+        tf = float(raw) if isinstance(raw, (int, float)) and not isinstance(raw, bool) else float("nan")
+        if not (math.isfinite(tf) and tf > 0):
+            got = "none" if raw is None else repr(raw)
+            raise RobotDescriptionError(f"{toml_path}: [task] needs tf = <move duration in s, > 0>, got {got}",
+                                        value=str(toml_path), name="tf")
         return cls(path=str(toml_path), name=toml_path.stem, toml_text=toml_text, urdf_text=urdf_text,
                    digest=digest, tf=tf)
 
@@ -93,8 +95,10 @@ class RobotSpec:
         folder = Path(tempfile.gettempdir()) / "cable_robot-robots" / self.ident
         folder.mkdir(parents=True, exist_ok=True)
         urdf_copy = folder / f"{self.name}.urdf"
-        toml = re.sub(r'(?m)^\s*urdf\s*=.*$', f'urdf = "{urdf_copy.name}"', self.toml_text)
-        if toml == self.toml_text:  # no urdf key: the URDF of the same stem
+        # the key bare or quoted (``"urdf" = ...`` is TOML too), on its own line
+        toml, found = re.subn(r'(?m)^[ \t]*(?:urdf|"urdf"|\'urdf\')[ \t]*=.*$', f'urdf = "{urdf_copy.name}"',
+                              self.toml_text)
+        if not found:  # no urdf key: the URDF of the same stem
             toml = f'urdf = "{urdf_copy.name}"\n' + toml
         # atomic: worker processes on one machine may write the same copy at once
         write_text_atomic(urdf_copy, self.urdf_text)

@@ -1,8 +1,8 @@
 """What one run of a BVP back end returns: one outcome type with one status enum.
 
-Both back ends of the TPBVP, the native collocation solver (:mod:`.bvp_native`) and the
-solve_bvp adapter (:mod:`.bvp_scipy`), return a :class:`BVPOutcome`, so the TPBVP solver
-(:mod:`.tpbvp`) reads every run the same way. The status codes 0-3 are solve_bvp's; 6-8
+Both back ends of the TPBVP, the native collocation solver (:mod:`.native`) and the
+solve_bvp adapter (:mod:`.scipy_backend`), return a :class:`BVPOutcome`, so the TPBVP solver
+(:mod:`cable_robot.solvers.tpbvp`) reads every run the same way. The status codes 0-3 are solve_bvp's; 6-8
 are runs stopped from outside the solver's own logic (a cap, or memory).
 """
 
@@ -57,8 +57,9 @@ class BVPOutcome:
         message: Why, in words.
         niter: Newton iterations over all meshes.
         rms_residuals: Relative rms residual per interval of the final mesh (empty if none).
-        interpolant: ``t -> y(t)``, the back end's C¹ interpolant of the solution, or None
-            (a run stopped before it had one).
+        interpolant: ``t -> y(t)``, the back end's C¹ interpolant of the last iterate, or
+            None. The native back end always has one (of its starting guess, if no Newton
+            pass finished); solve_bvp's adapter has none for a run stopped before its first.
     """
 
     x: np.ndarray

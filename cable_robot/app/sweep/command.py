@@ -7,9 +7,9 @@ points done. Before a local cluster starts, the Hamiltonian libraries the points
 compiled, one per core. The table, the exit status, the figures and the recording cover
 this command's grid (``OUT`` may hold other grids' points too). After the last point the
 table is printed (``--json``: one summary object), then the figures and the recording
-are written (:mod:`.sweep_report`). Exit status: 0 when every point converged, 1 when
-some did not or failed, 2 for bad input, 3 when the table could not be written, 130
-when interrupted (finished points kept).
+are written (:mod:`.report`). Exit status: 0 when every point converged; 1 when some
+did not or failed, or the sweep stopped early; 2 for bad input; 3 when the table, a
+figure or the recording could not be written; 130 when interrupted (finished points kept).
 """
 
 from __future__ import annotations

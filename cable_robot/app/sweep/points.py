@@ -1,6 +1,6 @@
 """The points of a design sweep: robot files, drive stiffness, move duration and boundary.
 
-A :class:`SweepPoint` is one DLCC to find: one robot (a :class:`~.robot_spec.RobotSpec`,
+A :class:`SweepPoint` is one DLCC to find: one robot (a :class:`~cable_robot.app.robot_spec.RobotSpec`,
 which carries the robot's file contents so that a worker without the driver's filesystem
 can still load it), one drive model (rigid, or flexible with stiffness K), one move duration tf
 and one capacity definition. :func:`grid` is the Cartesian product the ``sweep`` command

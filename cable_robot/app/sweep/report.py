@@ -1,7 +1,7 @@
 """What a sweep shows: figures of the DLCC against stiffness and duration, bars per geometry,
 a text table, and a rerun recording of every point's path at its DLCC.
 
-All take the sweep's table as records (``table.to_pylist()``, :data:`.sweep_store.SCHEMA`),
+All take the sweep's table as records (``table.to_pylist()``, :data:`.store.SCHEMA`),
 so they draw the points done in earlier runs as well as this run's. Files
 (:func:`write_figures`, :func:`record_sweep`; ``table.txt`` is :func:`table_text`):
 

@@ -1,10 +1,10 @@
 """Design sweeps: the DLCC over robots x drive stiffness x move duration x boundary, on Dask.
 
-Each point (:class:`~.sweep_points.SweepPoint`) is one DLCC found the way the paper study
-finds it (:func:`~.sweep_worker.run_point`: the direct NLP, then the indirect bisection
+Each point (:class:`~.points.SweepPoint`) is one DLCC found the way the paper study
+finds it (:func:`~.worker.run_point`: the direct NLP, then the indirect bisection
 confirming it). The points run as tasks on a Dask cluster (:mod:`.cluster`): a local one
 by default, or a running one given by its scheduler's address. Every finished point is
-stored at once (:class:`~.sweep_store.PointStore`, ``OUT/points.parquet``), so:
+stored at once (:class:`~.store.PointStore`, ``OUT/points.parquet``), so:
 
 - rerunning the same sweep skips the points already done, and says how many;
 - Ctrl-C (or ``stop()`` returning True) cancels the rest and keeps every finished point;
@@ -45,7 +45,7 @@ class SweepResult:
     Attributes:
         table: Every finished point of this sweep's grid (computed in this run or found done
             in ``out``), a :class:`pyarrow.Table` with the columns of
-            :data:`.sweep_store.SCHEMA`. ``out`` may hold other grids' points too.
+            :data:`.store.SCHEMA`. ``out`` may hold other grids' points too.
         total: Distinct points asked for.
         computed: Points computed in this run (failed ones included).
         skipped: Points already done in the output, not recomputed.
@@ -109,7 +109,7 @@ def run_sweep(points: Sequence[SweepPoint], executor=None, *, settings: SweepSet
     """Compute the DLCC of every point not already in ``out``.
 
     Args:
-        points: The points (:func:`.sweep_points.grid`); duplicates are computed once.
+        points: The points (:func:`.points.grid`); duplicates are computed once.
         executor: A :class:`distributed.Client`, a scheduler address ``tcp://HOST:PORT``, a
             :class:`concurrent.futures.Executor`, or None for a local Dask cluster.
         settings: How precisely each point is computed (default :class:`SweepSettings`).
@@ -223,14 +223,14 @@ def sweep(points: Sequence[SweepPoint], executor=None, **kwargs):
     """The DLCC of every point, as a :class:`pyarrow.Table`.
 
     Args:
-        points: The points (:func:`.sweep_points.grid`).
+        points: The points (:func:`.points.grid`).
         executor: A :class:`distributed.Client`, a scheduler address, a
             :class:`concurrent.futures.Executor`, or None for a local Dask cluster.
         **kwargs: The keyword arguments of :func:`run_sweep` (``settings``, ``out``,
             ``workers``, ``progress``, ``say``, ``stop``, ``retry_failed``).
 
     Returns:
-        The grid's finished points (columns of :data:`.sweep_store.SCHEMA`). An interrupted
+        The grid's finished points (columns of :data:`.store.SCHEMA`). An interrupted
         or aborted sweep returns the points it finished, with a warning.
 
     Raises:
