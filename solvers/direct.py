@@ -122,7 +122,8 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         ``iterations``, ``ipopt_status``, ``backend`` and ``wall_time_s``.
 
     Raises:
-        ValueError: Bad ``problem``, ``boundary``, ``backend`` or missing payload.
+        ParameterError: A bad ``problem``, ``boundary``, ``N`` or ``backend``, or
+            ``minimum_effort`` without a payload (a ``ValueError``).
     """
     if problem not in ("minimum_effort", "max_payload"):
         raise ParameterError(f"problem must be 'minimum_effort' or 'max_payload', got {problem!r}", value=problem,

@@ -81,9 +81,10 @@ def thin(t: np.ndarray, y: np.ndarray, max_nodes: int) -> tuple[np.ndarray, np.n
     Two reasons (``TPBVPOptions.warm_nodes`` sets the count the TPBVP solver passes here):
     the first Newton steps of a warm start, which carry it to the new payload and evaluate
     Jacobians, are cheaper on fewer nodes, and the mesh control refines what they need
-    afterwards; and a guess at the node cap would leave solve_bvp (which only adds nodes)
-    no room to refine. Dropping every other node keeps the guess's node distribution
-    (dense where it was dense).
+    afterwards (the native back end also removes nodes where the residual allows, but a
+    dense warm start pays for its size in every Newton step first); and a guess at the node
+    cap would leave solve_bvp's back end (which only adds nodes) no room to refine. Dropping
+    every other node keeps the guess's node distribution (dense where it was dense).
     """
     while t.size > max_nodes // 2:
         keep = np.r_[np.arange(0, t.size - 1, 2), t.size - 1]

@@ -64,10 +64,10 @@ def test_solve_rigid_json(capsys, tmp_path):
 
 
 def test_solve_warns_when_a_cable_would_push(capsys):
-    """With the torque-only definition (--tension off), an empty platform on flexible drives
-    converges with a negative spring tension: the path is returned (exit 0) and one warning
-    line says so, also with --quiet."""
-    assert main(["solve", "--model", "flexible", "--payload", "0", "--json", "--quiet", "--no-rerun",
+    """With the torque-only definition (--tension off), the 13 kg flexible optimum rings the
+    drive springs and pushes on a cable (about -11 N): the path is returned (exit 0) and one
+    warning line says so, also with --quiet."""
+    assert main(["solve", "--model", "flexible", "--payload", "13", "--json", "--quiet", "--no-rerun",
                  "--tension", "off"]) == 0
     out, err = capsys.readouterr()
     d = json.loads(out)

@@ -171,8 +171,10 @@ def test_work_cap_stops_the_solve_the_same_way_every_time(robot):
 def test_an_empty_platform_solves_from_its_admissible_unconstrained_path(robot):
     """At 0 kg the torques lie near the pull-only bound 0, in the widest smoothing band, and
     the first smoothing stage diverges; the unconstrained path is inside the bounds, so the
-    schedule goes on from it to the exact clip. The same path as a continuation from 2 kg."""
-    solver = TPBVPSolver(robot, "rigid")
+    schedule goes on from it to the exact clip. The same path as a continuation from 2 kg.
+    (A node cap of 1500 stops the failing stage at 801 nodes; at the default cap it runs to
+    3201 nodes and 548k node evaluations first, ten times the work, to the same path.)"""
+    solver = TPBVPSolver(robot, "rigid", TPBVPOptions(max_nodes=1500))
     res = solver.solve(0.0)
     stages = res.stats["stages"]
     assert res.success and res.status is SolveStatus.SUCCESS
