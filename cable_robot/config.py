@@ -17,6 +17,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .errors import ParameterError, RobotDescriptionError
+from .files import MISSING, describe, is_regular_file, path_kind
 from .toml_schema import DRIVE_KEYS, TENSION_KEYS, TEXT_KEYS, check_layout, unknown_keys_error
 
 BUNDLED_DIR = Path(__file__).resolve().parent.parent / "urdf"
@@ -286,7 +287,12 @@ def _toml_files_in(folder: Path) -> list[str]:
 
 
 def _not_a_file(path: Path, what: str) -> RobotDescriptionError:
-    """The error for a robot path that is a directory or does not exist."""
+    """The error for a robot path that is no regular file: a directory (with the robot files
+    in it), missing (with close matches), or anything else (a device, a FIFO: named)."""
+    kind = path_kind(path)
+    if kind not in (MISSING, "a directory"):
+        return RobotDescriptionError(f"{what} {path} {describe(path)}: pass a robot .toml file (or a .urdf with a "
+                                     ".toml of the same stem beside it)", value=str(path), name="path")
     if path.is_dir():
         inside = _toml_files_in(path)
         listed = (f"; it holds {', '.join(inside)}, e.g. {path / inside[0]}" if inside
@@ -303,7 +309,7 @@ def _not_a_file(path: Path, what: str) -> RobotDescriptionError:
 def read_toml(path: Path) -> dict:
     """Read a TOML file, turning a missing file and syntax errors into :class:`RobotDescriptionError`."""
     path = Path(path)
-    if not path.is_file():
+    if not is_regular_file(path):
         raise _not_a_file(path, "Robot file")
     try:
         return tomllib.loads(path.read_text())
@@ -328,7 +334,7 @@ def robot_files(path: str | Path) -> tuple[Path, dict, Path]:
             the URDF it names does not exist.
     """
     path = Path(path).resolve()
-    if not path.is_file():
+    if not is_regular_file(path):
         raise _not_a_file(path, "URDF file" if path.suffix.lower() == ".urdf" else "Robot file")
     if path.suffix.lower() not in (".toml", ".urdf"):
         raise RobotDescriptionError(f"Robot file {path}: expected a .toml robot file (or a .urdf with a .toml of "
@@ -336,9 +342,9 @@ def robot_files(path: str | Path) -> tuple[Path, dict, Path]:
                                     value=str(path), name="path")
     is_urdf = path.suffix.lower() == ".urdf"
     toml_path = path.with_suffix(".toml") if is_urdf else path
-    if is_urdf and not toml_path.is_file():
+    if is_urdf and not is_regular_file(toml_path):
         raise RobotDescriptionError(f"URDF {path} needs its drive and task file {toml_path} beside it, which "
-                                    "does not exist. Fix: copy urdf/default_robot.toml there and edit it",
+                                    f"{describe(toml_path)}. Fix: copy urdf/default_robot.toml there and edit it",
                                     value=str(toml_path), name="path")
     data = read_toml(toml_path)
     check_layout(data, toml_path)
@@ -348,8 +354,8 @@ def robot_files(path: str | Path) -> tuple[Path, dict, Path]:
     if urdf.resolve() == toml_path:
         raise RobotDescriptionError(f"{toml_path}: urdf = {data['urdf']!r} names this TOML file itself. Fix: "
                                     "name the robot's .urdf file", value=data["urdf"], name="urdf")
-    if not urdf.is_file():
-        state = "is a directory" if urdf.is_dir() else "does not exist"
+    if not is_regular_file(urdf):
+        state = describe(urdf)
         if "urdf" in data:
             raise RobotDescriptionError(f"{toml_path}: urdf = {data['urdf']!r} names {urdf}, which {state}. "
                                         f"Fix: correct urdf = \"...\" in {toml_path} (a path relative to its "

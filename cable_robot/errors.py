@@ -46,6 +46,11 @@ class NegativeTensionError(PoseError):
     """The static tensions at the pose have a negative entry (the robot cannot hold it)."""
 
 
+class RecordingError(CableRobotError, ValueError):
+    """A file given as a rerun recording is not a complete, readable one (truncated, of
+    another format, or no regular file)."""
+
+
 class NotFoundError(CableRobotError, KeyError):
     """A lookup by name found nothing (e.g. a study row of an unknown model)."""
 

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import RobotDescriptionError
+from .files import describe, is_regular_file
 
 #: The number of cables this version supports (one per platform DOF, docs/model.md section 5).
 SUPPORTED_CABLES = 6
@@ -84,8 +85,9 @@ _NUMERIC = {
 
 
 def _check_xml(path: Path, root: ET.Element, platform_frame: str) -> None:
-    """Checks yourdfpy and Pinocchio would report without the element or the fix: unique
-    link and joint names, numeric attributes that parse, non-negative masses."""
+    """Checks yourdfpy and Pinocchio would report without the element or the fix, or not at
+    all: unique link and joint names, one parent per link, one tree (:func:`_check_tree`),
+    numeric attributes that parse, non-negative masses, physical inertias."""
     for tag in ("link", "joint"):
         names = [el.get("name") for el in root.findall(tag)]
         for name in dict.fromkeys(names):
@@ -102,6 +104,14 @@ def _check_xml(path: Path, root: ET.Element, platform_frame: str) -> None:
             raise _err(path, f"link '{link}'", f"is the child of two joints, '{parents[link]}' and '{j.get('name')}'",
                        "give every link exactly one parent joint")
         parents[str(link)] = j.get("name")
+    _check_tree(path, root)
+    _check_numbers(path, root, platform_frame)
+    _check_inertias(path, root, platform_frame)
+
+
+def _check_numbers(path: Path, root: ET.Element, platform_frame: str) -> None:
+    """Numeric attributes that parse to finite numbers of the right count; masses >= 0
+    (> 0 for the platform)."""
     for owner in root:
         if owner.tag not in ("link", "joint"):
             continue
@@ -130,12 +140,84 @@ def _check_xml(path: Path, root: ET.Element, platform_frame: str) -> None:
                                else f"write one number, e.g. {attr}=\"1.0\"")
 
 
+def _check_tree(path: Path, root: ET.Element) -> None:
+    """The links and joints form one tree: no joint loops back to a link above it (a walk
+    up from any link ends at the root), and there is one root.
+
+    Every link has at most one parent joint (checked before), so a walk up from any link
+    either ends at a root or comes back to a link it passed: a cycle, named by its joints.
+    """
+    up: dict[str, tuple[str, str]] = {}  # child link -> (parent link, joint)
+    for j in root.findall("joint"):
+        parent, child = j.find("parent"), j.find("child")
+        if parent is not None and child is not None and parent.get("link") and child.get("link"):
+            up[child.get("link")] = (parent.get("link"), str(j.get("name")))
+    links = [str(el.get("name")) for el in root.findall("link")]
+    done: set[str] = set()  # links whose walk reached a root
+    for start in links:
+        seen: list[str] = []
+        cur = start
+        while cur in up and cur not in done:
+            if cur in seen:
+                loop = seen[seen.index(cur):]
+                joints = [up[link][1] for link in loop]
+                raise _err(path, f"joints {joints}", f"form a loop through the links {loop + [cur]}: a robot "
+                           "description must be a tree", f"give joint '{joints[0]}' a parent that is not below "
+                           f"'{loop[0]}' (the chain runs world -> base -> ... -> platform)")
+            seen.append(cur)
+            cur = up[cur][0]
+        done.update(seen)
+    roots = [ln for ln in links if ln not in up]
+    if len(roots) > 1:
+        raise _err(path, f"links {roots}", f"are {len(roots)} separate roots: the links are not one tree",
+                   f"attach each of them by a joint (only '{roots[0]}' or 'world' may have no parent joint), or "
+                   "remove the unused ones")
+
+
+#: Relative tolerance of the inertia checks (a thin plate meets izz = ixx + iyy to rounding).
+_INERTIA_RTOL = 1e-9
+
+
+def _check_inertias(path: Path, root: ET.Element, platform_frame: str) -> None:
+    """Every ``<inertia>`` is a physical one: symmetric positive semi-definite (positive
+    definite for the platform, which rotates), with principal moments that meet the triangle
+    inequalities (each at most the sum of the other two)."""
+    for link in root.findall("link"):
+        inertial = link.find("inertial")
+        el = inertial.find("inertia") if inertial is not None else None
+        if el is None:
+            if link.get("name") == platform_frame and inertial is not None:
+                raise _err(path, f"link '{platform_frame}'", "its <inertial> has no <inertia>",
+                           'add <inertia ixx=".." iyy=".." izz=".." ixy="0" ixz="0" iyz="0"/> in kg m^2')
+            continue
+        v = {k: float(el.get(k, 0.0)) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+        inertia = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]],
+                            [v["ixz"], v["iyz"], v["izz"]]])
+        lam = np.linalg.eigvalsh(inertia)
+        scale = max(float(np.max(np.abs(lam))), 1e-300)
+        name = str(link.get("name"))
+        text = " ".join(f'{k}="{el.get(k, "0")}"' for k in v)
+        plat = name == platform_frame
+        if lam[0] < -_INERTIA_RTOL * scale or (plat and not lam[0] > _INERTIA_RTOL * scale):
+            raise _err(path, f"link '{name}'", f"<inertia {text}> is not positive {'definite' if plat else 'semi-definite'}"
+                       f" (principal moments {np.round(lam, 12).tolist()} kg m^2)",
+                       "use the inertia tensor about the link's centre of mass in kg m^2: ixx, iyy, izz > 0, e.g. "
+                       "a solid box of mass m and sides a, b, c has ixx = m (b^2 + c^2) / 12")
+        a, b, c = lam
+        if c > a + b + _INERTIA_RTOL * scale:
+            raise _err(path, f"link '{name}'", f"<inertia {text}> breaks the triangle inequality: its largest "
+                       f"principal moment {c:.6g} exceeds the sum of the other two, {a + b:.6g} kg m^2, which no "
+                       "mass distribution has", "check the moments (e.g. izz <= ixx + iyy)")
+
+
 def _fixed_transform_to(urdf, path: Path, link: str, ancestor: str) -> np.ndarray:
     """4x4 transform ancestor <- link through fixed joints only."""
     T = np.eye(4)
     child_to_joint = {j.child: j for j in urdf.robot.joints}
     cur = link
-    while cur != ancestor:
+    for _ in range(len(child_to_joint) + 1):  # bounded: a walk up passes each joint at most once
+        if cur == ancestor:
+            break
         joint = child_to_joint.get(cur)
         if joint is None:
             raise _err(path, f"link '{link}'", f"is not attached to '{ancestor}'",
@@ -147,6 +229,9 @@ def _fixed_transform_to(urdf, path: Path, link: str, ancestor: str) -> np.ndarra
         origin = joint.origin if joint.origin is not None else np.eye(4)
         T = origin @ T
         cur = joint.parent
+    else:
+        raise _err(path, f"link '{link}'", f"its joints loop without reaching '{ancestor}'",
+                   "make the links one tree (every link one parent joint, no loops)")
     return T
 
 
@@ -171,8 +256,8 @@ def load_urdf(path: str | Path, *, base_frame: str = "base", platform_frame: str
     import yourdfpy
 
     path = Path(path)
-    if not path.is_file():
-        raise RobotDescriptionError(f"URDF file {path} does not exist; pass the path of a .urdf file",
+    if not is_regular_file(path):
+        raise RobotDescriptionError(f"URDF file {path} {describe(path)}; pass the path of a .urdf file",
                                     value=str(path), name="urdf")
     try:
         root = ET.parse(path).getroot()
@@ -216,7 +301,9 @@ def load_urdf(path: str | Path, *, base_frame: str = "base", platform_frame: str
     # Walk the chain platform -> base.
     chain = []
     cur = platform_frame
-    while cur != base_frame:
+    for _ in range(len(child_to_joint) + 1):  # bounded: a walk up passes each joint at most once
+        if cur == base_frame:
+            break
         joint = child_to_joint.get(cur)
         if joint is None:
             raise _err(path, f"link '{platform_frame}'", f"is not connected to '{base_frame}'",
@@ -228,6 +315,9 @@ def load_urdf(path: str | Path, *, base_frame: str = "base", platform_frame: str
         if joint.type != "fixed":
             chain.append(joint)
         cur = joint.parent
+    else:
+        raise _err(path, f"link '{platform_frame}'", f"its joints loop without reaching '{base_frame}'",
+                   "make the links one tree (every link one parent joint, no loops)")
     chain.reverse()
     for j in chain:
         axis = None if j.axis is None else np.asarray(j.axis, dtype=float).tolist()

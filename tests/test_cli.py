@@ -188,7 +188,7 @@ def test_misuse_exits_2_with_one_line(capsys, argv, match):
 
 def test_view_rejects_missing_and_corrupt_files(capsys, tmp_path):
     assert main(["view", str(tmp_path / "none.rrd")]) == 2
-    assert "no such file" in capsys.readouterr().err
+    assert "none.rrd does not exist: a recording is an .rrd file" in capsys.readouterr().err
     bad = tmp_path / "bad.rrd"
     bad.write_bytes(b"not a recording")
     assert main(["view", str(bad)]) == 2

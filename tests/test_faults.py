@@ -457,3 +457,173 @@ def test_a_reader_that_goes_away_ends_the_output_quietly():
     err = proc.stderr.read()
     assert proc.wait(timeout=120) == 0, err
     assert "Traceback" not in err and "BrokenPipeError" not in err, err
+
+
+# ------------------------------------------------- the edges issue's table, by mechanism
+# Each case of the table (its number in a comment) and, for each mechanism, one it does not list.
+def _robot_with(tmp_path, edit, name="edited"):
+    """A copy of the bundled robot whose URDF text went through ``edit``; its TOML path."""
+    from cable_robot.config import default_robot_path, robot_files
+
+    toml, _, urdf = robot_files(default_robot_path())
+    (tmp_path / f"{name}.urdf").write_text(edit(urdf.read_text()))
+    text = toml.read_text().replace(urdf.name, f"{name}.urdf")
+    (tmp_path / f"{name}.toml").write_text(text)
+    return tmp_path / f"{name}.toml"
+
+
+def _info_fails(capsys, robot) -> str:
+    assert main(["info", "--robot", str(robot)]) == exitcodes.USAGE
+    return one_line(capsys.readouterr().err)
+
+
+@pytest.mark.parametrize("edit, words", [
+    # 1: joint_y's parent changed to the platform: a loop through the chain (it hung before)
+    (lambda t: t.replace('<parent link="link_x" />', '<parent link="platform" />', 1),
+     ["joints ['joint_y'", "form a loop", "must be a tree"]),
+    # not in the table: a link that hangs from nothing (a second root)
+    (lambda t: t.replace("</robot>", '<link name="spare" /></robot>'), ["separate roots", "'spare'"]),
+])
+def test_a_urdf_that_is_no_tree_is_refused_in_one_line(capsys, tmp_path, edit, words):
+    line = _info_fails(capsys, _robot_with(tmp_path, edit))
+    assert all(w in line for w in words), line
+
+
+@pytest.mark.parametrize("edit, words", [
+    # 2: a negative moment of inertia (accepted and solved before)
+    (lambda t: t.replace('ixx="0.0631683259647"', 'ixx="-0.0631683259647"'), ["not positive definite", "ixx="]),
+    # not in the table: moments no mass distribution has, and a product of inertia that makes it indefinite
+    (lambda t: t.replace('izz="0.126266503872"', 'izz="0.3"'), ["triangle inequality", "0.3 exceeds"]),
+    (lambda t: t.replace('ixy="0"', 'ixy="0.2"', 1), ["not positive definite"]),
+])
+def test_an_unphysical_inertia_is_refused_in_one_line(capsys, tmp_path, edit, words):
+    line = _info_fails(capsys, _robot_with(tmp_path, edit))
+    assert all(w in line for w in words) and "link 'platform'" in line, line
+
+
+@pytest.mark.parametrize("path, kind", [("/dev/zero", "a character device"), ("/dev/null", "a character device")])
+def test_a_robot_path_that_is_a_device_is_named_as_one(capsys, path, kind):  # 3
+    line = _info_fails(capsys, path)
+    assert f"{path} is {kind}, not a regular file" in line and "does not exist" not in line, line
+
+
+def test_a_urdf_key_naming_a_fifo_is_named_as_one(capsys, tmp_path):  # not in the table
+    robot = _robot_with(tmp_path, lambda t: t)
+    os.mkfifo(tmp_path / "pipe.urdf")
+    robot.write_text(robot.read_text().replace("edited.urdf", "pipe.urdf"))
+    line = _info_fails(capsys, robot)  # reading a FIFO would block: it must not be opened
+    assert "pipe.urdf" in line and "is a FIFO (named pipe), not a regular file" in line, line
+
+
+def _recording(path: Path) -> Path:
+    """A small complete recording (rerun writes its footer when the stream is closed)."""
+    import rerun as rr
+
+    rec = rr.RecordingStream("faults")
+    rec.save(str(path))
+    for i in range(40):
+        rec.set_time("time", duration=0.01 * i)
+        rec.log("traj/torque/motor_0/tau", rr.Scalars(float(i)))
+    rec.disconnect()
+    return path
+
+
+@pytest.mark.parametrize("keep", [1 / 3, -1])  # 5: cut to a third; not in the table: only the last byte gone
+def test_a_truncated_recording_is_refused_in_one_line(capfd, tmp_path, keep):
+    full = _recording(tmp_path / "full.rrd").read_bytes()
+    cut = tmp_path / "cut.rrd"
+    cut.write_bytes(full[:int(len(full) * keep)] if keep > 0 else full[:-1])
+    assert main(["view", "--print", str(cut)]) == exitcodes.USAGE
+    out, err = capfd.readouterr()  # file-descriptor level: rerun's Rust log lines must not leak either
+    line = one_line(err)
+    assert "is incomplete: it has no footer" in line and "write it again" in line and out == "", (out, err)
+    assert main(["view", "--print", str(tmp_path / "full.rrd")]) == exitcodes.OK
+
+
+@pytest.mark.parametrize("make, kind", [  # 6: a directory and a FIFO; not in the table: a text file
+    (lambda p: p.mkdir(), "is a directory, not a regular file"),
+    (lambda p: os.mkfifo(p), "is a FIFO (named pipe), not a regular file"),
+    (lambda p: p.write_text("# not a recording\n"), "is not a readable rerun recording"),
+])
+def test_view_names_what_it_was_given_instead_of_a_recording(capfd, tmp_path, make, kind):
+    target = tmp_path / "x.rrd"
+    make(target)
+    assert main(["view", str(target)]) == exitcodes.USAGE
+    line = one_line(capfd.readouterr().err)
+    assert kind in line and "no such file" not in line, line
+
+
+def _fake_viewer(tmp_path, monkeypatch, script: str) -> None:
+    """A ``rerun`` executable on PATH that runs ``script`` (sh), and a DISPLAY set."""
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    exe = bin_dir / "rerun"
+    exe.write_text(f"#!/bin/sh\n{script}\n")
+    exe.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{bin_dir}{os.pathsep}{os.environ['PATH']}")
+    monkeypatch.setenv("DISPLAY", ":99")
+
+
+def test_a_viewer_that_dies_at_once_is_an_error_with_its_words(capsys, tmp_path, monkeypatch):  # 7
+    _fake_viewer(tmp_path, monkeypatch, 'echo "Error: Failed to open connection to X server" >&2; exit 1')
+    assert main(["view", str(_recording(tmp_path / "r.rrd"))]) == exitcodes.FAILED
+    cap = capsys.readouterr()
+    line = one_line(cap.err)
+    assert "exited at once (status 1)" in line and "Failed to open connection to X server" in line, line
+    assert "':99'" in line and "--print" in line and "started" not in cap.out
+
+
+def test_a_viewer_that_stays_up_is_started(capsys, tmp_path, monkeypatch):  # not in the table
+    from cable_robot.app import commands
+
+    monkeypatch.setattr(commands, "VIEWER_GRACE_S", 0.5)
+    _fake_viewer(tmp_path, monkeypatch, "exec sleep 30")
+    assert main(["view", str(_recording(tmp_path / "r.rrd"))]) == exitcodes.OK
+    out = capsys.readouterr().out
+    assert "started the rerun viewer" in out, out
+    pid = int(out.rsplit("(pid ", 1)[1].split(")")[0])
+    os.kill(pid, signal.SIGKILL)
+
+
+def test_a_sweep_table_that_is_no_parquet_is_refused_in_one_line(capsys, tmp_path, no_robot):  # 9
+    (tmp_path / "s").mkdir()
+    (tmp_path / "s" / "points.parquet").write_text("garbage\n")
+    assert main(["sweep", "--quiet", "--out", "s", "--stiffness", "rigid", "--tf", "1"]) == exitcodes.USAGE
+    line = one_line(capsys.readouterr().err)
+    assert "points.parquet is not a readable sweep table" in line and "mv " in line, line
+    assert (tmp_path / "s" / "points.parquet").read_text() == "garbage\n"
+
+
+def test_a_sweep_settings_file_that_is_no_json_is_refused_in_one_line(capsys, tmp_path, no_robot):  # not listed
+    from cable_robot.app.sweep.store import PointStore
+    from cable_robot.app.sweep.worker import SweepSettings
+
+    st = PointStore(tmp_path / "s", SweepSettings())
+    st.add({"key": "a", "robot": "r", "robot_id": "r-1", "robot_file": "/r.toml", "model": "rigid",
+            "stiffness": None, "tf": 1.0, "boundary": "rest", "status": "ok", "attempt": 1})
+    st.close()
+    (tmp_path / "s" / "sweep.json").write_text("{")
+    assert main(["sweep", "--quiet", "--out", "s", "--stiffness", "rigid", "--tf", "1"]) == exitcodes.USAGE
+    assert "sweep.json is not readable JSON" in one_line(capsys.readouterr().err)
+
+
+def test_a_sweep_that_never_reached_its_cluster_leaves_no_settings_behind(capsys, tmp_path, monkeypatch):  # 10
+    import contextlib
+
+    import cable_robot.app.sweep.run as sweep_run
+    from cable_robot.errors import ClusterError
+
+    @contextlib.contextmanager
+    def unreachable(executor, *args, **kwargs):
+        raise ClusterError(f"cannot reach the Dask scheduler at {executor!r} (refused)")
+        yield
+
+    monkeypatch.setattr(sweep_run, "client_for", unreachable)
+    argv = ["sweep", "--quiet", "--no-rerun", "--scheduler", "tcp://127.0.0.1:9", "--out", "s", "--stiffness",
+            "rigid", "--tf", "1", "--boundary", "hold"]
+    assert main(argv) == exitcodes.USAGE
+    assert "cannot reach the Dask scheduler" in one_line(capsys.readouterr().err)
+    assert not (tmp_path / "s" / "sweep.json").exists() and not (tmp_path / "s" / "points.parquet").exists()
+    # so a rerun with other settings is not refused for points that do not exist
+    assert main([*argv, "--tol", "0.5"]) == exitcodes.USAGE
+    assert "other settings" not in capsys.readouterr().err

@@ -131,7 +131,11 @@ def test_an_out_of_other_settings_is_refused_before_any_compile(capsys, tmp_path
     """Points of other settings are not mixed in: the rerun is refused, saying which setting
     differs and how to go on, and the directory's manifest is kept."""
     out = tmp_path / "s"
-    PointStore(out, SweepSettings(tol=1.0)).close()
+    first = PointStore(out, SweepSettings(tol=1.0))
+    first.add({"key": "a", "robot": "r", "robot_id": "r-1", "robot_file": "/r.toml", "model": "rigid",
+               "stiffness": None, "tf": 1.0, "boundary": "rest", "status": "ok", "attempt": 1,
+               "settings": SweepSettings(tol=1.0).fingerprint()})
+    first.close()
     manifest = (out / "sweep.json").read_text()
     assert main(["sweep", "--quiet", "--out", str(out), "--tol", "0.5"]) == exitcodes.USAGE
     line = one_line(capsys.readouterr().err)

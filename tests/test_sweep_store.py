@@ -40,6 +40,46 @@ def test_other_settings_are_refused_with_the_difference(tmp_path):
     assert "tol 0.1 there, 0.5 now" in str(exc.value) and "new --out" in str(exc.value)
 
 
+def test_the_settings_are_written_with_the_first_point_not_before(tmp_path):
+    """A sweep that stores nothing (its cluster was never reached) leaves no settings behind,
+    so a rerun with other settings is not refused for points that do not exist."""
+    PointStore(tmp_path, SweepSettings(tol=0.1)).close()
+    assert not (tmp_path / "sweep.json").exists()
+    st = PointStore(tmp_path, SweepSettings(tol=0.5))  # nothing stored: no conflict
+    st.add(_rec("a"))
+    st.close()
+    assert '"tol": 0.5' in (tmp_path / "sweep.json").read_text()
+
+
+@pytest.mark.parametrize("content", [b"not parquet at all", b"PAR1\x00\x00PAR1", b""])
+def test_a_table_that_cannot_be_read_is_refused_in_one_line_and_kept(tmp_path, content):
+    (tmp_path / "points.parquet").write_bytes(content)
+    with pytest.raises(ParameterError) as exc:
+        PointStore(tmp_path, SweepSettings())
+    msg = str(exc.value)
+    assert "\n" not in msg and "points.parquet is not a readable sweep table" in msg and "mv " in msg, msg
+    assert (tmp_path / "points.parquet").read_bytes() == content  # nothing lost
+    (tmp_path / "points.parquet").unlink()
+    PointStore(tmp_path, SweepSettings()).close()  # the lock was released with the refusal
+
+
+def test_a_table_of_another_kind_is_refused(tmp_path):
+    import pyarrow as pa
+
+    pq.write_table(pa.table({"x": [1, 2]}), tmp_path / "points.parquet")  # Parquet, but no sweep's
+    with pytest.raises(ParameterError, match="not a readable sweep table"):
+        PointStore(tmp_path, SweepSettings())
+
+
+def test_a_settings_file_that_cannot_be_read_is_refused_beside_stored_points(tmp_path):
+    st = PointStore(tmp_path, SweepSettings())
+    st.add(_rec("a"))
+    st.close()
+    (tmp_path / "sweep.json").write_text("{truncated")
+    with pytest.raises(ParameterError, match="sweep.json is not readable JSON"):
+        PointStore(tmp_path, SweepSettings())
+
+
 def test_a_failed_write_keeps_the_point_in_memory(tmp_path, monkeypatch):
     st = PointStore(tmp_path, SweepSettings())
     st.add(_rec("a"))

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_path
-from ..errors import MissingDependencyError
+from ..errors import MissingDependencyError, RecordingError
 
 APPLICATION_ID = "cable_robot"
 
@@ -248,15 +248,84 @@ def record_study(robot, study, path: str | Path) -> Path:
 def read_recording(path: str | Path) -> dict:
     """Read an ``.rrd`` back with rerun's reader: ``{entity_path: [arrow RecordBatch, ...]}``.
 
-    Uses ``rerun.chunk.RrdReader(path).stream().collect()`` (rerun-sdk 0.41).
+    Uses ``rerun.chunk.RrdReader(path).stream().collect()`` (rerun-sdk 0.46). Only a
+    complete recording is read: rerun writes a footer when a recording is closed, and a
+    file without one (a writer that stopped, a copy cut short) is refused, not read up to
+    its last whole message as rerun would. Rerun's own warnings (Python warnings and the
+    log lines of its Rust core on stderr) are caught and put into the error's message.
+
+    Raises:
+        RecordingError: ``path`` is no regular file, is no rerun recording, or is
+            incomplete (no footer); the message says which, with rerun's words.
     """
+    from ..files import describe, is_regular_file
+
+    path = Path(path)
+    if not is_regular_file(path):
+        raise RecordingError(f"{path} {describe(path)}: a recording is an .rrd file (write one with "
+                             "`cable-robot paper` or `cable-robot solve`)", value=str(path), name="path")
     import rerun.chunk as rc
 
-    store = rc.RrdReader(str(path)).stream().collect()
-    out: dict = {}
-    for chunk in store.stream().to_chunks():
-        out.setdefault(str(chunk.entity_path), []).append(chunk.to_record_batch())
+    with warnings.catch_warnings(record=True) as caught, _stderr_lines() as logged:
+        warnings.simplefilter("always")
+        try:
+            store = rc.RrdReader(str(path)).stream().collect()
+            out: dict = {}
+            for chunk in store.stream().to_chunks():
+                out.setdefault(str(chunk.entity_path), []).append(chunk.to_record_batch())
+        except Exception as exc:  # noqa: BLE001 - rerun's reader raises several types
+            problem, error = f"not a readable rerun recording ({type(exc).__name__}: {exc})", exc
+        else:
+            problem, error = None, None
+    said = [_first_sentence(str(w.message)) for w in caught] + [_first_sentence(_plain(ln)) for ln in logged]
+    fix = "pass an .rrd file that cable-robot wrote"
+    if problem is None and any("no footer" in m for m in said):
+        problem = "incomplete: it has no footer (the writer stopped before closing it, or the copy was cut short)"
+        fix = "write it again (the command that wrote it, or a full copy)"
+    if problem is not None:
+        rerun_said = f" (rerun: {'; '.join(dict.fromkeys(said))})" if said else ""
+        raise RecordingError(f"{path} is {problem}{rerun_said}; {fix}", value=str(path), name="path") from error
     return out
+
+
+class _stderr_lines:
+    """Capture what is written to file descriptor 2 (rerun's Rust log) as lines."""
+
+    def __enter__(self) -> list[str]:
+        import os
+        import sys
+        import tempfile
+
+        sys.stderr.flush()
+        self.lines: list[str] = []
+        self._tmp = tempfile.TemporaryFile(mode="w+b")
+        self._saved = os.dup(2)
+        os.dup2(self._tmp.fileno(), 2)
+        return self.lines
+
+    def __exit__(self, *exc) -> None:
+        import os
+        import sys
+
+        sys.stderr.flush()
+        os.dup2(self._saved, 2)
+        os.close(self._saved)
+        self._tmp.seek(0)
+        text = self._tmp.read().decode(errors="replace")
+        self._tmp.close()
+        self.lines.extend(line for line in text.splitlines() if line.strip())
+
+
+def _first_sentence(text: str) -> str:
+    """The first line of ``text`` up to its first full stop."""
+    line = text.strip().splitlines()[0] if text.strip() else ""
+    return line.split(". ")[0].rstrip(".")
+
+
+def _plain(line: str) -> str:
+    """A log line without its ANSI colours, timestamp and level."""
+    line = re.sub(r"\x1b\[[0-9;]*m", "", line).strip()
+    return re.sub(r"^\S+Z\s+(WARN|INFO|ERROR|DEBUG)\s+", "", line)
 
 
 def scalar_series(batches, column: str = "Scalars:scalars", index: str = "time") -> tuple[np.ndarray, np.ndarray]:

@@ -63,9 +63,13 @@ class PointStore:
         out: Output directory (created), or None to keep the points in memory only.
         settings: The sweep's settings (a frozen dataclass with ``fingerprint()``).
 
+    The settings go to ``OUT/sweep.json`` with the first point stored, not before: a sweep
+    that stores nothing (its cluster was never reached) leaves no settings to refuse a
+    rerun with.
+
     Raises:
-        ParameterError: ``out`` holds points computed with other settings, or another
-            sweep is writing into it.
+        ParameterError: ``out`` holds points computed with other settings, its table or
+            settings file cannot be read, or another sweep is writing into it.
     """
 
     def __init__(self, out: Path | None, settings) -> None:
@@ -78,22 +82,61 @@ class PointStore:
             return
         self.out.mkdir(parents=True, exist_ok=True)
         self._lock = _exclusive(self.out / ".sweep.lock")
-        manifest = self.out / "sweep.json"
-        if manifest.is_file():
-            old = json.loads(manifest.read_text())
-            if old.get("fingerprint") != self.fingerprint:
-                new = dataclasses.asdict(settings)
-                diff = ", ".join(f"{k} {old.get('settings', {}).get(k)!r} there, {v!r} now"
-                                 for k, v in new.items() if old.get("settings", {}).get(k) != v)
-                raise ParameterError(f"{self.out} holds sweep points computed with other settings ({diff}); "
-                                     "rerun with the same settings to resume it, or give a new --out",
-                                     value=str(self.out), name="out")
-        write_json_atomic(manifest, {"fingerprint": self.fingerprint, "settings": dataclasses.asdict(settings)})
-        if self.table_path.is_file():
-            import pyarrow.parquet as pq
+        self._settings = {"fingerprint": self.fingerprint, "settings": dataclasses.asdict(settings)}
+        try:
+            self._records = self._read()
+            if self._records:  # stored points: they must be of these settings
+                self._check_settings(settings)
+        except BaseException:
+            self.close()
+            raise
 
-            for r in pq.read_table(self.table_path).to_pylist():
-                self._records[r["key"]] = r
+    @property
+    def manifest_path(self) -> Path:
+        """``OUT/sweep.json``: the settings of the stored points, written with the first one."""
+        return self.out / "sweep.json"
+
+    def _read(self) -> dict[str, dict]:
+        """The stored points, by key.
+
+        Raises:
+            ParameterError: ``points.parquet`` is not a readable sweep table.
+        """
+        if not self.table_path.exists():
+            return {}
+        import pyarrow.parquet as pq
+
+        try:
+            rows = pq.read_table(self.table_path).to_pylist()
+            return {r["key"]: r for r in rows}
+        except Exception as exc:  # noqa: BLE001 - pyarrow raises several types for a bad file
+            why = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+            raise ParameterError(f"{self.table_path} is not a readable sweep table ({why}); move it aside (e.g. "
+                                 f"mv {self.table_path} {self.table_path}.bad) to start afresh, or give a new --out",
+                                 value=str(self.table_path), name="out") from None
+
+    def _check_settings(self, settings) -> None:
+        """Refuse to add to points computed with other settings.
+
+        Raises:
+            ParameterError: ``sweep.json`` holds other settings, or is no readable JSON.
+        """
+        if not self.manifest_path.is_file():
+            return
+        try:
+            old = json.loads(self.manifest_path.read_text())
+            assert isinstance(old, dict)
+        except (ValueError, AssertionError, UnicodeDecodeError) as exc:
+            raise ParameterError(f"{self.manifest_path} is not readable JSON ({exc}); it names the settings of the "
+                                 f"points in {self.table_path}: restore it, or give a new --out",
+                                 value=str(self.manifest_path), name="out") from None
+        if old.get("fingerprint") != self.fingerprint:
+            new = dataclasses.asdict(settings)
+            diff = ", ".join(f"{k} {old.get('settings', {}).get(k)!r} there, {v!r} now"
+                             for k, v in new.items() if old.get("settings", {}).get(k) != v)
+            raise ParameterError(f"{self.out} holds sweep points computed with other settings ({diff}); "
+                                 "rerun with the same settings to resume it, or give a new --out",
+                                 value=str(self.out), name="out")
 
     @property
     def table_path(self) -> Path:
@@ -150,6 +193,8 @@ class PointStore:
             import pyarrow.parquet as pq
 
             try:
+                # the settings first: a table on disk always has the manifest of its settings
+                write_json_atomic(self.manifest_path, self._settings)
                 with atomic_path(self.table_path) as tmp:
                     pq.write_table(table, tmp)
                 self.write_error = None  # the table on disk is complete again
