@@ -101,7 +101,7 @@ _HEAVY_FIXTURES = ("small_study",)
 _ROBOT_FREE = ("test_atomic", "test_blocklu", "test_budget", "test_cluster", "test_collocation", "test_compiler",
                "test_errors", "test_figures", "test_guesses", "test_kernels", "test_result", "test_sweep_store",
                "test_layers", "test_command_support", "test_robot_spec", "test_toml_schema", "test_tpbvp_options",
-               "test_artefacts", "test_tension_stages", "test_bvp_native", "test_bvp_scipy_backend")
+               "test_artefacts", "test_tension_stages", "test_bvp_native", "test_bvp_scipy_backend", "test_files")
 
 #: What the background compile builds: the block LU kernel, the bundled robot's bridge and
 #: model, then every Hamiltonian library the suite uses, two at a time. A SIGTERM ends it
