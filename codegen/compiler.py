@@ -46,10 +46,11 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Callable
 
+from ..atomic import write_text_atomic
 from ..errors import BuildError, CompilerNotFoundError, ParameterError
 from .artefacts import build_lock, install, notice, quarantine, read_record, sidecar, verify, writable_root
 from .children import DLOPEN_TEST, describe_exit, kill_children, one_line, run_child, smoke_test
-from .toolchain import INSTALL_HINT, cache_dir, current_compiler, find_compiler, package_version
+from .toolchain import INSTALL_HINT, cache_dir, current_compiler, find_compiler, machine_id, package_version
 
 #: Optimisation flags for generated code. -O1 keeps compile times of large generated
 #: expression graphs reasonable; -O2/-O3 gain little on straight-line CasADi code.
@@ -167,16 +168,22 @@ def compile_cached(spec: BuildSpec, *, cache: Path | None = None, progress=None,
     target = cache / name
     state, reason = _state(target, version)
     if state == "ok":
-        return target
+        state, reason = _tested(spec, target, check)
+        if state == "ok":
+            return target
     report = None
     root = writable_root(cache)
     if root != cache:  # read-only (or uncreatable) cache
         if state == "stale":
-            return target  # valid, only built by another compiler: use it as is
+            state, reason = _tested(spec, target, check)
+            if state == "stale":
+                return target  # valid, only built by another compiler: use it as is
         if state == "corrupt":
             report = f"cached {name} in {cache} is corrupt ({reason}); the cache is not writable, so"
         target = root / name
         state, reason = _state(target, version)
+        if state == "ok":
+            state, reason = _tested(spec, target, check)
         if state == "ok":
             if report:
                 notice(f"cable-robot: {report} the copy in {root} is used")
@@ -191,9 +198,46 @@ def compile_cached(spec: BuildSpec, *, cache: Path | None = None, progress=None,
         raise CompilerNotFoundError(f"{msg} It is needed because {name} is {why} in the cache {root}.",
                                     value=str(target))
     with build_lock(target, say):
-        if _state(target, version)[0] == "ok":
+        if _state(target, version)[0] == "ok" and _tested(spec, target, check)[0] == "ok":
             return target  # another process built it while this one waited
         return _repair_or_build(spec, compiler, version, target, check, say, root, cache, report)
+
+
+def tested_stamp(target: Path) -> Path:
+    """``<artefact>.tested-<machine>``: the sha256 of the artefact that passed its test in a
+    child process on this machine (:func:`~.toolchain.machine_id`)."""
+    return target.with_name(f"{target.name}.tested-{machine_id()}")
+
+
+def _tested(spec: BuildSpec, target: Path, check: Callable[[Path], str | None] | None) -> tuple[str, str | None]:
+    """An intact artefact, tested in a child process once per machine before this process
+    loads it: ``("ok", None)``, or ``("corrupt", why)`` when the test fails (a library whose
+    code dies with SIGILL here, or whose record was forged to match).
+
+    The pass is stamped with the artefact's sha256, so an artefact replaced under the same
+    name is tested again; where the stamp cannot be written, the test runs every time.
+    """
+    rec = read_record(target) or {}
+    stamp = tested_stamp(target)
+    try:
+        if stamp.read_text().strip() == rec.get("sha256"):
+            return "ok", None
+    except OSError:
+        pass
+    why = _check(spec, target, check)
+    if why is not None:
+        return "corrupt", f"it fails its test in a child process on this machine: {why}"
+    _stamp_tested(target, rec.get("sha256"))
+    return "ok", None
+
+
+def _stamp_tested(target: Path, sha: str | None) -> None:
+    """Record that ``target`` (of ``sha``) passed its test here; a read-only cache records nothing."""
+    if sha:
+        try:
+            write_text_atomic(tested_stamp(target), sha + "\n")
+        except OSError:
+            pass
 
 
 def _repair_or_build(spec: BuildSpec, compiler: str, version: str | None, target: Path,
@@ -202,9 +246,13 @@ def _repair_or_build(spec: BuildSpec, compiler: str, version: str | None, target
     """Under the artefact's build lock: quarantine a corrupt one, adopt a legacy one, or build."""
     name = target.name
     state, reason = _state(target, version)
+    intact = state != "corrupt"
+    if state == "ok":
+        state, reason = _tested(spec, target, check)
     if state == "corrupt":
         try:
-            moved = quarantine(target)
+            # an intact file that fails its test: no recheck of its checksum (that matches)
+            moved = quarantine(target, recheck=not intact)
         except OSError as exc:
             raise BuildError(f"Cannot move the corrupt {target} aside ({one_line(exc)}). Delete it by hand.",
                              value=str(target)) from exc
@@ -249,6 +297,7 @@ def _adopt_legacy(spec: BuildSpec, compiler: str, version: str | None, target: P
             return False
         install(copy, target, compiler=compiler, compiler_version=version, adopted_from=legacy.name,
                 inputs={"sources": [str(s) for s in spec.sources], **_key_inputs(spec)})
+        _stamp_tested(target, (read_record(target) or {}).get("sha256"))
     say(f"cable-robot: reusing {legacy.name} of the previous cache layout as {target.name}")
     return True
 
@@ -322,6 +371,7 @@ def _build(spec: BuildSpec, compiler: str, version: str | None, target: Path,
         seconds = round(time.perf_counter() - t0, 2)
         try:
             install(out, target, compiler=compiler, compiler_version=version, inputs=inputs, build_seconds=seconds)
+            _stamp_tested(target, (read_record(target) or {}).get("sha256"))  # it passed its test just now
         except OSError as exc:
             raise BuildError(f"Cannot write {target} into the cache ({one_line(exc)}). Free some space or set "
                              "CABLE_ROBOT_CACHE to a writable directory.", value=str(target)) from exc

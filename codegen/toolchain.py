@@ -101,6 +101,26 @@ def current_compiler(language: str) -> tuple[str | None, str | None]:
         return None, None
 
 
+@functools.lru_cache(maxsize=None)
+def machine_id() -> str:
+    """Which machine this is, for code that runs here or not: hostname, architecture, the
+    CPU's instruction-set flags (a library built with AVX on one machine dies with SIGILL
+    on one without) and the Python and CasADi versions (16 hex digits of their sha256)."""
+    import hashlib
+    import platform
+    import sys
+
+    flags = ""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            flags = next((ln.split(":", 1)[1].strip() for ln in fh if ln.startswith(("flags", "Features"))), "")
+    except OSError:
+        pass
+    text = "\n".join([platform.node(), platform.machine(), flags, ".".join(map(str, sys.version_info[:2])),
+                      package_version("casadi")])
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
 def package_version(name: str) -> str:
     try:
         return metadata.version(name)

@@ -108,8 +108,61 @@ def test_a_library_that_fails_to_load_counts_as_corrupt(tmp_path):
     rerecord(lib)  # a matching checksum record: only the load can tell
     proc = run_child_python(tmp_path)
     assert proc.returncode == 0 and proc.stdout.strip() == "compiled", proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if "corrupt" in ln]  # found by the test before the load
+    assert len(lines) == 1 and "fails its test in a child process" in lines[0] and "rebuilding" in lines[0], lines
+
+
+def _trapping_library(tmp_path: Path) -> bytes:
+    """A shared library whose loading dies with SIGILL (the code of another CPU would)."""
+    src = tmp_path / "trap.c"
+    src.write_text("__attribute__((constructor)) static void boom(void) { __builtin_trap(); }\n")
+    out = tmp_path / "trap.so"
+    subprocess.run([toolchain.find_compiler("c"), "-shared", "-fPIC", str(src), "-o", str(out)], check=True)
+    return out.read_bytes()
+
+
+def test_a_library_that_kills_its_loader_is_tested_in_a_child_and_rebuilt(tmp_path):
+    """Edges issue, case 8: a cached library whose code is garbage for this machine (SIGILL),
+    with its checksum record forged to match. Every run died before; now the test in a child
+    process names the signal, the library is moved aside and rebuilt, and the next run
+    reuses the rebuilt one without testing it again (its stamp names its sha256)."""
+    cache = tmp_path / "cache"
+    assert run_child_python(cache).stdout.strip() == "compiled"
+    (lib,) = cache.glob("tiny-*.so")
+    lib.write_bytes(_trapping_library(tmp_path))
+    rerecord(lib)  # the record matches the garbage: only running it can tell
+    proc = run_child_python(cache)
+    assert proc.returncode == 0 and proc.stdout.strip() == "compiled", proc.stderr
     lines = [ln for ln in proc.stderr.splitlines() if "corrupt" in ln]
-    assert len(lines) == 1 and "load failed" in lines[0] and "rebuilt" in lines[0]
+    assert len(lines) == 1 and "killed by SIGILL" in lines[0] and "moved to" in lines[0], proc.stderr
+    assert [p.name for p in cache.glob(f"{lib.name}.corrupt-*") if not p.name.endswith(".json")]
+    stamp = compiler.tested_stamp(lib)
+    assert stamp.read_text().strip() == artefacts.read_record(lib)["sha256"]
+    again = run_child_python(cache)
+    assert again.stdout.strip() == "reused" and "corrupt" not in again.stderr
+
+
+def test_an_artefact_is_tested_once_per_machine_before_it_is_loaded(tmp_path, monkeypatch):
+    """Not in the table: an intact library without this machine's stamp (a cache shared with
+    another machine) is tested in a child before it is returned, once."""
+    src = tmp_path / "twice.c"
+    src.write_text("double twice(double x) { return 2.0 * x; }\n")
+    spec = compiler.BuildSpec(name="twice", sources=(src,))
+    tests = []
+
+    def check(path):
+        tests.append(path)
+        return None
+
+    lib = compiler.compile_cached(spec, cache=tmp_path / "c", progress=lambda m: None, check=check)
+    assert len(tests) == 1  # the fresh build's own test, which stamps it
+    assert compiler.compile_cached(spec, cache=tmp_path / "c", progress=lambda m: None, check=check) == lib
+    assert len(tests) == 1
+    monkeypatch.setattr(compiler, "machine_id", lambda: "another-machine")
+    assert compiler.compile_cached(spec, cache=tmp_path / "c", progress=lambda m: None, check=check) == lib
+    assert len(tests) == 2 and compiler.tested_stamp(lib).name.endswith(".tested-another-machine")
+    failing = compiler.compile_cached(spec, cache=tmp_path / "c", progress=lambda m: None, check=check)
+    assert failing == lib and len(tests) == 2
 
 
 def test_a_rebuild_that_is_corrupt_too_is_a_build_error(tmp_path):
