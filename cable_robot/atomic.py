@@ -42,6 +42,65 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         tmp.unlink(missing_ok=True)
 
 
+@contextlib.contextmanager
+def atomic_set(paths) -> Iterator[list[Path]]:
+    """Yield temporary paths for a set of files that are committed together.
+
+    On a clean exit each temporary replaces its target, in the given order (put the file
+    that names the others, a manifest, last). If a replacement fails, the targets replaced
+    before it get their old contents back, so a reader never finds a new file beside a
+    stale one; on an error in the body nothing is replaced. Temporaries are removed either
+    way.
+
+    Args:
+        paths: The target files.
+    """
+    targets = [Path(p) for p in paths]
+    temps: list[Path] = []
+    try:
+        for path in targets:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+            os.close(fd)
+            temps.append(Path(tmp))
+        yield list(temps)
+        mode = 0o666 & ~_umask()
+        for tmp in temps:
+            os.chmod(tmp, mode)
+        _commit(targets, temps)
+    finally:
+        for tmp in temps:
+            tmp.unlink(missing_ok=True)
+
+
+def _commit(targets: list[Path], temps: list[Path]) -> None:
+    """Replace each target by its temporary; undo the ones done if one fails."""
+    done: list[tuple[Path, Path | None]] = []  # (target, backup of its old contents or None)
+    backup = None
+    try:
+        for path, tmp in zip(targets, temps):
+            backup = None
+            if path.is_file():  # keep the old contents under a second name (a hard link: no copy)
+                backup = path.with_name(f".{path.name}.{os.getpid()}.old")
+                backup.unlink(missing_ok=True)
+                os.link(path, backup)
+            os.replace(tmp, path)
+            done.append((path, backup))
+            backup = None
+    except BaseException:
+        if backup is not None:
+            backup.unlink(missing_ok=True)
+        for path, old in reversed(done):
+            if old is not None:
+                os.replace(old, path)
+            else:
+                path.unlink(missing_ok=True)
+        raise
+    for _, old in done:
+        if old is not None:
+            old.unlink(missing_ok=True)
+
+
 def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically; returns ``path``."""
     with atomic_path(path) as tmp:

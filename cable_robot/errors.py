@@ -51,6 +51,10 @@ class RecordingError(CableRobotError, ValueError):
     another format, or no regular file)."""
 
 
+class ResultFileError(CableRobotError, ValueError):
+    """Saved result files that cannot be read as one result (from different saves)."""
+
+
 class NotFoundError(CableRobotError, KeyError):
     """A lookup by name found nothing (e.g. a study row of an unknown model)."""
 

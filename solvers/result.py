@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import hashlib
 import json
 from pathlib import Path
 
 import numpy as np
 
-from ..atomic import atomic_path, dumps
+from ..atomic import atomic_set, dumps
+from ..errors import ResultFileError
 from .replay import TorqueInterpolant, midpoint_linear
 
 
@@ -152,7 +154,9 @@ class TrajectoryResult:
                 "stats": self.stats}
 
     def save(self, directory: str | Path, stem: str = "result") -> Path:
-        """Write ``<stem>.npz`` and ``<stem>.json`` atomically into ``directory``.
+        """Write ``<stem>.npz`` and ``<stem>.json`` into ``directory`` as one set: both or
+        neither replace the files there (the JSON, committed last, names the arrays'
+        sha256).
 
         Returns:
             The JSON path.
@@ -160,25 +164,44 @@ class TrajectoryResult:
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
         arrays = {k: getattr(self, k) for k in ARRAYS}
-        meta = dumps(self.summary(), indent=2).encode()  # fail before writing; strict JSON (no NaN)
+        meta = self.summary()
+        dumps(meta)  # fail before writing anything: strict JSON (no NaN)
         _atomic_write_pair(directory, stem, lambda f: np.savez(f, **arrays), meta)
         return directory / f"{stem}.json"
 
 
-def _atomic_write_pair(directory: Path, stem: str, write_npz, meta: bytes) -> None:
-    """Write both files to temporaries, then rename them, the JSON last (it commits the pair)."""
-    with atomic_path(directory / f"{stem}.json") as tmp_json, atomic_path(directory / f"{stem}.npz") as tmp_npz:
+def _atomic_write_pair(directory: Path, stem: str, write_npz, meta: dict) -> None:
+    """Write both files as one set (:func:`cable_robot.atomic.atomic_set`): the arrays, then
+    the JSON, which names the arrays' sha256 (the pair's manifest, committed last)."""
+    with atomic_set([directory / f"{stem}.npz", directory / f"{stem}.json"]) as (tmp_npz, tmp_json):
         with open(tmp_npz, "wb") as f:
             write_npz(f)
-        tmp_json.write_bytes(meta)
+        tmp_json.write_text(dumps(dict(meta, npz_sha256=_sha256(tmp_npz)), indent=2))
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
 
 
 def load_result(path: str | Path) -> TrajectoryResult:
-    """Load a result saved by :meth:`TrajectoryResult.save` (give the .json or .npz path)."""
+    """Load a result saved by :meth:`TrajectoryResult.save` (give the .json or .npz path).
+
+    Raises:
+        ResultFileError: The .npz is not the one the .json was saved with.
+    """
     path = Path(path)
     stem = path.with_suffix("") if path.suffix in (".json", ".npz") else path
     meta = json.loads(stem.with_name(stem.name + ".json").read_text())
-    with np.load(stem.with_name(stem.name + ".npz")) as data:
+    npz = stem.with_name(stem.name + ".npz")
+    if meta.get("npz_sha256") is not None and _sha256(npz) != meta["npz_sha256"]:
+        raise ResultFileError(f"{npz} is not the array file {stem.name}.json was saved with (its sha256 differs): "
+                              "the two files come from different saves; save the result again", value=str(npz),
+                              name="path")
+    with np.load(npz) as data:
         arrays = {k: np.array(data[k]) for k in ARRAYS if k in data}
     if "tau_mid" not in arrays:  # saved before midpoint torques were kept
         arrays["tau_mid"] = midpoint_linear(arrays["tau"])

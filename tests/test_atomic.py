@@ -68,3 +68,45 @@ def test_json_is_strict_no_nan_or_infinity(tmp_path):
     json.loads(text, parse_constant=lambda c: pytest.fail(f"non-strict constant {c}"))
     p = write_json_atomic(tmp_path / "r.json", {"x": float("nan")})
     assert json.loads(p.read_text()) == {"x": None}
+
+
+def test_a_set_is_committed_together(tmp_path):
+    from cable_robot.atomic import atomic_set
+
+    (tmp_path / "a.npz").write_text("old a")
+    with atomic_set([tmp_path / "a.npz", tmp_path / "a.json"]) as (ta, tj):
+        ta.write_text("new a")
+        tj.write_text("new json")
+        assert not (tmp_path / "a.json").exists()  # nothing is replaced before the body ends
+    assert (tmp_path / "a.npz").read_text() == "new a" and (tmp_path / "a.json").read_text() == "new json"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json", "a.npz"]  # no temporary, no backup
+
+
+def test_a_set_whose_last_file_cannot_be_replaced_leaves_every_old_file(tmp_path):
+    """The edges issue's case 4: a new array file must not stay beside a stale JSON."""
+    from cable_robot.atomic import atomic_set
+
+    (tmp_path / "a.npz").write_text("old a")
+    (tmp_path / "a.json").mkdir()  # a JSON that cannot be replaced
+    with pytest.raises(OSError):
+        with atomic_set([tmp_path / "a.npz", tmp_path / "a.json"]) as (ta, tj):
+            ta.write_text("new a")
+            tj.write_text("new json")
+    assert (tmp_path / "a.npz").read_text() == "old a" and (tmp_path / "a.json").is_dir()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json", "a.npz"]
+    with pytest.raises(OSError):  # a new file, where there was none, is removed again
+        with atomic_set([tmp_path / "b.npz", tmp_path / "a.json"]) as (tb, tj):
+            tb.write_text("new b")
+            tj.write_text("x")
+    assert not (tmp_path / "b.npz").exists()
+
+
+def test_an_error_in_the_body_replaces_nothing(tmp_path):
+    from cable_robot.atomic import atomic_set
+
+    (tmp_path / "a").write_text("old")
+    with pytest.raises(RuntimeError):
+        with atomic_set([tmp_path / "a", tmp_path / "b"]) as (ta, tb):
+            ta.write_text("new")
+            raise RuntimeError("disk full")
+    assert (tmp_path / "a").read_text() == "old" and sorted(p.name for p in tmp_path.iterdir()) == ["a"]

@@ -627,3 +627,30 @@ def test_a_sweep_that_never_reached_its_cluster_leaves_no_settings_behind(capsys
     # so a rerun with other settings is not refused for points that do not exist
     assert main([*argv, "--tol", "0.5"]) == exitcodes.USAGE
     assert "other settings" not in capsys.readouterr().err
+
+
+def test_a_result_pair_that_cannot_be_replaced_keeps_the_old_pair(capsys, tmp_path):  # 4
+    """The new result.npz must not stay beside a stale result.json; the recording is still
+    written, and the one failure is one line (exit 3) after the printed result."""
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "result.npz").write_bytes(b"old arrays")
+    (out / "result.json").mkdir()  # cannot be replaced by a file
+    assert main(["solve", *RIGID, "--payload", "13", "--quiet", "--json", "--out", str(out)]) == exitcodes.NOT_SAVED
+    cap = capsys.readouterr()
+    assert strict_loads(cap.out)["success"] is True  # printed before the save failed
+    line = one_line(cap.err)
+    assert "could not write the result into" in line and "recording" not in line, line
+    assert (out / "result.npz").read_bytes() == b"old arrays" and (out / "solve.rrd").is_file()
+    assert sorted(p.name for p in out.iterdir()) == ["result.json", "result.npz", "solve.rrd"]
+
+
+def test_a_recording_that_was_not_written_is_in_the_same_line(capsys, tmp_path):  # not in the table
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "result.json").mkdir()
+    (tmp_path / "afile").write_text("x")
+    argv = ["solve", *RIGID, "--payload", "13", "--quiet", "--out", str(out), "--rerun", str(tmp_path / "afile" / "r.rrd")]
+    assert main(argv) == exitcodes.NOT_SAVED
+    line = one_line(capsys.readouterr().err)
+    assert "could not write the result into" in line and "and could not write the rerun recording" in line, line

@@ -171,3 +171,17 @@ def test_a_failed_result_saves_strict_json_and_loads_back(tmp_path):
     assert meta["accuracy"] is None and meta["max_residual"] is None and meta["stats"]["best"] is None
     back = load_result(path)
     assert back.accuracy == float("inf") and np.isnan(back.max_residual) and back.cost == res.cost
+
+
+def test_a_pair_from_two_saves_is_refused(tmp_path):
+    """The JSON names its arrays' sha256: an .npz of another save beside it is an error, not
+    a result with another path's arrays."""
+    from cable_robot.errors import ResultFileError
+
+    a, b = make_result(seed=1), make_result(seed=2)
+    a.save(tmp_path / "a")
+    b.save(tmp_path / "b")
+    (tmp_path / "a" / "result.npz").write_bytes((tmp_path / "b" / "result.npz").read_bytes())
+    with pytest.raises(ResultFileError, match="different saves") as exc:
+        load_result(tmp_path / "a" / "result.json")
+    assert isinstance(exc.value, ValueError)

@@ -62,6 +62,18 @@ def deferred(write) -> exitcodes.ResultsNotSaved | None:
     return None
 
 
+def combined(*failures: exitcodes.ResultsNotSaved | None) -> exitcodes.ResultsNotSaved | None:
+    """The failed writes of one command as one :class:`~.exitcodes.ResultsNotSaved` (one line:
+    every write that failed, in order), or None if none failed."""
+    failed = [f for f in failures if f is not None]
+    if not failed:
+        return None
+    if len(failed) == 1:
+        return failed[0]
+    first, *rest = (str(f).replace("; the results are printed above", "") for f in failed)
+    return exitcodes.ResultsNotSaved("; and ".join([first, *rest]) + "; the results are printed above")
+
+
 def check_out(out: Path | None) -> None:
     """Check, before the work starts, that ``--out`` can be a results directory.
 

@@ -16,7 +16,7 @@ from ..atomic import dumps
 from ..errors import ParameterError
 from . import exitcodes
 from .argtypes import check_dlcc_options, resolution_warnings
-from .command_support import check_out, deferred, node_cap, precompile_for, progress, record, rerun_path, save, warn
+from .command_support import check_out, combined, deferred, node_cap, precompile_for, progress, record, rerun_path, save, warn
 
 
 def _has_display() -> bool:
@@ -113,8 +113,8 @@ def cmd_paper(args) -> int:
     if unsaved is None:
         say(f"cable-robot paper: wrote {args.out / 'summary.json'}, {len(written['paths'])} trajectories and "
             f"{len(written['figures'])} figures")
-        unsaved = deferred(lambda: record(say, "every path of the study", lambda p: record_study(robot, study, p),
-                                            rerun_path(args, "paper.rrd")))
+    unsaved = combined(unsaved, deferred(lambda: record(say, "every path of the study", lambda p: record_study(
+        robot, study, p), rerun_path(args, "paper.rrd"))))
     if not study.checks["all_converged"]:
         print("cable-robot paper: some solves did not converge; see summary.json", file=sys.stderr)
     if unsaved is not None:
@@ -200,11 +200,11 @@ def cmd_dlcc(args) -> int:
         if unsaved is not None:
             raise unsaved
         return exitcodes.INTERRUPTED
-    if res.best is not None and unsaved is None:
+    if res.best is not None:
         from .recording import record_trajectory
 
-        unsaved = deferred(lambda: record(say, "the path at the DLCC", lambda p: record_trajectory(
-            robot, res.best, p), rerun_path(args, "dlcc.rrd")))
+        unsaved = combined(unsaved, deferred(lambda: record(say, "the path at the DLCC", lambda p: record_trajectory(
+            robot, res.best, p), rerun_path(args, "dlcc.rrd"))))
     if not res.success:
         print(f"cable-robot dlcc: {res.message}", file=sys.stderr)
     if unsaved is not None:
@@ -300,9 +300,9 @@ def cmd_solve(args) -> int:
         unsaved = deferred(lambda: save(f"the result into {args.out}", lambda: result.save(args.out)))
         if unsaved is None:
             say(f"cable-robot: wrote {args.out / 'result.json'} and {args.out / 'result.npz'}")
-    if unsaved is None:
-        unsaved = deferred(lambda: record(say, "the trajectory", lambda p: record_trajectory(robot, result, p),
-                                            rerun_path(args, "solve.rrd")))
+    # the recording too when the files failed: every failure is reported, in one line
+    unsaved = combined(unsaved, deferred(lambda: record(say, "the trajectory", lambda p: record_trajectory(
+        robot, result, p), rerun_path(args, "solve.rrd"))))
     if not result.success:
         why = f"{result.message.rstrip('.')}; hint: {s['hint']}" if s["hint"] else result.message
         print(f"cable-robot solve: not converged ({result.status.name}): {why}", file=sys.stderr)
