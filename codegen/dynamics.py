@@ -22,6 +22,7 @@ rebuilt once and run again. A corrupt cached model is moved aside and made anew.
 from __future__ import annotations
 
 import hashlib
+import re
 import subprocess
 import sysconfig
 import tempfile
@@ -271,6 +272,14 @@ def _cached_model(target: Path) -> tuple[ca.Function | None, str | None]:
         return None, f"load failed: {one_line(exc)}"
 
 
+def _model_error(text: str) -> str:
+    """The bridge's report of a model error in one line: urdfdom's ``Error: ...`` lines
+    without their source locations (``at line 612 in .../joint.cpp``), joined by "; "."""
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    said = [re.sub(r"^Error:\s*", "", ln) for ln in lines if not re.match(r"at line \d+ in ", ln)]
+    return "; ".join(dict.fromkeys(said)) or "no reason given"
+
+
 def _run_bridge(bridge, exe: Path, args: list[str], target: Path, urdf: Path) -> ca.Function:
     """Run the bridge to make ``target``; heal the bridge once if it, not the URDF, fails."""
     for attempt in (0, 1):
@@ -283,9 +292,9 @@ def _run_bridge(bridge, exe: Path, args: list[str], target: Path, urdf: Path) ->
                 why = f"does not run: {one_line(exc)}"
             else:
                 if proc.returncode == 3:  # the bridge's own report of a model error
-                    msg = (proc.stderr or proc.stdout).strip()
-                    raise RobotDescriptionError(f"Pinocchio could not build a model from {urdf}: {msg}",
-                                                value=str(urdf), name="urdf")
+                    raise RobotDescriptionError(f"Pinocchio could not build a model from {urdf}: "
+                                                f"{_model_error(proc.stderr or proc.stdout)}", value=str(urdf),
+                                                name="urdf")
                 if proc.returncode != 0:
                     why = describe_exit(proc)
                 elif not out.is_file():
