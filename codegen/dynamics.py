@@ -202,6 +202,49 @@ def pinocchio_function(
         CompilerNotFoundError: No C++ compiler, no ``pinocchio.casadi`` and no cached bridge.
     """
     urdf = Path(urdf)
+    with tempfile.TemporaryDirectory(prefix="cable_robot-urdf-") as tmp:
+        placed = _placed_at_origin(urdf, base_frame, Path(tmp))
+        return _pinocchio_function(placed or urdf, urdf, base_frame, payload_frame, frames, cache=cache,
+                                   progress=progress)
+
+
+#: The world -> base placement every model is built with: z down, gravity +z of the base.
+BASE_ORIGIN = {"xyz": "0 0 0", "rpy": "3.141592653589793 0 0"}
+
+
+def _placed_at_origin(urdf: Path, base_frame: str, directory: Path) -> Path | None:
+    """A copy of ``urdf`` whose world -> base joint has :data:`BASE_ORIGIN`, or None (no
+    such joint straight from the root, or the file cannot be parsed: the bridge reports it).
+
+    Every quantity of the model is in the base frame (D, C, G in base coordinates, frame
+    placements relative to the base), so where the base sits in the world changes none of
+    them, as long as gravity is +z of the base, which :func:`cable_robot.urdf_model.load_urdf`
+    checked. Building every model with one base placement makes a robot moved as a whole
+    share the model and the compiled code of the unmoved one (no compile).
+    """
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(urdf).getroot()
+    except (ET.ParseError, OSError):
+        return None
+    joints = {j.find("child").get("link"): j for j in root.findall("joint") if j.find("child") is not None}
+    joint = joints.get(base_frame)
+    parent = joint.find("parent") if joint is not None else None
+    if joint is None or joint.get("type") != "fixed" or parent is None or parent.get("link") in joints:
+        return None
+    origin = joint.find("origin")
+    if origin is None:
+        origin = ET.SubElement(joint, "origin")
+    origin.attrib.update(BASE_ORIGIN)
+    placed = directory / urdf.name
+    placed.write_text(ET.tostring(root, encoding="unicode"))
+    return placed
+
+
+def _pinocchio_function(urdf: Path, source: Path, base_frame: str, payload_frame: str, frames: Sequence[str], *,
+                        cache: Path | None, progress) -> ca.Function:
+    """:func:`pinocchio_function` of the URDF the bridge reads (``source``: the user's file, for messages)."""
     if _have_pinocchio_casadi():
         try:
             return _function_via_pinocchio_casadi(urdf, base_frame, payload_frame, frames)
@@ -242,7 +285,7 @@ def pinocchio_function(
                              value=str(root / rel)) from exc
         report = report or f"cached model {rel} was corrupt ({reason}); moved to " \
                            f"{moved.name if moved else '(gone)'} and made anew"
-    fun = _run_bridge(bridge, exe, args, root / rel, urdf)
+    fun = _run_bridge(bridge, exe, args, root / rel, urdf, source)
     if report:
         notice(f"cable-robot: {report}")
     return fun
@@ -280,8 +323,9 @@ def _model_error(text: str) -> str:
     return "; ".join(dict.fromkeys(said)) or "no reason given"
 
 
-def _run_bridge(bridge, exe: Path, args: list[str], target: Path, urdf: Path) -> ca.Function:
-    """Run the bridge to make ``target``; heal the bridge once if it, not the URDF, fails."""
+def _run_bridge(bridge, exe: Path, args: list[str], target: Path, urdf: Path, source: Path) -> ca.Function:
+    """Run the bridge on ``urdf`` to make ``target``; heal the bridge once if it, not the URDF
+    (``source``: the user's file, which messages name), fails."""
     for attempt in (0, 1):
         with tempfile.TemporaryDirectory(prefix="cable_robot-model-") as tmp:
             out = Path(tmp) / target.name
@@ -292,9 +336,9 @@ def _run_bridge(bridge, exe: Path, args: list[str], target: Path, urdf: Path) ->
                 why = f"does not run: {one_line(exc)}"
             else:
                 if proc.returncode == 3:  # the bridge's own report of a model error
-                    raise RobotDescriptionError(f"Pinocchio could not build a model from {urdf}: "
-                                                f"{_model_error(proc.stderr or proc.stdout)}", value=str(urdf),
-                                                name="urdf")
+                    said = _model_error(proc.stderr or proc.stdout).replace(str(urdf), str(source))
+                    raise RobotDescriptionError(f"Pinocchio could not build a model from {source}: {said}",
+                                                value=str(source), name="urdf")
                 if proc.returncode != 0:
                     why = describe_exit(proc)
                 elif not out.is_file():
@@ -306,7 +350,7 @@ def _run_bridge(bridge, exe: Path, args: list[str], target: Path, urdf: Path) ->
                         why = f"it wrote an unloadable model: {one_line(exc)}"
             if why is None:
                 try:
-                    install(out, target, inputs={"urdf": str(urdf), "urdf_sha256": sha256_file(urdf),
+                    install(out, target, inputs={"urdf": str(source), "urdf_sha256": sha256_file(urdf),
                                                  "bridge": exe.name, "bridge_sha256": sha256_file(exe),
                                                  "arguments": args[1:]})
                 except OSError as exc:

@@ -198,3 +198,23 @@ def test_a_joint_type_outside_the_bridge_collection_is_named(robot, tmp_path):
     with pytest.raises(RobotDescriptionError, match=r"joint 'float' is a JointModelFreeFlyer.*revolute and "
                                                     r"prismatic joints only"):
         pinocchio_function(urdf, "base", "platform", ["platform"], progress=lambda m: None)
+
+
+def test_a_robot_moved_as_a_whole_shares_the_model_of_the_unmoved_one(tmp_path):
+    """The edges issue: the world -> base placement (here moved by (1, 2, 3) m and turned
+    0.7 rad about the vertical) changes nothing in base coordinates, so the bridge builds
+    the same Function, and the generated code it feeds is not compiled again."""
+    from cable_robot.codegen.dynamics import pinocchio_function
+    from cable_robot.config import default_robot_path, robot_files
+
+    _, _, urdf = robot_files(default_robot_path())
+    text = urdf.read_text()
+    moved_text = text.replace('<origin xyz="0 0 0" rpy="3.1415926535897931 0 0" />',
+                              '<origin xyz="1 2 3" rpy="3.1415926535897931 0 0.7" />', 1)
+    assert moved_text != text
+    moved = tmp_path / "moved.urdf"
+    moved.write_text(moved_text)
+    frames = ["platform", "base_anchor_0"]
+    a = pinocchio_function(urdf, "base", "payload", frames, progress=lambda m: None)
+    b = pinocchio_function(moved, "base", "payload", frames, progress=lambda m: None)
+    assert a.serialize() == b.serialize()
