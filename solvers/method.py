@@ -83,6 +83,14 @@ class IndirectSolver:
     min_evaluations: int = 100_000
 
     def __post_init__(self) -> None:
+        for name, low in (("m0", 0.0), ("step", None), ("tol", None)):
+            v = getattr(self, name)
+            if v is None and name == "m0":
+                continue
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
+            if not ok or (v < low if low is not None else v <= 0):
+                rule = "a payload >= 0 kg (or None: the task's)" if name == "m0" else "a finite number > 0 kg"
+                raise ParameterError(f"{name} must be {rule}, got {v!r}", value=v, name=name)
         if self.search not in ("bisect", "increment"):
             raise ParameterError(f"search must be 'bisect' or 'increment', got {self.search!r}", value=self.search,
                                  name="search")

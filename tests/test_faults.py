@@ -570,13 +570,13 @@ def test_a_viewer_that_dies_at_once_is_an_error_with_its_words(capsys, tmp_path,
     cap = capsys.readouterr()
     line = one_line(cap.err)
     assert "exited at once (status 1)" in line and "Failed to open connection to X server" in line, line
-    assert "':99'" in line and "--print" in line and "started" not in cap.out
+    assert "':99'" in line and "--web" in line and "started" not in cap.out
 
 
 def test_a_viewer_that_stays_up_is_started(capsys, tmp_path, monkeypatch):  # not in the table
-    from cable_robot.app import commands
+    from cable_robot.app import view
 
-    monkeypatch.setattr(commands, "VIEWER_GRACE_S", 0.5)
+    monkeypatch.setattr(view, "VIEWER_GRACE_S", 0.5)
     _fake_viewer(tmp_path, monkeypatch, "exec sleep 30")
     assert main(["view", str(_recording(tmp_path / "r.rrd"))]) == exitcodes.OK
     out = capsys.readouterr().out

@@ -58,3 +58,11 @@ def test_an_infeasible_start_is_a_failed_result_not_an_exception(robot):
     assert isinstance(r, DLCCResult) and not r.success and r.status is DLCCStatus.START_INFEASIBLE
     assert r.best is None and "starting payload 40 kg is already infeasible" in r.message
     assert "start lower" in r.message or "raise the node cap" in r.message  # what to do about it
+
+
+@pytest.mark.parametrize("kwargs, name", [({"m0": -1.0}, "m0"), ({"m0": True}, "m0"), ({"tol": 0.0}, "tol"),
+                                          ({"step": float("nan")}, "step"), ({"search": "golden"}, "search")])
+def test_indirect_solver_bad_arguments_name_themselves(robot, kwargs, name):
+    with pytest.raises(ParameterError) as exc:
+        IndirectSolver(robot, "rigid", **kwargs)
+    assert exc.value.name == name and str(exc.value).startswith(f"{name} must")

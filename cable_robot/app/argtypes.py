@@ -97,6 +97,14 @@ intervals = int_at_least(MIN_INTERVALS, f"collocation intervals; {DEFAULT_INTERV
                                         f"fewer than {COARSE_INTERVALS} under-resolve the DLCC")
 
 
+def port(text: str) -> int:
+    """``--port``: a TCP port, 1-65535."""
+    value = _number(text, int, "a TCP port 1-65535")
+    if not 1 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"must be a TCP port 1-65535, got {text!r}")
+    return value
+
+
 def resolution_warnings(n: int) -> list[str]:
     """Warnings about a direct-method grid of ``n`` intervals (none if it is fine)."""
     if n >= COARSE_INTERVALS:

@@ -43,7 +43,8 @@ from typing import Sequence
 from ..errors import CableRobotError
 from . import argtypes, exitcodes
 from .argtypes import DEFAULT_INTERVALS, int_at_least, intervals, nonneg_float, positive_float
-from .commands import cmd_dlcc, cmd_paper, cmd_solve, cmd_view
+from .commands import cmd_dlcc, cmd_paper, cmd_solve
+from .view import cmd_view
 from .info import cmd_info
 from .sweep.command import add_parser as add_sweep_parser, cmd_sweep
 
@@ -188,6 +189,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file", type=Path, help="the .rrd file")
     p.add_argument("--print", dest="print_only", action="store_true",
                    help="only list the recording's entities; do not start the viewer")
+    p.add_argument("--web", action="store_true",
+                   help="serve rerun's web viewer and the recording on this machine (for a browser here or over "
+                        "SSH); prints the address, serves until Ctrl-C")
+    p.add_argument("--port", type=argtypes.port, default=None,
+                   help="HTTP port of --web (default: a free one)")
     return parser
 
 

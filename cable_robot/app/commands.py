@@ -19,67 +19,6 @@ from .argtypes import check_dlcc_options, resolution_warnings
 from .command_support import check_out, combined, deferred, node_cap, precompile_for, progress, record, rerun_path, save, warn
 
 
-def _has_display() -> bool:
-    if sys.platform in ("darwin", "win32"):
-        return True
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-
-
-#: How long a started viewer must stay up to count as started [s] (it fails within it without a display).
-VIEWER_GRACE_S = 2.0
-
-
-def cmd_view(args) -> int:
-    import shutil
-
-    from ..errors import RecordingError
-    from .recording import read_recording
-
-    path = args.file
-    try:
-        entities = read_recording(path)
-    except RecordingError as exc:
-        print(f"cable-robot view: error: {exc}", file=sys.stderr)
-        return exitcodes.USAGE
-    roots = sorted({e.split("/torque/")[0] for e in entities if "/torque/" in e})
-    print(f"{path}: {len(entities)} entities; trajectories:")
-    for r in roots:
-        print(f"  {r}")
-    viewer = shutil.which("rerun")
-    if args.print_only:
-        return exitcodes.OK
-    if viewer and _has_display():
-        return _start_viewer(viewer, path)
-    why = "no display here" if viewer else "the rerun viewer is not on PATH"
-    print(f"cannot open a viewer ({why}). On a machine with a screen: `pip install rerun-sdk` and run "
-          f"`rerun {path.name}`, or drag the file into https://rerun.io/viewer (the web viewer).")
-    return exitcodes.OK
-
-
-def _start_viewer(viewer: str, path) -> int:
-    """Start the rerun viewer on ``path``; it counts as started once it has run for
-    :data:`VIEWER_GRACE_S`. One that exits sooner (no X server behind ``DISPLAY``, no GPU)
-    is an error with the viewer's own last words."""
-    import subprocess
-    import tempfile
-
-    log = tempfile.TemporaryFile(mode="w+b")
-    proc = subprocess.Popen([viewer, str(path)], stdout=subprocess.DEVNULL, stderr=log, start_new_session=True)
-    try:
-        rc = proc.wait(timeout=VIEWER_GRACE_S)
-    except subprocess.TimeoutExpired:
-        print(f"started the rerun viewer on {path} (pid {proc.pid})")
-        return exitcodes.OK
-    log.seek(0)
-    lines = [ln.strip() for ln in log.read().decode(errors="replace").splitlines() if ln.strip()]
-    said = f": {lines[-1][:300]}" if lines else ""
-    display = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
-    print(f"cable-robot view: error: the rerun viewer exited at once (status {rc}){said}; is the display "
-          f"{display!r} reachable? Without one, `cable-robot view --print {path}` lists the recording, and "
-          "`rerun FILE` on a machine with a screen opens it", file=sys.stderr)
-    return exitcodes.FAILED
-
-
 def cmd_paper(args) -> int:
     from .study.report import write_study
     from ..codegen.loader import load_robot

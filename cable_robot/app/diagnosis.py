@@ -24,7 +24,7 @@ def capacity_hint(model: str, boundary: str, payload: float, capacity: float) ->
     """A hint for a failed solve: None unless a `rest` payload is above the static capacity."""
     if boundary != "rest" or not math.isfinite(capacity) or not payload > capacity:
         return None
-    return (f"{payload:g} kg is {payload - capacity:.3g} kg above the static capacity {capacity:.4g} kg (the most "
+    return (f"{payload:.6g} kg is {payload - capacity:.6g} kg above the static capacity {capacity:.4g} kg (the most "
             "the motors can hold at rest at the ends): the payload is likely beyond the capacity; find it with "
             f"`cable-robot dlcc --model {model}`")
 
