@@ -407,10 +407,10 @@ def test_a_failed_solve_is_strict_json_on_stdout_and_on_disk(capsys, tmp_path):
     assert rc == exitcodes.FAILED
     d = strict_loads(cap.out)
     assert d["success"] is False and d["status"] != "SUCCESS" and d["message"]
-    assert "21.4 kg above the static capacity 18.63 kg" in d["hint"] and "cable-robot dlcc" in d["hint"]
+    assert "21.37 kg above the static capacity 18.63 kg" in d["hint"] and "cable-robot dlcc" in d["hint"]
     assert strict_loads((out / "result.json").read_text())["status"] == d["status"]
     line = one_line(cap.err)
-    assert f"not converged ({d['status']})" in line and "hint: 40 kg is 21.4 kg above" in line
+    assert f"not converged ({d['status']})" in line and "hint: 40 kg is 21.37 kg above" in line
 
 
 def test_an_infeasible_dlcc_is_strict_json(capsys, tmp_path):

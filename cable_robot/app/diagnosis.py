@@ -20,11 +20,16 @@ def hold_infeasible(model: str, payload: float, capacity: float) -> str:
             "--boundary hold`")
 
 
+def _kg(value: float) -> str:
+    """A mass for a message: 4 significant digits, whole kilograms with separators above 10 t."""
+    return f"{value:.4g}" if abs(value) < 1e4 else f"{value:,.0f}"
+
+
 def capacity_hint(model: str, boundary: str, payload: float, capacity: float) -> str | None:
     """A hint for a failed solve: None unless a `rest` payload is above the static capacity."""
     if boundary != "rest" or not math.isfinite(capacity) or not payload > capacity:
         return None
-    return (f"{payload:.6g} kg is {payload - capacity:.6g} kg above the static capacity {capacity:.4g} kg (the most "
+    return (f"{_kg(payload)} kg is {_kg(payload - capacity)} kg above the static capacity {capacity:.4g} kg (the most "
             "the motors can hold at rest at the ends): the payload is likely beyond the capacity; find it with "
             f"`cable-robot dlcc --model {model}`")
 

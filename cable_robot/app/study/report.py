@@ -100,6 +100,7 @@ def write_study(study: StudyResult, out: str | Path, *, figures: bool = True) ->
         written["figures"] = write_figures(study, out / "figures")
     summary = study.summary()
     summary["files"] = {k: [str(p.relative_to(out)) for p in v] for k, v in written.items()}
+    summary["files"]["summary"] = ["summary.json", "table.txt"]  # written next, the manifest last but one
     written["summary"].append(write_json_atomic(out / "summary.json", summary))
     written["summary"].append(write_text_atomic(out / "table.txt", study.table() + "\n"))
     return written
