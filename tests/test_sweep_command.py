@@ -7,7 +7,6 @@ tests/test_sweep.py; real sweeps: tests/test_sweep.py.)"""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import pytest
@@ -21,20 +20,9 @@ from cable_robot.app.sweep.store import PointStore, to_table
 from cable_robot.app.sweep.worker import SweepSettings, point_fields
 from cable_robot.config import default_robot_path
 
+from test_faults import one_line, strict_loads  # noqa: E402 - the one definition of both checks
+
 SCHEDULER = ["--scheduler", "tcp://127.0.0.1:9"]  # no local cluster, so no compile; the stand-in never connects
-
-
-def strict_loads(text: str):
-    def bad(token):
-        raise ValueError(f"non-strict JSON token {token}")
-
-    return json.loads(text, parse_constant=bad)
-
-
-def one_line(err: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in err, err
-    return lines[0]
 
 
 @pytest.fixture(autouse=True)
