@@ -22,12 +22,24 @@ from typing import Callable, Iterator
 #: Child-process test of a shared library: dlopen it.
 DLOPEN_TEST = "import ctypes, sys; ctypes.CDLL(sys.argv[1])"
 
-#: Child-process test of CasADi externals: load each named function and evaluate it on zeros.
-EXTERNAL_TEST = (
-    "import sys, casadi as ca\n"
-    "for n in sys.argv[2:]:\n"
-    "    f = ca.external(n, sys.argv[1])\n"
-    "    f(*[ca.DM.zeros(f.sparsity_in(i)) for i in range(f.n_in())])\n"
+#: Child-process test of CasADi externals against the Functions they were generated from:
+#: ``python -c EXTERNAL_VM_TEST LIB REF_DIR NAME...`` loads each external from LIB and its
+#: Function from ``REF_DIR/NAME.casadi``, evaluates both on the same seeded sample inputs
+#: (uniform in [-1, 1], every structural nonzero) and exits non-zero with the largest
+#: difference if they disagree beyond rounding.
+EXTERNAL_VM_TEST = (
+    "import sys, numpy as np, casadi as ca\n"
+    "lib, ref = sys.argv[1], sys.argv[2]\n"
+    "rng = np.random.default_rng(20261218)\n"
+    "for n in sys.argv[3:]:\n"
+    "    f, g = ca.external(n, lib), ca.Function.load(ref + '/' + n + '.casadi')\n"
+    "    args = [ca.DM(f.sparsity_in(i), rng.uniform(-1.0, 1.0, f.nnz_in(i))) for i in range(f.n_in())]\n"
+    "    for k, (a, b) in enumerate(zip(f.call(args), g.call(args))):\n"
+    "        a, b = np.array(ca.densify(a)), np.array(ca.densify(b))\n"
+    "        scale = max(1.0, float(np.nanmax(np.abs(np.where(np.isfinite(b), b, 0.0)), initial=0.0)))\n"
+    "        if not np.allclose(a, b, rtol=1e-6, atol=1e-9 * scale, equal_nan=True):\n"
+    "            d = float(np.nanmax(np.abs(a - b))) if a.size else 0.0\n"
+    "            sys.exit(f'{n} output {k} differs from the CasADi virtual machine by {d:.3g} on sample inputs')\n"
 )
 
 

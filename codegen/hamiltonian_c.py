@@ -12,10 +12,12 @@ the pin/casadi/Python versions). A small index file beside the copy,
 ``<name>-<fingerprint>.source``, names the C that the serialised Functions generate, so a
 warm start loads the cached library without generating the code again (about 2 s per
 Hamiltonian). The code takes the robot's numbers as inputs (the ``theta`` block of the parameter vector, :func:`cable_robot.drives.build_parametric_drive_model`),
-so robots of one topology generate the same code and share one library. A new library is loaded and evaluated once on zeros in a
-child process before it enters the cache; a cached one is hash-checked before
-``casadi.external`` loads it here, and a load that fails anyway counts as corrupt (moved
-aside, rebuilt once). Flags: :func:`default_flags` (``$CABLE_ROBOT_CFLAGS`` overrides, e.g.
+so robots of one topology generate the same code and share one library. A library is
+loaded in a child process and evaluated there against the Functions it was generated from
+(the CasADi virtual machine, on seeded sample inputs, :data:`.children.EXTERNAL_VM_TEST`):
+a new one before it enters the cache, a cached one once per machine before a process
+loads it (:func:`cable_robot.codegen.compiler.compile_cached`). A cached one is also
+hash-checked, and a load that fails anyway counts as corrupt (moved aside, rebuilt once). Flags: :func:`default_flags` (``$CABLE_ROBOT_CFLAGS`` overrides, e.g.
 ``"-O1"``).
 """
 
@@ -35,7 +37,7 @@ import casadi as ca
 from ..atomic import write_bytes_atomic, write_text_atomic
 from ..errors import BuildError, CompilerNotFoundError
 from .artefacts import heal_on_load_failure, notice, quarantine, sha256_file, writable
-from .children import EXTERNAL_TEST, smoke_test
+from .children import EXTERNAL_VM_TEST, smoke_test
 from .compiler import BuildSpec, cache_dir, compile_cached
 
 #: Flags of the generated code where the CPU has AVX: -O2 with AVX's three-operand
@@ -211,7 +213,11 @@ def compile_functions(functions: list[ca.Function], name: str, *, cache: Path | 
         spec = BuildSpec(name=name, sources=(src,), kind="shared", language="c", flags=flags)
 
         def check(lib: Path) -> str | None:
-            return smoke_test(EXTERNAL_TEST, str(lib), *names)
+            # in a child: loaded, and evaluated against the Functions it was generated from
+            with tempfile.TemporaryDirectory(prefix="cable_robot-ref-") as ref:
+                for f in functions:
+                    f.save(str(Path(ref) / f"{f.name()}.casadi"))
+                return smoke_test(EXTERNAL_VM_TEST, str(lib), ref, *names)
 
         def obtain(root: Path | None) -> Path:
             return compile_cached(spec, cache=root or cache, progress=progress, check=check)

@@ -142,6 +142,26 @@ def test_a_library_that_kills_its_loader_is_tested_in_a_child_and_rebuilt(tmp_pa
     assert again.stdout.strip() == "reused" and "corrupt" not in again.stderr
 
 
+def test_a_library_that_computes_wrong_numbers_is_found_against_the_virtual_machine(tmp_path, capfd):
+    """Not in the table: a library that loads and runs but gives other numbers (here the
+    code of other functions under the same names), its record forged to match. Its test
+    evaluates it against the CasADi Functions it should be, and it is rebuilt."""
+    cache = tmp_path / "cache"
+    lib, _ = build_tiny(cache)
+    x, p = ca.SX.sym("x", 2), ca.SX.sym("p")
+    wrong = [ca.Function("tiny_rhs", [x, p], [2 * p * x]), ca.Function("tiny_jac", [x, p], [ca.jacobian(p * x, x)])]
+    other = tmp_path / "other"
+    compile_functions(wrong, "tiny", cache=other, progress=lambda m: None)
+    (bad,) = other.glob("tiny-*.so")
+    lib.write_bytes(bad.read_bytes())
+    rerecord(lib)
+    compiler.tested_stamp(lib).unlink(missing_ok=True)
+    rhs, _ = compile_functions(tiny_functions(), "tiny", cache=cache, progress=lambda m: None)
+    assert float(rhs([1, 2], 3)[1]) == 6.0  # p x, not 2 p x
+    err = capfd.readouterr().err
+    assert "differs from the CasADi virtual machine" in err and "tiny_rhs output 0" in err and "moved to" in err, err
+
+
 def test_an_artefact_is_tested_once_per_machine_before_it_is_loaded(tmp_path, monkeypatch):
     """Not in the table: an intact library without this machine's stamp (a cache shared with
     another machine) is tested in a child before it is returned, once."""
