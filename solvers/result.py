@@ -144,14 +144,23 @@ class TrajectoryResult:
         return float(np.min(self.tension))
 
     def summary(self) -> dict:
-        """The scalar fields, JSON-serialisable."""
-        return {"method": self.method, "model": self.model, "stiffness": self.stiffness, "payload_kg": self.payload,
-                "boundary": self.boundary, "success": self.success, "status": self.status.name,
-                "message": self.message, "accuracy": self.accuracy, "max_residual": self.max_residual,
-                "cost": self.cost, "peak_torque_ratio": self.peak_torque_ratio,
-                "min_tension_N": self.min_tension, "verified": self.verified,
-                "tension_definition": self.tension_definition, "solve_time_s": self.stats.get("wall_time_s"),
-                "stats": self.stats}
+        """The scalar fields, JSON-serialisable.
+
+        The numbers of the path (``cost``, ``max_residual``, ``peak_torque_ratio``,
+        ``min_tension_N``) are results only if the solve succeeded. Otherwise they are the
+        last iterate's, which may have diverged (a tension of -2e10 N): they are None at the
+        top level and kept under ``last_iterate``, so that no reader takes them for results.
+        """
+        path = {"max_residual": self.max_residual, "cost": self.cost, "peak_torque_ratio": self.peak_torque_ratio,
+                "min_tension_N": self.min_tension}
+        out = {"method": self.method, "model": self.model, "stiffness": self.stiffness, "payload_kg": self.payload,
+               "boundary": self.boundary, "success": self.success, "status": self.status.name,
+               "message": self.message, "accuracy": self.accuracy, **path, "verified": self.verified,
+               "tension_definition": self.tension_definition, "solve_time_s": self.stats.get("wall_time_s"),
+               "stats": self.stats}
+        if not self.success:
+            out.update({k: None for k in path}, last_iterate=path)
+        return out
 
     def save(self, directory: str | Path, stem: str = "result") -> Path:
         """Write ``<stem>.npz`` and ``<stem>.json`` into ``directory`` as one set: both or
@@ -209,8 +218,14 @@ def load_result(path: str | Path) -> TrajectoryResult:
                             boundary=meta["boundary"], success=meta["success"],
                             status=SolveStatus[meta["status"]], message=meta["message"],
                             accuracy=_number(meta["accuracy"], float("inf")),
-                            max_residual=_number(meta["max_residual"], float("nan")),
-                            cost=_number(meta["cost"], float("nan")), stats=meta["stats"], **arrays)
+                            max_residual=_number(_path_value(meta, "max_residual"), float("nan")),
+                            cost=_number(_path_value(meta, "cost"), float("nan")), stats=meta["stats"], **arrays)
+
+
+def _path_value(meta: dict, key: str):
+    """A path number of a saved summary: top level, or the last iterate's for a failed solve."""
+    value = meta.get(key)
+    return value if value is not None else (meta.get("last_iterate") or {}).get(key)
 
 
 def _number(value, missing: float) -> float:

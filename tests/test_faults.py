@@ -654,3 +654,37 @@ def test_a_recording_that_was_not_written_is_in_the_same_line(capsys, tmp_path):
     assert main(argv) == exitcodes.NOT_SAVED
     line = one_line(capsys.readouterr().err)
     assert "could not write the result into" in line and "and could not write the rerun recording" in line, line
+
+
+def _short_move_robot(tmp_path) -> Path:
+    from cable_robot.config import default_robot_path, robot_files
+
+    toml, _, urdf = robot_files(default_robot_path())
+    (tmp_path / "short.urdf").write_text(urdf.read_text())
+    text = toml.read_text().replace(urdf.name, "short.urdf")
+    lines = [("tf = 0.05" if ln.strip().startswith("tf =") else ln) for ln in text.splitlines()]
+    (tmp_path / "short.toml").write_text("\n".join(lines) + "\n")
+    return tmp_path / "short.toml"
+
+
+def test_a_move_too_short_is_named_and_its_diverged_iterate_is_no_result(capsys, tmp_path):  # 11
+    """tf = 0.05 s: the solve diverges; the JSON says so without the diverged iterate's numbers
+    as results (they are under last_iterate), and the hint names the duration and the motor line."""
+    rc = main(["solve", "--robot", str(_short_move_robot(tmp_path)), *RIGID, "--payload", "13", "--json",
+               "--quiet", "--no-rerun"])
+    cap = capsys.readouterr()
+    d = strict_loads(cap.out)
+    assert rc == exitcodes.FAILED and d["success"] is False
+    assert all(d[k] is None for k in ("min_tension_N", "peak_torque_ratio")) and "min_tension_N" in d["last_iterate"]
+    assert "too short for the motors" in d["hint"] and "tf = 0.05 s" in d["hint"]
+    line = one_line(cap.err)
+    assert "not converged" in line and "too short for the motors" in line
+
+
+def test_a_search_whose_start_cannot_succeed_names_the_duration(capsys, tmp_path):  # not in the table
+    rc = main(["dlcc", "--robot", str(_short_move_robot(tmp_path)), *RIGID, "--json", "--quiet", "--no-rerun"])
+    cap = capsys.readouterr()
+    d = strict_loads(cap.out)
+    assert rc == exitcodes.FAILED and d["search_status"] == "START_INFEASIBLE"
+    assert "too short for the motors" in d["hint"]
+    assert "too short for the motors" in one_line(cap.err)

@@ -59,8 +59,12 @@ def test_round_trip_is_exact(tmp_path, status):
         assert isinstance(back.status, SolveStatus)
     meta = json.loads(path.read_text())
     assert meta["status"] == status.name
-    assert meta["peak_torque_ratio"] == res.peak_torque_ratio
-    assert meta["min_tension_N"] == res.min_tension
+    # a failed solve's path numbers are the last iterate's: kept, but not where results are read
+    path_numbers = meta if res.success else meta["last_iterate"]
+    assert path_numbers["peak_torque_ratio"] == res.peak_torque_ratio
+    assert path_numbers["min_tension_N"] == res.min_tension
+    if not res.success:
+        assert all(meta[k] is None for k in ("peak_torque_ratio", "min_tension_N", "cost", "max_residual"))
     assert meta["solve_time_s"] == res.stats["wall_time_s"]
 
 
@@ -156,7 +160,8 @@ def test_peak_torque_ratio_and_min_tension():
     assert res.min_tension == -0.25
     assert isinstance(res.min_tension, float)
     s = res.summary()
-    assert s["peak_torque_ratio"] == pytest.approx(1.25) and s["min_tension_N"] == -0.25
+    numbers = s if res.success else s["last_iterate"]
+    assert numbers["peak_torque_ratio"] == pytest.approx(1.25) and numbers["min_tension_N"] == -0.25
     json.dumps(s)  # JSON-serialisable
 
 

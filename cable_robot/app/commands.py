@@ -116,6 +116,11 @@ def cmd_dlcc(args) -> int:
     # one output path for both methods: print, then save, then record
     interrupted = res.status is DLCCStatus.INTERRUPTED
     out = _dlcc_summary(res, args.warnings)
+    out["hint"] = None
+    if res.status is DLCCStatus.START_INFEASIBLE:
+        from .diagnosis import duration_hint
+
+        out["hint"] = duration_hint(robot, res.tries[0].payload if res.tries else robot.task.payload)
     if args.json:
         print(dumps(out), flush=True)
     else:
@@ -145,7 +150,8 @@ def cmd_dlcc(args) -> int:
         unsaved = combined(unsaved, deferred(lambda: record(say, "the path at the DLCC", lambda p: record_trajectory(
             robot, res.best, p), rerun_path(args, "dlcc.rrd"))))
     if not res.success:
-        print(f"cable-robot dlcc: {res.message}", file=sys.stderr)
+        print(f"cable-robot dlcc: {res.message}" + (f"; hint: {out['hint']}" if out["hint"] else ""),
+              file=sys.stderr)
     if unsaved is not None:
         raise unsaved
     return exitcodes.OK if res.success else exitcodes.FAILED
@@ -188,7 +194,7 @@ def _print_dlcc(res) -> None:
 
 _SOLVE_KEYS = ("model", "stiffness", "payload_kg", "boundary", "success", "accuracy", "max_residual",
                "peak_torque_ratio", "min_tension_N", "tension_definition", "tension", "verified", "solve_time_s",
-               "status", "message", "hint")
+               "status", "message", "hint", "last_iterate")
 
 
 def _print_solve(args, s: dict) -> None:
@@ -217,7 +223,7 @@ def _above_static_capacity(args, robot, cap: float) -> int:
 def cmd_solve(args) -> int:
     from ..solvers.tpbvp import TPBVPOptions, TPBVPSolver
 
-    from .diagnosis import capacity_hint, tension_warnings
+    from .diagnosis import capacity_hint, duration_hint, tension_warnings
 
     say, robot = _begin(args)
     cap = robot.static_capacity()
@@ -229,7 +235,8 @@ def cmd_solve(args) -> int:
     result = solver.solve(args.payload, stiffness=args.stiffness, boundary=args.boundary)
     s = result.summary()
     s["tension"] = result.stats.get("tension")  # the bounds, the barrier and the slack on mesh and replay
-    s["hint"] = None if result.success else capacity_hint(args.model, args.boundary, args.payload, cap)
+    s["hint"] = None if result.success else (capacity_hint(args.model, args.boundary, args.payload, cap)
+                                             or duration_hint(robot, args.payload))
     _print_solve(args, s)
     warn("solve", tension_warnings(args.model, s.get("min_tension_N")) if result.success else [])
     from .recording import record_trajectory

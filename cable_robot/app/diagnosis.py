@@ -45,3 +45,68 @@ def tension_warnings(model: str, min_tension: float | None) -> list[str]:
         return []
     return [f"the cable tension of this {model} path falls to {min_tension:.3g} N: a cable would have to push; the "
             f"torque bounds do not keep it >= 0 (`--tension on`, the default, requires it)"]
+
+
+#: A smooth path's demand above which a failed solve is blamed on the duration: the optimum
+#: can share the load among the motors better than a quintic, but not by this much.
+DEMAND_LIMIT = 2.0
+
+
+def smooth_move_demand(robot, payload: float, samples: int = 101) -> tuple[float, float]:
+    """What the smooth rest-to-rest move (the quintic of :func:`cable_robot.solvers.guesses.quintic_guess`)
+    over the task's duration asks of rigid drives, by numeric inverse dynamics:
+    (peak |tau| / tau_s, peak |drum speed| / omega_m) over the motors and ``samples`` instants.
+
+    Args:
+        robot: The robot.
+        payload: m_p [kg].
+        samples: Instants over [0, tf].
+
+    Returns:
+        The two ratios [-]: above 1, the quintic exceeds the stall torque or the no-load speed.
+    """
+    import numpy as np
+
+    from ..reference import NumericReference
+    from ..solvers.guesses import quintic_guess
+
+    task, m = robot.task, robot.kinematics.nx
+    t = np.linspace(0.0, task.tf, samples)
+    x0, xf = np.asarray(task.x0, float), np.asarray(task.xf, float)
+    path = quintic_guess(x0, xf, m, t, task.tf)
+    X, Xd = path[:m], path[m:2 * m]
+    s = t / task.tf
+    Xdd = (xf[:m] - x0[:m])[:, None] * (60 * s - 180 * s**2 + 120 * s**3) / task.tf**2
+    ref = NumericReference(robot)
+    jd = ref.j_pulley + ref.j_motor
+    tau_s, omega_m = robot.drives.array("stall_torque"), robot.drives.array("no_load_speed")
+    torque = speed = 0.0
+    for k in range(samples):
+        J = ref.jacobian(X[:, k])
+        wrench = ref.mass_matrix(X[:, k], payload) @ Xdd[:, k] + ref.nonlinear_effects(X[:, k], Xd[:, k], payload)
+        T = np.linalg.solve(J.T, -wrench)
+        betad = -(J @ Xd[:, k]) / ref.r
+        betadd = -(J @ Xdd[:, k] + ref.jdot_xdot(X[:, k], Xd[:, k])) / ref.r
+        tau = ref.r * T + jd * betadd
+        torque = max(torque, float(np.max(np.abs(tau) / tau_s)))
+        speed = max(speed, float(np.max(np.abs(betad) / omega_m)))
+    return torque, speed
+
+
+def duration_hint(robot, payload: float) -> str | None:
+    """A hint for a failed solve whose move is too short for the motors (else None): when the
+    smooth move over tf needs more than :data:`DEMAND_LIMIT` times the stall torque or the
+    no-load speed (:func:`smooth_move_demand`)."""
+    try:
+        torque, speed = smooth_move_demand(robot, payload)
+    except Exception:  # noqa: BLE001 - a hint must never hide the solver's own answer
+        return None
+    if not (torque > DEMAND_LIMIT or speed > DEMAND_LIMIT):
+        return None
+    tf = robot.task.tf
+    need = " and ".join(what for what, ok in ((f"{torque:.3g} times the stall torque tau_s", torque > DEMAND_LIMIT),
+                                              (f"{speed:.3g} times the no-load speed omega_m", speed > DEMAND_LIMIT))
+                        if ok)
+    return (f"the move is likely too short for the motors: a smooth rest-to-rest path over tf = {tf:g} s needs "
+            f"{need} (the motor line, docs/model.md section 3); lengthen [task] tf (inertial torques fall as "
+            f"1/tf^2) or lower the payload")
