@@ -461,6 +461,11 @@ def test_a_reader_that_goes_away_ends_the_output_quietly():
 
 # ------------------------------------------------- the edges issue's table, by mechanism
 # Each case of the table (its number in a comment) and, for each mechanism, one it does not list.
+# Two live beside the mechanism they test, where a private cache or process group is at hand:
+# case 8 (a poisoned library) in tests/test_cache_faults.py (..._kills_its_loader_..., and a
+# library that computes wrong numbers), case 12 (Ctrl-C while a compile starts) in
+# tests/test_children.py and tests/test_cache_faults.py; the fuzzed robot files in
+# tests/test_fuzz_robot_files.py.
 def _robot_with(tmp_path, edit, name="edited"):
     """A copy of the bundled robot whose URDF text went through ``edit``; its TOML path."""
     from cable_robot.config import default_robot_path, robot_files
