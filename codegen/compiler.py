@@ -175,9 +175,10 @@ def compile_cached(spec: BuildSpec, *, cache: Path | None = None, progress=None,
     root = writable_root(cache)
     if root != cache:  # read-only (or uncreatable) cache
         if state == "stale":
-            state, reason = _tested(spec, target, check)
-            if state == "stale":
-                return target  # valid, only built by another compiler: use it as is
+            tested, why = _tested(spec, target, check)
+            if tested == "ok":
+                return target  # valid, only built by another compiler, and it passes here: use it as is
+            state, reason = tested, why
         if state == "corrupt":
             report = f"cached {name} in {cache} is corrupt ({reason}); the cache is not writable, so"
         target = root / name

@@ -22,7 +22,7 @@ from pathlib import Path
 import casadi as ca
 import pytest
 
-from cable_robot.codegen import artefacts, children, compiler, toolchain
+from cable_robot.codegen import artefacts, children, compiler, hamiltonian_c, toolchain
 from cable_robot.codegen.hamiltonian_c import compile_functions
 from cable_robot.errors import BuildError, RobotDescriptionError
 
@@ -281,6 +281,26 @@ def test_a_read_only_complete_cache_is_used_without_writes(tmp_path, monkeypatch
         assert snapshot(cache) == before
     finally:
         subprocess.run(["chmod", "-R", "u+w", str(cache)], check=True)
+
+
+def test_a_read_only_cache_serves_a_library_of_another_compiler_that_passes_its_test(tmp_path, monkeypatch):
+    """A stale library (built by another compiler version) in a cache this process cannot
+    write is used as it is, once its test passes here: nothing is built elsewhere."""
+    cache = tmp_path / "c"
+    lib, _ = build_tiny(cache)
+    rec = artefacts.read_record(lib)
+    artefacts.install(lib, lib, compiler=rec["compiler"], compiler_version="gcc 0.0 (another machine)")
+    compiler.tested_stamp(lib).unlink(missing_ok=True)  # not tested on this machine yet
+    _read_only(monkeypatch, cache)
+
+    def build(*args, **kwargs):
+        raise AssertionError("built again, though the cached library passes its test")
+
+    monkeypatch.setattr(compiler, "_build", build)
+    (src,) = (cache / "generated").glob("tiny-*.c")
+    spec = compiler.BuildSpec(name="tiny", sources=(src,), kind="shared", language="c",
+                              flags=hamiltonian_c.default_flags())
+    assert compiler.compile_cached(spec, cache=cache, progress=lambda m: None) == lib
 
 
 def test_a_read_only_incomplete_cache_falls_back_to_a_temporary_cache(tmp_path, monkeypatch, capfd):
