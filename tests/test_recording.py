@@ -45,8 +45,9 @@ def test_trajectory_recording_reads_back(robot, rigid_13, tmp_path):
     assert props.column("status").to_pylist()[0] == ["SUCCESS"]
 
 
-def test_flexible_recording_has_spring_twist(robot, rigid_13, tmp_path):
-    res = TPBVPSolver(robot, "flexible").solve(8.65, 20.0, guess=rigid_13)
+def test_flexible_recording_has_spring_twist(robot, small_study, tmp_path):
+    res = small_study.verification_path  # the 8.65 kg K = 20 `rest` path, solved once per session
+    assert (res.model, res.payload, res.stiffness, res.boundary, res.success) == ("flexible", 8.65, 20.0, "rest", True)
     ent = read_recording(record_trajectory(robot, res, tmp_path / "f.rrd"))
     t, twist = scalar_series(ent["/rest/K20/8_65kg/spring_twist/motor_1"])
     assert t.size == res.t.size
