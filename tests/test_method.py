@@ -66,3 +66,30 @@ def test_indirect_solver_bad_arguments_name_themselves(robot, kwargs, name):
     with pytest.raises(ParameterError) as exc:
         IndirectSolver(robot, "rigid", **kwargs)
     assert exc.value.name == name and str(exc.value).startswith(f"{name} must")
+
+
+def _direct(model="rigid", boundary="rest", require_tension=True) -> DLCCResult:
+    return DLCCResult(method="direct", model=model, stiffness=None, boundary=boundary, dlcc=23.0, upper=float("nan"),
+                      success=True, message="stand-in", tries=(), best=None, wall_time_s=0.0,
+                      status=DLCCStatus.OPTIMUM, require_tension=require_tension)
+
+
+@pytest.mark.parametrize("direct, kwargs, words", [
+    (_direct(require_tension=False), {}, "torque-only DLCC of the rigid model"),
+    (_direct(model="flexible"), {}, "flexible model"),
+    (_direct(boundary="hold"), {}, "(hold)"),
+    (_direct(), {"search": "increment"}, "needs search='bisect'"),
+])
+def test_a_direct_dlcc_of_another_problem_is_refused_before_any_solve(robot, monkeypatch, direct, kwargs, words):
+    """The indirect search brackets around the direct value of its own problem only: another
+    model, boundary or tension definition (or the increment search, which takes no hint) is
+    a ParameterError naming ``direct``, raised before a TPBVP is solved."""
+    from cable_robot.solvers.tpbvp import TPBVPSolver
+
+    def solve(*args, **kw):
+        raise AssertionError("solved before the arguments were checked")
+
+    monkeypatch.setattr(TPBVPSolver, "solve", solve)
+    with pytest.raises(ParameterError) as exc:
+        IndirectSolver(robot, "rigid", **kwargs).max_payload(direct=direct)
+    assert exc.value.name == "direct" and words in str(exc.value), str(exc.value)
