@@ -64,8 +64,10 @@ def main(argv=None) -> int:
     for tf in sorted({r["tf"] for r in rows}):
         same = [r for r in rows if r["tf"] == tf and r["boundary"] == "rest"]
         rigid = next((r for r in same if r["stiffness"] is None), None)
-        stiff = max((r for r in same if r["stiffness"] is not None), key=lambda r: r["stiffness"], default=None)
-        if rigid and stiff and rigid["indirect_kg"] and stiff["indirect_kg"]:
+        # the stiffest drive the indirect method reached (a stiffer one without a value is in the rows)
+        stiff = max((r for r in same if r["stiffness"] is not None and r["indirect_kg"] is not None),
+                    key=lambda r: r["stiffness"], default=None)
+        if rigid and stiff and rigid["indirect_kg"]:
             limits[str(tf)] = {"stiffness": stiff["stiffness"], "indirect_kg": stiff["indirect_kg"],
                                "rigid_kg": rigid["indirect_kg"],
                                "relative_to_rigid": stiff["indirect_kg"] / rigid["indirect_kg"] - 1.0}
