@@ -199,9 +199,15 @@ def compile_cached(spec: BuildSpec, *, cache: Path | None = None, progress=None,
         raise CompilerNotFoundError(f"{msg} It is needed because {name} is {why} in the cache {root}.",
                                     value=str(target))
     with build_lock(target, say):
-        if _state(target, version)[0] == "ok" and _tested(spec, target, check)[0] == "ok":
-            return target  # another process built it while this one waited
-        return _repair_or_build(spec, compiler, version, target, check, say, root, cache, report)
+        # decided once under the lock: another process may have built or healed it meanwhile
+        state, reason = _state(target, version)
+        intact = state != "corrupt"  # its checksum matches (a failed test is no checksum fault)
+        if state == "ok":
+            state, reason = _tested(spec, target, check)
+            if state == "ok":
+                return target  # another process built it while this one waited
+        return _repair_or_build(spec, compiler, version, target, check, say, root, cache, report,
+                                (state, reason), intact)
 
 
 def tested_stamp(target: Path) -> Path:
@@ -243,13 +249,14 @@ def _stamp_tested(target: Path, sha: str | None) -> None:
 
 def _repair_or_build(spec: BuildSpec, compiler: str, version: str | None, target: Path,
                      check: Callable[[Path], str | None] | None, say, root: Path, cache: Path,
-                     report: str | None) -> Path:
-    """Under the artefact's build lock: quarantine a corrupt one, adopt a legacy one, or build."""
+                     report: str | None, found: tuple[str, str | None], intact: bool) -> Path:
+    """Under the artefact's build lock: quarantine a corrupt one, adopt a legacy one, or build.
+
+    ``found`` is the artefact's ``(state, reason)`` as the caller decided it under the lock
+    (checksum, then the test in a child), and ``intact`` whether its checksum matched.
+    """
     name = target.name
-    state, reason = _state(target, version)
-    intact = state != "corrupt"
-    if state == "ok":
-        state, reason = _tested(spec, target, check)
+    state, reason = found
     if state == "corrupt":
         try:
             # an intact file that fails its test: no recheck of its checksum (that matches)
