@@ -55,30 +55,43 @@ class Verification:
                 "terminal_pose_error": self.terminal_pose_error, "replay_success": self.replay_success}
 
 
-def inverse_dynamics_torques(robot, result: TrajectoryResult) -> np.ndarray:
-    """Motor torques along ``result`` by numeric inverse dynamics [N m], shape (n, N)."""
-    ref = NumericReference(robot)
-    ref._set_payload(result.payload)
-    m = robot.kinematics.nx
-    t = result.t
-    X, Xd = result.x[:m], result.x[m:2 * m]
-    Xdd = np.gradient(Xd, t, axis=1, edge_order=2)
+def drive_torques(ref: NumericReference, payload: float, X, Xd, Xdd, motor_acc=None) -> np.ndarray:
+    """Motor torques [N m], shape (n, N), that move the platform along X, Xd, Xdd [m, rad and
+    their rates] (shape (6, N) each), by numeric inverse dynamics (``pin.rnea``).
+
+    Args:
+        ref: The robot's numeric reference.
+        payload: m_p [kg].
+        X, Xd, Xdd: The platform's pose, velocity and acceleration at N instants.
+        motor_acc: Flexible drives: the motors' angular accelerations [rad/s^2], shape (n, N);
+            None: rigid drives (motor and pulley turn as one).
+    """
+    ref._set_payload(payload)
     r, jp, jm = ref.r, ref.j_pulley, ref.j_motor
-    flexible = result.model == "flexible"
-    if flexible:
-        n = robot.n
-        bmdd = np.gradient(result.x[2 * m + n:2 * m + 2 * n], t, axis=1, edge_order=2)
-    tau = np.empty((robot.n, t.size))
-    for k in range(t.size):
+    tau = np.empty((ref.n, X.shape[1]))
+    for k in range(X.shape[1]):
         wrench = pin.rnea(ref.model, ref.data, X[:, k], Xd[:, k], Xdd[:, k])  # D Xdd + C + G
         J = ref.jacobian(X[:, k])
         T = np.linalg.solve(J.T, -wrench)
         betadd = -(J @ Xdd[:, k] + ref.jdot_xdot(X[:, k], Xd[:, k])) / r
-        if flexible:
-            tau[:, k] = jm * bmdd[:, k] + r * T + jp * betadd
+        if motor_acc is not None:
+            tau[:, k] = jm * motor_acc[:, k] + r * T + jp * betadd
         else:
             tau[:, k] = r * T + (jp + jm) * betadd
     return tau
+
+
+def inverse_dynamics_torques(robot, result: TrajectoryResult) -> np.ndarray:
+    """Motor torques along ``result`` by numeric inverse dynamics [N m], shape (n, N)."""
+    m = robot.kinematics.nx
+    t = result.t
+    X, Xd = result.x[:m], result.x[m:2 * m]
+    Xdd = np.gradient(Xd, t, axis=1, edge_order=2)
+    motor_acc = None
+    if result.model == "flexible":
+        n = robot.n
+        motor_acc = np.gradient(result.x[2 * m + n:2 * m + 2 * n], t, axis=1, edge_order=2)
+    return drive_torques(NumericReference(robot), result.payload, X, Xd, Xdd, motor_acc)
 
 
 def replay(robot, result: TrajectoryResult):

@@ -69,6 +69,7 @@ def smooth_move_demand(robot, payload: float, samples: int = 101) -> tuple[float
 
     from ..reference import NumericReference
     from ..solvers.guesses import quintic_guess
+    from ..solvers.verify import drive_torques
 
     task, m = robot.task, robot.kinematics.nx
     t = np.linspace(0.0, task.tf, samples)
@@ -78,18 +79,10 @@ def smooth_move_demand(robot, payload: float, samples: int = 101) -> tuple[float
     s = t / task.tf
     Xdd = (xf[:m] - x0[:m])[:, None] * (60 * s - 180 * s**2 + 120 * s**3) / task.tf**2
     ref = NumericReference(robot)
-    jd = ref.j_pulley + ref.j_motor
-    tau_s, omega_m = robot.drives.array("stall_torque"), robot.drives.array("no_load_speed")
-    torque = speed = 0.0
-    for k in range(samples):
-        J = ref.jacobian(X[:, k])
-        wrench = ref.mass_matrix(X[:, k], payload) @ Xdd[:, k] + ref.nonlinear_effects(X[:, k], Xd[:, k], payload)
-        T = np.linalg.solve(J.T, -wrench)
-        betad = -(J @ Xd[:, k]) / ref.r
-        betadd = -(J @ Xdd[:, k] + ref.jdot_xdot(X[:, k], Xd[:, k])) / ref.r
-        tau = ref.r * T + jd * betadd
-        torque = max(torque, float(np.max(np.abs(tau) / tau_s)))
-        speed = max(speed, float(np.max(np.abs(betad) / omega_m)))
+    tau = drive_torques(ref, payload, X, Xd, Xdd)
+    betad = np.column_stack([-(ref.jacobian(X[:, k]) @ Xd[:, k]) / ref.r for k in range(samples)])
+    torque = float(np.max(np.abs(tau) / robot.drives.array("stall_torque")[:, None]))
+    speed = float(np.max(np.abs(betad) / robot.drives.array("no_load_speed")[:, None]))
     return torque, speed
 
 
