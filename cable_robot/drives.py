@@ -70,6 +70,9 @@ class DriveModel:
         tension_depends_on_tau: Whether T depends on the torque (rigid: T = r^-1 (tau -
             (j + j') betadd), a mixed constraint) or on the state alone (flexible: a pure
             state constraint).
+        twist_rate: ``twist_rate(x) -> d[n]`` [rad/s]: the rate of the spring's twist,
+            beta'd - betad (flexible; the rigid model has no spring and returns 0). The
+            drive-mode damping of the indirect method's cost weighs it (docs/model.md §4.2).
     """
 
     kind: str
@@ -85,6 +88,7 @@ class DriveModel:
     n_theta: int = 0
     ode_tension: ca.Function | None = None
     tension_depends_on_tau: bool = True
+    twist_rate: ca.Function | None = None
 
     PARAMS = ("m_p", "K", "beta0", "q0")
 
@@ -246,6 +250,7 @@ def _drive_model(kind: str, dyn, kin, values: dict, extra: list, *, gravity: boo
         w = betad
         kinetic = 0.5 * ca.dot(Xd, ca.mtimes(D, Xd)) + 0.5 * ca.sum1(jj * betad**2)
         spring = 0
+        twist_rate = ca.SX.zeros(n)
     else:
         bm, bmd = x[2 * m:2 * m + n], x[2 * m + n:]
         A = D + ca.mtimes([J.T, ca.diag(jp / r**2), J])
@@ -259,6 +264,7 @@ def _drive_model(kind: str, dyn, kin, values: dict, extra: list, *, gravity: boo
         kinetic = (0.5 * ca.dot(Xd, ca.mtimes(D, Xd)) + 0.5 * ca.sum1(jp * betad**2)
                    + 0.5 * ca.sum1(jm * bmd**2))
         spring = 0.5 * ca.sum1(K * (beta - bm) ** 2)
+        twist_rate = bmd - betad
 
     energy = kinetic + spring
     upper = tau_s - tau_s / w_m * w
@@ -279,4 +285,5 @@ def _drive_model(kind: str, dyn, kin, values: dict, extra: list, *, gravity: boo
         gravity=gravity, include_jdot=include_jdot, n_theta=sum(e.numel() for e in extra),
         ode_tension=ca.Function(f"{kind}_ode_tension", args, [xdot, T], names, ["xdot", "T"]),
         tension_depends_on_tau=bool(ca.depends_on(T, tau)),
+        twist_rate=ca.Function(f"{kind}_twist_rate", [x, *extra], [twist_rate], ["x", *extra_names], ["d"]),
     )

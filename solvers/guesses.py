@@ -34,17 +34,27 @@ def quintic_guess(x0: np.ndarray, xf: np.ndarray, m: int, t: np.ndarray, tf: flo
     return np.vstack([x0[:m, None] + dX * h, dX * hd])
 
 
-def flexible_from_rigid(robot, rigid, params: dict, R=None) -> tuple[np.ndarray, np.ndarray]:
+def flexible_from_rigid(robot, rigid, params: dict, R=None, *, consistent: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Seed the 48 flexible TPBVP unknowns from a rigid solution (the paper's approach).
 
     The motor angle is the drum angle plus the spring's static twist, beta' = beta +
     r T / K; the motor costates follow from the control law tau = -psi_4 / (R j').
 
+    ``consistent`` also makes the platform costates consistent with the spring to leading
+    order in 1/K (docs/model.md §4.2). The costate equation of beta' carries
+    K (r^-1 J M_f^-1 psi_V + psi_4 / j'), which the flexible optimum keeps O(1) only if the
+    bracket is O(1/K). With the rigid psi_V and psi_4 = -R j' tau_u it is r^-1 J (M_f^-1 -
+    M_r^-1) psi_V, about 2 % of the torque on the default robot: times K = 10,000 a residual
+    the Newton iteration does not recover from. The lift takes psi_V = M_f M_r^-1 psi_V^rigid
+    = psi_V^rigid - J^T (j'/r) R tau_u (M_r = M_f + J^T r^-1 j' r^-1 J), which zeroes the
+    bracket, and psi_4 from the unclipped torque tau_u of the rigid control law.
+
     Args:
         robot: The robot.
         rigid: A rigid :class:`~cable_robot.solvers.result.TrajectoryResult`.
-        params: Runtime parameters of the flexible model (``K``, ``beta0``, ``q0``).
+        params: Runtime parameters of the flexible model (``m_p``, ``K``, ``beta0``, ``q0``).
         R: Torque weights (n,); default 1.
+        consistent: Lift the costates consistently (for stiff drives); False: the paper's lift.
 
     Returns:
         ``(t, y)`` with y = [x; psi] of the flexible system on the rigid mesh.
@@ -61,9 +71,21 @@ def flexible_from_rigid(robot, rigid, params: dict, R=None) -> tuple[np.ndarray,
     bm = beta + r[:, None] * rigid.tension / K[:, None]
     bmd = np.gradient(bm, t, axis=1)
     R = np.ones(n) if R is None else np.asarray(R)
-    psi4 = -(R * jm)[:, None] * rigid.tau
+    psi, tau = rigid.psi, rigid.tau
+    if consistent and t.size:
+        N = t.size
+        ode = robot.drive_model("rigid").ode.map(N)
+        args = (params["m_p"], K, params["beta0"], params["q0"])
+        f0 = np.asarray(ode(rigid.x, np.zeros((n, N)), *args))
+        # f is affine in tau: df/dtau_i = f(x, e_i) - f(x, 0); tau_u = -R^-1 (df/dtau)^T psi
+        tau = -np.vstack([np.sum((np.asarray(ode(rigid.x, np.outer(np.eye(n)[i], np.ones(N)), *args)) - f0)
+                                 * rigid.psi, axis=0) for i in range(n)]) / R[:, None]
+        J = np.asarray(robot.kinematics.jacobian.map(N)(X)).reshape(n, N, m)
+        psi = rigid.psi.copy()
+        psi[m:2 * m] -= np.einsum("ikj,ik->jk", J, (jm / r * R)[:, None] * tau)
+    psi4 = -(R * jm)[:, None] * tau
     psi3 = -np.gradient(psi4, t, axis=1)
-    return t, np.vstack([rigid.x, bm, bmd, rigid.psi, psi3, psi4])
+    return t, np.vstack([rigid.x, bm, bmd, psi, psi3, psi4])
 
 
 def coarse(t: np.ndarray, y: np.ndarray, nodes: int) -> tuple[np.ndarray, np.ndarray]:
@@ -73,6 +95,16 @@ def coarse(t: np.ndarray, y: np.ndarray, nodes: int) -> tuple[np.ndarray, np.nda
         return t, y
     tc = np.linspace(t[0], t[-1], nodes)
     return tc, np.vstack([np.interp(tc, t, row) for row in y])
+
+
+def graded(t: np.ndarray, y: np.ndarray, nodes: int, omega: float) -> tuple[np.ndarray, np.ndarray]:
+    """Re-mesh a guess onto a mesh graded towards both ends for a drive mode of ``omega``
+    [rad/s] (:func:`cable_robot.solvers.drive_mode.graded_nodes`; linear interpolation)."""
+    from .drive_mode import graded_nodes
+
+    tg = t[0] + graded_nodes(float(t[-1] - t[0]), nodes, omega)
+    tg[-1] = t[-1]
+    return tg, np.vstack([np.interp(tg, t, row) for row in y])
 
 
 def thin(t: np.ndarray, y: np.ndarray, max_nodes: int) -> tuple[np.ndarray, np.ndarray]:

@@ -16,6 +16,10 @@ diagonal R the clip is the exact constrained minimizer. The clip can be smoothed
 for a homotopy that sharpens it (epsilon -> 0 gives the exact clip), and to keep the
 Newton iteration smooth near the capacity, where the torques saturate on long arcs.
 
+For a stiff flexible drive (docs/model.md §4.2) the running cost also carries the
+drive-mode damping term 1/2 sum_i w_i (beta'd_i - betad_i)^2, the weighted squared twist
+rate of each spring (``twist_damping`` in p; 0, the paper's minimum effort, by default).
+
 Costates: psid = -dH*/dx with H*(x, psi) = H(x, tau*(x, psi), psi) (default, ``costate=
 "minimized"``; carries the multiplier term of the mixed state-control bounds), or the
 paper's psid = -dH/dx with tau held fixed (``costate="paper"``). Both by CasADi
@@ -68,6 +72,9 @@ class ParamLayout:
     upper tension bound is set), ``barrier`` (1, mu of the tension barrier [N^2 m^2], 0 = off),
     ``barrier_relax`` [N] (1, delta of the relaxed barrier, > 0), ``barrier_cap`` [N] (1, sigma:
     the barrier is 0 for slacks above it),
+    ``twist_damping`` [N^2 m^2 s^2/rad^2] (n, weights w of the drive-mode damping term
+    1/2 sum_i w_i (beta'd_i - betad_i)^2 of the running cost, 0 = off; flexible drives only,
+    docs/model.md §4.2),
     ``theta`` (n_theta, the robot's numbers of a parametric drive model; none otherwise).
     """
 
@@ -81,7 +88,7 @@ class ParamLayout:
         n = self.n
         return {"m_p": 1, "K": n, "beta0": n, "q0": n, "W": self.nx, "R": n, "pull_only": 1,
                 "bounds_on": 1, "smoothing": 1, "R_rate": n, "T_min": n, "T_max": n, "T_max_on": n,
-                "barrier": 1, "barrier_relax": 1, "barrier_cap": 1, "theta": self.n_theta}
+                "barrier": 1, "barrier_relax": 1, "barrier_cap": 1, "twist_damping": n, "theta": self.n_theta}
 
     @property
     def size(self) -> int:
@@ -98,9 +105,9 @@ class ParamLayout:
 
     def pack(self, *, m_p, K, beta0, q0, W=None, R=None, pull_only=1.0, bounds_on=1.0,
              smoothing=0.0, R_rate=None, T_min=0.0, T_max=np.inf, barrier=0.0, barrier_relax=1.0,
-             barrier_cap=10.0, T_max_on=None, theta=None) -> np.ndarray:
+             barrier_cap=10.0, T_max_on=None, twist_damping=0.0, theta=None) -> np.ndarray:
         """Pack parameters into p (defaults: W = 0, R = I, bounds on, pull-only, exact clip,
-        R_rate = 1e-3 I, T_min = 0 N, no T_max, tension barrier off).
+        R_rate = 1e-3 I, T_min = 0 N, no T_max, tension barrier off, no drive-mode damping).
 
         ``T_max`` may be ``inf`` (no upper bound): it is packed as ``T_max_on`` = 0. ``T_max_on``
         (the flags of an unpacked p) marks the bounds of ``T_max`` that are set; None: the finite ones.
@@ -112,6 +119,10 @@ class ParamLayout:
         if not (np.isfinite(barrier) and barrier >= 0):
             raise ParameterError(f"the tension barrier weight must be >= 0 (0 = off), got {barrier!r}",
                                  value=barrier, name="barrier")
+        damping = np.asarray(twist_damping, dtype=float)
+        if not (np.all(np.isfinite(damping)) and np.all(damping >= 0)):
+            raise ParameterError(f"the drive-mode damping weights must be finite and >= 0 (0 = off), got "
+                                 f"{damping.tolist()}", value=damping.tolist(), name="twist_damping")
         if not (np.isfinite(barrier_relax) and np.isfinite(barrier_cap) and 0 < barrier_relax < barrier_cap):
             raise ParameterError(f"the barrier relaxation width must be > 0 N and below its cap, got "
                                  f"{barrier_relax!r} and {barrier_cap!r}", value=barrier_relax, name="barrier_relax")
@@ -129,7 +140,7 @@ class ParamLayout:
                 "pull_only": pull_only, "bounds_on": bounds_on, "smoothing": smoothing,
                 "R_rate": np.full(self.n, 1e-3) if R_rate is None else R_rate, "T_min": T_min, "T_max": T_max,
                 "T_max_on": T_max_on, "barrier": barrier, "barrier_relax": barrier_relax,
-                "barrier_cap": barrier_cap, "theta": theta}
+                "barrier_cap": barrier_cap, "twist_damping": damping, "theta": theta}
         p = np.empty(self.size)
         for name, sl in self.slices().items():
             v = np.broadcast_to(np.asarray(vals[name], dtype=float).ravel(), (sl.stop - sl.start,))
@@ -143,6 +154,15 @@ class ParamLayout:
     def unpack(self, p: np.ndarray) -> dict[str, np.ndarray]:
         """Inverse of :meth:`pack`."""
         return {name: np.asarray(p[sl]) for name, sl in self.slices().items()}
+
+
+def _twist_damping(model: DriveModel, x, P: dict, th: list):
+    """The drive-mode damping term of the running cost, 1/2 sum_i w_i (beta'd_i - betad_i)^2
+    (docs/model.md §4.2); 0 for the rigid model, which has no spring."""
+    if model.kind != "flexible" or model.twist_rate is None:
+        return 0
+    d = model.twist_rate(x, *th)
+    return 0.5 * ca.dot(P["twist_damping"] * d, d)
 
 
 def smooth_clip(a, lower, upper, eps):
@@ -274,7 +294,7 @@ def _build_rest(model: DriveModel, costate: str) -> HamiltonianSystem:
 
     f, T = model.ode_tension(x, tau, P["m_p"], P["K"], P["beta0"], P["q0"], *th)
     barrier = not model.tension_depends_on_tau  # a state constraint: the barrier goes into L
-    L = 0.5 * ca.dot(P["W"] * x, x) + 0.5 * ca.dot(P["R"] * tau, tau)
+    L = 0.5 * ca.dot(P["W"] * x, x) + 0.5 * ca.dot(P["R"] * tau, tau) + _twist_damping(model, x, P, th)
     if barrier:
         L = L + tension_barrier(T, P)
     H = L + ca.dot(psi, f)
@@ -350,7 +370,7 @@ def _build_hold(model: DriveModel) -> HamiltonianSystem:
     u = -psi_c / P["R_rate"]
     f, T = model.ode_tension(x, tau_a, P["m_p"], P["K"], P["beta0"], P["q0"], *th)
     L = (0.5 * ca.dot(P["W"] * x, x) + 0.5 * ca.dot(P["R"] * tau_a, tau_a)
-         + 0.5 * ca.dot(P["R_rate"] * u, u) + tension_barrier(T, P))
+         + 0.5 * ca.dot(P["R_rate"] * u, u) + tension_barrier(T, P) + _twist_damping(model, x, P, th))
     H = L + ca.dot(psi_a, ca.vertcat(f, u))
     ydot = ca.vertcat(f, u, -ca.gradient(H, xa))
     return HamiltonianSystem(

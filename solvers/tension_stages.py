@@ -25,8 +25,8 @@ class TensionStages:
     """Tension-barrier continuation, mixed into the TPBVP solver.
 
     It uses the solver's ``options``, ``robot``, ``model``, ``nx``, ``progress``,
-    ``_machinery(boundary)``, ``_params(params, bounds_on, smoothing, barrier)`` and
-    ``_bvp(t, y, x0, xf, p, ev, meter)``.
+    ``_machinery(boundary)``, ``_params(params, bounds_on, smoothing, barrier)``, ``_width(boundary, params)`` and
+    ``_bvp(t, y, x0, xf, p, ev, meter, params)``.
     """
 
     def _slack(self, tension: np.ndarray) -> np.ndarray:
@@ -46,7 +46,7 @@ class TensionStages:
         """The cable tensions [N] of a collocation solution at its nodes, (n, m)."""
         _, ev = self._machinery(boundary)
         o = self.options
-        c = ev.control(sol.y, self._params(params, 1.0 if o.bounds else 0.0, o.final_width(boundary), barrier))
+        c = ev.control(sol.y, self._params(params, 1.0 if o.bounds else 0.0, self._width(boundary, params), barrier))
         return self._tensions(sol.y, c["tau"], params)
 
     def _guess_barrier(self, guess: TrajectoryResult | None) -> tuple[float, float]:
@@ -105,13 +105,13 @@ class TensionStages:
         ``stats`` and reported after the prefix ``say``."""
         o = self.options
         _, ev = self._machinery(boundary)
-        eps, on = o.final_width(boundary), 1.0 if o.bounds else 0.0
+        eps, on = self._width(boundary, params), 1.0 if o.bounds else 0.0
         mu, delta = barrier
         # from the solution thinned as a warm start is (TPBVPOptions.warm_nodes): the first Newton
         # steps, which carry it to the new barrier, run on fewer nodes (the cold 20 kg K = 20
         # solve then converges within its work cap, where from all 4,644 nodes it did not)
         t, y = thin(sol.x, sol.y, o.warm_limit())
-        new = self._bvp(t, y, x0, xf, self._params(params, on, eps, barrier), ev, meter)
+        new = self._bvp(t, y, x0, xf, self._params(params, on, eps, barrier), ev, meter, params)
         stats["newton_iterations"] += int(new.niter)
         stats["stages"].append({"bounds_on": on, "smoothing": eps, "barrier_mu": mu, "barrier_delta": delta,
                                 "status": int(new.status), "nodes": int(new.x.size), "iterations": int(new.niter)})

@@ -41,7 +41,8 @@ from ..robot import Robot
 from .bvp import native as bvp_native, scipy_backend as bvp_scipy
 from .bvp.budget import Meter
 from .evaluator import MeshEvaluator
-from .guesses import coarse, flexible_from_rigid, quintic_guess, thin
+from .drive_mode import DriveMode, drive_mode
+from .guesses import coarse, flexible_from_rigid, graded, quintic_guess, thin
 from .hamiltonian import HamiltonianSystem, build_hamiltonian, build_hold_hamiltonian, inverse_smooth_clip
 from .result import SolveStatus, TrajectoryResult
 from .replay import compiled_step, midpoint_linear, replay, terminal_error
@@ -99,14 +100,39 @@ class TPBVPSolver(TensionStages):
                                        q0=params["q0"], W=o.W, R=o.R, pull_only=float(o.pull_only),
                                        bounds_on=bounds_on, smoothing=smoothing, T_min=d.array("min_tension"),
                                        T_max=d.array("max_tension"), barrier=barrier[0],
-                                       barrier_relax=barrier[1], barrier_cap=o.barrier_cap, theta=self._theta)
+                                       barrier_relax=barrier[1], barrier_cap=o.barrier_cap,
+                                       twist_damping=self._mode(params).weights, theta=self._theta)
 
-    def _bvp(self, t, y, x0, xf, p, ev: MeshEvaluator, meter: Meter):
+    def _mode(self, params: dict) -> DriveMode:
+        """The drive mode of a solve with the runtime parameters ``params`` (docs/model.md §4.2)."""
+        return drive_mode(self.kind, params.get("K", 0.0), self.robot.drives.array("motor_inertia"),
+                          self.robot.task.tf, self.options.drive_damping)
+
+    def _width(self, boundary: str, params: dict) -> float:
+        """The final clip width of a ``boundary`` solution [N m] (at least ``stiff_epsilon`` for a stiff drive)."""
+        o = self.options
+        return o.stiff_width(boundary) if self._mode(params).stiff else o.final_width(boundary)
+
+    def _smoothing(self, params: dict) -> tuple[float, ...]:
+        """The smoothing schedule of a solve (it ends at :meth:`_width` of ``rest``)."""
+        o = self.options
+        return o.stiff_smoothing() if self._mode(params).stiff else tuple(o.smoothing)
+
+    def _remesh(self, t, y, params: dict):
+        """A guess on a fresh mesh of ``initial_nodes``: uniform, or graded towards both ends for a stiff drive."""
+        mode = self._mode(params)
+        if mode.stiff:
+            return graded(t, y, self.options.initial_nodes, float(np.max(mode.omega)))
+        return coarse(t, y, self.options.initial_nodes)
+
+    def _bvp(self, t, y, x0, xf, p, ev: MeshEvaluator, meter: Meter, params: dict):
         """One collocation run of the chosen back end, charged to ``meter``
-        (:func:`cable_robot.solvers.bvp.native.run` or :func:`cable_robot.solvers.bvp.scipy_backend.run`)."""
+        (:func:`cable_robot.solvers.bvp.native.run` or :func:`cable_robot.solvers.bvp.scipy_backend.run`);
+        a stiff drive's run keeps its nodes (docs/model.md §4.2)."""
         o = self.options
         backend = bvp_native if o.bvp == "native" else bvp_scipy
-        return backend.run(ev, p, t, y, x0, xf, tol=o.tol, bc_tol=o.bc_tol, max_nodes=o.max_nodes, meter=meter)
+        return backend.run(ev, p, t, y, x0, xf, tol=o.tol, bc_tol=o.bc_tol, max_nodes=o.max_nodes, meter=meter,
+                           remove_nodes=not self._mode(params).stiff)
 
     def _bound_gap(self, y, p_on) -> np.ndarray:
         """How far each unconstrained torque of y stays inside its nearer bound [N m], (n, m)
@@ -133,7 +159,7 @@ class TPBVPSolver(TensionStages):
             bounds_on, eps = schedule[k]
             if sol is not None and meter.exhausted:
                 break
-            sol = self._bvp(t, y, x0, xf, self._params(params, bounds_on, eps, barrier), ev, meter)
+            sol = self._bvp(t, y, x0, xf, self._params(params, bounds_on, eps, barrier), ev, meter, params)
             stats["newton_iterations"] += int(sol.niter)
             stats["stages"].append({"bounds_on": bounds_on, "smoothing": eps, "barrier_mu": barrier[0],
                                     "status": int(sol.status),
@@ -143,23 +169,23 @@ class TPBVPSolver(TensionStages):
             if sol.status != 0:
                 if not tried_full and o.bounds and not sol.status.abandoned:
                     tried_full = True
-                    schedule, k = [(1.0, e) for e in o.smoothing], 0
+                    schedule, k = [(1.0, e) for e in self._smoothing(params)], 0
                     stats["continuation_steps"] += 1
                     continue
                 if admissible is not None and not sol.status.abandoned:
                     (t, y), admissible = admissible, None
-                    schedule, k = schedule[:1] + [(1.0, o.epsilon)], 1
+                    schedule, k = schedule[:1] + [(1.0, self._width("rest", params))], 1
                     self.progress(f"[{label} m_p={payload:g} kg] the unconstrained torques are inside the bounds: "
-                                  f"on to eps={o.epsilon:g} from them")
+                                  f"on to eps={self._width('rest', params):g} from them")
                     stats["continuation_steps"] += 1
                     continue
                 break
-            t, y = coarse(sol.x, sol.y, o.initial_nodes) if k + 1 < len(schedule) else (sol.x, sol.y)
+            t, y = self._remesh(sol.x, sol.y, params) if k + 1 < len(schedule) else (sol.x, sol.y)
             if bounds_on == 0.0 and o.bounds and k == 0:
                 gap = self._bound_gap(sol.y, self._params(params, 1.0, 0.0))
                 if np.all(gap > 0.05 * self.robot.drives.array("stall_torque")[:, None]):
-                    schedule = schedule[:1] + [(1.0, o.epsilon)]  # no node near a bound: go to the final width
-                elif np.all(gap > 2.0 * o.epsilon):
+                    schedule = schedule[:1] + [(1.0, self._width("rest", params))]  # no node near a bound: final width
+                elif np.all(gap > 2.0 * self._width("rest", params)):
                     admissible = (t, y)
             k += 1
             stats["continuation_steps"] += 1
@@ -224,14 +250,15 @@ class TPBVPSolver(TensionStages):
             t = np.linspace(0.0, self.robot.task.tf, o.initial_nodes)
             y = np.zeros((2 * nx, t.size))
             y[:2 * self.robot.kinematics.nx] = quintic_guess(x0, xf, self.robot.kinematics.nx, t)
-            schedule = [(0.0, 0.0)] + [(1.0, e) for e in o.smoothing] if o.bounds else [(0.0, 0.0)]
+            schedule = [(0.0, 0.0)] + [(1.0, e) for e in self._smoothing(params)] if o.bounds else [(0.0, 0.0)]
         else:
             if guess.model == "rigid" and self.kind == "flexible":
-                t, y = flexible_from_rigid(self.robot, guess, params, self.options.R)
-                t, y = coarse(t, y, o.initial_nodes)
+                t, y = flexible_from_rigid(self.robot, guess, params, self.options.R,
+                                           consistent=self._mode(params).stiff)
+                t, y = self._remesh(t, y, params)
             else:  # same model: its converged mesh, thinned (TPBVPOptions.warm_nodes)
                 t, y = thin(guess.t, np.vstack([guess.x, guess.psi]), o.warm_limit())
-            schedule = [(1.0 if o.bounds else 0.0, o.final_width("rest"))]
+            schedule = [(1.0 if o.bounds else 0.0, self._width("rest", params))]
         barrier = self._guess_barrier(guess) if (o.tension and self.system.tension_barrier
                                                  and guess is not None and guess.model == self.kind) else NO_BARRIER
         sol, completed = self._homotopy(t, y, x0, xf, params, schedule, ev=self.evaluator, stats=stats,
@@ -263,8 +290,9 @@ class TPBVPSolver(TensionStages):
         o, nx = self.options, self.nx
         system, ev = self._machinery(boundary)
         ns = system.n_state
-        p = self._params(params, 1.0 if o.bounds else 0.0, o.final_width(boundary), barrier)
-        p_effort = self._params(params, 1.0 if o.bounds else 0.0, o.final_width(boundary)) if barrier[0] > 0 else p
+        width = self._width(boundary, params)
+        p = self._params(params, 1.0 if o.bounds else 0.0, width, barrier)
+        p_effort = self._params(params, 1.0 if o.bounds else 0.0, width) if barrier[0] > 0 else p
         t, y = sol.x, sol.y
         c = ev.control(y, p)
         N = t.size
@@ -277,7 +305,15 @@ class TPBVPSolver(TensionStages):
                         if barrier[0] > 0 and N else 0.0)
         # what the smoothing changes: the torques of the exact clip at the same states and costates
         exact = ev.control(y, self._params(params, 1.0 if o.bounds else 0.0, 0.0))["tau"]
-        stats["epsilon"] = o.final_width(boundary)
+        stats["epsilon"] = width
+        mode = self._mode(params)
+        stats["drive_mode"] = mode.as_dict()
+        if mode.zeta > 0 and N:  # the share of the cost that the damping term adds (docs/model.md §4.2)
+            layout = system.layout
+            plain = p_effort.copy()
+            plain[layout.slices()["twist_damping"]] = 0.0
+            L0 = np.asarray(system.hamiltonian.map(N)(y, plain)[1]).ravel()
+            stats["drive_mode"]["damping_cost"] = float(np.trapezoid(L - L0, t))
         stats["accuracy_threshold"] = o.accuracy  # what TrajectoryResult.verified tests the replay against
         stats["clip_torque_gap_Nm"] = float(np.max(np.abs(c["tau"] - exact))) if N else 0.0
         converged = sol.status == 0 and bool(np.all(np.isfinite(y)))
@@ -355,7 +391,7 @@ class TPBVPSolver(TensionStages):
         o = self.options
         K, x0, xf, params, stats, label = self._prologue(payload, stiffness, "hold")
         X0, Xf = x0[:self.robot.kinematics.nx], xf[:self.robot.kinematics.nx]
-        eps = o.final_width("hold")
+        eps = self._width("hold", params)
         holding = (self.robot.holding_torques(X0, payload), self.robot.holding_torques(Xf, payload))
         ends = []
         for x_end, tau_hold in zip((x0, xf), holding):  # commanded torques whose smoothed clip holds the load
@@ -380,7 +416,7 @@ class TPBVPSolver(TensionStages):
             t = rest.t
             psi_c = -R_rate[:, None] * np.gradient(rest.tau, t, axis=1)
             y = np.vstack([rest.x, rest.tau, rest.psi, psi_c])
-            t, y = coarse(t, y, o.initial_nodes)
+            t, y = self._remesh(t, y, params)
         schedule = [(1.0 if o.bounds else 0.0, eps)]
         barrier = NO_BARRIER
         if o.tension:  # the barrier its seed had, or the final one if the seed was a rest barrier path

@@ -95,6 +95,11 @@ class TPBVPOptions:
             leaves its bounds is solved again with delta / 10 (near the capacity the relaxed
             barrier's finite slope at zero slack lets the optimum dip below T_min).
         tension_tol: Allowed tension violation [N] when checking a result.
+        drive_damping: Damping ratio zeta of the drive-mode damping term of a flexible
+            solve's cost (docs/model.md §4.2, :mod:`cable_robot.solvers.drive_mode`); None
+            (the default): 1 for a stiff drive, 0 (the paper's minimum effort) otherwise.
+        stiff_epsilon: Least final clip width of a stiff drive's solutions [N m] (the exact
+            clip's kinks excite its mode).
         time_limit: Safety-net CPU-time limit of one solve [s] (None, the default: none),
             checked at every model evaluation. A solve past it stops with ``TIME_LIMIT``,
             which depends on the machine; a payload search stops at such a try and
@@ -126,6 +131,8 @@ class TPBVPOptions:
     barrier_cap: float = 10.0
     barrier_tighten: int = 3
     tension_tol: float = 1e-6
+    drive_damping: float | None = None
+    stiff_epsilon: float = 0.01
 
     def __post_init__(self) -> None:
         for name in ("smoothing", "barrier", "barrier_relax"):  # schedules: a sequence of numbers
@@ -180,6 +187,14 @@ class TPBVPOptions:
         if self.hold_epsilon is not None and not self.hold_epsilon >= 0:
             raise ParameterError(f"hold_epsilon must be >= 0 N m or None, got {self.hold_epsilon!r}",
                                  value=self.hold_epsilon, name="hold_epsilon")
+        d = self.drive_damping
+        if d is not None and (isinstance(d, bool) or not isinstance(d, (int, float)) or not (0 <= d < float("inf"))):
+            raise ParameterError(f"drive_damping must be a damping ratio >= 0 or None (automatic: 1 for a stiff "
+                                 f"drive), got {d!r}", value=d, name="drive_damping")
+        e = self.stiff_epsilon
+        if isinstance(e, bool) or not isinstance(e, (int, float)) or not (0 <= e < float("inf")):
+            raise ParameterError(f"stiff_epsilon must be a clip width >= 0 N m, got {e!r}", value=e,
+                                 name="stiff_epsilon")
         if self.time_limit is not None and not self.time_limit > 0:
             raise ParameterError(f"time_limit must be > 0 s or None (no limit), got {self.time_limit!r}",
                                  value=self.time_limit, name="time_limit")
@@ -201,6 +216,17 @@ class TPBVPOptions:
         if boundary == "hold" and self.hold_epsilon is not None:
             return float(self.hold_epsilon)
         return self.epsilon
+
+    def stiff_width(self, boundary: str) -> float:
+        """The final clip width of a stiff drive's ``boundary`` solution [N m]: at least
+        ``stiff_epsilon`` (0 with the bounds off)."""
+        width = self.final_width(boundary)
+        return max(width, float(self.stiff_epsilon)) if self.bounds else width
+
+    def stiff_smoothing(self) -> tuple[float, ...]:
+        """The smoothing schedule of a stiff drive: ``smoothing`` down to ``stiff_width("rest")``."""
+        end = self.stiff_width("rest")
+        return tuple(e for e in self.smoothing if e > end) + (end,)
 
     def warm_limit(self) -> int:
         """The node count a same-model warm start is thinned to (at most half of it stays)."""

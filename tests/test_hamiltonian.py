@@ -45,7 +45,7 @@ from scipy.optimize import fsolve
 
 from cable_robot.drives import DriveModel
 from cable_robot.solvers.evaluator import MeshEvaluator
-from cable_robot.solvers.hamiltonian import ParamLayout, build_hamiltonian
+from cable_robot.solvers.hamiltonian import ParamLayout, build_hamiltonian, build_hold_hamiltonian
 
 # ---- toy model: a point mass on one vertical cable -------------------------------------
 G0 = 9.81  # [m/s^2]
@@ -376,16 +376,16 @@ def test_control_law_without_bounds(robot, systems, reference, kind):
 # ---- parameter layout -----------------------------------------------------------------------
 def test_param_layout_round_trip():
     layout = ParamLayout(nx=24, n=6)
-    # m_p, K/beta0/q0, W, R, 3 switches, R_rate, T_min/T_max/T_max_on, barrier/relax/cap
-    assert layout.size == 1 + 6 * 3 + 24 + 6 + 3 + 6 + 6 * 3 + 3
+    # m_p, K/beta0/q0, W, R, 3 switches, R_rate, T_min/T_max/T_max_on, barrier/relax/cap, twist damping
+    assert layout.size == 1 + 6 * 3 + 24 + 6 + 3 + 6 + 6 * 3 + 3 + 6
     sl = layout.slices()
-    assert sl["m_p"] == slice(0, 1) and sl["barrier_cap"] == slice(layout.size - 1, layout.size)
+    assert sl["m_p"] == slice(0, 1) and sl["twist_damping"] == slice(layout.size - 6, layout.size)
     rng = np.random.default_rng(0)
     vals = {"m_p": 12.5, "K": rng.uniform(1, 30, 6), "beta0": rng.normal(size=6),
             "q0": rng.uniform(1, 2, 6), "W": rng.uniform(0, 1, 24), "R": rng.uniform(0.1, 3, 6),
             "pull_only": 0.0, "bounds_on": 1.0, "smoothing": 0.25, "R_rate": rng.uniform(1e-4, 1e-2, 6),
             "T_min": rng.uniform(0, 5, 6), "T_max": rng.uniform(100, 200, 6), "T_max_on": np.ones(6),
-            "barrier": 0.01, "barrier_relax": 0.1, "barrier_cap": 10.0}
+            "barrier": 0.01, "barrier_relax": 0.1, "barrier_cap": 10.0, "twist_damping": rng.uniform(0, 1, 6)}
     p = layout.pack(**vals)
     assert p.shape == (layout.size,)
     out = layout.unpack(p)
@@ -404,6 +404,40 @@ def test_param_layout_round_trip():
     np.testing.assert_array_equal(d["K"], np.full(6, 5.0))
     assert (d["pull_only"][0], d["bounds_on"][0], d["smoothing"][0]) == (1.0, 1.0, 0.0)
     np.testing.assert_array_equal(d["R_rate"], np.full(6, 1e-3))
+    np.testing.assert_array_equal(d["twist_damping"], np.zeros(6))  # the paper's cost: no drive-mode damping
+
+
+@pytest.mark.parametrize("w", [-1.0, np.nan, [1, 1, 1, np.inf, 1, 1]])
+def test_param_layout_rejects_a_negative_or_infinite_drive_damping(w):
+    with pytest.raises(ValueError, match="drive-mode damping weights must be finite and >= 0"):
+        ParamLayout(nx=24, n=6).pack(m_p=1.0, K=5.0, beta0=0.0, q0=1.0, twist_damping=w)
+
+
+@pytest.mark.parametrize("boundary", ["rest", "hold"])
+def test_the_drive_mode_damping_adds_its_weighted_twist_rate_to_the_running_cost(robot, systems, reference, boundary):
+    """L(w) - L(0) = 1/2 sum w_i (beta'd_i - betad_i)^2 with betad = -J Xd / r from the NumPy reference
+    (docs/model.md §4.2); the rigid model has no spring and its cost does not change."""
+    x0, xf, params = _params(robot, "flexible")
+    system = systems[("flexible", "minimized")] if boundary == "rest" else build_hold_hamiltonian(
+        robot.drive_model("flexible"))
+    layout, n, m = system.layout, robot.n, robot.kinematics.nx
+    rng = np.random.default_rng(3)
+    w = rng.uniform(0.1, 2.0, n)
+    r = robot.drives.array("pulley_radius")
+    for _ in range(3):
+        x = _random_state(robot, "flexible", x0, xf, rng)
+        xa = x if boundary == "rest" else np.r_[x, rng.uniform(0.5, 1.5, n)]  # hold: commanded torques too
+        y = np.r_[xa, rng.normal(0.0, 0.1, xa.size)]
+        L = [float(system.hamiltonian(y, layout.pack(**params, twist_damping=v, barrier=0.0))[1])
+             for v in (w, 0.0)]
+        betad = -reference.jacobian(x[:m]) @ x[m:2 * m] / r
+        twist = x[2 * m + n:] - betad
+        assert L[0] - L[1] == pytest.approx(0.5 * np.sum(w * twist**2), rel=1e-9)
+    rigid = systems[("rigid", "minimized")]
+    xr, _, pr = _params(robot, "rigid")
+    yr = np.r_[xr, rng.normal(0.0, 0.1, xr.size)]
+    assert float(rigid.hamiltonian(yr, rigid.layout.pack(**pr, twist_damping=w))[1]) == \
+        float(rigid.hamiltonian(yr, rigid.layout.pack(**pr))[1])
 
 
 @pytest.mark.parametrize("R", [0.0, -1.0, [1, 1, 1, 0, 1, 1], [1, 1, 1, 1, 1, -0.1]])

@@ -53,7 +53,10 @@ class Host(TensionStages):
     def _params(self, params, bounds_on, smoothing, barrier=NO_BARRIER):
         return {"barrier": barrier, "bounds_on": bounds_on, "smoothing": smoothing}
 
-    def _bvp(self, t, y, x0, xf, p, ev, meter):
+    def _width(self, boundary, params):
+        return self.options.final_width(boundary)  # a soft drive's: the options' final width
+
+    def _bvp(self, t, y, x0, xf, p, ev, meter, params):
         self.runs.append((p["barrier"], float(y[1, 0]), t.size))
         return self.script.pop(0)
 

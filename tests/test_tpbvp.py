@@ -305,3 +305,26 @@ def test_a_same_model_warm_start_is_thinned_to_the_warm_nodes(robot, monkeypatch
     tt = np.linspace(0.0, robot.task.tf, 50)
     for k in range(robot.n):
         assert np.max(np.abs(np.interp(tt, thinned.t, thinned.tau[k]) - np.interp(tt, whole.t, whole.tau[k]))) < 1e-3
+
+
+def test_a_stiff_drive_converges_on_a_graded_mesh_and_tends_to_the_rigid_model(robot):
+    """docs/model.md §4.2: K = 200 and 1,000 N m/rad (drive modes of 500 and 1,118 rad/s) at 13 kg.
+
+    Without the drive-mode damping the K = 200 optimum swings at 500 rad/s through the whole
+    move (7,640 nodes, 172k node evaluations; at 100k it stops with WORK_LIMIT on 6,262
+    nodes). With it, both converge on about a thousand nodes, keep every cable taut, and their
+    costs approach the rigid model's from above as K grows."""
+    rigid = TPBVPSolver(robot, "rigid").solve(13.0)
+    solver = TPBVPSolver(robot, "flexible", TPBVPOptions(max_evaluations=200_000))
+    costs = []
+    for K in (200.0, 1000.0):
+        res = solver.solve(13.0, np.full(robot.n, K), "rest", rigid)
+        mode = res.stats["drive_mode"]
+        assert res.success, res.message
+        assert mode["stiff"] and mode["damping_ratio"] == 1.0 and mode["omega_rad_s"] == pytest.approx(np.sqrt(K / 8e-4))
+        assert res.t.size < 1500 and res.stats["node_evaluations"] < 100_000
+        assert np.min(np.diff(res.t)) < 0.3 / mode["omega_rad_s"] * 1.01  # the graded ends resolve the mode
+        assert res.stats["epsilon"] == 0.01 and res.stats["tension"]["min_slack_replay_N"] > 0
+        assert 0 < mode["damping_cost"] < 2e-3 * res.cost  # the damping barely changes the path's cost
+        costs.append(res.cost)
+    assert rigid.cost < costs[1] < costs[0] < 1.005 * rigid.cost

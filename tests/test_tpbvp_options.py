@@ -23,6 +23,15 @@ def test_the_final_clip_widths_of_rest_and_hold():
     assert type(TPBVPOptions(smoothing=(1, 0)).epsilon) is float
 
 
+def test_a_stiff_drive_ends_at_the_stiff_width_and_its_schedule_stops_there():
+    o = TPBVPOptions()
+    assert o.stiff_width("rest") == 0.01 and o.stiff_width("hold") == 0.05  # hold's own width is wider
+    assert o.stiff_smoothing() == (1.0, 0.3, 0.1, 0.03, 0.01)
+    assert TPBVPOptions(stiff_epsilon=0.2).stiff_smoothing() == (1.0, 0.3, 0.2)
+    assert TPBVPOptions(stiff_epsilon=0.0).stiff_smoothing() == TPBVPOptions().smoothing
+    assert TPBVPOptions(bounds=False).stiff_width("rest") == 0.0  # no motor line, nothing to clip
+
+
 def test_the_final_barrier_is_the_last_stage():
     assert TPBVPOptions().barrier_final == (0.01, 0.1)
     got = TPBVPOptions(barrier=(5, 2), barrier_relax=(2, 1)).barrier_final
@@ -69,6 +78,8 @@ def test_each_meter_is_a_fresh_account_with_the_options_caps_or_the_arguments():
     ("tol", -1e-4), ("tol", math.nan), ("bc_tol", 0.0), ("accuracy", math.inf), ("bound_tol", "1e-6"),
     ("initial_nodes", 1), ("barrier_tighten", -1), ("barrier_tighten", 1.5),
     ("backend", "gpu"), ("costate", "adjoint"),
+    ("drive_damping", -0.5), ("drive_damping", math.inf), ("drive_damping", True), ("drive_damping", "1"),
+    ("stiff_epsilon", -0.01), ("stiff_epsilon", math.nan),
 ])
 def test_a_bad_option_is_a_parameter_error_naming_it_and_its_value(name, value):
     with pytest.raises(ParameterError) as info:

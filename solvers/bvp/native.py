@@ -29,7 +29,7 @@ def end_conditions(x_end: np.ndarray, ny: int):
 
 
 def run(ev, p: np.ndarray, t: np.ndarray, y: np.ndarray, x0: np.ndarray, xf: np.ndarray, *, tol: float,
-        bc_tol: float, max_nodes: int, meter: Meter, progress=None) -> BVPOutcome:
+        bc_tol: float, max_nodes: int, meter: Meter, progress=None, remove_nodes: bool = True) -> BVPOutcome:
     """One native collocation run of the system of ``ev`` at parameters ``p``, charged to ``meter``.
 
     Args:
@@ -40,6 +40,9 @@ def run(ev, p: np.ndarray, t: np.ndarray, y: np.ndarray, x0: np.ndarray, xf: np.
         tol, bc_tol, max_nodes: Residual tolerance, boundary tolerance and node cap.
         meter: The account of the solve this run belongs to.
         progress: Sink for one line per mesh pass, or None.
+        remove_nodes: Whether the mesh control may remove nodes (``CollocationOptions.remove_ratio``;
+            False: 0). A stiff drive's solve keeps them: its removals and refinements
+            cycled without converging (docs/model.md §4.2).
 
     Returns:
         The :class:`~cable_robot.solvers.bvp.outcome.BVPOutcome` (OUT_OF_MEMORY if the factors
@@ -49,7 +52,8 @@ def run(ev, p: np.ndarray, t: np.ndarray, y: np.ndarray, x0: np.ndarray, xf: np.
     ny = y.shape[0]
 
     fun, jac = charged(bound.fun, meter), charged(bound.fun_jac, meter)
-    options = CollocationOptions(tol=tol, bc_tol=bc_tol, max_nodes=max_nodes)
+    options = CollocationOptions(tol=tol, bc_tol=bc_tol, max_nodes=max_nodes,
+                                 **({} if remove_nodes else {"remove_ratio": 0.0}))
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         try:

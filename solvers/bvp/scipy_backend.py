@@ -40,7 +40,7 @@ def endpoint_conditions(x0: np.ndarray, xf: np.ndarray):
 
 
 def run(ev, p: np.ndarray, t: np.ndarray, y: np.ndarray, x0: np.ndarray, xf: np.ndarray, *, tol: float,
-        bc_tol: float, max_nodes: int, meter: Meter) -> BVPOutcome:
+        bc_tol: float, max_nodes: int, meter: Meter, remove_nodes: bool = True) -> BVPOutcome:
     """One solve_bvp run of the system of ``ev`` at parameters ``p``, charged to ``meter``.
 
     Args:
@@ -50,6 +50,7 @@ def run(ev, p: np.ndarray, t: np.ndarray, y: np.ndarray, x0: np.ndarray, xf: np.
         x0, xf: End states.
         tol, bc_tol, max_nodes: solve_bvp's residual tolerance, boundary tolerance and node cap.
         meter: The account of the solve this run belongs to.
+        remove_nodes: Accepted for the native back end's signature; solve_bvp never removes nodes.
 
     Returns:
         The :class:`~cable_robot.solvers.bvp.outcome.BVPOutcome` of solve_bvp's result (with
