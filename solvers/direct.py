@@ -1,8 +1,9 @@
 """The direct method: Hermite-Simpson collocation solved by IPOPT (docs/model.md section 6).
 
 The same model Functions as the indirect method (:mod:`cable_robot.drives`) are
-transcribed on a uniform grid of N intervals with states and torques at the nodes and
-midpoints (separated Hermite-Simpson, 4th order):
+transcribed on a grid of N intervals (uniform; for a stiff flexible drive graded towards
+both ends, :func:`grid`) with states and torques at the nodes and midpoints (separated
+Hermite-Simpson, 4th order; h is each interval's length):
 
 .. math::
     x_{k+1} = x_k + \\tfrac{h}{6} (f_k + 4 f_{k+1/2} + f_{k+1}), \\quad
@@ -43,6 +44,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..names import boundary as parse_boundary
+from .drive_mode import drive_mode, graded_nodes
 from .guesses import quintic_guess
 from .replay import compiled_step, replay, terminal_error
 from .result import SolveStatus, TrajectoryResult
@@ -102,7 +104,8 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
             ``guess``'s payload, else the task's).
         stiffness: K [N m/rad] (flexible).
         boundary: ``"rest"`` or ``"hold"``.
-        N: Number of intervals.
+        N: Number of intervals (of a stiff flexible drive: of the middle's spacing tf / N,
+            to which :func:`grid` adds the graded ends; ``stats["intervals"]`` counts them all).
         require_tension: Impose T_min <= T <= T_max (``[drives] min_tension``, ``max_tension``) at
             every node and midpoint.
         R: Torque weights (n,), default 1.
@@ -141,10 +144,14 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
     node, extra = _node_function(robot, kind, backend, progress)
     nx, n, m = model.nx, robot.n, robot.kinematics.nx
     tf = robot.task.tf
-    h = tf / N
     X0, Xf = np.asarray(robot.task.x0, float), np.asarray(robot.task.xf, float)
     K = robot.drives.array("stiffness") if stiffness is None else np.broadcast_to(
         np.asarray(stiffness, float), (n,)).copy()
+    tg = grid(robot, kind, K, N)
+    N_grid = N
+    N = tg.size - 1
+    hv = np.diff(tg)
+    H = ca.DM(hv).T  # (1, N): the interval lengths [s]
     r = robot.drives.array("pulley_radius")
     Rw = np.ones(n) if R is None else np.asarray(R, float)
 
@@ -171,9 +178,10 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
     # the state equation and the tensions of every node and midpoint, from one call each
     F, T_nodes = node.map(N + 1)(x, u, *params, *extra)
     Fm, T_mids = node.map(N)(xm, um, *params, *extra)
-    defects = ca.vec(x[:, 1:] - x[:, :-1] - h / 6 * (F[:, :-1] + 4 * Fm + F[:, 1:])) == 0
+    Hx = ca.repmat(H, nx, 1)
+    defects = ca.vec(x[:, 1:] - x[:, :-1] - Hx / 6 * (F[:, :-1] + 4 * Fm + F[:, 1:])) == 0
     opti.subject_to(defects)
-    opti.subject_to(ca.vec(xm - 0.5 * (x[:, :-1] + x[:, 1:]) - h / 8 * (F[:, :-1] - F[:, 1:])) == 0)
+    opti.subject_to(ca.vec(xm - 0.5 * (x[:, :-1] + x[:, 1:]) - Hx / 8 * (F[:, :-1] - F[:, 1:])) == 0)
     opti.subject_to(x[:, 0] == x0)
     opti.subject_to(x[:, -1] == xf)
     if boundary == "hold":
@@ -194,7 +202,7 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
                                 / TENSION_SCALE <= 0)
 
     w = ca.DM(Rw)
-    effort = h / 6 * ca.sum2(ca.sum1(w * u[:, :-1] ** 2) + 4 * ca.sum1(w * um**2) + ca.sum1(w * u[:, 1:] ** 2)) / 2
+    effort = ca.sum2(H / 6 * (ca.sum1(w * u[:, :-1] ** 2) + 4 * ca.sum1(w * um**2) + ca.sum1(w * u[:, 1:] ** 2))) / 2
     if problem == "max_payload":
         opti.subject_to(opti.bounded(payload_bounds[0], mp, payload_bounds[1]))
         opti.minimize(-mp + effort_weight * effort)
@@ -204,8 +212,7 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         opti.minimize(effort)
 
     # initial guess: the given trajectory, or a quintic path with holding torques
-    tg = np.linspace(0.0, tf, N + 1)
-    tm = tg[:-1] + h / 2
+    tm = tg[:-1] + hv / 2
     if guess is not None:
         def interp(tq, arr):
             return np.vstack([np.interp(tq, guess.t, row) for row in arr])
@@ -257,7 +264,8 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
                        cost=float(val(effort)), success=ok, status=code,
                        message=f"IPOPT: {status}",
                        max_residual=float(inf_pr[-1]) if inf_pr else float("nan"),
-                       stats={"method": "direct", "problem": problem, "N": N,
+                       stats={"method": "direct", "problem": problem, "N": N_grid, "intervals": N,
+                              "grid": "uniform" if N == N_grid else "graded",
                               "tension": {"required": bool(require_tension),
                                           "min_tension_N": robot.drives.min_tension,
                                           "max_tension_N": robot.drives.max_tension,
@@ -267,13 +275,39 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
                               "wall_time_s": time.perf_counter() - t_start})
 
 
-def _costates(nu: np.ndarray) -> np.ndarray:
-    """Costate estimates at the N + 1 nodes from the defect multipliers at the N midpoints."""
+def grid(robot, kind: str, K, N: int) -> np.ndarray:
+    """The nodes [s] of the direct method's grid of N intervals on [0, tf].
+
+    Uniform, except for a stiff flexible drive (docs/model.md §4.2): there the ends are
+    graded down to 0.3/omega (:func:`cable_robot.solvers.drive_mode.graded_nodes`, the
+    middle keeping the spacing tf / N), because the spring must go from its static twist to
+    the moving load's within about 1/omega of each end. On N = 40 uniform intervals (25 ms
+    at tf = 1 s) it cannot, and the NLP then carries the load as if it were held at the
+    ends: 20.72 kg at K = 10,000 N m/rad against the rigid model's 23.855 kg.
+    """
+    tf = robot.task.tf
+    mode = drive_mode(kind, K, robot.drives.array("motor_inertia"), tf, None)
+    if not mode.stiff:
+        return np.linspace(0.0, tf, N + 1)
+    return graded_nodes(tf, N + 1, float(np.max(mode.omega)), max_phase=np.inf)
+
+
+def _costates(nu: np.ndarray, t: np.ndarray | None = None) -> np.ndarray:
+    """Costate estimates at the N + 1 nodes ``t`` [s] from the defect multipliers at the N
+    interval midpoints: linear in time between midpoints, extrapolated to the end nodes."""
     mid = -nu
     if mid.shape[1] == 1:
         return np.repeat(mid, 2, axis=1)
-    inner = 0.5 * (mid[:, :-1] + mid[:, 1:])
-    return np.column_stack([1.5 * mid[:, 0] - 0.5 * mid[:, 1], inner, 1.5 * mid[:, -1] - 0.5 * mid[:, -2]])
+    if t is None:
+        t = np.arange(mid.shape[1] + 1, dtype=float)
+    tm = 0.5 * (t[:-1] + t[1:])
+    out = np.empty((mid.shape[0], t.size))
+    a = (t[1:-1] - tm[:-1]) / (tm[1:] - tm[:-1])
+    out[:, 1:-1] = (1 - a) * mid[:, :-1] + a * mid[:, 1:]
+    for end, (i, j) in ((0, (0, 1)), (-1, (-1, -2))):
+        slope = (mid[:, j] - mid[:, i]) / (tm[j] - tm[i])
+        out[:, end] = mid[:, i] + slope * (t[end] - tm[i])
+    return out
 
 
 def _trajectory(robot, model, kind, boundary, t, x, u, um, nu, params, x0, xf, K, tension, progress, *, cost,
@@ -293,7 +327,7 @@ def _trajectory(robot, model, kind, boundary, t, x, u, um, nu, params, x0, xf, K
                    f"{accuracy:.3g} > {threshold:g})")
     return TrajectoryResult(
         model=kind, payload=float(params["m_p"]), stiffness=None if kind == "rigid" else float(K[0]),
-        boundary=boundary, t=t, x=x, psi=_costates(nu), tau=u, tau_mid=um, upper=upper, lower=lower,
+        boundary=boundary, t=t, x=x, psi=_costates(nu, t), tau=u, tau_mid=um, upper=upper, lower=lower,
         tension=tension,
         cable_lengths=np.asarray(robot.kinematics.lengths.map(N1)(x[:robot.kinematics.nx])),
         motor_speed=np.asarray(model.motor_speed.map(N1)(x)), success=success, status=status, message=message,

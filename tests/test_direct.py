@@ -150,3 +150,29 @@ def test_an_unknown_backend_is_refused(robot):
 
     with pytest.raises(ParameterError, match="backend must be 'c'"):
         solve_direct(robot, "rigid", payload=13.0, N=4, backend="gpu")
+
+
+def test_the_grid_is_uniform_for_a_soft_drive_and_graded_at_the_ends_for_a_stiff_one(robot):
+    """docs/model.md §4.2: a stiff drive's spring must reach the moving load's twist within about
+    1/omega of each end, which 25 ms intervals cannot show."""
+    from cable_robot.solvers.direct import grid
+
+    np.testing.assert_allclose(grid(robot, "flexible", np.full(6, 20.0), 40), np.linspace(0.0, 1.0, 41))
+    np.testing.assert_allclose(grid(robot, "rigid", None, 40), np.linspace(0.0, 1.0, 41))
+    t = grid(robot, "flexible", np.full(6, 1e4), 40)
+    h = np.diff(t)
+    omega = np.sqrt(1e4 / 8e-4)
+    assert t[0] == 0.0 and t[-1] == pytest.approx(1.0) and np.all(h > 0)
+    assert h[0] == pytest.approx(0.3 / omega) and h[-1] == pytest.approx(0.3 / omega)
+    assert h.max() == pytest.approx(1.0 / 40, rel=0.05) and 40 < h.size < 80  # the middle keeps tf / N
+
+
+def test_costates_are_interpolated_in_time_on_a_graded_grid():
+    from cable_robot.solvers.direct import _costates
+
+    t = np.array([0.0, 0.01, 0.03, 0.07, 0.5, 0.93, 0.97, 0.99, 1.0])
+    tm = 0.5 * (t[:-1] + t[1:])
+    nu = -np.vstack([2.0 * tm + 1.0, -tm])  # multipliers linear in time: the node values are exact
+    np.testing.assert_allclose(_costates(nu, t), np.vstack([2.0 * t + 1.0, -t]), atol=1e-12)
+    uniform = -np.vstack([np.arange(4.0) ** 2])  # the uniform rule: averages inside, linear at the ends
+    np.testing.assert_allclose(_costates(uniform), [[1.5 * 0 - 0.5 * 1, 0.5, 2.5, 6.5, 1.5 * 9 - 0.5 * 4]])

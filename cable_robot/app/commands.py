@@ -193,8 +193,8 @@ def _print_dlcc(res) -> None:
 
 
 _SOLVE_KEYS = ("model", "stiffness", "payload_kg", "boundary", "success", "accuracy", "max_residual",
-               "peak_torque_ratio", "min_tension_N", "tension_definition", "tension", "verified", "solve_time_s",
-               "status", "message", "hint", "last_iterate")
+               "peak_torque_ratio", "min_tension_N", "tension_definition", "tension", "drive_mode", "verified",
+               "solve_time_s", "status", "message", "hint", "last_iterate")
 
 
 def _print_solve(args, s: dict) -> None:
@@ -235,6 +235,7 @@ def cmd_solve(args) -> int:
     result = solver.solve(args.payload, stiffness=args.stiffness, boundary=args.boundary)
     s = result.summary()
     s["tension"] = result.stats.get("tension")  # the bounds, the barrier and the slack on mesh and replay
+    s["drive_mode"] = result.stats.get("drive_mode")  # stiff or not, its damping and what it cost (docs/model.md §4.2)
     s["hint"] = None if result.success else (capacity_hint(args.model, args.boundary, args.payload, cap)
                                              or duration_hint(robot, args.payload))
     _print_solve(args, s)
