@@ -24,6 +24,7 @@ from ..errors import ParameterError
 from .direct import max_payload_refined, seeder, solve_direct
 from .dlcc import dlcc
 from .dlcc_result import DLCCResult, direct_dlcc
+from .drive_mode import drive_mode
 from .result import TrajectoryResult
 from .tpbvp import TPBVPOptions, TPBVPSolver
 
@@ -108,18 +109,42 @@ class IndirectSolver:
         """The optimal path for ``payload`` [kg] (:meth:`.tpbvp.TPBVPSolver.solve`)."""
         return self._tpbvp.solve(payload, stiffness, boundary, guess)
 
-    def hint_margin(self, direct: DLCCResult, boundary: str) -> float | None:
+    def hint_margin(self, direct: DLCCResult, boundary: str, stiffness=None) -> float | None:
         """How far below the direct DLCC the search's first jump lands [kg] (None: the
         search's default, ``max(2 tol, 0.005 hint)``).
 
         A flexible NLP with the tension bounds, at N = 40, lands about 1 % above the TPBVP's
         reach (its bounds hold at the nodes and midpoints only, the TPBVP's everywhere on
         its finer mesh), so that jump goes 1.5 % below it; the rigid and `hold` values have
-        no such gap and keep the default.
+        no such gap and keep the default. For a stiff drive (docs/model.md §4.2) the NLP's
+        25 ms intervals do not describe the drive mode and its value does not replay: at
+        K = 200 N m/rad it was 1.9 % above the TPBVP's reach, so the jump goes 3 % below it.
         """
         if self.require_tension and self.kind == "flexible" and boundary == "rest":
-            return max(2 * self.tol, 0.015 * direct.dlcc)
+            return max(2 * self.tol, (0.03 if self._stiff(stiffness) else 0.015) * direct.dlcc)
         return None
+
+    def _stiff(self, stiffness) -> bool:
+        """Whether the drive of this search is stiff (docs/model.md §4.2)."""
+        K = self.robot.drives.array("stiffness") if stiffness is None else stiffness
+        return drive_mode(self.kind, K, self.robot.drives.array("motor_inertia"), self.robot.task.tf,
+                          self._tpbvp.options.drive_damping).stiff
+
+    def _rigid_seed(self, progress) -> Callable[[float], TrajectoryResult | None]:
+        """``payload -> the rigid TPBVP's path there`` (None if it fails): the hint jump's seed for a
+        stiff drive, which the flexible solve lifts with consistent costates (docs/model.md §4.2).
+        The direct path does not serve there: it does not replay, and the jump from it failed
+        at K = 200 N m/rad (23.42 kg, SINGULAR_JACOBIAN after 647k node evaluations), where the
+        rigid seed converged."""
+        rigid = TPBVPSolver(self.robot, "rigid", self._tpbvp.options, progress=None)
+
+        def seed(payload: float) -> TrajectoryResult | None:
+            res = rigid.solve(payload)
+            if progress is not None:
+                progress(f"[{self.kind} rest] rigid seed at {payload:.4g} kg: {res.status.name}")
+            return res if res.success else None
+
+        return seed
 
     def max_payload(self, stiffness=None, boundary: str = "rest", guess: TrajectoryResult | None = None, *,
                     direct: DLCCResult | None = None, progress: Callable[[str], None] | None = None,
@@ -135,7 +160,8 @@ class IndirectSolver:
             direct: The direct method's DLCC of the same definition (``require_tension``),
                 :meth:`DirectSolver.max_payload`. If it succeeded, the search jumps to just
                 below it (:meth:`hint_margin`), warm-started by the direct minimum-effort
-                path there (:meth:`DirectSolver.seeder`), and brackets from there; every
+                path there (:meth:`DirectSolver.seeder`; for a stiff drive's ``rest`` search,
+                the rigid TPBVP's path there), and brackets from there; every
                 bracket end is still a converged TPBVP checked by Eq. 18, so the two values
                 stay independent answers. ``bisect`` only.
             progress: Message sink, try by try.
@@ -167,9 +193,13 @@ class IndirectSolver:
                 raise ParameterError("a direct DLCC to bracket around needs search='bisect', got 'increment'",
                                      value=self.search, name="direct")
             if direct.success:
-                seed = DirectSolver(self.robot, self.kind, require_tension=self.require_tension).seeder(
-                    direct.best, stiffness, boundary, progress=progress)
-                hinted = {"hint": direct.dlcc, "hint_seed": seed, "hint_margin": self.hint_margin(direct, boundary)}
+                if self._stiff(stiffness) and boundary == "rest":
+                    seed = self._rigid_seed(progress)
+                else:
+                    seed = DirectSolver(self.robot, self.kind, require_tension=self.require_tension).seeder(
+                        direct.best, stiffness, boundary, progress=progress)
+                hinted = {"hint": direct.dlcc, "hint_seed": seed,
+                          "hint_margin": self.hint_margin(direct, boundary, stiffness)}
         return dlcc(self.robot, self.kind, stiffness, boundary, method=self.search, m0=m0, step=self.step,
                     tol=self.tol, require_tension=self.require_tension, progress=progress, start=start,
                     guess=None if start is not None else guess, solver=self._tpbvp,

@@ -93,3 +93,20 @@ def test_a_direct_dlcc_of_another_problem_is_refused_before_any_solve(robot, mon
     with pytest.raises(ParameterError) as exc:
         IndirectSolver(robot, "rigid", **kwargs).max_payload(direct=direct)
     assert exc.value.name == "direct" and words in str(exc.value), str(exc.value)
+
+
+def test_a_stiff_drive_jumps_further_below_the_direct_value_from_the_rigid_path(robot):
+    """docs/model.md §4.2: the direct N = 40 value of a stiff drive does not replay and lies
+    about 2 % above the TPBVP's reach, and the jump from its path failed; the jump goes 3 %
+    below it from the rigid TPBVP's path at that payload."""
+    import types
+
+    search = IndirectSolver(robot, "flexible", tol=0.1)
+    direct = types.SimpleNamespace(dlcc=23.8)  # the rule reads the value only
+    assert search.hint_margin(direct, "rest", 20.0) == pytest.approx(0.015 * 23.8)  # K = 20: not stiff
+    assert search.hint_margin(direct, "rest", 200.0) == pytest.approx(0.03 * 23.8)
+    assert search.hint_margin(direct, "hold", 200.0) is None
+    said = []
+    seed = search._rigid_seed(said.append)(13.0)
+    assert seed.model == "rigid" and seed.success and seed.payload == 13.0
+    assert said == ["[flexible rest] rigid seed at 13 kg: SUCCESS"]
