@@ -107,7 +107,7 @@ def graded(t: np.ndarray, y: np.ndarray, nodes: int, omega: float) -> tuple[np.n
     return tg, np.vstack([np.interp(tg, t, row) for row in y])
 
 
-def thin(t: np.ndarray, y: np.ndarray, max_nodes: int) -> tuple[np.ndarray, np.ndarray]:
+def thin(t: np.ndarray, y: np.ndarray, max_nodes: int, h_max: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
     """Drop every other node of a warm start while it uses more than half of ``max_nodes``.
 
     Two reasons (``TPBVPOptions.warm_nodes`` sets the count the TPBVP solver passes here):
@@ -117,8 +117,16 @@ def thin(t: np.ndarray, y: np.ndarray, max_nodes: int) -> tuple[np.ndarray, np.n
     dense warm start pays for its size in every Newton step first); and a guess at the node
     cap would leave solve_bvp's back end (which only adds nodes) no room to refine. Dropping
     every other node keeps the guess's node distribution (dense where it was dense).
+
+    ``h_max`` [s] keeps a node whose neighbours are more than ``h_max`` apart, so that no
+    interval grows past it (a stiff drive's mesh keeps its mode resolved, docs/model.md
+    §4.2); thinning stops when no node can go.
     """
     while t.size > max_nodes // 2:
-        keep = np.r_[np.arange(0, t.size - 1, 2), t.size - 1]
-        t, y = t[keep], y[:, keep]
+        drop = np.zeros(t.size, dtype=bool)
+        drop[1:-1:2] = True
+        drop[1:-1] &= (t[2:] - t[:-2]) <= h_max
+        if not drop.any():
+            break
+        t, y = t[~drop], y[:, ~drop]
     return t, y

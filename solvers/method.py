@@ -130,6 +130,21 @@ class IndirectSolver:
         return drive_mode(self.kind, K, self.robot.drives.array("motor_inertia"), self.robot.task.tf,
                           self._tpbvp.options.drive_damping).stiff
 
+    def _rigid_hint(self, progress, stop) -> dict:
+        """The hint of a stiff drive's ``rest`` search without a direct value: the rigid model's
+        DLCC (the limit K -> infinity; the same definition), 3 % below it, from the rigid path
+        there. Without it the K = 10,000 N m/rad search climbed from 13 kg in 1 kg steps, each
+        bracketed by tries at the work cap. No hint (``{}``) if the rigid search fails."""
+        rigid = IndirectSolver(self.robot, "rigid", self._tpbvp.options, m0=self.m0, step=self.step, tol=self.tol,
+                               require_tension=self.require_tension)
+        res = rigid.max_payload(boundary="rest", progress=progress, stop=stop)
+        if not res.success:
+            return {}
+        if progress is not None:
+            progress(f"[{self.kind} rest] the rigid DLCC {res.dlcc:.4g} kg is the hint of this stiff drive's search")
+        return {"hint": res.dlcc, "hint_seed": self._rigid_seed(progress),
+                "hint_margin": max(2 * self.tol, 0.03 * res.dlcc)}
+
     def _rigid_seed(self, progress) -> Callable[[float], TrajectoryResult | None]:
         """``payload -> the rigid TPBVP's path there`` (None if it fails): the hint jump's seed for a
         stiff drive, which the flexible solve lifts with consistent costates (docs/model.md §4.2).
@@ -161,7 +176,9 @@ class IndirectSolver:
                 :meth:`DirectSolver.max_payload`. If it succeeded, the search jumps to just
                 below it (:meth:`hint_margin`), warm-started by the direct minimum-effort
                 path there (:meth:`DirectSolver.seeder`; for a stiff drive's ``rest`` search,
-                the rigid TPBVP's path there), and brackets from there; every
+                the rigid TPBVP's path there), and brackets from there. A stiff drive's
+                ``rest`` search without one takes the rigid model's DLCC as its hint
+                (:meth:`_rigid_hint`); every
                 bracket end is still a converged TPBVP checked by Eq. 18, so the two values
                 stay independent answers. ``bisect`` only.
             progress: Message sink, try by try.
@@ -200,6 +217,8 @@ class IndirectSolver:
                         direct.best, stiffness, boundary, progress=progress)
                 hinted = {"hint": direct.dlcc, "hint_seed": seed,
                           "hint_margin": self.hint_margin(direct, boundary, stiffness)}
+        if not hinted and self.search == "bisect" and boundary == "rest" and self._stiff(stiffness):
+            hinted = self._rigid_hint(progress, stop)
         return dlcc(self.robot, self.kind, stiffness, boundary, method=self.search, m0=m0, step=self.step,
                     tol=self.tol, require_tension=self.require_tension, progress=progress, start=start,
                     guess=None if start is not None else guess, solver=self._tpbvp,

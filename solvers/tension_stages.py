@@ -14,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 
 from .bvp.budget import Meter
-from .guesses import thin
 from .result import TrajectoryResult
 
 #: (mu, delta) of a solve without the tension barrier (mu = 0 switches it off; delta must stay > 0).
@@ -25,7 +24,7 @@ class TensionStages:
     """Tension-barrier continuation, mixed into the TPBVP solver.
 
     It uses the solver's ``options``, ``robot``, ``model``, ``nx``, ``progress``,
-    ``_machinery(boundary)``, ``_params(params, bounds_on, smoothing, barrier)``, ``_width(boundary, params)`` and
+    ``_machinery(boundary)``, ``_params(params, bounds_on, smoothing, barrier)``, ``_width(boundary, params)``, ``_warm(t, y, params)`` and
     ``_bvp(t, y, x0, xf, p, ev, meter, params)``.
     """
 
@@ -110,7 +109,7 @@ class TensionStages:
         # from the solution thinned as a warm start is (TPBVPOptions.warm_nodes): the first Newton
         # steps, which carry it to the new barrier, run on fewer nodes (the cold 20 kg K = 20
         # solve then converges within its work cap, where from all 4,644 nodes it did not)
-        t, y = thin(sol.x, sol.y, o.warm_limit())
+        t, y = self._warm(sol.x, sol.y, params)
         new = self._bvp(t, y, x0, xf, self._params(params, on, eps, barrier), ev, meter, params)
         stats["newton_iterations"] += int(new.niter)
         stats["stages"].append({"bounds_on": on, "smoothing": eps, "barrier_mu": mu, "barrier_delta": delta,

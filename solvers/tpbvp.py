@@ -41,7 +41,7 @@ from ..robot import Robot
 from .bvp import native as bvp_native, scipy_backend as bvp_scipy
 from .bvp.budget import Meter
 from .evaluator import MeshEvaluator
-from .drive_mode import DriveMode, drive_mode
+from .drive_mode import MAX_PHASE_STEP, DriveMode, drive_mode
 from .guesses import coarse, flexible_from_rigid, graded, quintic_guess, thin
 from .hamiltonian import HamiltonianSystem, build_hamiltonian, build_hold_hamiltonian, inverse_smooth_clip
 from .result import SolveStatus, TrajectoryResult
@@ -117,6 +117,15 @@ class TPBVPSolver(TensionStages):
         """The smoothing schedule of a solve (it ends at :meth:`_width` of ``rest``)."""
         o = self.options
         return o.stiff_smoothing() if self._mode(params).stiff else tuple(o.smoothing)
+
+    def _warm(self, t, y, params: dict):
+        """A same-model warm start's mesh, thinned (``TPBVPOptions.warm_nodes``); a stiff drive's
+        only where no interval grows past omega h = 2 (thinned everywhere, the K = 10,000
+        N m/rad 13 -> 14 kg step took 608k node evaluations and 15 kg failed on 492 nodes;
+        not thinned at all, the K = 1,000 meshes near the capacity grew to 13,541 nodes)."""
+        mode = self._mode(params)
+        h_max = MAX_PHASE_STEP / float(np.max(mode.omega)) if mode.stiff else np.inf
+        return thin(t, y, self.options.warm_limit(), h_max)
 
     def _remesh(self, t, y, params: dict):
         """A guess on a fresh mesh of ``initial_nodes``: uniform, or graded towards both ends for a stiff drive."""
@@ -257,7 +266,7 @@ class TPBVPSolver(TensionStages):
                                            consistent=self._mode(params).stiff)
                 t, y = self._remesh(t, y, params)
             else:  # same model: its converged mesh, thinned (TPBVPOptions.warm_nodes)
-                t, y = thin(guess.t, np.vstack([guess.x, guess.psi]), o.warm_limit())
+                t, y = self._warm(guess.t, np.vstack([guess.x, guess.psi]), params)
             schedule = [(1.0 if o.bounds else 0.0, self._width("rest", params))]
         barrier = self._guess_barrier(guess) if (o.tension and self.system.tension_barrier
                                                  and guess is not None and guess.model == self.kind) else NO_BARRIER
@@ -405,7 +414,7 @@ class TPBVPSolver(TensionStages):
         same = guess is not None and guess.model == self.kind
         rest_seed = None
         if same and guess.boundary == "hold" and guess.method == "indirect":
-            t, y = thin(guess.t, np.vstack([guess.x, guess.psi]), o.warm_limit())
+            t, y = self._warm(guess.t, np.vstack([guess.x, guess.psi]), params)
         else:  # seeded by a rest path, or by a direct one (which has no torque states)
             rest = guess if (same and (guess.boundary == "rest" or guess.method == "direct")) \
                 else self._solve(payload, K, "rest", guess, meter)

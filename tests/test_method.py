@@ -110,3 +110,28 @@ def test_a_stiff_drive_jumps_further_below_the_direct_value_from_the_rigid_path(
     seed = search._rigid_seed(said.append)(13.0)
     assert seed.model == "rigid" and seed.success and seed.payload == 13.0
     assert said == ["[flexible rest] rigid seed at 13 kg: SUCCESS"]
+
+
+def test_a_stiff_drive_without_a_direct_value_takes_the_rigid_dlcc_as_its_hint(robot, monkeypatch):
+    """The rigid model is the limit K -> infinity: a stiff drive's search jumps to 3 % below its
+    DLCC from the rigid path; a soft drive's search has no such hint."""
+    import types
+
+    import cable_robot.solvers.method as method
+
+    calls = []
+
+    def fake_dlcc(robot_, kind, stiffness, boundary, **kwargs):
+        calls.append((kind, stiffness, kwargs))
+        return types.SimpleNamespace(success=True, dlcc=23.855) if kind == "rigid" else "flexible search"
+
+    monkeypatch.setattr(method, "dlcc", fake_dlcc)
+    search = IndirectSolver(robot, "flexible", tol=0.1)
+    assert search.max_payload(200.0) == "flexible search"
+    (rigid_kind, _, rigid_kwargs), (kind, K, kwargs) = calls
+    assert rigid_kind == "rigid" and "hint" not in rigid_kwargs and kind == "flexible" and K == 200.0
+    assert kwargs["hint"] == 23.855 and kwargs["hint_margin"] == pytest.approx(0.03 * 23.855)
+    assert callable(kwargs["hint_seed"])
+    calls.clear()
+    assert search.max_payload(20.0) == "flexible search"  # K = 20 at tf = 1 s: not stiff
+    assert len(calls) == 1 and "hint" not in calls[0][2]

@@ -15,6 +15,7 @@ import pytest
 
 from cable_robot.solvers.bvp.budget import Meter
 from cable_robot.solvers.bvp.outcome import BVPOutcome, BVPStatus
+from cable_robot.solvers.guesses import thin
 from cable_robot.solvers.tension_stages import NO_BARRIER, TensionStages
 from cable_robot.solvers.tpbvp_options import TPBVPOptions
 
@@ -55,6 +56,9 @@ class Host(TensionStages):
 
     def _width(self, boundary, params):
         return self.options.final_width(boundary)  # a soft drive's: the options' final width
+
+    def _warm(self, t, y, params):
+        return thin(t, y, self.options.warm_limit())  # a soft drive's: thinned
 
     def _bvp(self, t, y, x0, xf, p, ev, meter, params):
         self.runs.append((p["barrier"], float(y[1, 0]), t.size))

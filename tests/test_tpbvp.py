@@ -328,3 +328,19 @@ def test_a_stiff_drive_converges_on_a_graded_mesh_and_tends_to_the_rigid_model(r
         assert 0 < mode["damping_cost"] < 2e-3 * res.cost  # the damping barely changes the path's cost
         costs.append(res.cost)
     assert rigid.cost < costs[1] < costs[0] < 1.005 * rigid.cost
+
+
+def test_a_stiff_drives_warm_start_is_thinned_only_where_its_mode_stays_resolved(robot):
+    """docs/model.md §4.2: thinned everywhere, a stiff drive's warm start loses the resolution of
+    its mode (the K = 10,000 13 -> 14 kg step took 608k node evaluations, 15 kg failed on 492
+    nodes); a soft drive's is thinned to warm_nodes."""
+    solver = TPBVPSolver(robot, "flexible")
+    t = np.r_[np.linspace(0.0, 0.1, 2001)[:-1], np.linspace(0.1, 1.0, 1001)]  # dense at the start
+    y = np.vstack([t] * 48)
+    soft = robot.boundary_states("flexible", 13.0, np.full(robot.n, 20.0))[2]
+    stiff = robot.boundary_states("flexible", 13.0, np.full(robot.n, 200.0))[2]
+    assert solver._warm(t, y, soft)[0].size <= TPBVPOptions().warm_nodes
+    ts, ys = solver._warm(t, y, stiff)
+    h_max = 2.0 / np.sqrt(200.0 / 8e-4)  # omega h <= 2
+    assert np.max(np.diff(ts)) <= h_max and ts.size < t.size and ts[0] == 0.0 and ts[-1] == 1.0
+    np.testing.assert_array_equal(ys[0], ts)  # the values of the nodes kept
