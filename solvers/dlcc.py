@@ -150,8 +150,10 @@ class PayloadSearch:
     def _work_limit(self) -> int | None:
         """The work cap of the next try [node evaluations]: ``adaptive_limit`` times the most
         work of a feasible try so far, at least ``min_evaluations``, at most the solver
-        options' ``max_evaluations``."""
+        options' ``max_evaluations`` times the solver's ``work_scale`` (larger for a stiff drive)."""
         cap = self.solver.options.max_evaluations
+        if cap is not None:
+            cap = int(cap * self.solver.work_scale(self.stiffness))
         done = [t.evaluations for t in self.tries if t.feasible and t.evaluations > 0]
         if self.adaptive_limit is None or not done:
             return cap

@@ -14,6 +14,7 @@ then gets three things:
   decays like exp(-omega t) from the ends instead of swinging through the move);
 - a first mesh **graded** at both ends (:func:`graded_nodes`), whose first interval is a
   fraction of 1/omega, so that the boundary layers are resolved from the first Newton step;
+- a work cap :attr:`DriveMode.work_scale` times ``TPBVPOptions.max_evaluations``;
 - a final clip width of at least ``TPBVPOptions.stiff_epsilon`` instead of the exact clip,
   whose kinks at every switch between a saturated and a free arc start a layer of the
   mode each (the mesh control chased them between passes without converging at K = 1000).
@@ -44,17 +45,28 @@ class DriveMode:
         stiff: Whether the fastest mode swings more than :data:`STIFF_PHASE` rad in the move.
         zeta: Damping ratio of the drive-mode damping term (0: none).
         weights: Its weights w_i = 4 zeta^2 j'_i K_i [N^2 m^2 s^2/rad^2], (n,).
+        phase: omega tf of the fastest mode [rad].
     """
 
     omega: np.ndarray
     stiff: bool
     zeta: float
     weights: np.ndarray
+    phase: float = 0.0
+
+    @property
+    def work_scale(self) -> float:
+        """How much larger a stiff drive's work cap is [-]: omega tf / :data:`STIFF_PHASE`,
+        between 1 and :data:`MAX_WORK_SCALE` (1 for a soft drive). Near the capacity a stiff
+        drive's meshes resolve a drive-mode layer at every switch of the torque clip: at
+        K = 1,000 N m/rad 11,000-15,000 nodes and 0.75-1.5M node evaluations per try, where
+        the default cap of 1M stopped the search 1.2 % short (23.43 kg; 23.63 kg with 4M)."""
+        return float(np.clip(self.phase / STIFF_PHASE, 1.0, MAX_WORK_SCALE)) if self.stiff else 1.0
 
     def as_dict(self) -> dict:
         """The record of a result's ``stats["drive_mode"]`` (strict JSON)."""
         return {"omega_rad_s": float(np.max(self.omega, initial=0.0)), "stiff": self.stiff,
-                "damping_ratio": self.zeta}
+                "damping_ratio": self.zeta, "work_scale": self.work_scale}
 
 
 def drive_mode(kind: str, K, motor_inertia, tf: float, damping: float | None) -> DriveMode:
@@ -78,8 +90,12 @@ def drive_mode(kind: str, K, motor_inertia, tf: float, damping: float | None) ->
     omega = np.sqrt(K / jm)
     stiff = bool(np.max(omega) * tf > STIFF_PHASE)
     zeta = (1.0 if stiff else 0.0) if damping is None else float(damping)
-    return DriveMode(omega=omega, stiff=stiff, zeta=zeta, weights=4.0 * zeta**2 * jm * K)
+    return DriveMode(omega=omega, stiff=stiff, zeta=zeta, weights=4.0 * zeta**2 * jm * K,
+                     phase=float(np.max(omega) * tf))
 
+
+#: Most a stiff drive's work cap grows over ``TPBVPOptions.max_evaluations`` (:attr:`DriveMode.work_scale`).
+MAX_WORK_SCALE = 4.0
 
 #: Longest interval of a stiff drive's first mesh, as omega h [rad]. Where omega h is
 #: large the collocation maps the damped drive mode to a nearly neutral one (its stability

@@ -212,7 +212,8 @@ class TPBVPSolver(TensionStages):
             boundary: ``"rest"`` or ``"hold"`` (docs/model.md section 5; for ``hold`` see
                 :func:`cable_robot.solvers.hamiltonian.build_hold_hamiltonian`).
             guess: A previous result to warm-start from (same model, or rigid for flexible).
-            max_evaluations: Work cap of this solve [node evaluations]; None: the options'.
+            max_evaluations: Work cap of this solve [node evaluations]; None: the options', times
+                :meth:`work_scale` (a stiff drive's is larger).
             time_limit: Safety-net CPU-time limit of this solve [s]; None: the options'.
 
         Returns:
@@ -223,9 +224,18 @@ class TPBVPSolver(TensionStages):
             ValueError: Unknown ``boundary``.
         """
         boundary = parse_boundary(boundary).value
+        if max_evaluations is None and self.options.max_evaluations is not None:
+            max_evaluations = int(self.options.max_evaluations * self.work_scale(stiffness))
         # one BLAS thread: small-block numerics run faster, and no result depends on the core count
         with threadpool_limits(limits=1):
             return self._solve(payload, stiffness, boundary, guess, self.options.meter(max_evaluations, time_limit))
+
+    def work_scale(self, stiffness=None) -> float:
+        """How much larger than ``options.max_evaluations`` a solve's work cap is at ``stiffness``
+        [N m/rad] (:attr:`~.drive_mode.DriveMode.work_scale`: 1 unless the drive is stiff)."""
+        K = self.robot.drives.array("stiffness") if stiffness is None else stiffness
+        return drive_mode(self.kind, K, self.robot.drives.array("motor_inertia"), self.robot.task.tf,
+                          self.options.drive_damping).work_scale
 
     def _prologue(self, payload: float, stiffness, boundary: str) -> tuple:
         """What every solve starts from: ``(K, x0, xf, params, stats, label)``, the stiffness, the

@@ -73,7 +73,8 @@ def test_solve_warns_when_a_cable_would_push(capsys):
     d = json.loads(out)
     assert d["success"] is True and d["min_tension_N"] < 0
     # K = 20 at tf = 1 s is not a stiff drive: the paper's minimum effort, no damping (docs/model.md §4.2)
-    assert d["drive_mode"] == {"omega_rad_s": pytest.approx(158.11, abs=0.01), "stiff": False, "damping_ratio": 0.0}
+    assert d["drive_mode"] == {"omega_rad_s": pytest.approx(158.11, abs=0.01), "stiff": False, "damping_ratio": 0.0,
+                               "work_scale": 1.0}
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "warning: the cable tension" in lines[0] and f"{d['min_tension_N']:.3g} N" in lines[0]
     assert main(["solve", "--model", "rigid", "--payload", "13", "--quiet", "--no-rerun"]) == 0

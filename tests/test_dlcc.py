@@ -275,6 +275,9 @@ class _Threshold:
         self.kind, self.robot, self.start, self.capacity = start.model, None, start, capacity
         self.options = TPBVPOptions()
 
+    def work_scale(self, stiffness=None):
+        return 1.0  # a soft drive's work cap
+
     def solve(self, payload, stiffness=None, boundary="rest", guess=None, **caps):
         ok = payload <= self.capacity
         return dataclasses.replace(self.start, payload=float(payload), success=ok,

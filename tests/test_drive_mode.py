@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cable_robot.solvers.drive_mode import MAX_PHASE_STEP, STIFF_PHASE, drive_mode, graded_nodes
+from cable_robot.solvers.drive_mode import MAX_PHASE_STEP, MAX_WORK_SCALE, STIFF_PHASE, drive_mode, graded_nodes
 from cable_robot.solvers.guesses import graded
 
 JM = np.full(6, 8e-4)
@@ -34,7 +34,17 @@ def test_an_explicit_damping_ratio_overrides_the_rule_and_scales_the_weights_by_
     np.testing.assert_allclose(mode.weights, JM * K)  # 4 (1/2)^2 j' K
     assert drive_mode("flexible", 1e4, JM, 1.0, 0.0).weights.sum() == 0.0
     d = mode.as_dict()
-    assert d == {"omega_rad_s": pytest.approx(np.sqrt(600.0 / 8e-4)), "stiff": True, "damping_ratio": 0.5}
+    assert d == {"omega_rad_s": pytest.approx(np.sqrt(600.0 / 8e-4)), "stiff": True, "damping_ratio": 0.5,
+                 "work_scale": MAX_WORK_SCALE}  # 866 rad / 200 rad, capped
+
+
+@pytest.mark.parametrize("K, scale", [(20.0, 1.0), (60.0, np.sqrt(60 / 8e-4) / 200), (100.0, np.sqrt(100 / 8e-4) / 200), (200.0, 2.5), (400.0, np.sqrt(400 / 8e-4) / 200),
+                                      (1000.0, MAX_WORK_SCALE),
+                                      (1e4, MAX_WORK_SCALE)])
+def test_a_stiff_drives_work_cap_grows_with_its_phase_up_to_a_limit(K, scale):
+    mode = drive_mode("flexible", K, JM, 1.0, None)
+    assert mode.work_scale == pytest.approx(scale)  # a soft drive's is 1: its phase is below 200 rad
+    assert drive_mode("rigid", K, JM, 1.0, None).work_scale == 1.0
 
 
 @pytest.mark.parametrize("omega", [60.0, 500.0, 3535.5])
