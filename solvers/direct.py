@@ -289,7 +289,7 @@ def grid(robot, kind: str, K, N: int) -> np.ndarray:
     mode = drive_mode(kind, K, robot.drives.array("motor_inertia"), tf, None)
     if not mode.stiff:
         return np.linspace(0.0, tf, N + 1)
-    return graded_nodes(tf, N + 1, float(np.max(mode.omega)), max_phase=np.inf)
+    return graded_nodes(tf, N + 1, mode.fastest, max_phase=np.inf)
 
 
 def _costates(nu: np.ndarray, t: np.ndarray | None = None) -> np.ndarray:

@@ -55,6 +55,11 @@ class DriveMode:
     phase: float = 0.0
 
     @property
+    def fastest(self) -> float:
+        """Natural frequency of the fastest drive mode [rad/s] (0 for the rigid model)."""
+        return float(np.max(self.omega, initial=0.0))
+
+    @property
     def work_scale(self) -> float:
         """How much larger a stiff drive's work cap is [-]: omega tf / :data:`STIFF_PHASE`,
         between 1 and :data:`MAX_WORK_SCALE` (1 for a soft drive). Near the capacity a stiff
@@ -65,7 +70,7 @@ class DriveMode:
 
     def as_dict(self) -> dict:
         """The record of a result's ``stats["drive_mode"]`` (strict JSON)."""
-        return {"omega_rad_s": float(np.max(self.omega, initial=0.0)), "stiff": self.stiff,
+        return {"omega_rad_s": self.fastest, "stiff": self.stiff,
                 "damping_ratio": self.zeta, "work_scale": self.work_scale}
 
 

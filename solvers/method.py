@@ -24,7 +24,6 @@ from ..errors import ParameterError
 from .direct import max_payload_refined, seeder, solve_direct
 from .dlcc import dlcc
 from .dlcc_result import DLCCResult, direct_dlcc
-from .drive_mode import drive_mode
 from .result import TrajectoryResult
 from .tpbvp import TPBVPOptions, TPBVPSolver
 
@@ -126,9 +125,7 @@ class IndirectSolver:
 
     def _stiff(self, stiffness) -> bool:
         """Whether the drive of this search is stiff (docs/model.md §4.2)."""
-        K = self.robot.drives.array("stiffness") if stiffness is None else stiffness
-        return drive_mode(self.kind, K, self.robot.drives.array("motor_inertia"), self.robot.task.tf,
-                          self._tpbvp.options.drive_damping).stiff
+        return self._tpbvp.mode_at(stiffness).stiff
 
     def _rigid_hint(self, progress, stop) -> dict:
         """The hint of a stiff drive's ``rest`` search without a direct value: the rigid model's

@@ -103,10 +103,16 @@ class TPBVPSolver(TensionStages):
                                        barrier_relax=barrier[1], barrier_cap=o.barrier_cap,
                                        twist_damping=self._mode(params).weights, theta=self._theta)
 
+    def mode_at(self, stiffness=None) -> DriveMode:
+        """The drive mode of a solve at ``stiffness`` [N m/rad] (None: the robot file's;
+        docs/model.md §4.2)."""
+        K = self.robot.drives.array("stiffness") if stiffness is None else stiffness
+        return drive_mode(self.kind, K, self.robot.drives.array("motor_inertia"), self.robot.task.tf,
+                          self.options.drive_damping)
+
     def _mode(self, params: dict) -> DriveMode:
-        """The drive mode of a solve with the runtime parameters ``params`` (docs/model.md §4.2)."""
-        return drive_mode(self.kind, params.get("K", 0.0), self.robot.drives.array("motor_inertia"),
-                          self.robot.task.tf, self.options.drive_damping)
+        """The drive mode of a solve with the runtime parameters ``params``."""
+        return self.mode_at(params.get("K"))
 
     def _width(self, boundary: str, params: dict) -> float:
         """The final clip width of a ``boundary`` solution [N m] (at least ``stiff_epsilon`` for a stiff drive)."""
@@ -124,14 +130,14 @@ class TPBVPSolver(TensionStages):
         N m/rad 13 -> 14 kg step took 608k node evaluations and 15 kg failed on 492 nodes;
         not thinned at all, the K = 1,000 meshes near the capacity grew to 13,541 nodes)."""
         mode = self._mode(params)
-        h_max = MAX_PHASE_STEP / float(np.max(mode.omega)) if mode.stiff else np.inf
+        h_max = MAX_PHASE_STEP / mode.fastest if mode.stiff else np.inf
         return thin(t, y, self.options.warm_limit(), h_max)
 
     def _remesh(self, t, y, params: dict):
         """A guess on a fresh mesh of ``initial_nodes``: uniform, or graded towards both ends for a stiff drive."""
         mode = self._mode(params)
         if mode.stiff:
-            return graded(t, y, self.options.initial_nodes, float(np.max(mode.omega)))
+            return graded(t, y, self.options.initial_nodes, mode.fastest)
         return coarse(t, y, self.options.initial_nodes)
 
     def _bvp(self, t, y, x0, xf, p, ev: MeshEvaluator, meter: Meter, params: dict):
@@ -233,9 +239,7 @@ class TPBVPSolver(TensionStages):
     def work_scale(self, stiffness=None) -> float:
         """How much larger than ``options.max_evaluations`` a solve's work cap is at ``stiffness``
         [N m/rad] (:attr:`~.drive_mode.DriveMode.work_scale`: 1 unless the drive is stiff)."""
-        K = self.robot.drives.array("stiffness") if stiffness is None else stiffness
-        return drive_mode(self.kind, K, self.robot.drives.array("motor_inertia"), self.robot.task.tf,
-                          self.options.drive_damping).work_scale
+        return self.mode_at(stiffness).work_scale
 
     def _prologue(self, payload: float, stiffness, boundary: str) -> tuple:
         """What every solve starts from: ``(K, x0, xf, params, stats, label)``, the stiffness, the
