@@ -292,14 +292,12 @@ def grid(robot, kind: str, K, N: int) -> np.ndarray:
     return graded_nodes(tf, N + 1, mode.fastest, max_phase=np.inf)
 
 
-def _costates(nu: np.ndarray, t: np.ndarray | None = None) -> np.ndarray:
+def _costates(nu: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Costate estimates at the N + 1 nodes ``t`` [s] from the defect multipliers at the N
     interval midpoints: linear in time between midpoints, extrapolated to the end nodes."""
     mid = -nu
     if mid.shape[1] == 1:
         return np.repeat(mid, 2, axis=1)
-    if t is None:
-        t = np.arange(mid.shape[1] + 1, dtype=float)
     tm = 0.5 * (t[:-1] + t[1:])
     out = np.empty((mid.shape[0], t.size))
     a = (t[1:-1] - tm[:-1]) / (tm[1:] - tm[:-1])

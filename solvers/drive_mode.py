@@ -66,7 +66,7 @@ class DriveMode:
         drive's meshes resolve a drive-mode layer at every switch of the torque clip: at
         K = 1,000 N m/rad 11,000-15,000 nodes and 0.75-1.5M node evaluations per try, where
         the default cap of 1M stopped the search 1.2 % short (23.43 kg; 23.63 kg with 4M)."""
-        return float(np.clip(self.phase / STIFF_PHASE, 1.0, MAX_WORK_SCALE)) if self.stiff else 1.0
+        return min(self.phase / STIFF_PHASE, MAX_WORK_SCALE) if self.stiff else 1.0
 
     def as_dict(self) -> dict:
         """The record of a result's ``stats["drive_mode"]`` (strict JSON)."""
@@ -93,10 +93,10 @@ def drive_mode(kind: str, K, motor_inertia, tf: float, damping: float | None) ->
         return DriveMode(omega=np.zeros(jm.size), stiff=False, zeta=0.0, weights=np.zeros(jm.size))
     K = np.broadcast_to(np.asarray(K, dtype=float).ravel(), jm.shape)
     omega = np.sqrt(K / jm)
-    stiff = bool(np.max(omega) * tf > STIFF_PHASE)
+    phase = float(np.max(omega) * tf)
+    stiff = phase > STIFF_PHASE
     zeta = (1.0 if stiff else 0.0) if damping is None else float(damping)
-    return DriveMode(omega=omega, stiff=stiff, zeta=zeta, weights=4.0 * zeta**2 * jm * K,
-                     phase=float(np.max(omega) * tf))
+    return DriveMode(omega=omega, stiff=stiff, zeta=zeta, weights=4.0 * zeta**2 * jm * K, phase=phase)
 
 
 #: Most a stiff drive's work cap grows over ``TPBVPOptions.max_evaluations`` (:attr:`DriveMode.work_scale`).

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .drive_mode import graded_nodes
+
 
 def quintic_guess(x0: np.ndarray, xf: np.ndarray, m: int, t: np.ndarray, tf: float | None = None) -> np.ndarray:
     """Rest-to-rest quintic path of the m platform coordinates and their rates.
@@ -100,8 +102,6 @@ def coarse(t: np.ndarray, y: np.ndarray, nodes: int) -> tuple[np.ndarray, np.nda
 def graded(t: np.ndarray, y: np.ndarray, nodes: int, omega: float) -> tuple[np.ndarray, np.ndarray]:
     """Re-mesh a guess onto a mesh graded towards both ends for a drive mode of ``omega``
     [rad/s] (:func:`cable_robot.solvers.drive_mode.graded_nodes`; linear interpolation)."""
-    from .drive_mode import graded_nodes
-
     tg = t[0] + graded_nodes(float(t[-1] - t[0]), nodes, omega)
     tg[-1] = t[-1]
     return tg, np.vstack([np.interp(tg, t, row) for row in y])

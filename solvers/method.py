@@ -139,16 +139,16 @@ class IndirectSolver:
             return {}
         if progress is not None:
             progress(f"[{self.kind} rest] the rigid DLCC {res.dlcc:.4g} kg is the hint of this stiff drive's search")
-        return {"hint": res.dlcc, "hint_seed": self._rigid_seed(progress),
+        return {"hint": res.dlcc, "hint_seed": self._rigid_seed(progress, rigid._tpbvp),
                 "hint_margin": max(2 * self.tol, 0.03 * res.dlcc)}
 
-    def _rigid_seed(self, progress) -> Callable[[float], TrajectoryResult | None]:
+    def _rigid_seed(self, progress, rigid: TPBVPSolver | None = None) -> Callable[[float], TrajectoryResult | None]:
         """``payload -> the rigid TPBVP's path there`` (None if it fails): the hint jump's seed for a
         stiff drive, which the flexible solve lifts with consistent costates (docs/model.md §4.2).
         The direct path does not serve there: it does not replay, and the jump from it failed
         at K = 200 N m/rad (23.42 kg, SINGULAR_JACOBIAN after 647k node evaluations), where the
-        rigid seed converged."""
-        rigid = TPBVPSolver(self.robot, "rigid", self._tpbvp.options, progress=None)
+        rigid seed converged. ``rigid``: the rigid TPBVP solver to use (None: a new one)."""
+        rigid = rigid or TPBVPSolver(self.robot, "rigid", self._tpbvp.options, progress=None)
 
         def seed(payload: float) -> TrajectoryResult | None:
             res = rigid.solve(payload)

@@ -175,4 +175,4 @@ def test_costates_are_interpolated_in_time_on_a_graded_grid():
     nu = -np.vstack([2.0 * tm + 1.0, -tm])  # multipliers linear in time: the node values are exact
     np.testing.assert_allclose(_costates(nu, t), np.vstack([2.0 * t + 1.0, -t]), atol=1e-12)
     uniform = -np.vstack([np.arange(4.0) ** 2])  # the uniform rule: averages inside, linear at the ends
-    np.testing.assert_allclose(_costates(uniform), [[1.5 * 0 - 0.5 * 1, 0.5, 2.5, 6.5, 1.5 * 9 - 0.5 * 4]])
+    np.testing.assert_allclose(_costates(uniform, np.arange(5.0)), [[1.5 * 0 - 0.5 * 1, 0.5, 2.5, 6.5, 1.5 * 9 - 0.5 * 4]])
