@@ -117,6 +117,21 @@ class Robot:
         """The nominal :class:`~cable_robot.config.Task`."""
         return self.config.task
 
+    def with_duration(self, tf: float) -> "Robot":
+        """The same robot with the task's duration replaced by ``tf`` [s].
+
+        The drive models do not depend on the duration (it is a runtime input of every
+        solver), so the new robot shares this one's built models: nothing is rebuilt or
+        compiled.
+
+        Raises:
+            ParameterError: ``tf`` is not a positive, finite duration.
+        """
+        if float(tf) == self.task.tf:
+            return self
+        task = dataclasses.replace(self.config.task, tf=tf)  # Task validates tf
+        return dataclasses.replace(self, config=dataclasses.replace(self.config, task=task), _models=self._models)
+
     def drive_model(self, kind: str, *, gravity: bool = True, include_jdot: bool = True) -> DriveModel:
         """The rigid (12 states) or flexible (24 states) model, built once and cached.
 

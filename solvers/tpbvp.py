@@ -370,6 +370,11 @@ class TPBVPSolver(TensionStages):
                         min_tension_mesh=float(np.min(tension)) if tension.size else float("nan"),
                         hold_gap=hold_gap, barrier_mu=mu)
         status, message = classify(sol, checks, o, meter)
+        if not converged:  # a diverged iterate's tensions are no result: kept apart, as in summary()
+            ten = stats["tension"]
+            ten["last_iterate"] = {k: ten[k] for k in ("min_slack_mesh_N", "min_slack_replay_N",
+                                                       "min_tension_replay_N")}
+            ten.update({k: None for k in ten["last_iterate"]})
         K_out = None if self.kind == "rigid" else float(np.atleast_1d(K)[0])
         stats["hold_gap_Nm"] = hold_gap
         return TrajectoryResult(

@@ -88,6 +88,22 @@ def test_solve_not_converged_exits_nonzero(capsys):
     assert "not converged" in capsys.readouterr().err
 
 
+def test_a_move_too_short_fails_fast_with_a_hint_and_no_diverged_numbers(capsys):
+    """tf = 0.05 s needs some 200 times the stall torque: the solve fails in a few seconds,
+    the hint names the duration, and the diverged iterate's numbers (tensions of -1e10 N)
+    are kept under last_iterate, never where a result's are."""
+    rc = main(["solve", "--model", "rigid", "--payload", "13", "--tf", "0.05", "--json", "--quiet", "--no-rerun"])
+    out, err = capsys.readouterr()
+    d = _strict(out)
+    assert rc == 1 and d["success"] is False and d["status"] in ("SINGULAR_JACOBIAN", "TOLERANCE_NOT_MET")
+    assert "too short for the motors" in d["hint"] and "tf = 0.05 s" in d["hint"] and "--tf" in d["hint"]
+    assert d["min_tension_N"] is None and d["peak_torque_ratio"] is None and d["max_residual"] is None
+    assert d["tension"]["min_slack_mesh_N"] is None and d["tension"]["min_tension_replay_N"] is None
+    assert set(d["tension"]["last_iterate"]) == {"min_slack_mesh_N", "min_slack_replay_N", "min_tension_replay_N"}
+    assert d["last_iterate"]["min_tension_N"] is not None
+    assert "not converged" in err and "too short" in err
+
+
 def test_solve_hold_json(capsys):
     assert main(["solve", "--model", "rigid", "--payload", "13", "--boundary", "hold", "--json", "--quiet"]) == 0
     d = json.loads(capsys.readouterr().out)
@@ -178,6 +194,8 @@ def test_paper_command(capsys, tmp_path, small_study, monkeypatch):
     (["paper", "--tol", "0", "--no-rerun"], "--tol"),
     (["paper", "--max-evaluations", "-1", "--no-rerun"], "--max-evaluations"),
     (["dlcc", "--model", "rigid", "--max-nodes", "0", "--no-rerun"], "--max-nodes"),
+    (["solve", "--model", "rigid", "--payload", "13", "--tf", "0", "--no-rerun"], "--tf"),
+    (["dlcc", "--model", "rigid", "--tf", "-1", "--no-rerun"], "--tf"),
     (["paper", "--max-nodes", "1", "--no-rerun"], "--max-nodes"),
     (["dlcc", "--model", "rigid", "--refine", "--no-rerun"], "--method direct"),
     (["dlcc", "--model", "rigid", "--method", "direct", "--tol", "0.1", "--no-rerun"], "--tol"),

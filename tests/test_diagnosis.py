@@ -28,20 +28,13 @@ def test_a_pushing_cable_is_warned_about_once_and_a_taut_one_not_at_all():
     assert "-2.85 N" in w and "--tension on" in w
 
 
-def _with_tf(robot, tf: float):
-    import dataclasses
-
-    task = dataclasses.replace(robot.config.task, tf=tf)
-    return dataclasses.replace(robot, config=dataclasses.replace(robot.config, task=task), _models=robot._models)
-
-
 def test_the_smooth_move_demand_scales_with_the_duration(robot):
     """The quintic's drum speeds scale exactly as 1/tf; its torques are a static part plus an
     inertial part in 1/tf^2, so a 20 times shorter move needs far more than 20 times the torque."""
     from cable_robot.app.diagnosis import smooth_move_demand
 
     torque_1, speed_1 = smooth_move_demand(robot, 13.0)
-    torque_05, speed_05 = smooth_move_demand(_with_tf(robot, 0.05), 13.0)
+    torque_05, speed_05 = smooth_move_demand(robot.with_duration(0.05), 13.0)
     assert speed_05 == pytest.approx(20 * speed_1, rel=1e-9)
     assert 0.5 < torque_1 < 1.0 and torque_05 > 100 * torque_1
     assert smooth_move_demand(robot, 23.0)[0] > torque_1  # a heavier load asks more
@@ -51,6 +44,6 @@ def test_a_move_too_short_for_the_motors_is_named_and_a_feasible_one_is_not(robo
     from cable_robot.app.diagnosis import duration_hint
 
     assert duration_hint(robot, 13.0) is None
-    hint = duration_hint(_with_tf(robot, 0.05), 13.0)
+    hint = duration_hint(robot.with_duration(0.05), 13.0)
     assert hint is not None and "too short for the motors" in hint and "tf = 0.05 s" in hint
-    assert "times the stall torque" in hint and "lengthen [task] tf" in hint
+    assert "times the stall torque" in hint and "lengthen the move (--tf" in hint

@@ -35,6 +35,18 @@ def test_drive_models_are_built_once(robot):
     assert robot.drive_model("rigid") is not robot.drive_model("rigid", gravity=False)
 
 
+def test_with_duration_changes_only_the_task_duration_and_shares_the_models(robot):
+    short = robot.with_duration(0.6)
+    assert short.task.tf == 0.6 and robot.task.tf == 1.0  # the original is unchanged (frozen)
+    assert short.task.x0 == robot.task.x0 and short.task.payload == robot.task.payload
+    assert short.drive_model("flexible") is robot.drive_model("flexible")  # nothing rebuilt
+    assert robot.with_duration(robot.task.tf) is robot
+    for bad in (0.0, -1.0, float("inf")):
+        with pytest.raises(ParameterError, match="tf") as exc:
+            robot.with_duration(bad)
+        assert exc.value.name == "tf"
+
+
 def test_bad_payload_and_kind(robot):
     with pytest.raises(ParameterError, match="payload") as exc:
         robot.boundary_states("rigid", -1.0)

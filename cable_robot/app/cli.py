@@ -102,6 +102,11 @@ def _add_tension(p) -> None:
                         "path; off: the torque-only definition of the paper's table (tensions reported only)")
 
 
+def _add_duration(p) -> None:
+    p.add_argument("--tf", type=positive_float("[s]"), default=None, metavar="SECONDS",
+                   help="move duration [s]; default: the robot file's [task] tf")
+
+
 def _add_bvp(p) -> None:
     p.add_argument("--bvp", choices=("native", "scipy"), default="native",
                    help="collocation solver of the TPBVP: the native block-structured one (default, "
@@ -122,6 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="K [N m/rad] (flexible); default: robot file")
     p.add_argument("--payload", type=nonneg_float(_KG), required=True, help="payload [kg]")
     p.add_argument("--boundary", choices=("rest", "hold"), default="rest")
+    _add_duration(p)
     p.add_argument("--out", type=Path, default=None, help="directory to save result.npz / result.json")
     p.add_argument("--backend", choices=("c", "vm"), default="c",
                    help="generated C (default) or the CasADi virtual machine")
@@ -136,6 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--stiffness", type=positive_float(_STIFF), default=None, help="K [N m/rad] (flexible)")
     p.add_argument("--method", choices=("increment", "bisect", "direct"), default="bisect")
     p.add_argument("--boundary", choices=("rest", "hold"), default="rest")
+    _add_duration(p)
     p.add_argument("--m0", type=positive_float(_KG), default=None, help="starting payload [kg]; default: the task's")
     p.add_argument("--step", type=positive_float(_KG), default=None, help="payload increment [kg] (default 1)")
     p.add_argument("--tol", type=positive_float(_KG), default=None, help="bisection tolerance [kg] (default 0.01)")

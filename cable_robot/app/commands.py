@@ -71,7 +71,8 @@ def _begin(args):
                              name="--stiffness")
     say = progress(args.quiet)
     check_out(args.out)
-    return say, load_robot(args.robot, progress=say)
+    robot = load_robot(args.robot, progress=say)
+    return say, robot if getattr(args, "tf", None) is None else robot.with_duration(args.tf)
 
 
 def _direct_optimum(args, robot, say):

@@ -101,5 +101,5 @@ def duration_hint(robot, payload: float) -> str | None:
                                               (f"{speed:.3g} times the no-load speed omega_m", speed > DEMAND_LIMIT))
                         if ok)
     return (f"the move is likely too short for the motors: a smooth rest-to-rest path over tf = {tf:g} s needs "
-            f"{need} (the motor line, docs/model.md section 3); lengthen [task] tf (inertial torques fall as "
-            f"1/tf^2) or lower the payload")
+            f"{need} (the motor line, docs/model.md section 3); lengthen the move (--tf, or [task] tf; "
+            "inertial torques fall as 1/tf^2) or lower the payload")

@@ -85,12 +85,7 @@ def _robot(point: SweepPoint):
     spec = point.robot
     if spec.digest not in _ROBOTS:
         _ROBOTS[spec.digest] = load_robot(spec.local_path(), progress=lambda m: None)
-    base = _ROBOTS[spec.digest]
-    if point.tf == base.task.tf:
-        return base
-    task = dataclasses.replace(base.config.task, tf=point.tf)
-    # the drive models do not depend on tf: the new robot shares them
-    return dataclasses.replace(base, config=dataclasses.replace(base.config, task=task), _models=base._models)
+    return _ROBOTS[spec.digest].with_duration(point.tf)
 
 
 def _context(point: SweepPoint, settings: SweepSettings):
