@@ -130,3 +130,33 @@ def thin(t: np.ndarray, y: np.ndarray, max_nodes: int, h_max: float = np.inf) ->
             break
         t, y = t[~drop], y[:, ~drop]
     return t, y
+
+
+def rescaled(result, tf: float, m: int):
+    """A solution of a rest-to-rest move stretched to the duration ``tf`` [s]: the warm start of
+    a neighbouring duration (the duration continuation of :mod:`.duration_continuation`).
+
+    With s = tf / tf_old the path keeps its shape, t -> s t: the positions (every even block
+    of ``m`` state rows: the pose X, and the motor angles beta' of the flexible model) stay,
+    the rates (the odd blocks) scale by 1/s. The costates follow the double integrator's
+    minimum-effort scaling (torque ~ 1/s^2): the rates' costates by 1/s^2, the positions' by
+    1/s^3. The end states of a rest-to-rest move do not depend on the duration, so the
+    stretched path meets them.
+
+    Args:
+        result: A :class:`~.result.TrajectoryResult` of the indirect method (``x``, ``psi``: (nx, N)).
+        tf: The new duration [s] (> 0).
+        m: Platform coordinates (the size of one block of the state).
+
+    Returns:
+        The result with ``t``, ``x`` and ``psi`` stretched (every other field as it was).
+    """
+    import dataclasses
+
+    s = float(tf) / float(result.t[-1])
+    rate = (np.arange(result.x.shape[0]) // m) % 2 == 1
+    x, psi = result.x.copy(), result.psi.copy()
+    x[rate] /= s
+    psi[rate] /= s**2
+    psi[~rate] /= s**3
+    return dataclasses.replace(result, t=result.t * s, x=x, psi=psi)

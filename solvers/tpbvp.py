@@ -42,6 +42,7 @@ from .bvp import native as bvp_native, scipy_backend as bvp_scipy
 from .bvp.budget import Meter
 from .evaluator import MeshEvaluator
 from .drive_mode import MAX_PHASE_STEP, DriveMode, drive_mode
+from .duration_continuation import NOT_CONVERGED, continue_in_duration
 from .guesses import coarse, flexible_from_rigid, graded, quintic_guess, thin
 from .hamiltonian import HamiltonianSystem, build_hamiltonian, build_hold_hamiltonian, inverse_smooth_clip
 from .result import SolveStatus, TrajectoryResult
@@ -254,10 +255,22 @@ class TPBVPSolver(TensionStages):
         return K, x0, xf, params, stats, label
 
     def _solve(self, payload: float, stiffness, boundary: str, guess: TrajectoryResult | None,
-               meter: Meter) -> TrajectoryResult:
-        """:meth:`solve` with the account to charge (shared with a seeding solve)."""
+               meter: Meter, tf: float | None = None) -> TrajectoryResult:
+        """:meth:`solve` with the account to charge (shared with a seeding solve); ``tf``: the
+        duration [s] of a solve from the quintic (None: the task's). A rigid ``rest`` solve from
+        the quintic that does not converge continues from longer durations
+        (:func:`.duration_continuation.continue_in_duration`, ``TPBVPOptions.duration_rungs``)."""
         if boundary == "hold":
             return self._solve_hold(payload, stiffness, guess, meter)
+        res = self._solve_rest(payload, stiffness, guess, meter, tf)
+        if (guess is None and tf is None and self.kind == "rigid" and self.options.duration_rungs > 0
+                and res.status in NOT_CONVERGED and not meter.exhausted):
+            res = continue_in_duration(self, payload, res, meter)
+        return res
+
+    def _solve_rest(self, payload: float, stiffness, guess: TrajectoryResult | None, meter: Meter,
+                    tf: float | None = None) -> TrajectoryResult:
+        """The ``rest`` TPBVP (``tf``: the duration of a start from the quintic, None: the task's)."""
         t_start, cpu_start = time.perf_counter(), time.process_time()
         o = self.options
         K, x0, xf, params, stats, label = self._prologue(payload, stiffness, "rest")
@@ -270,7 +283,7 @@ class TPBVPSolver(TensionStages):
             guess = self._rigid._solve(payload, None, "rest", None, meter)
             stats["newton_iterations"] += guess.stats["newton_iterations"]
         if guess is None:
-            t = np.linspace(0.0, self.robot.task.tf, o.initial_nodes)
+            t = np.linspace(0.0, self.robot.task.tf if tf is None else float(tf), o.initial_nodes)
             y = np.zeros((2 * nx, t.size))
             y[:2 * self.robot.kinematics.nx] = quintic_guess(x0, xf, self.robot.kinematics.nx, t)
             schedule = [(0.0, 0.0)] + [(1.0, e) for e in self._smoothing(params)] if o.bounds else [(0.0, 0.0)]
@@ -291,7 +304,7 @@ class TPBVPSolver(TensionStages):
             sol, barrier, completed = self._tension_stages(sol, x0, xf, params, barrier, boundary="rest",
                                                            stats=stats, label=label, payload=payload, meter=meter)
         self._account(stats, sol, meter, t_start, cpu_start, self.evaluator)
-        return self._result(sol, payload, K, boundary, x0, xf, params, stats, completed=completed, meter=meter,
+        return self._result(sol, payload, K, "rest", x0, xf, params, stats, completed=completed, meter=meter,
                             barrier=barrier)
 
     @staticmethod

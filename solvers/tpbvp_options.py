@@ -100,6 +100,13 @@ class TPBVPOptions:
             (the default): 1 for a stiff drive, 0 (the paper's minimum effort) otherwise.
         stiff_epsilon: Least final clip width of a stiff drive's solutions [N m] (the exact
             clip's kinks excite its mode).
+        duration_rungs: How many longer durations a rigid solve from the quintic (no warm
+            start) that does not converge tries next, each ``duration_growth`` times the one
+            before, before it continues back to the move's own duration from the first that
+            converges (:mod:`cable_robot.solvers.duration_continuation`). 0: none. A move too
+            short for the quintic start (tf = 0.6 s on the bundled robot, even at 0 kg) is then
+            reached from a longer one; every solve is charged to the same work cap.
+        duration_growth: The ratio of one duration rung to the next (> 1).
         time_limit: Safety-net CPU-time limit of one solve [s] (None, the default: none),
             checked at every model evaluation. A solve past it stops with ``TIME_LIMIT``,
             which depends on the machine; a payload search stops at such a try and
@@ -133,6 +140,8 @@ class TPBVPOptions:
     tension_tol: float = 1e-6
     drive_damping: float | None = None
     stiff_epsilon: float = 0.01
+    duration_rungs: int = 3
+    duration_growth: float = 1.5
 
     def __post_init__(self) -> None:
         for name in ("smoothing", "barrier", "barrier_relax"):  # schedules: a sequence of numbers
@@ -144,7 +153,7 @@ class TPBVPOptions:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v < float("inf")):
                 raise ParameterError(f"{name} must be a finite number > 0, got {v!r}", value=v, name=name)
-        for name, lowest in (("initial_nodes", 2), ("barrier_tighten", 0)):
+        for name, lowest in (("initial_nodes", 2), ("barrier_tighten", 0), ("duration_rungs", 0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < lowest:
                 raise ParameterError(f"{name} must be an int >= {lowest}, got {v!r}", value=v, name=name)
@@ -195,6 +204,9 @@ class TPBVPOptions:
         if isinstance(e, bool) or not isinstance(e, (int, float)) or not (0 <= e < float("inf")):
             raise ParameterError(f"stiff_epsilon must be a clip width >= 0 N m, got {e!r}", value=e,
                                  name="stiff_epsilon")
+        g = self.duration_growth
+        if isinstance(g, bool) or not isinstance(g, (int, float)) or not (1 < g < float("inf")):
+            raise ParameterError(f"duration_growth must be a ratio > 1, got {g!r}", value=g, name="duration_growth")
         if self.time_limit is not None and not self.time_limit > 0:
             raise ParameterError(f"time_limit must be > 0 s or None (no limit), got {self.time_limit!r}",
                                  value=self.time_limit, name="time_limit")

@@ -80,6 +80,7 @@ def test_each_meter_is_a_fresh_account_with_the_options_caps_or_the_arguments():
     ("backend", "gpu"), ("costate", "adjoint"),
     ("drive_damping", -0.5), ("drive_damping", math.inf), ("drive_damping", True), ("drive_damping", "1"),
     ("stiff_epsilon", -0.01), ("stiff_epsilon", math.nan),
+    ("duration_rungs", -1), ("duration_rungs", 2.0), ("duration_growth", 1.0), ("duration_growth", math.inf),
 ])
 def test_a_bad_option_is_a_parameter_error_naming_it_and_its_value(name, value):
     with pytest.raises(ParameterError) as info:

@@ -1,0 +1,102 @@
+"""Continuation in the move's duration: a short move reached from a longer one.
+
+The cold start of the indirect method is the quintic rest-to-rest path with zero costates
+(:func:`.guesses.quintic_guess`). On a short move it is too far from the optimum: on the
+bundled robot at tf = 0.6 s the rigid solve from it diverges at every payload, 0 kg
+included, where the same solve at tf = 0.8 s converges. The optimum itself changes
+smoothly with the duration, so :func:`continue_in_duration`
+
+1. solves from the quintic at longer durations, ``duration_growth`` times longer each
+   (at most ``duration_rungs`` of them), until one converges;
+2. walks back to the move's own duration, each solve warm-started by its neighbour
+   stretched in time (:func:`.guesses.rescaled`): the whole way at once, and where a step
+   fails, half of it (in log tf), at most :data:`MAX_FAILED_STEPS` failures in all.
+
+"Converges" is the collocation's verdict (a path whose tension or accuracy check fails is a
+good neighbour all the same); every solve is charged to the one work account of the solve
+that asked, so the outcome is the same on every machine.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+from .bvp.budget import Meter
+from .result import SolveStatus, TrajectoryResult
+from .guesses import rescaled
+
+#: Statuses of a solve whose collocation did not converge: the only ones worth a longer duration.
+NOT_CONVERGED = frozenset({SolveStatus.SINGULAR_JACOBIAN, SolveStatus.TOLERANCE_NOT_MET, SolveStatus.MAX_NODES})
+
+#: Failed steps back to the move's duration before the continuation gives up.
+MAX_FAILED_STEPS = 4
+
+
+def converged(res: TrajectoryResult) -> bool:
+    """Whether the collocation of ``res`` converged (whatever its tension or accuracy check said)."""
+    return res.status not in NOT_CONVERGED and res.status not in (SolveStatus.WORK_LIMIT, SolveStatus.TIME_LIMIT,
+                                                                    SolveStatus.OUT_OF_MEMORY)
+
+
+def continue_in_duration(solver, payload: float, first: TrajectoryResult, meter: Meter) -> TrajectoryResult:
+    """The rigid ``rest`` solve of ``payload`` [kg] whose start from the quintic (``first``)
+    did not converge, continued from longer durations.
+
+    Args:
+        solver: The :class:`~.tpbvp.TPBVPSolver` (rigid); its ``_solve(payload, stiffness,
+            boundary, guess, meter, tf=)`` is called, ``tf`` [s] the duration of a cold solve.
+        payload: m_p [kg].
+        first: The failed solve at the move's duration.
+        meter: The work account of the whole solve.
+
+    Returns:
+        The solve at the move's duration from its nearest converged neighbour, with
+        ``stats["duration_continuation"]``: the durations tried [s] and their statuses; or
+        ``first`` (with that record) if no longer duration converged.
+    """
+    t0, c0 = time.perf_counter(), time.process_time()
+    o = solver.options
+    tf = float(solver.robot.task.tf)
+    tried: list[dict] = []
+
+    def record(res: TrajectoryResult, duration: float, cold: bool) -> TrajectoryResult:
+        tried.append({"tf_s": duration, "cold": cold, "status": res.status.name,
+                      "node_evaluations": int(meter.evaluations)})
+        solver.progress(f"[{solver.kind} m_p={payload:g} kg] duration continuation: tf = {duration:.4g} s "
+                        f"{'from the quintic' if cold else 'from its neighbour'}: {res.status.name}")
+        return res
+
+    anchor = None
+    for k in range(1, o.duration_rungs + 1):
+        if meter.exhausted:
+            break
+        duration = tf * o.duration_growth ** k
+        res = record(solver._solve(payload, None, "rest", None, meter, tf=duration), duration, True)
+        if converged(res):
+            anchor = res
+            break
+    out = first
+    if anchor is not None:
+        failures, target = 0, tf
+        while not meter.exhausted:
+            at = float(anchor.t[-1])
+            res = record(solver._solve(payload, None, "rest", rescaled(anchor, target, solver.robot.kinematics.nx),
+                                       meter), target, False)
+            if converged(res):
+                if target == tf:
+                    out = res
+                    break
+                anchor, target = res, tf
+                continue
+            failures += 1
+            if failures >= MAX_FAILED_STEPS:
+                out = res if target == tf else out
+                break
+            target = math.sqrt(at * target)  # half the step, in log tf
+    out.stats["duration_continuation"] = tried
+    # the times of the whole solve: the failed first one and everything since
+    out.stats["wall_time_s"] = float(first.stats.get("wall_time_s", 0.0)) + time.perf_counter() - t0
+    out.stats["cpu_time_s"] = float(first.stats.get("cpu_time_s", 0.0)) + time.process_time() - c0
+    out.stats["node_evaluations"] = int(meter.evaluations)
+    return out
