@@ -149,40 +149,82 @@ def _bratu(lam: float):
     return fun, jac, bc, count
 
 
-def test_a_diverging_newton_stops_early_and_a_solvable_problem_is_untouched():
-    """Bratu without a solution (lam = 20): the divergence rule ends the solve at the first
-    pass that failed right after a failed pass and whose largest residual grew more than
-    ``diverge_ratio``-fold, read off the mesh-pass lines of the run without the rule (the
-    rule only reads residuals, so the iterates are the same until it fires), with less
-    work; with lam = 3 both ways converge alike. (How much work it saves depends on
-    rounding in the diverging iteration, so that is not what is asserted.)"""
+def _bratu_trace(lam: float = 20.0):
+    """The mesh passes of Bratu's problem solved without the divergence and stall rules:
+    (converged, largest residual, step lengths) per pass, and the work it took."""
     import re
 
     t, y = np.linspace(0.0, 1.0, 11), np.zeros((2, 11))
-    work, passes, lines = {}, {}, []
-    for ratio in (None, 10.0, 100.0):
-        fun, jac, bc, count = _bratu(20.0)
-        with np.errstate(all="ignore"):
-            res = solve_collocation(fun, jac, bc, bc, t, y, CollocationOptions(diverge_ratio=ratio, max_nodes=20_000),
-                                    progress=lines.append if ratio is None else None)
-        assert not res.success
-        work[ratio], passes[ratio] = count["n"], res.passes
-        if ratio is not None:
-            assert res.status == 3 and "diverging" in res.message
-    trace = [("(not converged" not in x, float(re.search(r"max rms residual (\S+)$", x).group(1))) for x in lines]
+    fun, jac, bc, count = _bratu(lam)
+    lines = []
+    with np.errstate(all="ignore"):
+        res = solve_collocation(fun, jac, bc, bc, t, y, CollocationOptions(diverge_ratio=None, stall_passes=None,
+                                                                           max_nodes=20_000), progress=lines.append)
+    trace = [("(not converged" not in x, float(re.search(r"max rms residual (\S+)$", x).group(1)),
+              [float(a) for a in re.search(r"steps ([^;]*);", x).group(1).split()]) for x in lines]
+    return res, trace, count["n"]
+
+
+def _bratu_with(**options):
+    t, y = np.linspace(0.0, 1.0, 11), np.zeros((2, 11))
+    fun, jac, bc, count = _bratu(20.0)
+    with np.errstate(all="ignore"):
+        res = solve_collocation(fun, jac, bc, bc, t, y, CollocationOptions(max_nodes=20_000, **options))
+    return res, count["n"]
+
+
+def test_a_diverging_newton_stops_early_and_a_solvable_problem_is_untouched():
+    """Bratu without a solution (lam = 20): the divergence rule ends the solve at the first
+    failed pass whose largest residual exceeds the smallest of the failed passes before it
+    (since the last converged one) more than ``diverge_ratio``-fold, read off the mesh-pass
+    lines of the run without the rules (they only read residuals and steps, so the iterates
+    are the same until one fires), with less work; with lam = 3 every way converges alike.
+    (How much work it saves depends on rounding in the diverging iteration, so that is not
+    what is asserted.)"""
+    plain, trace, work = _bratu_trace()
+    assert not plain.success
+    passes = {}
     for ratio in (10.0, 100.0):
-        first = next(k + 1 for k in range(1, len(trace)) if not trace[k][0] and not trace[k - 1][0]
-                     and trace[k][1] > ratio * trace[k - 1][1])
-        assert passes[ratio] == first, (ratio, trace)
-        assert work[ratio] < work[None]
-    assert passes[10.0] <= passes[100.0] < passes[None]
+        res, w = _bratu_with(diverge_ratio=ratio, stall_passes=None)
+        assert res.status == 3 and "diverging" in res.message and w < work
+        lowest, first = None, None
+        for k, (ok, worst, _) in enumerate(trace):
+            if not ok and lowest is not None and worst > ratio * lowest:
+                first = k + 1
+                break
+            lowest = None if ok else (worst if lowest is None else min(lowest, worst))
+        assert res.passes == first, (ratio, trace)
+        passes[ratio] = res.passes
+    assert passes[10.0] <= passes[100.0] < plain.passes
+    t, y = np.linspace(0.0, 1.0, 11), np.zeros((2, 11))
     sols = []
-    for ratio in (100.0, None):
+    for opts in ({}, {"diverge_ratio": None, "stall_passes": None}):
         fun, jac, bc, _ = _bratu(3.0)
-        sols.append(solve_collocation(fun, jac, bc, bc, t, y, CollocationOptions(diverge_ratio=ratio)))
+        sols.append(solve_collocation(fun, jac, bc, bc, t, y, CollocationOptions(**opts)))
     assert all(s.success for s in sols) and np.array_equal(sols[0].y, sols[1].y)
     with pytest.raises(ParameterError):
         CollocationOptions(diverge_ratio=1.0)
+
+
+def test_a_stalled_newton_stops_at_its_second_stalled_pass():
+    """Bratu without a solution: with the stall rule alone, the solve ends at the second
+    failed pass (of one run of them) whose every step was damped to STALL_STEP or less, as
+    read off the passes of the run without the rules."""
+    from cable_robot.solvers.bvp.collocation import STALL_STEP
+
+    plain, trace, work = _bratu_trace()
+    stalls, first = 0, None
+    for k, (ok, _, steps) in enumerate(trace):
+        stalls = 0 if ok else stalls + int(bool(steps) and max(steps) <= STALL_STEP)
+        if stalls >= 2:
+            first = k + 1
+            break
+    assert first is not None and first < plain.passes, trace
+    res, w = _bratu_with(diverge_ratio=None, stall_passes=2)
+    assert res.status == 3 and "stalled" in res.message and res.passes == first and w < work
+    for bad in (0, 1.5, True):
+        with pytest.raises(ParameterError, match="stall_passes"):
+            CollocationOptions(stall_passes=bad)
 
 
 def test_newton_stalled_on_a_mesh_that_needs_nothing_starts_again():

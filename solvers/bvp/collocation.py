@@ -91,11 +91,21 @@ class CollocationOptions:
         remove_ratio: Pairs of intervals with residuals below ``remove_ratio * tol`` are
             merged (0 disables removal). 1/50 leaves a margin for the about 8-fold growth of
             the residual when h doubles.
-        diverge_ratio: End with ``NOT_CONVERGED`` when Newton fails on two passes in a row
-            and the largest residual grew by more than this factor from the first to the
-            second (None: never). Refining a mesh under an iterate that is running away
-            only multiplies the nodes; near the capacity such a try used its whole work
-            cap. A rule on residuals, so the same on every machine.
+        diverge_ratio: End with ``NOT_CONVERGED`` when Newton fails on consecutive passes
+            and the largest residual of the last one exceeds the smallest of them by more
+            than this factor (None: never). Refining a mesh under an iterate that is running
+            away only multiplies the nodes; near the capacity such a try used its whole work
+            cap, or doubled its mesh four times with every step damped before its iterate
+            overflowed (41 s of a 46 s K = 20 try, when the rule compared only the last two
+            passes). A rule on residuals, so the same on every machine.
+        stall_passes: End with ``NOT_CONVERGED`` when this many passes of one run of failed
+            passes were stalled: every Newton step damped to :data:`STALL_STEP` or less, the
+            line search finding no descent near the full step (None: never). Such an iterate
+            is outside the region where the linearisation holds, and refining the mesh under
+            it doubles the nodes on every pass: above the K = 5 `rest` capacity a try did so
+            from 470 to 7,505 nodes and used its whole work cap, the residual staying
+            within 100-fold of its smallest. No pass of a converged try of the study's
+            searches was stalled.
     """
 
     tol: float = 1e-4
@@ -108,6 +118,7 @@ class CollocationOptions:
     midpoint_jacobian: str = "exact"
     remove_ratio: float = 0.02
     diverge_ratio: float | None = 100.0
+    stall_passes: int | None = 2
 
     def __post_init__(self) -> None:
         for name in ("tol", "bc_tol"):
@@ -124,6 +135,10 @@ class CollocationOptions:
         if self.midpoint_jacobian not in ("exact", "average"):
             raise ParameterError(f"midpoint_jacobian must be 'exact' or 'average', got {self.midpoint_jacobian!r}",
                                  value=self.midpoint_jacobian, name="midpoint_jacobian")
+        if self.stall_passes is not None and (isinstance(self.stall_passes, bool) or not (
+                isinstance(self.stall_passes, int) and self.stall_passes >= 1)):
+            raise ParameterError(f"stall_passes must be an int >= 1 or None, got {self.stall_passes!r}",
+                                 value=self.stall_passes, name="stall_passes")
         if self.diverge_ratio is not None and not self.diverge_ratio > 1:
             raise ParameterError(f"diverge_ratio must be > 1 or None, got {self.diverge_ratio!r}",
                                  value=self.diverge_ratio, name="diverge_ratio")
@@ -184,6 +199,9 @@ def _converged(o: CollocationOptions, h, R, f_mid, ra, rb, slack: float = 1.0) -
     return bool(np.all(np.abs(R) < tol_r * (1.0 + np.abs(f_mid.T)))
                 and np.all(np.abs(ra) < bc) and np.all(np.abs(rb) < bc))
 
+
+#: A Newton step damped to this length or less is a stalled one (:attr:`CollocationOptions.stall_passes`).
+STALL_STEP = 0.125
 
 #: An unconverged iterate within this factor of the Newton criterion has residual estimates
 #: that are good enough to refine the mesh from: its collocation residual adds at most
@@ -301,7 +319,8 @@ def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: 
     status, message = NOT_CONVERGED, _MESSAGES[NOT_CONVERGED]
     removal_after_success = True
     stays = stuck = 0  # Newton runs again on the same mesh: still taking full steps; stuck
-    failed_rms = None  # the largest residual of the last pass, while Newton keeps failing
+    failed_rms = None  # the smallest largest residual of the passes that failed in a row
+    stalls = 0  # stalled passes (every step damped to STALL_STEP or less) among them
     splits = Splits.none(t.size - 1)  # what the last refinement split (:mod:`.mesh`)
     chord = None  # the Newton matrix the last pass ended with, and its Jacobians
     res = None  # the residuals of y on the mesh t, when the last pass ended on it
@@ -335,9 +354,16 @@ def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: 
                     and worst > o.diverge_ratio * failed_rms:
                 status = NOT_CONVERGED
                 message = (f"The Newton iteration is diverging: the largest residual grew from {failed_rms:.3g} to "
-                           f"{worst:.3g} between two passes that did not converge.")
+                           f"{worst:.3g} over passes that did not converge.")
                 break
-            failed_rms = None if newton_ok else worst
+            # the smallest largest residual of the passes that failed in a row since the last success
+            stalls = 0 if newton_ok else stalls + int(bool(alphas) and max(alphas) <= STALL_STEP)
+            if o.stall_passes is not None and stalls >= o.stall_passes:
+                status = NOT_CONVERGED
+                message = (f"The Newton iteration is stalled: every step of {stalls} passes that did not converge "
+                           f"was damped to {STALL_STEP:g} or less.")
+                break
+            failed_rms = None if newton_ok else (worst if failed_rms is None else min(failed_rms, worst))
             done = worst <= o.tol and newton_ok
             if done:
                 # once, drop nodes a warm start no longer needs, then confirm on the coarser mesh
