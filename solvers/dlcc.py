@@ -51,6 +51,9 @@ from .tpbvp import TPBVPOptions, TPBVPSolver
 
 __all__ = ["DLCCResult", "DLCCStatus", "PayloadSearch", "PayloadTry", "dlcc"]
 
+#: How many times a failed start payload is halved before the search gives up (13 kg -> 0.8 kg).
+DESCENT_HALVINGS = 4
+
 
 class PayloadSearch:
     """Search the DLCC of one model by TPBVP solves.
@@ -192,7 +195,11 @@ class PayloadSearch:
         """Run the search.
 
         Args:
-            m0: Starting payload [kg]; it must be feasible.
+            m0: Starting payload [kg]. If its try fails (not at a cap) for a `rest` search, the
+                search halves it until a try is feasible (:data:`DESCENT_HALVINGS` times,
+                each solved from ``guess``) and goes on from there; if none is,
+                :attr:`DLCCStatus.START_INFEASIBLE`. With a ``hint`` below m0 the search
+                starts at the hint's jump payload instead.
             step: Payload step of the increment phase [kg].
             method: ``"increment"`` (the paper) or ``"bisect"``.
             tol: Bracket width at which bisection stops [kg].
@@ -274,22 +281,39 @@ class PayloadSearch:
                                      "at that K", value=start.stiffness, name="start")
             best = self._judge(start, float(start.stats.get("wall_time_s", 0.0)),
                                float(start.stats.get("cpu_time_s", start.stats.get("wall_time_s", 0.0))), None)
-        else:
+        margin = None if hint is None else (max(2 * tol, 0.005 * hint) if hint_margin is None else float(hint_margin))
+        below = start is None and hint is not None and hint - margin < m0 - tol
+        if below:  # the hint is below the start: begin at the jump's payload, as the jump would
+            a = hint - margin
+            self.progress(f"[dlcc {self._label}] the hint {hint:.4g} kg is below the start {m0:.4g} kg: "
+                          f"starting at {a:.4g} kg")
+            seed = hint_seed(a) if hint_seed is not None else None
+            m0, best = a, self._try(a, guess if seed is None else seed)
+        elif start is None:
             best = self._try(m0, guess)
         if self._timed_out():
             return self._stopped(method, float("nan"), None, t_start)
+        first = m0
+        capped = bool(self.tries) and self.tries[-1].status in ("MAX_NODES", "WORK_LIMIT")
+        if (best is None or not best.success) and start is None and self.boundary == "rest" and not capped:
+            # (a start stopped by a cap says the cap is too tight for this robot: say so instead)
+            m0, best = self._descend(m0, guess)
+            if self._timed_out():
+                return self._stopped(method, float("nan"), None, t_start)
         if best is None or not best.success:
-            why = self.tries[-1]
+            why = next(t for t in self.tries if t.payload == first)
             advice = ("raise the node cap (max_nodes, --max-nodes) or the work cap (max_evaluations, "
                       "--max-evaluations)" if why.status in ("MAX_NODES", "WORK_LIMIT")
                       else "start lower")
-            return self._done(method, float("nan"), m0, None, t_start,
-                              f"the starting payload {m0:g} kg is already infeasible ({why.status}: {why.message}); "
-                              f"{advice}", DLCCStatus.START_INFEASIBLE)
+            down = (f", and so is every payload down to {m0:.3g} kg" if m0 < first else "")
+            return self._done(method, float("nan"), first, None, t_start,
+                              f"the starting payload {first:g} kg is already infeasible ({why.status}: "
+                              f"{why.message}){down}; {advice}", DLCCStatus.START_INFEASIBLE)
         lo, hi = m0, float("nan")
         climb = None  # above this payload the step doubles after every feasible try
-        if hint is not None:
-            margin = max(2 * tol, 0.005 * hint) if hint_margin is None else float(hint_margin)
+        if below and m0 == first:  # started at the hint jump, and it held: climb from it in steps of tol
+            step, climb = tol, hint + margin
+        elif hint is not None and not below:
             a = hint - margin
             if a > lo + tol:
                 seed = hint_seed(a) if hint_seed is not None else None
@@ -346,6 +370,21 @@ class PayloadSearch:
         why = next(t.message for t in self.tries if t.payload == hi and not t.feasible)
         return self._done(method, lo, hi, best, t_start, f"DLCC {lo:.4g} kg: {hi:.4g} kg is infeasible ({why})",
                           DLCCStatus.BRACKETED)
+
+    def _descend(self, m0: float, guess: TrajectoryResult | None) -> tuple[float, TrajectoryResult | None]:
+        """After a failed start at ``m0`` [kg]: try m0/2, m0/4, ... (:data:`DESCENT_HALVINGS`
+        times), each from ``guess`` (None: the solver's own start), until one is feasible.
+        A move too short for the task's payload (the bundled robot at tf = 0.6 s, whose direct
+        DLCC is 7.0 kg against the 13 kg start) then still gets its capacity. Returns the
+        last payload tried and its result (None or unsuccessful if none was feasible)."""
+        m, best = m0, None
+        for _ in range(DESCENT_HALVINGS if m0 > 0 else 0):
+            self.progress(f"[dlcc {self._label}] {m:.4g} kg failed: trying {m / 2:.4g} kg")
+            m /= 2
+            best = self._try(m, guess)
+            if self._timed_out() or best.success:
+                break
+        return m, best
 
     def _stopped(self, method, lo, best, t_start, hi: float = float("nan")) -> DLCCResult:
         """The search stopped at a try that reached the safety-net time limit."""

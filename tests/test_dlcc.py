@@ -54,9 +54,61 @@ def test_increment_matches_bisect_to_its_step(robot, rigid_bisect):
     assert res.tries[-1].status not in ("SUCCESS", "TENSION_VIOLATED", "STATIC_CAPACITY")
 
 
-def test_infeasible_start_is_reported(robot):
-    res = dlcc(robot, "rigid", m0=60.0, options=FAST)
-    assert not res.success and "already infeasible" in res.message and len(res.tries) == 1
+class _Diverges(object):
+    """A stand-in TPBVP solver, feasible up to ``capacity`` [kg], whose infeasible tries end
+    without converging (TOLERANCE_NOT_MET), as a move too short for the start payload does."""
+
+    def __init__(self, start, capacity: float):
+        self.kind, self.robot, self.start, self.capacity = start.model, None, start, capacity
+        self.options, self.calls = TPBVPOptions(), []
+
+    def work_scale(self, stiffness=None):
+        return 1.0
+
+    def solve(self, payload, stiffness=None, boundary="rest", guess=None, **caps):
+        self.calls.append((float(payload), None if guess is None else float(guess.payload)))
+        ok = payload <= self.capacity
+        return dataclasses.replace(self.start, payload=float(payload), success=ok,
+                                   status=SolveStatus.SUCCESS if ok else SolveStatus.TOLERANCE_NOT_MET,
+                                   message="ok" if ok else "diverged")
+
+    def solve_continued(self, payload, stiffness=None, boundary="rest", guess=None, **caps):
+        return self.solve(payload, stiffness, boundary, guess)
+
+
+def test_a_failed_start_halves_the_payload_until_a_try_holds(start_13):
+    """tf = 0.6 s on the bundled robot: 13 kg is beyond the capacity (7.0 kg, direct). The
+    search tries 6.5 kg, then climbs and bisects from there as from any start."""
+    from cable_robot.solvers.dlcc import PayloadSearch
+
+    solver = _Diverges(start_13, capacity=7.04)
+    res = PayloadSearch(solver, None, "rest").run(13.0, step=1.0, tol=0.1)
+    assert [t.payload for t in res.tries[:3]] == [13.0, 6.5, 7.5]
+    assert solver.calls[1] == (6.5, None)  # the descent solves from the solver's own start
+    assert res.success and res.dlcc <= 7.04 < res.upper and res.upper - res.dlcc <= 0.1 + 1e-9
+
+
+def test_a_hint_below_the_start_is_where_the_search_starts(start_13):
+    """With the direct DLCC (7.0 kg) below the 13 kg start, the first try is the jump's payload,
+    hint - max(2 tol, 0.5 % hint), seeded by hint_seed; 13 kg is never tried."""
+    from cable_robot.solvers.dlcc import PayloadSearch
+
+    solver = _Diverges(start_13, capacity=6.95)
+    seeds = []
+    res = PayloadSearch(solver, None, "rest").run(13.0, tol=0.1, hint=7.0,
+                                                  hint_seed=lambda m: seeds.append(m) or start_13)
+    assert seeds == [pytest.approx(6.8)] and 13.0 not in [t.payload for t in res.tries]
+    assert [t.payload for t in res.tries] == pytest.approx([6.8, 6.9, 7.0])
+    assert res.success and res.dlcc == pytest.approx(6.9) and res.upper == pytest.approx(7.0)
+
+
+def test_a_start_with_no_feasible_payload_below_it_is_reported(start_13):
+    from cable_robot.solvers.dlcc import DESCENT_HALVINGS, PayloadSearch
+
+    res = PayloadSearch(_Diverges(start_13, capacity=0.5), None, "rest").run(13.0)
+    assert res.status is DLCCStatus.START_INFEASIBLE and not res.success
+    assert [t.payload for t in res.tries] == [13.0 / 2**k for k in range(DESCENT_HALVINGS + 1)]
+    assert "already infeasible" in res.message and "down to 0.812 kg" in res.message
 
 
 def test_bad_arguments(robot):
@@ -71,8 +123,8 @@ def test_require_tension_rejects_paths_below_min_tension(robot):
     drives = robot.drives.with_tension_bounds(20.0)
     strict = dataclasses.replace(robot, config=dataclasses.replace(robot.config, drives=drives), _models=robot._models)
     res = dlcc(strict, "rigid", m0=13.0, require_tension=True, options=FAST)
-    assert not res.success and len(res.tries) == 1
-    assert res.tries[0].status == "TENSION_VIOLATED" and "tension" in res.tries[0].message
+    assert not res.success and len(res.tries) == 5  # 13 kg, then halved 4 times: lighter is no better
+    assert all(t.status == "TENSION_VIOLATED" and "tension" in t.message for t in res.tries)
     assert "already infeasible" in res.message
     free = TPBVPSolver(strict, "rigid", dataclasses.replace(FAST, tension=False)).solve(13.0)
     assert free.success and free.min_tension < 20.0

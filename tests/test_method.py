@@ -54,10 +54,11 @@ def test_both_methods_maximise_the_payload_through_the_protocol(robot, tmp_path)
 
 
 def test_an_infeasible_start_is_a_failed_result_not_an_exception(robot):
-    r = IndirectSolver(robot, "rigid", TPBVPOptions(max_nodes=300, smoothing=(0.0,)), m0=40.0).max_payload()
+    # a start stopped by the node cap is not halved (the cap, not the payload, is the problem)
+    r = IndirectSolver(robot, "rigid", TPBVPOptions(max_nodes=40, smoothing=(0.0,)), m0=40.0).max_payload()
     assert isinstance(r, DLCCResult) and not r.success and r.status is DLCCStatus.START_INFEASIBLE
     assert r.best is None and "starting payload 40 kg is already infeasible" in r.message
-    assert "start lower" in r.message or "raise the node cap" in r.message  # what to do about it
+    assert len(r.tries) == 1 and "raise the node cap" in r.message  # what to do about it
 
 
 @pytest.mark.parametrize("kwargs, name", [({"m0": -1.0}, "m0"), ({"m0": True}, "m0"), ({"tol": 0.0}, "tol"),
