@@ -12,6 +12,11 @@ smoothly with the duration, so :func:`continue_in_duration`
    stretched in time (:func:`.guesses.rescaled`): the whole way at once, and where a step
    fails, half of it (in log tf), at most :data:`MAX_FAILED_STEPS` failures in all.
 
+Each of these solves may use :data:`STEP_SHARE` of the solve's work cap (of what is left of
+it), so that a step too long for its neighbour leaves work for the halved ones. The
+flexible model's solves start, as its cold solve does, from the rigid path at the same
+payload and duration.
+
 "Converges" is the collocation's verdict (a path whose tension or accuracy check fails is a
 good neighbour all the same); every solve is charged to the one work account of the solve
 that asked, so the outcome is the same on every machine.
@@ -32,6 +37,18 @@ NOT_CONVERGED = frozenset({SolveStatus.SINGULAR_JACOBIAN, SolveStatus.TOLERANCE_
 #: Failed steps back to the move's duration before the continuation gives up.
 MAX_FAILED_STEPS = 4
 
+#: The share of the solve's work cap one solve of the continuation may use (of what is left).
+STEP_SHARE = 0.25
+
+
+def _share(meter: Meter, share: float) -> Meter:
+    """A meter for one solve of the continuation: ``share`` of the parent's work cap, at most
+    what is left of it, and what is left of its time limit."""
+    cap = None if meter.max_evaluations is None else max(
+        1, min(int(share * meter.max_evaluations), meter.max_evaluations - meter.evaluations))
+    left = None if meter.time_limit is None else max(1e-9, meter.time_limit - meter.cpu_seconds())
+    return Meter(max_evaluations=cap, time_limit=left)
+
 
 def converged(res: TrajectoryResult) -> bool:
     """Whether the collocation of ``res`` converged (whatever its tension or accuracy check said)."""
@@ -39,16 +56,19 @@ def converged(res: TrajectoryResult) -> bool:
                                                                     SolveStatus.OUT_OF_MEMORY)
 
 
-def continue_in_duration(solver, payload: float, first: TrajectoryResult, meter: Meter) -> TrajectoryResult:
-    """The rigid ``rest`` solve of ``payload`` [kg] whose start from the quintic (``first``)
-    did not converge, continued from longer durations.
+def continue_in_duration(solver, payload: float, first: TrajectoryResult, meter: Meter,
+                         stiffness=None) -> TrajectoryResult:
+    """The ``rest`` solve of ``payload`` [kg] whose start from the quintic (``first``; for the
+    flexible model, from the rigid path at the same payload) did not converge, continued from
+    longer durations.
 
     Args:
-        solver: The :class:`~.tpbvp.TPBVPSolver` (rigid); its ``_solve(payload, stiffness,
+        solver: The :class:`~.tpbvp.TPBVPSolver`; its ``_solve(payload, stiffness,
             boundary, guess, meter, tf=)`` is called, ``tf`` [s] the duration of a cold solve.
         payload: m_p [kg].
         first: The failed solve at the move's duration.
         meter: The work account of the whole solve.
+        stiffness: K [N m/rad] of a flexible solve (None: the robot file's).
 
     Returns:
         The solve at the move's duration from its nearest converged neighbour, with
@@ -67,12 +87,21 @@ def continue_in_duration(solver, payload: float, first: TrajectoryResult, meter:
                         f"{'from the quintic' if cold else 'from its neighbour'}: {res.status.name}")
         return res
 
+    def step(guess: TrajectoryResult | None, duration: float) -> TrajectoryResult:
+        """One solve on a share of what is left of the work cap (a step too long for its
+        neighbour must not spend the budget of the halved steps after it)."""
+        sub = _share(meter, STEP_SHARE)
+        try:
+            return solver._solve(payload, stiffness, "rest", guess, sub, tf=None if guess is not None else duration)
+        finally:
+            meter.evaluations += sub.evaluations
+
     anchor = None
     for k in range(1, o.duration_rungs + 1):
         if meter.exhausted:
             break
         duration = tf * o.duration_growth ** k
-        res = record(solver._solve(payload, None, "rest", None, meter, tf=duration), duration, True)
+        res = record(step(None, duration), duration, True)
         if converged(res):
             anchor = res
             break
@@ -81,8 +110,7 @@ def continue_in_duration(solver, payload: float, first: TrajectoryResult, meter:
         failures, target = 0, tf
         while not meter.exhausted:
             at = float(anchor.t[-1])
-            res = record(solver._solve(payload, None, "rest", rescaled(anchor, target, solver.robot.kinematics.nx),
-                                       meter), target, False)
+            res = record(step(rescaled(anchor, target, solver.robot.kinematics.nx), target), target, False)
             if converged(res):
                 if target == tf:
                     out = res
@@ -90,8 +118,7 @@ def continue_in_duration(solver, payload: float, first: TrajectoryResult, meter:
                 anchor, target = res, tf
                 continue
             failures += 1
-            if failures >= MAX_FAILED_STEPS:
-                out = res if target == tf else out
+            if failures >= MAX_FAILED_STEPS:  # the first solve's failure stands
                 break
             target = math.sqrt(at * target)  # half the step, in log tf
     out.stats["duration_continuation"] = tried
@@ -99,4 +126,5 @@ def continue_in_duration(solver, payload: float, first: TrajectoryResult, meter:
     out.stats["wall_time_s"] = float(first.stats.get("wall_time_s", 0.0)) + time.perf_counter() - t0
     out.stats["cpu_time_s"] = float(first.stats.get("cpu_time_s", 0.0)) + time.process_time() - c0
     out.stats["node_evaluations"] = int(meter.evaluations)
+    out.stats["max_evaluations"] = meter.max_evaluations
     return out

@@ -257,15 +257,16 @@ class TPBVPSolver(TensionStages):
     def _solve(self, payload: float, stiffness, boundary: str, guess: TrajectoryResult | None,
                meter: Meter, tf: float | None = None) -> TrajectoryResult:
         """:meth:`solve` with the account to charge (shared with a seeding solve); ``tf``: the
-        duration [s] of a solve from the quintic (None: the task's). A rigid ``rest`` solve from
-        the quintic that does not converge continues from longer durations
+        duration [s] of a solve from the quintic (None: the task's). A ``rest`` solve from the
+        quintic (a flexible one: from the rigid path) that does not converge continues from
+        longer durations
         (:func:`.duration_continuation.continue_in_duration`, ``TPBVPOptions.duration_rungs``)."""
         if boundary == "hold":
             return self._solve_hold(payload, stiffness, guess, meter)
         res = self._solve_rest(payload, stiffness, guess, meter, tf)
-        if (guess is None and tf is None and self.kind == "rigid" and self.options.duration_rungs > 0
-                and res.status in NOT_CONVERGED and not meter.exhausted):
-            res = continue_in_duration(self, payload, res, meter)
+        if (guess is None and tf is None and self.options.duration_rungs > 0 and res.status in NOT_CONVERGED
+                and not meter.exhausted):
+            res = continue_in_duration(self, payload, res, meter, stiffness)
         return res
 
     def _solve_rest(self, payload: float, stiffness, guess: TrajectoryResult | None, meter: Meter,
@@ -280,7 +281,7 @@ class TPBVPSolver(TensionStages):
             if self._rigid is None:
                 self._rigid = TPBVPSolver(self.robot, "rigid", dataclasses.replace(o), self.progress)
             self.progress(f"[{label} m_p={payload:g} kg] seeding from the rigid model")
-            guess = self._rigid._solve(payload, None, "rest", None, meter)
+            guess = self._rigid._solve(payload, None, "rest", None, meter, tf=tf)
             stats["newton_iterations"] += guess.stats["newton_iterations"]
         if guess is None:
             t = np.linspace(0.0, self.robot.task.tf if tf is None else float(tf), o.initial_nodes)

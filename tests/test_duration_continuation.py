@@ -62,3 +62,16 @@ def test_the_continuation_is_charged_to_the_solve_s_work_cap(robot):
     res = TPBVPSolver(robot.with_duration(0.6), "rigid", TPBVPOptions(tension=False)).solve(4.0, max_evaluations=5_000)
     assert res.status is SolveStatus.WORK_LIMIT and res.stats["node_evaluations"] < 10_000
     assert "duration_continuation" not in res.stats
+
+
+def test_each_continuation_solve_gets_a_share_of_what_is_left():
+    from cable_robot.solvers.bvp.budget import Meter
+    from cable_robot.solvers.duration_continuation import STEP_SHARE, _share
+
+    m = Meter(max_evaluations=1_000_000, evaluations=100_000)
+    sub = _share(m, STEP_SHARE)
+    assert sub.max_evaluations == 250_000 and sub.evaluations == 0 and sub.time_limit is None
+    assert _share(Meter(max_evaluations=1_000_000, evaluations=900_000), 0.25).max_evaluations == 100_000
+    assert _share(Meter(), 0.25).max_evaluations is None  # no cap, none shared
+    timed = _share(Meter(time_limit=1e6), 0.25)
+    assert timed.time_limit is not None and 0 < timed.time_limit <= 1e6
