@@ -302,10 +302,17 @@ class PayloadSearch:
                 return self._stopped(method, float("nan"), None, t_start)
         if best is None or not best.success:
             why = next(t for t in self.tries if t.payload == first)
-            advice = ("raise the node cap (max_nodes, --max-nodes) or the work cap (max_evaluations, "
-                      "--max-evaluations)" if why.status in ("MAX_NODES", "WORK_LIMIT")
-                      else "start lower")
             down = (f", and so is every payload down to {m0:.3g} kg" if m0 < first else "")
+            if why.status in ("MAX_NODES", "WORK_LIMIT"):
+                advice = "raise the node cap (max_nodes, --max-nodes) or the work cap (max_evaluations, --max-evaluations)"
+            elif not down:
+                advice = "start lower"
+            elif all(t.status == "TENSION_VIOLATED" for t in self.tries) and not self.solver.system.tension_barrier:
+                advice = ("every path tried makes a cable push; the rigid model's tensions are checked, not kept in "
+                          "their bounds by the solver (docs/model.md section 4.1): the torque-only capacity "
+                          "(tension off) is an upper bound, the direct method's with the tension bounds another")
+            else:
+                advice = "no payload converged: the move may be too short for the motors (lengthen tf)"
             return self._done(method, float("nan"), first, None, t_start,
                               f"the starting payload {first:g} kg is already infeasible ({why.status}: "
                               f"{why.message}){down}; {advice}", DLCCStatus.START_INFEASIBLE)

@@ -109,6 +109,7 @@ def test_a_start_with_no_feasible_payload_below_it_is_reported(start_13):
     assert res.status is DLCCStatus.START_INFEASIBLE and not res.success
     assert [t.payload for t in res.tries] == [13.0 / 2**k for k in range(DESCENT_HALVINGS + 1)]
     assert "already infeasible" in res.message and "down to 0.812 kg" in res.message
+    assert "start lower" not in res.message and "too short" in res.message  # it did start lower
 
 
 def test_bad_arguments(robot):
@@ -125,6 +126,7 @@ def test_require_tension_rejects_paths_below_min_tension(robot):
     res = dlcc(strict, "rigid", m0=13.0, require_tension=True, options=FAST)
     assert not res.success and len(res.tries) == 5  # 13 kg, then halved 4 times: lighter is no better
     assert all(t.status == "TENSION_VIOLATED" and "tension" in t.message for t in res.tries)
+    assert "checked, not kept" in res.message and "start lower" not in res.message
     assert "already infeasible" in res.message
     free = TPBVPSolver(strict, "rigid", dataclasses.replace(FAST, tension=False)).solve(13.0)
     assert free.success and free.min_tension < 20.0
