@@ -50,12 +50,6 @@ def _share(meter: Meter, share: float) -> Meter:
     return Meter(max_evaluations=cap, time_limit=left)
 
 
-def converged(res: TrajectoryResult) -> bool:
-    """Whether the collocation of ``res`` converged (whatever its tension or accuracy check said)."""
-    return res.status not in NOT_CONVERGED and res.status not in (SolveStatus.WORK_LIMIT, SolveStatus.TIME_LIMIT,
-                                                                    SolveStatus.OUT_OF_MEMORY)
-
-
 def continue_in_duration(solver, payload: float, first: TrajectoryResult, meter: Meter,
                          stiffness=None) -> TrajectoryResult:
     """The ``rest`` solve of ``payload`` [kg] whose start from the quintic (``first``; for the
@@ -102,7 +96,7 @@ def continue_in_duration(solver, payload: float, first: TrajectoryResult, meter:
             break
         duration = tf * o.duration_growth ** k
         res = record(step(None, duration), duration, True)
-        if converged(res):
+        if res.converged:
             anchor = res
             break
     out = first
@@ -111,7 +105,7 @@ def continue_in_duration(solver, payload: float, first: TrajectoryResult, meter:
         while not meter.exhausted:
             at = float(anchor.t[-1])
             res = record(step(rescaled(anchor, target, solver.robot.kinematics.nx), target), target, False)
-            if converged(res):
+            if res.converged:
                 if target == tf:
                     out = res
                     break

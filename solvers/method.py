@@ -154,7 +154,9 @@ class IndirectSolver:
             res = rigid.solve(payload)
             if progress is not None:
                 progress(f"[{self.kind} rest] rigid seed at {payload:.4g} kg: {res.status.name}")
-            return res if res.success else None
+            # a rigid path whose only fault is a pushing cable (its tensions are checked, not
+            # kept: docs/model.md §4.1) still seeds the flexible one, whose barrier keeps them
+            return res if res.converged else None
 
         return seed
 

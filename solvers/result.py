@@ -51,6 +51,10 @@ class SolveStatus(enum.Enum):
     TENSION_VIOLATED = 11
 
 
+#: The statuses of a solve that converged to a path (:attr:`TrajectoryResult.converged`).
+CONVERGED = frozenset({SolveStatus.SUCCESS, SolveStatus.ACCURACY_NOT_MET, SolveStatus.BOUNDS_VIOLATED,
+                       SolveStatus.TENSION_VIOLATED})
+
 ARRAYS = ("t", "x", "psi", "tau", "tau_mid", "upper", "lower", "tension", "cable_lengths", "motor_speed")
 
 
@@ -131,6 +135,13 @@ class TrajectoryResult:
         within ``stats["accuracy_threshold"]`` (default 1e-6, the TPBVP's epsilon). An indirect
         result that succeeded always is; a direct one says here whether its torques do."""
         return bool(np.isfinite(self.accuracy) and self.accuracy <= float(self.stats.get("accuracy_threshold", 1e-6)))
+
+    @property
+    def converged(self) -> bool:
+        """Whether the solver converged to a path, whatever the checks after it said: ``success``,
+        or a path refused only by its accuracy, torque or tension check (a good warm start or
+        seed all the same)."""
+        return self.status in CONVERGED
 
     @property
     def tension_definition(self) -> str:

@@ -190,3 +190,12 @@ def test_a_pair_from_two_saves_is_refused(tmp_path):
     with pytest.raises(ResultFileError, match="different saves") as exc:
         load_result(tmp_path / "a" / "result.json")
     assert isinstance(exc.value, ValueError)
+
+
+@pytest.mark.parametrize("status", list(SolveStatus))
+def test_converged_means_a_path_that_only_a_check_refused(status):
+    """A path refused by its accuracy, torque or tension check converged (a good seed); one that
+    stopped at a cap, diverged or failed in IPOPT did not."""
+    checks = {SolveStatus.SUCCESS, SolveStatus.ACCURACY_NOT_MET, SolveStatus.BOUNDS_VIOLATED,
+              SolveStatus.TENSION_VIOLATED}
+    assert make_result(status=status, success=status is SolveStatus.SUCCESS).converged is (status in checks)
