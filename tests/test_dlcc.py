@@ -54,34 +54,12 @@ def test_increment_matches_bisect_to_its_step(robot, rigid_bisect):
     assert res.tries[-1].status not in ("SUCCESS", "TENSION_VIOLATED", "STATIC_CAPACITY")
 
 
-class _Diverges(object):
-    """A stand-in TPBVP solver, feasible up to ``capacity`` [kg], whose infeasible tries end
-    without converging (TOLERANCE_NOT_MET), as a move too short for the start payload does."""
-
-    def __init__(self, start, capacity: float):
-        self.kind, self.robot, self.start, self.capacity = start.model, None, start, capacity
-        self.options, self.calls = TPBVPOptions(), []
-
-    def work_scale(self, stiffness=None):
-        return 1.0
-
-    def solve(self, payload, stiffness=None, boundary="rest", guess=None, **caps):
-        self.calls.append((float(payload), None if guess is None else float(guess.payload)))
-        ok = payload <= self.capacity
-        return dataclasses.replace(self.start, payload=float(payload), success=ok,
-                                   status=SolveStatus.SUCCESS if ok else SolveStatus.TOLERANCE_NOT_MET,
-                                   message="ok" if ok else "diverged")
-
-    def solve_continued(self, payload, stiffness=None, boundary="rest", guess=None, **caps):
-        return self.solve(payload, stiffness, boundary, guess)
-
-
 def test_a_failed_start_halves_the_payload_until_a_try_holds(start_13):
     """tf = 0.6 s on the bundled robot: 13 kg is beyond the capacity (7.0 kg, direct). The
     search tries 6.5 kg, then climbs and bisects from there as from any start."""
     from cable_robot.solvers.dlcc import PayloadSearch
 
-    solver = _Diverges(start_13, capacity=7.04)
+    solver = _Threshold(start_13, 7.04, SolveStatus.TOLERANCE_NOT_MET)
     res = PayloadSearch(solver, None, "rest").run(13.0, step=1.0, tol=0.1)
     assert [t.payload for t in res.tries[:3]] == [13.0, 6.5, 7.5]
     assert solver.calls[1] == (6.5, None)  # the descent solves from the solver's own start
@@ -93,7 +71,7 @@ def test_a_hint_below_the_start_is_where_the_search_starts(start_13):
     hint - max(2 tol, 0.5 % hint), seeded by hint_seed; 13 kg is never tried."""
     from cable_robot.solvers.dlcc import PayloadSearch
 
-    solver = _Diverges(start_13, capacity=6.95)
+    solver = _Threshold(start_13, 6.95, SolveStatus.TOLERANCE_NOT_MET)
     seeds = []
     res = PayloadSearch(solver, None, "rest").run(13.0, tol=0.1, hint=7.0,
                                                   hint_seed=lambda m: seeds.append(m) or start_13)
@@ -105,7 +83,7 @@ def test_a_hint_below_the_start_is_where_the_search_starts(start_13):
 def test_a_start_with_no_feasible_payload_below_it_is_reported(start_13):
     from cable_robot.solvers.dlcc import DESCENT_HALVINGS, PayloadSearch
 
-    res = PayloadSearch(_Diverges(start_13, capacity=0.5), None, "rest").run(13.0)
+    res = PayloadSearch(_Threshold(start_13, 0.5, SolveStatus.TOLERANCE_NOT_MET), None, "rest").run(13.0)
     assert res.status is DLCCStatus.START_INFEASIBLE and not res.success
     assert [t.payload for t in res.tries] == [13.0 / 2**k for k in range(DESCENT_HALVINGS + 1)]
     assert "already infeasible" in res.message and "down to 0.812 kg" in res.message
@@ -323,20 +301,23 @@ def test_a_stop_request_ends_the_search_before_the_next_try(robot):
 
 class _Threshold:
     """A stand-in for a TPBVP solver whose payloads are feasible up to ``capacity`` [kg]:
-    it returns ``start`` relabelled, so the search's logic is checked exactly, in no time."""
+    it returns ``start`` relabelled, so the search's logic is checked exactly, in no time.
+    Its infeasible tries end with ``failure``: a cap, or (TOLERANCE_NOT_MET) a solve that does
+    not converge, as a move too short for the start payload does."""
 
-    def __init__(self, start, capacity: float):
+    def __init__(self, start, capacity: float, failure: SolveStatus = SolveStatus.WORK_LIMIT):
         self.kind, self.robot, self.start, self.capacity = start.model, None, start, capacity
-        self.options = TPBVPOptions()
+        self.options, self.failure, self.calls = TPBVPOptions(), failure, []
 
     def work_scale(self, stiffness=None):
         return 1.0  # a soft drive's work cap
 
     def solve(self, payload, stiffness=None, boundary="rest", guess=None, **caps):
+        self.calls.append((float(payload), None if guess is None else float(guess.payload)))
         ok = payload <= self.capacity
         return dataclasses.replace(self.start, payload=float(payload), success=ok,
-                                   status=SolveStatus.SUCCESS if ok else SolveStatus.WORK_LIMIT,
-                                   message="ok" if ok else "capped")
+                                   status=SolveStatus.SUCCESS if ok else self.failure,
+                                   message="ok" if ok else str(self.failure.name))
 
     def solve_continued(self, payload, stiffness=None, boundary="rest", guess=None, **caps):
         return self.solve(payload, stiffness, boundary, guess)
