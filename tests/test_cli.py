@@ -92,7 +92,7 @@ def test_a_move_too_short_fails_fast_with_a_hint_and_no_diverged_numbers(capsys)
     """tf = 0.05 s needs some 200 times the stall torque: the solve fails in a few seconds,
     the hint names the duration, and the diverged iterate's numbers (tensions of -1e10 N)
     are kept under last_iterate, never where a result's are."""
-    rc = main(["solve", "--model", "rigid", "--payload", "13", "--tf", "0.05", "--json", "--quiet", "--no-rerun"])
+    rc = main(["solve", "--model", "rigid", "--payload", "13", "--tf", "0.05", "--json"])
     out, err = capsys.readouterr()
     d = _strict(out)
     assert rc == 1 and d["success"] is False and d["status"] in ("SINGULAR_JACOBIAN", "TOLERANCE_NOT_MET")
@@ -102,6 +102,7 @@ def test_a_move_too_short_fails_fast_with_a_hint_and_no_diverged_numbers(capsys)
     assert set(d["tension"]["last_iterate"]) == {"min_slack_mesh_N", "min_slack_replay_N", "min_tension_replay_N"}
     assert d["last_iterate"]["min_tension_N"] is not None
     assert "not converged" in err and "too short" in err
+    assert f"solve.rrd (the last iterate, {d['status']}: no result)" in err  # its recording says what it holds
 
 
 def test_solve_hold_json(capsys):

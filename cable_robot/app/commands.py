@@ -249,7 +249,8 @@ def cmd_solve(args) -> int:
         if unsaved is None:
             say(f"cable-robot: wrote {args.out / 'result.json'} and {args.out / 'result.npz'}")
     # the recording too when the files failed: every failure is reported, in one line
-    unsaved = combined(unsaved, deferred(lambda: record(say, "the trajectory", lambda p: record_trajectory(
+    what = "the trajectory" if result.success else f"the last iterate, {result.status.name}: no result"
+    unsaved = combined(unsaved, deferred(lambda: record(say, what, lambda p: record_trajectory(
         robot, result, p), rerun_path(args, "solve.rrd"))))
     if not result.success:
         why = f"{result.message.rstrip('.')}; hint: {s['hint']}" if s["hint"] else result.message
