@@ -127,9 +127,9 @@ class Robot:
         Raises:
             ParameterError: ``tf`` is not a positive, finite duration.
         """
-        if float(tf) == self.task.tf:
+        if tf == self.task.tf:
             return self
-        task = dataclasses.replace(self.config.task, tf=tf)  # Task validates tf
+        task = dataclasses.replace(self.config.task, tf=tf)  # Task validates tf (ParameterError)
         return dataclasses.replace(self, config=dataclasses.replace(self.config, task=task), _models=self._models)
 
     def drive_model(self, kind: str, *, gravity: bool = True, include_jdot: bool = True) -> DriveModel:

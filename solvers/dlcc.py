@@ -310,7 +310,7 @@ class PayloadSearch:
             elif all(t.status == "TENSION_VIOLATED" for t in self.tries) and not self.solver.system.tension_barrier:
                 advice = ("every path tried makes a cable push; the rigid model's tensions are checked, not kept in "
                           "their bounds by the solver (docs/model.md section 4.1): the torque-only capacity "
-                          "(tension off) is an upper bound, the direct method's with the tension bounds another")
+                          "(tension off) bounds the capacity from above, and the direct method estimates it")
             else:
                 advice = "no payload converged: the move may be too short for the motors (lengthen tf)"
             return self._done(method, float("nan"), first, None, t_start,

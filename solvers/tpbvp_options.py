@@ -100,12 +100,13 @@ class TPBVPOptions:
             (the default): 1 for a stiff drive, 0 (the paper's minimum effort) otherwise.
         stiff_epsilon: Least final clip width of a stiff drive's solutions [N m] (the exact
             clip's kinks excite its mode).
-        duration_rungs: How many longer durations a rigid solve from the quintic (no warm
-            start) that does not converge tries next, each ``duration_growth`` times the one
-            before, before it continues back to the move's own duration from the first that
-            converges (:mod:`cable_robot.solvers.duration_continuation`). 0: none. A move too
-            short for the quintic start (tf = 0.6 s on the bundled robot, even at 0 kg) is then
-            reached from a longer one; every solve is charged to the same work cap.
+        duration_rungs: How many longer durations a ``rest`` solve without a warm start (from
+            the quintic; a flexible one, from the rigid path) that does not converge tries
+            next, each ``duration_growth`` times the one before, before it continues back to
+            the move's own duration from the first that converges
+            (:mod:`cable_robot.solvers.duration_continuation`). 0: none. A move too short for
+            the quintic start (tf = 0.6 s on the bundled robot, even at 0 kg) is then reached
+            from a longer one; every solve is charged to the same work cap.
         duration_growth: The ratio of one duration rung to the next (> 1).
         time_limit: Safety-net CPU-time limit of one solve [s] (None, the default: none),
             checked at every model evaluation. A solve past it stops with ``TIME_LIMIT``,

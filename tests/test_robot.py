@@ -41,7 +41,7 @@ def test_with_duration_changes_only_the_task_duration_and_shares_the_models(robo
     assert short.task.x0 == robot.task.x0 and short.task.payload == robot.task.payload
     assert short.drive_model("flexible") is robot.drive_model("flexible")  # nothing rebuilt
     assert robot.with_duration(robot.task.tf) is robot
-    for bad in (0.0, -1.0, float("inf")):
+    for bad in (0.0, -1.0, float("inf"), "abc"):
         with pytest.raises(ParameterError, match="tf") as exc:
             robot.with_duration(bad)
         assert exc.value.name == "tf"

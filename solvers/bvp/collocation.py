@@ -356,13 +356,13 @@ def solve_collocation(fun: Fun, jac: Fun, bc_a: BC, bc_b: BC, t: np.ndarray, y: 
                 message = (f"The Newton iteration is diverging: the largest residual grew from {failed_rms:.3g} to "
                            f"{worst:.3g} over passes that did not converge.")
                 break
-            # the smallest largest residual of the passes that failed in a row since the last success
             stalls = 0 if newton_ok else stalls + int(bool(alphas) and max(alphas) <= STALL_STEP)
             if o.stall_passes is not None and stalls >= o.stall_passes:
                 status = NOT_CONVERGED
                 message = (f"The Newton iteration is stalled: every step of {stalls} passes that did not converge "
                            f"was damped to {STALL_STEP:g} or less.")
                 break
+            # the smallest largest residual of the passes that failed in a row since the last success
             failed_rms = None if newton_ok else (worst if failed_rms is None else min(failed_rms, worst))
             done = worst <= o.tol and newton_ok
             if done:
