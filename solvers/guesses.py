@@ -8,6 +8,8 @@ a warm start's mesh for ``solve_bvp``, which only ever adds nodes.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from .drive_mode import graded_nodes
@@ -151,8 +153,6 @@ def rescaled(result, tf: float, m: int):
     Returns:
         The result with ``t``, ``x`` and ``psi`` stretched (every other field as it was).
     """
-    import dataclasses
-
     s = float(tf) / float(result.t[-1])
     rate = (np.arange(result.x.shape[0]) // m) % 2 == 1
     x, psi = result.x.copy(), result.psi.copy()
