@@ -21,7 +21,8 @@ from .files import MISSING, describe, is_regular_file, path_kind
 from .toml_schema import DRIVE_KEYS, TENSION_KEYS, TEXT_KEYS, check_layout, unknown_keys_error
 
 BUNDLED_DIR = Path(__file__).resolve().parent.parent / "urdf"
-#: Entries of a pose X = [x, y, z, psi, theta, phi] (six 1-DOF chain joints, docs/model.md section 1).
+#: Entries of a pose of the usual 6-DOF platform, X = [x, y, z, psi, theta, phi] (docs/model.md
+#: section 1); a platform of k chain joints has poses of k entries (:attr:`Task.dof`).
 POSE_SIZE = 6
 
 
@@ -108,10 +109,18 @@ def _tension_vector(value: Any, n: int, what: str, source: str = "drives", *,
     return tuple(float(a) for a in arr)
 
 
-def _pose_numbers(value: Any, what: str) -> tuple[float, ...]:
+def _pose_words(dof: int) -> tuple[str, str]:
+    """(the coordinates of a pose, its count in words) for the messages."""
+    if dof == POSE_SIZE:
+        return "[x, y, z, psi, theta, phi] [m, rad]", "six"
+    return "(one per chain joint) [m or rad]", str(dof)
+
+
+def _pose_numbers(value: Any, what: str, dof: int = POSE_SIZE) -> tuple[float, ...]:
     """A task pose as a tuple of finite floats, or :class:`ParameterError`."""
-    msg = f"task: {what} must be a list of finite numbers [x, y, z, psi, theta, phi] [m, rad]"
-    fix = f". Fix: write {what} = [x, y, z, psi, theta, phi] with six finite numbers"
+    coords, count = _pose_words(dof)
+    msg = f"task: {what} must be a list of finite numbers {coords}"
+    fix = f". Fix: write {what} = [...] with {count} finite numbers"
     if _not_numeric(value):
         raise ParameterError(f"{msg}, not a boolean or text; got {_shown(value)}{fix}", value=value, name=what)
     try:
@@ -228,28 +237,33 @@ class Task:
     """A point-to-point task (docs/model.md sections 5, 7).
 
     Attributes:
-        x0: Initial pose X(0) = [x, y, z, psi, theta, phi] [m, rad].
+        x0: Initial pose X(0) [m, rad], one value per chain joint: [x, y, z, psi, theta,
+            phi] for the usual 6-DOF platform.
         xf: Final pose X(tf) [m, rad].
         tf: Duration [s].
         payload: Payload mass of the nominal study [kg].
+        dof: The platform's degrees of freedom k, the number of entries of a pose (the
+            URDF's chain joints; :func:`load_config` sets it).
     """
 
     x0: tuple[float, ...]
     xf: tuple[float, ...]
     tf: float
     payload: float = 0.0
+    dof: int = POSE_SIZE
 
     def __post_init__(self) -> None:
         # Normalize to floats (frozen: object.__setattr__); the Robot checks the poses' workspace.
-        object.__setattr__(self, "x0", _pose_numbers(self.x0, "x0"))
-        object.__setattr__(self, "xf", _pose_numbers(self.xf, "xf"))
+        object.__setattr__(self, "x0", _pose_numbers(self.x0, "x0", self.dof))
+        object.__setattr__(self, "xf", _pose_numbers(self.xf, "xf", self.dof))
         object.__setattr__(self, "tf", _number(self.tf, "tf"))
         object.__setattr__(self, "payload", _number(self.payload, "payload"))
-        wrong = {k: len(getattr(self, k)) for k in ("x0", "xf") if len(getattr(self, k)) != POSE_SIZE}
+        wrong = {k: len(getattr(self, k)) for k in ("x0", "xf") if len(getattr(self, k)) != self.dof}
         if wrong:
+            coords, count = _pose_words(self.dof)
             has = " and ".join(f"{k} has {m} entries {list(getattr(self, k))}" for k, m in wrong.items())
-            raise ParameterError(f"task: {has}; {' and '.join(wrong)} must have {POSE_SIZE} entries "
-                                 "[x, y, z, psi, theta, phi] [m, rad]. Fix: give each pose six numbers",
+            raise ParameterError(f"task: {has}; {' and '.join(wrong)} must have {self.dof} entries "
+                                 f"{coords}, one per chain joint of the URDF. Fix: give each pose {count} numbers",
                                  value=wrong, name=", ".join(wrong))
         if not (math.isfinite(self.tf) and self.tf > 0):
             raise ParameterError(f"task: tf must be a positive duration in seconds, got {self.tf}. "
@@ -366,18 +380,20 @@ def robot_files(path: str | Path) -> tuple[Path, dict, Path]:
     return toml_path, data, urdf
 
 
-def load_config(path: str | Path, n_cables: int, *, files: tuple[Path, dict, Path] | None = None) -> RobotConfig:
+def load_config(path: str | Path, n_cables: int, *, dof: int = POSE_SIZE,
+                files: tuple[Path, dict, Path] | None = None) -> RobotConfig:
     """Read a robot's TOML file (or the TOML beside a URDF of the same stem).
 
     Args:
         path: ``*.toml`` file, or a ``*.urdf`` with a ``*.toml`` of the same stem beside it.
         n_cables: Number of cables the URDF defines (drive lists must match it).
+        dof: The URDF's chain joints k (task poses must have k entries).
         files: The result of :func:`robot_files` for ``path``, if already read.
 
     Raises:
         RobotDescriptionError: Missing file, invalid TOML, unknown or missing table or key.
         ParameterError: A value of the wrong type, a non-positive or mis-sized parameter,
-            a pose without six finite numbers.
+            a pose without k finite numbers.
     """
     toml_path, data, urdf = files if files is not None else robot_files(path)
     t = data["task"]
@@ -387,7 +403,7 @@ def load_config(path: str | Path, n_cables: int, *, files: tuple[Path, dict, Pat
                                     f"Fix: add {missing[0]} = ... to [task] (see urdf/default_robot.toml)",
                                     value=missing, name="task")
     try:
-        task = Task(x0=t["x0"], xf=t["xf"], tf=t["tf"], payload=t.get("payload", 0.0))
+        task = Task(x0=t["x0"], xf=t["xf"], tf=t["tf"], payload=t.get("payload", 0.0), dof=dof)
     except ParameterError as exc:
         raise ParameterError(f"{toml_path} [task]: {str(exc).removeprefix('task: ')}", value=exc.value,
                              name=exc.name) from exc

@@ -17,7 +17,7 @@ different way:
 - the linear systems by :func:`numpy.linalg.solve`.
 
 Conventions (docs/model.md sections 1-2): base frame B with z down; generalized
-coordinates X = the six chain joint values (nq = nv = 6); cable i from the base anchor
+coordinates X = the k chain joint values (nq = nv = k); cable i from the base anchor
 a_i to the platform anchor p_i(X), both in B, length q_i = |a_i - p_i|, unit vector
 u_i = (a_i - p_i) / q_i pointing from the platform to the base; the cables pull the
 platform with the generalized force -J^T T.
@@ -67,7 +67,7 @@ class NumericReference:
 
     Attributes:
         n: Number of cables.
-        nv: Number of platform coordinates (6).
+        nv: Number of platform coordinates k.
         r: Pulley radii r [m], shape (n,).
         j_pulley: Pulley inertias j [kg m^2], shape (n,).
         j_motor: Motor inertias j' [kg m^2], shape (n,).
@@ -156,7 +156,7 @@ class NumericReference:
         """Cable lengths q_i(X) = |a_i - p_i(X)| (docs/model.md section 2).
 
         Args:
-            X: Pose [m, rad], shape (6,).
+            X: Pose [m, rad], shape (k,).
 
         Returns:
             q [m], shape (n,).
@@ -172,10 +172,10 @@ class NumericReference:
         J_i = -u_i^T dp_i/dX.
 
         Args:
-            X: Pose [m, rad], shape (6,).
+            X: Pose [m, rad], shape (k,).
 
         Returns:
-            J [m/m, m/rad], shape (n, 6).
+            J [m/m, m/rad], shape (n, k).
         """
         q = self._X(X)
         pin.computeJointJacobians(self.model, self.data, q)
@@ -200,8 +200,8 @@ class NumericReference:
         zero joint acceleration.
 
         Args:
-            X: Pose [m, rad], shape (6,).
-            Xd: Pose rate [m/s, rad/s], shape (6,).
+            X: Pose [m, rad], shape (k,).
+            Xd: Pose rate [m/s, rad/s], shape (k,).
 
         Returns:
             Jd Xd [m/s^2], shape (n,).
@@ -228,24 +228,29 @@ class NumericReference:
 
     # ---- rigid-body dynamics (paper Eq. 1) ---------------------------------------------
     def mass_matrix(self, X, m_p: float) -> np.ndarray:
-        """Joint-space inertia D(X; m_p) [kg, kg m, kg m^2], shape (6, 6), symmetric."""
+        """Joint-space inertia D(X; m_p) [kg, kg m, kg m^2], shape (k, k), symmetric."""
         self._set_payload(m_p)
         M = np.array(pin.crba(self.model, self.data, self._X(X)))
         return np.triu(M) + np.triu(M, 1).T
 
     def nonlinear_effects(self, X, Xd, m_p: float) -> np.ndarray:
-        """C(X, Xd) + G(X) [N, N m], shape (6,) (``pin.nonLinearEffects``)."""
+        """C(X, Xd) + G(X) [N, N m], shape (k,) (``pin.nonLinearEffects``)."""
         self._set_payload(m_p)
         return np.array(pin.nonLinearEffects(self.model, self.data, self._X(X), _vec(Xd, self.nv, "Xd")))
 
     def gravity(self, X, m_p: float) -> np.ndarray:
-        """Generalized gravity G(X; m_p) [N, N m], shape (6,) (zero if built without gravity)."""
+        """Generalized gravity G(X; m_p) [N, N m], shape (k,) (zero if built without gravity)."""
         self._set_payload(m_p)
         return np.array(pin.computeGeneralizedGravity(self.model, self.data, self._X(X)))
 
     def static_tensions(self, X, m_p: float) -> np.ndarray:
-        """Static tensions solving J^T T_s = -G (docs/model.md section 5), unchecked sign [N]."""
-        return np.linalg.solve(self.jacobian(X).T, -self.gravity(X, m_p))
+        """Static tensions solving J^T T_s = -G (docs/model.md section 5), unchecked sign [N];
+        for n > k the least |r T_s| (no bounds)."""
+        J, G = self.jacobian(X), self.gravity(X, m_p)
+        if J.shape[0] == J.shape[1]:
+            return np.linalg.solve(J.T, -G)
+        Jw = J / self.r[:, None] ** 2
+        return Jw @ np.linalg.solve(J.T @ Jw, -G)
 
     def _terms(self, X, Xd, m_p: float, include_jdot: bool):
         """D, nle, J, Jd Xd and q at (X, Xd) for payload m_p."""
@@ -276,20 +281,20 @@ class NumericReference:
         return np.concatenate([Xd, Xdd]), T
 
     def rigid_ode(self, x, tau, m_p: float, include_jdot: bool = True) -> np.ndarray:
-        """Rigid-drive state equation, 12 states x = [X, Xd] (docs/model.md section 2).
+        """Rigid-drive state equation, 2k states x = [X, Xd] (docs/model.md section 2).
 
         (D + J^T r^-1 (j + j') r^-1 J) Xdd = -J^T r^-1 tau - C - G
         - J^T r^-1 (j + j') r^-1 Jd Xd, from paper Eq. 1 with the rigid drive
         (j + j') betadd = tau - r T and betadd = -(J Xdd + Jd Xd) / r (Eq. 4).
 
         Args:
-            x: State [X, Xd] [m, rad, m/s, rad/s], shape (12,).
+            x: State [X, Xd] [m, rad, m/s, rad/s], shape (2k,).
             tau: Motor torques [N m], shape (n,); positive winds the cable in.
             m_p: Payload mass [kg].
             include_jdot: Include the Jd Xd term.
 
         Returns:
-            xdot = [Xd, Xdd], shape (12,).
+            xdot = [Xd, Xdd], shape (2k,).
         """
         return self._rigid(x, tau, m_p, include_jdot)[0]
 
@@ -297,7 +302,7 @@ class NumericReference:
         """Cable tensions of the rigid drive, T = r^-1 (tau - (j + j') betadd) [N].
 
         Args:
-            x: State [X, Xd], shape (12,).
+            x: State [X, Xd], shape (2k,).
             tau: Motor torques [N m], shape (n,).
             m_p: Payload mass [kg].
             include_jdot: Include the Jd Xd term (in Xdd and betadd).
@@ -326,7 +331,7 @@ class NumericReference:
         return np.concatenate([Xd, Xdd, bmd, bmdd]), T
 
     def flexible_ode(self, x, tau, m_p: float, K, beta0, q0, include_jdot: bool = True) -> np.ndarray:
-        """Flexible-drive state equation, 24 states x = [X, Xd, beta', beta'd].
+        """Flexible-drive state equation, 2k + 2n states x = [X, Xd, beta', beta'd].
 
         docs/model.md section 2, paper Eqs. 5-9 (Eq. 7 with the Jd Xd term by default):
         (D + J^T r^-1 j r^-1 J) Xdd = J^T r^-1 K (beta(X) - beta') - C - G
@@ -334,7 +339,7 @@ class NumericReference:
         beta(X) = beta0 - (q(X) - q0) / r (Eq. 4) and the spring of Eqs. 2-3.
 
         Args:
-            x: State [X, Xd, beta', beta'd] [m, rad, m/s, rad/s, rad, rad/s], shape (24,).
+            x: State [X, Xd, beta', beta'd] [m, rad, m/s, rad/s, rad, rad/s], shape (2k + 2n,).
             tau: Motor torques [N m], shape (n,).
             m_p: Payload mass [kg].
             K: Torsional stiffness [N m/rad], scalar or shape (n,).
@@ -343,7 +348,7 @@ class NumericReference:
             include_jdot: Include the Jd Xd term (the paper's Eq. 7 drops it).
 
         Returns:
-            xdot, shape (24,).
+            xdot, shape (2k + 2n,).
         """
         return self._flexible(x, tau, m_p, K, beta0, q0, include_jdot)[0]
 
@@ -351,7 +356,7 @@ class NumericReference:
         """Cable tensions of the flexible drive, T = r^-1 (K (beta' - beta) - j betadd) [N].
 
         Args:
-            x: State [X, Xd, beta', beta'd], shape (24,).
+            x: State [X, Xd, beta', beta'd], shape (2k + 2n,).
             tau: Motor torques [N m], shape (n,).
             m_p: Payload mass [kg].
             K: Torsional stiffness [N m/rad].

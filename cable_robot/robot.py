@@ -19,8 +19,9 @@ from .config import RobotConfig
 from .drives import DriveModel, build_drive_model, build_parametric_drive_model
 from .errors import NegativeTensionError, ParameterError, PoseError, SingularPoseError
 from .kinematics import CableKinematics, geometry_vector
+from .names import boundary as parse_boundary
 from .names import drive_kind
-from .statics import check_pose, slack_cables, static_tensions
+from .statics import check_pose, slack_cables, static_capacity_lp, static_tensions
 from .urdf_model import UrdfStructure
 
 
@@ -29,9 +30,9 @@ class RigidBodyDynamics:
     """Named CasADi Functions of the platform dynamics (paper Eq. 1).
 
     Attributes:
-        D: ``D(X, m_p) -> D[6 x 6]`` inertia matrix [kg, kg m, kg m^2].
-        C: ``C(X, Xd, m_p) -> C[6]`` Coriolis and centrifugal terms C(X, Xd) Xd [N, N m].
-        G: ``G(X, m_p) -> G[6]`` generalized gravity [N, N m] (D Xdd + C + G = forces).
+        D: ``D(X, m_p) -> D[k x k]`` inertia matrix [kg, kg m, kg m^2] (k platform coordinates).
+        C: ``C(X, Xd, m_p) -> C[k]`` Coriolis and centrifugal terms C(X, Xd) Xd [N, N m].
+        G: ``G(X, m_p) -> G[k]`` generalized gravity [N, N m] (D Xdd + C + G = forces).
     """
 
     D: ca.Function
@@ -133,7 +134,7 @@ class Robot:
         return dataclasses.replace(self, config=dataclasses.replace(self.config, task=task), _models=self._models)
 
     def drive_model(self, kind: str, *, gravity: bool = True, include_jdot: bool = True) -> DriveModel:
-        """The rigid (12 states) or flexible (24 states) model, built once and cached.
+        """The rigid (2k states) or flexible (2k + 2n states) model, built once and cached.
 
         Args:
             kind: ``"rigid"`` or ``"flexible"``.
@@ -187,31 +188,65 @@ class Robot:
         return np.asarray(self.kinematics.lengths(self._pose(X))).ravel()
 
     def jacobian(self, X) -> np.ndarray:
-        """Cable Jacobian J(X) = dq/dX (n x 6)."""
+        """Cable Jacobian J(X) = dq/dX (n x k)."""
         return np.asarray(self.kinematics.jacobian(self._pose(X)))
 
-    def static_tensions(self, X, payload: float, *, check_sign: bool = True) -> np.ndarray:
+    def static_tensions(self, X, payload: float, *, check_sign: bool = True, boundary: str = "rest") -> np.ndarray:
         """Static tensions T_s solving J^T T_s = -G(X; m_p) [N] (docs/model.md section 5).
+
+        For n > k cables the solution is not unique. This is the distribution of least
+        holding effort |r T_s|^2 with T_min <= T_s <= T_max
+        (:func:`cable_robot.statics.distribution`), and for ``boundary="hold"`` also
+        r T_s <= tau_s, so that the motors hold it at stall: the one both methods start
+        and end on. For n = k, T_s is unique and ``boundary`` changes nothing.
+
+        Args:
+            X: Pose [m, rad], k entries.
+            payload: m_p [kg].
+            check_sign: Raise if a tension is negative (n > k: if no distribution within
+                the bounds exists).
+            boundary: ``"rest"`` or ``"hold"`` (the holding torques r T_s, within stall).
 
         Raises:
             SingularPoseError: J(X) is singular.
-            NegativeTensionError: A tension is negative (if ``check_sign``).
+            NegativeTensionError: A tension is negative, or for n > k no distribution
+                within the bounds exists (if ``check_sign``).
         """
         X = self._pose(X)
         payload = _check_payload(payload)
         G = np.asarray(self.dynamics.G(X, payload)).ravel()
-        return static_tensions(self.jacobian(X), G, X=X, check_sign=check_sign)
+        return static_tensions(self.jacobian(X), G, X=X, check_sign=check_sign,
+                               **self.distribution_terms(boundary))
+
+    def distribution_terms(self, boundary: str = "rest") -> dict:
+        """The weights and bounds of the n > k tension distribution (:meth:`static_tensions`):
+        ``{"weights": r, "lower": T_min, "upper": T_max}``, with ``upper`` at most tau_s / r
+        for ``boundary="hold"``."""
+        d = self.drives
+        r = d.array("pulley_radius")
+        upper = d.array("max_tension")
+        if parse_boundary(boundary).value == "hold":
+            upper = np.minimum(upper, d.array("stall_torque") / r)
+        return {"weights": r, "lower": d.array("min_tension"), "upper": upper}
+
+    @property
+    def redundancy(self) -> int:
+        """n - k: the cables beyond the platform's degrees of freedom (0: fully determined statics)."""
+        return self.n - self.kinematics.nx
 
     def holding_torques(self, X, payload: float) -> np.ndarray:
-        """Motor torques that hold the platform at rest, tau = r T_s [N m]."""
-        return self.drives.array("pulley_radius") * self.static_tensions(X, payload)
+        """Motor torques that hold the platform at rest, tau = r T_s [N m] (the ``hold`` distribution)."""
+        return self.drives.array("pulley_radius") * self.static_tensions(X, payload, boundary="hold")
 
     def static_capacity(self, poses=None) -> float:
         """The largest payload the motors can hold at rest at every pose [kg].
 
-        G is affine in m_p, so T_s(X; m_p) = T_0 + m_p T_1 (docs/model.md section 5) and the
-        capacity is the largest m_p with 0 <= r T_s <= tau_s (the stall torque, the motor
-        line at zero speed, section 3) at each pose. This bounds every `hold` DLCC.
+        G is affine in m_p, so for n = k cables T_s(X; m_p) = T_0 + m_p T_1 (docs/model.md
+        section 5) and the capacity is the largest m_p with 0 <= r T_s <= tau_s (the stall
+        torque, the motor line at zero speed, section 3) at each pose. For n > k it is the
+        largest m_p for which some tensions with 0 <= r T <= tau_s balance gravity, a
+        linear programme per pose (:func:`cable_robot.statics.static_capacity_lp`). This
+        bounds every `hold` DLCC.
 
         Args:
             poses: Poses to hold; default the task's X0 and Xf.
@@ -224,6 +259,13 @@ class Robot:
         r = self.drives.array("pulley_radius")
         tau_s = self.drives.array("stall_torque")
         cap = np.inf
+        if self.redundancy > 0:  # tensions not unique: the largest payload some distribution holds (an LP)
+            for X in poses:
+                X = self._pose(X)
+                G0 = np.asarray(self.dynamics.G(X, 0.0)).ravel()
+                G1 = np.asarray(self.dynamics.G(X, 1.0)).ravel() - G0
+                cap = min(cap, static_capacity_lp(self.jacobian(X), G0, G1, tau_s / r))
+            return cap
         for X in poses:
             t0 = r * self.static_tensions(X, 0.0, check_sign=False)
             t1 = r * self.static_tensions(X, 1.0, check_sign=False) - t0
@@ -235,11 +277,12 @@ class Robot:
             cap = min(cap, float(np.min(up)), float(np.min(down)))
         return cap
 
-    def flexible_parameters(self, payload: float, stiffness, X0=None) -> dict[str, np.ndarray]:
+    def flexible_parameters(self, payload: float, stiffness, X0=None, boundary: str = "rest") -> dict[str, np.ndarray]:
         """Runtime parameters of the flexible model for a task starting at X0.
 
         beta'(0) = 0 with the springs in static equilibrium fixes
-        beta_0 = -r T_s(X0) / K and q_0 = q(X0) (docs/model.md section 5).
+        beta_0 = -r T_s(X0) / K and q_0 = q(X0) (docs/model.md section 5); ``boundary``
+        picks T_s for n > k cables (:meth:`static_tensions`).
 
         Returns:
             ``{"m_p", "K", "beta0", "q0"}`` as arrays.
@@ -247,15 +290,16 @@ class Robot:
         X0 = self._pose(self.task.x0 if X0 is None else X0)
         K = _check_stiffness(stiffness, self.n)
         r = self.drives.array("pulley_radius")
-        Ts = self.static_tensions(X0, payload)
+        Ts = self.static_tensions(X0, payload, boundary=boundary)
         return {"m_p": np.array(float(payload)), "K": K, "beta0": -r * Ts / K,
                 "q0": self.cable_lengths(X0)}
 
-    def boundary_states(self, kind: str, payload: float, stiffness=None, X0=None, Xf=None):
-        """States at both ends for the `rest` boundary conditions (docs/model.md section 5).
+    def boundary_states(self, kind: str, payload: float, stiffness=None, X0=None, Xf=None, boundary: str = "rest"):
+        """States at both ends (docs/model.md section 5).
 
         Rigid: x = [X, 0]. Flexible: x = [X, 0, beta', 0] with beta'(0) = 0 and
-        beta'(tf) = beta(Xf) + r T_s(Xf) / K.
+        beta'(tf) = beta(Xf) + r T_s(Xf) / K, T_s the ``boundary``'s distribution for n > k
+        cables (:meth:`static_tensions`; the same for both when n = k).
 
         Returns:
             ``(x0, xf, params)``: the two state vectors and the runtime parameters
@@ -265,14 +309,14 @@ class Robot:
         Xf = self._pose(self.task.xf if Xf is None else Xf)
         z = np.zeros(self.kinematics.nx)
         K = self.drives.array("stiffness") if stiffness is None else stiffness
-        params = self.flexible_parameters(payload, K, X0)
+        params = self.flexible_parameters(payload, K, X0, boundary)
         kind = drive_kind(kind).value
         if kind == "rigid":
-            self.static_tensions(Xf, payload)  # validates the end pose
+            self.static_tensions(Xf, payload, boundary=boundary)  # validates the end pose
             return np.r_[X0, z], np.r_[Xf, z], params
         r = self.drives.array("pulley_radius")
         beta_f = np.asarray(self.kinematics.drum_angles(Xf, params["beta0"], params["q0"])).ravel()
-        bm_f = beta_f + r * self.static_tensions(Xf, payload) / params["K"]
+        bm_f = beta_f + r * self.static_tensions(Xf, payload, boundary=boundary) / params["K"]
         zn = np.zeros(self.n)
         return np.r_[X0, z, zn, zn], np.r_[Xf, z, bm_f, zn], params
 
@@ -313,7 +357,7 @@ def check_task_poses(robot: Robot) -> None:
                     f"the limits, or widen that joint's <limit>", value=list(X), name=key)
         G = np.asarray(robot.dynamics.G(X, task.payload)).ravel()
         try:
-            T = static_tensions(robot.jacobian(X), G, X=X, check_sign=False)
+            T = static_tensions(robot.jacobian(X), G, X=X, check_sign=False, **robot.distribution_terms())
         except SingularPoseError as exc:
             cond = f"{exc.value:.3g}" if isinstance(exc.value, float) else str(exc.value)
             raise SingularPoseError(

@@ -4,11 +4,12 @@ Conventions (README.md "Robot description", docs/model.md section 1):
 
 - a ``world`` link and a fixed joint ``world`` -> ``base`` (rpy = (pi, 0, 0) makes z_B
   point down, so Pinocchio's default gravity is +9.81 m/s^2 along z_B);
-- one serial chain of exactly six 1-DOF joints (prismatic or revolute) from
+- one serial chain of k 1-DOF joints (prismatic or revolute, 2 <= k <= 6) from
   ``base`` to ``platform``; their values, in chain order, are the generalized
   coordinates X;
 - links ``base_anchor_<i>`` rigidly attached (fixed joints only) to ``base`` and
-  ``platform_anchor_<i>`` rigidly attached to ``platform``, i = 0..n-1; cable i joins them;
+  ``platform_anchor_<i>`` rigidly attached to ``platform``, i = 0..n-1, n >= k; cable i
+  joins them (anchors may coincide: two cables from one point);
 - a ``payload`` link rigidly attached to ``platform``;
 - the platform (with anything fixed to it) has a positive mass.
 
@@ -29,8 +30,8 @@ import numpy as np
 from .errors import RobotDescriptionError
 from .files import describe, is_regular_file
 
-#: The number of cables this version supports (one per platform DOF, docs/model.md section 5).
-SUPPORTED_CABLES = 6
+#: The platform's degrees of freedom k (chain joints) this version supports.
+MIN_DOF, MAX_DOF = 2, 6
 
 _MOVING = ("prismatic", "revolute")
 _ANCHOR_RE = re.compile(r"^(base|platform)_anchor_(\d+)$")
@@ -43,7 +44,7 @@ class UrdfStructure:
     Attributes:
         path: The URDF file.
         name: The robot name.
-        joint_names: The six chain joints base -> platform, in order (the coordinates X).
+        joint_names: The k chain joints base -> platform, in order (the coordinates X).
         joint_types: Their types.
         base_anchors: ``base_anchor_<i>`` link names, i = 0..n-1.
         platform_anchors: ``platform_anchor_<i>`` link names.
@@ -69,6 +70,11 @@ class UrdfStructure:
     def n_cables(self) -> int:
         """Number of cables n."""
         return len(self.base_anchors)
+
+    @property
+    def dof(self) -> int:
+        """The platform's degrees of freedom k (chain joints)."""
+        return len(self.joint_names)
 
 
 def _err(path: Path, element: str, problem: str, fix: str) -> RobotDescriptionError:
@@ -236,8 +242,7 @@ def _fixed_transform_to(urdf, path: Path, link: str, ancestor: str) -> np.ndarra
 
 
 def load_urdf(path: str | Path, *, base_frame: str = "base", platform_frame: str = "platform",
-              payload_frame: str = "payload",
-              supported_cables: int = SUPPORTED_CABLES) -> UrdfStructure:
+              payload_frame: str = "payload") -> UrdfStructure:
     """Parse and validate a cable-robot URDF.
 
     Args:
@@ -245,7 +250,6 @@ def load_urdf(path: str | Path, *, base_frame: str = "base", platform_frame: str
         base_frame: Name of the base link.
         platform_frame: Name of the platform link.
         payload_frame: Name of the payload link.
-        supported_cables: Required number of cables (6 in this version).
 
     Returns:
         The validated :class:`UrdfStructure`.
@@ -307,7 +311,7 @@ def load_urdf(path: str | Path, *, base_frame: str = "base", platform_frame: str
         joint = child_to_joint.get(cur)
         if joint is None:
             raise _err(path, f"link '{platform_frame}'", f"is not connected to '{base_frame}'",
-                       "connect base -> platform by a serial chain of six 1-DOF joints")
+                       f"connect base -> platform by a serial chain of {MIN_DOF} to {MAX_DOF} 1-DOF joints")
         if joint.type not in _MOVING + ("fixed",):
             raise _err(path, f"joint '{joint.name}'", f"type '{joint.type}' is not supported in the chain",
                        "use prismatic or revolute joints (a continuous joint has two configuration "
@@ -337,10 +341,11 @@ def load_urdf(path: str | Path, *, base_frame: str = "base", platform_frame: str
     if extra:
         raise _err(path, f"joints {extra}", "move but are not on the base -> platform chain",
                    "make them fixed or remove them; only the platform moves")
-    if len(chain) != 6:
+    if not MIN_DOF <= len(chain) <= MAX_DOF:
         raise _err(path, f"chain {base_frame} -> {platform_frame}",
                    f"has {len(chain)} moving joints ({[j.name for j in chain]})",
-                   "use exactly six 1-DOF joints, e.g. prismatic x, y, z then revolute z, y, x")
+                   f"use {MIN_DOF} to {MAX_DOF} 1-DOF joints, e.g. six: prismatic x, y, z then revolute z, y, x; "
+                   "three for a point mass: prismatic x, y, z")
 
     found: dict[str, dict[int, str]] = {"base": {}, "platform": {}}
     for ln in links:
@@ -361,10 +366,11 @@ def load_urdf(path: str | Path, *, base_frame: str = "base", platform_frame: str
     if idx != list(range(nb)):
         raise _err(path, "anchors", f"cable indices must be 0..{nb - 1} without gaps, found {idx}",
                    "renumber the anchor links consecutively from 0")
-    if nb != supported_cables:
-        raise _err(path, "anchors", f"defines {nb} cables",
-                   f"this version supports exactly {supported_cables} cables (one per platform DOF); "
-                   f"use a {supported_cables}-cable robot")
+    if nb < len(chain):
+        raise _err(path, "anchors", f"defines {nb} cables for a platform of {len(chain)} degrees of freedom "
+                   f"(chain joints {[j.name for j in chain]})",
+                   f"give it at least {len(chain)} cables (n >= k: fewer cables cannot hold every pose), or "
+                   "fewer chain joints")
 
     base_names = tuple(found["base"][i] for i in range(nb))
     plat_names = tuple(found["platform"][i] for i in range(nb))

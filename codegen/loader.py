@@ -37,7 +37,7 @@ def load_robot(path: str | Path | None = None, *, cache: Path | None = None,
     frames = {k: data.get(f"{k}_frame", k) for k in ("base", "platform", "payload")}
     structure = load_urdf(urdf, base_frame=frames["base"], platform_frame=frames["platform"],
                           payload_frame=frames["payload"])
-    config = load_config(path, structure.n_cables, files=files)
+    config = load_config(path, structure.n_cables, dof=structure.dof, files=files)
     pin_param = pinocchio_function(
         urdf, config.base_frame, config.payload_frame,
         [*structure.base_anchors, *structure.platform_anchors, config.payload_frame, config.platform_frame],

@@ -67,9 +67,22 @@ IPOPT_STATUS = {"Solve_Succeeded": SolveStatus.SUCCESS, "Solved_To_Acceptable_Le
                 "Infeasible_Problem_Detected": SolveStatus.INFEASIBLE}
 
 
-def _static(robot, X, m_p):
-    """Static tensions T_s(X; m_p), symbolic in m_p (J is numeric at a fixed pose)."""
+#: Payload step [kg] of the secant that makes the n > k end distribution affine in m_p (:func:`_static`).
+DISTRIBUTION_STEP = 0.01
+
+
+def _static(robot, X, m_p, boundary: str = "rest", m_ref: float = 0.0):
+    """Static tensions T_s(X; m_p), symbolic in m_p (J is numeric at a fixed pose).
+
+    For n = k, J^-T (-G). For n > k, the distribution of :meth:`cable_robot.Robot.static_tensions`
+    is piecewise affine in m_p (its bounds switch on and off); this is the piece at ``m_ref``,
+    the secant over [m_ref, m_ref + DISTRIBUTION_STEP], exact wherever no bound switches.
+    """
     J = np.asarray(robot.jacobian(X), dtype=float)
+    if J.shape[0] > J.shape[1]:
+        Ta = robot.static_tensions(X, m_ref, check_sign=False, boundary=boundary)
+        Tb = robot.static_tensions(X, m_ref + DISTRIBUTION_STEP, check_sign=False, boundary=boundary)
+        return ca.DM(Ta) + (m_p - m_ref) * ca.DM((Tb - Ta) / DISTRIBUTION_STEP)
     G = robot.dynamics.G(np.asarray(X, dtype=float), m_p)
     # J^-T as a numeric matrix: no linear-solve node in the graph, so the NLP can be expanded to SX
     return ca.mtimes(ca.DM(np.linalg.solve(J.T, np.eye(J.shape[1]))), -G)
@@ -162,7 +175,8 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
     u = opti.variable(n, N + 1)
     um = opti.variable(n, N)
 
-    Ts0, Tsf = _static(robot, X0, mp), _static(robot, Xf, mp)
+    m_ref = float(payload) if payload is not None else guess.payload if guess is not None else robot.task.payload
+    Ts0, Tsf = _static(robot, X0, mp, boundary, m_ref), _static(robot, Xf, mp, boundary, m_ref)
     q0 = robot.cable_lengths(X0)
     if kind == "flexible":
         beta0 = -r * Ts0 / K
@@ -223,7 +237,7 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         opti.set_initial(u, torque.at(tg))
         opti.set_initial(um, torque.at(tm))
     else:
-        hold = robot.holding_torques(X0, robot.task.payload if payload is None else payload)
+        hold = r * robot.static_tensions(X0, m_ref, check_sign=False, boundary=boundary)
         for tq, var, uvar in ((tg, x, u), (tm, xm, um)):
             g = np.zeros((nx, tq.size))
             g[:2 * m] = quintic_guess(X0, Xf, m, tq, tf)
@@ -260,6 +274,11 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
     ok = ok and bool(stats.get("success", ok)) and code is SolveStatus.SUCCESS
     if not ok and code is SolveStatus.SUCCESS:  # IPOPT's status and its success flag disagree
         code = SolveStatus.NLP_FAILED
+    # n > k: how far the affine end distribution is, at the optimum's payload, from the exact one
+    dist_err = None if robot.n == m else max(
+        float(np.max(np.abs(np.asarray(_static(robot, X, mpv, boundary, m_ref)).ravel()
+                            - robot.static_tensions(X, mpv, check_sign=False, boundary=boundary))))
+        for X in (X0, Xf)) if kind == "flexible" or boundary == "hold" else None
     return _trajectory(robot, model, kind, boundary, tg, xv, uv, umv, nu, pv, x0v, xfv, K, T_nodes, progress,
                        cost=float(val(effort)), success=ok, status=code,
                        message=f"IPOPT: {status}",
@@ -272,6 +291,7 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
                                           "min_slack_N": slack if np.isfinite(slack) else None},
                               "iterations": int(stats.get("iter_count", -1)), "ipopt_status": status,
                               "backend": "vm" if node is model.ode_tension else "c",
+                              "end_distribution_error_N": dist_err,
                               "wall_time_s": time.perf_counter() - t_start})
 
 

@@ -4,7 +4,10 @@ Two checks independent of the symbolic (CasADi) pipeline:
 
 1. **Inverse dynamics.** Along the path, the platform wrench D Xdd + C + G is computed by
    numeric Pinocchio (``pin.rnea`` with the payload added numerically), the tensions by
-   solving J^T T = -(D Xdd + C + G) with the reference Jacobian, and the motor torques by
+   solving J^T T = -(D Xdd + C + G) with the reference Jacobian (for n > k cables, whose
+   tensions the motion does not fix: the path's own tensions corrected by the least-norm
+   change that balances the wrench, so the difference measures how far the optimal
+   torques are from satisfying the dynamics), and the motor torques by
    the drive equations: rigid tau = r T + (j + j') betadd; flexible
    tau = j' beta'dd + r T + j betadd, with betadd = -(J Xdd + Jd Xd) / r. Accelerations
    come from differentiating the path's velocities numerically (second order), so the
@@ -55,9 +58,9 @@ class Verification:
                 "terminal_pose_error": self.terminal_pose_error, "replay_success": self.replay_success}
 
 
-def drive_torques(ref: NumericReference, payload: float, X, Xd, Xdd, motor_acc=None) -> np.ndarray:
+def drive_torques(ref: NumericReference, payload: float, X, Xd, Xdd, motor_acc=None, tension=None) -> np.ndarray:
     """Motor torques [N m], shape (n, N), that move the platform along X, Xd, Xdd [m, rad and
-    their rates] (shape (6, N) each), by numeric inverse dynamics (``pin.rnea``).
+    their rates] (shape (k, N) each), by numeric inverse dynamics (``pin.rnea``).
 
     Args:
         ref: The robot's numeric reference.
@@ -65,6 +68,9 @@ def drive_torques(ref: NumericReference, payload: float, X, Xd, Xdd, motor_acc=N
         X, Xd, Xdd: The platform's pose, velocity and acceleration at N instants.
         motor_acc: Flexible drives: the motors' angular accelerations [rad/s^2], shape (n, N);
             None: rigid drives (motor and pulley turn as one).
+        tension: n > k cables: the path's tensions [N], shape (n, N), which the least-norm
+            change that balances the wrench corrects (the motion alone does not fix them);
+            None: zero.
     """
     ref._set_payload(payload)
     r, jp, jm = ref.r, ref.j_pulley, ref.j_motor
@@ -72,7 +78,11 @@ def drive_torques(ref: NumericReference, payload: float, X, Xd, Xdd, motor_acc=N
     for k in range(X.shape[1]):
         wrench = pin.rnea(ref.model, ref.data, X[:, k], Xd[:, k], Xdd[:, k])  # D Xdd + C + G
         J = ref.jacobian(X[:, k])
-        T = np.linalg.solve(J.T, -wrench)
+        if J.shape[0] == J.shape[1]:
+            T = np.linalg.solve(J.T, -wrench)
+        else:
+            T0 = np.zeros(J.shape[0]) if tension is None else tension[:, k]
+            T = T0 + J @ np.linalg.solve(J.T @ J, -wrench - J.T @ T0)
         betadd = -(J @ Xdd[:, k] + ref.jdot_xdot(X[:, k], Xd[:, k])) / r
         if motor_acc is not None:
             tau[:, k] = jm * motor_acc[:, k] + r * T + jp * betadd
@@ -91,14 +101,15 @@ def inverse_dynamics_torques(robot, result: TrajectoryResult) -> np.ndarray:
     if result.model == "flexible":
         n = robot.n
         motor_acc = np.gradient(result.x[2 * m + n:2 * m + 2 * n], t, axis=1, edge_order=2)
-    return drive_torques(NumericReference(robot), result.payload, X, Xd, Xdd, motor_acc)
+    return drive_torques(NumericReference(robot), result.payload, X, Xd, Xdd, motor_acc,
+                         tension=None if robot.n == m else result.tension)
 
 
 def replay(robot, result: TrajectoryResult):
     """Integrate the result's torques open loop from its start state (:func:`.replay.replay`);
     a :class:`~cable_robot.solvers.simulate.SimulationResult`."""
     K = robot.drives.array("stiffness") if result.stiffness is None else result.stiffness
-    x0, _, p = robot.boundary_states(result.model, result.payload, K)
+    x0, _, p = robot.boundary_states(result.model, result.payload, K, boundary=result.boundary)
     step = compiled_step(robot.parametric_drive_model(result.model), robot.theta()) if robot.parametric else None
     return replay_torques(robot.drive_model(result.model), x0, p, result.t, result.tau, result.tau_mid, step=step)
 

@@ -165,3 +165,21 @@ def pytest_sessionfinish(session):
                 os.killpg(proc.pid, signal.SIGKILL)
             except ProcessLookupError:
                 pass
+
+
+@pytest.fixture(scope="session")
+def point_mass_robot(cable_robot_cache):
+    """The bundled 4-cable, 3-DOF point-mass robot (docs/robots.md)."""
+    import cable_robot
+    import cable_robot.config
+
+    return cable_robot.load_robot(cable_robot.config.bundled_robot_path("point_mass_robot"))
+
+
+@pytest.fixture(scope="session")
+def eight_cable_robot(cable_robot_cache):
+    """The bundled 8-cable, 6-DOF redundant robot (docs/robots.md)."""
+    import cable_robot
+    import cable_robot.config
+
+    return cable_robot.load_robot(cable_robot.config.bundled_robot_path("eight_cable_robot"))

@@ -171,3 +171,126 @@ def test_static_capacity_is_where_a_holding_torque_reaches_stall(which, request)
         assert np.all(r.holding_torques(X, 0.999 * cap) < tau_s)
     # one pose alone holds at least as much as both together
     assert r.static_capacity([r.task.x0]) >= cap and r.static_capacity([r.task.xf]) >= cap
+
+
+# ---- n > k cables: the least-effort distribution (a QP) and the static capacity (an LP) ----
+
+def _random_problem(rng):
+    n = int(rng.integers(3, 9))
+    k = int(rng.integers(2, n))
+    J = rng.normal(size=(n, k))
+    G = -J.T @ rng.uniform(1.0, 10.0, n)  # some positive tensions balance it
+    return J, G, rng.uniform(0.5, 2.0, n), np.full(n, rng.uniform(0.0, 3.0)), np.full(n, rng.uniform(8.0, 20.0))
+
+
+def test_distribution_is_the_least_effort_within_the_bounds():
+    """Against SLSQP on random problems: balanced, within the bounds, and no larger effort."""
+    from scipy.optimize import minimize
+
+    from cable_robot.statics import distribution
+
+    rng = np.random.default_rng(20261222)
+    compared = 0
+    for _ in range(60):
+        J, G, w, lo, hi = _random_problem(rng)
+        T = distribution(J, G, weights=w, lower=lo, upper=hi)
+        ref = minimize(lambda t: np.sum((w * t) ** 2), np.clip(np.ones(len(w)) * 5, lo, hi), method="SLSQP",
+                       constraints=[{"type": "eq", "fun": lambda t: J.T @ t + G}], bounds=list(zip(lo, hi)),
+                       options={"ftol": 1e-14, "maxiter": 500})
+        ref_ok = ref.success and np.max(np.abs(J.T @ ref.x + G)) < 1e-6
+        if T is None:
+            assert not ref_ok, "the QP found no distribution where SLSQP found one"
+            continue
+        assert np.max(np.abs(J.T @ T + G)) < 1e-8
+        assert np.all(T >= lo - 1e-9) and np.all(T <= hi + 1e-9)
+        if ref_ok:
+            assert np.sum((w * T) ** 2) <= np.sum((w * ref.x) ** 2) * (1 + 1e-7) + 1e-9
+            compared += 1
+    assert compared >= 30
+
+
+def test_distribution_without_active_bounds_is_the_weighted_minimum_norm():
+    from cable_robot.statics import distribution, minimum_norm
+
+    rng = np.random.default_rng(3)
+    J = rng.normal(size=(8, 6))
+    G = -J.T @ np.full(8, 10.0)
+    w = rng.uniform(0.5, 2.0, 8)
+    T = minimum_norm(J, G, w)
+    # the stationarity of min |w T|^2 on J^T T = -G: w^2 T lies in the range of J
+    coef = np.linalg.lstsq(J, w**2 * T, rcond=None)[0]
+    np.testing.assert_allclose(J @ coef, w**2 * T, atol=1e-9)
+    if np.all(T > 0):
+        np.testing.assert_allclose(distribution(J, G, weights=w, lower=np.zeros(8), upper=np.full(8, np.inf)), T)
+
+
+def test_no_distribution_within_bounds_is_none_and_named():
+    from cable_robot.statics import distribution, static_tensions
+
+    J = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+    G = np.array([-30.0, -30.0])  # needs T0 + T2 = 30 and T1 + T2 = 30
+    assert distribution(J, G, lower=np.zeros(3), upper=np.full(3, 10.0)) is None
+    with pytest.raises(NegativeTensionError, match="no static tensions"):
+        static_tensions(J, G, lower=np.zeros(3), upper=np.full(3, 10.0))
+    T = static_tensions(J, G, lower=np.zeros(3), upper=np.full(3, 10.0), check_sign=False)
+    np.testing.assert_allclose(J.T @ T, -G)  # the unbounded least-norm one, for a caller that checks itself
+
+
+def test_static_capacity_lp_matches_the_closed_form_for_six_cables(robot):
+    """For n = k the LP has one feasible T per payload, so it gives the closed form's capacity."""
+    from cable_robot.statics import static_capacity_lp
+
+    r, tau_s = robot.drives.array("pulley_radius"), robot.drives.array("stall_torque")
+    caps = []
+    for X in (robot.task.x0, robot.task.xf):
+        G0 = G_of(robot, X, 0.0)
+        caps.append(static_capacity_lp(robot.jacobian(X), G0, G_of(robot, X, 1.0) - G0, tau_s / r))
+    assert min(caps) == pytest.approx(robot.static_capacity(), rel=1e-9)
+
+
+def test_static_capacity_lp_matches_brute_force_on_the_point_mass(point_mass_robot):
+    """n = k + 1: the tensions are T_p(m) + z n (n spanning the null space of J^T), so a payload
+    is held iff an interval of z is non-empty; bisect on that, without any LP."""
+    rob = point_mass_robot
+    r, tau_s = rob.drives.array("pulley_radius"), rob.drives.array("stall_torque")
+    cap_T = tau_s / r
+    for X in (rob.task.x0, rob.task.xf):
+        J = rob.jacobian(X)
+        null = np.linalg.svd(J.T)[2][-1]
+
+        def held(m):
+            Tp = np.linalg.lstsq(J.T, -G_of(rob, X, m), rcond=None)[0]
+            lo, hi = -np.inf, np.inf
+            for i in range(rob.n):  # 0 <= Tp_i + z null_i <= cap_i
+                a, b = (-Tp[i]) / null[i], (cap_T[i] - Tp[i]) / null[i]
+                lo, hi = max(lo, min(a, b)), min(hi, max(a, b))
+            return lo <= hi
+
+        a, b = 0.0, 100.0
+        assert held(a) and not held(b)
+        for _ in range(60):
+            mid = 0.5 * (a + b)
+            a, b = (mid, b) if held(mid) else (a, mid)
+        assert rob.static_capacity([X]) == pytest.approx(a, abs=1e-6)
+
+
+@pytest.mark.parametrize("which", ["point_mass_robot", "eight_cable_robot"])
+def test_redundant_static_tensions_balance_gravity_within_their_bounds(which, request):
+    rob = request.getfixturevalue(which)
+    assert rob.redundancy == rob.n - rob.kinematics.nx > 0
+    r, tau_s = rob.drives.array("pulley_radius"), rob.drives.array("stall_torque")
+    cap = rob.static_capacity()
+    for X in (rob.task.x0, rob.task.xf):
+        J = rob.jacobian(X)
+        for m_p in (0.0, 0.5 * cap, cap):
+            for boundary in ("rest", "hold"):
+                T = rob.static_tensions(X, m_p, boundary=boundary)
+                assert np.max(np.abs(J.T @ T + G_of(rob, X, m_p))) < 1e-8
+                assert np.all(T >= -1e-9)
+            assert np.all(rob.holding_torques(X, m_p) <= tau_s * (1 + 1e-9))
+        # above this pose's static capacity the motors cannot hold it, but a rest end still has its tensions
+        above = rob.static_capacity([X]) + 1.0
+        T = rob.static_tensions(X, above)
+        assert np.max(np.abs(J.T @ T + G_of(rob, X, above))) < 1e-8
+        with pytest.raises(NegativeTensionError, match="stall torque"):
+            rob.holding_torques(X, above)

@@ -142,15 +142,44 @@ def test_platform_link_renamed(tmp_path):
     _raises(path, "link 'platform'", "platform link is missing")
 
 
-def test_chain_with_five_moving_joints(tmp_path):
-    def edit(root):
-        j = _joint(root, "joint_phi")
+def _freeze(root: ET.Element, *names: str) -> None:
+    for name in names:
+        j = _joint(root, name)
         j.set("type", "fixed")
         for tag in ("axis", "limit"):
             j.remove(j.find(tag))
 
-    path = _edit(tmp_path, "five_joints", edit)
-    _raises(path, "5 moving joints", "joint_theta", "six")
+
+def test_a_chain_of_five_joints_is_a_five_dof_platform(tmp_path):
+    """k = 5 with six cables: one redundant cable, accepted (n >= k)."""
+    s = load_urdf(_edit(tmp_path, "five_joints", lambda r: _freeze(r, "joint_phi")))
+    assert s.joint_names == CHAIN[:5] and s.dof == 5 and s.n_cables == 6
+
+
+def test_a_chain_of_one_joint_is_refused(tmp_path):
+    path = _edit(tmp_path, "one_joint", lambda r: _freeze(r, *CHAIN[1:]))
+    _raises(path, "1 moving joints", "joint_x", "2 to 6 1-DOF joints")
+
+
+def test_fewer_cables_than_degrees_of_freedom_are_refused(tmp_path):
+    """n < k: named with the chain and the fix, in one line."""
+    def edit(root):
+        for i in (3, 4, 5):
+            _remove_link(root, f"base_anchor_{i}")
+            _remove_link(root, f"platform_anchor_{i}")
+
+    err = _raises(_edit(tmp_path, "three_cables", edit), "3 cables", "6 degrees of freedom", "at least 6 cables")
+    assert "\n" not in str(err)
+
+
+def test_coincident_base_anchors_are_accepted(tmp_path):
+    """Two cables from one point (RoboCrane-like): base anchor 1 moved onto base anchor 0."""
+    def edit(root):
+        xyz = _joint(root, "base_anchor_0_joint").find("origin").get("xyz")
+        _joint(root, "base_anchor_1_joint").find("origin").set("xyz", xyz)
+
+    s = load_urdf(_edit(tmp_path, "coincident", edit))
+    np.testing.assert_array_equal(s.base_anchor_positions[0], s.base_anchor_positions[1])
 
 
 def test_continuous_joint_in_chain(tmp_path):

@@ -2,16 +2,19 @@
 """Generate the bundled robot URDFs reproducibly from their parameters.
 
 Run ``python tools/generate_robots.py`` from the repository root; it rewrites
-``urdf/default_robot.urdf`` (docs/model.md section 7, paper Table 2) and
-``urdf/wide_robot.urdf`` (a second, clearly different geometry). The files are
-committed; ``tests/test_config.py`` checks that they match this script
+``urdf/default_robot.urdf`` (docs/model.md section 7, paper Table 2),
+``urdf/wide_robot.urdf`` (a second, clearly different geometry),
+``urdf/eight_cable_robot.urdf`` (8 cables on a 6-DOF box platform, redundant, in the
+manner of CoGiRo; docs/robots.md) and ``urdf/point_mass_robot.urdf`` (4 cables on a
+3-DOF point mass, Skycam-like; docs/robots.md). The files are committed; ``tests/test_config.py`` checks that they match this script
 (``--check``). ``--dir DIR`` works on another directory. This is a maintainer's tool,
 not part of the installed package.
 
 URDF conventions (README.md, "Robot description"):
 - ``world`` -> ``base`` fixed joint with rpy = (pi, 0, 0): the base frame B has z down.
-- One 6-DOF serial chain ``base`` -> prismatic x, y, z -> revolute z, y, x ->
-  ``platform`` through massless links; its joint values are X = [x, y, z, psi, theta, phi].
+- One serial chain ``base`` -> prismatic x, y, z -> revolute z, y, x -> ``platform``
+  through massless links; its joint values are X = [x, y, z, psi, theta, phi]. The
+  point mass has the three prismatic joints only, X = [x, y, z].
 - Links ``base_anchor_<i>`` fixed to ``base`` and ``platform_anchor_<i>`` fixed to
   ``platform``: cable i joins the two.
 - A ``payload`` link fixed to the platform, where the point payload sits.
@@ -95,10 +98,93 @@ class PlateRobot:
         return pairs
 
 
+@dataclasses.dataclass(frozen=True)
+class BoxRobot:
+    """An eight-cable suspended robot: a square frame with two anchors at each corner and a
+    box-shaped platform, each corner's two cables crossing to the two neighbouring platform
+    corners, one on the top face and one on the bottom face (docs/robots.md).
+
+    Attributes:
+        name: Robot name.
+        half_span: Half side A of the square of frame corners, at z = 0 [m].
+        gap: Distance of each anchor from its frame corner, along the frame's edge [m].
+        half_width: Half side of the platform's square cross-section [m].
+        half_height: Half height of the platform box [m].
+        mass: Platform mass [kg] (a frame of struts, lighter than a solid box).
+    """
+
+    name: str
+    half_span: float = 1.0
+    gap: float = 0.1
+    half_width: float = 0.2
+    half_height: float = 0.05
+    mass: float = 5.0
+
+    @property
+    def inertia(self) -> tuple[float, float, float]:
+        """(Ixx, Iyy, Izz) [kg m^2] of a uniform box of the platform's mass and size."""
+        w, h, m = 2 * self.half_width, 2 * self.half_height, self.mass
+        ixx = m * (w**2 + h**2) / 12
+        return ixx, ixx, m * (2 * w**2) / 12
+
+    def cables(self) -> list[tuple[tuple[float, float, float], tuple[float, float, float]]]:
+        """(base anchor, platform anchor) per cable, two per frame corner, the corners in turn
+        by quarter turns about z."""
+        A, g, b, h = self.half_span, self.gap, self.half_width, self.half_height
+        first = [((A - g, A, 0.0), (-b, b, h)), ((A, A - g, 0.0), (b, -b, -h))]
+        out = []
+        for quarter in range(4):
+            c, s = ((1, 0), (0, 1), (-1, 0), (0, -1))[quarter]
+            for a, p in first:
+                out.append(tuple((c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]) for v in (a, p)))
+        return [(_clean(a), _clean(p)) for a, p in out]
+
+
+@dataclasses.dataclass(frozen=True)
+class PointMassRobot:
+    """A point mass on four cables from the corners of a square (a camera crane): 3 DOF,
+    one redundant cable (docs/robots.md).
+
+    Attributes:
+        name: Robot name.
+        half_span: Half side of the square of anchors, at z = 0 [m].
+        mass: The carrier's mass [kg].
+        radius: The carrier's radius [m]: a small solid sphere (its rotation is not a
+            coordinate; the URDF format wants an inertia).
+    """
+
+    name: str
+    half_span: float = 1.0
+    mass: float = 2.0
+    radius: float = 0.05
+
+    @property
+    def inertia(self) -> tuple[float, float, float]:
+        """(I, I, I) of a solid sphere, 2/5 m r^2 [kg m^2]."""
+        i = 0.4 * self.mass * self.radius**2
+        return i, i, i
+
+    def cables(self) -> list[tuple[tuple[float, float, float], tuple[float, float, float]]]:
+        """(base anchor, platform anchor) per cable: the square's corners, all to the carrier's centre."""
+        A = self.half_span
+        return [((sx * A, sy * A, 0.0), (0.0, 0.0, 0.0)) for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1))]
+
+
+def _clean(v) -> tuple[float, float, float]:
+    """Coordinates without negative zeros [m]."""
+    return tuple(float(x) + 0.0 for x in v)
+
+
 DEFAULT = PlateRobot(name="default_robot")
 WIDE = PlateRobot(name="wide_robot", base_radius=1.4, pair_half_gap=0.2, half_side=0.25,
                   thickness=0.02, pair_angles_deg=(60.0, 180.0, 300.0),
                   vertex_angles_deg=(0.0, 120.0, 240.0))
+EIGHT = BoxRobot(name="eight_cable_robot")
+POINT_MASS = PointMassRobot(name="point_mass_robot")
+
+#: The platform chain: (coordinate, joint type, axis).
+SPATIAL_CHAIN = (("x", "prismatic", (1, 0, 0)), ("y", "prismatic", (0, 1, 0)), ("z", "prismatic", (0, 0, 1)),
+                 ("psi", "revolute", (0, 0, 1)), ("theta", "revolute", (0, 1, 0)), ("phi", "revolute", (1, 0, 0)))
 
 
 def _fmt(v: tuple[float, ...]) -> str:
@@ -113,17 +199,16 @@ def _fixed(robot: ET.Element, name: str, parent: str, child: str, xyz=(0.0, 0.0,
     ET.SubElement(j, "origin", xyz=_fmt(xyz), rpy=_fmt(rpy))
 
 
-def build_urdf(p: PlateRobot) -> str:
-    """Return the URDF text of robot ``p``."""
+def build_urdf(p) -> str:
+    """Return the URDF text of robot ``p`` (a :class:`PlateRobot`, :class:`BoxRobot` or
+    :class:`PointMassRobot`)."""
     robot = ET.Element("robot", name=p.name)
     robot.append(ET.Comment(
         f" Generated by tools/generate_robots.py from {p!r}. Do not edit by hand. "))
     ET.SubElement(robot, "link", name="world")
     _fixed(robot, "world_to_base", "world", "base", rpy=(math.pi, 0.0, 0.0))
     ET.SubElement(robot, "link", name="base")
-    chain = [("x", "prismatic", (1, 0, 0)), ("y", "prismatic", (0, 1, 0)),
-             ("z", "prismatic", (0, 0, 1)), ("psi", "revolute", (0, 0, 1)),
-             ("theta", "revolute", (0, 1, 0)), ("phi", "revolute", (1, 0, 0))]
+    chain = SPATIAL_CHAIN[:3] if isinstance(p, PointMassRobot) else SPATIAL_CHAIN
     parent = "base"
     for k, (name, kind, axis) in enumerate(chain):
         child = "platform" if k == len(chain) - 1 else f"link_{name}"
@@ -147,8 +232,14 @@ def build_urdf(p: PlateRobot) -> str:
     visual = ET.SubElement(plat, "visual")
     ET.SubElement(visual, "origin", xyz="0 0 0", rpy="0 0 0")
     geom = ET.SubElement(visual, "geometry")
-    ET.SubElement(geom, "cylinder", radius=f"{2 * p.half_side / math.sqrt(3):.12g}",
-                  length=f"{p.thickness:.12g}")
+    if isinstance(p, PlateRobot):
+        ET.SubElement(geom, "cylinder", radius=f"{2 * p.half_side / math.sqrt(3):.12g}",
+                      length=f"{p.thickness:.12g}")
+    elif isinstance(p, BoxRobot):
+        w, h = 2 * p.half_width, 2 * p.half_height
+        ET.SubElement(geom, "box", size=f"{w:.12g} {w:.12g} {h:.12g}")
+    else:
+        ET.SubElement(geom, "sphere", radius=f"{p.radius:.12g}")
     for i, (a, c) in enumerate(p.cables()):
         ET.SubElement(robot, "link", name=f"base_anchor_{i}")
         _fixed(robot, f"base_anchor_{i}_joint", "base", f"base_anchor_{i}", xyz=a)
@@ -160,7 +251,7 @@ def build_urdf(p: PlateRobot) -> str:
     return '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding="unicode") + "\n"
 
 
-ROBOTS = (DEFAULT, WIDE)
+ROBOTS = (DEFAULT, WIDE, EIGHT, POINT_MASS)
 
 
 def main(argv: list[str] | None = None) -> int:

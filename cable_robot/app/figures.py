@@ -139,8 +139,9 @@ def fig_tensions(res, title: str):
     """Cable tensions along a path, with T = 0 marked (paper Figs. 7, 8)."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 4.4))
+    colours = cable_colours(res.tension.shape[0])
     for i in range(res.tension.shape[0]):
-        ax.plot(res.t, res.tension[i], lw=1.3, label=f"cable {i + 1}")
+        ax.plot(res.t, res.tension[i], lw=1.3, color=colours[i], label=f"cable {i + 1}")
     ax.axhline(0.0, color="k", lw=0.8)
     tmin = float(np.min(res.tension))
     if tmin < 0:
@@ -149,10 +150,26 @@ def fig_tensions(res, title: str):
     ax.set_ylabel("tension [N]")
     ax.set_title(f"min tension {tmin:.2f} N")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=7, ncol=legend_columns(res.tension.shape[0] + 1))
     fig.suptitle(title)
     fig.tight_layout()
     return fig
+
+
+def cable_colours(n: int) -> list:
+    """One distinct colour per cable: matplotlib's ``tab10`` up to 10 cables, ``tab20`` up
+    to 20, then evenly spaced hues (``hsv``)."""
+    plt = pyplot()
+    if n <= 10:
+        return [plt.get_cmap("tab10")(i) for i in range(n)]
+    if n <= 20:
+        return [plt.get_cmap("tab20")(i) for i in range(n)]
+    return [plt.get_cmap("hsv")(i / n) for i in range(n)]
+
+
+def legend_columns(entries: int) -> int:
+    """Columns of a legend of ``entries`` lines: at most four rows per column up to four columns."""
+    return int(min(4, max(1, np.ceil(entries / 4))))
 
 
 def fig_verification(t, tau_oc, tau_id, title: str):

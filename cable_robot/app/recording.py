@@ -160,7 +160,7 @@ class Recording:
             series(f"{root}/cable_length/cable_{i + 1}", result.cable_lengths[i], f"q{i + 1} [m]")
         if result.model == "flexible":
             K = result.stiffness
-            params = robot.flexible_parameters(result.payload, K)
+            params = robot.flexible_parameters(result.payload, K, boundary=result.boundary)
             beta = np.asarray(robot.kinematics.drum_angles.map(t.size)(result.x[:m], params["beta0"],
                                                                       params["q0"]))
             twist = result.x[2 * m:2 * m + n] - beta  # > 0 when the spring pulls the cable
