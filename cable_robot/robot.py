@@ -19,7 +19,6 @@ from .config import RobotConfig
 from .drives import DriveModel, build_drive_model, build_parametric_drive_model
 from .errors import NegativeTensionError, ParameterError, PoseError, SingularPoseError
 from .kinematics import CableKinematics, geometry_vector
-from .names import boundary as parse_boundary
 from .names import drive_kind
 from .statics import check_pose, slack_cables, static_capacity_lp, static_tensions
 from .urdf_model import UrdfStructure
@@ -191,21 +190,13 @@ class Robot:
         """Cable Jacobian J(X) = dq/dX (n x k)."""
         return np.asarray(self.kinematics.jacobian(self._pose(X)))
 
-    def static_tensions(self, X, payload: float, *, check_sign: bool = True, boundary: str = "rest") -> np.ndarray:
+    def static_tensions(self, X, payload: float, *, check_sign: bool = True) -> np.ndarray:
         """Static tensions T_s solving J^T T_s = -G(X; m_p) [N] (docs/model.md section 5).
 
         For n > k cables the solution is not unique. This is the distribution of least
         holding effort |r T_s|^2 with T_min <= T_s <= T_max
-        (:func:`cable_robot.statics.distribution`), and for ``boundary="hold"`` also
-        r T_s <= tau_s, so that the motors hold it at stall: the one both methods start
-        and end on. For n = k, T_s is unique and ``boundary`` changes nothing.
-
-        Args:
-            X: Pose [m, rad], k entries.
-            payload: m_p [kg].
-            check_sign: Raise if a tension is negative (n > k: if no distribution within
-                the bounds exists).
-            boundary: ``"rest"`` or ``"hold"`` (the holding torques r T_s, within stall).
+        (:func:`cable_robot.statics.distribution`): the one both methods start and end on,
+        for both capacity definitions. For n = k, T_s is unique.
 
         Raises:
             SingularPoseError: J(X) is singular.
@@ -215,19 +206,14 @@ class Robot:
         X = self._pose(X)
         payload = _check_payload(payload)
         G = np.asarray(self.dynamics.G(X, payload)).ravel()
-        return static_tensions(self.jacobian(X), G, X=X, check_sign=check_sign,
-                               **self.distribution_terms(boundary))
+        return static_tensions(self.jacobian(X), G, X=X, check_sign=check_sign, **self.distribution_terms())
 
-    def distribution_terms(self, boundary: str = "rest") -> dict:
+    def distribution_terms(self) -> dict:
         """The weights and bounds of the n > k tension distribution (:meth:`static_tensions`):
-        ``{"weights": r, "lower": T_min, "upper": T_max}``, with ``upper`` at most tau_s / r
-        for ``boundary="hold"``."""
+        ``{"weights": r, "lower": T_min, "upper": T_max}``."""
         d = self.drives
-        r = d.array("pulley_radius")
-        upper = d.array("max_tension")
-        if parse_boundary(boundary).value == "hold":
-            upper = np.minimum(upper, d.array("stall_torque") / r)
-        return {"weights": r, "lower": d.array("min_tension"), "upper": upper}
+        return {"weights": d.array("pulley_radius"), "lower": d.array("min_tension"),
+                "upper": d.array("max_tension")}
 
     @property
     def redundancy(self) -> int:
@@ -236,7 +222,7 @@ class Robot:
 
     def holding_torques(self, X, payload: float) -> np.ndarray:
         """Motor torques that hold the platform at rest, tau = r T_s [N m] (the ``hold`` distribution)."""
-        return self.drives.array("pulley_radius") * self.static_tensions(X, payload, boundary="hold")
+        return self.drives.array("pulley_radius") * self.static_tensions(X, payload)
 
     def static_capacity(self, poses=None) -> float:
         """The largest payload the motors can hold at rest at every pose [kg].
@@ -277,12 +263,11 @@ class Robot:
             cap = min(cap, float(np.min(up)), float(np.min(down)))
         return cap
 
-    def flexible_parameters(self, payload: float, stiffness, X0=None, boundary: str = "rest") -> dict[str, np.ndarray]:
+    def flexible_parameters(self, payload: float, stiffness, X0=None) -> dict[str, np.ndarray]:
         """Runtime parameters of the flexible model for a task starting at X0.
 
         beta'(0) = 0 with the springs in static equilibrium fixes
-        beta_0 = -r T_s(X0) / K and q_0 = q(X0) (docs/model.md section 5); ``boundary``
-        picks T_s for n > k cables (:meth:`static_tensions`).
+        beta_0 = -r T_s(X0) / K and q_0 = q(X0) (docs/model.md section 5).
 
         Returns:
             ``{"m_p", "K", "beta0", "q0"}`` as arrays.
@@ -290,16 +275,16 @@ class Robot:
         X0 = self._pose(self.task.x0 if X0 is None else X0)
         K = _check_stiffness(stiffness, self.n)
         r = self.drives.array("pulley_radius")
-        Ts = self.static_tensions(X0, payload, boundary=boundary)
+        Ts = self.static_tensions(X0, payload)
         return {"m_p": np.array(float(payload)), "K": K, "beta0": -r * Ts / K,
                 "q0": self.cable_lengths(X0)}
 
-    def boundary_states(self, kind: str, payload: float, stiffness=None, X0=None, Xf=None, boundary: str = "rest"):
+    def boundary_states(self, kind: str, payload: float, stiffness=None, X0=None, Xf=None):
         """States at both ends (docs/model.md section 5).
 
         Rigid: x = [X, 0]. Flexible: x = [X, 0, beta', 0] with beta'(0) = 0 and
-        beta'(tf) = beta(Xf) + r T_s(Xf) / K, T_s the ``boundary``'s distribution for n > k
-        cables (:meth:`static_tensions`; the same for both when n = k).
+        beta'(tf) = beta(Xf) + r T_s(Xf) / K (for n > k cables, T_s is the distribution of
+        :meth:`static_tensions`).
 
         Returns:
             ``(x0, xf, params)``: the two state vectors and the runtime parameters
@@ -309,14 +294,14 @@ class Robot:
         Xf = self._pose(self.task.xf if Xf is None else Xf)
         z = np.zeros(self.kinematics.nx)
         K = self.drives.array("stiffness") if stiffness is None else stiffness
-        params = self.flexible_parameters(payload, K, X0, boundary)
+        params = self.flexible_parameters(payload, K, X0)
         kind = drive_kind(kind).value
         if kind == "rigid":
-            self.static_tensions(Xf, payload, boundary=boundary)  # validates the end pose
+            self.static_tensions(Xf, payload)  # validates the end pose
             return np.r_[X0, z], np.r_[Xf, z], params
         r = self.drives.array("pulley_radius")
         beta_f = np.asarray(self.kinematics.drum_angles(Xf, params["beta0"], params["q0"])).ravel()
-        bm_f = beta_f + r * self.static_tensions(Xf, payload, boundary=boundary) / params["K"]
+        bm_f = beta_f + r * self.static_tensions(Xf, payload) / params["K"]
         zn = np.zeros(self.n)
         return np.r_[X0, z, zn, zn], np.r_[Xf, z, bm_f, zn], params
 

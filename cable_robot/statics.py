@@ -79,7 +79,7 @@ def static_tensions(J: np.ndarray, G: np.ndarray, *, X=None, check_sign: bool = 
         max_condition: Condition number of J treated as singular.
         weights: n > k: the pulley radii r [m] (holding torques r T_s); default 1.
         lower: n > k: the least tension of each cable [N]; default 0.
-        upper: n > k: the largest [N] (the robot passes min(T_max, tau_s / r)); default none.
+        upper: n > k: the largest [N]; default none.
 
     Raises:
         SingularPoseError: J is singular (rank below k) or has fewer rows than columns.
@@ -107,8 +107,8 @@ def static_tensions(J: np.ndarray, G: np.ndarray, *, X=None, check_sign: bool = 
                 raise NegativeTensionError(
                     f"no static tensions{where} within the cable bounds [{lo.min():g}, {hi.max():g}] N balance "
                     f"gravity (the least-effort ones are {np.round(T, 3).tolist()} N): the robot cannot hold this "
-                    "pose with cables that only pull and motors within their stall torque; move the pose inside "
-                    "the static workspace or lower the payload", value=T.tolist(),
+                    "pose with cables that only pull, within their bounds; move the pose inside the static "
+                    "workspace or widen [drives] min_tension / max_tension", value=T.tolist(),
                     name="cables")
         return T
     T = np.linalg.solve(J.T, -np.asarray(G, dtype=float))

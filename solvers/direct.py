@@ -69,9 +69,12 @@ IPOPT_STATUS = {"Solve_Succeeded": SolveStatus.SUCCESS, "Solved_To_Acceptable_Le
 
 #: Payload step [kg] of the secant that makes the n > k end distribution affine in m_p (:func:`_static`).
 DISTRIBUTION_STEP = 0.01
+#: n > k: how far [N] the optimum's end distribution may be from the exact one before the NLP is
+#: solved again on the optimum's piece, and how many solves that may take in all.
+DISTRIBUTION_TOL, DISTRIBUTION_PASSES = 1e-6, 3
 
 
-def _static(robot, X, m_p, boundary: str = "rest", m_ref: float = 0.0):
+def _static(robot, X, m_p, m_ref: float = 0.0):
     """Static tensions T_s(X; m_p), symbolic in m_p (J is numeric at a fixed pose).
 
     For n = k, J^-T (-G). For n > k, the distribution of :meth:`cable_robot.Robot.static_tensions`
@@ -80,8 +83,8 @@ def _static(robot, X, m_p, boundary: str = "rest", m_ref: float = 0.0):
     """
     J = np.asarray(robot.jacobian(X), dtype=float)
     if J.shape[0] > J.shape[1]:
-        Ta = robot.static_tensions(X, m_ref, check_sign=False, boundary=boundary)
-        Tb = robot.static_tensions(X, m_ref + DISTRIBUTION_STEP, check_sign=False, boundary=boundary)
+        Ta = robot.static_tensions(X, m_ref, check_sign=False)
+        Tb = robot.static_tensions(X, m_ref + DISTRIBUTION_STEP, check_sign=False)
         return ca.DM(Ta) + (m_p - m_ref) * ca.DM((Tb - Ta) / DISTRIBUTION_STEP)
     G = robot.dynamics.G(np.asarray(X, dtype=float), m_p)
     # J^-T as a numeric matrix: no linear-solve node in the graph, so the NLP can be expanded to SX
@@ -106,7 +109,7 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
                  stiffness=None, boundary: str = "rest", N: int = 40, require_tension: bool = False,
                  R=None, payload_bounds: tuple[float, float] = (0.0, 100.0), effort_weight: float = 1e-4,
                  ipopt_options: dict | None = None, guess=None, backend: str = "c",
-                 progress=None) -> TrajectoryResult:
+                 progress=None, distribution_payload: float | None = None, _passes: int = 1) -> TrajectoryResult:
     """Solve the direct collocation problem.
 
     Args:
@@ -131,6 +134,10 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
             times faster, the same optimum); ``"vm"``: CasADi's AD and virtual machine. "c"
             falls back to "vm" (with a warning) without a compiler.
         progress: Message sink of a compile of that code (None: silent).
+        distribution_payload: n > k cables: the payload [kg] whose piece of the end
+            distribution the NLP uses (:func:`_static`; None: the first payload). A
+            ``max_payload`` optimum on another piece is solved again from itself on its own
+            piece, at most :data:`DISTRIBUTION_PASSES` times in all.
 
     Returns:
         A :class:`~cable_robot.solvers.result.TrajectoryResult` on the N + 1 nodes;
@@ -175,8 +182,9 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
     u = opti.variable(n, N + 1)
     um = opti.variable(n, N)
 
-    m_ref = float(payload) if payload is not None else guess.payload if guess is not None else robot.task.payload
-    Ts0, Tsf = _static(robot, X0, mp, boundary, m_ref), _static(robot, Xf, mp, boundary, m_ref)
+    m_ref = (float(distribution_payload) if distribution_payload is not None else float(payload)
+             if payload is not None else guess.payload if guess is not None else robot.task.payload)
+    Ts0, Tsf = _static(robot, X0, mp, m_ref), _static(robot, Xf, mp, m_ref)
     q0 = robot.cable_lengths(X0)
     if kind == "flexible":
         beta0 = -r * Ts0 / K
@@ -237,7 +245,7 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         opti.set_initial(u, torque.at(tg))
         opti.set_initial(um, torque.at(tm))
     else:
-        hold = r * robot.static_tensions(X0, m_ref, check_sign=False, boundary=boundary)
+        hold = r * robot.static_tensions(X0, m_ref, check_sign=False)
         for tq, var, uvar in ((tg, x, u), (tm, xm, um)):
             g = np.zeros((nx, tq.size))
             g[:2 * m] = quintic_guess(X0, Xf, m, tq, tf)
@@ -274,11 +282,30 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
     ok = ok and bool(stats.get("success", ok)) and code is SolveStatus.SUCCESS
     if not ok and code is SolveStatus.SUCCESS:  # IPOPT's status and its success flag disagree
         code = SolveStatus.NLP_FAILED
-    # n > k: how far the affine end distribution is, at the optimum's payload, from the exact one
-    dist_err = None if robot.n == m else max(
-        float(np.max(np.abs(np.asarray(_static(robot, X, mpv, boundary, m_ref)).ravel()
-                            - robot.static_tensions(X, mpv, check_sign=False, boundary=boundary))))
-        for X in (X0, Xf)) if kind == "flexible" or boundary == "hold" else None
+    # n > k: how far the affine end distribution is from the exact one at the optimum's payload, and
+    # just above it (the optimum may sit where a bound of the distribution switches: the end of its piece)
+    dist_err = next_err = None
+    if robot.n > m and (kind == "flexible" or boundary == "hold"):
+        def off(mass):
+            return max(float(np.max(np.abs(np.asarray(_static(robot, X, mass, m_ref)).ravel()
+                                           - robot.static_tensions(X, mass, check_sign=False))))
+                       for X in (X0, Xf))
+        dist_err, next_err = off(mpv), off(mpv + DISTRIBUTION_STEP)
+    if (problem == "max_payload" and next_err is not None and next_err > DISTRIBUTION_TOL
+            and _passes < DISTRIBUTION_PASSES):  # solve again on the piece beyond the optimum's
+        here = _trajectory(robot, model, kind, boundary, tg, xv, uv, umv, nu, pv, x0v, xfv, K, T_nodes, None,
+                           cost=float(val(effort)), success=ok, status=code, message=f"IPOPT: {status}",
+                           max_residual=float(inf_pr[-1]) if inf_pr else float("nan"),
+                           stats={"method": "direct", "end_distribution_error_N": dist_err,
+                                  "backend": "vm" if node is model.ode_tension else "c"})
+        nxt = solve_direct(robot, kind, problem=problem, payload=mpv + DISTRIBUTION_STEP, stiffness=stiffness,
+                           boundary=boundary, N=N_grid, require_tension=require_tension, R=R,
+                           payload_bounds=payload_bounds, effort_weight=effort_weight, ipopt_options=ipopt_options,
+                           guess=here, backend=backend, progress=progress,
+                           distribution_payload=mpv + DISTRIBUTION_STEP, _passes=_passes + 1)
+        nxt_ok = nxt.success and (nxt.stats.get("end_distribution_error_N") or 0.0) <= DISTRIBUTION_TOL
+        if nxt_ok and (not (ok and dist_err <= DISTRIBUTION_TOL) or nxt.payload > mpv):
+            return nxt
     return _trajectory(robot, model, kind, boundary, tg, xv, uv, umv, nu, pv, x0v, xfv, K, T_nodes, progress,
                        cost=float(val(effort)), success=ok, status=code,
                        message=f"IPOPT: {status}",
@@ -291,7 +318,7 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
                                           "min_slack_N": slack if np.isfinite(slack) else None},
                               "iterations": int(stats.get("iter_count", -1)), "ipopt_status": status,
                               "backend": "vm" if node is model.ode_tension else "c",
-                              "end_distribution_error_N": dist_err,
+                              "end_distribution_error_N": dist_err, "distribution_passes": _passes,
                               "wall_time_s": time.perf_counter() - t_start})
 
 

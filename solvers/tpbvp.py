@@ -247,7 +247,7 @@ class TPBVPSolver(TensionStages):
         end states and runtime parameters of docs/model.md section 5, a fresh stats record and
         the label of its progress lines."""
         K = self.robot.drives.array("stiffness") if stiffness is None else stiffness
-        x0, xf, params = self.robot.boundary_states(self.kind, payload, K, boundary=boundary)
+        x0, xf, params = self.robot.boundary_states(self.kind, payload, K)
         stats = {"method": "indirect", "newton_iterations": 0, "continuation_steps": 0,
                  "backend": self._machinery(boundary)[1].backend, "stages": []}
         label = (f"{self.kind}{' hold' if boundary == 'hold' else ''}"

@@ -109,7 +109,7 @@ def replay(robot, result: TrajectoryResult):
     """Integrate the result's torques open loop from its start state (:func:`.replay.replay`);
     a :class:`~cable_robot.solvers.simulate.SimulationResult`."""
     K = robot.drives.array("stiffness") if result.stiffness is None else result.stiffness
-    x0, _, p = robot.boundary_states(result.model, result.payload, K, boundary=result.boundary)
+    x0, _, p = robot.boundary_states(result.model, result.payload, K)
     step = compiled_step(robot.parametric_drive_model(result.model), robot.theta()) if robot.parametric else None
     return replay_torques(robot.drive_model(result.model), x0, p, result.t, result.tau, result.tau_mid, step=step)
 

@@ -85,3 +85,27 @@ def test_tension_colours_mark_slack():
 def test_entity_names_are_safe():
     assert entity_name("K=20") == "K20" and entity_name("23.50kg") == "23_50kg"
     assert entity_name("a b/c") == "ab_c"
+
+
+def test_a_point_mass_recording_has_four_cables_and_no_outline(point_mass_robot, tmp_path):
+    """n = 4, k = 3: every cable's series and 3-D strip; the carrier is a ball, not a loop."""
+    res = TPBVPSolver(point_mass_robot, "rigid").solve(9.0)
+    ent = read_recording(record_trajectory(point_mass_robot, res, tmp_path / "pm.rrd"))
+    root = "/rest/rigid/9_00kg"
+    for i in range(1, 5):
+        assert f"{root}/tension/cable_{i}" in ent and f"{root}/torque/motor_{i}/tau" in ent
+    assert f"{root}/tension/cable_5" not in ent
+    assert f"{root}/platform/outline" not in ent and f"{root}/platform/anchors" in ent
+    strips = ent[f"{root}/cables"][0].column("LineStrips3D:strips").to_pylist()[0]
+    assert len(strips) == 4
+
+
+def test_the_platform_outline_is_a_loop_through_distinct_anchors():
+    from cable_robot.app.recording import platform_outline
+
+    square = np.array([[1, 1, 0], [-1, -1, 0], [1, -1, 0], [-1, 1, 0], [1, 1, 0]], float)  # one repeated
+    ring = platform_outline(square)
+    assert ring.shape == (5, 3) and np.array_equal(ring[0], ring[-1])
+    angles = np.arctan2(ring[:-1, 1], ring[:-1, 0])
+    assert np.all(np.diff(angles) > 0)  # around, not across
+    assert platform_outline(np.zeros((4, 3))) is None

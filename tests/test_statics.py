@@ -278,19 +278,25 @@ def test_static_capacity_lp_matches_brute_force_on_the_point_mass(point_mass_rob
 def test_redundant_static_tensions_balance_gravity_within_their_bounds(which, request):
     rob = request.getfixturevalue(which)
     assert rob.redundancy == rob.n - rob.kinematics.nx > 0
-    r, tau_s = rob.drives.array("pulley_radius"), rob.drives.array("stall_torque")
     cap = rob.static_capacity()
     for X in (rob.task.x0, rob.task.xf):
         J = rob.jacobian(X)
-        for m_p in (0.0, 0.5 * cap, cap):
-            for boundary in ("rest", "hold"):
-                T = rob.static_tensions(X, m_p, boundary=boundary)
-                assert np.max(np.abs(J.T @ T + G_of(rob, X, m_p))) < 1e-8
-                assert np.all(T >= -1e-9)
-            assert np.all(rob.holding_torques(X, m_p) <= tau_s * (1 + 1e-9))
-        # above this pose's static capacity the motors cannot hold it, but a rest end still has its tensions
-        above = rob.static_capacity([X]) + 1.0
-        T = rob.static_tensions(X, above)
-        assert np.max(np.abs(J.T @ T + G_of(rob, X, above))) < 1e-8
-        with pytest.raises(NegativeTensionError, match="stall torque"):
-            rob.holding_torques(X, above)
+        for m_p in (0.0, 0.5 * cap, cap, 2 * cap):  # above the capacity too: a rest end has its tensions
+            T = rob.static_tensions(X, m_p)
+            assert np.max(np.abs(J.T @ T + G_of(rob, X, m_p))) < 1e-8
+            assert np.all(T > 0)
+
+
+def test_a_tension_floor_above_the_least_effort_tensions_binds(point_mass_robot):
+    """T_min = 33 N is above the least-effort tension of a cable at X0 (9 kg): it sits on it."""
+    import dataclasses
+
+    rob = point_mass_robot
+    X = rob.task.x0
+    free = rob.static_tensions(X, 9.0)
+    bound = dataclasses.replace(rob, config=dataclasses.replace(
+        rob.config, drives=rob.drives.with_tension_bounds(min_tension=33.0)), _models={})
+    T = bound.static_tensions(X, 9.0)
+    assert np.min(free) < 33.0 and np.min(T) == pytest.approx(33.0, abs=1e-9)
+    assert np.max(np.abs(rob.jacobian(X).T @ T + G_of(rob, X, 9.0))) < 1e-8
+    assert np.sum(T**2) > np.sum(free**2)  # the floor costs effort

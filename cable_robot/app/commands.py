@@ -38,6 +38,7 @@ def cmd_paper(args) -> int:
     check_out(args.out)
     warn("paper", resolution_warnings(args.intervals))
     robot = load_robot(args.robot, progress=say)
+    cfg = cfg.for_robot(robot)
     say(f"cable-robot paper: the paper's study on {robot.name}; results go to {args.out}/")
     precompile_for(robot, [kind for _, kind, _ in cfg.models] + (["flexible"] if cfg.verify else []), cfg.boundaries, say,
                 direct=True)

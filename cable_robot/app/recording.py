@@ -7,9 +7,10 @@ one timeline ``time`` [s]:
   loader takes it;
 - per trajectory, under its own entity path (``<root>``, e.g. ``paper/dlcc/rest/K20``):
 
-  - ``<root>/platform``: the platform pose (a transform) with its outline and anchors as
+  - ``<root>/platform``: the platform pose (a transform) with its outline (a loop through
+    its anchors; none for a point mass, whose one anchor is drawn as a ball) and anchors as
     children, in the platform frame;
-  - ``<root>/cables``: the six cables as line strips whose colour shows the tension
+  - ``<root>/cables``: the n cables as line strips whose colour shows the tension
     (blue slack-free low, red at the highest tension of the path); a slack cable
     (T < 0) is drawn magenta and thin;
   - ``<root>/torque/motor_i/{tau,upper,lower}``: motor torque [N m] and its
@@ -54,6 +55,17 @@ def entity_name(text: str) -> str:
     """A safe entity-path component: ``"K=20"`` -> ``"K20"``, ``"23.5 kg"`` -> ``"23_5kg"``."""
     s = re.sub(r"[=\s]+", "", str(text)).replace(".", "_")
     return re.sub(r"[^A-Za-z0-9_\-]", "_", s)
+
+
+def platform_outline(anchors: np.ndarray) -> np.ndarray | None:
+    """A closed loop through the platform's distinct anchors [m], in the order of their angle
+    about the platform's z axis; None when they are one point (a point mass, drawn as a ball)."""
+    pts = np.unique(np.round(np.asarray(anchors, float), 12), axis=0)
+    if len(pts) < 2:
+        return None
+    centre = pts.mean(axis=0)
+    order = np.argsort(np.arctan2(pts[:, 1] - centre[1], pts[:, 0] - centre[0]), kind="stable")
+    return np.vstack([pts[order], pts[order][:1]])
 
 
 def tension_colours(T: np.ndarray, t_max: float) -> np.ndarray:
@@ -160,7 +172,7 @@ class Recording:
             series(f"{root}/cable_length/cable_{i + 1}", result.cable_lengths[i], f"q{i + 1} [m]")
         if result.model == "flexible":
             K = result.stiffness
-            params = robot.flexible_parameters(result.payload, K, boundary=result.boundary)
+            params = robot.flexible_parameters(result.payload, K)
             beta = np.asarray(robot.kinematics.drum_angles.map(t.size)(result.x[:m], params["beta0"],
                                                                       params["q0"]))
             twist = result.x[2 * m:2 * m + n] - beta  # > 0 when the spring pulls the cable
@@ -173,9 +185,12 @@ class Recording:
         T = np.vstack([np.interp(tf, t, row) for row in result.tension])
         t_max = float(np.max(result.tension))
         c_local = robot.structure.platform_anchor_positions
-        rec.log(f"{root}/platform/outline", rr.LineStrips3D([np.vstack([c_local, c_local[:1]])], radii=0.006,
-                                                            colors=[[40, 40, 40]]), static=True)
-        rec.log(f"{root}/platform/anchors", rr.Points3D(c_local, radii=0.012, colors=[[40, 40, 40]]), static=True)
+        ring = platform_outline(c_local)
+        if ring is not None:
+            rec.log(f"{root}/platform/outline", rr.LineStrips3D([ring], radii=0.006, colors=[[40, 40, 40]]),
+                    static=True)
+        rec.log(f"{root}/platform/anchors", rr.Points3D(c_local, radii=0.012 if ring is not None else 0.04,
+                                                        colors=[[40, 40, 40]]), static=True)
         pose = robot.kinematics.platform_pose
         anchors = robot.kinematics.anchors
         for k, tk in enumerate(tf):

@@ -10,6 +10,8 @@ from ...solvers.tpbvp import DEFAULT_MAX_EVALUATIONS, TPBVPOptions
 
 #: The paper's DLCC [kg] (rest definition), docs/model.md section 6.
 PAPER_DLCC_KG = {"rigid": 22.9, "K=20": 19.0, "K=5": 17.7}
+#: The robot of the paper, whose study rows carry :data:`PAPER_DLCC_KG` (other robots: none).
+PAPER_ROBOT = "default_robot"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,6 +84,15 @@ class StudyConfig:
         if not self.tol > 0:
             raise ParameterError(f"tol must be > 0 kg, got {self.tol}", value=self.tol, name="tol")
         self.tpbvp_options  # the per-try caps are the solver's options: their check serves both
+
+    def for_robot(self, robot) -> "StudyConfig":
+        """This configuration at ``robot``'s task payload: the comparison paths at it and the
+        verification at the same fraction of it as the paper's (8.65 of 13 kg). The default
+        robot's task payload is the paper's 13 kg, so its study is unchanged."""
+        payload = float(robot.task.payload)
+        if payload == self.payload or not payload > 0:
+            return self
+        return dataclasses.replace(self, payload=payload, verify_payload=round(self.verify_payload * payload / self.payload, 3))
 
     @property
     def tpbvp_options(self) -> TPBVPOptions:

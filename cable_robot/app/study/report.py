@@ -16,6 +16,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ...atomic import write_json_atomic, write_text_atomic
+from .config import PAPER_ROBOT
 from .run import PAPER_DLCC_KG, StudyResult
 
 
@@ -73,7 +74,8 @@ def write_figures(study: StudyResult, directory: str | Path) -> list[Path]:
             v.t, v.tau_oc, v.tau_id, f"Fig. 9: optimal control vs inverse dynamics, {cfg.verify_payload:g} kg, "
             f"K = {cfg.verify_stiffness:g} N m/rad"), d / "fig9_verification.png"))
     out.append(F.save_figure(F.fig_capacity(
-        [r.summary() for r in study.rows], f"DLCC on {study.robot}", PAPER_DLCC_KG),
+        [r.summary() for r in study.rows], f"DLCC on {study.robot}",
+        PAPER_DLCC_KG if study.robot == PAPER_ROBOT else {}),
         d / "capacity.png"))
     return out
 

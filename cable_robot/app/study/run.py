@@ -32,7 +32,7 @@ from ...solvers.dlcc_result import DLCCResult
 from ...solvers.method import DirectSolver, IndirectSolver
 from ...solvers.result import TrajectoryResult
 from ...solvers.verify import Verification, verify
-from .config import PAPER_DLCC_KG, StudyConfig
+from .config import PAPER_DLCC_KG, PAPER_ROBOT, StudyConfig
 from .result import CapacityRow, StudyResult
 
 __all__ = ["PAPER_DLCC_KG", "CapacityRow", "StudyConfig", "StudyResult", "run_study"]
@@ -106,7 +106,7 @@ class StudyContext:
             f"{ind.wall_time_s:.1f} s)")
         row = CapacityRow(model=label, boundary=boundary, indirect=ind, direct=d, direct_tension=dt, tension=cfg.tension,
                           static_capacity=robot.static_capacity(),
-                          paper=PAPER_DLCC_KG.get(label) if boundary == "rest" else None)
+                          paper=PAPER_DLCC_KG.get(label) if boundary == "rest" and robot.name == PAPER_ROBOT else None)
         return row, path
 
     def verification(self) -> tuple[Verification, TrajectoryResult]:
