@@ -136,8 +136,9 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         progress: Message sink of a compile of that code (None: silent).
         distribution_payload: n > k cables: the payload [kg] whose piece of the end
             distribution the NLP uses (:func:`_static`; None: the first payload). A
-            ``max_payload`` optimum on another piece is solved again from itself on its own
-            piece, at most :data:`DISTRIBUTION_PASSES` times in all.
+            ``max_payload`` optimum where that piece does not hold just above it (off its
+            piece, or at its end) is solved again from itself on the next piece, at most
+            :data:`DISTRIBUTION_PASSES` solves in all, and the larger valid optimum is kept.
 
     Returns:
         A :class:`~cable_robot.solvers.result.TrajectoryResult` on the N + 1 nodes;

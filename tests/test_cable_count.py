@@ -149,3 +149,81 @@ def test_the_point_mass_dlcc_agrees_between_the_methods(point_mass_robot, point_
     assert ind.success and direct.success
     assert ind.dlcc == pytest.approx(direct.payload, rel=0.01)
     assert ind.dlcc > point_mass_robot.static_capacity()
+
+
+# ---- k = 2: a planar point mass on three cables --------------------------------------------
+
+PLANAR_URDF = """<?xml version="1.0"?>
+<robot name="planar_point_mass">
+  <link name="world"/>
+  <joint name="world_to_base" type="fixed"><parent link="world"/><child link="base"/>
+    <origin xyz="0 0 0" rpy="3.141592653589793 0 0"/></joint>
+  <link name="base"/>
+  <joint name="joint_x" type="prismatic"><parent link="base"/><child link="link_x"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="1 0 0"/><limit lower="-5" upper="5" effort="0" velocity="0"/></joint>
+  <link name="link_x"/>
+  <joint name="joint_z" type="prismatic"><parent link="link_x"/><child link="platform"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/><limit lower="-5" upper="5" effort="0" velocity="0"/></joint>
+  <link name="platform"><inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="1.0"/>
+    <inertia ixx="1e-3" iyy="1e-3" izz="1e-3" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="payload"/>
+  <joint name="payload_joint" type="fixed"><parent link="platform"/><child link="payload"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/></joint>
+{anchors}
+</robot>
+"""
+
+
+@pytest.fixture(scope="module")
+def planar_robot(tmp_path_factory):
+    """k = 2 (x and z), n = 3: cables from (-1, 0), (0.2, 0) and (1, 0) in the base's x-z plane."""
+    folder = tmp_path_factory.mktemp("planar")
+    anchors = []
+    for i, x in enumerate((-1.0, 0.2, 1.0)):
+        for side, xyz in (("base", f"{x} 0 0"), ("platform", "0 0 0")):
+            anchors.append(f'  <link name="{side}_anchor_{i}"/><joint name="{side}_anchor_{i}_joint" type="fixed">'
+                           f'<parent link="{side}"/><child link="{side}_anchor_{i}"/>'
+                           f'<origin xyz="{xyz}" rpy="0 0 0"/></joint>')
+    (folder / "planar.urdf").write_text(PLANAR_URDF.replace("{anchors}", "\n".join(anchors)))
+    (folder / "planar.toml").write_text(
+        'urdf = "planar.urdf"\n[drives]\npulley_radius = 0.05\npulley_inertia = 8e-4\nmotor_inertia = 8e-4\n'
+        "stiffness = 20.0\nstall_torque = 2.84\nno_load_speed = 330.0\n"
+        "[task]\nx0 = [-0.1, 1.0]\nxf = [0.1, 1.2]\ntf = 1.0\npayload = 2.0\n")
+    return cable_robot.load_robot(folder / "planar.toml")
+
+
+def test_a_planar_point_mass_moves_on_three_cables(planar_robot):
+    """The smallest platform the package takes: its path, tensions and the Fig. 4 positions."""
+    from cable_robot.app.figures import fig_paths_xyz
+    from cable_robot.app.study.report import platform_positions
+    from cable_robot.solvers.tpbvp import TPBVPSolver
+
+    rob = planar_robot
+    assert (rob.n, rob.kinematics.nx) == (3, 2)
+    res = TPBVPSolver(rob, "rigid").solve(2.0)
+    assert res.success and res.verified and res.tension.shape[0] == 3
+    P = platform_positions(rob)(res.x)
+    np.testing.assert_allclose(P[[0, 2]], res.x[:2], atol=1e-12)  # x and z of B; y stays 0
+    np.testing.assert_allclose(P[1], 0.0, atol=1e-12)
+    fig = fig_paths_xyz({"rigid": res}, "planar", x0=P[:, 0], xf=P[:, -1], position=platform_positions(rob))
+    assert fig.axes and fig.axes[0].get_title() == "platform path"
+
+
+def test_the_direct_nlp_follows_the_end_distribution_onto_its_next_piece(point_mass_robot):
+    """With T_min = 33 N a cable sits on its floor at X0 at 9 kg, not at the `hold` optimum: the
+    NLP solved on the 9 kg piece of the distribution ends off it, is solved again on the next
+    piece, and ends where the exact distribution holds (the 12.60 kg of T_min = 0, where the
+    floor no longer binds)."""
+    import dataclasses
+
+    from cable_robot.solvers.direct import solve_direct
+
+    rob = point_mass_robot
+    floor = dataclasses.replace(rob, config=dataclasses.replace(
+        rob.config, drives=rob.drives.with_tension_bounds(min_tension=33.0)), _models={})
+    assert min(floor.static_tensions(rob.task.x0, 9.0)) == pytest.approx(33.0)
+    res = solve_direct(floor, "rigid", problem="max_payload", boundary="hold", payload=9.0)
+    free = solve_direct(rob, "rigid", problem="max_payload", boundary="hold", payload=9.0)
+    assert res.success and res.stats["distribution_passes"] >= 2
+    assert res.stats["end_distribution_error_N"] < 1e-6
+    assert res.payload == pytest.approx(free.payload, rel=1e-6)

@@ -20,7 +20,7 @@ from .command_support import check_out, combined, deferred, node_cap, precompile
 
 
 def cmd_paper(args) -> int:
-    from .study.report import write_study
+    from .study.report import platform_positions, write_study
     from ..codegen.loader import load_robot
     from .study.run import StudyConfig, run_study
 
@@ -49,7 +49,7 @@ def cmd_paper(args) -> int:
     from .recording import record_study
 
     unsaved = deferred(lambda: save(f"the study into {args.out}", lambda: written.update(
-        write_study(study, args.out, figures=not args.no_figures))))
+        write_study(study, args.out, figures=not args.no_figures, position=platform_positions(robot)))))
     if unsaved is None:
         say(f"cable-robot paper: wrote {args.out / 'summary.json'}, {len(written['paths'])} trajectories and "
             f"{len(written['figures'])} figures")

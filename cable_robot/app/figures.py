@@ -80,14 +80,17 @@ def fig_torques_by_model(results: Mapping[str, object], title: str):
     return _finish_grid(fig, axes, title)
 
 
-def fig_paths_xyz(paths: Mapping[str, object], title: str, *, x0=None, xf=None):
+def fig_paths_xyz(paths: Mapping[str, object], title: str, *, x0=None, xf=None, position=None):
     """Platform paths in XYZ (paper Fig. 4).
 
     Args:
-        paths: ``{label: result}``; any object with ``t`` and ``x`` (first three rows x, y, z [m]).
+        paths: ``{label: result}``; any object with ``t`` and ``x``.
         title: Figure title.
-        x0, xf: Start and goal poses to mark.
+        x0, xf: Start and goal positions [m] to mark (3 entries).
+        position: ``position(x) -> (3, N)``: the platform origin in B [m] of a result's
+            states ``x``; default ``x[:3]`` (the chain's first joints are x, y, z).
     """
+    position = position or (lambda x: x[:3])
     plt = pyplot()
     fig = plt.figure(figsize=(11, 4.6))
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
@@ -95,12 +98,13 @@ def fig_paths_xyz(paths: Mapping[str, object], title: str, *, x0=None, xf=None):
     for k, (label, res) in enumerate(paths.items()):
         c = _colour(label.split(" ")[0], k)
         ls = "-" if k < 10 else "--"
-        ax3.plot(res.x[0], res.x[1], res.x[2], color=c, ls=ls, lw=1.4, label=label)
+        P = np.asarray(position(res.x))
+        ax3.plot(P[0], P[1], P[2], color=c, ls=ls, lw=1.4, label=label)
         # the path's deviation from the straight line X0 -> Xf, against time
-        a, b = res.x[:3, 0], res.x[:3, -1]
+        a, b = P[:, 0], P[:, -1]
         d = b - a
-        s = np.clip(((res.x[:3].T - a) @ d) / (d @ d), 0.0, 1.0)
-        dev = np.linalg.norm(res.x[:3].T - (a + s[:, None] * d), axis=1)
+        s = np.clip(((P.T - a) @ d) / (d @ d), 0.0, 1.0)
+        dev = np.linalg.norm(P.T - (a + s[:, None] * d), axis=1)
         ax2.plot(res.t, 1e3 * dev, color=c, ls=ls, lw=1.4, label=label)
     for X, mk, name in ((x0, "o", "X0"), (xf, "*", "Xf")):
         if X is not None:

@@ -193,9 +193,11 @@ class Recording:
                                                         colors=[[40, 40, 40]]), static=True)
         pose = robot.kinematics.platform_pose
         anchors = robot.kinematics.anchors
+        trail = np.empty((tf.size, 3))  # the platform origin in B [m] (X[:3] only for a spatial chain)
         for k, tk in enumerate(tf):
             rec.set_time("time", duration=float(tk))
             p, R = pose(X[:, k])
+            trail[k] = np.asarray(p).ravel()
             rec.log(f"{root}/platform", rr.Transform3D(translation=np.asarray(p).ravel(), mat3x3=np.asarray(R)))
             a, c = anchors(X[:, k])
             a, c = np.asarray(a).T, np.asarray(c).T
@@ -203,7 +205,7 @@ class Recording:
             rec.log(f"{root}/cables", rr.LineStrips3D(
                 np.stack([a, c], axis=1), colors=tension_colours(T[:, k], t_max),
                 radii=np.where(slack, 0.002, 0.005), labels=[f"T{i + 1} {T[i, k]:.1f} N" for i in range(n)]))
-            rec.log(f"{root}/path", rr.Points3D(X[:3, :k + 1].T, radii=0.003, colors=[[31, 119, 180]]))
+            rec.log(f"{root}/path", rr.Points3D(trail[:k + 1], radii=0.003, colors=[[31, 119, 180]]))
         rec.reset_time()
 
         s = result.summary()

@@ -15,16 +15,30 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from ...atomic import write_json_atomic, write_text_atomic
 from .config import PAPER_ROBOT
 from .run import PAPER_DLCC_KG, StudyResult
+
+
+def platform_positions(robot):
+    """``position(x) -> (3, N)``: the platform origin in B [m] along states ``x`` of ``robot``
+    (from its kinematics, so for any chain, not only one that starts with x, y, z)."""
+    k = robot.kinematics.nx
+
+    def position(x):
+        x = np.asarray(x)
+        return np.asarray(robot.kinematics.platform_pose.map(x.shape[1])(x[:k])[0])
+
+    return position
 
 
 def _name(label: str) -> str:
     return label.replace("=", "").replace(" ", "_").lower()
 
 
-def write_figures(study: StudyResult, directory: str | Path) -> list[Path]:
+def write_figures(study: StudyResult, directory: str | Path, *, position=None) -> list[Path]:
     """The paper's figures for ``study`` as PNG files in ``directory``.
 
     - fig3: torques of all models at the comparison payload;
@@ -54,9 +68,11 @@ def write_figures(study: StudyResult, directory: str | Path) -> list[Path]:
         if row.indirect.best is not None:
             best[f"{m} ({row.indirect.dlcc:.2f} kg)"] = row.indirect.best
     if best:
+        pos = position or (lambda x: x[:3])
+        ends = np.asarray(pos(study.paths["rigid"].x))
         out.append(F.save_figure(F.fig_paths_xyz(
-            best, f"Fig. 4: optimal paths at the DLCC ({bnd})", x0=study.paths["rigid"].x[:3, 0],
-            xf=study.paths["rigid"].x[:3, -1]), d / "fig4_paths_xyz.png"))
+            best, f"Fig. 4: optimal paths at the DLCC ({bnd})", x0=ends[:, 0], xf=ends[:, -1], position=pos),
+            d / "fig4_paths_xyz.png"))
     for fig_no, tfig_no, m in ((5, 7, soft), (6, 8, "rigid")):
         row = study.row(m, bnd)
         if row.indirect.best is None:
@@ -80,8 +96,10 @@ def write_figures(study: StudyResult, directory: str | Path) -> list[Path]:
     return out
 
 
-def write_study(study: StudyResult, out: str | Path, *, figures: bool = True) -> dict[str, list[Path]]:
-    """Write ``study`` into ``out`` (see the module docstring).
+def write_study(study: StudyResult, out: str | Path, *, figures: bool = True, position=None) -> dict[str, list[Path]]:
+    """Write ``study`` into ``out`` (see the module docstring); ``position(x) -> (3, N)`` gives
+    the platform origin [m] of a path's states for Fig. 4 (:func:`platform_positions`; None:
+    ``x[:3]``).
 
     Returns:
         ``{"summary": [...], "paths": [...], "figures": [...]}``, the files written.
@@ -99,7 +117,7 @@ def write_study(study: StudyResult, out: str | Path, *, figures: bool = True) ->
         written["paths"].append(vp.save(pdir, f"verification_{_name('K=%g' % study.config.verify_stiffness)}"
                                               f"_{vp.payload:g}kg"))
     if figures:
-        written["figures"] = write_figures(study, out / "figures")
+        written["figures"] = write_figures(study, out / "figures", position=position)
     summary = study.summary()
     summary["files"] = {k: [str(p.relative_to(out)) for p in v] for k, v in written.items()}
     summary["files"]["summary"] = ["summary.json", "table.txt"]  # written next, the manifest last but one
