@@ -203,10 +203,10 @@ def fig_capacity(rows: Sequence[dict], title: str, paper: Mapping[str, float] | 
     width = 0.8 / (2 * len(bounds) + (1 if paper else 0))
     xs = np.arange(len(labels))
     k = 0
-    for b in bounds:
+    for i, b in enumerate(bounds):  # one colour per group: rest C0, hold C1 in a study
         for key, hatch in (("indirect_kg", ""), ("direct_kg", "//")):
             vals = [next((r[key] for r in rows if r["model"] == m and r["boundary"] == b), np.nan) for m in labels]
-            ax.bar(xs + k * width, vals, width, hatch=hatch, color="C0" if b == "rest" else "C1",
+            ax.bar(xs + k * width, vals, width, hatch=hatch, color=f"C{i % 10}",
                    edgecolor="k", label=f"{b}, {key.split('_')[0]}")
             k += 1
     if paper:

@@ -12,6 +12,8 @@ so they draw the points done in earlier runs as well as this run's. Files
   and boundary;
 - ``figures/capacity_<robot>.png``: one bar chart per geometry (indirect and direct, per
   model, duration and boundary);
+- ``figures/capacity_robots.png`` (two or more geometries): all of them side by side, per
+  model, one colour per robot and boundary;
 - ``sweep.rrd``: entity ``sweep/<robot>/<boundary>/<model>/tf<tf>`` per point.
 """
 
@@ -182,7 +184,25 @@ def write_figures(records: Sequence[dict], out: Path) -> list[Path]:
                                    out / "figures" / f"dlcc_vs_tf_{name}.png"))
         written.append(save_figure(fig_geometry(rows, f"{label}: DLCC per model (bars: indirect; hatched: direct)"),
                                    out / "figures" / f"capacity_{name}.png"))
+    if len(labels) > 1:
+        written.append(save_figure(fig_robots(records, labels), out / "figures" / "capacity_robots.png"))
     return written
+
+
+def fig_robots(records: Sequence[dict], labels: dict[str, str]):
+    """The geometries side by side: bars per model (and duration, when several), one colour per
+    robot and boundary (indirect plain, direct hatched).
+
+    Args:
+        records: The sweep's records.
+        labels: ``{robot_id: label}`` (:func:`_robots`).
+    """
+    several = len({r["tf"] for r in records}) > 1
+    records = sorted(records, key=lambda r: (r["stiffness"] is None, r["stiffness"] or 0.0, r["tf"]))
+    rows = [{"model": r["model"] + (f", tf={r['tf']:g}" if several else ""),
+             "boundary": f"{labels[r['robot_id']]}, {r['boundary']}",
+             "indirect_kg": _value(r, "indirect_kg"), "direct_kg": _value(r, "direct_kg")} for r in records]
+    return fig_capacity(rows, "DLCC per robot and model (bars: indirect; hatched: direct)")
 
 
 def record_sweep(records: Sequence[dict], out: Path, path: Path, *, say: Callable[[str], None] = lambda m: None,
