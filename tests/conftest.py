@@ -104,7 +104,8 @@ _ROBOT_FREE = ("test_atomic", "test_blocklu", "test_budget", "test_cluster", "te
                "test_artefacts", "test_tension_stages", "test_bvp_native", "test_bvp_scipy_backend", "test_files")
 
 #: What the background compile builds: the block LU kernel, the bundled robot's bridge and
-#: model, then every Hamiltonian library the suite uses, two at a time. A SIGTERM ends it
+#: model, then every Hamiltonian library the suite uses, two at a time (the default robot's,
+#: then the point mass's rigid one). A SIGTERM ends it
 #: with every compiler it started (they run in sessions of their own).
 _COMPILE_ALL = """
 import signal, sys
@@ -115,6 +116,9 @@ from cable_robot.solvers.precompile import precompile
 block_sweeps()
 robot = cable_robot.load_robot()
 precompile(robot, [(k, b) for k in ("rigid", "flexible") for b in ("rest", "hold")], jobs=2, direct=True)
+from cable_robot.config import bundled_robot_path
+point_mass = cable_robot.load_robot(bundled_robot_path("point_mass_robot"))  # tests/test_cable_count.py
+precompile(point_mass, [("rigid", "rest")], jobs=2, direct=True)
 """
 
 
