@@ -36,3 +36,9 @@ def test_the_side_by_side_figure_has_each_robots_bars():
 def test_one_geometry_has_no_side_by_side_figure(tmp_path):
     one = [r for r in _records() if r["robot_id"] == "a1"]
     assert "capacity_robots.png" not in [p.name for p in report.write_figures(one, tmp_path)]
+
+
+def test_the_table_shows_whole_robot_names():
+    lines = report.table_text(_records()).splitlines()
+    assert any(line.startswith("eight_cable_robot ") for line in lines)
+    assert len({line.index(" K=20") for line in lines if " K=20" in line}) == 1  # one column for the model

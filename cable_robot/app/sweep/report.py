@@ -141,7 +141,8 @@ def table_text(records: Sequence[dict]) -> str:
     Returns:
         The table: DLCC in [kg], the relative difference in %, time in [s].
     """
-    head = (f"{'robot':<16} {'model':<9} {'tf [s]':>6} {'boundary':<8} {'indirect':>9} {'direct':>9} "
+    w = max([16] + [len(r["robot"]) for r in records])  # the robot column fits every name
+    head = (f"{'robot':<{w}} {'model':<9} {'tf [s]':>6} {'boundary':<8} {'indirect':>9} {'direct':>9} "
             f"{'diff':>7} {'N':>4} {'eps':>8} {'nodes':>6} {'time':>6}  status")
     lines = [head, "-" * len(head)]
     order = sorted(records, key=lambda r: (r["robot"], r["stiffness"] is None, r["stiffness"] or 0.0, r["tf"],
@@ -153,7 +154,7 @@ def table_text(records: Sequence[dict]) -> str:
 
         diff = "-" if r.get("relative_difference") is None else f"{100 * r['relative_difference']:+.2f}%"
         status = r["status"] + (f" ({r['error']})" if r.get("error") else "")
-        lines.append(f"{r['robot'][:16]:<16} {r['model']:<9} {r['tf']:>6g} {r['boundary']:<8} "
+        lines.append(f"{r['robot']:<{w}} {r['model']:<9} {r['tf']:>6g} {r['boundary']:<8} "
                      f"{f('indirect_kg', '.3f'):>9} {f('direct_kg', '.3f'):>9} {diff:>7} {f('direct_N', 'd'):>4} "
                      f"{f('indirect_epsilon', '.1e'):>8} {f('indirect_nodes', 'd'):>6} {f('wall_s', '.0f'):>5}s  "
                      f"{status}")
