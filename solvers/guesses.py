@@ -138,9 +138,8 @@ def rescaled(result, tf: float, m: int):
     """A solution of a rest-to-rest move stretched to the duration ``tf`` [s]: the warm start of
     a neighbouring duration (the duration continuation of :mod:`.duration_continuation`).
 
-    With s = tf / tf_old the path keeps its shape, t -> s t: the positions (every even block
-    of ``m`` state rows: the pose X, and the motor angles beta' of the flexible model) stay,
-    the rates (the odd blocks) scale by 1/s. The costates follow the double integrator's
+    With s = tf / tf_old the path keeps its shape, t -> s t: the positions (the pose X, and
+    the motor angles beta' of the flexible model) stay, the rates (Xd, beta'd) scale by 1/s. The costates follow the double integrator's
     minimum-effort scaling (torque ~ 1/s^2): the rates' costates by 1/s^2, the positions' by
     1/s^3. The end states of a rest-to-rest move do not depend on the duration, so the
     stretched path meets them.
@@ -148,13 +147,16 @@ def rescaled(result, tf: float, m: int):
     Args:
         result: A :class:`~.result.TrajectoryResult` of the indirect method (``x``, ``psi``: (nx, N)).
         tf: The new duration [s] (> 0).
-        m: Platform coordinates (the size of one block of the state).
+        m: Platform coordinates k; the state is [X, Xd] (2k rows) or [X, Xd, beta', beta'd]
+            (2k + 2n rows).
 
     Returns:
         The result with ``t``, ``x`` and ``psi`` stretched (every other field as it was).
     """
     s = float(tf) / float(result.t[-1])
-    rate = (np.arange(result.x.shape[0]) // m) % 2 == 1
+    rows = np.arange(result.x.shape[0])
+    n = (rows.size - 2 * m) // 2  # cables (0: rigid)
+    rate = ((rows >= m) & (rows < 2 * m)) | (rows >= 2 * m + n)
     x, psi = result.x.copy(), result.psi.copy()
     x[rate] /= s
     psi[rate] /= s**2

@@ -35,6 +35,16 @@ def test_rescaled_stretches_time_and_scales_rates_and_costates(nx):
     assert res.t[-1] == 1.0  # the input is not changed
 
 
+def test_rescaled_finds_the_motor_blocks_of_a_redundant_robot():
+    """k = 3, n = 4 (the point mass): [X (3), Xd (3), beta' (4), beta'd (4)], 14 rows."""
+    res = _fake(14)
+    out = rescaled(res, 0.5, 3)
+    rate = np.r_[np.zeros(3), np.ones(3), np.zeros(4), np.ones(4)].astype(bool)
+    np.testing.assert_array_equal(out.x[~rate], res.x[~rate])
+    np.testing.assert_allclose(out.x[rate], 2.0 * res.x[rate])
+    np.testing.assert_allclose(out.psi[rate], 4.0 * res.psi[rate])
+
+
 def test_a_short_move_is_reached_from_a_longer_one(robot):
     """At tf = 0.6 s the rigid solve from the quintic diverges (at every payload, 0 kg too);
     from the converged 0.9 s path, stretched, it converges, and its torques replay to the goal.
