@@ -67,6 +67,9 @@ IPOPT_STATUS = {"Solve_Succeeded": SolveStatus.SUCCESS, "Solved_To_Acceptable_Le
                 "Infeasible_Problem_Detected": SolveStatus.INFEASIBLE}
 
 
+#: IPOPT's iteration cap of the minimum-time NLP (the free duration makes it slower to converge).
+MIN_TIME_ITERATIONS = 3000
+
 #: Payload step [kg] of the secant that makes the n > k end distribution affine in m_p (:func:`_static`).
 DISTRIBUTION_STEP = 0.01
 #: n > k: how far [N] the optimum's end distribution may be from the exact one before the NLP is
@@ -109,13 +112,16 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
                  stiffness=None, boundary: str = "rest", N: int = 40, require_tension: bool = False,
                  R=None, payload_bounds: tuple[float, float] = (0.0, 100.0), effort_weight: float = 1e-4,
                  ipopt_options: dict | None = None, guess=None, backend: str = "c",
-                 progress=None, distribution_payload: float | None = None, _passes: int = 1) -> TrajectoryResult:
+                 progress=None, distribution_payload: float | None = None,
+                 duration_bounds: tuple[float, float] = (0.05, 20.0), _passes: int = 1) -> TrajectoryResult:
     """Solve the direct collocation problem.
 
     Args:
         robot: The robot.
         kind: ``"rigid"`` or ``"flexible"``.
-        problem: ``"minimum_effort"`` (needs ``payload``) or ``"max_payload"``.
+        problem: ``"minimum_effort"`` (needs ``payload``), ``"max_payload"``, or
+            ``"minimum_time"`` (needs ``payload``): the duration is an unknown, started at the
+            task's tf, the grid scaled with it, and the objective tf + ``effort_weight`` J.
         payload: m_p [kg] for ``minimum_effort``; initial guess for ``max_payload`` (default:
             ``guess``'s payload, else the task's).
         stiffness: K [N m/rad] (flexible).
@@ -126,7 +132,8 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
             every node and midpoint.
         R: Torque weights (n,), default 1.
         payload_bounds: Bounds of m_p for ``max_payload`` [kg].
-        effort_weight: Weight of the effort term in ``max_payload`` (regularisation).
+        effort_weight: Weight of the effort term in ``max_payload`` and ``minimum_time``
+            (regularisation).
         ipopt_options: Options passed to IPOPT (``{"max_iter": ..., "tol": ...}``).
         guess: A :class:`~cable_robot.solvers.result.TrajectoryResult` to initialise from (optional).
         backend: ``"c"``: the state equation and tensions at the nodes, with their first and
@@ -139,6 +146,7 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
             ``max_payload`` optimum where that piece does not hold just above it (off its
             piece, or at its end) is solved again from itself on the next piece, at most
             :data:`DISTRIBUTION_PASSES` solves in all, and the larger valid optimum is kept.
+        duration_bounds: Bounds of tf for ``minimum_time`` [s].
 
     Returns:
         A :class:`~cable_robot.solvers.result.TrajectoryResult` on the N + 1 nodes;
@@ -149,14 +157,14 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         ParameterError: A bad ``problem``, ``boundary``, ``N`` or ``backend``, or
             ``minimum_effort`` without a payload (a ``ValueError``).
     """
-    if problem not in ("minimum_effort", "max_payload"):
-        raise ParameterError(f"problem must be 'minimum_effort' or 'max_payload', got {problem!r}", value=problem,
-                             name="problem")
+    if problem not in ("minimum_effort", "max_payload", "minimum_time"):
+        raise ParameterError(f"problem must be 'minimum_effort', 'max_payload' or 'minimum_time', got {problem!r}",
+                             value=problem, name="problem")
     boundary = parse_boundary(boundary).value
     if not (isinstance(N, (int, np.integer)) and not isinstance(N, bool) and N >= 1):
         raise ParameterError(f"N must be a whole number of collocation intervals >= 1, got {N!r}", value=N, name="N")
-    if problem == "minimum_effort" and payload is None:
-        raise ParameterError("minimum_effort needs a payload [kg]; pass payload=", value=None, name="payload")
+    if problem in ("minimum_effort", "minimum_time") and payload is None:
+        raise ParameterError(f"{problem} needs a payload [kg]; pass payload=", value=None, name="payload")
     if backend not in ("c", "vm"):
         raise ParameterError(f"backend must be 'c' (generated C) or 'vm' (CasADi virtual machine), got {backend!r}",
                              value=backend, name="backend")
@@ -177,6 +185,10 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
     Rw = np.ones(n) if R is None else np.asarray(R, float)
 
     opti = ca.Opti()
+    tfv = None
+    if problem == "minimum_time":  # the duration is an unknown: the grid keeps its shape, scaled by tf / tf_0
+        tfv = opti.variable()
+        H = tfv * ca.DM(hv / tf).T
     mp = opti.variable() if problem == "max_payload" else ca.MX(float(payload))
     x = opti.variable(nx, N + 1)
     xm = opti.variable(nx, N)
@@ -231,20 +243,26 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         opti.minimize(-mp + effort_weight * effort)
         first = payload if payload is not None else guess.payload if guess is not None else robot.task.payload
         opti.set_initial(mp, first)
+    elif problem == "minimum_time":
+        opti.subject_to(opti.bounded(duration_bounds[0], tfv, duration_bounds[1]))
+        opti.minimize(tfv + effort_weight * effort)
+        opti.set_initial(tfv, tf)
     else:
         opti.minimize(effort)
 
     # initial guess: the given trajectory, or a quintic path with holding torques
     tm = tg[:-1] + hv / 2
     if guess is not None:
+        scale = tf / guess.t[-1] if problem == "minimum_time" else 1.0  # a guess of another duration: its shape
+
         def interp(tq, arr):
-            return np.vstack([np.interp(tq, guess.t, row) for row in arr])
+            return np.vstack([np.interp(tq, guess.t * scale, row) for row in arr])
         gx = guess.x[:nx]
         opti.set_initial(x, interp(tg, gx))
         opti.set_initial(xm, interp(tm, gx))
         torque = guess.torque()  # the one torque interpolant: node, midpoint, node
-        opti.set_initial(u, torque.at(tg))
-        opti.set_initial(um, torque.at(tm))
+        opti.set_initial(u, torque.at(tg / scale))
+        opti.set_initial(um, torque.at(tm / scale))
     else:
         hold = r * robot.static_tensions(X0, m_ref, check_sign=False)
         for tq, var, uvar in ((tg, x, u), (tm, xm, um)):
@@ -255,6 +273,8 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
 
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": 500,
             "ipopt.tol": 1e-8}
+    if problem == "minimum_time":  # a free duration: the flexible NLP needs 700-1000 iterations (K = 20, 13 kg)
+        opts.update({"ipopt.max_iter": MIN_TIME_ITERATIONS, "ipopt.mu_strategy": "adaptive"})
     opts.update({f"ipopt.{k}" if not k.startswith("ipopt.") else k: v for k, v in (ipopt_options or {}).items()})
     opti.solver("ipopt", opts)
     try:
@@ -268,6 +288,8 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
     xv, uv, umv = np.asarray(val(x)), np.asarray(val(u)), np.asarray(val(um)).reshape(n, N)
     nu = np.asarray(val(opti.dual(defects))).reshape((nx, N), order="F")
     mpv = float(val(mp)) if problem == "max_payload" else float(payload)
+    tf_opt = float(val(tfv)) if tfv is not None else tf
+    t_out = tg * (tf_opt / tf)  # the nodes [s] of the solved duration
     pv = {"m_p": mpv, "K": K, "beta0": np.asarray(val(beta0)).ravel() if kind == "flexible" else np.zeros(n),
           "q0": q0}
     x0v, xfv = np.asarray(val(x0)).ravel(), np.asarray(val(xf)).ravel()
@@ -307,7 +329,7 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         nxt_ok = nxt.success and (nxt.stats.get("end_distribution_error_N") or 0.0) <= DISTRIBUTION_TOL
         if nxt_ok and (not (ok and dist_err <= DISTRIBUTION_TOL) or nxt.payload > mpv):
             return nxt
-    return _trajectory(robot, model, kind, boundary, tg, xv, uv, umv, nu, pv, x0v, xfv, K, T_nodes, progress,
+    return _trajectory(robot, model, kind, boundary, t_out, xv, uv, umv, nu, pv, x0v, xfv, K, T_nodes, progress,
                        cost=float(val(effort)), success=ok, status=code,
                        message=f"IPOPT: {status}",
                        max_residual=float(inf_pr[-1]) if inf_pr else float("nan"),
@@ -320,6 +342,7 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
                               "iterations": int(stats.get("iter_count", -1)), "ipopt_status": status,
                               "backend": "vm" if node is model.ode_tension else "c",
                               "end_distribution_error_N": dist_err, "distribution_passes": _passes,
+                              "tf_s": tf_opt,
                               "wall_time_s": time.perf_counter() - t_start})
 
 

@@ -55,6 +55,24 @@ __all__ = ["DLCCResult", "DLCCStatus", "PayloadSearch", "PayloadTry", "dlcc"]
 DESCENT_HALVINGS = 4
 
 
+def feasibility(res: TrajectoryResult, require_tension: bool, tension_tol: float = 1e-6) -> tuple[bool, str, str]:
+    """The certificate of a carried move: a converged TPBVP that passes Eq. 18 with admissible
+    torques (``res.success``) and, if ``require_tension``, every tension within its bounds to
+    ``tension_tol`` [N] (the solver checks the mesh and the replay; this checks the slack again).
+
+    Returns:
+        ``(feasible, status name, message)``; the status is ``TENSION_VIOLATED`` where only the
+        tensions fail.
+    """
+    feasible, status, message = res.success, res.status.name, res.message
+    slack = (res.stats.get("tension") or {}).get("min_slack_mesh_N")
+    slack = res.min_tension if slack is None else slack
+    if feasible and require_tension and slack < -tension_tol:
+        feasible, status = False, SolveStatus.TENSION_VIOLATED.name
+        message = f"a cable tension leaves its bounds by {-slack:.3g} N (min tension {res.min_tension:.3g} N)"
+    return feasible, status, message
+
+
 class PayloadSearch:
     """Search the DLCC of one model by TPBVP solves.
 
@@ -165,12 +183,7 @@ class PayloadSearch:
 
     def _judge(self, res: TrajectoryResult, wall: float, cpu: float, limit: int | None) -> TrajectoryResult:
         """Apply the feasibility rule to one solve and record it."""
-        feasible, status, message = res.success, res.status.name, res.message
-        slack = (res.stats.get("tension") or {}).get("min_slack_mesh_N")
-        slack = res.min_tension if slack is None else slack
-        if feasible and self.require_tension and slack < -self.tension_tol:
-            feasible, status = False, SolveStatus.TENSION_VIOLATED.name
-            message = f"a cable tension leaves its bounds by {-slack:.3g} N (min tension {res.min_tension:.3g} N)"
+        feasible, status, message = feasibility(res, self.require_tension, self.tension_tol)
         work = int(res.stats.get("node_evaluations", 0))
         self.tries.append(PayloadTry(payload=float(res.payload), feasible=feasible, status=status, message=message,
                                      wall_time_s=wall, nodes=int(res.t.size), cpu_time_s=cpu, evaluations=work,

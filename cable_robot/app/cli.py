@@ -15,9 +15,11 @@ Subcommands:
     sweep   The DLCC over robots x drive stiffness x move duration x boundary, as tasks
             on a Dask cluster (local, or ``--scheduler``), resumable, with a progress bar,
             a parquet table, figures and a recording (:mod:`cable_robot.app.sweep.run`).
+    mintime The shortest duration of the task's move at a payload: a bisection on tf over
+            TPBVPs (indirect) and the NLP with tf free (direct), :mod:`cable_robot.app.mintime`.
     view    Open a rerun recording; without a screen, list it and say how to open it.
 
-``solve``, ``dlcc`` and ``paper`` write a rerun recording (.rrd) by default
+``solve``, ``dlcc``, ``mintime`` and ``paper`` write a rerun recording (.rrd) by default
 (``--no-rerun`` turns it off; see :mod:`cable_robot.app.recording`).
 
 Progress goes to stderr (silenced by ``--quiet``); ``--json`` prints one strict JSON
@@ -44,6 +46,7 @@ from ..errors import CableRobotError
 from . import argtypes, exitcodes
 from .argtypes import DEFAULT_INTERVALS, int_at_least, intervals, nonneg_float, positive_float
 from .commands import cmd_dlcc, cmd_paper, cmd_solve
+from .mintime import cmd_mintime
 from .view import cmd_view
 from .info import cmd_info
 from .sweep.command import add_parser as add_sweep_parser, cmd_sweep
@@ -161,6 +164,26 @@ def build_parser() -> argparse.ArgumentParser:
                         "direct path there (states and multiplier costates), instead of climbing from --m0")
     p.add_argument("--out", type=Path, default=None, help="directory for dlcc.json and the best path")
     _add_rerun(p, "dlcc.rrd")
+    p = sub.add_parser("mintime", help="shortest duration of the task's move at a payload (indirect bisection "
+                                       "on tf and direct NLP with tf free)")
+    _add_common(p)
+    p.add_argument("--model", choices=("rigid", "flexible"), required=True)
+    p.add_argument("--stiffness", type=positive_float(_STIFF), default=None, help="K [N m/rad] (flexible)")
+    p.add_argument("--payload", type=nonneg_float(_KG), required=True, help="payload [kg]")
+    p.add_argument("--method", choices=("both", "bisect", "direct"), default="both",
+                   help="both (default): the indirect bisection, then the direct NLP started at its result; "
+                        "or one of them")
+    p.add_argument("--boundary", choices=("rest", "hold"), default="rest")
+    p.add_argument("--tf", type=positive_float("[s]"), default=None, metavar="SECONDS",
+                   help="first duration tried [s]; default: the robot file's [task] tf")
+    p.add_argument("--tol", type=positive_float("[s]"), default=0.005,
+                   help="width of the bisection's final bracket [s] (default %(default)s)")
+    p.add_argument("--intervals", type=intervals, default=DEFAULT_INTERVALS,
+                   help="collocation intervals (direct method, >= 4; below 20 under-resolved)")
+    _add_caps(p)
+    _add_tension(p)
+    p.add_argument("--out", type=Path, default=None, help="directory for mintime.json and the path")
+    _add_rerun(p, "mintime.rrd")
     p = sub.add_parser("paper", help="the paper's study: 13 kg paths, DLCC table (indirect vs direct), "
                                      "verification, figures")
     _add_common(p)
@@ -245,7 +268,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help (0) or a usage error, already reported in one line
         return exc.code if isinstance(exc.code, int) else exitcodes.USAGE
     handlers = {"info": cmd_info, "solve": cmd_solve, "dlcc": cmd_dlcc, "paper": cmd_paper,
-                "sweep": cmd_sweep, "view": cmd_view}
+                "sweep": cmd_sweep, "view": cmd_view, "mintime": cmd_mintime}
     rc = _run(handlers[args.command], args)
     if rc == exitcodes.INTERRUPTED:
         _forget_unhandled_interrupt()

@@ -1,0 +1,106 @@
+"""``cable-robot mintime``: the shortest duration of the task's move at a payload, by the
+indirect bisection on tf and by the direct NLP with tf free (:mod:`cable_robot.solvers.min_time`)."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+from ..atomic import dumps
+from . import exitcodes
+from .command_support import check_out, combined, deferred, progress, record, rerun_path, save
+
+
+def mintime_data(indirect, direct) -> dict:
+    """What ``mintime --json`` prints and mintime.json holds: each method's summary, the
+    minimum time of the certified method (indirect, else direct) and their relative difference."""
+    out = {"indirect": indirect.summary() if indirect is not None else None,
+           "direct": direct.summary() if direct is not None else None}
+    both = indirect is not None and direct is not None and indirect.success and direct.success
+    out["relative_difference"] = (direct.tf - indirect.tf) / indirect.tf if both else None
+    main = indirect if indirect is not None and indirect.success else direct
+    out["tf_s"] = main.tf if main is not None and main.success else None
+    out["method"] = main.method if main is not None else None
+    best = main.best if main is not None and main.success else None
+    out["verified"] = bool(best.verified) if best is not None else None
+    out["min_tension_N"] = float(best.min_tension) if best is not None else None
+    return out
+
+
+def _print(indirect, direct, data: dict) -> None:
+    for res in (indirect, direct):
+        if res is None:
+            continue
+        name = "indirect (bisection on tf)" if res.method == "bisect" else "direct (tf free in the NLP)"
+        if res.success:
+            extra = f", {res.lower:.4g} s infeasible" if not math.isnan(res.lower) else ""
+            print(f"minimum time, {name}: {res.tf:.4g} s at {res.payload:g} kg{extra} ({res.model}"
+                  f"{'' if res.stiffness is None else f' K={res.stiffness:g}'}, {res.boundary})")
+        else:
+            print(f"minimum time, {name}: none ({res.message})")
+        for t in res.tries:
+            print(f"  tf = {t.tf:8.4f} s  {'ok ' if t.feasible else 'no '} {t.status:<18} {t.nodes:>5} nodes "
+                  f"{t.evaluations:>10,} node evaluations")
+    if data["relative_difference"] is not None:
+        print(f"direct vs indirect: {100 * data['relative_difference']:+.2f}%")
+
+
+def cmd_mintime(args) -> int:
+    from ..codegen.loader import load_robot
+    from ..errors import ParameterError
+    from ..solvers.min_time import direct_min_time, min_time
+    from ..solvers.tpbvp import TPBVPOptions
+
+    if args.model == "rigid" and args.stiffness is not None:
+        raise ParameterError(f"--stiffness '{args.stiffness:g}' sets K of the flexible model's drives; the rigid "
+                             "model has none: drop it, or use --model flexible", value=args.stiffness,
+                             name="--stiffness")
+    say = progress(args.quiet)
+    check_out(args.out)
+    robot = load_robot(args.robot, progress=say)
+    if args.tf is not None:
+        robot = robot.with_duration(args.tf)
+    tension = args.tension == "on"
+    indirect = direct = None
+    if args.method in ("bisect", "both"):
+        say(f"cable-robot: bisection on tf for {args.payload:g} kg ({args.model}) ...")
+        indirect = min_time(robot, args.model, args.payload, stiffness=args.stiffness, boundary=args.boundary,
+                            tol=args.tol, progress=say,
+                            options=TPBVPOptions(max_evaluations=args.max_evaluations, time_limit=args.time_limit,
+                                                 tension=tension))
+    if args.method in ("direct", "both"):
+        say(f"cable-robot: direct NLP with tf free for {args.payload:g} kg ({args.model}, N = {args.intervals}) ...")
+        start = robot.with_duration(indirect.tf) if indirect is not None and indirect.success else robot
+        direct = direct_min_time(start, args.model, args.payload, stiffness=args.stiffness, boundary=args.boundary,
+                                 N=args.intervals, require_tension=tension, progress=say,
+                                 guess=indirect.best if indirect is not None and indirect.success else None)
+    data = mintime_data(indirect, direct)
+    print(dumps(data) if args.json else "", end="\n" if args.json else "", flush=True)
+    if not args.json:
+        _print(indirect, direct, data)
+    sys.stdout.flush()
+    main = indirect if indirect is not None and indirect.success else direct
+    unsaved = None
+    if args.out is not None:
+        from ..atomic import write_json_atomic
+
+        def write():
+            if main is not None and main.best is not None:
+                main.best.save(args.out, stem="mintime_path")
+            write_json_atomic(args.out / "mintime.json", data)
+
+        unsaved = deferred(lambda: save(f"the minimum time into {args.out}", write))
+        if unsaved is None:
+            say(f"cable-robot: wrote {args.out / 'mintime.json'}")
+    if main is not None and main.best is not None:
+        from .recording import record_trajectory
+
+        unsaved = combined(unsaved, deferred(lambda: record(say, "the path at the minimum time", lambda p:
+                                                            record_trajectory(robot.with_duration(main.tf), main.best,
+                                                                              p), rerun_path(args, "mintime.rrd"))))
+    ok = main is not None and main.success
+    if not ok:
+        print(f"cable-robot mintime: {main.message if main is not None else 'nothing solved'}", file=sys.stderr)
+    if unsaved is not None:
+        raise unsaved
+    return exitcodes.OK if ok else exitcodes.FAILED

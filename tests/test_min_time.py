@@ -1,0 +1,80 @@
+"""Minimum-time moves (cable_robot.solvers.min_time): the bisection on tf against a stand-in
+solver whose threshold is known, and both methods on the point mass."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cable_robot import ParameterError
+from cable_robot.solvers.min_time import MinTimeStatus, direct_min_time, min_time
+from cable_robot.solvers.result import SolveStatus, TrajectoryResult
+from cable_robot.solvers.tpbvp import TPBVPOptions
+
+
+def _stand_in(threshold: float, calls: list):
+    """A 'solver' whose move is feasible exactly when tf >= threshold [s]."""
+    def solve(tf, guess, limit):
+        calls.append((tf, None if guess is None else float(guess.t[-1]), limit))
+        ok = tf >= threshold
+        z = np.zeros((6, 3))
+        return TrajectoryResult(model="rigid", payload=1.0, stiffness=None, boundary="rest",
+                                t=np.linspace(0, tf, 3), x=np.zeros((12, 3)), psi=np.zeros((12, 3)), tau=z,
+                                tau_mid=z[:, :2], upper=z + 1, lower=z, tension=z + 1.0, cable_lengths=z,
+                                motor_speed=z, success=ok,
+                                status=SolveStatus.SUCCESS if ok else SolveStatus.TOLERANCE_NOT_MET,
+                                message="" if ok else "diverged", accuracy=0.0, max_residual=0.0, cost=0.0,
+                                stats={"node_evaluations": 1000})
+    return solve
+
+
+@pytest.mark.parametrize("threshold", [0.7234, 1.37, 0.2])
+def test_the_bisection_brackets_a_known_threshold(robot, threshold):
+    """From a start above or below it, the result is the shortest feasible duration found, within
+    tol above the threshold, with an infeasible one within tol below."""
+    calls = []
+    res = min_time(robot, "rigid", 13.0, tol=0.002, solve=_stand_in(threshold, calls))
+    assert res.success and res.status is MinTimeStatus.BRACKETED
+    assert threshold <= res.tf <= threshold + 0.002 and res.lower < threshold and res.tf - res.lower <= 0.002
+    assert [t.tf for t in res.tries] == [c[0] for c in calls]
+    feasible = [t.tf for t in res.tries if t.feasible]
+    assert all(t.feasible == (t.tf >= threshold) for t in res.tries)  # monotone, as the stand-in
+    assert res.tf == min(feasible) and res.best.t[-1] == pytest.approx(res.tf)
+    # every try after the first feasible one is warm-started from the nearest feasible path
+    firsts = next(i for i, t in enumerate(res.tries) if t.feasible)
+    assert all(c[1] is not None for c in calls[firsts + 1:])
+
+
+def test_no_feasible_duration_is_named(robot):
+    res = min_time(robot, "rigid", 13.0, solve=_stand_in(1e9, []))
+    assert not res.success and res.status is MinTimeStatus.NO_FEASIBLE_DURATION and np.isnan(res.tf)
+    assert "static capacity" in res.message
+
+
+def test_the_work_cap_follows_the_feasible_tries(robot):
+    calls = []
+    min_time(robot, "rigid", 13.0, solve=_stand_in(0.7, calls), options=TPBVPOptions(max_evaluations=500_000))
+    assert calls[0][2] == 500_000  # nothing feasible yet: the options' cap
+    assert all(c[2] == 100_000 for c in calls[1:])  # then 10 x 1000, at least min_evaluations
+
+
+@pytest.mark.parametrize("kw", [{"tol": 0.0}, {"payload": -1.0}, {"tf0": 0.0}, {"tf0": float("nan")}])
+def test_bad_arguments_are_parameter_errors(robot, kw):
+    args = {"payload": 13.0, **kw}
+    with pytest.raises(ParameterError):
+        min_time(robot, "rigid", args.pop("payload"), solve=_stand_in(1.0, []), **args)
+
+
+def test_both_methods_agree_on_the_point_mass(point_mass_robot):
+    """Rigid, torque-only (the rigid indirect method keeps no tension bound, docs/model.md §4):
+    the bisection and the NLP with tf free within 1 %; and the inverse of the DLCC: at the 1 s
+    move's DLCC (14.46 kg, tests/test_cable_count.py) the minimum time is 1 s."""
+    opts = TPBVPOptions(tension=False)
+    ind = min_time(point_mass_robot, "rigid", 9.0, tol=0.005, options=opts)
+    direct = direct_min_time(point_mass_robot.with_duration(ind.tf), "rigid", 9.0, require_tension=False,
+                             guess=ind.best)
+    assert ind.success and direct.success and ind.best.verified
+    assert direct.tf == pytest.approx(ind.tf, rel=0.01)
+    assert ind.tf < 1.0  # 9 kg is well under the 1 s capacity
+    at_dlcc = direct_min_time(point_mass_robot, "rigid", 14.46, require_tension=False)
+    assert at_dlcc.tf == pytest.approx(1.0, abs=0.01)

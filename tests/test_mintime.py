@@ -1,0 +1,44 @@
+"""``cable-robot mintime`` (cable_robot.app.mintime) on the point mass."""
+
+from __future__ import annotations
+
+import json
+import math
+
+from cable_robot.app.cli import main
+from cable_robot.config import bundled_robot_path
+
+PM = str(bundled_robot_path("point_mass_robot"))
+
+
+def _strict(text: str):
+    return json.loads(text, parse_constant=lambda c: (_ for _ in ()).throw(ValueError(c)))
+
+
+def test_mintime_prints_both_methods_and_saves_them(point_mass_robot, tmp_path, capsys):
+    out = tmp_path / "mt"
+    rc = main(["mintime", "--robot", PM, "--model", "rigid", "--payload", "9", "--tension", "off", "--tol", "0.01",
+               "--json", "--quiet", "--out", str(out), "--no-rerun"])
+    cap = capsys.readouterr()
+    assert rc == 0, cap.err
+    d = _strict(cap.out)
+    assert d["method"] == "bisect" and d["indirect"]["search_status"] == "BRACKETED"
+    assert d["direct"]["search_status"] == "OPTIMUM" and abs(d["relative_difference"]) < 0.01
+    assert d["tf_s"] == d["indirect"]["tf_s"] and d["indirect"]["lower_s"] < d["tf_s"] < 1.0
+    assert d["verified"] is True and not math.isnan(d["min_tension_N"])
+    assert _strict((out / "mintime.json").read_text()) == d
+    assert (out / "mintime_path.json").is_file() and (out / "mintime_path.npz").is_file()
+
+
+def test_mintime_text_report(point_mass_robot, capsys):
+    rc = main(["mintime", "--robot", PM, "--model", "rigid", "--payload", "9", "--tension", "off", "--method",
+               "direct", "--quiet", "--no-rerun"])
+    text = capsys.readouterr().out
+    assert rc == 0 and text.startswith("minimum time, direct (tf free in the NLP): ")
+
+
+def test_mintime_misuse_exits_2_in_one_line(capsys):
+    assert main(["mintime", "--model", "rigid", "--payload", "9", "--stiffness", "20", "--no-rerun"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--stiffness" in err and len(err.splitlines()) == 1
+    assert main(["mintime", "--model", "rigid", "--payload", "-1"]) == 2
