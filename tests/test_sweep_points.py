@@ -17,6 +17,8 @@ from cable_robot.errors import ParameterError
 def test_lists_parse_with_rigid_and_drop_duplicates():
     assert parse_stiffnesses("2, 5,rigid,5,RIGID") == (2.0, 5.0, None)
     assert parse_durations("0.5,1,2") == (0.5, 1.0, 2.0)
+    assert parse_durations("0.5:2:0.25") == (0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0)
+    assert parse_durations("1, 0.6:1.2:0.3") == (1.0, 0.6, 0.9, 1.2)  # a range's values meet written ones
     assert parse_boundaries("rest,hold,rest") == ("rest", "hold")
     assert parse_boundaries("both") == parse_boundaries("Hold,REST,both") [::-1] == ("rest", "hold")
 
@@ -27,6 +29,10 @@ def test_lists_parse_with_rigid_and_drop_duplicates():
     (parse_stiffnesses, "stiff", ("--stiffness", "'stiff'")),
     (parse_durations, "1,0", ("--tf", "'0'", "[s]")),
     (parse_durations, "1,nan", ("--tf", "'nan'")),
+    (parse_durations, "2:0.5:0.25", ("--tf", "start < stop")),
+    (parse_durations, "0.5:2", ("--tf", "start:stop:step")),
+    (parse_durations, "0.5:2:0", ("--tf", "'0'")),
+    (parse_durations, "0.1:100:0.001", ("--tf", "at most 200")),
     (parse_boundaries, "rest,held", ("--boundary", "'held'", "'rest'", "'hold'")),
 ])
 def test_bad_lists_are_parameter_errors_naming_the_value(fn, text, words):

@@ -15,6 +15,8 @@ Subcommands:
     sweep   The DLCC over robots x drive stiffness x move duration x boundary, as tasks
             on a Dask cluster (local, or ``--scheduler``), resumable, with a progress bar,
             a parquet table, figures and a recording (:mod:`cable_robot.app.sweep.run`).
+    frontier The payload-duration frontier: the DLCC against tf per model on the sweep engine
+            (:mod:`cable_robot.app.frontier`).
     mintime The shortest duration of the task's move at a payload: a bisection on tf over
             TPBVPs (indirect) and the NLP with tf free (direct), :mod:`cable_robot.app.mintime`.
     view    Open a rerun recording; without a screen, list it and say how to open it.
@@ -49,7 +51,8 @@ from .commands import cmd_dlcc, cmd_paper, cmd_solve
 from .mintime import cmd_mintime
 from .view import cmd_view
 from .info import cmd_info
-from .sweep.command import add_parser as add_sweep_parser, cmd_sweep
+from .frontier import add_parser as add_frontier_parser, cmd_frontier
+from .sweep.command import add_engine_options, add_parser as add_sweep_parser, cmd_sweep
 
 _KG, _STIFF = "[kg]", "[N m/rad]"
 
@@ -215,6 +218,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also compute the direct DLCC with T >= 0 imposed (rest; minutes per flexible model)")
     _add_rerun(p, "paper.rrd")
     add_sweep_parser(sub, _add_caps, _add_bvp, _add_rerun, argtypes, _add_tension)
+    add_frontier_parser(sub, lambda p: add_engine_options(p, _add_caps, _add_bvp, _add_rerun, argtypes, _add_tension))
     p = sub.add_parser("view", help="open a rerun recording (.rrd) in the viewer, or say how to")
     p.add_argument("file", type=Path, help="the .rrd file")
     p.add_argument("--print", dest="print_only", action="store_true",
@@ -268,7 +272,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help (0) or a usage error, already reported in one line
         return exc.code if isinstance(exc.code, int) else exitcodes.USAGE
     handlers = {"info": cmd_info, "solve": cmd_solve, "dlcc": cmd_dlcc, "paper": cmd_paper,
-                "sweep": cmd_sweep, "view": cmd_view, "mintime": cmd_mintime}
+                "sweep": cmd_sweep, "view": cmd_view, "mintime": cmd_mintime, "frontier": cmd_frontier}
     rc = _run(handlers[args.command], args)
     if rc == exitcodes.INTERRUPTED:
         _forget_unhandled_interrupt()

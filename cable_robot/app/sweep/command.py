@@ -22,7 +22,9 @@ from ..command_support import check_out, deferred, precompile_for, progress, rec
 from ..argtypes import resolution_warnings
 
 
-def cmd_sweep(args) -> int:
+def cmd_sweep(args, extra_figures=None) -> int:
+    """Run the sweep of ``args`` (see the module docstring); ``extra_figures(records, out) -> [Path]``
+    writes more figures beside the sweep's own (``cable-robot frontier``)."""
     from .run import run_sweep
     from .points import RobotSpec, grid, parse_boundaries, parse_durations, parse_stiffnesses
     from .report import record_sweep, table_text, write_figures
@@ -70,7 +72,9 @@ def cmd_sweep(args) -> int:
     if unsaved is None and not args.no_figures and records:
         figs: list = []
         unsaved = deferred(lambda: save(f"the figures into {args.out / 'figures'}",
-                                          lambda: figs.extend(write_figures(records, args.out))))
+                                          lambda: figs.extend(write_figures(records, args.out)
+                                                              + (extra_figures(records, args.out)
+                                                                 if extra_figures is not None else []))))
         if unsaved is None:
             say(f"cable-robot sweep: wrote {len(figs)} figures into {args.out / 'figures'}")
     if unsaved is None and records:
@@ -112,6 +116,15 @@ def add_parser(sub, common_caps, add_bvp, add_rerun, types, add_tension=None) ->
                    help="capacity definitions, comma-separated: rest, hold, or both (default: %(default)s)")
     p.add_argument("--out", type=Path, default=Path("sweep"),
                    help="output directory: points.parquet, paths/, figures/, sweep.rrd (default: %(default)s)")
+    add_engine_options(p, common_caps, add_bvp, add_rerun, types, add_tension)
+
+
+def add_engine_options(p, common_caps, add_bvp, add_rerun, types, add_tension=None) -> None:
+    """The options of the sweep engine, shared by ``sweep`` and ``frontier``: the cluster, the
+    retries, the DLCC's tolerance, grid and caps, the output switches (arguments as for
+    :func:`add_parser`)."""
+    import os
+
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="run on this running Dask cluster (default: a local cluster)")
     p.add_argument("--workers", type=types.int_at_least(1, "worker processes"), default=os.cpu_count() or 1,

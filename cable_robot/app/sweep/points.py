@@ -100,19 +100,41 @@ def parse_stiffnesses(text: str) -> tuple[float | None, ...]:
     return tuple(dict.fromkeys(out))
 
 
+#: Durations a range ``start:stop:step`` may expand to at most.
+MAX_RANGE_POINTS = 200
+
+
 def parse_durations(text: str) -> tuple[float, ...]:
-    """``"0.5,1,2"`` -> ``(0.5, 1.0, 2.0)`` [s].
+    """``"0.5,1,2"`` -> ``(0.5, 1.0, 2.0)`` [s]; an entry ``start:stop:step`` is the range from
+    start to stop (included) in steps, e.g. ``"0.5:2:0.25"`` -> 0.5, 0.75, ..., 2.0.
 
     Args:
-        text: Comma-separated move durations [s].
+        text: Comma-separated move durations or ranges [s].
 
     Returns:
-        The durations, each once, in order.
+        The durations, each once, in order (rounded to 1e-9 s, so that a range's steps
+        meet the same values as written ones).
 
     Raises:
-        ParameterError: An entry is not a number > 0.
+        ParameterError: An entry is not a number > 0, or a range is not start < stop with a
+            step > 0 and at most :data:`MAX_RANGE_POINTS` values.
     """
-    return tuple(dict.fromkeys(_number(item, "tf", "[s]") for item in _items(text, "tf")))
+    out = []
+    for item in _items(text, "tf"):
+        if ":" not in item:
+            out.append(_number(item, "tf", "[s]"))
+            continue
+        parts = item.split(":")
+        if len(parts) != 3:
+            raise ParameterError(f"--tf: a range is start:stop:step, e.g. 0.5:2:0.25 [s], got {item!r}", value=item,
+                                 name="tf")
+        a, b, h = (_number(v, "tf", "[s]") for v in parts)
+        count = math.floor((b - a) / h + 1e-9) + 1
+        if not b > a or count > MAX_RANGE_POINTS:
+            raise ParameterError(f"--tf: the range {item!r} needs start < stop and at most {MAX_RANGE_POINTS} "
+                                 f"steps (it has {max(count, 0)})", value=item, name="tf")
+        out.extend(a + i * h for i in range(count))
+    return tuple(dict.fromkeys(round(v, 9) for v in out))
 
 
 def parse_boundaries(text: str) -> tuple[str, ...]:

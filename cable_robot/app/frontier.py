@@ -1,0 +1,131 @@
+"""``cable-robot frontier``: the payload-duration frontier of one robot, on the sweep engine.
+
+The DLCC of each model against the move's duration tf (``rest``, both methods), as the
+points of a sweep (:mod:`cable_robot.app.sweep`): on a local Dask cluster or a running one,
+with its progress bar, Ctrl-C, resume (``OUT/points.parquet``) and killed-worker handling.
+Read the other way, the same curve is the minimum time of each payload: the DLCC at tf is
+the heaviest payload whose minimum time is tf (the two questions are inverse to each
+other; ``cable-robot mintime`` answers one point of it directly). Beside the sweep's own
+files it writes ``figures/frontier_<robot>.png`` (:func:`fig_frontier`).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from .figures import pyplot, save_figure
+
+
+def fig_frontier(records: Sequence[dict], title: str, paper: Mapping[str, float] | None = None):
+    """The frontier: DLCC against tf (left) and the minimum time against payload (right).
+
+    One line per model (indirect: circles on a line; direct: crosses), the rigid model
+    thick, as the envelope the flexible ones approach as K grows; the static capacity as
+    a dashed horizontal line (the limit of long, slow moves for `hold`, a level the `rest`
+    definition exceeds); the paper's 1 s values as stars, where given.
+
+    Args:
+        records: One robot's sweep records (``rest``).
+        title: Figure title.
+        paper: ``{model label: kg}`` at tf = 1 s to mark (None: none).
+
+    Returns:
+        The ``matplotlib.figure.Figure``.
+    """
+    plt = pyplot()
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4.6))
+    models = sorted({r["model"] for r in records}, key=lambda m: (m == "rigid", -_stiffness(m)))
+    for k, model in enumerate(models):
+        rows = sorted((r for r in records if r["model"] == model), key=lambda r: r["tf"])
+        tf = np.array([r["tf"] for r in rows])
+        ind = np.array([np.nan if r.get("indirect_kg") is None else r["indirect_kg"] for r in rows])
+        dir_ = np.array([np.nan if r.get("direct_kg") is None else r["direct_kg"] for r in rows])
+        rigid = model == "rigid"
+        style = {"color": "k" if rigid else f"C{k % 10}", "lw": 2.6 if rigid else 1.4}
+        label = "rigid (the envelope)" if rigid else model
+        ax.plot(tf, ind, marker="o", label=f"{label}, indirect", **style)
+        ax.plot(tf, dir_, ls="none", marker="x", ms=7, color=style["color"], label=f"{label}, direct")
+        ax2.plot(ind, tf, marker="o", label=label, **style)
+    caps = [r["static_capacity_kg"] for r in records if r.get("static_capacity_kg") is not None]
+    if caps:
+        cap = float(np.min(caps))
+        ax.axhline(cap, color="0.4", ls="--", lw=1.0, label=f"static capacity {cap:.2f} kg")
+        ax2.axvline(cap, color="0.4", ls="--", lw=1.0, label="static capacity")
+    for model, kg in (paper or {}).items():
+        ax.plot([1.0], [kg], marker="*", ms=12, ls="none", color="0.5", markeredgecolor="k",
+                label=f"paper, {model} at 1 s" if model == next(iter(paper)) else None)
+    ax.set_xlabel("move duration tf [s]")
+    ax.set_ylabel("DLCC [kg]")
+    ax.set_title("payload against duration (rest)")
+    ax2.set_xlabel("payload [kg]")
+    ax2.set_ylabel("minimum time [s]")
+    ax2.set_title("minimum time against payload (the same points)")
+    for a in (ax, ax2):
+        a.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2, loc="lower right")
+    ax2.legend(fontsize=7, loc="upper left")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def _stiffness(model: str) -> float:
+    return float(model.split("=")[1]) if model.startswith("K=") else float("inf")
+
+
+def frontier_figures(records: Sequence[dict], out: Path, grid: set[tuple]) -> list[Path]:
+    """``figures/frontier_<robot>.png`` per robot, from the records of this command's grid
+    (``(robot_id, model, tf)`` in ``grid``; ``OUT`` may hold other points too)."""
+    from .recording import entity_name
+    from .study.config import PAPER_DLCC_KG, PAPER_ROBOT
+
+    mine = [r for r in records if (r["robot_id"], r["model"], r["tf"]) in grid and r["boundary"] == "rest"]
+    written = []
+    for rid in dict.fromkeys(r["robot_id"] for r in mine):
+        rows = [r for r in mine if r["robot_id"] == rid]
+        name = rows[0]["robot"]
+        paper = {m: v for m, v in PAPER_DLCC_KG.items() if any(r["model"] == m for r in rows)} \
+            if name == PAPER_ROBOT else None
+        written.append(save_figure(fig_frontier(rows, f"{name}: the payload-duration frontier", paper),
+                                   out / "figures" / f"frontier_{entity_name(name)}.png"))
+    return written
+
+
+def _model_list(text: str) -> str:
+    """``--model rigid,20,5`` as the sweep's ``--stiffness`` list (``rigid`` or K values)."""
+    return ",".join(s.strip() for s in str(text).split(","))
+
+
+def cmd_frontier(args) -> int:
+    from .sweep.command import cmd_sweep
+    from .sweep.points import RobotSpec, parse_durations, parse_stiffnesses
+
+    spec = RobotSpec.read(args.robot)
+    stiff = parse_stiffnesses(_model_list(args.model))
+    durations = parse_durations(args.tf)
+    labels = {None: "rigid", **{k: f"K={k:g}" for k in stiff if k is not None}}
+    grid = {(spec.ident, labels[k], tf) for k in stiff for tf in durations}
+    sweep_args = argparse.Namespace(**{**vars(args), "robot": [args.robot] if args.robot else None,
+                                       "stiffness": _model_list(args.model), "boundary": "rest"})
+    return cmd_sweep(sweep_args, extra_figures=lambda records, out: frontier_figures(records, out, grid))
+
+
+def add_parser(sub, add_sweep_options) -> None:
+    """Add the ``frontier`` subparser; ``add_sweep_options(p)`` adds the sweep's engine options."""
+    p = sub.add_parser("frontier", help="the payload-duration frontier: DLCC against tf per model, on Dask "
+                                        "(resumable, as a sweep)")
+    p.add_argument("--robot", type=Path, default=None, metavar="ROBOT.toml",
+                   help="robot file (default: the bundled robot)")
+    p.add_argument("--model", default="rigid,20,5", metavar="M,M,...",
+                   help="models, comma-separated: 'rigid' or a drive stiffness K [N m/rad] (default: %(default)s)")
+    p.add_argument("--tf", default="0.5:2:0.25", metavar="T0:T1:STEP",
+                   help="move durations [s]: a range start:stop:step and/or values, comma-separated "
+                        "(default: %(default)s)")
+    p.add_argument("--out", type=Path, default=Path("frontier"),
+                   help="output directory: points.parquet, paths/, figures/ (frontier_<robot>.png), "
+                        "sweep.rrd (default: %(default)s)")
+    add_sweep_options(p)
