@@ -65,3 +65,15 @@ def test_a_small_frontier_is_monotone_and_a_rerun_recomputes_nothing(point_mass_
     again = json.loads(capsys.readouterr().out)
     assert (again["computed"], again["skipped"]) == (0, 2)
     assert [r["indirect_kg"] for r in again["rows"]] == [r["indirect_kg"] for r in first["rows"]]
+
+
+def test_the_python_api_returns_the_table(point_mass_robot):
+    from concurrent.futures import ThreadPoolExecutor
+
+    from cable_robot.app.frontier import frontier
+
+    with ThreadPoolExecutor(1) as pool:
+        table = frontier(PM, models=[None], durations=[1.0], executor=pool)
+    rows = table.to_pylist()
+    assert table.num_rows == 1 and rows[0]["model"] == "rigid" and rows[0]["tf"] == 1.0
+    assert rows[0]["status"] == "ok" and abs(rows[0]["indirect_kg"] - 14.465) < 0.1

@@ -95,6 +95,40 @@ def frontier_figures(records: Sequence[dict], out: Path, grid: set[tuple]) -> li
     return written
 
 
+def frontier(robot=None, models: Sequence[float | None] = (None, 20.0, 5.0),
+             durations: Sequence[float] = tuple(0.5 + 0.25 * i for i in range(7)), *, out: str | Path | None = None,
+             executor=None, workers: int | None = None, settings=None, progress: bool = False):
+    """The frontier as a table: one row per (model, tf), ``rest``, both methods (Python API).
+
+    Args:
+        robot: The robot file (None: the bundled robot).
+        models: Drive stiffnesses K [N m/rad]; None is the rigid model.
+        durations: Move durations [s].
+        out: Output directory, resumable as a sweep's (None: in memory only).
+        executor: A Dask client, a scheduler address, a ``concurrent.futures`` executor,
+            or None for a local Dask cluster (:func:`cable_robot.app.sweep.run.run_sweep`).
+        workers: Worker processes of a local cluster.
+        settings: :class:`cable_robot.app.sweep.worker.SweepSettings` (tolerance, grid, caps).
+        progress: Show the progress bar.
+
+    Returns:
+        The :class:`pyarrow.Table` of the points (:data:`cable_robot.app.sweep.store.SCHEMA`;
+        ``.to_pandas()`` where pandas is installed), sorted by model and duration.
+    """
+    from .sweep.points import RobotSpec, grid
+    from .sweep.run import run_sweep
+
+    spec = RobotSpec.read(robot)
+    points = grid([spec], list(models), [float(t) for t in durations], ("rest",))
+    table = run_sweep(points, executor, settings=settings, out=out, workers=workers, progress=progress).table
+    keys = {p.key for p in points}
+    rows = sorted((r for r in table.to_pylist() if r["key"] in keys),
+                  key=lambda r: (r["stiffness"] is None, r["stiffness"] or 0.0, r["tf"]))
+    from .sweep.store import to_table
+
+    return to_table(rows)
+
+
 def _model_list(text: str) -> str:
     """``--model rigid,20,5`` as the sweep's ``--stiffness`` list (``rigid`` or K values)."""
     return ",".join(s.strip() for s in str(text).split(","))
