@@ -239,7 +239,7 @@ def min_time(robot, kind: str, payload: float, *, stiffness=None, boundary: str 
                          boundary=boundary, payload=float(payload), tf=hi, lower=lo, success=True,
                          status=MinTimeStatus.BRACKETED,
                          message=f"minimum time {hi:.4g} s at {payload:g} kg: {lo:.4g} s is infeasible "
-                                 f"({tries[-1].message if not tries[-1].feasible else 'the bracket'})",
+                                 f"({next(t for t in tries if t.tf == lo).status})",
                          tries=tuple(tries), best=feasible[hi], wall_time_s=time.perf_counter() - t_start,
                          require_tension=options.tension)
 
