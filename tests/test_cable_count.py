@@ -196,11 +196,11 @@ def test_a_planar_point_mass_moves_on_three_cables(planar_robot):
     """The smallest platform the package takes: its path, tensions and the Fig. 4 positions."""
     from cable_robot.app.figures import fig_paths_xyz
     from cable_robot.app.study.report import platform_positions
-    from cable_robot.solvers.tpbvp import TPBVPSolver
+    from cable_robot.solvers.tpbvp import TPBVPOptions, TPBVPSolver
 
     rob = planar_robot
     assert (rob.n, rob.kinematics.nx) == (3, 2)
-    res = TPBVPSolver(rob, "rigid").solve(2.0)
+    res = TPBVPSolver(rob, "rigid", TPBVPOptions(backend="vm")).solve(2.0)  # CasADi's VM: nothing to compile
     assert res.success and res.verified and res.tension.shape[0] == 3
     P = platform_positions(rob)(res.x)
     np.testing.assert_allclose(P[[0, 2]], res.x[:2], atol=1e-12)  # x and z of B; y stays 0
