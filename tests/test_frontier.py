@@ -39,7 +39,7 @@ def test_the_figure_has_the_envelope_the_static_capacity_and_the_papers_point():
     left, right = fig.axes
     labels = [t.get_text() for t in left.get_legend().get_texts()]
     assert "rigid (the envelope), indirect" in labels and "static capacity 18.63 kg" in labels
-    assert "paper, rigid at 1 s" in labels
+    assert "paper at 1 s (rigid, K=20)" in labels
     # the right panel is the same points with the axes swapped: minimum time against payload
     (rigid_left,) = [ln for ln in left.get_lines() if ln.get_label() == "rigid (the envelope), indirect"]
     (rigid_right,) = [ln for ln in right.get_lines() if ln.get_label() == "rigid (the envelope)"]
@@ -48,7 +48,8 @@ def test_the_figure_has_the_envelope_the_static_capacity_and_the_papers_point():
 
 
 def test_a_small_frontier_is_monotone_and_a_rerun_recomputes_nothing(point_mass_robot, tmp_path, capsys):
-    """Rigid, on a local cluster of one worker: a longer move carries at least as much."""
+    """Rigid, on a local cluster of one worker: a longer move carries at least as much (here, on
+    the frontier's rising branch, below its peak near 1.5 s)."""
     import json
 
     out = tmp_path / "fr"
@@ -77,3 +78,11 @@ def test_the_python_api_returns_the_table(point_mass_robot):
     rows = table.to_pylist()
     assert table.num_rows == 1 and rows[0]["model"] == "rigid" and rows[0]["tf"] == 1.0
     assert rows[0]["status"] == "ok" and abs(rows[0]["indirect_kg"] - 14.465) < 0.1
+
+
+def test_the_minimum_time_branch_drops_the_falling_side():
+    from cable_robot.app.frontier import minimum_time_branch
+
+    tf = np.array([1.0, 0.5, 1.5, 2.0, 0.75])
+    dlcc = np.array([23.9, np.nan, 26.3, 25.8, 12.2])
+    np.testing.assert_array_equal(minimum_time_branch(tf, dlcc), [True, False, True, False, True])

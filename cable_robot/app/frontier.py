@@ -25,8 +25,10 @@ def fig_frontier(records: Sequence[dict], title: str, paper: Mapping[str, float]
 
     One line per model (indirect: circles on a line; direct: crosses), the rigid model
     thick, as the envelope the flexible ones approach as K grows; the static capacity as
-    a dashed horizontal line (the limit of long, slow moves for `hold`, a level the `rest`
-    definition exceeds); the paper's 1 s values as stars, where given.
+    a dashed horizontal line (the level long, slow moves fall back to: they must hold the
+    load); the paper's 1 s values as stars, where given. The right panel reads the
+    indirect points the other way, minimum time against payload, on their rising branch
+    (:func:`minimum_time_branch`).
 
     Args:
         records: One robot's sweep records (``rest``).
@@ -49,7 +51,8 @@ def fig_frontier(records: Sequence[dict], title: str, paper: Mapping[str, float]
         label = "rigid (the envelope)" if rigid else model
         ax.plot(tf, ind, marker="o", label=f"{label}, indirect", **style)
         ax.plot(tf, dir_, ls="none", marker="x", ms=7, color=style["color"], label=f"{label}, direct")
-        ax2.plot(ind, tf, marker="o", label=label, **style)
+        rising = minimum_time_branch(tf, ind)
+        ax2.plot(ind[rising], tf[rising], marker="o", label=label, **style)
     caps = [r["static_capacity_kg"] for r in records if r.get("static_capacity_kg") is not None]
     if caps:
         cap = float(np.min(caps))
@@ -57,13 +60,13 @@ def fig_frontier(records: Sequence[dict], title: str, paper: Mapping[str, float]
         ax2.axvline(cap, color="0.4", ls="--", lw=1.0, label="static capacity")
     for model, kg in (paper or {}).items():
         ax.plot([1.0], [kg], marker="*", ms=12, ls="none", color="0.5", markeredgecolor="k",
-                label=f"paper, {model} at 1 s" if model == next(iter(paper)) else None)
+                label=f"paper at 1 s ({', '.join(paper)})" if model == next(iter(paper)) else None)
     ax.set_xlabel("move duration tf [s]")
     ax.set_ylabel("DLCC [kg]")
     ax.set_title("payload against duration (rest)")
     ax2.set_xlabel("payload [kg]")
     ax2.set_ylabel("minimum time [s]")
-    ax2.set_title("minimum time against payload (the same points)")
+    ax2.set_title("minimum time against payload (the rising branch)")
     for a in (ax, ax2):
         a.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2, loc="lower right")
@@ -71,6 +74,21 @@ def fig_frontier(records: Sequence[dict], title: str, paper: Mapping[str, float]
     fig.suptitle(title)
     fig.tight_layout()
     return fig
+
+
+def minimum_time_branch(tf: np.ndarray, dlcc: np.ndarray) -> np.ndarray:
+    """The points of a frontier that are minimum times: those whose DLCC exceeds that of
+    every shorter duration (a mask over ``tf``, sorted ascending).
+
+    Above the static capacity a longer `rest` move must hold the load for longer, so the
+    DLCC falls again past its peak; a payload on that falling branch is carried sooner, at
+    the rising branch's duration, so those points are no minimum times.
+    """
+    best, keep = -np.inf, np.zeros(len(tf), dtype=bool)
+    for i in np.argsort(tf, kind="stable"):
+        if np.isfinite(dlcc[i]) and dlcc[i] > best:
+            keep[i], best = True, dlcc[i]
+    return keep
 
 
 def _stiffness(model: str) -> float:
