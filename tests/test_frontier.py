@@ -68,16 +68,25 @@ def test_a_small_frontier_is_monotone_and_a_rerun_recomputes_nothing(point_mass_
     assert [r["indirect_kg"] for r in again["rows"]] == [r["indirect_kg"] for r in first["rows"]]
 
 
-def test_the_python_api_returns_the_table(point_mass_robot):
-    from concurrent.futures import ThreadPoolExecutor
-
+def test_the_python_api_returns_the_grids_rows_sorted(monkeypatch, stand_in):
+    """A table of this grid's points only (the store may hold others), rigid last, by tf."""
+    import cable_robot.app.sweep.run as run
     from cable_robot.app.frontier import frontier
+    from cable_robot.app.sweep.store import to_table
 
-    with ThreadPoolExecutor(1) as pool:
-        table = frontier(PM, models=[None], durations=[1.0], executor=pool)
+    seen = stand_in()
+    real = run.run_sweep
+
+    def with_a_stranger(points, executor=None, **kw):
+        res = real(points, executor, **kw)
+        other = dict(res.table.to_pylist()[0], key="another grid's point")
+        return res.__class__(**{**res.__dict__, "table": to_table(res.table.to_pylist()[::-1] + [other])})
+
+    monkeypatch.setattr(run, "run_sweep", with_a_stranger)
+    table = frontier(PM, models=[None, 20.0], durations=[1.0, 0.8], executor="tcp://127.0.0.1:9")
     rows = table.to_pylist()
-    assert table.num_rows == 1 and rows[0]["model"] == "rigid" and rows[0]["tf"] == 1.0
-    assert rows[0]["status"] == "ok" and abs(rows[0]["indirect_kg"] - 14.465) < 0.1
+    assert [(r["model"], r["tf"]) for r in rows] == [("K=20", 0.8), ("K=20", 1.0), ("rigid", 0.8), ("rigid", 1.0)]
+    assert {p.boundary for p in seen["points"]} == {"rest"} and seen["executor"] == "tcp://127.0.0.1:9"
 
 
 def test_the_minimum_time_branch_drops_the_falling_side():
