@@ -5,7 +5,6 @@ that ties a 7-cable robot to the 6-cable default one."""
 from __future__ import annotations
 
 import json
-import re
 import xml.etree.ElementTree as ET
 
 import numpy as np

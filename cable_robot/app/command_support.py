@@ -136,3 +136,23 @@ def precompile_for(robot, kinds, boundaries, say, direct: bool = False) -> None:
 
     variants = [(k, b) for k in dict.fromkeys(kinds) for b in dict.fromkeys(("rest", *boundaries))]
     precompile(robot, variants, progress=say, direct=direct)
+
+
+def begin(args):
+    """What a solving command starts with: its progress sink, the ``--out`` check, the robot
+    (at ``--tf`` where the command has one and it is given).
+
+    Raises:
+        ParameterError: ``--stiffness`` with ``--model rigid`` (the rigid model has no spring).
+    """
+    from ..codegen.loader import load_robot
+    from ..errors import ParameterError
+
+    if getattr(args, "model", None) == "rigid" and getattr(args, "stiffness", None) is not None:
+        raise ParameterError(f"--stiffness '{args.stiffness:g}' sets K of the flexible model's drives; the rigid "
+                             "model has none: drop it, or use --model flexible", value=args.stiffness,
+                             name="--stiffness")
+    say = progress(args.quiet)
+    check_out(args.out)
+    robot = load_robot(args.robot, progress=say)
+    return say, robot if getattr(args, "tf", None) is None else robot.with_duration(args.tf)

@@ -13,10 +13,9 @@ import os
 import sys
 
 from ..atomic import dumps
-from ..errors import ParameterError
 from . import exitcodes
 from .argtypes import check_dlcc_options, resolution_warnings
-from .command_support import check_out, combined, deferred, node_cap, precompile_for, progress, record, rerun_path, save, warn
+from .command_support import begin, check_out, combined, deferred, node_cap, precompile_for, progress, record, rerun_path, save, warn
 
 
 def cmd_paper(args) -> int:
@@ -62,20 +61,6 @@ def cmd_paper(args) -> int:
     return exitcodes.OK if study.checks["all_converged"] else exitcodes.FAILED
 
 
-def _begin(args):
-    """What a solving command starts with: its progress sink, the ``--out`` check, the robot."""
-    from ..codegen.loader import load_robot
-
-    if getattr(args, "model", None) == "rigid" and getattr(args, "stiffness", None) is not None:
-        raise ParameterError(f"--stiffness '{args.stiffness:g}' sets K of the flexible model's drives; the rigid "
-                             "model has none: drop it, or use --model flexible", value=args.stiffness,
-                             name="--stiffness")
-    say = progress(args.quiet)
-    check_out(args.out)
-    robot = load_robot(args.robot, progress=say)
-    return say, robot if getattr(args, "tf", None) is None else robot.with_duration(args.tf)
-
-
 def _direct_optimum(args, robot, say):
     """The direct DLCC of ``dlcc``: its max-payload NLP (refined with ``--refine``)."""
     from ..solvers.method import DirectSolver
@@ -99,7 +84,7 @@ def cmd_dlcc(args) -> int:
     step, tol = (1.0 if args.step is None else args.step), (0.01 if args.tol is None else args.tol)
     uses_direct = args.method == "direct" or args.from_direct
     args.warnings = warn("dlcc", resolution_warnings(args.intervals)) if uses_direct else []
-    say, robot = _begin(args)
+    say, robot = begin(args)
     from ..atomic import write_json_atomic
 
     d = _direct_optimum(args, robot, say) if uses_direct else None
@@ -227,7 +212,7 @@ def cmd_solve(args) -> int:
 
     from .diagnosis import capacity_hint, duration_hint, tension_warnings
 
-    say, robot = _begin(args)
+    say, robot = begin(args)
     cap = robot.static_capacity()
     if args.boundary == "hold" and args.payload > cap:
         return _above_static_capacity(args, robot, cap)

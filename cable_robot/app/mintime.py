@@ -8,7 +8,7 @@ import sys
 
 from ..atomic import dumps
 from . import exitcodes
-from .command_support import check_out, combined, deferred, progress, record, rerun_path, save
+from .command_support import begin, combined, deferred, record, rerun_path, save
 
 
 def mintime_data(indirect, direct) -> dict:
@@ -46,20 +46,10 @@ def _print(indirect, direct, data: dict) -> None:
 
 
 def cmd_mintime(args) -> int:
-    from ..codegen.loader import load_robot
-    from ..errors import ParameterError
     from ..solvers.min_time import direct_min_time, min_time
     from ..solvers.tpbvp import TPBVPOptions
 
-    if args.model == "rigid" and args.stiffness is not None:
-        raise ParameterError(f"--stiffness '{args.stiffness:g}' sets K of the flexible model's drives; the rigid "
-                             "model has none: drop it, or use --model flexible", value=args.stiffness,
-                             name="--stiffness")
-    say = progress(args.quiet)
-    check_out(args.out)
-    robot = load_robot(args.robot, progress=say)
-    if args.tf is not None:
-        robot = robot.with_duration(args.tf)
+    say, robot = begin(args)
     tension = args.tension == "on"
     indirect = direct = None
     if args.method in ("bisect", "both"):

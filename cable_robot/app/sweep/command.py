@@ -101,7 +101,6 @@ def add_parser(sub, common_caps, add_bvp, add_rerun, types, add_tension=None) ->
         types: :mod:`cable_robot.app.argtypes` (the range-checked converters).
         add_tension: Adds ``--tension on|off``.
     """
-    import os
     from pathlib import Path
 
     p = sub.add_parser("sweep", help="DLCC over robots x stiffness x duration x boundary, on Dask (resumable)")
