@@ -65,10 +65,11 @@ def cmd_mintime(args) -> int:
                                  N=args.intervals, require_tension=tension, progress=say,
                                  guess=indirect.best if indirect is not None and indirect.success else None)
     data = mintime_data(indirect, direct)
-    print(dumps(data) if args.json else "", end="\n" if args.json else "", flush=True)
-    if not args.json:
+    if args.json:
+        print(dumps(data))
+    else:
         _print(indirect, direct, data)
-    sys.stdout.flush()
+    sys.stdout.flush()  # printed before it is saved
     main = indirect if indirect is not None and indirect.success else direct
     unsaved = None
     if args.out is not None:
