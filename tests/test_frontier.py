@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from cable_robot.app.cli import main
 from cable_robot.app.frontier import fig_frontier
@@ -47,6 +48,7 @@ def test_the_figure_has_the_envelope_the_static_capacity_and_the_papers_point():
     np.testing.assert_array_equal(rigid_left.get_ydata(), rigid_right.get_xdata())
 
 
+@pytest.mark.slow  # a real local cluster (12 s of one worker from an empty cache); the stand-in tests cover the rest
 def test_a_small_frontier_is_monotone_and_a_rerun_recomputes_nothing(point_mass_robot, tmp_path, capsys):
     """Rigid, on a local cluster of one worker: a longer move carries at least as much (here, on
     the frontier's rising branch, below its peak near 1.5 s)."""
