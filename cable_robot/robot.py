@@ -127,9 +127,30 @@ class Robot:
         Raises:
             ParameterError: ``tf`` is not a positive, finite duration.
         """
-        if tf == self.task.tf:
+        return self.with_task(tf=tf)
+
+    def with_task(self, **changes) -> "Robot":
+        """The same robot with fields of the task replaced (``x0``, ``xf``, ``tf``, ``payload``).
+
+        The drive models depend on none of them (the poses, duration and payload are
+        runtime inputs of every solver), so the new robot shares this one's built models:
+        nothing is rebuilt or compiled. The new task's end poses are checked as a robot's
+        are (:func:`check_task_poses`).
+
+        Args:
+            **changes: The task fields to replace.
+
+        Raises:
+            ParameterError: A field is not a task field, or a value is invalid.
+            PoseError: An end pose is outside the static workspace at the task's payload.
+        """
+        unknown = sorted(set(changes) - {"x0", "xf", "tf", "payload"})
+        if unknown:
+            raise ParameterError(f"with_task changes x0, xf, tf or payload, not {', '.join(unknown)}",
+                                 value=unknown, name="changes")
+        task = dataclasses.replace(self.config.task, **changes)  # Task validates its fields (ParameterError)
+        if task == self.config.task:
             return self
-        task = dataclasses.replace(self.config.task, tf=tf)  # Task validates tf (ParameterError)
         return dataclasses.replace(self, config=dataclasses.replace(self.config, task=task), _models=self._models)
 
     def drive_model(self, kind: str, *, gravity: bool = True, include_jdot: bool = True) -> DriveModel:

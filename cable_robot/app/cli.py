@@ -17,6 +17,8 @@ Subcommands:
             a parquet table, figures and a recording (:mod:`cable_robot.app.sweep.run`).
     frontier The payload-duration frontier: the DLCC against tf per model on the sweep engine
             (:mod:`cable_robot.app.frontier`).
+    workspace Capacity maps: the DLCC from the start pose to every goal of a grid, and the
+            static capacity, on the sweep engine (:mod:`cable_robot.app.workspace`).
     mintime The shortest duration of the task's move at a payload: a bisection on tf over
             TPBVPs (indirect) and the NLP with tf free (direct), :mod:`cable_robot.app.mintime`.
     view    Open a rerun recording; without a screen, list it and say how to open it.
@@ -52,6 +54,7 @@ from .mintime import cmd_mintime
 from .view import cmd_view
 from .info import cmd_info
 from .frontier import add_parser as add_frontier_parser, cmd_frontier
+from .workspace.command import add_parser as add_workspace_parser, cmd_workspace
 from .sweep.command import add_engine_options, add_parser as add_sweep_parser, cmd_sweep
 
 _KG, _STIFF = "[kg]", "[N m/rad]"
@@ -61,6 +64,8 @@ class _Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line (no usage block) and exit status 2."""
 
     def error(self, message: str):
+        if message.endswith("expected one argument"):  # e.g. --x -0.3:0.3, read as an option
+            message += "; a value that starts with '-' goes after '=', e.g. --x=-0.3:0.3"
         print(f"{self.prog}: error: {message} (see {self.prog} --help)", file=sys.stderr)
         raise SystemExit(exitcodes.USAGE)
 
@@ -219,6 +224,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_rerun(p, "paper.rrd")
     add_sweep_parser(sub, _add_caps, _add_bvp, _add_rerun, argtypes, _add_tension)
     add_frontier_parser(sub, lambda p: add_engine_options(p, _add_caps, _add_bvp, _add_rerun, argtypes, _add_tension))
+    add_workspace_parser(sub, lambda p: add_engine_options(p, _add_caps, _add_bvp, _add_rerun, argtypes, _add_tension),
+                         argtypes)
     p = sub.add_parser("view", help="open a rerun recording (.rrd) in the viewer, or say how to")
     p.add_argument("file", type=Path, help="the .rrd file")
     p.add_argument("--print", dest="print_only", action="store_true",
@@ -272,7 +279,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help (0) or a usage error, already reported in one line
         return exc.code if isinstance(exc.code, int) else exitcodes.USAGE
     handlers = {"info": cmd_info, "solve": cmd_solve, "dlcc": cmd_dlcc, "paper": cmd_paper,
-                "sweep": cmd_sweep, "view": cmd_view, "mintime": cmd_mintime, "frontier": cmd_frontier}
+                "sweep": cmd_sweep, "view": cmd_view, "mintime": cmd_mintime, "frontier": cmd_frontier,
+                "workspace": cmd_workspace}
     rc = _run(handlers[args.command], args)
     if rc == exitcodes.INTERRUPTED:
         _forget_unhandled_interrupt()

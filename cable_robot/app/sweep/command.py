@@ -14,7 +14,9 @@ figure or the recording could not be written; 130 when interrupted (finished poi
 
 from __future__ import annotations
 
+import dataclasses
 import sys
+from typing import Callable
 
 from ...atomic import dumps, write_text_atomic
 from .. import exitcodes
@@ -22,69 +24,125 @@ from ..command_support import check_out, deferred, precompile_for, progress, rec
 from ..argtypes import resolution_warnings
 
 
+@dataclasses.dataclass(frozen=True)
+class GridReport:
+    """How a command on the sweep engine shows its grid (the sweep's own by default).
+
+    Attributes:
+        name: The command's name, in its messages.
+        table: ``table(records) -> str``, the text table printed and saved as ``OUT/table.txt``.
+        figures: ``figures(records, out) -> [Path]``, the figures written into ``OUT/figures``.
+        recording: ``recording(records, out, path, say) -> Path | None``, the rerun recording.
+        recording_file: The recording's default file name in ``OUT``.
+        recording_what: What the recording shows, for the message that names it.
+        settled: ``settled(record) -> bool``: the point needs no attention (else it makes the
+            exit status 1).
+        unsettled: What the unsettled points are, for the closing message.
+    """
+
+    name: str = "sweep"
+    table: Callable = None
+    figures: Callable = None
+    recording: Callable = None
+    recording_file: str = "sweep.rrd"
+    recording_what: str = "every point's path at its DLCC"
+    settled: Callable = None
+    unsettled: str = "did not converge, failed, or gave two DLCC more than 1% apart"
+
+    def __post_init__(self) -> None:
+        from .report import record_sweep, table_text, write_figures
+
+        defaults = {"table": table_text, "figures": write_figures, "settled": lambda r: r["status"] == "ok",
+                    "recording": lambda records, out, path, say: record_sweep(records, out, path, say=say)}
+        for k, v in defaults.items():
+            if getattr(self, k) is None:
+                object.__setattr__(self, k, v)
+
+
 def cmd_sweep(args, extra_figures=None) -> int:
     """Run the sweep of ``args`` (see the module docstring); ``extra_figures(records, out) -> [Path]``
     writes more figures beside the sweep's own (``cable-robot frontier``)."""
-    from .run import run_sweep
     from .points import RobotSpec, grid, parse_boundaries, parse_durations, parse_stiffnesses
-    from .report import record_sweep, table_text, write_figures
-    from .store import PointStore
-    from .worker import SweepSettings
+    from .report import write_figures
 
-    settings = SweepSettings(tol=args.tol, intervals=args.intervals, refine_direct=args.refine_direct,
-                             bvp=args.bvp, max_evaluations=args.max_evaluations, time_limit=args.time_limit,
-                             tension=getattr(args, "tension", "on") == "on",
-                             **({} if args.max_nodes is None else {"max_nodes": args.max_nodes}))
     robots = [RobotSpec.read(p) for p in (args.robot or [None])]
     points = grid(robots, parse_stiffnesses(args.stiffness), None if args.tf is None else parse_durations(args.tf),
                   parse_boundaries(args.boundary))
+    report = GridReport() if extra_figures is None else GridReport(
+        figures=lambda records, out: write_figures(records, out) + extra_figures(records, out))
+    return run_grid(args, robots, points, report)
+
+
+def settings_of(args):
+    """The :class:`~.worker.SweepSettings` of the engine options in ``args``."""
+    from .worker import SweepSettings
+
+    return SweepSettings(tol=args.tol, intervals=args.intervals, refine_direct=args.refine_direct,
+                         bvp=args.bvp, max_evaluations=args.max_evaluations, time_limit=args.time_limit,
+                         tension=getattr(args, "tension", "on") == "on",
+                         **({} if args.max_nodes is None else {"max_nodes": args.max_nodes}))
+
+
+def run_grid(args, robots, points, report: GridReport, *, loaded=None) -> int:
+    """Compute ``points`` on the sweep engine with the options of ``args``, then print and save
+    them as ``report`` says (see the module docstring for the files and the exit status).
+
+    Args:
+        args: The parsed engine options (:func:`add_engine_options`) and ``out``, ``quiet``.
+        robots: The points' :class:`~.points.RobotSpec` (each compiled for before a local cluster starts).
+        points: The :class:`~.points.SweepPoint` to compute.
+        report: How to show them.
+        loaded: ``{path: Robot}`` of robots the caller has loaded already (not loaded again).
+    """
+    from ...codegen.loader import load_robot
+    from .run import run_sweep
+    from .store import PointStore
+
+    settings = settings_of(args)
     check_out(args.out)
-    warn("sweep", resolution_warnings(args.intervals))
+    warn(report.name, resolution_warnings(args.intervals))
     say = progress(args.quiet)
     where = args.scheduler or f"a local Dask cluster of {args.workers} worker{'s' if args.workers != 1 else ''}"
     n_points = f"{len(points)} point{'s' if len(points) != 1 else ''}"
-    say(f"cable-robot sweep: {n_points} ({len(robots)} robot{'s' if len(robots) != 1 else ''}) on "
+    say(f"cable-robot {report.name}: {n_points} ({len(robots)} robot{'s' if len(robots) != 1 else ''}) on "
         f"{where}; results go to {args.out}/")
     store = PointStore(args.out, settings)  # refuses other settings, or a second driver, before any compile
     todo = len({p.key for p in points} - store.done(retry_failed=args.retry_failed))
     store.close()
     if todo and args.scheduler is None:  # the local workers share this machine's cache
-        from ...codegen.loader import load_robot
         for spec in robots:
-            precompile_for(load_robot(spec.path, progress=say), [p.kind for p in points], [p.boundary for p in points], say,
-                        direct=True)
+            robot = (loaded or {}).get(spec.path) or load_robot(spec.path, progress=say)
+            precompile_for(robot, [p.kind for p in points], [p.boundary for p in points], say, direct=True)
     result = run_sweep(points, args.scheduler, settings=settings, out=args.out, workers=args.workers,
                        progress=not args.quiet, say=say, stop=args.stop_requested, retry_failed=args.retry_failed)
     records = result.table.to_pylist()
-    text = table_text(records)
+    text = report.table(records)
     print(dumps(result.summary()) if args.json else text, flush=True)  # printed before the report is saved
+    cmd = f"cable-robot {report.name}"
     if result.interrupted:  # the finished points are on disk (or, if a write failed, printed above)
         if result.not_saved:
-            print(f"cable-robot sweep: error: {result.not_saved}; the results are printed above", file=sys.stderr)
+            print(f"{cmd}: error: {result.not_saved}; the results are printed above", file=sys.stderr)
         return exitcodes.INTERRUPTED
     if result.not_saved:
         raise exitcodes.ResultsNotSaved(f"{result.not_saved}; the results are printed above")
     if result.aborted:
-        print(f"cable-robot sweep: stopped early: {result.aborted}; rerun the same command to go on", file=sys.stderr)
+        print(f"{cmd}: stopped early: {result.aborted}; rerun the same command to go on", file=sys.stderr)
         return exitcodes.FAILED
-    unsaved = deferred(lambda: save(f"the sweep's table into {args.out}",
+    unsaved = deferred(lambda: save(f"the {report.name}'s table into {args.out}",
                                       lambda: write_text_atomic(args.out / "table.txt", text + "\n")))
     if unsaved is None and not args.no_figures and records:
         figs: list = []
         unsaved = deferred(lambda: save(f"the figures into {args.out / 'figures'}",
-                                          lambda: figs.extend(write_figures(records, args.out)
-                                                              + (extra_figures(records, args.out)
-                                                                 if extra_figures is not None else []))))
+                                          lambda: figs.extend(report.figures(records, args.out))))
         if unsaved is None:
-            say(f"cable-robot sweep: wrote {len(figs)} figures into {args.out / 'figures'}")
+            say(f"{cmd}: wrote {len(figs)} figures into {args.out / 'figures'}")
     if unsaved is None and records:
-        unsaved = deferred(lambda: record(say, "every point's path at its DLCC",
-                                            lambda p: record_sweep(records, args.out, p, say=say),
-                                            rerun_path(args, "sweep.rrd")))
-    bad = sum(r["status"] != "ok" for r in records)
+        unsaved = deferred(lambda: record(say, report.recording_what,
+                                          lambda p: report.recording(records, args.out, p, say),
+                                          rerun_path(args, report.recording_file)))
+    bad = sum(not report.settled(r) for r in records)
     if bad:
-        print(f"cable-robot sweep: {bad} of {len(records)} points did not converge, failed, or gave two DLCC more than 1% apart; see the table",
-              file=sys.stderr)
+        print(f"{cmd}: {bad} of {len(records)} points {report.unsettled}; see the table", file=sys.stderr)
     if unsaved is not None:
         raise unsaved
     return exitcodes.FAILED if bad else exitcodes.OK

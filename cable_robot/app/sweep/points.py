@@ -35,15 +35,32 @@ class SweepPoint:
         stiffness: K [N m/rad] of the flexible drives, or None for the rigid model.
         tf: Move duration [s] (replaces the task's).
         boundary: ``rest`` or ``hold`` (docs/model.md section 5).
+        goal: The goal pose X(tf) [m, rad] (replaces the task's; None: the task's), as for
+            the capacity maps of ``cable-robot workspace``.
+        start: The start pose X(0) [m, rad] (replaces the task's; None: the task's).
     """
 
     robot: RobotSpec
     stiffness: float | None
     tf: float
     boundary: str
+    goal: tuple[float, ...] | None = None
+    start: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "boundary", _boundary(self.boundary).value)
+        for name in ("goal", "start"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            try:
+                pose = tuple(float(v) for v in value)
+            except (TypeError, ValueError):
+                pose = ()
+            if not pose or not all(math.isfinite(v) for v in pose):
+                raise ParameterError(f"{name} must be a pose of finite numbers [m, rad] or None, got {value!r}",
+                                     value=value, name=name)
+            object.__setattr__(self, name, pose)
         if self.stiffness is not None and not (math.isfinite(self.stiffness) and self.stiffness > 0):
             raise ParameterError(f"stiffness must be > 0 N m/rad or None (rigid), got {self.stiffness}",
                                  value=self.stiffness, name="stiffness")
@@ -62,8 +79,14 @@ class SweepPoint:
 
     @property
     def key(self) -> str:
-        """``<robot ident>/<model>/tf=<tf>/<boundary>``: the point's name in the table."""
-        return f"{self.robot.ident}/{self.model}/tf={self.tf:.12g}/{self.boundary}"
+        """``<robot ident>/<model>/tf=<tf>/<boundary>``, then ``/start=<x>,<y>,...`` and
+        ``/goal=<x>,<y>,...`` where given: the point's name in the table."""
+        key = f"{self.robot.ident}/{self.model}/tf={self.tf:.12g}/{self.boundary}"
+        for name in ("start", "goal"):
+            pose = getattr(self, name)
+            if pose is not None:
+                key += f"/{name}=" + ",".join(f"{v:.12g}" for v in pose)
+        return key
 
     @property
     def slug(self) -> str:
@@ -180,14 +203,17 @@ def _number(item: str, what: str, unit: str) -> float:
 
 
 def grid(robots: Sequence[RobotSpec], stiffnesses: Iterable[float | None], durations: Iterable[float] | None,
-         boundaries: Iterable[str]) -> tuple[SweepPoint, ...]:
-    """The Cartesian product robots x stiffnesses x durations x boundaries, in that order.
+         boundaries: Iterable[str], goals: Iterable[Sequence[float]] | None = None,
+         start: Sequence[float] | None = None) -> tuple[SweepPoint, ...]:
+    """The Cartesian product robots x stiffnesses x durations x boundaries (x goals), in that order.
 
     Args:
         robots: The geometries.
         stiffnesses: K [N m/rad] of the flexible model, None for the rigid one.
         durations: Move durations tf [s]; None: each robot's own task duration.
         boundaries: ``rest`` and/or ``hold``.
+        goals: Goal poses [m, rad]; None: each robot's own task goal.
+        start: The start pose of every point [m, rad]; None: each robot's own task start.
 
     Returns:
         The points.
@@ -196,7 +222,7 @@ def grid(robots: Sequence[RobotSpec], stiffnesses: Iterable[float | None], durat
         ParameterError: An axis is empty, or a robot (name and contents) is given twice.
     """
     axes = {"robot": list(robots), "stiffness": list(stiffnesses), "tf": [None] if durations is None else list(durations),
-            "boundary": list(boundaries)}
+            "boundary": list(boundaries), "goal": [None] if goals is None else [tuple(g) for g in goals]}
     for name, values in axes.items():
         if not values:
             raise ParameterError(f"the sweep's {name} axis is empty; give at least one value", value=values,
@@ -206,5 +232,6 @@ def grid(robots: Sequence[RobotSpec], stiffnesses: Iterable[float | None], durat
     if dup:
         raise ParameterError(f"--robot names the same robot twice ({', '.join(dup)}); give each geometry once",
                              value=dup, name="robot")
-    return tuple(SweepPoint(r, k, r.tf if tf is None else tf, b) for r in axes["robot"] for k in axes["stiffness"]
-                 for tf in axes["tf"] for b in axes["boundary"])
+    start = None if start is None else tuple(start)
+    return tuple(SweepPoint(r, k, r.tf if tf is None else tf, b, g, start) for r in axes["robot"] for k in axes["stiffness"]
+                 for tf in axes["tf"] for b in axes["boundary"] for g in axes["goal"])

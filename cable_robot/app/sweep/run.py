@@ -246,9 +246,12 @@ def sweep(points: Sequence[SweepPoint], executor=None, **kwargs):
 
 def _line(r: dict) -> str:
     """One line per finished point."""
-    head = f"  {r['robot']} {r['model']} tf={r['tf']:g} s {r['boundary']}:"
+    head = f"  {r['robot']} {r['model']} tf={r['tf']:g} s {r['boundary']}" + (
+        "" if r.get("goal") is None else " to " + ",".join(f"{v:g}" for v in r["goal"])) + ":"
     if r["status"] == "failed":
         return f"{head} FAILED (attempt {r['attempt']}): {r['error']}"
+    if r["status"] == "outside":  # a capacity map's goal, marked and not searched
+        return f"{head} {r['error']}"
     ind, d = r.get("indirect_kg"), r.get("direct_kg")
     txt = f"{head} indirect {_kg(ind)}, direct {_kg(d)}"
     if r.get("wall_s") is not None:

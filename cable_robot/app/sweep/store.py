@@ -36,6 +36,7 @@ SCHEMA = (
     ("relative_difference", "float64"), ("static_capacity_kg", "float64"),
     ("path_method", "string"), ("path_file", "string"), ("search_json", "string"),
     ("tension_definition", "string"), ("direct_torque_only_kg", "float64"), ("min_tension_bound_N", "float64"), ("max_tension_bound_N", "float64"),
+    ("start", "list<float64>"), ("goal", "list<float64>"), ("goal_static_capacity_kg", "float64"), ("start_kg", "float64"),
     ("settings", "string"), ("attempt", "int64"), ("worker", "string"), ("wall_s", "float64"),
     ("finished_at", "string"),
 )
@@ -45,7 +46,10 @@ def arrow_schema():
     """The table's :class:`pyarrow.Schema`."""
     import pyarrow as pa
 
-    return pa.schema([(name, getattr(pa, kind)()) for name, kind in SCHEMA])
+    def kind(name: str):
+        return pa.list_(kind(name[5:-1])) if name.startswith("list<") else getattr(pa, name)()
+
+    return pa.schema([(name, kind(k)) for name, k in SCHEMA])
 
 
 def to_table(records):

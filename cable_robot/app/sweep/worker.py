@@ -78,24 +78,57 @@ _ROBOTS: dict = {}
 _CONTEXTS: dict = {}
 
 
-def _robot(point: SweepPoint):
-    """The point's robot, with the point's duration, loaded once per process."""
+#: Largest start payload of a search, as a fraction of the static capacity at its end poses
+#: (a start above it is lowered to half that capacity: the first path must be held at both ends).
+START_FRACTION = 0.8
+#: Contexts a worker keeps (the least recently used go first: a capacity map has a goal per point).
+MAX_CONTEXTS = 8
+
+
+def _loaded(point: SweepPoint):
+    """The point's robot as its file describes it, loaded once per process."""
     from ...codegen.loader import load_robot
 
     spec = point.robot
     if spec.digest not in _ROBOTS:
         _ROBOTS[spec.digest] = load_robot(spec.local_path(), progress=lambda m: None)
-    return _ROBOTS[spec.digest].with_duration(point.tf)
+    return _ROBOTS[spec.digest]
+
+
+def start_payload(robot, start=None, goal=None) -> float:
+    """The payload [kg] a point's search starts from: the task's (13 kg by default), lowered to
+    half the static capacity at the end poses (the task's, or ``start`` and ``goal``) where it
+    exceeds :data:`START_FRACTION` of it."""
+    m = robot.task.payload if robot.task.payload > 0 else DEFAULT_START_KG
+    cap = robot.static_capacity((robot.task.x0 if start is None else start, robot.task.xf if goal is None else goal))
+    return m if m <= START_FRACTION * cap else round(0.5 * cap, 3)
+
+
+def _robot(point: SweepPoint):
+    """The point's robot: its duration and, with a start or goal, those poses and a start
+    payload held at both ends.
+
+    Raises:
+        PoseError: An end pose is outside the static workspace at the start payload.
+    """
+    robot = _loaded(point)
+    if point.goal is None and point.start is None:
+        return robot.with_duration(point.tf)
+    poses = {k: v for k, v in (("x0", point.start), ("xf", point.goal)) if v is not None}
+    return robot.with_task(tf=point.tf, payload=start_payload(robot, point.start, point.goal), **poses)
 
 
 def _context(point: SweepPoint, settings: SweepSettings):
     from ..study.run import StudyContext
 
-    key = (point.robot.digest, point.tf, settings)  # rest and hold points share the 13 kg path
+    key = (point.robot.digest, point.tf, point.start, point.goal, settings)  # rest and hold share the first path
     if key not in _CONTEXTS:
         robot = _robot(point)
         payload = robot.task.payload if robot.task.payload > 0 else DEFAULT_START_KG
+        while len(_CONTEXTS) >= MAX_CONTEXTS:
+            _CONTEXTS.pop(next(iter(_CONTEXTS)))
         _CONTEXTS[key] = StudyContext(robot, settings.study_config(payload), lambda m: None)
+    _CONTEXTS[key] = _CONTEXTS.pop(key)  # the most recently used last
     return _CONTEXTS[key]
 
 
@@ -103,8 +136,13 @@ def point_fields(point: SweepPoint) -> dict:
     """The record fields that name a point."""
     return {"key": point.key, "robot": point.robot.name, "robot_id": point.robot.ident,
             "robot_file": point.robot.path, "model": point.model,
-            "stiffness": point.stiffness, "tf": point.tf, "boundary": point.boundary}
+            "stiffness": point.stiffness, "tf": point.tf, "boundary": point.boundary,
+            "goal": None if point.goal is None else list(point.goal),
+            "start": None if point.start is None else list(point.start)}
 
+
+#: The status of a goal outside the static workspace (marked, not searched: its DLCC is 0).
+OUTSIDE = "outside"
 
 #: Largest relative distance [-] of the direct DLCC from the indirect bracket for a point
 #: to be ``ok``; the paper study's check (``indirect_direct_within_1pct``) uses 1% too.
@@ -157,6 +195,18 @@ def run_point(point: SweepPoint, settings: SweepSettings, attempt: int = 1):
         raise ParameterError(f"run_point needs a SweepPoint and SweepSettings, got {type(point).__name__} and "
                              f"{type(settings).__name__}", value=point, name="point")
     t0 = time.perf_counter()
+    goal_cap = None
+    if point.goal is not None:  # a goal outside the static workspace is marked, not searched
+        from ...static_workspace import pose_capacity
+
+        held = pose_capacity(_loaded(point), point.goal)
+        goal_cap = held.capacity_kg
+        if not held.inside:
+            record = point_fields(point) | {
+                "status": OUTSIDE, "error": f"the goal is outside the static workspace: {held.reason}",
+                "goal_static_capacity_kg": 0.0, "settings": settings.fingerprint(), "attempt": attempt,
+                "worker": f"{socket.gethostname()}:{os.getpid()}", "wall_s": time.perf_counter() - t0}
+            return record, None
     ctx = _context(point, settings)
     row, _ = ctx.capacity(point.model, point.kind, point.stiffness, point.boundary)
     s = row.summary()
@@ -183,6 +233,7 @@ def run_point(point: SweepPoint, settings: SweepSettings, attempt: int = 1):
         "direct_torque_only_kg": s["direct_torque_only_kg"],
         "min_tension_bound_N": float(np.min(ctx.robot.drives.array("min_tension"))),
         "max_tension_bound_N": float(np.min(ctx.robot.drives.array("max_tension"))),
+        "goal_static_capacity_kg": goal_cap, "start_kg": ctx.cfg.payload,
         "settings": settings.fingerprint(), "attempt": attempt,
         "worker": f"{socket.gethostname()}:{os.getpid()}", "wall_s": time.perf_counter() - t0,
     }
