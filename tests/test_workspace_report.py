@@ -65,7 +65,7 @@ def test_a_slice_figure_has_a_panel_per_model_and_the_static_map(robot):
     assert titles == ["DLCC, rigid (rest, tf = 1 s)", "DLCC, K=20 (rest, tf = 1 s)", "static capacity (held at rest)"]
     texts = [t.get_text() for t in panels[0].texts]
     assert texts.count("out") == 4 and "20.3" in texts and "19.5*" in texts and "19.5?" in texts
-    assert "*: the direct DLCC differs by more than 1%" in fig._suptitle.get_text()
+    assert any("*: the direct DLCC differs by more than 1%" in t.get_text() for t in fig.texts)
     # the start is at z = 1.5, not on this slice: a hollow star, labelled with its height
     (star,) = [ln for ln in panels[0].get_lines() if ln.get_marker() == "*"]
     assert star.get_label() == "start X0 (at z = 1.5 m)" and star.get_markerfacecolor() == "none"

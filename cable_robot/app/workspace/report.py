@@ -17,6 +17,7 @@ with ``goal`` and ``goal_static_capacity_kg``):
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -151,12 +152,12 @@ def fig_slice(records: Sequence[dict], robot, axes: Sequence[int], names: Sequen
     lattice = _lattice(goals)
     xs, ys = (lattice if lattice is not None else (np.unique(goals[:, 0]), np.unique(goals[:, 1])))
     fixed = records[0]["goal"]
-    gx, gy, cap = static_lattice(robot, xs, ys, fixed, axes, level)
+    gx, gy, cap = static_lattice(robot, _edges(xs)[[0, -1]], _edges(ys)[[0, -1]], fixed, axes, level)
     values = [dlcc_value(r) for r in records]
     top = vmax if vmax is not None else max([v for v in values if v is not None] + [float(np.nanmax(cap)), 1.0])
     norm = Normalize(0.0, top)
     cmap = plt.get_cmap("viridis").copy()
-    fig, panels = plt.subplots(1, len(models) + 1, figsize=(4.4 * (len(models) + 1) + 1.0, 4.4), squeeze=False)
+    fig, panels = plt.subplots(1, len(models) + 1, figsize=(4.4 * (len(models) + 1) + 1.0, 4.9), squeeze=False)
     panels = panels[0]
     on_slice = level is None or abs(start[axes[2]] - level) < 1e-9
     for ax, model in zip(panels, models):
@@ -200,15 +201,17 @@ def fig_slice(records: Sequence[dict], robot, axes: Sequence[int], names: Sequen
         ax.set_aspect("equal", adjustable="box")
         ax.set_xlim(_edges(xs)[0], _edges(xs)[-1])
         ax.set_ylim(_edges(ys)[0], _edges(ys)[-1])
-    panels[-1].legend(fontsize=7, loc="lower right")
+    panels[-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.13), ncol=2, frameon=False)
     sm = plt.cm.ScalarMappable(norm=norm, cmap=cmap)
     fig.colorbar(sm, ax=list(panels), label="payload [kg]", shrink=0.85)
-    notes = "numbers: DLCC [kg]; out: outside the static workspace (hatched); dashed: its border"
+    notes = ["numbers: DLCC [kg] (indirect)", "out: outside the static workspace (grey)", "dashed: its border"]
     if any(_marker(r) == "*" for r in records):
-        notes += f"; *: the direct DLCC differs by more than {100 * AGREEMENT:g}%"
+        notes.append(f"*: the direct DLCC differs by more than {100 * AGREEMENT:g}%")
     if any(_marker(r) == "?" for r in records):
-        notes += "; ?: a method did not converge"
-    fig.suptitle(f"{title}\n{notes}", fontsize=10)
+        notes.append("?: a method did not converge (the value is the other's)")
+    fig.suptitle(title, fontsize=10)
+    fig.text(0.01, 0.01, textwrap.fill("; ".join(notes), 40 + 45 * len(panels)), fontsize=7, ha="left",
+             va="bottom")
     return fig
 
 
