@@ -321,9 +321,10 @@ class PayloadSearch:
             elif not down:
                 advice = "start lower"
             elif all(t.status == "TENSION_VIOLATED" for t in self.tries) and not self.solver.system.tension_barrier:
-                advice = ("every path tried makes a cable push; the rigid model's tensions are checked, not kept in "
-                          "their bounds by the solver (docs/model.md section 4.1): the torque-only capacity "
-                          "(tension off) bounds the capacity from above, and the direct method estimates it")
+                advice = ("every path tried makes a cable push, also solved with the torque as a state and the "
+                          "tension barrier (docs/model.md section 4.1): the tension bounds may be out of reach at "
+                          "any payload; the torque-only capacity (tension off) bounds the capacity from above, "
+                          "and the direct method estimates it")
             else:
                 advice = "no payload converged: the move may be too short for the motors (lengthen tf)"
             return self._done(method, float("nan"), first, None, t_start,

@@ -151,7 +151,8 @@ def rescaled(result, tf: float, m: int):
             (2k + 2n rows).
 
     Returns:
-        The result with ``t``, ``x`` and ``psi`` stretched (every other field as it was).
+        The result with ``t``, ``x`` and ``psi`` stretched and no torque state (a solve from
+        it starts with the torque as the control; every other field as it was).
     """
     s = float(tf) / float(result.t[-1])
     rows = np.arange(result.x.shape[0])
@@ -161,4 +162,4 @@ def rescaled(result, tf: float, m: int):
     x[rate] /= s
     psi[rate] /= s**2
     psi[~rate] /= s**3
-    return dataclasses.replace(result, t=result.t * s, x=x, psi=psi)
+    return dataclasses.replace(result, t=result.t * s, x=x, psi=psi, torque_state=None)

@@ -91,6 +91,10 @@ class TrajectoryResult:
         stats: ``method`` (``"indirect"`` or ``"direct"``), wall time, and per method:
             Newton iterations, nodes, continuation steps, back end (indirect); N,
             IPOPT iterations and status (direct).
+        torque_state: For a rigid ``rest`` solve with the tension bounds that took the torque
+            as a state (:meth:`cable_robot.solvers.tension_stages.TensionStages._torque_state_stage`):
+            the commanded torques and their costates [c; psi_c], (2 n, N), from which the next
+            solve of the same system warm-starts; None otherwise.
     """
 
     model: str
@@ -114,6 +118,7 @@ class TrajectoryResult:
     max_residual: float
     cost: float
     stats: dict
+    torque_state: np.ndarray | None = None
 
     @property
     def peak_torque_ratio(self) -> float:
@@ -184,6 +189,8 @@ class TrajectoryResult:
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
         arrays = {k: getattr(self, k) for k in ARRAYS}
+        if self.torque_state is not None:
+            arrays["torque_state"] = self.torque_state
         meta = self.summary()
         dumps(meta)  # fail before writing anything: strict JSON (no NaN)
         _atomic_write_pair(directory, stem, lambda f: np.savez(f, **arrays), meta)
@@ -222,7 +229,7 @@ def load_result(path: str | Path) -> TrajectoryResult:
                               "the two files come from different saves; save the result again", value=str(npz),
                               name="path")
     with np.load(npz) as data:
-        arrays = {k: np.array(data[k]) for k in ARRAYS if k in data}
+        arrays = {k: np.array(data[k]) for k in (*ARRAYS, "torque_state") if k in data}
     if "tau_mid" not in arrays:  # saved before midpoint torques were kept
         arrays["tau_mid"] = midpoint_linear(arrays["tau"])
     return TrajectoryResult(model=meta["model"], payload=meta["payload_kg"], stiffness=meta["stiffness"],

@@ -18,6 +18,14 @@ from .result import TrajectoryResult
 
 #: (mu, delta) of a solve without the tension barrier (mu = 0 switches it off; delta must stay > 0).
 NO_BARRIER = (0.0, 1.0)
+#: (mu, delta) of the torque-state stage's barrier [N^2 m^2, N]: wider than the final one of the
+#: other stages, which stalled it (on a capacity-map goal of the default robot it converged to
+#: 18.2 kg with (0.01, 0.1) and to 18.6 kg, on meshes a tenth as large, with this one).
+TORQUE_STATE_BARRIER = (0.1, 1.0)
+#: A rigid `rest` path whose tension slack is below this [N] is solved again with the torque as
+#: a state: early enough that the next payload's try warm-starts from a torque-state solution
+#: (on the goal above, 18.2 kg failed from the plain 17.7 kg path, whose slack was 0.67 N).
+TORQUE_STATE_TRIGGER = 1.0
 
 
 class TensionStages:
@@ -140,3 +148,60 @@ class TensionStages:
                 break  # keep the converged solution: it is judged as it is
             sol, barrier = new, (mu, delta)
         return sol, barrier, True
+
+    # ------------------------------------------------------------------ torque-dependent tensions
+    def _torque_state_stage(self, sol, x0, xf, params, *, stats, label, payload, meter: Meter,
+                            warm: TrajectoryResult | None = None):
+        """The tension bounds of a model whose tension depends on the torque (rigid ``rest``).
+
+        There T = T(x, tau) is a mixed state-control constraint, which the closed-form
+        minimiser of H cannot carry. The torque is made a state instead, as for ``hold``
+        (:func:`cable_robot.solvers.hamiltonian.build_hold_hamiltonian`, the same compiled
+        system): the commanded torque c, driven by its rate u with the small rate penalty
+        R_u, with the tension a function of the state, so the barrier goes into L. Unlike
+        ``hold``, c is free at both ends (its costate is zero there: a NaN end condition,
+        :func:`cable_robot.solvers.bvp.native.end_conditions`), which leaves the `rest`
+        boundary conditions of the model. Seeded by the converged ``rest`` solution ``sol``
+        (or warm-started from ``warm``, an earlier result of this stage); with the barrier
+        :data:`TORQUE_STATE_BARRIER`, then tightened as the other stages are.
+
+        Returns:
+            None when the tension bounds do not bind on ``sol`` (its slack is at least
+            :data:`TORQUE_STATE_TRIGGER`, or tension is not required, or the model's tension is a function
+            of its state, or ``sol`` did not converge); else ``(solution, barrier, completed,
+            x0a, xfa)`` of the torque-state system, whose end states ``x0a``, ``xfa`` hold NaN
+            for the free torques.
+        """
+        o = self.options
+        nx, n = self.nx, self.robot.n
+        on = 1.0 if o.bounds else 0.0
+        system, ev = self._machinery("hold")
+        R_rate = system.layout.unpack(self._params(params, 1.0, 0.0))["R_rate"]
+        free = np.full(n, np.nan)
+        x0a, xfa = np.r_[x0, free], np.r_[xf, free]
+        if warm is not None:
+            t, y = self._warm(warm.t, np.vstack([warm.x, warm.torque_state[:n], warm.psi, warm.torque_state[n:]]),
+                              params)
+            stats["torque_state"] = {"R_rate": float(np.max(R_rate)), "warm_start_payload_kg": warm.payload}
+        else:
+            if not o.tension or self.system.tension_barrier or sol.status != 0 or not np.all(np.isfinite(sol.y)):
+                return None
+            tau = self.evaluator.control(sol.y, self._params(params, on, self._width("rest", params)))["tau"]
+            slack = float(np.min(self._slack(self._tensions(sol.y, tau, params))))
+            if slack >= TORQUE_STATE_TRIGGER:
+                return None
+            where = (f"a tension leaves its bounds by {-slack:.3g} N" if slack < 0 else
+                     f"a tension comes within {slack:.3g} N of its bounds")
+            self.progress(f"[{label} m_p={payload:g} kg] {where}: on with the torque as a state, through the "
+                          "tension barrier")
+            psi_c = -R_rate[:, None] * np.gradient(tau, sol.x, axis=1)
+            t, y = self._remesh(sol.x, np.vstack([sol.y[:nx], tau, sol.y[nx:], psi_c]), params)
+            stats["torque_state"] = {"R_rate": float(np.max(R_rate)), "seed_min_slack_N": slack}
+        barrier = TORQUE_STATE_BARRIER
+        new, completed = self._homotopy(t, y, x0a, xfa, params, [(on, self._width("hold", params))], ev=ev,
+                                        stats=stats, label=label + " torque-state", payload=payload, meter=meter,
+                                        tried_full=True, barrier=barrier)
+        if completed and new.status == 0:
+            new, barrier, completed = self._tighten(new, x0a, xfa, params, barrier, boundary="hold", stats=stats,
+                                                    label=label, payload=payload, meter=meter)
+        return new, barrier, completed, x0a, xfa

@@ -277,6 +277,14 @@ class TPBVPSolver(TensionStages):
         K, x0, xf, params, stats, label = self._prologue(payload, stiffness, "rest")
         nx = self.nx
 
+        if (o.tension and guess is not None and guess.torque_state is not None and guess.model == self.kind
+                and guess.boundary == "rest"):  # warm-start the torque-state system from its last solution
+            taut = self._torque_state_stage(None, x0, xf, params, stats=stats, label=label, payload=payload,
+                                            meter=meter, warm=guess)
+            sol, barrier, completed, x0a, xfa = taut
+            self._account(stats, sol, meter, t_start, cpu_start, self._machinery("hold")[1])
+            return self._result(sol, payload, K, "rest", x0a, xfa, params, stats, completed=completed, meter=meter,
+                                barrier=barrier, machinery="hold")
         if guess is None and self.kind == "flexible":
             if self._rigid is None:
                 self._rigid = TPBVPSolver(self.robot, "rigid", dataclasses.replace(o), self.progress)
@@ -304,9 +312,15 @@ class TPBVPSolver(TensionStages):
         if completed:
             sol, barrier, completed = self._tension_stages(sol, x0, xf, params, barrier, boundary="rest",
                                                            stats=stats, label=label, payload=payload, meter=meter)
-        self._account(stats, sol, meter, t_start, cpu_start, self.evaluator)
+        machinery = "rest"
+        taut = self._torque_state_stage(sol, x0, xf, params, stats=stats, label=label, payload=payload,
+                                        meter=meter) if completed else None
+        if taut is not None:  # the tensions depend on the torque: solved with the torque as a state
+            sol, barrier, completed, x0, xf = taut
+            machinery = "hold"
+        self._account(stats, sol, meter, t_start, cpu_start, self._machinery(machinery)[1])
         return self._result(sol, payload, K, "rest", x0, xf, params, stats, completed=completed, meter=meter,
-                            barrier=barrier)
+                            barrier=barrier, machinery=machinery)
 
     @staticmethod
     def _account(stats: dict, sol, meter: Meter, t_start: float, cpu_start: float, ev: MeshEvaluator) -> None:
@@ -321,13 +335,16 @@ class TPBVPSolver(TensionStages):
     # ------------------------------------------------------------------ post-process
     def _result(self, sol, payload, K, boundary, x0, xf, params, stats, completed,
                 meter: Meter, holding: tuple | None = None,
-                barrier: tuple[float, float] = NO_BARRIER) -> TrajectoryResult:
+                barrier: tuple[float, float] = NO_BARRIER, machinery: str | None = None) -> TrajectoryResult:
         """The trajectory result of a finished solve (``holding``: the end torques of ``hold``;
-        ``barrier``: the (mu, delta) of the tension barrier it was solved with)."""
+        ``barrier``: the (mu, delta) of the tension barrier it was solved with; ``machinery``:
+        the system it was solved with, if not that of ``boundary``: ``hold`` for a ``rest``
+        solve with the torque as a state, whose result keeps the model's states and costates)."""
         o, nx = self.options, self.nx
-        system, ev = self._machinery(boundary)
+        machinery = boundary if machinery is None else machinery
+        system, ev = self._machinery(machinery)
         ns = system.n_state
-        width = self._width(boundary, params)
+        width = self._width(machinery, params)
         p = self._params(params, 1.0 if o.bounds else 0.0, width, barrier)
         p_effort = self._params(params, 1.0 if o.bounds else 0.0, width) if barrier[0] > 0 else p
         t, y = sol.x, sol.y
@@ -391,11 +408,13 @@ class TPBVPSolver(TensionStages):
             ten.update({k: None for k in ten["last_iterate"]})
         K_out = None if self.kind == "rigid" else float(np.atleast_1d(K)[0])
         stats["hold_gap_Nm"] = hold_gap
+        keep = slice(0, ns) if machinery == boundary else slice(0, nx)  # a torque-state rest: the model's rows
         return TrajectoryResult(
             model=self.kind, payload=float(payload), stiffness=K_out, boundary=boundary, t=t,
-            x=y[:ns], psi=y[ns:], tau=c["tau"], tau_mid=tau_mid, upper=c["upper"], lower=c["lower"], tension=tension,
+            x=y[keep], psi=y[ns:][keep], tau=c["tau"], tau_mid=tau_mid, upper=c["upper"], lower=c["lower"], tension=tension,
             cable_lengths=lengths, motor_speed=w, success=status is SolveStatus.SUCCESS, status=status,
-            message=message, accuracy=accuracy, max_residual=max_res, cost=cost, stats=stats)
+            message=message, accuracy=accuracy, max_residual=max_res, cost=cost, stats=stats,
+            torque_state=None if machinery == boundary else np.vstack([y[nx:ns], y[ns + nx:]]))
 
     def _midpoint_torques(self, sol, p, ev: MeshEvaluator) -> np.ndarray:
         """The control law on the collocation solution at the interval midpoints (n, N - 1);

@@ -95,19 +95,18 @@ def test_bad_arguments(robot):
         dlcc(robot, "rigid", method="golden")
 
 
-def test_require_tension_rejects_paths_below_min_tension(robot):
-    """docs/model.md 3: the rigid 13 kg optimum keeps its cables above 15 N, so a min_tension of
-    20 N refuses it (rigid tensions are checked, not barriered), and the torque-only definition
-    accepts it."""
+def test_require_tension_keeps_a_min_tension_and_costs_capacity(robot):
+    """docs/model.md 3: the rigid 13 kg optimum keeps its cables above 15 N; with a min_tension
+    of 20 N the rigid search solves with the torque as a state (its tension depends on the
+    torque), keeps every cable above 20 N and carries less than the torque-only definition."""
     drives = robot.drives.with_tension_bounds(20.0)
     strict = dataclasses.replace(robot, config=dataclasses.replace(robot.config, drives=drives), _models=robot._models)
-    res = dlcc(strict, "rigid", m0=13.0, require_tension=True, options=FAST)
-    assert not res.success and len(res.tries) == 5  # 13 kg, then halved 4 times: lighter is no better
-    assert all(t.status == "TENSION_VIOLATED" and "tension" in t.message for t in res.tries)
-    assert "checked, not kept" in res.message and "start lower" not in res.message
-    assert "already infeasible" in res.message
     free = TPBVPSolver(strict, "rigid", dataclasses.replace(FAST, tension=False)).solve(13.0)
     assert free.success and free.min_tension < 20.0
+    res = dlcc(strict, "rigid", m0=22.0, step=1.0, tol=0.25, require_tension=True, options=FAST)
+    assert res.success and res.best.torque_state is not None
+    assert res.best.min_tension >= 20.0 and res.best.stats["tension"]["min_slack_replay_N"] >= 0.0
+    assert 22.0 <= res.dlcc < 23.855  # the torque-only rigid DLCC of the 1 s move (docs/model.md §6)
 
 
 def test_a_direct_seed_lands_the_hint_jump_with_less_work(robot):

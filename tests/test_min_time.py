@@ -66,7 +66,7 @@ def test_bad_arguments_are_parameter_errors(robot, kw):
 
 
 def test_both_methods_agree_on_the_point_mass(point_mass_robot):
-    """Rigid, torque-only (the rigid indirect method keeps no tension bound, docs/model.md §4):
+    """Rigid, torque-only (with the tensions required, tests/test_mintime.py has the default robot):
     the bisection and the NLP with tf free within 1 %; and the inverse of the DLCC: at the 1 s
     move's DLCC (14.46 kg, tests/test_cable_count.py) the minimum time is 1 s."""
     opts = TPBVPOptions(tension=False)

@@ -59,18 +59,40 @@ def _with_tension_bounds(robot, lo=None, hi=None):
                                _models=robot._models)
 
 
-def test_a_path_below_min_tension_is_refused_with_tension_required_and_carried_without(robot):
+def test_a_rigid_path_below_min_tension_is_solved_again_with_the_torque_as_a_state(robot):
+    """The rigid tension depends on the torque, so the closed-form minimiser cannot carry its
+    bound; the torque-state system (free end torques, the barrier in L) can."""
     # the rigid 13 kg optimum keeps every cable above 15 N; asking for 20 N makes it slack
     strict = _with_tension_bounds(robot, lo=20.0)
     free = TPBVPSolver(strict, "rigid", TPBVPOptions(tension=False)).solve(13.0)
-    assert free.success and free.min_tension < 20.0
-    req = TPBVPSolver(strict, "rigid", TPBVPOptions(tension=True)).solve(13.0)
-    assert not req.success and req.status is SolveStatus.TENSION_VIOLATED
-    assert "tension" in req.message and req.stats["tension"]["required"]
-    assert req.stats["tension"]["min_slack_mesh_N"] < 0
-    # the torque-only result is the same path; it says the bounds were not required
-    np.testing.assert_allclose(req.tension, free.tension)
+    assert free.success and free.min_tension < 20.0 and free.torque_state is None
     assert free.stats["tension"]["required"] is False
+    req = TPBVPSolver(strict, "rigid", TPBVPOptions(tension=True)).solve(13.0)
+    assert req.success, req.message
+    assert req.torque_state is not None and req.torque_state.shape == (2 * robot.n, req.t.size)
+    assert req.x.shape == free.x.shape[:1] + req.t.shape  # the model's states, as any rest result
+    assert req.stats["torque_state"]["seed_min_slack_N"] < 0
+    assert req.min_tension >= 20.0 and req.stats["tension"]["min_slack_replay_N"] >= 0.0
+    assert req.cost > free.cost  # the bound costs effort
+    # and its next solve warm-starts the torque-state system from it
+    again = TPBVPSolver(strict, "rigid", TPBVPOptions(tension=True)).solve(13.5, guess=req)
+    assert again.success and again.stats["torque_state"]["warm_start_payload_kg"] == 13.0
+
+
+def test_where_the_tension_bounds_do_not_bind_the_torque_state_gives_the_plain_path(robot, monkeypatch):
+    """Forced where no bound binds, the torque-state path is the plain one up to its small
+    torque-rate penalty: the new solve against the one it replaces."""
+    import cable_robot.solvers.tension_stages as stages
+
+    plain = TPBVPSolver(robot, "rigid").solve(13.0)
+    assert plain.success and plain.torque_state is None  # 15 N of slack: the plain path is the optimum
+    monkeypatch.setattr(stages, "TORQUE_STATE_TRIGGER", 1e3)
+    forced = TPBVPSolver(robot, "rigid").solve(13.0)
+    assert forced.success and forced.torque_state is not None
+    assert forced.cost == pytest.approx(plain.cost, rel=3e-3)
+    tau = np.array([np.interp(plain.t, forced.t, f) for f in forced.tau])
+    assert np.max(np.abs(tau - plain.tau)) < 0.1 * np.max(np.abs(plain.tau))
+    assert forced.min_tension == pytest.approx(plain.min_tension, rel=0.1)  # the rate penalty smooths the torque
 
 
 def test_a_max_tension_is_checked_too(robot):
@@ -78,8 +100,15 @@ def test_a_max_tension_is_checked_too(robot):
     cap = float(np.max(res.tension)) - 1.0  # just below the path's highest tension
     capped = _with_tension_bounds(robot, hi=cap)
     req = TPBVPSolver(capped, "rigid").solve(13.0)
-    assert req.status is SolveStatus.TENSION_VIOLATED
     assert req.stats["tension"]["max_tension_N"] == (cap,) * robot.n
+    assert req.success and float(np.max(req.tension)) <= cap  # carried by the torque-state system
+    # below the tension that holds the load at the start no path exists: refused
+    hold = float(np.max(robot.static_tensions(robot.task.x0, 13.0)))
+    low = _with_tension_bounds(robot, hi=0.5 * hold)
+    refused = TPBVPSolver(low, "rigid").solve(13.0)
+    assert not refused.success
+    assert refused.status is not SolveStatus.SUCCESS and "tension" in refused.message + refused.status.name.lower() \
+        or refused.status in (SolveStatus.TOLERANCE_NOT_MET, SolveStatus.SINGULAR_JACOBIAN, SolveStatus.WORK_LIMIT)
 
 
 @pytest.fixture(scope="module")

@@ -13,11 +13,13 @@ from .command_support import begin, combined, deferred, record, rerun_path, save
 
 def mintime_data(indirect, direct) -> dict:
     """What ``mintime --json`` prints and mintime.json holds: each method's summary, the
-    minimum time of the certified method (indirect, else direct) and their relative difference."""
+    minimum time of the certified method (indirect, else direct), their relative difference
+    and whether they agree (:func:`agree`)."""
     out = {"indirect": indirect.summary() if indirect is not None else None,
            "direct": direct.summary() if direct is not None else None}
     both = indirect is not None and direct is not None and indirect.success and direct.success
     out["relative_difference"] = (direct.tf - indirect.tf) / indirect.tf if both else None
+    out["agree"] = agree(indirect, direct) if both else None
     main = indirect if indirect is not None and indirect.success else direct
     out["tf_s"] = main.tf if main is not None and main.success else None
     out["method"] = main.method if main is not None else None
@@ -25,6 +27,18 @@ def mintime_data(indirect, direct) -> dict:
     out["verified"] = bool(best.verified) if best is not None else None
     out["min_tension_N"] = float(best.min_tension) if best is not None else None
     return out
+
+
+#: Largest relative distance [-] of the direct minimum time from the indirect bracket for the
+#: two to agree (as the DLCC's, :data:`cable_robot.app.sweep.worker.AGREEMENT`).
+AGREEMENT = 0.01
+
+
+def agree(indirect, direct) -> bool:
+    """The direct minimum time lies within :data:`AGREEMENT` of the indirect bisection's final
+    bracket [lower, tf] (the minimum time is in it; it is as wide as ``--tol``)."""
+    lower = indirect.tf if math.isnan(indirect.lower) else indirect.lower
+    return lower * (1 - AGREEMENT) <= direct.tf <= indirect.tf * (1 + AGREEMENT)
 
 
 def _print(indirect, direct, data: dict) -> None:
@@ -42,7 +56,9 @@ def _print(indirect, direct, data: dict) -> None:
             print(f"  tf = {t.tf:8.4f} s  {'ok ' if t.feasible else 'no '} {t.status:<18} {t.nodes:>5} nodes "
                   f"{t.evaluations:>10,} node evaluations")
     if data["relative_difference"] is not None:
-        print(f"direct vs indirect: {100 * data['relative_difference']:+.2f}%")
+        verdict = "agree" if data["agree"] else "disagree"
+        print(f"direct vs indirect: {100 * data['relative_difference']:+.2f}% ({verdict}: within "
+              f"{100 * AGREEMENT:g}% of the indirect bracket or not)")
 
 
 def cmd_mintime(args) -> int:

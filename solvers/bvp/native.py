@@ -4,7 +4,8 @@
 (:class:`~cable_robot.solvers.bvp.outcome.BVPOutcome`), so the TPBVP solver takes either. The right-hand side and its Jacobian come from a
 :class:`~cable_robot.solvers.evaluator.MeshEvaluator` over all nodes (and midpoints) in
 one call; the end conditions x(0) = x0, x(tf) = xf are separated, which is what makes
-the Newton matrix almost block diagonal. Every model evaluation is charged to the
+the Newton matrix almost block diagonal (a NaN in x0 or xf frees that state at that end:
+its costate is zero there instead, :func:`end_conditions`). Every model evaluation is charged to the
 solve's :class:`~cable_robot.solvers.bvp.budget.Meter`; a cap ends the run with the last
 iterate and the status WORK_LIMIT or TIME_LIMIT.
 """
@@ -21,11 +22,19 @@ from .collocation import CollocationOptions, CollocationResult, solve_collocatio
 
 
 def end_conditions(x_end: np.ndarray, ny: int):
-    """The condition y[:nx] = x_end on one end of y = [x; psi], with its constant Jacobian."""
+    """The condition y[:nx] = x_end on one end of y = [x; psi], with its constant Jacobian.
+
+    A NaN entry of ``x_end`` leaves that state free at this end: its row is the natural
+    condition psi_i = 0 (its costate vanishes) instead.
+    """
     nx = x_end.size
+    ns = ny // 2
+    free = np.isnan(x_end)
     E = np.zeros((nx, ny))
-    E[:, :nx] = np.eye(nx)
-    return lambda y_end: (y_end[:nx] - x_end, E)
+    E[np.flatnonzero(~free), np.flatnonzero(~free)] = 1.0
+    E[np.flatnonzero(free), ns + np.flatnonzero(free)] = 1.0
+    target = np.where(free, 0.0, x_end)
+    return lambda y_end: (E @ y_end - target, E)
 
 
 def run(ev, p: np.ndarray, t: np.ndarray, y: np.ndarray, x0: np.ndarray, xf: np.ndarray, *, tol: float,

@@ -21,20 +21,25 @@ from .budget import Meter, TimeLimitReached, WorkLimitReached, charged
 from .outcome import BVPOutcome, BVPStatus
 
 def endpoint_conditions(x0: np.ndarray, xf: np.ndarray):
-    """Boundary conditions x(0) = x0, x(tf) = xf on y = [x; psi] and their constant Jacobians.
+    """Boundary conditions x(0) = x0, x(tf) = xf on y = [x; psi] and their constant Jacobians
+    (a NaN entry frees that state at that end: its costate is zero there, as in
+    :func:`cable_robot.solvers.bvp.native.end_conditions`).
 
     Returns:
         ``(bc, bc_jac)`` in the form ``scipy.integrate.solve_bvp`` takes.
     """
+    from .native import end_conditions
+
     nx = x0.size
     ny = 2 * nx
+    ca, cb = end_conditions(np.asarray(x0, float), ny), end_conditions(np.asarray(xf, float), ny)
     Ia = np.zeros((ny, ny))
-    Ia[:nx, :nx] = np.eye(nx)
+    Ia[:nx] = ca(np.zeros(ny))[1]
     Ib = np.zeros((ny, ny))
-    Ib[nx:, :nx] = np.eye(nx)
+    Ib[nx:] = cb(np.zeros(ny))[1]
 
     def bc(ya, yb):
-        return np.r_[ya[:nx] - x0, yb[:nx] - xf]
+        return np.r_[ca(ya)[0], cb(yb)[0]]
 
     return bc, lambda ya, yb: (Ia, Ib)
 
