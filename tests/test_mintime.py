@@ -28,6 +28,25 @@ def test_mintime_prints_both_methods_and_saves_them(point_mass_robot, tmp_path, 
     assert d["verified"] is True and not math.isnan(d["min_tension_N"])
     assert _strict((out / "mintime.json").read_text()) == d
     assert (out / "mintime_path.json").is_file() and (out / "mintime_path.npz").is_file()
+    assert d["agree"] is True  # the direct time within 1% of the bisection's bracket
+    assert (out / "figures" / "mintime_torques.png").stat().st_size > 20_000
+
+
+def test_the_figure_has_both_paths_per_motor_against_the_line(point_mass_robot):
+    from cable_robot.app.mintime import fig_mintime
+    from cable_robot.solvers.min_time import direct_min_time, min_time
+    from cable_robot.solvers.tpbvp import TPBVPOptions
+
+    ind = min_time(point_mass_robot, "rigid", 9.0, tol=0.02, options=TPBVPOptions(tension=False))
+    direct = direct_min_time(point_mass_robot.with_duration(ind.tf), "rigid", 9.0, require_tension=False,
+                             guess=ind.best, N=20)
+    fig = fig_mintime(ind, direct, "point_mass_robot")
+    panels = [a for a in fig.axes if a.get_visible()]
+    assert len(panels) == point_mass_robot.n
+    labels = [ln.get_label() for ln in panels[0].get_lines()]
+    assert labels[0].startswith("indirect, tf = ") and labels[1].startswith("direct, tf = ")
+    assert any(lb.startswith("U+ (indirect") for lb in labels)
+    assert fig_mintime(None, None, "x") is None
 
 
 def test_mintime_text_report(point_mass_robot, capsys):

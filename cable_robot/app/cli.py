@@ -190,7 +190,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="collocation intervals (direct method, >= 4; below 20 under-resolved)")
     _add_caps(p)
     _add_tension(p)
-    p.add_argument("--out", type=Path, default=None, help="directory for mintime.json and the path")
+    p.add_argument("--out", type=Path, default=None,
+                   help="directory for mintime.json, the path and figures/mintime_torques.png")
+    p.add_argument("--no-figures", action="store_true", help="do not write the figure into --out")
     _add_rerun(p, "mintime.rrd")
     p = sub.add_parser("paper", help="the paper's study: 13 kg paths, DLCC table (indirect vs direct), "
                                      "verification, figures")

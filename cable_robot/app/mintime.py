@@ -9,6 +9,7 @@ import sys
 from ..atomic import dumps
 from . import exitcodes
 from .command_support import begin, combined, deferred, record, rerun_path, save
+from .figures import save_figure
 
 
 def mintime_data(indirect, direct) -> dict:
@@ -61,6 +62,32 @@ def _print(indirect, direct, data: dict) -> None:
               f"{100 * AGREEMENT:g}% of the indirect bracket or not)")
 
 
+def fig_mintime(indirect, direct, robot_name: str):
+    """The motor torques of the minimum-time paths against their motor lines (None if neither
+    method has a path): at the minimum time the torques ride the line on long arcs.
+
+    Args:
+        indirect: The bisection's :class:`~cable_robot.solvers.min_time.MinTimeResult` (or None).
+        direct: The NLP's (or None).
+        robot_name: For the title.
+
+    Returns:
+        The ``matplotlib.figure.Figure``, or None.
+    """
+    from .figures import fig_torques_by_model
+
+    paths = {}
+    for res, name in ((indirect, "indirect"), (direct, "direct")):
+        if res is not None and res.success and res.best is not None:
+            paths[f"{name}, tf = {res.tf:.4g} s"] = res.best
+    if not paths:
+        return None
+    first = next(iter(paths.values()))
+    model = first.model + ("" if first.stiffness is None else f" K={first.stiffness:g}")
+    return fig_torques_by_model(paths, f"{robot_name}: the minimum-time move at {first.payload:g} kg ({model}, "
+                                       f"{first.boundary}): torques and the motor line")
+
+
 def cmd_mintime(args) -> int:
     from ..solvers.min_time import direct_min_time, min_time
     from ..solvers.tpbvp import TPBVPOptions
@@ -95,6 +122,10 @@ def cmd_mintime(args) -> int:
             if main is not None and main.best is not None:
                 main.best.save(args.out, stem="mintime_path")
             write_json_atomic(args.out / "mintime.json", data)
+            if not args.no_figures:
+                fig = fig_mintime(indirect, direct, robot.name)
+                if fig is not None:
+                    save_figure(fig, args.out / "figures" / "mintime_torques.png")
 
         unsaved = deferred(lambda: save(f"the minimum time into {args.out}", write))
         if unsaved is None:
