@@ -78,9 +78,6 @@ _ROBOTS: dict = {}
 _CONTEXTS: dict = {}
 
 
-#: Largest start payload of a search, as a fraction of the static capacity at its end poses
-#: (a start above it is lowered to half that capacity: the first path must be held at both ends).
-START_FRACTION = 0.8
 #: Contexts a worker keeps (the least recently used go first: a capacity map has a goal per point).
 MAX_CONTEXTS = 8
 
@@ -96,12 +93,24 @@ def _loaded(point: SweepPoint):
 
 
 def start_payload(robot, start=None, goal=None) -> float:
-    """The payload [kg] a point's search starts from: the task's (13 kg by default), lowered to
-    half the static capacity at the end poses (the task's, or ``start`` and ``goal``) where it
-    exceeds :data:`START_FRACTION` of it."""
+    """The payload [kg] a point's search starts from: the task's (13 kg by default) where every
+    cable pulls at both end poses (the task's, or ``start`` and ``goal``) under it, else half
+    their static capacity.
+
+    Not the static capacity itself: a `rest` move may carry more than the ends can hold
+    (docs/model.md section 5), and a light payload preloads the cables less, so its path is
+    not the easier one when the tension bounds are required.
+    """
+    from ...errors import PoseError
+
     m = robot.task.payload if robot.task.payload > 0 else DEFAULT_START_KG
-    cap = robot.static_capacity((robot.task.x0 if start is None else start, robot.task.xf if goal is None else goal))
-    return m if m <= START_FRACTION * cap else round(0.5 * cap, 3)
+    poses = {k: v for k, v in (("x0", start), ("xf", goal)) if v is not None}
+    try:
+        robot.with_task(payload=m, **poses)  # checks T_s > 0 at both ends (check_task_poses)
+        return m
+    except PoseError:
+        cap = robot.static_capacity((robot.task.x0 if start is None else start, robot.task.xf if goal is None else goal))
+        return round(0.5 * cap, 3)
 
 
 def _robot(point: SweepPoint):
