@@ -100,3 +100,17 @@ def test_a_spec_loads_where_its_file_is_missing(tmp_path):
     toml, _, urdf = robot_files(copy)
     assert urdf.parent == copy.parent and urdf.read_text() == spec.urdf_text
     assert RobotSpec.read(copy).tf == spec.tf
+
+
+def test_goals_and_a_start_name_their_points():
+    spec = RobotSpec.read(None)
+    goals = [(0.1, 0.1, 1.8, 0, 0, 0), (0.0, 0.2, 1.5, 0, 0, 0)]
+    pts = grid([spec], [None], [1.0], ["rest"], goals, start=(0.0, 0.0, 1.6, 0, 0, 0))
+    assert [p.goal for p in pts] == [tuple(float(v) for v in g) for g in goals]
+    assert pts[0].key.endswith("/rest/start=0,0,1.6,0,0,0/goal=0.1,0.1,1.8,0,0,0")
+    assert len({p.key for p in pts}) == 2 and "," not in pts[0].slug and "=" not in pts[0].slug
+    assert grid([spec], [None], [1.0], ["rest"])[0].goal is None  # a sweep keeps the task's poses
+    assert pickle.loads(pickle.dumps(pts[0])) == pts[0]
+    for bad in ((0.1, float("nan")), ("a", 1), ()):
+        with pytest.raises(ParameterError, match="goal must be a pose of finite numbers"):
+            SweepPoint(spec, None, 1.0, "rest", goal=bad)

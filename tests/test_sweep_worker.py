@@ -40,3 +40,27 @@ def test_a_method_that_did_not_converge_is_named():
     assert status == "unconverged" and why == "indirect: WORK_LIMIT (work cap reached)"
     status, why = outcome(_summary(None, direct=False))
     assert status == "unconverged" and why.startswith("direct: Infeasible_Problem_Detected")
+
+
+def test_a_search_starts_from_the_task_payload_unless_a_cable_is_slack_at_it():
+    import types
+
+    from cable_robot.app.sweep.worker import start_payload
+    from cable_robot.errors import NegativeTensionError
+
+    class Robot:
+        task = types.SimpleNamespace(payload=13.0, x0=(0.0,), xf=(1.0,))
+
+        def __init__(self, slack):
+            self.slack = slack
+
+        def with_task(self, **changes):
+            if self.slack:
+                raise NegativeTensionError("cable 1 slack")
+            return self
+
+        def static_capacity(self, poses):
+            return 10.0
+
+    assert start_payload(Robot(False), goal=(2.0,)) == 13.0  # above the static capacity: a rest move may carry it
+    assert start_payload(Robot(True), goal=(2.0,)) == 5.0
