@@ -159,7 +159,13 @@ def cmd_workspace(args) -> int:
     points = grid([spec], parse_stiffnesses(args.model), [tf], parse_boundaries(args.boundary), goals,
                   None if start is None else X0)
     names = goal_grid.axis_names(robot)
-    axes = goal_grid.position_axes(robot) if g is None else g.axes
+    if g is not None:
+        axes = g.axes
+    else:  # goals from a file: drawn over the position axes, or the first coordinates of another chain
+        try:
+            axes = goal_grid.position_axes(robot)
+        except ParameterError:
+            axes = tuple(range(min(3, k)))
     if g is not None:
         say("cable-robot workspace: goals on a " + " x ".join(
             f"{c} ({names[a]} {lo:g}..{hi:g} m)" for a, c, (lo, hi) in zip(g.axes, g.counts, g.box))
