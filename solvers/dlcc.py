@@ -307,9 +307,9 @@ class PayloadSearch:
         if self._timed_out():
             return self._stopped(method, float("nan"), None, t_start)
         first = m0
-        capped = bool(self.tries) and self.tries[-1].status in ("MAX_NODES", "WORK_LIMIT")
-        if (best is None or not best.success) and start is None and self.boundary == "rest" and not capped:
-            # (a start stopped by a cap says the cap is too tight for this robot: say so instead)
+        if (best is None or not best.success) and start is None and self.boundary == "rest":
+            # also after a start stopped by a cap: a lighter payload can be the easier solve (a
+            # capacity-map goal near the workspace border capped at 13 kg and converged at 6.5 kg)
             m0, best = self._descend(m0, guess)
             if self._timed_out():
                 return self._stopped(method, float("nan"), None, t_start)
@@ -388,9 +388,12 @@ class PayloadSearch:
             if res is None or not res.success:
                 break
             lo, best, hi, step, climb = hi, res, float("nan"), tol, None
-        why = next(t.message for t in self.tries if t.payload == hi and not t.feasible)
-        return self._done(method, lo, hi, best, t_start, f"DLCC {lo:.4g} kg: {hi:.4g} kg is infeasible ({why})",
-                          DLCCStatus.BRACKETED)
+        top = next(t for t in self.tries if t.payload == hi and not t.feasible)
+        note = ("; that try stopped at a cap, which proves no infeasibility: raise the node cap (max_nodes, "
+                "--max-nodes) or the work cap (max_evaluations, --max-evaluations) to look further"
+                if top.status in ("MAX_NODES", "WORK_LIMIT") else "")
+        return self._done(method, lo, hi, best, t_start,
+                          f"DLCC {lo:.4g} kg: {hi:.4g} kg is infeasible ({top.message}){note}", DLCCStatus.BRACKETED)
 
     def _descend(self, m0: float, guess: TrajectoryResult | None) -> tuple[float, TrajectoryResult | None]:
         """After a failed start at ``m0`` [kg]: try m0/2, m0/4, ... (:data:`DESCENT_HALVINGS`

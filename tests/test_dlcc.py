@@ -213,10 +213,13 @@ def test_a_hold_start_above_the_static_capacity_is_reported(robot):
     assert [t.status for t in res.tries] == ["STATIC_CAPACITY"] and "static capacity" in res.message
 
 
-def test_a_start_stopped_by_a_cap_says_which_cap(robot):
+def test_a_start_stopped_by_a_cap_descends_and_says_which_cap_bounds_the_result(robot):
+    """A capped try proves no infeasibility: the search descends from it (a lighter payload may
+    be the easier solve), and a bracket whose upper end is capped says which cap to raise."""
     res = dlcc(robot, "rigid", m0=13.0, options=dataclasses.replace(FAST, max_nodes=60))
-    assert res.status is DLCCStatus.START_INFEASIBLE and res.tries[0].status == "MAX_NODES"
-    assert "--max-nodes" in res.message and "start lower" not in res.message
+    assert res.tries[0].status == "MAX_NODES" and res.tries[1].payload == 6.5 and res.tries[1].feasible
+    assert res.status is DLCCStatus.BRACKETED and res.dlcc < 13.0
+    assert "stopped at a cap, which proves no infeasibility" in res.message and "--max-nodes" in res.message
 
 
 def _interrupt_on_call(solver, n: int, monkeypatch):
