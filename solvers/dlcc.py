@@ -307,9 +307,11 @@ class PayloadSearch:
         if self._timed_out():
             return self._stopped(method, float("nan"), None, t_start)
         first = m0
-        if (best is None or not best.success) and start is None and self.boundary == "rest":
-            # also after a start stopped by a cap: a lighter payload can be the easier solve (a
-            # capacity-map goal near the workspace border capped at 13 kg and converged at 6.5 kg)
+        node_capped = bool(self.tries) and self.tries[-1].status == "MAX_NODES"
+        if (best is None or not best.success) and start is None and self.boundary == "rest" and not node_capped:
+            # also after a start stopped by the work cap: a lighter payload can be the easier solve (a
+            # capacity-map goal near the workspace border capped at 13 kg and converged at 6.5 kg); a
+            # start stopped by the node cap says the mesh is too small for this robot: say so instead
             m0, best = self._descend(m0, guess)
             if self._timed_out():
                 return self._stopped(method, float("nan"), None, t_start)

@@ -213,13 +213,23 @@ def test_a_hold_start_above_the_static_capacity_is_reported(robot):
     assert [t.status for t in res.tries] == ["STATIC_CAPACITY"] and "static capacity" in res.message
 
 
-def test_a_start_stopped_by_a_cap_descends_and_says_which_cap_bounds_the_result(robot):
-    """A capped try proves no infeasibility: the search descends from it (a lighter payload may
-    be the easier solve), and a bracket whose upper end is capped says which cap to raise."""
+def test_a_start_stopped_by_the_node_cap_says_which_cap(robot):
     res = dlcc(robot, "rigid", m0=13.0, options=dataclasses.replace(FAST, max_nodes=60))
-    assert res.tries[0].status == "MAX_NODES" and res.tries[1].payload == 6.5 and res.tries[1].feasible
-    assert res.status is DLCCStatus.BRACKETED and res.dlcc < 13.0
-    assert "stopped at a cap, which proves no infeasibility" in res.message and "--max-nodes" in res.message
+    assert res.status is DLCCStatus.START_INFEASIBLE and res.tries[0].status == "MAX_NODES"
+    assert "--max-nodes" in res.message and "start lower" not in res.message
+
+
+def test_a_start_stopped_by_the_work_cap_descends_and_the_capped_bracket_says_so(start_13):
+    """A work-capped try proves no infeasibility, and a lighter payload may be the easier
+    solve: the search descends from it; a bracket whose upper end is capped names the cap."""
+    from cable_robot.solvers.dlcc import PayloadSearch
+
+    solver = _Threshold(start_13, 7.04, SolveStatus.WORK_LIMIT)
+    res = PayloadSearch(solver, None, "rest").run(13.0, step=1.0, tol=0.1)
+    assert [t.payload for t in res.tries[:3]] == [13.0, 6.5, 7.5]
+    assert res.success and res.status is DLCCStatus.BRACKETED and res.dlcc <= 7.04 < res.upper
+    assert "that try stopped at a cap, which proves no infeasibility" in res.message
+    assert "--max-evaluations" in res.message
 
 
 def _interrupt_on_call(solver, n: int, monkeypatch):
