@@ -226,8 +226,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_rerun(p, "paper.rrd")
     add_sweep_parser(sub, _add_caps, _add_bvp, _add_rerun, argtypes, _add_tension)
     add_frontier_parser(sub, lambda p: add_engine_options(p, _add_caps, _add_bvp, _add_rerun, argtypes, _add_tension))
-    add_workspace_parser(sub, lambda p: add_engine_options(p, _add_caps, _add_bvp, _add_rerun, argtypes, _add_tension),
-                         argtypes)
+    add_workspace_parser(sub, lambda p: add_engine_options(p, _add_caps, _add_bvp, _add_rerun, argtypes, _add_tension,
+                                                           recording_file="workspace.rrd"), argtypes)
     p = sub.add_parser("view", help="open a rerun recording (.rrd) in the viewer, or say how to")
     p.add_argument("file", type=Path, help="the .rrd file")
     p.add_argument("--print", dest="print_only", action="store_true",

@@ -176,10 +176,11 @@ def add_parser(sub, common_caps, add_bvp, add_rerun, types, add_tension=None) ->
     add_engine_options(p, common_caps, add_bvp, add_rerun, types, add_tension)
 
 
-def add_engine_options(p, common_caps, add_bvp, add_rerun, types, add_tension=None) -> None:
-    """The options of the sweep engine, shared by ``sweep`` and ``frontier``: the cluster, the
-    retries, the DLCC's tolerance, grid and caps, the output switches (arguments as for
-    :func:`add_parser`)."""
+def add_engine_options(p, common_caps, add_bvp, add_rerun, types, add_tension=None,
+                       recording_file: str = "sweep.rrd") -> None:
+    """The options of the sweep engine, shared by ``sweep``, ``frontier`` and ``workspace``: the
+    cluster, the retries, the DLCC's tolerance, grid and caps, the output switches (arguments
+    as for :func:`add_parser`; ``recording_file``: the recording's default name in ``--out``)."""
     import os
 
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
@@ -203,4 +204,4 @@ def add_engine_options(p, common_caps, add_bvp, add_rerun, types, add_tension=No
     p.add_argument("--no-figures", action="store_true", help="do not write the PNG figures")
     p.add_argument("--json", action="store_true", help="print one JSON summary object on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress bar or messages on stderr")
-    add_rerun(p, "sweep.rrd")
+    add_rerun(p, recording_file)
