@@ -21,7 +21,7 @@ from .hamiltonian import build_hamiltonian, build_hold_hamiltonian
 
 
 def precompile(robot, variants: Iterable[tuple[str, str]], *, costate: str = "minimized", jobs: int | None = None,
-               progress: Callable[[str], None] | None = None, direct: bool = False) -> int:
+               progress: Callable[[str], None] | None = None, direct: bool = False, by_kind: bool = False) -> int:
     """Compile (or find cached) the Hamiltonian library of every ``(kind, boundary)`` in ``variants``,
     and the replay step of every kind (:func:`cable_robot.solvers.replay.compiled_step`).
 
@@ -33,6 +33,10 @@ def precompile(robot, variants: Iterable[tuple[str, str]], *, costate: str = "mi
         progress: Message sink of the compiles.
         direct: Also the direct method's node function of every kind
             (:mod:`cable_robot.codegen.node_c`).
+        by_kind: Start the compiles kind by kind (the first kind's Hamiltonians, node function
+            and replay step, then the next kind's), so that the first kind is complete early;
+            default: the Hamiltonians of every kind first, the largest, so that the compiles end
+            together.
 
     Returns:
         The number of distinct systems (all cached on return).
@@ -51,16 +55,20 @@ def precompile(robot, variants: Iterable[tuple[str, str]], *, costate: str = "mi
                for k, b in wanted]
     if not systems:
         return 0
-    tasks = [lambda s=s: compiled_functions(s, progress=progress) for s in systems]
+    tasks = [(k, lambda s=s: compiled_functions(s, progress=progress)) for (k, _), s in zip(wanted, systems)]
     if robot.parametric is not None:  # the direct node function (if asked) and the replay step of every kind
         from ..codegen.node_c import compiled_node_function
         from .replay import compiled_step
 
         kinds = list(dict.fromkeys(k for k, _ in wanted))
         if direct:
-            tasks += [lambda k=k: compiled_node_function(model(k), progress=progress) for k in kinds]
+            tasks += [(k, lambda k=k: compiled_node_function(model(k), progress=progress)) for k in kinds]
         theta = robot.theta()
-        tasks += [lambda k=k: compiled_step(model(k), theta, progress=progress) for k in kinds]
+        tasks += [(k, lambda k=k: compiled_step(model(k), theta, progress=progress)) for k in kinds]
+    if by_kind:
+        order = list(dict.fromkeys(k for k, _ in wanted))
+        tasks.sort(key=lambda kt: order.index(kt[0]))  # stable: within a kind, the order above
+    tasks = [task for _, task in tasks]
     jobs = max(1, min(len(tasks), jobs or os.cpu_count() or 1))
     pool = ThreadPoolExecutor(jobs, thread_name_prefix="precompile")
     futures: list = []

@@ -104,8 +104,9 @@ _ROBOT_FREE = ("test_atomic", "test_blocklu", "test_budget", "test_cluster", "te
                "test_artefacts", "test_tension_stages", "test_bvp_native", "test_bvp_scipy_backend", "test_files")
 
 #: What the background compile builds: the block LU kernel, the bundled robot's bridge and
-#: model, then every Hamiltonian library the suite uses, two at a time (the default robot's,
-#: then the point mass's rigid one). A SIGTERM ends it
+#: model, then every Hamiltonian library the suite uses, two at a time, the rigid ones (and
+#: the rigid node function and replay step) first (the default robot's, then the point
+#: mass's rigid one). A SIGTERM ends it
 #: with every compiler it started (they run in sessions of their own).
 _COMPILE_ALL = """
 import signal, sys
@@ -115,7 +116,8 @@ from cable_robot.solvers.bvp.kernels import block_sweeps
 from cable_robot.solvers.precompile import precompile
 block_sweeps()
 robot = cable_robot.load_robot()
-precompile(robot, [(k, b) for k in ("rigid", "flexible") for b in ("rest", "hold")], jobs=2, direct=True)
+precompile(robot, [(k, b) for k in ("rigid", "flexible") for b in ("rest", "hold")], jobs=2, direct=True,
+           by_kind=True)  # rigid complete first: the small study, the suite's longest fixture, needs it
 from cable_robot.config import bundled_robot_path
 point_mass = cable_robot.load_robot(bundled_robot_path("point_mass_robot"))  # tests/test_cable_count.py
 precompile(point_mass, [("rigid", "rest")], jobs=2, direct=True)

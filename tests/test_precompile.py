@@ -64,3 +64,19 @@ def test_kill_children_ends_a_child_another_thread_waits_for():
     t.join(10)
     assert not t.is_alive() and result["done"] - t0 < 10
     assert subprocess.run(["kill", "-0", str(result["pid"])], capture_output=True).returncode != 0  # gone
+
+
+@pytest.mark.parametrize("by_kind, expected", [
+    (False, ["H rigid", "H flexible", "node rigid", "node flexible", "step rigid", "step flexible"]),
+    (True, ["H rigid", "node rigid", "step rigid", "H flexible", "node flexible", "step flexible"])])
+def test_the_compiles_start_largest_first_or_kind_by_kind(robot, monkeypatch, by_kind, expected):
+    import cable_robot.codegen.node_c as node_c
+    import cable_robot.solvers.replay as replay
+
+    started = []
+    monkeypatch.setattr(hamiltonian_c, "compiled_functions",
+                        lambda system, **kw: started.append(f"H {system.model.kind}"))
+    monkeypatch.setattr(node_c, "compiled_node_function", lambda model, **kw: started.append(f"node {model.kind}"))
+    monkeypatch.setattr(replay, "compiled_step", lambda model, theta, **kw: started.append(f"step {model.kind}"))
+    precompile(robot, [("rigid", "rest"), ("flexible", "rest")], jobs=1, direct=True, by_kind=by_kind)
+    assert started == expected
