@@ -57,9 +57,9 @@ def _print(indirect, direct, data: dict) -> None:
             print(f"  tf = {t.tf:8.4f} s  {'ok ' if t.feasible else 'no '} {t.status:<18} {t.nodes:>5} nodes "
                   f"{t.evaluations:>10,} node evaluations")
     if data["relative_difference"] is not None:
-        verdict = "agree" if data["agree"] else "disagree"
-        print(f"direct vs indirect: {100 * data['relative_difference']:+.2f}% ({verdict}: within "
-              f"{100 * AGREEMENT:g}% of the indirect bracket or not)")
+        verdict = (f"they agree: within {100 * AGREEMENT:g}% of the indirect bracket" if data["agree"] else
+                   f"they disagree: more than {100 * AGREEMENT:g}% outside the indirect bracket")
+        print(f"direct vs indirect: {100 * data['relative_difference']:+.2f}% ({verdict})")
 
 
 def fig_mintime(indirect, direct, robot_name: str):
