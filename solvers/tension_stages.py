@@ -194,8 +194,7 @@ class TensionStages:
                      f"a tension comes within {slack:.3g} N of its bounds")
             self.progress(f"[{label} m_p={payload:g} kg] {where}: on with the torque as a state, through the "
                           "tension barrier")
-            psi_c = -R_rate[:, None] * np.gradient(tau, sol.x, axis=1)
-            t, y = self._remesh(sol.x, np.vstack([sol.y[:nx], tau, sol.y[nx:], psi_c]), params)
+            t, y = self._torque_state_seed(sol.x, sol.y[:nx], tau, sol.y[nx:], params)
             stats["torque_state"] = {"R_rate": float(np.max(R_rate)), "seed_min_slack_N": slack}
         barrier = TORQUE_STATE_BARRIER
         new, completed = self._homotopy(t, y, x0a, xfa, params, [(on, self._width("hold", params))], ev=ev,
@@ -205,3 +204,12 @@ class TensionStages:
             new, barrier, completed = self._tighten(new, x0a, xfa, params, barrier, boundary="hold", stats=stats,
                                                     label=label, payload=payload, meter=meter)
         return new, barrier, completed, x0a, xfa
+
+    def _torque_state_seed(self, t, x, tau, psi, params):
+        """A guess of the torque-state system from a path with the torque as the control: the
+        commanded torques c = tau, their costates psi_c = -R_u dc/dt (stationarity of H in the
+        rate u), on a fresh mesh (:meth:`_remesh`). Returns ``(t, y)``."""
+        system, _ = self._machinery("hold")
+        R_rate = system.layout.unpack(self._params(params, 1.0, 0.0))["R_rate"]
+        psi_c = -R_rate[:, None] * np.gradient(tau, t, axis=1)
+        return self._remesh(t, np.vstack([x, tau, psi, psi_c]), params)

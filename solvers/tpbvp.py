@@ -473,11 +473,7 @@ class TPBVPSolver(TensionStages):
             rest_seed = rest
             stats["newton_iterations"] += rest.stats.get("newton_iterations", 0)
             self.progress(f"[{label} m_p={payload:g} kg] seeded by the rest solution ({rest.status.name})")
-            R_rate = system.layout.unpack(self._params(params, 1.0, 0.0))["R_rate"]
-            t = rest.t
-            psi_c = -R_rate[:, None] * np.gradient(rest.tau, t, axis=1)
-            y = np.vstack([rest.x, rest.tau, rest.psi, psi_c])
-            t, y = self._remesh(t, y, params)
+            t, y = self._torque_state_seed(rest.t, rest.x, rest.tau, rest.psi, params)
         schedule = [(1.0 if o.bounds else 0.0, eps)]
         barrier = NO_BARRIER
         if o.tension:  # the barrier its seed had, or the final one if the seed was a rest barrier path
