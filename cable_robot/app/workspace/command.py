@@ -170,21 +170,16 @@ def cmd_workspace(args) -> int:
         say("cable-robot workspace: goals on a " + " x ".join(
             f"{c} ({names[a]} {lo:g}..{hi:g} m)" for a, c, (lo, hi) in zip(g.axes, g.counts, g.box))
             + f" grid at {', '.join(f'{names[i]} = {g.fixed[i]:g}' for i in range(k) if i not in g.axes) or 'one pose'}")
-    report = GridReport(
+    report = GridReport(  # the records are this map's points only (SweepResult.table)
         name="workspace",
-        table=lambda records: table_text(_mine(records, points), names, axes),
-        figures=lambda records, out: write_figures(_mine(records, points), out, robot, axes, names, X0),
-        recording=lambda records, out, path, s: record_workspace(_mine(records, points), path, robot, axes, X0,
-                                                                 table_text(_mine(records, points), names, axes)),
+        table=lambda records: table_text(records, names, axes),
+        figures=lambda records, out: write_figures(records, out, robot, axes, names, X0),
+        recording=lambda records, out, path, say: record_workspace(records, path, robot, axes, X0,
+                                                                   table_text(records, names, axes)),
         recording_file="workspace.rrd", recording_what="the goals coloured by their DLCC",
         settled=lambda r: r["status"] in ("ok", "outside"),
         unsettled="inside the static workspace did not converge, failed, or gave two DLCC more than 1% apart")
     return run_grid(args, [spec], points, report, loaded={spec.path: robot})
-
-
-def _mine(records, points):
-    keys = {p.key for p in points}
-    return [r for r in records if r["key"] in keys]
 
 
 def _numbers(text: str, name: str) -> list[float]:
