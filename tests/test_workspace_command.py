@@ -111,3 +111,15 @@ def test_a_real_map_marks_the_outside_goal_and_a_rerun_recomputes_nothing(point_
     assert again.column("indirect_kg").to_pylist() == table.column("indirect_kg").to_pylist()
     summary = json.loads((tmp_path / "ws" / "sweep.json").read_text())
     assert summary["settings"]["intervals"] == 20
+
+
+def test_json_is_one_strict_object_with_the_goals(tmp_path, capsys, stand_in):
+    from test_faults import strict_loads
+
+    stand_in(statuses=["outside", "ok", "disagree", "ok"])
+    rc = main(["workspace", *SCHEDULER, "--grid", "2x2", "--x=-0.1:0.1", "--y=-0.1:0.1", "--z", "1.8", "--json",
+               "--quiet", "--no-rerun", "--no-figures", "--out", str(tmp_path / "ws")])
+    d = strict_loads(capsys.readouterr().out)
+    assert rc == 1  # a disagreeing goal inside the static workspace needs attention; an outside one does not
+    assert d["points"] == 4 and [r["status"] for r in d["rows"]].count("outside") == 1
+    assert all(len(r["goal"]) == 6 for r in d["rows"])
