@@ -61,3 +61,24 @@ def test_mintime_misuse_exits_2_in_one_line(capsys):
     err = capsys.readouterr().err.strip()
     assert "--stiffness" in err and len(err.splitlines()) == 1
     assert main(["mintime", "--model", "rigid", "--payload", "-1"]) == 2
+
+
+def test_a_torque_only_minimum_time_whose_cable_pushes_says_so(point_mass_robot, capsys, monkeypatch):
+    """With --tension off the motor bounds do not keep the tension >= 0: a path whose cable
+    would push is returned (exit 0) with one warning line, as solve does."""
+    import dataclasses
+
+    import cable_robot.solvers.min_time as mt
+
+    real = mt.min_time
+
+    def pushing(*args, **kwargs):  # the real bisection, its path's tensions lowered by 5 N
+        res = real(*args, **kwargs)
+        return dataclasses.replace(res, best=dataclasses.replace(res.best, tension=res.best.tension - 5.0))
+
+    monkeypatch.setattr(mt, "min_time", pushing)
+    rc = main(["mintime", "--robot", PM, "--model", "rigid", "--payload", "9", "--tension", "off", "--tol", "0.02",
+               "--method", "bisect", "--quiet", "--no-rerun"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 0 and len(err) == 1
+    assert err[0].startswith("cable-robot mintime: warning: the cable tension of this rigid path falls to -")

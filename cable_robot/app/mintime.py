@@ -8,7 +8,7 @@ import sys
 
 from ..atomic import dumps
 from . import exitcodes
-from .command_support import begin, combined, deferred, record, rerun_path, save
+from .command_support import begin, combined, deferred, record, rerun_path, save, warn
 from .figures import save_figure
 
 
@@ -137,6 +137,10 @@ def cmd_mintime(args) -> int:
                                                             record_trajectory(robot.with_duration(main.tf), main.best,
                                                                               p), rerun_path(args, "mintime.rrd"))))
     ok = main is not None and main.success
+    if ok:  # a torque-only minimum time whose path makes a cable push says so
+        from .diagnosis import tension_warnings
+
+        warn("mintime", tension_warnings(args.model, data["min_tension_N"]))
     if not ok:
         print(f"cable-robot mintime: {main.message if main is not None else 'nothing solved'}", file=sys.stderr)
     if unsaved is not None:
