@@ -201,7 +201,7 @@ def add_parser(sub, add_sweep_options, types) -> None:
     for a, what in (("x", "x"), ("y", "y"), ("z", "z (height, down)")):
         p.add_argument(f"--{a}", default=None, metavar="LOW:HIGH",
                        help=f"range of the goals' {what} [m] (default: "
-                            + ("the task's start to goal height)" if a == "z" else "the static workspace, padded)"))
+                            + ("the task's start to goal height)" if a == "z" else "the extent of the static workspace)"))
     p.add_argument("--orientation", default=None, metavar="PSI,THETA,PHI",
                    help="the goals' other coordinates [rad] (default: the task goal's)")
     p.add_argument("--poses", type=Path, default=None, metavar="FILE",
