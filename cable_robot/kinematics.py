@@ -131,3 +131,22 @@ def geometry_vector(base_anchors: np.ndarray, platform_anchors: np.ndarray, radi
     """
     return np.concatenate([np.asarray(base_anchors, float).ravel(), np.asarray(platform_anchors, float).ravel(),
                            np.asarray(radius, float).ravel()])
+
+
+def bind_geometry(parametric: CableKinematics, geometry) -> CableKinematics:
+    """The kinematics of one geometry: :func:`build_parametric_kinematics`'s Functions with
+    their ``geometry`` input bound to numbers (same names, inputs and outputs as
+    :func:`build_kinematics`'s).
+
+    Args:
+        parametric: The parametric kinematics of the robot's topology.
+        geometry: The ``geometry`` vector [m] (:func:`geometry_vector`), 7n numbers.
+    """
+    geometry = ca.DM(np.asarray(geometry, float).ravel())
+
+    def bound(f: ca.Function) -> ca.Function:
+        ins = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in() - 1)]
+        return ca.Function(f.name(), ins, f.call([*ins, geometry]), f.name_in()[:-1], f.name_out())
+
+    fields = {f.name: getattr(parametric, f.name) for f in dataclasses.fields(parametric)}
+    return CableKinematics(**{k: bound(v) if isinstance(v, ca.Function) else v for k, v in fields.items()})

@@ -18,7 +18,7 @@ import numpy as np
 from .config import RobotConfig
 from .drives import DriveModel, build_drive_model, build_parametric_drive_model
 from .errors import NegativeTensionError, ParameterError, PoseError, SingularPoseError
-from .kinematics import CableKinematics, geometry_vector
+from .kinematics import CableKinematics, bind_geometry, geometry_vector
 from .names import drive_kind
 from .statics import check_pose, slack_cables, static_capacity_lp, static_tensions
 from .urdf_model import UrdfStructure
@@ -152,6 +152,42 @@ class Robot:
         if task == self.config.task:
             return self
         return dataclasses.replace(self, config=dataclasses.replace(self.config, task=task), _models=self._models)
+
+    def with_geometry(self, base_anchors=None, platform_anchors=None, *, name: str | None = None) -> "Robot":
+        """The same robot with other anchor positions (a design candidate, :mod:`cable_robot.design`).
+
+        The cable kinematics are the robot's parametric ones with the new anchors bound,
+        and the parametric drive models (whose generated code takes the geometry as a
+        runtime input) are shared: nothing is compiled. The new robot's task poses are
+        checked as a loaded robot's are (:func:`check_task_poses`).
+
+        Args:
+            base_anchors: (n, 3) base anchors a_i in B [m] (None: unchanged).
+            platform_anchors: (n, 3) platform anchors b_i in the platform frame [m] (None: unchanged).
+            name: The new robot's name (None: unchanged).
+
+        Raises:
+            ParameterError: An anchor array of the wrong shape or with non-finite entries,
+                or a robot without its parametric model.
+            PoseError: A task pose is outside the new geometry's static workspace at the task's payload.
+        """
+        if self.parametric is None:
+            raise ParameterError("this robot has no parametric model; load it with cable_robot.load_robot",
+                                 value=None, name="parametric")
+        s = self.structure
+        arrays = {}
+        for field, value in (("base_anchor_positions", base_anchors), ("platform_anchor_positions", platform_anchors)):
+            value = getattr(s, field) if value is None else np.asarray(value, dtype=float)
+            if value.shape != (self.n, 3) or not np.all(np.isfinite(value)):
+                raise ParameterError(f"{field.replace('_positions', 's')} must be {self.n} x 3 finite numbers [m], "
+                                     f"got an array of shape {value.shape}", value=value, name=field)
+            arrays[field] = value.copy()
+        structure = dataclasses.replace(s, **arrays, **({} if name is None else {"name": name}))
+        geometry = geometry_vector(arrays["base_anchor_positions"], arrays["platform_anchor_positions"],
+                                   self.drives.array("pulley_radius"))
+        shared = {k: v for k, v in self._models.items() if k[0] == "parametric"}
+        return dataclasses.replace(self, structure=structure,
+                                   kinematics=bind_geometry(self.parametric.kinematics, geometry), _models=shared)
 
     def drive_model(self, kind: str, *, gravity: bool = True, include_jdot: bool = True) -> DriveModel:
         """The rigid (2k states) or flexible (2k + 2n states) model, built once and cached.

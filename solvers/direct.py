@@ -42,7 +42,7 @@ import time
 import casadi as ca
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, PoseError
 from ..names import boundary as parse_boundary
 from .drive_mode import drive_mode, graded_nodes
 from .guesses import quintic_guess
@@ -66,6 +66,10 @@ IPOPT_STATUS = {"Solve_Succeeded": SolveStatus.SUCCESS, "Solved_To_Acceptable_Le
                 "Maximum_WallTime_Exceeded": SolveStatus.TIME_LIMIT,
                 "Infeasible_Problem_Detected": SolveStatus.INFEASIBLE}
 
+
+#: Margin [N] above T_min of the static tensions at the end poses in a design NLP, so that an
+#: optimum within IPOPT's tolerance passes the robot's own check of its task poses.
+DESIGN_MARGIN = 1e-3
 
 #: IPOPT's iteration cap of the minimum-time NLP (the free duration makes it slower to converge).
 MIN_TIME_ITERATIONS = 3000
@@ -113,7 +117,8 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
                  R=None, payload_bounds: tuple[float, float] = (0.0, 100.0), effort_weight: float = 1e-4,
                  ipopt_options: dict | None = None, guess=None, backend: str = "c",
                  progress=None, distribution_payload: float | None = None,
-                 duration_bounds: tuple[float, float] = (0.05, 20.0), _passes: int = 1) -> TrajectoryResult:
+                 duration_bounds: tuple[float, float] = (0.05, 20.0), design=None, design_start=None,
+                 _passes: int = 1) -> TrajectoryResult:
     """Solve the direct collocation problem.
 
     Args:
@@ -147,6 +152,14 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
             piece, or at its end) is solved again from itself on the next piece, at most
             :data:`DISTRIBUTION_PASSES` solves in all, and the larger valid optimum is kept.
         duration_bounds: Bounds of tf for ``minimum_time`` [s].
+        design: A :class:`cable_robot.design.DesignSpace` (``max_payload`` only): its
+            parameters become decision variables beside the path and the payload, within
+            their bounds and under its constraints (docs/design.md), with the task's end
+            poses held in the static workspace at the task's payload (T_s >= T_min). The
+            model and its derivatives are then CasADi's (the compiled node function has no
+            derivatives in the geometry). The result is the optimised robot's
+            (``stats["design"]``: the parameters, by name).
+        design_start: The design's first parameters (default: ``design.initial``).
 
     Returns:
         A :class:`~cable_robot.solvers.result.TrajectoryResult` on the N + 1 nodes;
@@ -165,12 +178,16 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         raise ParameterError(f"N must be a whole number of collocation intervals >= 1, got {N!r}", value=N, name="N")
     if problem in ("minimum_effort", "minimum_time") and payload is None:
         raise ParameterError(f"{problem} needs a payload [kg]; pass payload=", value=None, name="payload")
+    if design is not None and (problem != "max_payload" or robot.n != robot.kinematics.nx):
+        raise ParameterError(f"a design NLP solves max_payload for n = k cables, got problem={problem!r} and "
+                             f"{robot.n} cables for {robot.kinematics.nx} coordinates; use the derivative-free "
+                             "search (cable-robot design --optimiser cmaes)", value=problem, name="design")
     if backend not in ("c", "vm"):
         raise ParameterError(f"backend must be 'c' (generated C) or 'vm' (CasADi virtual machine), got {backend!r}",
                              value=backend, name="backend")
     t_start = time.perf_counter()
     model = robot.drive_model(kind)
-    node, extra = _node_function(robot, kind, backend, progress)
+    node, extra = _node_function(robot, kind, backend if design is None else "vm", progress)
     nx, n, m = model.nx, robot.n, robot.kinematics.nx
     tf = robot.task.tf
     X0, Xf = np.asarray(robot.task.x0, float), np.asarray(robot.task.xf, float)
@@ -197,18 +214,41 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
 
     m_ref = (float(distribution_payload) if distribution_payload is not None else float(payload)
              if payload is not None else guess.payload if guess is not None else robot.task.payload)
-    Ts0, Tsf = _static(robot, X0, mp, m_ref), _static(robot, Xf, mp, m_ref)
-    q0 = robot.cable_lengths(X0)
+    if design is not None:  # the geometry is a decision variable: theta, T_s and q0 are expressions in it
+        dv = opti.variable(design.size)  # the parameters scaled to [0, 1]
+        opti.subject_to(opti.bounded(0, dv, 1))
+        start = design.initial if design_start is None else design.check(design_start)
+        opti.set_initial(dv, design.to_unit(start))
+        base, plat = design.function(design.from_unit(dv))
+        geometry = ca.vertcat(ca.vec(base), ca.vec(plat), ca.DM(r))
+        node = robot.parametric_drive_model(kind).ode_tension
+        extra = [ca.vertcat(geometry, ca.DM(robot.theta()[geometry.numel():]))]
+        g, _ = design.constraint_expressions(design.from_unit(dv))
+        if g:
+            opti.subject_to(ca.vertcat(*g) >= 0)
+        jac, lengths = robot.parametric.kinematics.jacobian, robot.parametric.kinematics.lengths
+
+        def static(X, mass):
+            return ca.solve(jac(X, geometry).T, -robot.dynamics.G(X, mass))
+
+        Ts0, Tsf = static(X0, mp), static(Xf, mp)
+        lo_T = ca.DM(robot.drives.array("min_tension"))
+        for X in (X0, Xf):  # the end poses stay in the static workspace at the task's payload
+            opti.subject_to((static(X, robot.task.payload) - lo_T - DESIGN_MARGIN) / TENSION_SCALE >= 0)
+        q0 = lengths(X0, geometry)
+    else:
+        Ts0, Tsf = _static(robot, X0, mp, m_ref), _static(robot, Xf, mp, m_ref)
+        q0 = robot.cable_lengths(X0)
     if kind == "flexible":
         beta0 = -r * Ts0 / K
-        beta_f = beta0 - (robot.cable_lengths(Xf) - q0) / r
+        beta_f = beta0 - ((robot.cable_lengths(Xf) if design is None else lengths(Xf, geometry)) - q0) / r
         x0 = ca.vertcat(X0, np.zeros(m), np.zeros(n), np.zeros(n))
         xf = ca.vertcat(Xf, np.zeros(m), beta_f + r * Tsf / K, np.zeros(n))
     else:
         beta0 = ca.DM.zeros(n)
         x0 = ca.DM(np.r_[X0, np.zeros(m)])
         xf = ca.DM(np.r_[Xf, np.zeros(m)])
-    params = [mp, ca.DM(K), beta0, ca.DM(q0)]
+    params = [mp, ca.DM(K), beta0, q0 if design is not None else ca.DM(q0)]
 
     # the state equation and the tensions of every node and midpoint, from one call each
     F, T_nodes = node.map(N + 1)(x, u, *params, *extra)
@@ -289,6 +329,17 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
     nu = np.asarray(val(opti.dual(defects))).reshape((nx, N), order="F")
     mpv = float(val(mp)) if problem == "max_payload" else float(payload)
     tf_opt = float(val(tfv)) if tfv is not None else tf
+    design_stats = None
+    if design is not None:  # the rest is the optimised robot's
+        p_opt = np.clip(design.from_unit(np.asarray(val(dv)).ravel()), design.lower, design.upper)
+        design_stats = design.named(p_opt)
+        try:
+            robot = robot.with_geometry(*design.anchors(p_opt))
+        except PoseError as exc:  # the last iterate leaves the static workspace: a failed solve, told as such
+            ok = False
+            status = f"{status}; the design's end poses are outside its static workspace ({exc})"
+        model = robot.drive_model(kind)
+        q0 = np.asarray(val(q0)).ravel() if isinstance(q0, (ca.MX, ca.SX)) else q0
     t_out = tg * (tf_opt / tf)  # the nodes [s] of the solved duration
     pv = {"m_p": mpv, "K": K, "beta0": np.asarray(val(beta0)).ravel() if kind == "flexible" else np.zeros(n),
           "q0": q0}
@@ -340,9 +391,9 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
                                           "max_tension_N": robot.drives.max_tension,
                                           "min_slack_N": slack if np.isfinite(slack) else None},
                               "iterations": int(stats.get("iter_count", -1)), "ipopt_status": status,
-                              "backend": "vm" if node is model.ode_tension else "c",
+                              "backend": "vm" if node is model.ode_tension or design is not None else "c",
                               "end_distribution_error_N": dist_err, "distribution_passes": _passes,
-                              "tf_s": tf_opt,
+                              "tf_s": tf_opt, "design": design_stats,
                               "wall_time_s": time.perf_counter() - t_start})
 
 
