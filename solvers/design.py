@@ -105,7 +105,8 @@ class DesignResult:
         p: The best parameters (the start's when nothing feasible was found).
         best: The best :class:`Candidate` (its fixed-geometry DLCC).
         start: The start geometry's :class:`Candidate` (the robot's own design, clipped into the bounds).
-        history: One dict per evaluation (CMA-ES) or per stage (gradient), in order.
+        history: One dict per evaluation (CMA-ES), or per stage and NLP iterate (gradient: the
+            start, the payload of each IPOPT iterate, the NLP's optimum, its fixed-geometry DLCC).
         evaluations: Candidates evaluated.
         wall_s: Wall time [s].
         nlp_kg: The gradient NLP's own optimum [kg] (None for CMA-ES).
@@ -220,6 +221,8 @@ def optimise_gradient(robot, space, options: DesignOptions = DesignOptions(), *,
     best = evaluate_design(robot, space, p, options, {0: res} if res.success else guesses)
     say(f"[design gradient] the optimum at its fixed geometry: {best.objective_kg:.3f} kg ({best.message})")
     history = ({"stage": "start", **start.record(space)},
+               *({"stage": "nlp iterate", "iteration": i, "objective_kg": v}
+                 for i, v in enumerate(res.stats.get("design_iterates_kg") or [])),
                {"stage": "nlp", **space.named(p), "objective_kg": res.payload, "iterations": res.stats["iterations"],
                 "message": res.message, "wall_s": res.stats["wall_time_s"]},
                {"stage": "optimum", **best.record(space)})
@@ -274,11 +277,13 @@ def optimise_cmaes(robot, space, options: DesignOptions = DesignOptions(), *, si
             "tolx": 1e-4}
     if popsize:
         opts["popsize"] = int(popsize)
-    es = cma.CMAEvolutionStrategy(space.to_unit(space.initial).tolist(), sigma0, opts)
+    d = space.size  # CMA-ES needs two dimensions at least: a one-parameter space gets a second, ignored
+    x0 = space.to_unit(space.initial).tolist() + [0.5] * (2 - d if d < 2 else 0)
+    es = cma.CMAEvolutionStrategy(x0, sigma0, opts)
     history, best, evaluations = [{"generation": 0, **start.record(space)}], start, 1
     while not es.stop():
         units = es.ask()
-        ps = [space.from_unit(np.clip(u, 0.0, 1.0)) for u in units]
+        ps = [space.from_unit(np.clip(np.asarray(u)[:d], 0.0, 1.0)) for u in units]
         cands = evaluate_batch(ps)
         evaluations += len(cands)
         es.tell(units, [-c.objective_kg for c in cands])

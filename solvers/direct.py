@@ -317,6 +317,9 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         opts.update({"ipopt.max_iter": MIN_TIME_ITERATIONS, "ipopt.mu_strategy": "adaptive"})
     opts.update({f"ipopt.{k}" if not k.startswith("ipopt.") else k: v for k, v in (ipopt_options or {}).items()})
     opti.solver("ipopt", opts)
+    iterates: list[float] = []
+    if design is not None:  # the payload of every IPOPT iterate: the design's convergence history
+        opti.callback(lambda i: iterates.append(float(opti.debug.value(mp))))
     try:
         sol = opti.solve()
         val, ok = sol.value, True
@@ -394,6 +397,7 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
                               "backend": "vm" if node is model.ode_tension or design is not None else "c",
                               "end_distribution_error_N": dist_err, "distribution_passes": _passes,
                               "tf_s": tf_opt, "design": design_stats,
+                              "design_iterates_kg": iterates if design is not None else None,
                               "wall_time_s": time.perf_counter() - t_start})
 
 

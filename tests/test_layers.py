@@ -16,7 +16,7 @@ import pytest
 import cable_robot
 
 #: Layer of each subpackage; the top-level modules of ``cable_robot`` are the model (0).
-LAYERS = {"cable_robot.codegen": 1, "cable_robot.solvers": 2, "cable_robot.app": 3}
+LAYERS = {"cable_robot.design": 0, "cable_robot.codegen": 1, "cable_robot.solvers": 2, "cable_robot.app": 3}
 NAMES = {0: "model", 1: "codegen", 2: "solvers", 3: "app"}
 
 

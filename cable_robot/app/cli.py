@@ -21,6 +21,8 @@ Subcommands:
             static capacity, on the sweep engine (:mod:`cable_robot.app.workspace`).
     mintime The shortest duration of the task's move at a payload: a bisection on tf over
             TPBVPs (indirect) and the NLP with tf free (direct), :mod:`cable_robot.app.mintime`.
+    design  The anchor geometry that carries the most: a gradient NLP and CMA-ES over a
+            design space, certified by both methods (:mod:`cable_robot.app.design`).
     view    Open a rerun recording; without a screen, list it and say how to open it.
 
 ``solve``, ``dlcc``, ``mintime`` and ``paper`` write a rerun recording (.rrd) by default
@@ -55,6 +57,7 @@ from .view import cmd_view
 from .info import cmd_info
 from .frontier import add_parser as add_frontier_parser, cmd_frontier
 from .workspace.command import add_parser as add_workspace_parser, cmd_workspace
+from .design.command import add_parser as add_design_parser, cmd_design
 from .sweep.command import add_engine_options, add_parser as add_sweep_parser, cmd_sweep
 
 _KG, _STIFF = "[kg]", "[N m/rad]"
@@ -228,6 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_frontier_parser(sub, lambda p: add_engine_options(p, _add_caps, _add_bvp, _add_rerun, argtypes, _add_tension))
     add_workspace_parser(sub, lambda p: add_engine_options(p, _add_caps, _add_bvp, _add_rerun, argtypes, _add_tension,
                                                            recording_file="workspace.rrd"), argtypes)
+    add_design_parser(sub, _add_rerun, _add_tension, argtypes)
     p = sub.add_parser("view", help="open a rerun recording (.rrd) in the viewer, or say how to")
     p.add_argument("file", type=Path, help="the .rrd file")
     p.add_argument("--print", dest="print_only", action="store_true",
@@ -282,7 +286,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return exc.code if isinstance(exc.code, int) else exitcodes.USAGE
     handlers = {"info": cmd_info, "solve": cmd_solve, "dlcc": cmd_dlcc, "paper": cmd_paper,
                 "sweep": cmd_sweep, "view": cmd_view, "mintime": cmd_mintime, "frontier": cmd_frontier,
-                "workspace": cmd_workspace}
+                "workspace": cmd_workspace, "design": cmd_design}
     rc = _run(handlers[args.command], args)
     if rc == exitcodes.INTERRUPTED:
         _forget_unhandled_interrupt()

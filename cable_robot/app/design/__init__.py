@@ -1,0 +1,1 @@
+"""``cable-robot design``: optimise the anchor geometry for the DLCC (docs/design.md)."""

@@ -1,0 +1,166 @@
+"""``cable-robot design``: the anchor geometry that carries the most (docs/design.md).
+
+Reads a design file (:mod:`cable_robot.design.load`; default: the bundled robot's base
+anchors on their circle), optimises the geometry for the direct DLCC of its moves with
+the gradient NLP, CMA-ES, or both (each the other's check), writes the best design as a
+robot (``OUT/<name>.urdf`` + ``.toml``, which ``info`` and ``paper`` load as they are),
+then certifies it: the DLCC of the robot's own design and of the optimum by both methods
+(the indirect TPBVP bisection and the direct NLP, as the study computes them). It prints
+the before/after table (``--json``: one object), then writes ``OUT/design.json``,
+``OUT/history.json``, the figures (both geometries from above and from the side, and the
+convergence) and ``design.rrd`` (the optimised robot's path at its DLCC). Exit status: 0
+when a design was found and certified (both methods within 1 %); 1 when the optimiser did
+not converge, found nothing feasible, or the certificate failed; 2 for bad input; 3 when a
+result could not be written (it is printed first).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from ...atomic import dumps, write_text_atomic
+from .. import exitcodes
+from ..command_support import check_out, combined, deferred, precompile_for, progress, record, rerun_path, save
+
+
+def default_design_path() -> Path:
+    """The bundled design file: the default robot's base anchors on their circle."""
+    from ...config import default_robot_path
+
+    return default_robot_path().parent / "designs" / "default_robot_circle.toml"
+
+
+def certify(robot, options, say) -> dict:
+    """The DLCC of ``robot`` by both methods, as the study computes it (direct NLP, then the
+    indirect bisection seeded next to it): the study table's summary of that row."""
+    from ..study.run import StudyConfig, StudyContext
+    from ..sweep.worker import start_payload
+
+    payload = start_payload(robot)
+    cfg = StudyConfig(payload=payload, stiffnesses=(), verify=False, tension=options.tension,
+                      intervals=options.intervals)
+    ctx = StudyContext(robot, cfg, lambda m: say("  " + m))
+    label = "rigid" if options.kind == "rigid" else f"K={options.stiffness:g}"
+    row, _ = ctx.capacity(label, options.kind, options.stiffness, options.boundary)
+    s = row.summary()
+    best = row.indirect.best if row.indirect.best is not None else row.same_direct.best
+    return {"summary": s, "path": best}
+
+
+def cmd_design(args) -> int:
+    from ...codegen.loader import load_robot
+    from ...config import robot_files
+    from ...design import design_space, design_texts, read_design_file, write_design
+    from ...errors import ParameterError
+    from ...solvers.design import DesignOptions, optimise_cmaes, optimise_gradient
+    from ..sweep.worker import AGREEMENT
+    from . import report
+
+    say = progress(args.quiet)
+    path = args.design or default_design_path()
+    data, robot_path = read_design_file(path)
+    robot = load_robot(args.robot or robot_path, progress=say)
+    space = design_space(data, robot, source=str(path))
+    optimisers = [o.strip() for o in args.optimiser.split(",") if o.strip()]
+    bad = [o for o in optimisers if o not in ("gradient", "cmaes")]
+    if bad or not optimisers:
+        raise ParameterError(f"--optimiser takes gradient, cmaes or gradient,cmaes; got {args.optimiser!r}",
+                             value=args.optimiser, name="--optimiser")
+    if args.model == "flexible" and args.stiffness is None:
+        args.stiffness = float(robot.drives.array("stiffness")[0])
+    options = DesignOptions(kind=args.model, stiffness=args.stiffness if args.model == "flexible" else None,
+                            boundary=args.boundary, intervals=args.intervals, tension=args.tension == "on")
+    check_out(args.out)
+    say(f"cable-robot design: {space.size} parameters ({', '.join(space.names)}) of {robot.name}, "
+        f"{len(space.moves)} move{'s' if len(space.moves) != 1 else ''}, by {' and '.join(optimisers)}; "
+        f"results go to {args.out}/")
+    precompile_for(robot, [options.kind], [options.boundary], say, direct=True)
+    results = {}
+    for name in optimisers:
+        if name == "gradient":
+            results[name] = optimise_gradient(robot, space, options, progress=say)
+        else:
+            results[name] = optimise_cmaes(robot, space, options, progress=say, max_evaluations=args.max_evaluations,
+                                           seed=args.seed, popsize=args.popsize)
+        say(f"cable-robot design: {name}: {results[name].status.name}: {results[name].message} "
+            f"({results[name].wall_s:.0f} s)")
+    feasible = {k: r for k, r in results.items() if r.best.feasible}
+    chosen = max(feasible, key=lambda k: feasible[k].best.objective_kg) if feasible else None
+    cert = {}
+    if chosen is not None and not args.no_certify:
+        best = results[chosen]
+        move = space.moves[0]
+        before = robot.with_task(x0=move.x0, xf=move.xf, tf=move.tf)
+        after = before.with_geometry(*space.anchors(best.p), name=args.name)
+        for label, rob in (("before", before), ("after", after)):
+            say(f"cable-robot design: certifying the {label} design (both methods)")
+            cert[label] = certify(rob, options, say)
+    summary = report.summary(robot, space, options, results, chosen, cert, AGREEMENT)
+    print(dumps(summary) if args.json else report.table(summary), flush=True)  # printed before it is saved
+    unsaved = None
+    if chosen is not None:
+        toml_path, _, urdf_path = robot_files(args.robot or robot_path)
+        urdf_text, toml_text = design_texts(
+            robot, *space.anchors(results[chosen].p), args.name, toml_text=toml_path.read_text(),
+            urdf_text=urdf_path.read_text(),
+            note=f"Design space {path}, optimiser {chosen}: direct DLCC {results[chosen].best.objective_kg:.3f} kg.")
+        unsaved = deferred(lambda: save(f"the optimised robot into {args.out}", lambda: summary.update(
+            robot_file=str(write_design(args.out, args.name, urdf_text, toml_text)))))
+    unsaved = combined(unsaved, deferred(lambda: save(f"the design into {args.out}", lambda: (
+        write_text_atomic(args.out / "design.json", dumps(summary) + "\n"),
+        write_text_atomic(args.out / "history.json", dumps({k: list(r.history) for k, r in results.items()}) + "\n")))))
+    if not args.no_figures:
+        figs: list = []
+        unsaved = combined(unsaved, deferred(lambda: save(f"the figures into {args.out / 'figures'}", lambda: figs.extend(
+            report.write_figures(robot, space, results, chosen, args.out)))))
+        if figs:
+            say(f"cable-robot design: wrote {len(figs)} figures into {args.out / 'figures'}")
+    if cert.get("after", {}).get("path") is not None:
+        after_robot = robot.with_task(x0=space.moves[0].x0, xf=space.moves[0].xf, tf=space.moves[0].tf).with_geometry(
+            *space.anchors(results[chosen].p), name=args.name)
+        from ..recording import record_trajectory
+
+        unsaved = combined(unsaved, deferred(lambda: record(
+            say, "the optimised robot's path at its DLCC",
+            lambda p: record_trajectory(after_robot, cert["after"]["path"], p), rerun_path(args, "design.rrd"))))
+    if unsaved is not None:
+        raise unsaved
+    if not summary["success"]:
+        print(f"cable-robot design: {summary['message']}", file=sys.stderr)
+        return exitcodes.FAILED
+    return exitcodes.OK
+
+
+def add_parser(sub, add_rerun, add_tension, types) -> None:
+    """Add the ``design`` subparser (called by :func:`cable_robot.app.cli.build_parser`)."""
+    p = sub.add_parser("design", help="the anchor geometry that carries the most: a gradient NLP and CMA-ES over a "
+                                      "design space, certified by both methods")
+    p.add_argument("design", type=Path, nargs="?", default=None, metavar="DESIGN.toml",
+                   help="the design space (docs/design.md; default: the bundled robot's base anchors on their circle)")
+    p.add_argument("--robot", type=Path, default=None, metavar="ROBOT.toml",
+                   help="the robot to vary (default: the design file's robot)")
+    p.add_argument("--optimiser", default="gradient", metavar="gradient,cmaes",
+                   help="gradient (one NLP), cmaes (derivative-free), or both, comma-separated (default: %(default)s)")
+    p.add_argument("--model", choices=("rigid", "flexible"), default="rigid")
+    p.add_argument("--stiffness", type=types.positive_float("[N m/rad]"), default=None,
+                   help="K of the flexible model [N m/rad] (default: the robot's)")
+    p.add_argument("--boundary", choices=("rest", "hold"), default="rest")
+    p.add_argument("--intervals", type=types.intervals, default=types.DEFAULT_INTERVALS,
+                   help="collocation intervals of the direct NLP (>= 4; default: %(default)s)")
+    add_tension(p)
+    p.add_argument("--max-evaluations", type=types.int_at_least(1, "evaluations"), default=120,
+                   help="CMA-ES: cap on the candidates evaluated (default: %(default)s)")
+    p.add_argument("--popsize", type=types.int_at_least(2, "candidates"), default=None,
+                   help="CMA-ES: candidates per generation (default: 4 + 3 ln d)")
+    p.add_argument("--seed", type=types.int_at_least(1, "seed"), default=1, help="CMA-ES's seed (default: 1)")
+    p.add_argument("--name", default="optimised", help="the optimised robot's name and file stem "
+                                                       "(default: %(default)s)")
+    p.add_argument("--no-certify", action="store_true", help="skip the DLCC of both designs by both methods")
+    p.add_argument("--out", type=Path, default=Path("design"),
+                   help="directory for the optimised robot, design.json, history.json, figures/ and design.rrd "
+                        "(default: %(default)s)")
+    p.add_argument("--no-figures", action="store_true", help="do not write the PNG figures")
+    p.add_argument("--json", action="store_true", help="print one JSON summary object on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
+    add_rerun(p, "design.rrd")
