@@ -16,6 +16,7 @@ result could not be written (it is printed first).
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -76,13 +77,17 @@ def cmd_design(args) -> int:
         f"{len(space.moves)} move{'s' if len(space.moves) != 1 else ''}, by {' and '.join(optimisers)}; "
         f"results go to {args.out}/")
     precompile_for(robot, [options.kind], [options.boundary], say, direct=True)
-    results = {}
+    results, evaluator = {}, None
     for name in optimisers:
         if name == "gradient":
             results[name] = optimise_gradient(robot, space, options, progress=say)
-        else:
+        elif args.evaluate == "here":
             results[name] = optimise_cmaes(robot, space, options, progress=say, max_evaluations=args.max_evaluations,
                                            seed=args.seed, popsize=args.popsize)
+        else:
+            results[name], evaluator = _cmaes_on_sweep(args, robot, space, options, robot_path, say)
+            if results[name] is None:
+                return exitcodes.INTERRUPTED if evaluator == "interrupted" else exitcodes.FAILED
         say(f"cable-robot design: {name}: {results[name].status.name}: {results[name].message} "
             f"({results[name].wall_s:.0f} s)")
     feasible = {k: r for k, r in results.items() if r.best.feasible}
@@ -109,7 +114,9 @@ def cmd_design(args) -> int:
             robot_file=str(write_design(args.out, args.name, urdf_text, toml_text)))))
     unsaved = combined(unsaved, deferred(lambda: save(f"the design into {args.out}", lambda: (
         write_text_atomic(args.out / "design.json", dumps(summary) + "\n"),
-        write_text_atomic(args.out / "history.json", dumps({k: list(r.history) for k, r in results.items()}) + "\n")))))
+        write_text_atomic(args.out / "history.json", dumps({**{k: list(r.history) for k, r in results.items()},
+                                                            **({"cmaes_points": evaluator.records} if evaluator else {})})
+                          + "\n")))))
     if not args.no_figures:
         figs: list = []
         unsaved = combined(unsaved, deferred(lambda: save(f"the figures into {args.out / 'figures'}", lambda: figs.extend(
@@ -130,6 +137,30 @@ def cmd_design(args) -> int:
         print(f"cable-robot design: {summary['message']}", file=sys.stderr)
         return exitcodes.FAILED
     return exitcodes.OK
+
+
+def _cmaes_on_sweep(args, robot, space, options, robot_path, say):
+    """CMA-ES with each generation on the sweep engine (:mod:`.candidates`): ``(result, evaluator)``,
+    or ``(None, "interrupted" | "stopped")`` when a generation's sweep was interrupted or stopped."""
+    from ...solvers.design import optimise_cmaes
+    from ..cluster import client_for
+    from ..sweep.worker import SweepSettings
+    from .candidates import DesignInterrupted, SweepEvaluator
+
+    settings = SweepSettings(intervals=options.intervals, tension=options.tension)
+    where = args.scheduler or f"a local Dask cluster of {args.workers} worker{'s' if args.workers != 1 else ''}"
+    say(f"cable-robot design: CMA-ES candidates on the sweep engine ({where}); points go to "
+        f"{args.out / 'candidates'}/")
+    with client_for(args.scheduler, args.workers, say) as client:
+        evaluator = SweepEvaluator(robot, space, options, args.robot or robot_path, args.out, client, settings, say,
+                                   progress=not args.quiet, stop=getattr(args, "stop_requested", None))
+        try:
+            res = optimise_cmaes(robot, space, options, progress=say, max_evaluations=args.max_evaluations,
+                                 seed=args.seed, popsize=args.popsize, evaluate_batch=evaluator)
+        except DesignInterrupted as exc:
+            print(f"cable-robot design: {exc}", file=sys.stderr)
+            return None, "interrupted" if "interrupted" in str(exc) else "stopped"
+    return res, evaluator
 
 
 def add_parser(sub, add_rerun, add_tension, types) -> None:
@@ -154,6 +185,14 @@ def add_parser(sub, add_rerun, add_tension, types) -> None:
     p.add_argument("--popsize", type=types.int_at_least(2, "candidates"), default=None,
                    help="CMA-ES: candidates per generation (default: 4 + 3 ln d)")
     p.add_argument("--seed", type=types.int_at_least(1, "seed"), default=1, help="CMA-ES's seed (default: 1)")
+    p.add_argument("--evaluate", choices=("here", "sweep"), default="here",
+                   help="CMA-ES: each candidate's direct DLCC one by one in this process (here, the default: "
+                        "about 2 s each on the bundled robot); or each generation on the sweep engine, on Dask, "
+                        "resumable, every candidate certified by both methods (sweep: about 30 s of a worker each)")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="CMA-ES on the sweep engine: this running Dask cluster (default: a local one)")
+    p.add_argument("--workers", type=types.int_at_least(1, "worker processes"), default=os.cpu_count() or 1,
+                   help="CMA-ES on the sweep engine: worker processes of the local cluster (default: one per core)")
     p.add_argument("--name", default="optimised", help="the optimised robot's name and file stem "
                                                        "(default: %(default)s)")
     p.add_argument("--no-certify", action="store_true", help="skip the DLCC of both designs by both methods")
