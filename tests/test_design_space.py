@@ -110,6 +110,25 @@ def test_with_geometry_is_the_robot_a_urdf_of_those_anchors_loads(robot, tmp_pat
     assert "a test" in toml.splitlines()[0]
 
 
+def test_a_design_builds_nothing_new(robot):
+    """The parametric models (whose generated code takes the geometry as an input) are shared by
+    every design, so an optimiser compiles nothing."""
+    model = robot.parametric_drive_model("rigid")
+    moved = robot.with_geometry(robot.structure.base_anchor_positions * 0.9)
+    assert moved.parametric_drive_model("rigid") is model
+    assert not np.allclose(moved.theta(), robot.theta())
+
+
+def test_an_anchor_that_does_not_hang_from_its_frame_cannot_be_exported(robot):
+    text = robot.structure.path.read_text().replace(
+        '<joint name="base_anchor_2_joint" type="fixed">\n    <parent link="base" />',
+        '<joint name="base_anchor_2_joint" type="fixed">\n    <parent link="base_anchor_1" />', 1)
+    assert "base_anchor_1\" />" in text
+    with pytest.raises(ParameterError, match="base_anchor_2 hangs from 'base_anchor_1'"):
+        design_texts(robot, robot.structure.base_anchor_positions, robot.structure.platform_anchor_positions, "x",
+                     toml_text='urdf = "a.urdf"\n', urdf_text=text)
+
+
 def test_with_geometry_checks_its_input_and_the_task_poses(robot):
     with pytest.raises(ParameterError, match="6 x 3"):
         robot.with_geometry(np.zeros((5, 3)))
