@@ -26,8 +26,10 @@ def _certified(cert: dict | None) -> dict:
 def summary(robot, space, options, results: dict, chosen: str | None, cert: dict, agreement: float) -> dict:
     """The design's summary: the optimisers' results, the two designs and their certificates.
 
-    ``success``: a design was found, its optimiser converged and, when certified, both
-    methods agree on its DLCC within ``agreement`` (the sweep's ``ok``).
+    ``success``: a design was found, an optimiser converged (the best design may be the other
+    one's, e.g. CMA-ES stopped at its cap a little above the NLP's optimum), the two optima
+    agree within ``agreement`` where both ran, and, when certified, both methods agree on the
+    best design's DLCC within ``agreement`` (the sweep's ``ok``).
     """
     opt = {}
     for name, r in results.items():
@@ -46,9 +48,10 @@ def summary(robot, space, options, results: dict, chosen: str | None, cert: dict
                                          "base_anchors": space.anchors(results[chosen].p)[0].tolist(),
                                          "platform_anchors": space.anchors(results[chosen].p)[1].tolist(),
                                          **_certified(cert.get("after"))}
+    converged = [k for k, r in results.items() if r.success]
     if chosen is None:
         ok, msg = False, next(iter(results.values())).message
-    elif not results[chosen].success:
+    elif not converged:
         ok, msg = False, results[chosen].message
     elif cert and after.get("certificate") != "ok":
         ok, msg = False, f"the optimum's certificate failed: {after.get('certificate_reason')}"
@@ -57,7 +60,8 @@ def summary(robot, space, options, results: dict, chosen: str | None, cert: dict
     else:
         gain = after["direct_kg"] - before["direct_kg"]
         ok, msg = True, (f"{after['direct_kg']:.3f} kg against {before['direct_kg']:.3f} kg at the robot's own design "
-                         f"({gain:+.3f} kg, {100 * gain / before['direct_kg']:+.1f} %, direct NLP)")
+                         f"({gain:+.3f} kg, {100 * gain / before['direct_kg']:+.1f} %, direct NLP; the design of "
+                         f"{chosen})")
     return {"robot": robot.name, "design_file": space.source, "kind": space.kind, "parameters": space.names,
             "bounds": {n: [p.lower, p.upper] for n, p in zip(space.names, space.parameters)},
             "moves": [{"x0": list(m.x0), "xf": list(m.xf), "tf": m.tf, "weight": m.weight} for m in space.moves],
