@@ -74,7 +74,10 @@ def test_the_task_poses_outside_every_design_make_it_infeasible(robot):
     """Base anchors below the platform at every height of the space: no design holds the task poses."""
     sp = space(robot, kind="anchors", anchors={f"base_anchor_{i}": {"z": [2.5, 3.0]} for i in range(6)})
     cand = evaluate_design(robot, sp, np.full(6, 2.7), COARSE)
-    assert not cand.feasible and "static workspace" in cand.message or "tension" in cand.message
+    assert not cand.feasible and cand.objective_kg < 0
+    assert "infeasible" in cand.message and "tension" in cand.message
+    res = optimise_cmaes(robot, sp, COARSE, max_evaluations=8, popsize=4)
+    assert res.status is DesignStatus.INFEASIBLE and "no design of test.toml was feasible" in res.message
 
 
 def test_the_gradient_nlp_takes_one_move(robot):

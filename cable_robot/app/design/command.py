@@ -68,11 +68,12 @@ def cmd_design(args) -> int:
     if bad or not optimisers:
         raise ParameterError(f"--optimiser takes gradient, cmaes or gradient,cmaes; got {args.optimiser!r}",
                              value=args.optimiser, name="--optimiser")
-    if args.model == "flexible" and args.stiffness is None:
-        args.stiffness = float(robot.drives.array("stiffness")[0])
-    options = DesignOptions(kind=args.model, stiffness=args.stiffness if args.model == "flexible" else None,
+    stiffness = (args.stiffness if args.stiffness is not None else float(robot.drives.array("stiffness")[0])) \
+        if args.model == "flexible" else None
+    options = DesignOptions(kind=args.model, stiffness=stiffness,
                             boundary=args.boundary, intervals=args.intervals, tension=args.tension == "on")
     check_out(args.out)
+    max_evaluations = args.max_evaluations or 60 * space.size
     say(f"cable-robot design: {space.size} parameters ({', '.join(space.names)}) of {robot.name}, "
         f"{len(space.moves)} move{'s' if len(space.moves) != 1 else ''}, by {' and '.join(optimisers)}; "
         f"results go to {args.out}/")
@@ -82,10 +83,10 @@ def cmd_design(args) -> int:
         if name == "gradient":
             results[name] = optimise_gradient(robot, space, options, progress=say)
         elif args.evaluate == "here":
-            results[name] = optimise_cmaes(robot, space, options, progress=say, max_evaluations=args.max_evaluations,
+            results[name] = optimise_cmaes(robot, space, options, progress=say, max_evaluations=max_evaluations,
                                            seed=args.seed, popsize=args.popsize)
         else:
-            results[name], evaluator = _cmaes_on_sweep(args, robot, space, options, robot_path, say)
+            results[name], evaluator = _cmaes_on_sweep(args, robot, space, options, robot_path, max_evaluations, say)
             if results[name] is None:
                 return exitcodes.INTERRUPTED if evaluator == "interrupted" else exitcodes.FAILED
         say(f"cable-robot design: {name}: {results[name].status.name}: {results[name].message} "
@@ -139,7 +140,7 @@ def cmd_design(args) -> int:
     return exitcodes.OK
 
 
-def _cmaes_on_sweep(args, robot, space, options, robot_path, say):
+def _cmaes_on_sweep(args, robot, space, options, robot_path, max_evaluations, say):
     """CMA-ES with each generation on the sweep engine (:mod:`.candidates`): ``(result, evaluator)``,
     or ``(None, "interrupted" | "stopped")`` when a generation's sweep was interrupted or stopped."""
     from ...solvers.design import optimise_cmaes
@@ -155,7 +156,7 @@ def _cmaes_on_sweep(args, robot, space, options, robot_path, say):
         evaluator = SweepEvaluator(robot, space, options, args.robot or robot_path, args.out, client, settings, say,
                                    progress=not args.quiet, stop=getattr(args, "stop_requested", None))
         try:
-            res = optimise_cmaes(robot, space, options, progress=say, max_evaluations=args.max_evaluations,
+            res = optimise_cmaes(robot, space, options, progress=say, max_evaluations=max_evaluations,
                                  seed=args.seed, popsize=args.popsize, evaluate_batch=evaluator)
         except DesignInterrupted as exc:
             print(f"cable-robot design: {exc}", file=sys.stderr)
@@ -180,8 +181,9 @@ def add_parser(sub, add_rerun, add_tension, types) -> None:
     p.add_argument("--intervals", type=types.intervals, default=types.DEFAULT_INTERVALS,
                    help="collocation intervals of the direct NLP (>= 4; default: %(default)s)")
     add_tension(p)
-    p.add_argument("--max-evaluations", type=types.int_at_least(1, "evaluations"), default=120,
-                   help="CMA-ES: cap on the candidates evaluated (default: %(default)s)")
+    p.add_argument("--max-evaluations", type=types.int_at_least(1, "evaluations"), default=None,
+                   help="CMA-ES: cap on the candidates evaluated, checked after each generation (default: 60 per "
+                        "parameter; the seven-parameter bundled space reached 0.5 %% of the NLP's optimum in 406)")
     p.add_argument("--popsize", type=types.int_at_least(2, "candidates"), default=None,
                    help="CMA-ES: candidates per generation (default: 4 + 3 ln d)")
     p.add_argument("--seed", type=types.int_at_least(1, "seed"), default=1, help="CMA-ES's seed (default: 1)")
