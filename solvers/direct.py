@@ -71,6 +71,9 @@ IPOPT_STATUS = {"Solve_Succeeded": SolveStatus.SUCCESS, "Solved_To_Acceptable_Le
 #: optimum within IPOPT's tolerance passes the robot's own check of its task poses.
 DESIGN_MARGIN = 1e-3
 
+#: Options of CasADi's nlpsol (not IPOPT's) that ``ipopt_options`` may carry as they are.
+NLPSOL_OPTIONS = ("expand",)
+
 #: IPOPT's iteration cap of the minimum-time NLP (the free duration makes it slower to converge).
 MIN_TIME_ITERATIONS = 3000
 
@@ -227,9 +230,15 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         if g:
             opti.subject_to(ca.vertcat(*g) >= 0)
         jac, lengths = robot.parametric.kinematics.jacobian, robot.parametric.kinematics.lengths
+        g_sx, m_sx = ca.SX.sym("geometry", geometry.numel()), ca.SX.sym("m_p")
+        statics = {}  # T_s(geometry, m_p) at each end pose: SX, so that the NLP can be expanded
 
         def static(X, mass):
-            return ca.solve(jac(X, geometry).T, -robot.dynamics.G(X, mass))
+            key = tuple(np.asarray(X, float))
+            if key not in statics:
+                statics[key] = ca.Function("static_tensions", [g_sx, m_sx],
+                                           [ca.solve(jac(X, g_sx).T, -robot.dynamics.G(X, m_sx))])
+            return statics[key](geometry, mass)
 
         Ts0, Tsf = static(X0, mp), static(Xf, mp)
         lo_T = ca.DM(robot.drives.array("min_tension"))
@@ -315,7 +324,8 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
             "ipopt.tol": 1e-8}
     if problem == "minimum_time":  # a free duration: the flexible NLP needs 700-1000 iterations (K = 20, 13 kg)
         opts.update({"ipopt.max_iter": MIN_TIME_ITERATIONS, "ipopt.mu_strategy": "adaptive"})
-    opts.update({f"ipopt.{k}" if not k.startswith("ipopt.") else k: v for k, v in (ipopt_options or {}).items()})
+    opts.update({k if k.startswith("ipopt.") or k in NLPSOL_OPTIONS else f"ipopt.{k}": v
+                 for k, v in (ipopt_options or {}).items()})
     opti.solver("ipopt", opts)
     iterates: list[float] = []
     if design is not None:  # the payload of every IPOPT iterate: the design's convergence history
@@ -324,9 +334,14 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         sol = opti.solve()
         val, ok = sol.value, True
         stats = sol.stats()
-    except RuntimeError:
+    except RuntimeError as exc:
+        try:
+            stats = opti.stats()
+        except RuntimeError:  # IPOPT never started: a bad option, not a failed solve
+            said = " ".join(str(exc).split())[-300:]
+            raise ParameterError(f"IPOPT did not start with the options {ipopt_options!r}: {said}",
+                                 value=ipopt_options, name="ipopt_options") from exc
         val, ok = opti.debug.value, False
-        stats = opti.stats()
     status = str(stats.get("return_status", "unknown"))
     xv, uv, umv = np.asarray(val(x)), np.asarray(val(u)), np.asarray(val(um)).reshape(n, N)
     nu = np.asarray(val(opti.dual(defects))).reshape((nx, N), order="F")

@@ -176,3 +176,13 @@ def test_costates_are_interpolated_in_time_on_a_graded_grid():
     np.testing.assert_allclose(_costates(nu, t), np.vstack([2.0 * t + 1.0, -t]), atol=1e-12)
     uniform = -np.vstack([np.arange(4.0) ** 2])  # the uniform rule: averages inside, linear at the ends
     np.testing.assert_allclose(_costates(uniform, np.arange(5.0)), [[1.5 * 0 - 0.5 * 1, 0.5, 2.5, 6.5, 1.5 * 9 - 0.5 * 4]])
+
+
+def test_an_option_ipopt_does_not_know_is_a_parameter_error(robot):
+    """A misspelt IPOPT option stops IPOPT before it starts: one ParameterError naming it, not
+    CasADi's RuntimeError from the stats of a solve that never ran."""
+    from cable_robot.errors import ParameterError
+    from cable_robot.solvers.direct import solve_direct
+
+    with pytest.raises(ParameterError, match="max_iterations"):
+        solve_direct(robot, "rigid", payload=5.0, N=8, ipopt_options={"max_iterations": 10})
