@@ -37,6 +37,31 @@ def test_a_third_of_a_turn_maps_the_three_fold_robot_onto_itself(robot):
     assert not np.allclose(a, a0)
 
 
+def test_a_pair_turns_its_two_anchors_together(robot):
+    sp = space(robot, base={"pairs": [[0, 1], [2, 3], [4, 5]], "pair_angles_deg": [-40, 40]})
+    assert sp.names == ["base.pair_0_deg", "base.pair_1_deg", "base.pair_2_deg"]
+    a, _ = sp.anchors([0.0, 30.0, 0.0])
+    a0 = robot.structure.base_anchor_positions
+    np.testing.assert_allclose(a[[0, 1, 4, 5]], a0[[0, 1, 4, 5]], atol=1e-12)
+    turn = np.deg2rad(30.0)
+    rot = np.array([[np.cos(turn), -np.sin(turn), 0], [np.sin(turn), np.cos(turn), 0], [0, 0, 1]])
+    np.testing.assert_allclose(a[[2, 3]], a0[[2, 3]] @ rot.T, atol=1e-12)
+    assert np.linalg.norm(a[2] - a[3]) == pytest.approx(np.linalg.norm(a0[2] - a0[3]))  # the pair keeps its gap
+    with pytest.raises(ParameterError, match="each anchor in one group"):
+        space(robot, base={"pairs": [[0, 1], [1, 2]], "pair_angles_deg": [-40, 40]})
+    with pytest.raises(ParameterError, match="need pairs"):
+        space(robot, base={"pair_angles_deg": [-40, 40]})
+
+
+def test_a_height_raises_the_anchors(robot):
+    sp = space(robot, base={"height": [-0.5, 0.5]}, platform={"height": 0.01})
+    a, b = sp.anchors([0.2])
+    np.testing.assert_allclose(a[:, 2], robot.structure.base_anchor_positions[:, 2] - 0.2)
+    np.testing.assert_allclose(a[:, :2], robot.structure.base_anchor_positions[:, :2])
+    np.testing.assert_allclose(b[:, 2], robot.structure.platform_anchor_positions[:, 2] - 0.01)  # fixed, not free
+    assert sp.names == ["base.height"] and sp.fixed == {"platform.height": 0.01}
+
+
 def test_radius_scales_the_horizontal_distances_and_keeps_the_heights(robot):
     sp = space(robot, base={"radius": [0.5, 2.0]})
     r0 = sp.initial[0]

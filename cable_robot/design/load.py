@@ -9,6 +9,9 @@ The file sits beside the robot it varies::
     radius = [0.8, 1.2]               # [m] bounds of R; one number fixes it
     rotation_deg = [-60, 60]          # one turn of every base anchor [deg]
     angles_deg = [-30, 30]            # each anchor's own turn, angle_<i>_deg (or give one anchor's)
+    height = [-0.2, 0.3]              # [m] raises the anchors (z_B points down)
+    pairs = [[0, 1], [2, 3], [4, 5]]  # groups of anchors that turn together,
+    pair_angles_deg = [-40, 40]       # by pair_<k>_deg each (or give one pair's)
 
     [platform]
     radius = [0.25, 0.4]
@@ -44,7 +47,7 @@ from ..errors import ParameterError, RobotDescriptionError
 from .space import DesignSpace, Move, Parameter, mean_radius
 
 _TOP = {"robot", "kind", "base", "platform", "anchors", "constraints", "objective", "moves"}
-_CIRCLE = {"radius", "rotation_deg", "angles_deg"}
+_CIRCLE = {"radius", "rotation_deg", "angles_deg", "height", "pairs", "pair_angles_deg"}
 
 
 def read_design_file(path: str | Path) -> tuple[dict, Path]:
@@ -104,7 +107,7 @@ def design_space(data: dict, robot, source: str = "design space") -> DesignSpace
     a0 = np.asarray(robot.structure.base_anchor_positions, float)
     b0 = np.asarray(robot.structure.platform_anchor_positions, float)
     n = robot.n
-    params, fixed = [], {}
+    params, fixed, pairs = [], {}, {}
 
     def add(name, value, initial, unit, where):
         b = _bounds(value, where, f"[{unit}]")
@@ -123,14 +126,18 @@ def design_space(data: dict, robot, source: str = "design space") -> DesignSpace
                 raise ParameterError(f"{source}: [{side}] must be a table", value=table, name=side)
             keys = set(table)
             angle_keys = {k for k in keys if k.startswith("angle_") and k.endswith("_deg")}
-            unknown = sorted(keys - _CIRCLE - angle_keys)
+            pair_keys = {k for k in keys if k.startswith("pair_") and k.endswith("_deg") and k != "pair_angles_deg"}
+            unknown = sorted(keys - _CIRCLE - angle_keys - pair_keys)
             if unknown:
                 raise ParameterError(f"{source}: [{side}] unknown key(s) {', '.join(unknown)}; valid: radius, "
-                                     "rotation_deg, angles_deg, angle_<i>_deg", value=unknown, name=side)
+                                     "rotation_deg, angles_deg, angle_<i>_deg, height, pairs, pair_angles_deg, "
+                                     "pair_<k>_deg", value=unknown, name=side)
             if "radius" in table:
                 add(f"{side}.radius", table["radius"], mean_radius(anchors), "m", f"{source}: [{side}] radius")
             if "rotation_deg" in table:
                 add(f"{side}.rotation_deg", table["rotation_deg"], 0.0, "deg", f"{source}: [{side}] rotation_deg")
+            if "height" in table:
+                add(f"{side}.height", table["height"], 0.0, "m", f"{source}: [{side}] height")
             per = {}
             if "angles_deg" in table:
                 per = {i: table["angles_deg"] for i in range(n)}
@@ -141,6 +148,21 @@ def design_space(data: dict, robot, source: str = "design space") -> DesignSpace
                 per[int(i)] = table[k]
             for i in sorted(per):
                 add(f"{side}.angle_{i}_deg", per[i], 0.0, "deg", f"{source}: [{side}] angle_{i}_deg")
+            groups = _groups(table.get("pairs"), n, f"{source}: [{side}] pairs") if "pairs" in table else ()
+            if (pair_keys or "pair_angles_deg" in table) and not groups:
+                raise ParameterError(f"{source}: [{side}] pair angles need pairs = [[0, 1], [2, 3], ...] (the anchors "
+                                     "each pair turns together)", value=sorted(pair_keys), name="pairs")
+            if groups:
+                pairs[side] = groups
+            per = {k: table["pair_angles_deg"] for k in range(len(groups))} if "pair_angles_deg" in table else {}
+            for key in sorted(pair_keys):
+                k = key[len("pair_"):-len("_deg")]
+                if not (k.isdigit() and int(k) < len(groups)):
+                    raise ParameterError(f"{source}: [{side}] {key}: there are pairs 0..{len(groups) - 1}", value=key,
+                                         name=key)
+                per[int(k)] = table[key]
+            for k in sorted(per):
+                add(f"{side}.pair_{k}_deg", per[k], 0.0, "deg", f"{source}: [{side}] pair_{k}_deg")
     elif kind == "anchors":
         for side in ("base", "platform"):
             if side in data:
@@ -189,7 +211,19 @@ def design_space(data: dict, robot, source: str = "design space") -> DesignSpace
                              value=unknown, name="objective")
     return DesignSpace(kind=kind, parameters=tuple(params), base_anchors=a0, platform_anchors=b0,
                        moves=_moves(data.get("moves"), robot, source), combine=objective.get("combine", "weighted"),
-                       min_spacing=float(spacing), room=room, fixed=fixed, source=source)
+                       min_spacing=float(spacing), room=room, fixed=fixed, pairs=pairs, source=source)
+
+
+def _groups(value, n: int, where: str) -> tuple[tuple[int, ...], ...]:
+    """``pairs = [[0, 1], [2, 3], ...]``: groups of anchor indices, each anchor in one group at most."""
+    ok = isinstance(value, list) and value and all(
+        isinstance(g, list) and g and all(isinstance(i, int) and not isinstance(i, bool) and 0 <= i < n for i in g)
+        for g in value)
+    flat = [i for g in value for i in g] if ok else []
+    if not ok or len(flat) != len(set(flat)):
+        raise ParameterError(f"{where} must be a list of groups of anchor indices 0..{n - 1}, each anchor in one "
+                             f"group at most, e.g. [[0, 1], [2, 3], [4, 5]]; got {value!r}", value=value, name="pairs")
+    return tuple(tuple(g) for g in value)
 
 
 def _moves(value, robot, source: str) -> tuple[Move, ...]:

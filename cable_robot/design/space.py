@@ -6,12 +6,13 @@ derivative-free search evaluates and the symbols the gradient NLP differentiates
 (:mod:`cable_robot.solvers.design_nlp`). Two parametrisations (docs/design.md):
 
 - ``circle``: polar coordinates about the z_B axis. Base anchor i of the robot sits at
-  radius rho_i, angle phi_i and height z_i; a design puts it at radius
-  rho_i * R / R_0, angle phi_i + rotation + delta_i and the same height, where R_0 is the
-  robot's mean base-anchor radius. Free: ``base.radius`` R [m], ``base.rotation_deg``,
-  ``base.angle_<i>_deg`` delta_i (each anchor's own turn), and the same for the platform
-  anchors in the platform frame (``platform.radius``, ``platform.rotation_deg``).
-  The robot's own geometry is R = R_0 with every angle zero.
+  radius rho_i, angle phi_i and z_i; a design puts it at radius rho_i * R / R_0, angle
+  phi_i + rotation + delta_i and z_i - height (z_B points down, so a height raises the
+  anchors), where R_0 is the robot's mean base-anchor radius. Free: ``base.radius`` R [m],
+  ``base.rotation_deg``, ``base.angle_<i>_deg`` delta_i (each anchor's own turn),
+  ``base.pair_<k>_deg`` (one turn of the k-th group of anchors, e.g. a pair), ``base.height`` [m], and the same for the platform anchors in the platform frame
+  (``platform.radius``, ...). The robot's own geometry is R = R_0 with every angle and
+  height zero.
 - ``anchors``: named anchor coordinates free within bounds, e.g. ``base_anchor_2.x``.
 
 Constraints, g(p) >= 0 (:meth:`DesignSpace.constraints`): a minimum spacing between any
@@ -91,6 +92,8 @@ class DesignSpace:
         room: ``(lower[3], upper[3])`` box of the base anchors in B [m], or None.
         fixed: Parameters set to a value but not free (``{name: value}``, e.g. a radius
             given as one number).
+        pairs: ``{side: ((i, j), ...)}``: groups of anchors that ``<side>.pair_<k>_deg`` turns
+            together (a ``circle`` design; the k-th group).
         source: Where the space was read from, for messages.
     """
 
@@ -103,6 +106,7 @@ class DesignSpace:
     min_spacing: float = 0.0
     room: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
     fixed: dict = dataclasses.field(default_factory=dict)
+    pairs: dict = dataclasses.field(default_factory=dict)
     source: str = "design space"
 
     def __post_init__(self) -> None:
@@ -191,7 +195,8 @@ class DesignSpace:
                 target = a if which == "base" else b
                 target[("x", "y", "z").index(axis), int(i)] = v
             return a, b
-        return (_polar(self.base_anchors, value, "base", n), _polar(self.platform_anchors, value, "platform", n))
+        return (_polar(self.base_anchors, value, "base", n, self.pairs.get("base", ())),
+                _polar(self.platform_anchors, value, "platform", n, self.pairs.get("platform", ())))
 
     @property
     def function(self) -> ca.Function:
@@ -245,20 +250,24 @@ class DesignSpace:
         return out
 
 
-def _polar(anchors: np.ndarray, value: dict, side: str, n: int):
+def _polar(anchors: np.ndarray, value: dict, side: str, n: int, pairs=()):
     """The anchors (3 x n SX) of one side of a ``circle`` design: each scaled radially by
-    R / R_0 and turned about z by rotation + its own angle (the others as they are)."""
+    R / R_0, turned about z by rotation + its own angle and raised by the height (the others
+    as they are)."""
     x, y, z = (anchors[:, k] for k in range(3))
     rho, phi = np.hypot(x, y), np.arctan2(y, x)
     r0 = float(np.mean(rho))
     scale = value.get(f"{side}.radius", r0) / r0 if r0 > 0 else 1.0
     turn = value.get(f"{side}.rotation_deg", 0.0) * math.pi / 180
     out = ca.SX(3, n)
+    group = {i: k for k, members in enumerate(pairs) for i in members}
     for i in range(n):
-        angle = phi[i] + turn + value.get(f"{side}.angle_{i}_deg", 0.0) * math.pi / 180
+        own = value.get(f"{side}.angle_{i}_deg", 0.0) + (value.get(f"{side}.pair_{group[i]}_deg", 0.0)
+                                                          if i in group else 0.0)
+        angle = phi[i] + turn + own * math.pi / 180
         out[0, i] = scale * rho[i] * ca.cos(angle)
         out[1, i] = scale * rho[i] * ca.sin(angle)
-        out[2, i] = z[i]
+        out[2, i] = z[i] - value.get(f"{side}.height", 0.0)  # z points down: a height raises the anchors
     return out
 
 
