@@ -29,6 +29,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..design.space import summarise
 from ..errors import ParameterError, PoseError
 from .direct import solve_direct
 
@@ -68,10 +69,18 @@ class Candidate:
     wall_s: float
 
     def record(self, space) -> dict:
-        """A flat dict for the history (the parameters by name)."""
-        return {**space.named(self.p), "objective_kg": self.objective_kg, "move_kg": list(self.move_kg),
+        """A flat dict for the history (the parameters by name; ``objective_kg`` None when infeasible,
+        ``violation`` the score's shortfall then)."""
+        return {**space.named(self.p), "objective_kg": self.objective_kg if self.feasible else None,
+                "violation": None if self.feasible else -self.objective_kg, "move_kg": list(self.move_kg),
                 "feasible": self.feasible, "converged": self.converged, "message": self.message,
                 "wall_s": self.wall_s}
+
+    @property
+    def shown(self) -> str:
+        """The objective for a message: ``24.741 kg``, or ``infeasible`` (a score is no payload)."""
+        return f"{self.objective_kg:.3f} kg" if self.feasible else "infeasible"
+
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,7 +113,10 @@ class DesignResult:
         optimiser: ``gradient`` or ``cmaes``.
         p: The best parameters (the start's when nothing feasible was found).
         best: The best :class:`Candidate` (its fixed-geometry DLCC).
-        start: The start geometry's :class:`Candidate` (the robot's own design, clipped into the bounds).
+        start: The search's start (:attr:`DesignSpace.initial`: the robot's own numbers, clipped into
+            the bounds, with the space's fixed values).
+        own: The robot's own geometry, unchanged (the "before" of a design; the same as ``start``
+            when the space fixes nothing and clips nothing).
         history: One dict per evaluation (CMA-ES), or per stage and NLP iterate (gradient: the
             start, the payload of each IPOPT iterate, the NLP's optimum, its fixed-geometry DLCC).
         evaluations: Candidates evaluated.
@@ -123,17 +135,20 @@ class DesignResult:
     evaluations: int
     wall_s: float
     nlp_kg: float | None = None
+    own: Candidate | None = None
 
 
 def candidate_robot(robot, space, p, move=None):
     """The robot of design ``p`` doing ``move`` (default: the space's first), or PoseError /
     ParameterError when it breaks the space or its task poses leave the static workspace."""
     move = space.moves[0] if move is None else move
+    moved = robot.with_task(x0=move.x0, xf=move.xf, tf=move.tf)
+    if p is OWN:
+        return moved
     bad = space.violations(p)
     if bad:
-        raise ParameterError("the design breaks " + "; ".join(bad), value=list(np.asarray(p)), name="p")
-    base, plat = space.anchors(p)
-    return robot.with_task(x0=move.x0, xf=move.xf, tf=move.tf).with_geometry(base, plat)
+        raise ParameterError("the design breaks " + summarise(bad), value=list(np.asarray(p)), name="p")
+    return moved.with_geometry(*space.anchors(p))
 
 
 def _violation(space, p) -> float:
@@ -144,25 +159,30 @@ def _violation(space, p) -> float:
     return float(sum(max(0.0, -float(v)) for v in g))
 
 
+#: ``p`` of :func:`evaluate_design` for the robot's own geometry, unchanged.
+OWN = None
+
+
 def evaluate_design(robot, space, p, options: DesignOptions = DesignOptions(), guesses: dict | None = None) -> Candidate:
     """The objective of geometry ``p``: each move's direct DLCC, combined (see the module docstring).
 
     Args:
         robot: The robot the space varies.
         space: The design space.
-        p: The parameters.
+        p: The parameters (:data:`OWN`, None: the robot's own geometry, as it is).
         options: How each DLCC is computed.
         guesses: ``{move index: TrajectoryResult}`` warm starts (a path of another geometry is a
             fine start: the NLP's unknowns are the path, not the geometry).
     """
     t0 = time.perf_counter()
-    p = space.check(p)
+    own = p is OWN
+    p = space.initial if own else space.check(p)
     kg, ok, notes = [], True, []
     for j, move in enumerate(space.moves):
         try:
-            cand = candidate_robot(robot, space, p, move)
+            cand = candidate_robot(robot, space, OWN if own else p, move)
         except (PoseError, ParameterError) as exc:
-            short = _violation(space, p) + (0.0 if space.violations(p) else 1.0)
+            short = (0.0 if own else _violation(space, p)) + (1.0 if own or not space.violations(p) else 0.0)
             return Candidate(tuple(p), -short, (), False, False, f"infeasible: {exc}", time.perf_counter() - t0)
         res = solve_direct(cand, options.kind, problem="max_payload", stiffness=options.stiffness,
                            boundary=options.boundary, N=options.intervals, require_tension=options.tension,
@@ -174,6 +194,15 @@ def evaluate_design(robot, space, p, options: DesignOptions = DesignOptions(), g
     w = np.array([m.weight for m in space.moves])
     value = float(np.dot(w, kg) / w.sum()) if space.combine == "weighted" else float(min(kg))
     return Candidate(tuple(p), value, tuple(kg), True, ok, "ok" if ok else "; ".join(notes), time.perf_counter() - t0)
+
+
+def _own(robot, space, options, guesses, start: Candidate) -> Candidate:
+    """The robot's own geometry's candidate: ``start`` where the space's start is that geometry."""
+    a, b = space.anchors(space.initial)
+    if (np.allclose(a, robot.structure.base_anchor_positions, atol=1e-12)
+            and np.allclose(b, robot.structure.platform_anchor_positions, atol=1e-12)):
+        return start
+    return evaluate_design(robot, space, OWN, options, guesses)
 
 
 def _start_guesses(robot, space, options: DesignOptions) -> dict:
@@ -191,6 +220,18 @@ def _start_guesses(robot, space, options: DesignOptions) -> dict:
     return out
 
 
+def gradient_unsupported(robot, space) -> str | None:
+    """Why the gradient NLP cannot take this space and robot (None: it can)."""
+    if len(space.moves) != 1:
+        return (f"the gradient design NLP takes one move, {space.source} has {len(space.moves)}; use --optimiser "
+                "cmaes for several")
+    if robot.n != robot.kinematics.nx:
+        return (f"the gradient design NLP takes n = k cables, {robot.name} has {robot.n} cables for "
+                f"{robot.kinematics.nx} coordinates (its static tensions are a distribution, not differentiable "
+                "here); use --optimiser cmaes")
+    return None
+
+
 def optimise_gradient(robot, space, options: DesignOptions = DesignOptions(), *, progress=None,
                       ipopt_options: dict | None = None) -> DesignResult:
     """The design by one NLP: geometry, path and payload together (see the module docstring).
@@ -202,14 +243,16 @@ def optimise_gradient(robot, space, options: DesignOptions = DesignOptions(), *,
         ParameterError: The space has more than one move, or the robot more cables than
             coordinates (n > k: its static tensions are a distribution, not differentiable here).
     """
-    if len(space.moves) != 1:
-        raise ParameterError(f"the gradient design NLP takes one move, the space has {len(space.moves)}; use "
-                             "--optimiser cmaes for several", value=len(space.moves), name="moves")
+    why = gradient_unsupported(robot, space)
+    if why:
+        raise ParameterError(why, value=len(space.moves), name="optimiser")
     say = progress or (lambda m: None)
     t0 = time.perf_counter()
     guesses = _start_guesses(robot, space, options)
     start = evaluate_design(robot, space, space.initial, options, guesses)
-    say(f"[design gradient] the robot's own design: {start.objective_kg:.3f} kg ({start.message})")
+    own = _own(robot, space, options, guesses, start)
+    say(f"[design gradient] the start design: {start.shown} ({start.message})"
+        + ("" if own is start else f"; the robot's own: {own.shown}"))
     move = space.moves[0]
     base = robot.with_task(x0=move.x0, xf=move.xf, tf=move.tf)
     res = solve_direct(base, options.kind, problem="max_payload", stiffness=options.stiffness,
@@ -219,7 +262,7 @@ def optimise_gradient(robot, space, options: DesignOptions = DesignOptions(), *,
     say(f"[design gradient] NLP: {res.payload:.3f} kg in {res.stats['iterations']} iterations ({res.message}, "
         f"{res.stats['wall_time_s']:.1f} s)")
     best = evaluate_design(robot, space, p, options, {0: res} if res.success else guesses)
-    say(f"[design gradient] the optimum at its fixed geometry: {best.objective_kg:.3f} kg ({best.message})")
+    say(f"[design gradient] the optimum at its fixed geometry: {best.shown} ({best.message})")
     history = ({"stage": "start", **start.record(space)},
                *({"stage": "nlp iterate", "iteration": i, "objective_kg": v}
                  for i, v in enumerate(res.stats.get("design_iterates_kg") or [])),
@@ -231,14 +274,13 @@ def optimise_gradient(robot, space, options: DesignOptions = DesignOptions(), *,
     elif not (res.success and best.converged):
         status, msg = DesignStatus.NOT_CONVERGED, f"the design NLP did not converge: {res.message}"
     else:
-        status, msg = DesignStatus.SUCCESS, (f"{best.objective_kg:.3f} kg, from {start.objective_kg:.3f} kg at the "
-                                             "robot's own design")
+        status, msg = DesignStatus.SUCCESS, f"{best.shown}, from {start.shown} at the start design"
     keep = best if best.feasible and best.objective_kg >= start.objective_kg or not start.feasible else start
     if keep is start and status is DesignStatus.SUCCESS:
-        msg += " (no gain: the robot's own design is kept)"
+        msg += " (no gain: the start design is kept)"
     return DesignResult(success=status is DesignStatus.SUCCESS, status=status, message=msg, optimiser="gradient",
                         p=np.asarray(keep.p), best=keep, start=start, history=history, evaluations=2,
-                        wall_s=time.perf_counter() - t0, nlp_kg=res.payload if res.success else None)
+                        wall_s=time.perf_counter() - t0, nlp_kg=res.payload if res.success else None, own=own)
 
 
 def optimise_cmaes(robot, space, options: DesignOptions = DesignOptions(), *, sigma0: float = 0.25,
@@ -272,7 +314,9 @@ def optimise_cmaes(robot, space, options: DesignOptions = DesignOptions(), *, si
             return [evaluate_design(robot, space, p, options, guesses) for p in ps]
 
     start = evaluate_batch([space.initial])[0]
-    say(f"[design cmaes] the robot's own design: {start.objective_kg:.3f} kg ({start.message})")
+    own = _own(robot, space, options, guesses, start)
+    say(f"[design cmaes] the start design: {start.shown} ({start.message})"
+        + ("" if own is start else f"; the robot's own: {own.shown}"))
     opts = {"bounds": [0.0, 1.0], "seed": seed, "verbose": -9, "maxfevals": max_evaluations, "tolfun": tol_kg,
             "tolx": 1e-4}
     if popsize:
@@ -289,22 +333,34 @@ def optimise_cmaes(robot, space, options: DesignOptions = DesignOptions(), *, si
         es.tell(units, [-c.objective_kg for c in cands])
         for c in cands:
             history.append({"generation": es.countiter, **c.record(space)})
-            if c.feasible and c.converged and c.objective_kg > best.objective_kg or not best.feasible and c.feasible:
+            if _better(c, best):
                 best = c
-        say(f"[design cmaes] generation {es.countiter}: best {max(c.objective_kg for c in cands):.3f} kg, "
-            f"so far {best.objective_kg:.3f} kg ({evaluations} evaluations)")
+        top = max(cands, key=lambda c: c.objective_kg)
+        say(f"[design cmaes] generation {es.countiter}: best {top.shown}, so far {best.shown} "
+            f"({evaluations} evaluations)")
         if evaluations >= max_evaluations:
             break
     why = ", ".join(f"{k}" for k in es.stop()) or "the evaluation cap"
     if not best.feasible:
         status, msg = DesignStatus.INFEASIBLE, (f"no design of {space.source} was feasible in {evaluations} "
-                                                f"evaluations: {best.message}")
+                                                f"evaluations; the nearest: {best.message}")
     elif "maxfevals" in es.stop() or not es.stop():
-        status, msg = DesignStatus.NOT_CONVERGED, (f"CMA-ES stopped at its cap of {max_evaluations} evaluations; "
-                                                   f"best {best.objective_kg:.3f} kg")
+        status, msg = DesignStatus.NOT_CONVERGED, (f"CMA-ES reached its cap of {max_evaluations} evaluations "
+                                                   f"({evaluations} made: the cap is checked after each generation) "
+                                                   f"before converging; best {best.shown}")
     else:
-        status, msg = DesignStatus.SUCCESS, (f"{best.objective_kg:.3f} kg, from {start.objective_kg:.3f} kg at the "
-                                             f"robot's own design ({evaluations} evaluations; stopped on {why})")
+        status, msg = DesignStatus.SUCCESS, (f"{best.shown}, from {start.shown} at the start design "
+                                             f"({evaluations} evaluations; stopped on {why})")
     return DesignResult(success=status is DesignStatus.SUCCESS, status=status, message=msg, optimiser="cmaes",
                         p=np.asarray(best.p), best=best, start=start, history=tuple(history),
-                        evaluations=evaluations, wall_s=time.perf_counter() - t0)
+                        evaluations=evaluations, wall_s=time.perf_counter() - t0, own=own)
+
+
+def _better(c: Candidate, best: Candidate) -> bool:
+    """``c`` beats ``best``: a converged feasible design with more DLCC, a feasible one against an
+    infeasible one, or, while nothing is feasible, a smaller violation."""
+    if c.feasible != best.feasible:
+        return c.feasible and c.converged
+    if c.feasible:
+        return c.converged and c.objective_kg > best.objective_kg
+    return c.objective_kg > best.objective_kg

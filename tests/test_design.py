@@ -65,7 +65,12 @@ def test_an_infeasible_space_is_named(robot):
     sp = space(robot, base={"radius": [0.8, 1.2]}, constraints={"min_spacing": 5.0})
     res = optimise_cmaes(robot, sp, COARSE, max_evaluations=8, popsize=4)
     assert not res.success and res.status is DesignStatus.INFEASIBLE
-    assert "no design" in res.message and "5 m apart" in res.message
+    import re
+
+    shorts = [float(v) for v in re.findall(r"5 m apart \(short by ([0-9.]+)\)", res.message)]
+    assert "no design" in res.message and shorts and all(0 < v < 5 for v in shorts)  # metres, not m^2
+    assert res.best.objective_kg > res.start.objective_kg  # the nearest candidate, not the start
+    assert "and 12 more" in res.message  # 15 pairs, three named
     cand = evaluate_design(robot, sp, [1.0], COARSE)
     assert not cand.feasible and cand.objective_kg < 0
 
@@ -78,6 +83,16 @@ def test_the_task_poses_outside_every_design_make_it_infeasible(robot):
     assert "infeasible" in cand.message and "tension" in cand.message
     res = optimise_cmaes(robot, sp, COARSE, max_evaluations=8, popsize=4)
     assert res.status is DesignStatus.INFEASIBLE and "no design of test.toml was feasible" in res.message
+
+
+def test_before_is_the_robots_own_design_when_the_space_fixes_a_parameter(robot):
+    """A fixed radius of 1.0 m makes the search's start another design than the robot's own (1.044 m):
+    both are evaluated, and ``own`` is the robot's."""
+    sp = space(robot, base={"radius": 1.0, "rotation_deg": [-10, 10]})
+    res = optimise_cmaes(robot, sp, COARSE, max_evaluations=5, popsize=4)
+    own = evaluate_design(robot, sp, None, COARSE)
+    assert res.own is not res.start and res.own.objective_kg == pytest.approx(own.objective_kg, rel=1e-9)
+    assert res.start.objective_kg != pytest.approx(own.objective_kg, rel=1e-4)
 
 
 def test_the_gradient_nlp_takes_one_move(robot):

@@ -33,6 +33,30 @@ def test_design_misuse_exits_2_in_one_line(radius_file, tmp_path, capsys):
     assert "lower < upper" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("extra, match", [
+    (["--stiffness", "5"], "--stiffness 5 applies to --model flexible"),
+    (["--name", "../escaped"], "--name '../escaped'"),
+    (["--scheduler", "tcp://localhost:1"], "--scheduler applies to --optimiser cmaes with --evaluate sweep"),
+    (["--optimiser", "cmaes", "--workers", "2"], "--workers applies to --optimiser cmaes with --evaluate sweep"),
+    (["--optimiser", "gradient,gradient"], "--optimiser takes"),
+])
+def test_an_option_that_does_not_apply_is_refused_before_any_work(radius_file, tmp_path, capsys, extra, match):
+    assert main(["design", str(radius_file), "--out", str(tmp_path / "o"), *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert match in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "o").exists()
+
+
+def test_the_gradient_nlp_on_a_redundant_robot_says_to_use_cmaes(tmp_path, capsys):
+    from cable_robot.config import bundled_robot_path
+
+    f = tmp_path / "pm.toml"
+    f.write_text(f'robot = "{bundled_robot_path("point_mass_robot")}"\n[base]\nradius = [0.8, 1.2]\n')
+    assert main(["design", str(f), "--optimiser", "gradient,cmaes", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "4 cables for 3 coordinates" in err and "use --optimiser cmaes" in err and len(err.splitlines()) == 1
+
+
 def test_design_run_writes_a_robot_that_loads_and_a_recording_that_reads_back(robot, radius_file, tmp_path, capsys):
     import cable_robot
     from cable_robot.app.recording import read_recording

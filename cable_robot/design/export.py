@@ -63,14 +63,14 @@ def design_texts(robot, base_anchors, platform_anchors, name: str, *, toml_text:
                                      f"{frame}'s axes; set rpy = 0 0 0 on anchor joints", value=rpy, name="anchor")
             origin.set("xyz", _fmt(xyz))
             origin.set("rpy", "0 0 0")
-    head = f" Written by cable-robot design from {robot.name}.{(' ' + note) if note else ''} "
-    body = ET.tostring(root, encoding="unicode")
-    urdf = f'<?xml version="1.0"?>\n<!--{head.replace("--", "- -")}-->\n{body}\n'
+    head = f"Written by cable-robot design from {robot.name}.{(' ' + note) if note else ''}"
+    body = "\n".join(line for line in ET.tostring(root, encoding="unicode").splitlines() if line.strip())
+    urdf = f'<?xml version="1.0"?>\n<!-- {head.replace("--", "- -")} -->\n{body}\n'
     if not re.search(r'(?m)^\s*urdf\s*=', toml_text):
         raise RobotDescriptionError("the robot's TOML has no urdf = key to point at the new URDF", value=None,
                                     name="urdf")
     toml = re.sub(r'(?m)^(\s*urdf\s*=\s*)"[^"]*"', lambda m: f'{m.group(1)}"{name}.urdf"', toml_text, count=1)
-    toml = f"#{head}\n" + toml
+    toml = f"# {head} The drives and the task below are the robot's, as they were.\n" + toml
     return urdf, toml
 
 

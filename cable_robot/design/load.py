@@ -8,7 +8,7 @@ The file sits beside the robot it varies::
     [base]                            # circle: polar coordinates about z_B
     radius = [0.8, 1.2]               # [m] bounds of R; one number fixes it
     rotation_deg = [-60, 60]          # one turn of every base anchor [deg]
-    angles_deg = [-30, 30]            # each anchor's own turn, angle_<i>_deg (or give one anchor's)
+    angles_deg = [-30, 30]            # each anchor's own turn; angle_<i>_deg gives one anchor's (it wins)
     height = [-0.2, 0.3]              # [m] raises the anchors (z_B points down)
     pairs = [[0, 1], [2, 3], [4, 5]]  # groups of anchors that turn together,
     pair_angles_deg = [-40, 40]       # by pair_<k>_deg each (or give one pair's)
@@ -133,7 +133,12 @@ def design_space(data: dict, robot, source: str = "design space") -> DesignSpace
                                      "rotation_deg, angles_deg, angle_<i>_deg, height, pairs, pair_angles_deg, "
                                      "pair_<k>_deg", value=unknown, name=side)
             if "radius" in table:
-                add(f"{side}.radius", table["radius"], mean_radius(anchors), "m", f"{source}: [{side}] radius")
+                where = f"{source}: [{side}] radius"
+                b = _bounds(table["radius"], where, "[m]")
+                if min(b if isinstance(b, tuple) else (b,)) <= 0:
+                    raise ParameterError(f"{where} must be > 0 m (the circle's radius), got {table['radius']!r}",
+                                         value=table["radius"], name="radius")
+                add(f"{side}.radius", table["radius"], mean_radius(anchors), "m", where)
             if "rotation_deg" in table:
                 add(f"{side}.rotation_deg", table["rotation_deg"], 0.0, "deg", f"{source}: [{side}] rotation_deg")
             if "height" in table:

@@ -214,8 +214,9 @@ class DesignSpace:
     def constraint_expressions(self, p) -> tuple[list, list[str]]:
         """The constraints of p (SX or MX) as expressions g >= 0, with a name for each.
 
-        Spacing: |a_i - a_j|^2 - d^2 for every pair of base anchors; room: a - lower and
-        upper - a per coordinate of every base anchor. p may be any CasADi symbol.
+        Spacing: |a_i - a_j| - d for every pair of base anchors (smoothed by
+        :data:`SPACING_EPS` where they meet); room: a - lower and upper - a per coordinate of
+        every base anchor. All in metres. p may be any CasADi symbol.
         """
         a, _ = self.function(p)
         g, names = [], []
@@ -224,7 +225,7 @@ class DesignSpace:
             for i in range(n):
                 for j in range(i + 1, n):
                     d = a[:, i] - a[:, j]
-                    g.append(ca.dot(d, d) - self.min_spacing**2)
+                    g.append(ca.sqrt(ca.dot(d, d) + SPACING_EPS**2) - self.min_spacing)  # [m], smooth at 0
                     names.append(f"base anchors {i} and {j} at least {self.min_spacing:g} m apart")
         if self.room is not None:
             lo, hi = (np.asarray(v, float) for v in self.room)
@@ -248,6 +249,17 @@ class DesignSpace:
             if v < -tol:
                 out.append(f"{name} (short by {-v:.3g})")
         return out
+
+
+#: [m] smoothing of the distance in the spacing constraint, sqrt(|d|^2 + eps^2), so that its
+#: derivative exists where two anchors meet.
+SPACING_EPS = 1e-6
+
+
+def summarise(violations: list[str], most: int = 3) -> str:
+    """The first ``most`` violations, and how many more, in one line."""
+    head = "; ".join(violations[:most])
+    return head + (f"; and {len(violations) - most} more" if len(violations) > most else "")
 
 
 def _polar(anchors: np.ndarray, value: dict, side: str, n: int, pairs=()):

@@ -54,27 +54,26 @@ def cmd_design(args) -> int:
     from ...config import robot_files
     from ...design import design_space, design_texts, read_design_file, write_design
     from ...errors import ParameterError
-    from ...solvers.design import DesignOptions, optimise_cmaes, optimise_gradient
+    from ...solvers.design import DesignOptions, gradient_unsupported, optimise_cmaes, optimise_gradient
     from ..sweep.worker import AGREEMENT
     from . import report
 
     say = progress(args.quiet)
+    optimisers = _check_options(args)
     path = args.design or default_design_path()
     data, robot_path = read_design_file(path)
     robot = load_robot(args.robot or robot_path, progress=say)
     space = design_space(data, robot, source=str(path))
-    optimisers = [o.strip() for o in args.optimiser.split(",") if o.strip()]
-    bad = [o for o in optimisers if o not in ("gradient", "cmaes")]
-    if bad or not optimisers:
-        raise ParameterError(f"--optimiser takes gradient, cmaes or gradient,cmaes; got {args.optimiser!r}",
-                             value=args.optimiser, name="--optimiser")
+    if "gradient" in optimisers and gradient_unsupported(robot, space):
+        raise ParameterError(gradient_unsupported(robot, space), value=args.optimiser, name="--optimiser")
     stiffness = (args.stiffness if args.stiffness is not None else float(robot.drives.array("stiffness")[0])) \
         if args.model == "flexible" else None
     options = DesignOptions(kind=args.model, stiffness=stiffness,
                             boundary=args.boundary, intervals=args.intervals, tension=args.tension == "on")
     check_out(args.out)
     max_evaluations = args.max_evaluations or 60 * space.size
-    say(f"cable-robot design: {space.size} parameters ({', '.join(space.names)}) of {robot.name}, "
+    say(f"cable-robot design: {space.size} parameter{'s' if space.size != 1 else ''} ({', '.join(space.names)}) of "
+        f"{robot.name}, "
         f"{len(space.moves)} move{'s' if len(space.moves) != 1 else ''}, by {' and '.join(optimisers)}; "
         f"results go to {args.out}/")
     precompile_for(robot, [options.kind], [options.boundary], say, direct=True)
@@ -124,6 +123,8 @@ def cmd_design(args) -> int:
             report.write_figures(robot, space, results, chosen, args.out)))))
         if figs:
             say(f"cable-robot design: wrote {len(figs)} figures into {args.out / 'figures'}")
+    if args.no_certify and not args.no_rerun:
+        say("cable-robot design: no recording: --no-certify computes no certified path to record")
     if cert.get("after", {}).get("path") is not None:
         after_robot = robot.with_task(x0=space.moves[0].x0, xf=space.moves[0].xf, tf=space.moves[0].tf).with_geometry(
             *space.anchors(results[chosen].p), name=args.name)
@@ -140,6 +141,33 @@ def cmd_design(args) -> int:
     return exitcodes.OK
 
 
+def _check_options(args) -> list[str]:
+    """The optimisers of ``--optimiser``, after the checks of the options that need no robot (one
+    line and exit 2 before any work: a bad name, an option that does not apply)."""
+    import re
+
+    from ...errors import ParameterError
+
+    optimisers = [o.strip() for o in args.optimiser.split(",") if o.strip()]
+    if not optimisers or any(o not in ("gradient", "cmaes") for o in optimisers) or len(set(optimisers)) != len(optimisers):
+        raise ParameterError(f"--optimiser takes gradient, cmaes or gradient,cmaes; got {args.optimiser!r}",
+                             value=args.optimiser, name="--optimiser")
+    if not re.fullmatch(r"[A-Za-z0-9_.-]+", args.name) or args.name in (".", ".."):
+        raise ParameterError(f"--name {args.name!r}: the optimised robot's name and file stem; use letters, digits, "
+                             "'_', '-' and '.'", value=args.name, name="--name")
+    if args.stiffness is not None and args.model != "flexible":
+        raise ParameterError(f"--stiffness {args.stiffness:g} applies to --model flexible, not {args.model}",
+                             value=args.stiffness, name="--stiffness")
+    if "cmaes" not in optimisers or args.evaluate != "sweep":
+        given = [o for o, v in (("--scheduler", args.scheduler), ("--workers", args.workers)) if v is not None]
+        if given or ("cmaes" not in optimisers and args.evaluate != "here"):
+            what = ", ".join(given) or "--evaluate sweep"
+            raise ParameterError(f"{what} applies to --optimiser cmaes with --evaluate sweep (the candidates on the "
+                                 f"sweep engine); got --optimiser {args.optimiser} --evaluate {args.evaluate}",
+                                 value=what, name=what)
+    return optimisers
+
+
 def _cmaes_on_sweep(args, robot, space, options, robot_path, max_evaluations, say):
     """CMA-ES with each generation on the sweep engine (:mod:`.candidates`): ``(result, evaluator)``,
     or ``(None, "interrupted" | "stopped")`` when a generation's sweep was interrupted or stopped."""
@@ -149,10 +177,11 @@ def _cmaes_on_sweep(args, robot, space, options, robot_path, max_evaluations, sa
     from .candidates import DesignInterrupted, SweepEvaluator
 
     settings = SweepSettings(intervals=options.intervals, tension=options.tension)
-    where = args.scheduler or f"a local Dask cluster of {args.workers} worker{'s' if args.workers != 1 else ''}"
+    workers = args.workers or os.cpu_count() or 1
+    where = args.scheduler or f"a local Dask cluster of {workers} worker{'s' if workers != 1 else ''}"
     say(f"cable-robot design: CMA-ES candidates on the sweep engine ({where}); points go to "
         f"{args.out / 'candidates'}/")
-    with client_for(args.scheduler, args.workers, say) as client:
+    with client_for(args.scheduler, workers, say) as client:
         evaluator = SweepEvaluator(robot, space, options, args.robot or robot_path, args.out, client, settings, say,
                                    progress=not args.quiet, stop=getattr(args, "stop_requested", None))
         try:
@@ -174,10 +203,14 @@ def add_parser(sub, add_rerun, add_tension, types) -> None:
                    help="the robot to vary (default: the design file's robot)")
     p.add_argument("--optimiser", default="gradient", metavar="gradient,cmaes",
                    help="gradient (one NLP), cmaes (derivative-free), or both, comma-separated (default: %(default)s)")
-    p.add_argument("--model", choices=("rigid", "flexible"), default="rigid")
+    p.add_argument("--model", choices=("rigid", "flexible"), default="rigid",
+                   help="drive model whose DLCC is maximised (default: %(default)s; the gradient NLP of the flexible "
+                        "model is slow to converge: prefer --optimiser cmaes there)")
     p.add_argument("--stiffness", type=types.positive_float("[N m/rad]"), default=None,
                    help="K of the flexible model [N m/rad] (default: the robot's)")
-    p.add_argument("--boundary", choices=("rest", "hold"), default="rest")
+    p.add_argument("--boundary", choices=("rest", "hold"), default="rest",
+                   help="capacity definition: rest (at rest at both ends) or hold (the motors hold the load at both "
+                        "ends), docs/model.md section 5 (default: %(default)s)")
     p.add_argument("--intervals", type=types.intervals, default=types.DEFAULT_INTERVALS,
                    help="collocation intervals of the direct NLP (>= 4; default: %(default)s)")
     add_tension(p)
@@ -193,11 +226,13 @@ def add_parser(sub, add_rerun, add_tension, types) -> None:
                         "resumable, every candidate certified by both methods (sweep: about 30 s of a worker each)")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="CMA-ES on the sweep engine: this running Dask cluster (default: a local one)")
-    p.add_argument("--workers", type=types.int_at_least(1, "worker processes"), default=os.cpu_count() or 1,
+    p.add_argument("--workers", type=types.int_at_least(1, "worker processes"), default=None,
                    help="CMA-ES on the sweep engine: worker processes of the local cluster (default: one per core)")
     p.add_argument("--name", default="optimised", help="the optimised robot's name and file stem "
                                                        "(default: %(default)s)")
-    p.add_argument("--no-certify", action="store_true", help="skip the DLCC of both designs by both methods")
+    p.add_argument("--no-certify", action="store_true",
+                   help="skip the DLCC of both designs by both methods (and so the recording of the certified path); "
+                        "the exit status then says whether the search succeeded")
     p.add_argument("--out", type=Path, default=Path("design"),
                    help="directory for the optimised robot, design.json, history.json, figures/ and design.rrd "
                         "(default: %(default)s)")
