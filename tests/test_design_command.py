@@ -62,8 +62,8 @@ def test_design_run_writes_a_robot_that_loads_and_a_recording_that_reads_back(ro
     from cable_robot.app.recording import read_recording
 
     out = tmp_path / "run"
-    rc = main(["design", str(radius_file), "--intervals", "12", "--out", str(out), "--json", "--quiet",
-               "--name", "small_base"])
+    rc = main(["design", str(radius_file), "--intervals", "12", "--tol", "0.5", "--out", str(out), "--json",
+               "--quiet", "--name", "small_base"])
     printed = json.loads(capsys.readouterr().out)
     assert rc == 0, printed["message"]
     assert printed["success"] and printed["chosen"] == "gradient"

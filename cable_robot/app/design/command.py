@@ -32,15 +32,15 @@ def default_design_path() -> Path:
     return default_robot_path().parent / "designs" / "default_robot_circle.toml"
 
 
-def certify(robot, options, say) -> dict:
+def certify(robot, options, say, tol: float = 0.1) -> dict:
     """The DLCC of ``robot`` by both methods, as the study computes it (direct NLP, then the
-    indirect bisection seeded next to it): the study table's summary of that row."""
+    indirect bisection seeded next to it, to ``tol`` [kg]): the study table's summary of that row."""
     from ..study.run import StudyConfig, StudyContext
     from ..sweep.worker import start_payload
 
     payload = start_payload(robot)
     cfg = StudyConfig(payload=payload, stiffnesses=(), verify=False, tension=options.tension,
-                      intervals=options.intervals)
+                      intervals=options.intervals, tol=tol)
     ctx = StudyContext(robot, cfg, lambda m: say("  " + m))
     label = "rigid" if options.kind == "rigid" else f"K={options.stiffness:g}"
     row, _ = ctx.capacity(label, options.kind, options.stiffness, options.boundary)
@@ -100,7 +100,7 @@ def cmd_design(args) -> int:
         after = before.with_geometry(*space.anchors(best.p), name=args.name)
         for label, rob in (("before", before), ("after", after)):
             say(f"cable-robot design: certifying the {label} design (both methods)")
-            cert[label] = certify(rob, options, say)
+            cert[label] = certify(rob, options, say, args.tol)
     summary = report.summary(robot, space, options, results, chosen, cert, AGREEMENT)
     print(dumps(summary) if args.json else report.table(summary), flush=True)  # printed before it is saved
     unsaved = None
@@ -230,6 +230,8 @@ def add_parser(sub, add_rerun, add_tension, types) -> None:
                    help="CMA-ES on the sweep engine: worker processes of the local cluster (default: one per core)")
     p.add_argument("--name", default="optimised", help="the optimised robot's name and file stem "
                                                        "(default: %(default)s)")
+    p.add_argument("--tol", type=types.positive_float("[kg]"), default=0.1,
+                   help="bisection tolerance of the certificate's indirect DLCC [kg] (default: %(default)s)")
     p.add_argument("--no-certify", action="store_true",
                    help="skip the DLCC of both designs by both methods (and so the recording of the certified path); "
                         "the exit status then says whether the search succeeded")
