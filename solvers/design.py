@@ -148,7 +148,16 @@ def candidate_robot(robot, space, p, move=None):
     bad = space.violations(p)
     if bad:
         raise ParameterError("the design breaks " + summarise(bad), value=list(np.asarray(p)), name="p")
-    return moved.with_geometry(*space.anchors(p))
+    cand = moved.with_geometry(*space.anchors(p))
+    if space.end_tension > 0:  # the end poses a margin inside the static workspace
+        lo = cand.drives.array("min_tension")
+        short = max(float(np.max(lo + space.end_tension - cand.static_tensions(X, cand.task.payload)))
+                    for X in (move.x0, move.xf))
+        if short > 0:
+            raise PoseError(f"a static tension at an end pose is {short:.3g} N short of end_tension = "
+                            f"{space.end_tension:g} N above T_min at {cand.task.payload:g} kg", value=short,
+                            name="end_tension")
+    return cand
 
 
 def _violation(space, p) -> float:
@@ -183,6 +192,8 @@ def evaluate_design(robot, space, p, options: DesignOptions = DesignOptions(), g
             cand = candidate_robot(robot, space, OWN if own else p, move)
         except (PoseError, ParameterError) as exc:
             short = (0.0 if own else _violation(space, p)) + (1.0 if own or not space.violations(p) else 0.0)
+            if isinstance(exc.value, float):  # an end tension's shortfall [N]: graded, so the search is led back
+                short += exc.value / 100.0
             return Candidate(tuple(p), -short, (), False, False, f"infeasible: {exc}", time.perf_counter() - t0)
         res = solve_direct(cand, options.kind, problem="max_payload", stiffness=options.stiffness,
                            boundary=options.boundary, N=options.intervals, require_tension=options.tension,

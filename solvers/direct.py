@@ -158,8 +158,8 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         design: A :class:`cable_robot.design.DesignSpace` (``max_payload`` only): its
             parameters become decision variables beside the path and the payload, within
             their bounds and under its constraints (docs/design.md), with the task's end
-            poses held in the static workspace at the task's payload (T_s >= T_min). The
-            model and its derivatives are then CasADi's (the compiled node function has no
+            poses held in the static workspace at the task's payload (T_s >= T_min + the
+            space's ``end_tension`` + :data:`DESIGN_MARGIN`). The model and its derivatives are then CasADi's (the compiled node function has no
             derivatives in the geometry). The result is the optimised robot's
             (``stats["design"]``: the parameters, by name).
         design_start: The design's first parameters (default: ``design.initial``).
@@ -243,7 +243,8 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         Ts0, Tsf = static(X0, mp), static(Xf, mp)
         lo_T = ca.DM(robot.drives.array("min_tension"))
         for X in (X0, Xf):  # the end poses stay in the static workspace at the task's payload
-            opti.subject_to((static(X, robot.task.payload) - lo_T - DESIGN_MARGIN) / TENSION_SCALE >= 0)
+            opti.subject_to((static(X, robot.task.payload) - lo_T - design.end_tension - DESIGN_MARGIN)
+                            / TENSION_SCALE >= 0)
         q0 = lengths(X0, geometry)
     else:
         Ts0, Tsf = _static(robot, X0, mp, m_ref), _static(robot, Xf, mp, m_ref)

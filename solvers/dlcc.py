@@ -208,8 +208,8 @@ class PayloadSearch:
         """Run the search.
 
         Args:
-            m0: Starting payload [kg]. If its try fails (not at a cap) for a `rest` search, the
-                search halves it until a try is feasible (:data:`DESCENT_HALVINGS` times,
+            m0: Starting payload [kg]. If its try fails (not at the node cap, and for `hold` not
+                rejected as above the static capacity, which is reported at once), the search halves it until a try is feasible (:data:`DESCENT_HALVINGS` times,
                 each solved from ``guess``) and goes on from there; if none is,
                 :attr:`DLCCStatus.START_INFEASIBLE`. With a ``hint`` below m0 the search
                 starts at the hint's jump payload instead.
@@ -308,10 +308,14 @@ class PayloadSearch:
             return self._stopped(method, float("nan"), None, t_start)
         first = m0
         node_capped = bool(self.tries) and self.tries[-1].status == "MAX_NODES"
-        if (best is None or not best.success) and start is None and self.boundary == "rest" and not node_capped:
+        above_static = bool(self.tries) and self.tries[-1].status == "STATIC_CAPACITY"  # said at once, with the value
+        if (best is None or not best.success) and start is None and not node_capped and not above_static:
             # also after a start stopped by the work cap: a lighter payload can be the easier solve (a
             # capacity-map goal near the workspace border capped at 13 kg and converged at 6.5 kg); a
-            # start stopped by the node cap says the mesh is too small for this robot: say so instead
+            # start stopped by the node cap says the mesh is too small for this robot: say so instead.
+            # For `hold` too: a design whose static capacity is below the task's payload (12.5 kg against
+            # 13 kg) started at the hint 12.3 kg, just under it, where the motors cannot hold the load at
+            # the ends (BOUNDS_VIOLATED); a lighter one can
             m0, best = self._descend(m0, guess)
             if self._timed_out():
                 return self._stopped(method, float("nan"), None, t_start)

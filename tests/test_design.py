@@ -95,6 +95,24 @@ def test_before_is_the_robots_own_design_when_the_space_fixes_a_parameter(robot)
     assert res.start.objective_kg != pytest.approx(own.objective_kg, rel=1e-4)
 
 
+def test_an_end_tension_margin_binds_in_both_optimisers(robot, radius_space):
+    """end_tension keeps the end poses' static tensions that far above T_min at the task's payload:
+    the gradient NLP's optimum keeps it, and a candidate that breaks it is infeasible."""
+    import dataclasses
+
+    sp = dataclasses.replace(radius_space, end_tension=17.0)  # 15.3 N at R = 0.8 m, 17.3 N at 0.9 m
+    res = optimise_gradient(robot, sp, COARSE)
+    assert res.best.feasible, res.message
+    cand = robot.with_geometry(*sp.anchors(res.p))
+    least = min(float(np.min(cand.static_tensions(X, 13.0))) for X in (robot.task.x0, robot.task.xf))
+    assert least == pytest.approx(17.0, abs=0.01)  # it binds: the optimum moved off the radius bound
+    assert 0.85 < res.p[0] < 0.9
+    free = evaluate_design(robot, radius_space, [0.8], COARSE)
+    assert free.objective_kg > res.best.objective_kg
+    short = evaluate_design(robot, dataclasses.replace(radius_space, end_tension=1000.0), [1.0], COARSE)
+    assert not short.feasible and "end_tension = 1000 N" in short.message
+
+
 def test_the_gradient_nlp_takes_one_move(robot):
     sp = space(robot, base={"radius": [0.8, 1.2]}, moves=[{"tf": 1.0}, {"tf": 1.2}])
     with pytest.raises(ParameterError, match="one move"):

@@ -21,6 +21,7 @@ The file sits beside the robot it varies::
 
     [constraints]
     min_spacing = 0.1                 # [m] between two base anchors
+    end_tension = 5.0                 # [N] above T_min at the end poses, at the task's payload
     room = { lower = [-1.5, -1.5, -0.5], upper = [1.5, 1.5, 0.5] }   # [m] in B
 
     [objective]
@@ -190,14 +191,19 @@ def design_space(data: dict, robot, source: str = "design space") -> DesignSpace
                              name="kind")
 
     cons = data.get("constraints", {})
-    unknown = sorted(set(cons) - {"min_spacing", "room"})
+    unknown = sorted(set(cons) - {"min_spacing", "room", "end_tension"})
     if unknown:
-        raise ParameterError(f"{source}: [constraints] unknown key(s) {', '.join(unknown)}; valid: min_spacing, room",
+        raise ParameterError(f"{source}: [constraints] unknown key(s) {', '.join(unknown)}; valid: min_spacing, room, "
+                             "end_tension",
                              value=unknown, name="constraints")
     spacing = cons.get("min_spacing", 0.0)
     if isinstance(spacing, bool) or not isinstance(spacing, (int, float)):
         raise ParameterError(f"{source}: [constraints] min_spacing must be a distance [m], got {spacing!r}",
                              value=spacing, name="min_spacing")
+    end_tension = cons.get("end_tension", 0.0)
+    if isinstance(end_tension, bool) or not isinstance(end_tension, (int, float)) or not end_tension >= 0:
+        raise ParameterError(f"{source}: [constraints] end_tension must be a tension >= 0 [N], got {end_tension!r}",
+                             value=end_tension, name="end_tension")
     room = cons.get("room")
     if room is not None:
         try:
@@ -216,7 +222,8 @@ def design_space(data: dict, robot, source: str = "design space") -> DesignSpace
                              value=unknown, name="objective")
     return DesignSpace(kind=kind, parameters=tuple(params), base_anchors=a0, platform_anchors=b0,
                        moves=_moves(data.get("moves"), robot, source), combine=objective.get("combine", "weighted"),
-                       min_spacing=float(spacing), room=room, fixed=fixed, pairs=pairs, source=source)
+                       min_spacing=float(spacing), end_tension=float(end_tension), room=room, fixed=fixed, pairs=pairs,
+                       source=source)
 
 
 def _groups(value, n: int, where: str) -> tuple[tuple[int, ...], ...]:

@@ -89,6 +89,10 @@ class DesignSpace:
         combine: ``weighted`` (sum of weight x DLCC / sum of weights) or ``worst`` (the
             smallest DLCC of the moves).
         min_spacing: Least distance between two base anchors [m] (0: none).
+        end_tension: Least static tension above T_min at the end poses of every move at the
+            task's payload [N] (0: the poses need only be in the static workspace). A margin
+            keeps the ends away from the workspace border, where a `hold` move's holding torques
+            near zero are hard to meet.
         room: ``(lower[3], upper[3])`` box of the base anchors in B [m], or None.
         fixed: Parameters set to a value but not free (``{name: value}``, e.g. a radius
             given as one number).
@@ -104,6 +108,7 @@ class DesignSpace:
     moves: tuple[Move, ...]
     combine: str = "weighted"
     min_spacing: float = 0.0
+    end_tension: float = 0.0
     room: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
     fixed: dict = dataclasses.field(default_factory=dict)
     pairs: dict = dataclasses.field(default_factory=dict)
@@ -125,6 +130,9 @@ class DesignSpace:
                                  name="parameters")
         if not self.moves:
             raise ParameterError(f"{self.source}: no move to carry", value=None, name="moves")
+        if not (math.isfinite(self.end_tension) and self.end_tension >= 0):
+            raise ParameterError(f"{self.source}: end_tension must be >= 0 N, got {self.end_tension}",
+                                 value=self.end_tension, name="end_tension")
         if not (math.isfinite(self.min_spacing) and self.min_spacing >= 0):
             raise ParameterError(f"{self.source}: min_spacing must be >= 0 m, got {self.min_spacing}",
                                  value=self.min_spacing, name="min_spacing")
