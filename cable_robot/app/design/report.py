@@ -182,7 +182,8 @@ def write_figures(robot, space, results: dict, chosen: str | None, out: Path) ->
         ax.set_ylabel("y [m]" if axes[1] == 1 else "-z [m] (up)")
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(alpha=0.3)
-    axs[0].legend(loc="best", fontsize=8)
+    fig.legend(*axs[0].get_legend_handles_labels(), loc="lower center", ncol=2, fontsize=9)  # off the anchors
+    fig.subplots_adjust(bottom=0.17)
     fig.suptitle(f"{robot.name}: anchor geometry at the start pose of the move")
     written.append(save_figure(fig, folder / "design_geometry.png"))
     plt.close(fig)
