@@ -202,9 +202,15 @@ def evaluate_design(robot, space, p, options: DesignOptions = DesignOptions(), g
             ok = False
             notes.append(f"move {j + 1}: {res.message}")
         kg.append(res.payload if res.success else 0.0)
+    return Candidate(tuple(p), combined(space, kg), tuple(kg), True, ok, "ok" if ok else "; ".join(notes), time.perf_counter() - t0)
+
+
+def combined(space, kg) -> float:
+    """The moves' DLCC [kg] combined as the space says: the weighted mean, or the worst."""
+    if space.combine == "worst":
+        return float(min(kg))
     w = np.array([m.weight for m in space.moves])
-    value = float(np.dot(w, kg) / w.sum()) if space.combine == "weighted" else float(min(kg))
-    return Candidate(tuple(p), value, tuple(kg), True, ok, "ok" if ok else "; ".join(notes), time.perf_counter() - t0)
+    return float(np.dot(w, kg) / w.sum())
 
 
 def _own(robot, space, options, guesses, start: Candidate) -> Candidate:

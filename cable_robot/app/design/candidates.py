@@ -79,7 +79,7 @@ class SweepEvaluator:
                            start=None if tuple(m.x0) == tuple(task.x0) else m.x0) for m in self.space.moves]
 
     def __call__(self, ps) -> list:
-        from ...solvers.design import Candidate, candidate_robot, evaluate_design
+        from ...solvers.design import Candidate, candidate_robot, combined, evaluate_design
         from ..sweep.run import run_sweep
 
         out: list = [None] * len(ps)
@@ -100,13 +100,12 @@ class SweepEvaluator:
                 raise DesignInterrupted(res.aborted or "interrupted; the finished candidates are kept in "
                                         f"{self.folder}; rerun the same command to go on")
             records = {r["key"]: r for r in res.table.to_pylist()}
-            w = np.array([m.weight for m in self.space.moves])
             for i, pts in todo.items():
                 recs = [records.get(pt.key) for pt in pts]
                 kg = [r["direct_kg"] if r and r.get("direct_status") == "OPTIMUM" and r.get("direct_kg") is not None
                       else 0.0 for r in recs]
                 ok = all(r and r.get("direct_status") == "OPTIMUM" for r in recs)
-                value = float(np.dot(w, kg) / w.sum()) if self.space.combine == "weighted" else float(min(kg))
+                value = combined(self.space, kg)
                 notes = "; ".join(f"move {j + 1}: {r['status'] if r else 'missing'}"
                                   + (f" ({r['error']})" if r and r.get("error") else "")
                                   for j, r in enumerate(recs) if not (r and r["status"] == "ok"))

@@ -54,7 +54,8 @@ def cmd_design(args) -> int:
     from ...config import robot_files
     from ...design import design_space, design_texts, read_design_file, write_design
     from ...errors import ParameterError
-    from ...solvers.design import DesignOptions, gradient_unsupported, optimise_cmaes, optimise_gradient
+    from ...solvers.design import (OWN, DesignOptions, candidate_robot, gradient_unsupported, optimise_cmaes,
+                                   optimise_gradient)
     from ..sweep.worker import AGREEMENT
     from . import report
 
@@ -94,13 +95,11 @@ def cmd_design(args) -> int:
     chosen = max(feasible, key=lambda k: feasible[k].best.objective_kg) if feasible else None
     cert = {}
     if chosen is not None and not args.no_certify:
-        best = results[chosen]
-        move = space.moves[0]
-        before = robot.with_task(x0=move.x0, xf=move.xf, tf=move.tf)
-        after = before.with_geometry(*space.anchors(best.p), name=args.name)
+        before = candidate_robot(robot, space, OWN)  # the first move's robots
+        after = candidate_robot(robot, space, results[chosen].p).with_geometry(name=args.name)
         for label, rob in (("before", before), ("after", after)):
             say(f"cable-robot design: certifying the {label} design (both methods)")
-            cert[label] = certify(rob, options, say, args.tol)
+            cert[label] = {**certify(rob, options, say, args.tol), "robot": rob}
     summary = report.summary(robot, space, options, results, chosen, cert, AGREEMENT)
     print(dumps(summary) if args.json else report.table(summary), flush=True)  # printed before it is saved
     unsaved = None
@@ -126,13 +125,12 @@ def cmd_design(args) -> int:
     if args.no_certify and not args.no_rerun:
         say("cable-robot design: no recording: --no-certify computes no certified path to record")
     if cert.get("after", {}).get("path") is not None:
-        after_robot = robot.with_task(x0=space.moves[0].x0, xf=space.moves[0].xf, tf=space.moves[0].tf).with_geometry(
-            *space.anchors(results[chosen].p), name=args.name)
         from ..recording import record_trajectory
 
         unsaved = combined(unsaved, deferred(lambda: record(
             say, "the optimised robot's path at its DLCC",
-            lambda p: record_trajectory(after_robot, cert["after"]["path"], p), rerun_path(args, "design.rrd"))))
+            lambda p: record_trajectory(cert["after"]["robot"], cert["after"]["path"], p),
+            rerun_path(args, "design.rrd"))))
     if unsaved is not None:
         raise unsaved
     if not summary["success"]:
