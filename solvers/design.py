@@ -160,14 +160,6 @@ def candidate_robot(robot, space, p, move=None):
     return cand
 
 
-def _violation(space, p) -> float:
-    """How far p is from the space's constraints (sum of the shortfalls), 0 if it keeps them."""
-    import casadi as ca
-
-    g, _ = space.constraint_expressions(ca.DM(space.check(p)))
-    return float(sum(max(0.0, -float(v)) for v in g))
-
-
 #: ``p`` of :func:`evaluate_design` for the robot's own geometry, unchanged.
 OWN = None
 
@@ -191,7 +183,8 @@ def evaluate_design(robot, space, p, options: DesignOptions = DesignOptions(), g
         try:
             cand = candidate_robot(robot, space, OWN if own else p, move)
         except (PoseError, ParameterError) as exc:
-            short = (0.0 if own else _violation(space, p)) + (1.0 if own or not space.violations(p) else 0.0)
+            broken = not own and bool(space.violations(p))  # else the task poses left the static workspace
+            short = (space.shortfall(p) if broken else 0.0) + (0.0 if broken else 1.0)
             if isinstance(exc.value, float):  # an end tension's shortfall [N]: graded, so the search is led back
                 short += exc.value / 100.0
             return Candidate(tuple(p), -short, (), False, False, f"infeasible: {exc}", time.perf_counter() - t0)
@@ -227,7 +220,7 @@ def _start_guesses(robot, space, options: DesignOptions) -> dict:
     out = {}
     for j, move in enumerate(space.moves):
         try:
-            cand = robot.with_task(x0=move.x0, xf=move.xf, tf=move.tf)
+            cand = candidate_robot(robot, space, OWN, move)
         except (PoseError, ParameterError):
             continue
         res = solve_direct(cand, options.kind, problem="max_payload", stiffness=options.stiffness,

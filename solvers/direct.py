@@ -159,8 +159,8 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
             parameters become decision variables beside the path and the payload, within
             their bounds and under its constraints (docs/design.md), with the task's end
             poses held in the static workspace at the task's payload (T_s >= T_min + the
-            space's ``end_tension`` + :data:`DESIGN_MARGIN`). The model and its derivatives are then CasADi's (the compiled node function has no
-            derivatives in the geometry). The result is the optimised robot's
+            space's ``end_tension`` + :data:`DESIGN_MARGIN`). The model and its derivatives
+            are then CasADi's (the compiled node function has no derivatives in the geometry). The result is the optimised robot's
             (``stats["design"]``: the parameters, by name).
         design_start: The design's first parameters (default: ``design.initial``).
 
@@ -222,11 +222,12 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         opti.subject_to(opti.bounded(0, dv, 1))
         start = design.initial if design_start is None else design.check(design_start)
         opti.set_initial(dv, design.to_unit(start))
-        base, plat = design.function(design.from_unit(dv))
+        p_sym = design.from_unit(dv)
+        base, plat = design.function(p_sym)
         geometry = ca.vertcat(ca.vec(base), ca.vec(plat), ca.DM(r))
         node = robot.parametric_drive_model(kind).ode_tension
         extra = [ca.vertcat(geometry, ca.DM(robot.theta()[geometry.numel():]))]
-        g, _ = design.constraint_expressions(design.from_unit(dv))
+        g, _ = design.constraint_expressions(p_sym)
         if g:
             opti.subject_to(ca.vertcat(*g) >= 0)
         jac, lengths = robot.parametric.kinematics.jacobian, robot.parametric.kinematics.lengths
@@ -358,7 +359,7 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
             ok = False
             status = f"{status}; the design's end poses are outside its static workspace ({exc})"
         model = robot.drive_model(kind)
-        q0 = np.asarray(val(q0)).ravel() if isinstance(q0, (ca.MX, ca.SX)) else q0
+        q0 = np.asarray(val(q0)).ravel()  # an expression in the geometry until now
     t_out = tg * (tf_opt / tf)  # the nodes [s] of the solved duration
     pv = {"m_p": mpv, "K": K, "beta0": np.asarray(val(beta0)).ravel() if kind == "flexible" else np.zeros(n),
           "q0": q0}

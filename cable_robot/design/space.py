@@ -42,8 +42,9 @@ class Parameter:
         name: E.g. ``base.radius``, ``base.rotation_deg``, ``base_anchor_0.x``.
         lower: Lower bound (in the parameter's unit).
         upper: Upper bound.
-        initial: The robot's own value (clipped into the bounds).
+        initial: The search's start: the robot's own value clipped into the bounds.
         unit: ``m`` or ``deg``.
+        own: The robot's own value, as it is (set from ``initial`` before the clipping).
     """
 
     name: str
@@ -51,11 +52,13 @@ class Parameter:
     upper: float
     initial: float
     unit: str
+    own: float = dataclasses.field(init=False)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.lower) and math.isfinite(self.upper) and self.lower < self.upper):
             raise ParameterError(f"design parameter {self.name}: bounds must be two finite numbers with lower < upper, "
                                  f"got [{self.lower}, {self.upper}]", value=(self.lower, self.upper), name=self.name)
+        object.__setattr__(self, "own", float(self.initial))
         object.__setattr__(self, "initial", float(min(max(self.initial, self.lower), self.upper)))
 
 
@@ -247,16 +250,18 @@ class DesignSpace:
                         names.append(f"base anchor {i} {axis} <= {hi[k]:g} m (room)")
         return g, names
 
+    def _values(self, p) -> list[tuple[float, str]]:
+        """The constraint values g(p) [m] with their names."""
+        g, names = self.constraint_expressions(ca.DM(self.check(p)))
+        return [(float(gi), name) for gi, name in zip(g, names)]
+
     def violations(self, p, tol: float = 1e-9) -> list[str]:
         """The constraints p breaks (their names, with by how much), empty if none."""
-        arr = self.check(p)
-        g, names = self.constraint_expressions(ca.DM(arr))
-        out = []
-        for gi, name in zip(g, names):
-            v = float(gi)
-            if v < -tol:
-                out.append(f"{name} (short by {-v:.3g})")
-        return out
+        return [f"{name} (short by {-v:.3g})" for v, name in self._values(p) if v < -tol]
+
+    def shortfall(self, p) -> float:
+        """How far p is from the constraints: the sum of the shortfalls [m], 0 if it keeps them."""
+        return float(sum(max(0.0, -v) for v, _ in self._values(p)))
 
 
 #: [m] smoothing of the distance in the spacing constraint, sqrt(|d|^2 + eps^2), so that its

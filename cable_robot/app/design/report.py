@@ -23,34 +23,6 @@ def _certified(cert: dict | None) -> dict:
             "relative_difference": s["relative_difference"], "certificate": status, "certificate_reason": reason}
 
 
-def _own_parameters(robot, space) -> dict:
-    """The robot's own numbers of the space's parameters (before clipping into the bounds, and
-    without the space's fixed values)."""
-    import dataclasses
-
-    free = dataclasses.replace(space, fixed={})
-    return {p.name: v for p, v in zip(space.parameters, _unclipped(robot, free))}
-
-
-def _unclipped(robot, space) -> list[float]:
-    """The robot's own value of each parameter (radius R_0, zero angles and heights, its anchor coordinates)."""
-    from ...design.space import mean_radius
-
-    out = []
-    for p in space.parameters:
-        side, _, what = p.name.partition(".")
-        if what == "radius":
-            out.append(mean_radius(robot.structure.base_anchor_positions if side == "base"
-                                   else robot.structure.platform_anchor_positions))
-        elif space.kind == "anchors":
-            which, i = side.rsplit("_anchor_", 1)
-            arr = robot.structure.base_anchor_positions if which == "base" else robot.structure.platform_anchor_positions
-            out.append(float(arr[int(i)]["xyz".index(what)]))
-        else:
-            out.append(0.0)
-    return out
-
-
 def summary(robot, space, options, results: dict, chosen: str | None, cert: dict, agreement: float) -> dict:
     """The design's summary: the optimisers' results, the two designs and their certificates.
 
@@ -71,7 +43,7 @@ def summary(robot, space, options, results: dict, chosen: str | None, cert: dict
     first = next(iter(results.values()))
     own = first.own or first.start
     a0, b0 = robot.structure.base_anchor_positions, robot.structure.platform_anchor_positions
-    before = {"parameters": _own_parameters(robot, space), "feasible": own.feasible,
+    before = {"parameters": {p.name: p.own for p in space.parameters}, "feasible": own.feasible,
               "direct_kg": own.objective_kg if own.feasible else None, "move_kg": list(own.move_kg),
               "base_anchors": a0.tolist(), "platform_anchors": b0.tolist(), **_certified(cert.get("before"))}
     after = None if chosen is None else {"parameters": space.named(results[chosen].p),
