@@ -201,7 +201,7 @@ def _converged(o: CollocationOptions, h, R, f_mid, ra, rb, slack: float = 1.0) -
 
 
 #: A Newton step damped to this length or less is a stalled one (:attr:`CollocationOptions.stall_passes`).
-STALL_STEP = 0.125
+STALL_STEP = 0.25
 
 #: An unconverged iterate within this factor of the Newton criterion has residual estimates
 #: that are good enough to refine the mesh from: its collocation residual adds at most
