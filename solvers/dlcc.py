@@ -134,8 +134,9 @@ class PayloadSearch:
         self.static_capacity = solver.robot.static_capacity() if boundary == "hold" else float("inf")
 
     def _try(self, payload: float, guess: TrajectoryResult | None,
-             continued: bool = False) -> TrajectoryResult | None:
-        """Solve one payload and judge it; None for a `hold` payload above the static capacity."""
+             continued: bool = False, adaptive: bool = True) -> TrajectoryResult | None:
+        """Solve one payload and judge it; None for a `hold` payload above the static capacity.
+        ``adaptive``: cap its work by :meth:`_work_limit` (False: by the solver's own cap only)."""
         if self.stop is not None and self.stop():  # an interrupt a library swallowed: no new try
             raise KeyboardInterrupt("stop requested")
         t0, c0 = time.perf_counter(), time.process_time()
@@ -152,7 +153,7 @@ class PayloadSearch:
             return None
         self._current = payload  # the try an interrupt cuts short
         self._guesses[float(payload)] = float(guess.payload) if guess is not None else float("nan")
-        limit = self._work_limit()
+        limit = self._work_limit() if adaptive else self._full_cap()
         if continued:
             # a long jump: continue in payload if the direct warm start fails; the whole try
             # stays within about 1.5 caps (each solve half a cap, no new step after 1.5)
@@ -168,13 +169,16 @@ class PayloadSearch:
         last = [t for t in self.tries if t.payload == payload]
         return bool(last) and last[-1].status in (SolveStatus.WORK_LIMIT.name, SolveStatus.MAX_NODES.name)
 
+    def _full_cap(self) -> int | None:
+        """The solver options' ``max_evaluations`` times the solver's ``work_scale`` (larger for a
+        stiff drive) [node evaluations]; None: no cap."""
+        cap = self.solver.options.max_evaluations
+        return None if cap is None else int(cap * self.solver.work_scale(self.stiffness))
+
     def _work_limit(self) -> int | None:
         """The work cap of the next try [node evaluations]: ``adaptive_limit`` times the most
-        work of a feasible try so far, at least ``min_evaluations``, at most the solver
-        options' ``max_evaluations`` times the solver's ``work_scale`` (larger for a stiff drive)."""
-        cap = self.solver.options.max_evaluations
-        if cap is not None:
-            cap = int(cap * self.solver.work_scale(self.stiffness))
+        work of a feasible try so far, at least ``min_evaluations``, at most :meth:`_full_cap`."""
+        cap = self._full_cap()
         done = [t.evaluations for t in self.tries if t.feasible and t.evaluations > 0]
         if self.adaptive_limit is None or not done:
             return cap
@@ -344,7 +348,12 @@ class PayloadSearch:
             a = hint - margin
             if a > lo + tol:
                 seed = hint_seed(a) if hint_seed is not None else None
-                res = self._try(a, best, continued=True) if seed is None else self._try(a, seed)
+                # the jump gets the solver's whole cap: the start's work says nothing about a try
+                # that far from it (from a 13 kg start of 16k node evaluations, the K = 200 jump to
+                # 23.1 kg stopped at its adaptive cap of 158k, and the search climbed from 13 kg in
+                # 1 kg steps)
+                res = (self._try(a, best, continued=True, adaptive=False) if seed is None
+                       else self._try(a, seed, adaptive=False))
                 if self._timed_out():
                     return self._stopped(method, lo, best, t_start)
                 if res is not None and res.success:

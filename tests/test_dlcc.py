@@ -366,6 +366,30 @@ def test_far_above_the_hint_the_climb_doubles_its_step(start_13):
     assert sum(not t.feasible for t in res.tries) <= 4  # bisecting 1.6 kg to 0.1 kg
 
 
+def test_the_hint_jump_gets_the_solvers_whole_work_cap(start_13):
+    """The adaptive cap follows the work of the feasible tries so far, here the start's; the
+    jump next to the hint is far from it, so it gets the solver's own cap (at K = 200 a
+    16k-evaluation start capped the jump at 158k, and the search fell back to 1 kg steps).
+    The climb after it is capped adaptively again."""
+    from cable_robot.solvers.dlcc import PayloadSearch
+
+    solver = _Threshold(start_13, capacity=23.87)
+    caps = []
+    real = solver.solve
+    solver.solve = lambda payload, *a, **k: caps.append((payload, k.get("max_evaluations"))) or real(payload, *a, **k)
+    # without a seed the jump is a continued solve: half the cap per solve, 1.5 caps in all
+    solver.solve_continued = lambda payload, *a, **k: caps.append((payload, k.get("work_budget"))) or real(payload, *a)
+    res = PayloadSearch(solver, None, "rest", adaptive_limit=2.0, min_evaluations=1).run(
+        13.0, tol=0.1, start=start_13, hint=23.9)
+    work = int(start_13.stats["node_evaluations"])
+    full = TPBVPOptions().max_evaluations
+    assert full is not None and 3 * work < full
+    assert caps[0] == (pytest.approx(23.7), int(1.5 * full))
+    assert [c for _, c in caps[1:]] == [2 * work] * (len(caps) - 1) and len(caps) == 3
+    assert res.success and res.dlcc == pytest.approx(23.8)
+    assert [t.max_evaluations for t in res.tries[1:]] == [full, 2 * work, 2 * work]
+
+
 def test_the_start_is_judged_not_solved_again(start_13):
     solver = _Threshold(start_13, capacity=23.87)
     calls = []
