@@ -164,6 +164,27 @@ class PayloadSearch:
             res = self.solver.solve(payload, self.stiffness, self.boundary, guess, max_evaluations=limit)
         return self._judge(res, time.perf_counter() - t0, time.process_time() - c0, limit)
 
+    def _try_below(self, payload: float, best: TrajectoryResult | None, expected: float | None):
+        """A try of the increments or the bisection, warm-started from ``best``. If it fails at a
+        payload below ``expected`` (the hint jump's payload: the direct method carries more),
+        it is solved once more from the solver's own start (the quintic through the whole
+        smoothing schedule; a flexible model from its rigid path), under the solver's whole
+        work cap, and judged by that solve.
+        A chain of warm starts can follow a branch of extremals that ends below the capacity:
+        at tf = 0.8 s the rigid chain from 13 kg stopped at 15.69 kg (15.75 kg reached the
+        work cap on 7,596 nodes) while the solve from the quintic converged at every payload
+        up to 19.4 kg, on another branch (min tension 8 N against 3 N at 15.75 kg). Not when
+        the search's first try failed: then the solver's own start does not reach this move
+        (K = 20 at tf = 0.8 s failed from it at 13 kg, and both retries from it, at 15.5 and
+        15.44 kg, ran to the work cap)."""
+        res = self._try(payload, best)
+        if (expected is not None and payload < expected - 1e-9 and best is not None and res is not None
+                and not res.success and not self._timed_out() and self.tries[0].feasible):
+            self.progress(f"[dlcc {self._label}] {payload:.4g} kg failed from {best.payload:.4g} kg, below the "
+                          f"hint's {expected:.4g} kg: once more from the solver's own start")
+            res = self._try(payload, None, adaptive=False)  # a cold solve: the start's work says little
+        return res
+
     def _capped(self, payload: float) -> bool:
         """Whether the last try of ``payload`` stopped at a node or work cap."""
         last = [t for t in self.tries if t.payload == payload]
@@ -235,6 +256,9 @@ class PayloadSearch:
                 If that jump fails it bounds nothing (a far warm start that does not
                 converge says nothing about the payload): the search goes on with its
                 increments of ``step`` from m0, as without a hint.
+                Below the jump's payload, a try that fails from its warm start is solved
+                once more from the solver's own start (:meth:`_try_below`): the direct
+                method carries more there, and a chain of warm starts can end on its branch.
                 A wrong hint costs tries, never correctness: every bracket end is a
                 solved TPBVP (or, for `hold`, a payload above the static capacity,
                 which no trajectory can carry).
@@ -364,9 +388,10 @@ class PayloadSearch:
             else:
                 step = 2 * margin
         retried: set[float] = set()
+        expected = None if hint is None else hint - margin  # below it, a failed warm try is tried cold
         while True:
             while np.isnan(hi) and lo + step <= max_payload:
-                res = self._try(lo + step, best)
+                res = self._try_below(lo + step, best, expected)
                 if self._timed_out():
                     return self._stopped(method, lo, best, t_start)
                 if res is None or not res.success:
@@ -382,7 +407,7 @@ class PayloadSearch:
                 break
             while hi - lo > tol * (1 + 1e-9):  # a bracket of tol, up to rounding, is done
                 mid = 0.5 * (lo + hi)
-                res = self._try(mid, best)
+                res = self._try_below(mid, best, expected)
                 if self._timed_out():
                     return self._stopped(method, lo, best, t_start, hi)
                 if res is not None and res.success:

@@ -427,6 +427,51 @@ class _FarJumpsCap(_Threshold):
         return super().solve(payload, stiffness, boundary, guess)
 
 
+class _Fold(_Threshold):
+    """Feasible up to ``capacity``, but the chain of warm starts from the start follows a branch
+    of extremals that ends at ``fold``: above it a try warm-started on that branch fails. A
+    solve from the solver's own start (no guess) lands on the other branch, whose warm starts
+    reach the capacity (the rigid model at tf = 0.8 s: 15.69 kg against 19.4 kg)."""
+
+    def __init__(self, start, capacity: float, fold: float):
+        super().__init__(start, capacity, failure=SolveStatus.TOLERANCE_NOT_MET)
+        self.fold = fold
+
+    def solve(self, payload, stiffness=None, boundary="rest", guess=None, **caps):
+        self.calls.append((float(payload), None if guess is None else float(guess.payload)))
+        other = guess is None or guess.stats.get("branch") == 2
+        ok = payload <= self.capacity and (other or payload <= self.fold)
+        return dataclasses.replace(self.start, payload=float(payload), success=ok,
+                                   status=SolveStatus.SUCCESS if ok else self.failure, message="ok" if ok else "fold",
+                                   stats=dict(self.start.stats, branch=2 if other else 1))
+
+
+def test_a_warm_try_that_fails_below_the_hint_is_solved_once_more_cold(start_13):
+    """Below the hint's jump payload the direct method carries the load, so a try that fails
+    from its warm start is solved again from the solver's own start, and the search climbs on
+    from that branch to the capacity. Above the jump payload a failed try stays failed, and
+    without a hint nothing is retried."""
+    from cable_robot.solvers.dlcc import PayloadSearch
+
+    solver = _Fold(start_13, capacity=19.45, fold=15.7)
+    res = PayloadSearch(solver, None, "rest").run(13.0, step=1.0, tol=0.1, start=start_13, hint=19.7)
+    assert res.success and 19.35 <= res.dlcc <= 19.45 < res.upper, res.tries
+    cold = [p for p, g in solver.calls if g is None]
+    assert cold == [16.0], solver.calls  # 16 kg failed from 15 kg, then held from the quintic
+    assert [t.feasible for t in res.tries if t.payload == 16.0] == [False, True]
+    assert all(p < 19.5 for p in cold)  # 19.5 = hint - margin: nothing above it is retried
+    plain = PayloadSearch(_Fold(start_13, capacity=19.45, fold=15.7), None, "rest").run(
+        13.0, step=1.0, tol=0.1, start=start_13)
+    assert plain.success and 15.6 <= plain.dlcc <= 15.7 < plain.upper  # the fold, without a hint
+    # a first try that failed says the solver's own start does not reach this move: no retry
+    failed = dataclasses.replace(start_13, payload=14.0, success=False, status=SolveStatus.TOLERANCE_NOT_MET)
+    solver = _Fold(start_13, capacity=19.45, fold=15.7)
+    first = PayloadSearch(solver, None, "rest")
+    first._judge(failed, 0.0, 0.0, None)  # the search's first try, infeasible
+    assert not first.tries[0].feasible
+    assert first._try_below(16.0, start_13, 19.5).success is False and all(g is not None for _, g in solver.calls)
+
+
 def test_a_capped_upper_end_is_tried_again_from_the_bracket(start_13):
     """A 1 kg step that stops at the work cap is no proof of infeasibility: once the bisection
     has closed on it, the upper end is tried again from the nearest feasible payload, and the
