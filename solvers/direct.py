@@ -77,6 +77,14 @@ NLPSOL_OPTIONS = ("expand",)
 #: IPOPT's iteration cap of the minimum-time NLP (the free duration makes it slower to converge).
 MIN_TIME_ITERATIONS = 3000
 
+#: Consecutive iterates within IPOPT's acceptable tolerances (acceptable_tol 1e-6, its default)
+#: that end a solve which cannot meet tol = 1e-8 (IPOPT's default: 15). The `hold` NLPs cannot:
+#: their optimum is the static capacity, where the holding-torque bound is degenerate, and the
+#: K = 20 one spent 65 of its 89 iterations (7 of its 10 s) within 1e-6 kg of the payload it
+#: returned. With 3 it stops after 28, with the same payload to 1e-6 kg; the `rest` NLPs meet
+#: tol and are unchanged.
+ACCEPTABLE_ITER = 3
+
 #: Payload step [kg] of the secant that makes the n > k end distribution affine in m_p (:func:`_static`).
 DISTRIBUTION_STEP = 0.01
 #: n > k: how far [N] the optimum's end distribution may be from the exact one before the NLP is
@@ -323,7 +331,7 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
             opti.set_initial(uvar, np.tile(hold[:, None], (1, tq.size)))
 
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": 500,
-            "ipopt.tol": 1e-8}
+            "ipopt.tol": 1e-8, "ipopt.acceptable_iter": ACCEPTABLE_ITER}
     if problem == "minimum_time":  # a free duration: the flexible NLP needs 700-1000 iterations (K = 20, 13 kg)
         opts.update({"ipopt.max_iter": MIN_TIME_ITERATIONS, "ipopt.mu_strategy": "adaptive"})
     opts.update({k if k.startswith("ipopt.") or k in NLPSOL_OPTIONS else f"ipopt.{k}": v
