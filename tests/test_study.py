@@ -118,6 +118,25 @@ def test_worker_processes_give_the_serial_result(robot, small_study):
     assert "verification" not in par.table()
 
 
+def test_a_hold_job_waits_for_its_rest_path_while_other_work_can_run():
+    """The study's scheduler starts a `hold` job once its model's `rest` job has solved the 13 kg
+    path (which the `hold` job then starts from), unless nothing else can run; a model with no
+    `rest` job blocks nothing."""
+    from cable_robot.app.study.run import _next_job
+
+    work = [("capacity", "K=20", "flexible", 20.0, "rest"), ("capacity", "K=5", "flexible", 5.0, "rest"),
+            ("capacity", "K=20", "flexible", 20.0, "hold"), ("capacity", "K=5", "flexible", 5.0, "hold"),
+            ("capacity", "rigid", "rigid", None, "hold"), ("verify",)]
+    pending = list(enumerate(work))
+    assert [_next_job(pending, work, {})[0] for _ in range(2)] == [0, 1]
+    # K = 5 finished first: its hold job goes before K = 20's, whose path is not known yet
+    assert _next_job(pending, work, {"K=5": "path"})[0] == 3
+    assert _next_job(pending, work, {"K=5": "path"})[0] == 4  # rigid has no rest job: nothing to wait for
+    assert _next_job(pending, work, {"K=5": "path"})[0] == 5
+    assert _next_job(pending, work, {"K=5": "path"})[0] == 2  # only it is left: it solves the path itself
+    assert pending == []
+
+
 def test_models_put_rigid_first():
     assert StudyConfig().models == (("rigid", "rigid", None), ("K=20", "flexible", 20.0), ("K=5", "flexible", 5.0))
 

@@ -117,8 +117,12 @@ class StudyContext:
                  f"{ver.terminal_pose_error:.2e}")
         return ver, vpath
 
-    def run(self, job: tuple):
+    def run(self, job: tuple, seed: TrajectoryResult | None = None):
+        """One job; ``seed``: the model's 13 kg `rest` path, solved by another job (a `hold`
+        job seeds its own 13 kg solve with it instead of solving it again)."""
         t0 = time.perf_counter()
+        if seed is not None and job[0] == "capacity":
+            self._paths.setdefault((job[2], job[3], self.cfg.payload), seed)
         if job[0] == "verify":
             self.say(f"[paper] verification at {self.cfg.verify_payload:g} kg, K = {self.cfg.verify_stiffness:g}")
             out = self.verification()
@@ -132,8 +136,9 @@ class StudyContext:
 _CONTEXTS: dict = {}
 
 
-def _study_job(spec, cfg: StudyConfig, quiet: bool, job: tuple):
-    """One study job on a Dask worker; the worker keeps its robot and solvers for the next."""
+def _study_job(spec, cfg: StudyConfig, quiet: bool, job: tuple, seed: TrajectoryResult | None = None):
+    """One study job on a Dask worker; the worker keeps its robot and solvers for the next.
+    ``seed``: the 13 kg `rest` path of the job's model, if another job solved it."""
     import sys
 
     key = (spec.digest, cfg, quiet)
@@ -145,30 +150,49 @@ def _study_job(spec, cfg: StudyConfig, quiet: bool, job: tuple):
                 print(msg, file=sys.stderr, flush=True)
 
         _CONTEXTS[key] = StudyContext(load_robot(spec.local_path(), progress=say), cfg, say)
-    return _CONTEXTS[key].run(job)
+    return _CONTEXTS[key].run(job, seed)
+
+
+def _next_job(pending: list, work: list, paths: dict) -> tuple:
+    """The next job to start, taken out of ``pending`` (``(index, job)`` in ``work``'s order):
+    the first whose model's 13 kg `rest` path is known or is solved by no `rest` job of
+    ``work``; else the first. A `hold` job then starts from that path (``paths``: label ->
+    path) instead of solving it a second time in another process."""
+    rest = {j[1] for j in work if j[0] == "capacity" and j[4] == "rest"}
+    for k, (_, job) in enumerate(pending):
+        if not (job[0] == "capacity" and job[4] == "hold" and job[1] in rest and job[1] not in paths):
+            return pending.pop(k)
+    return pending.pop(0)
 
 
 def _run_on(executor, jobs: int, robot, cfg: StudyConfig, work: list, quiet: bool, say) -> list:
-    """The jobs as Dask tasks (:mod:`.cluster`), one per free worker, longest first; their
-    results in ``work``'s order."""
+    """The jobs as Dask tasks (:mod:`.cluster`), one per free worker, longest first, a `hold`
+    job after its model's `rest` one where another job can run meanwhile (:func:`_next_job`);
+    their results in ``work``'s order."""
     from ..cluster import Runner, client_for
     from ..robot_spec import RobotSpec
 
     spec = RobotSpec.read(robot.config.source or robot.config.urdf)
     with client_for(executor, jobs, say) as ex:
         runner = Runner(ex)
-        queue = list(enumerate(work))[::-1]  # popped from the end: longest first
+        queue = list(enumerate(work))  # longest first
         index: dict = {}
         results: list = [None] * len(work)
+        paths: dict = {}  # label -> the 13 kg rest path a finished rest job solved
         try:
             while index or queue:
-                while queue and len(index) < runner.capacity():  # one job per free worker, in order
-                    i, job = queue.pop()
-                    index[runner.submit(_study_job, spec, cfg, quiet, job, key=f"study-{i}-{time.time_ns()}",
+                while queue and len(index) < runner.capacity():  # one job per free worker
+                    i, job = _next_job(queue, work, paths)
+                    seed = paths.get(job[1]) if job[0] == "capacity" else None
+                    index[runner.submit(_study_job, spec, cfg, quiet, job, seed, key=f"study-{i}-{time.time_ns()}",
                                         priority=len(work) - i)] = i
                 done, _ = runner.wait(set(index), timeout=0.5)
                 for f in done:
-                    results[index.pop(f)] = f.result()
+                    i = index.pop(f)
+                    results[i] = f.result()
+                    job, out, _ = results[i]
+                    if job[0] == "capacity" and job[4] == "rest":
+                        paths[job[1]] = out[1]
         except BaseException:  # Ctrl-C (or SIGTERM through the CLI), or a job that raised
             runner.cancel(index)
             raise
