@@ -173,13 +173,16 @@ class PayloadSearch:
         A chain of warm starts can follow a branch of extremals that ends below the capacity:
         at tf = 0.8 s the rigid chain from 13 kg stopped at 15.69 kg (15.75 kg reached the
         work cap on 7,596 nodes) while the solve from the quintic converged at every payload
-        up to 19.4 kg, on another branch (min tension 8 N against 3 N at 15.75 kg). Not when
-        the search's first try failed: then the solver's own start does not reach this move
-        (K = 20 at tf = 0.8 s failed from it at 13 kg, and both retries from it, at 15.5 and
-        15.44 kg, ran to the work cap)."""
+        up to 19.4 kg, on another branch (min tension 8 N against 3 N at 15.75 kg). Only for
+        the rigid model, and only when the search's first try held. A flexible model's own
+        start is its rigid path lifted, which near the capacity of a soft drive does not
+        converge: every such retry ran to the work cap (K = 20 at tf = 0.8 s at 15.5 and
+        15.44 kg; on an optimised geometry at 19.5 and 20 kg, each spending the cap on the
+        rigid solve and leaving the flexible one its 51-node first mesh)."""
         res = self._try(payload, best)
         if (expected is not None and payload < expected - 1e-9 and best is not None and res is not None
-                and not res.success and not self._timed_out() and self.tries[0].feasible):
+                and not res.success and not self._timed_out() and self.tries[0].feasible
+                and self.solver.kind == "rigid"):
             self.progress(f"[dlcc {self._label}] {payload:.4g} kg failed from {best.payload:.4g} kg, below the "
                           f"hint's {expected:.4g} kg: once more from the solver's own start")
             res = self._try(payload, None, adaptive=False)  # a cold solve: the start's work says little

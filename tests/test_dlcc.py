@@ -447,10 +447,11 @@ class _Fold(_Threshold):
 
 
 def test_a_warm_try_that_fails_below_the_hint_is_solved_once_more_cold(start_13):
-    """Below the hint's jump payload the direct method carries the load, so a try that fails
-    from its warm start is solved again from the solver's own start, and the search climbs on
-    from that branch to the capacity. Above the jump payload a failed try stays failed, and
-    without a hint nothing is retried."""
+    """Below the hint's jump payload the direct method carries the load, so a rigid try that
+    fails from its warm start is solved again from the solver's own start, and the search
+    climbs on from that branch to the capacity. Above the jump payload a failed try stays
+    failed; without a hint, for a flexible model, or after a failed first try, nothing is
+    retried."""
     from cable_robot.solvers.dlcc import PayloadSearch
 
     solver = _Fold(start_13, capacity=19.45, fold=15.7)
@@ -463,6 +464,11 @@ def test_a_warm_try_that_fails_below_the_hint_is_solved_once_more_cold(start_13)
     plain = PayloadSearch(_Fold(start_13, capacity=19.45, fold=15.7), None, "rest").run(
         13.0, step=1.0, tol=0.1, start=start_13)
     assert plain.success and 15.6 <= plain.dlcc <= 15.7 < plain.upper  # the fold, without a hint
+    # a flexible model's own start (its rigid path, lifted) is no retry worth its cost
+    flexible = dataclasses.replace(start_13, model="flexible", stiffness=20.0)
+    soft = _Fold(flexible, capacity=19.45, fold=15.7)
+    res = PayloadSearch(soft, 20.0, "rest").run(13.0, step=1.0, tol=0.1, start=flexible, hint=19.7)
+    assert all(g is not None for _, g in soft.calls) and res.dlcc <= 15.7
     # a first try that failed says the solver's own start does not reach this move: no retry
     failed = dataclasses.replace(start_13, payload=14.0, success=False, status=SolveStatus.TOLERANCE_NOT_MET)
     solver = _Fold(start_13, capacity=19.45, fold=15.7)
