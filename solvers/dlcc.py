@@ -168,8 +168,7 @@ class PayloadSearch:
         """A try of the increments or the bisection, warm-started from ``best``. If it fails at a
         payload below ``expected`` (the hint jump's payload: the direct method carries more),
         it is solved once more from the solver's own start (the quintic through the whole
-        smoothing schedule; a flexible model from its rigid path), under the solver's whole
-        work cap, and judged by that solve.
+        smoothing schedule), under the solver's whole work cap, and judged by that solve.
         A chain of warm starts can follow a branch of extremals that ends below the capacity:
         at tf = 0.8 s the rigid chain from 13 kg stopped at 15.69 kg (15.75 kg reached the
         work cap on 7,596 nodes) while the solve from the quintic converged at every payload
@@ -259,9 +258,10 @@ class PayloadSearch:
                 If that jump fails it bounds nothing (a far warm start that does not
                 converge says nothing about the payload): the search goes on with its
                 increments of ``step`` from m0, as without a hint.
-                Below the jump's payload, a try that fails from its warm start is solved
-                once more from the solver's own start (:meth:`_try_below`): the direct
-                method carries more there, and a chain of warm starts can end on its branch.
+                Below the jump's payload, a rigid try that fails from its warm start is
+                solved once more from the solver's own start (:meth:`_try_below`): the
+                direct method carries more there, and a chain of warm starts can end on
+                its branch.
                 A wrong hint costs tries, never correctness: every bracket end is a
                 solved TPBVP (or, for `hold`, a payload above the static capacity,
                 which no trajectory can carry).
