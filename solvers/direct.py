@@ -80,8 +80,9 @@ MIN_TIME_ITERATIONS = 3000
 #: Consecutive iterates within IPOPT's acceptable tolerances (acceptable_tol 1e-6, its default)
 #: that end a solve which cannot meet tol = 1e-8 (IPOPT's default: 15). The `hold` NLPs cannot:
 #: their optimum is the static capacity, where the holding-torque bound is degenerate, and the
-#: K = 20 one spent 65 of its 89 iterations within 1e-6 kg of the payload it returned. With 3 it stops after 28, with the same payload to 1e-6 kg; the `rest` NLPs meet
-#: tol and are unchanged.
+#: K = 20 one spent 65 of its 89 iterations within 1e-6 kg of the payload it returned. With 3
+#: it stops after 28, with the same payload to 1e-6 kg; the `rest` NLPs meet tol and are
+#: unchanged.
 ACCEPTABLE_ITER = 3
 
 #: Payload step [kg] of the secant that makes the n > k end distribution affine in m_p (:func:`_static`).
