@@ -53,6 +53,12 @@ __all__ = ["DLCCResult", "DLCCStatus", "PayloadSearch", "PayloadTry", "dlcc"]
 
 #: How many times a failed start payload is halved before the search gives up (13 kg -> 0.8 kg).
 DESCENT_HALVINGS = 4
+#: The factor of each descent step from a failed start at the hint's jump (a short move whose
+#: direct DLCC is below the task's payload), each try seeded by the hint's seed there. The
+#: direct method carries every payload below its value, and a lighter payload keeps the cables
+#: less taut (their static tension falls with it), so halving goes too far: K = 50 at tf = 0.6 s
+#: failed at 6.92 kg with a cable 0.94 N below its bound, and held at 6.0 kg.
+HINTED_DESCENT = 0.85
 
 
 def feasibility(res: TrajectoryResult, require_tension: bool, tension_tol: float = 1e-6) -> tuple[bool, str, str]:
@@ -347,7 +353,7 @@ class PayloadSearch:
             # For `hold` too: a design whose static capacity is below the task's payload (12.5 kg against
             # 13 kg) started at the hint 12.3 kg, just under it, where the motors cannot hold the load at
             # the ends (BOUNDS_VIOLATED); a lighter one can
-            m0, best = self._descend(m0, guess)
+            m0, best = self._descend(m0, guess, hint_seed if below else None)
             if self._timed_out():
                 return self._stopped(method, float("nan"), None, t_start)
         if best is None or not best.success:
@@ -438,17 +444,24 @@ class PayloadSearch:
         return self._done(method, lo, hi, best, t_start,
                           f"DLCC {lo:.4g} kg: {hi:.4g} kg is infeasible ({top.message}){note}", DLCCStatus.BRACKETED)
 
-    def _descend(self, m0: float, guess: TrajectoryResult | None) -> tuple[float, TrajectoryResult | None]:
+    def _descend(self, m0: float, guess: TrajectoryResult | None,
+                 seed: Callable[[float], TrajectoryResult | None] | None = None
+                 ) -> tuple[float, TrajectoryResult | None]:
         """After a failed start at ``m0`` [kg]: try m0/2, m0/4, ... (:data:`DESCENT_HALVINGS`
         times), each from ``guess`` (None: the solver's own start), until one is feasible.
         A move too short for the task's payload (the bundled robot at tf = 0.6 s, whose direct
-        DLCC is 7.0 kg against the 13 kg start) then still gets its capacity. Returns the
-        last payload tried and its result (None or unsuccessful if none was feasible)."""
+        DLCC is 7.0 kg against the 13 kg start) then still gets its capacity. With ``seed``
+        (the hint's seeds, after a start at the hint's jump) the steps are by
+        :data:`HINTED_DESCENT` instead, each from ``seed`` there (or ``guess`` if it gives
+        None). Returns the last payload tried and its result (None or unsuccessful if none
+        was feasible)."""
+        factor = 0.5 if seed is None else HINTED_DESCENT
         m, best = m0, None
         for _ in range(DESCENT_HALVINGS if m0 > 0 else 0):
-            self.progress(f"[dlcc {self._label}] {m:.4g} kg failed: trying {m / 2:.4g} kg")
-            m /= 2
-            best = self._try(m, guess)
+            self.progress(f"[dlcc {self._label}] {m:.4g} kg failed: trying {m * factor:.4g} kg")
+            m *= factor
+            s = seed(m) if seed is not None else None
+            best = self._try(m, guess if s is None else s)
             if self._timed_out() or best.success:
                 break
         return m, best

@@ -26,6 +26,11 @@ TORQUE_STATE_BARRIER = (0.1, 1.0)
 #: a state: early enough that the next payload's try warm-starts from a torque-state solution
 #: (on the goal above, 18.2 kg failed from the plain 17.7 kg path, whose slack was 0.67 N).
 TORQUE_STATE_TRIGGER = 1.0
+#: (mu, delta) of one last stage [N^2 m^2, N] for a converged path that the final barrier and its
+#: tightening left with a tension outside its bounds: ten times the final weight, three times its
+#: width. It pushes a dipping tension back inside where a narrower width (delta / 10) did not
+#: converge: K = 50 at tf = 0.6 s and 6.0 kg, -0.235 N with (0.01, 0.1), +0.096 N with this one.
+STRONG_BARRIER = (0.1, 0.3)
 
 
 class TensionStages:
@@ -131,7 +136,9 @@ class TensionStages:
         leaves its bounds (the relaxed barrier's slope at a zero slack is finite, about
         20 mu / delta, so near the capacity its optimum can dip below T_min): delta / 10 per
         stage, at most ``TPBVPOptions.barrier_tighten`` times. A log barrier (delta -> 0) keeps
-        every strictly feasible problem's optimum inside. Returns (solution, barrier, completed)."""
+        every strictly feasible problem's optimum inside. If a tension is still outside after
+        that, one stage of :data:`STRONG_BARRIER` from the last converged solution, kept if it
+        converges with a larger slack. Returns (solution, barrier, completed)."""
         for _ in range(self.options.barrier_tighten):
             slack = float(np.min(self._slack(self._mesh_tension(sol, params, boundary, barrier))))
             if slack >= 0:
@@ -147,6 +154,16 @@ class TensionStages:
             if new.status != 0:
                 break  # keep the converged solution: it is judged as it is
             sol, barrier = new, (mu, delta)
+        slack = float(np.min(self._slack(self._mesh_tension(sol, params, boundary, barrier))))
+        if slack < 0 and not meter.exhausted and barrier != STRONG_BARRIER:
+            new = self._barrier_stage(sol, x0, xf, params, STRONG_BARRIER, boundary=boundary, stats=stats, meter=meter,
+                                      say=f"[{label} m_p={payload:g} kg] tension still {-slack:.3g} N below its "
+                                          "bound: a stronger barrier")
+            if new.status.abandoned:
+                return sol, barrier, False
+            if new.status == 0 and float(np.min(self._slack(self._mesh_tension(new, params, boundary,
+                                                                              STRONG_BARRIER)))) > slack:
+                sol, barrier = new, STRONG_BARRIER
         return sol, barrier, True
 
     # ------------------------------------------------------------------ torque-dependent tensions

@@ -1,6 +1,7 @@
 """Payload searches (docs/model.md section 6) on small, coarse cases."""
 
 import dataclasses
+import types
 
 import numpy as np
 import pytest
@@ -476,6 +477,44 @@ def test_a_warm_try_that_fails_below_the_hint_is_solved_once_more_cold(start_13)
     first._judge(failed, 0.0, 0.0, None)  # the search's first try, infeasible
     assert not first.tries[0].feasible
     assert first._try_below(16.0, start_13, 19.5).success is False and all(g is not None for _, g in solver.calls)
+
+
+class _Window(_Threshold):
+    """Feasible from ``floor`` to ``capacity`` [kg]: below ``floor`` a cable goes slack (a short
+    move's lighter payloads keep the cables less taut), above ``capacity`` the motors give out."""
+
+    def __init__(self, start, capacity: float, floor: float):
+        super().__init__(start, capacity, failure=SolveStatus.TENSION_VIOLATED)
+        self.floor = floor
+        self.system = types.SimpleNamespace(tension_barrier=True)  # the flexible model's: T is a state function
+
+    def solve(self, payload, stiffness=None, boundary="rest", guess=None, **caps):
+        res = super().solve(payload, stiffness, boundary, guess, **caps)
+        if payload < self.floor:
+            res = dataclasses.replace(res, success=False, status=SolveStatus.TENSION_VIOLATED, message="slack")
+        return res
+
+
+def test_a_failed_start_at_a_hint_below_it_descends_in_small_steps_from_the_hints_seeds(start_13):
+    """A short move: the hint (7.1 kg) is below the task's 13 kg, so the search starts at the
+    jump (6.9 kg). When that fails it steps down by HINTED_DESCENT, each try seeded by the hint's
+    seed there, not by halving: halving lands below the window where the cables stay taut."""
+    from cable_robot.solvers.dlcc import HINTED_DESCENT, PayloadSearch
+
+    solver = _Window(start_13, capacity=6.5, floor=5.0)
+    seeds = []
+
+    def seed(m):
+        seeds.append(m)
+        return dataclasses.replace(start_13, payload=float(m))
+
+    res = PayloadSearch(solver, None, "rest").run(13.0, tol=0.1, hint=7.1, hint_seed=seed)
+    pay = [t.payload for t in res.tries]
+    assert pay[:2] == pytest.approx([6.9, 6.9 * HINTED_DESCENT])  # 5.865 kg: inside the window
+    assert seeds[:2] == pytest.approx(pay[:2]) and solver.calls[1][1] == pytest.approx(pay[1])
+    assert res.success and 6.4 <= res.dlcc <= 6.5 < res.upper
+    halved = PayloadSearch(_Window(start_13, capacity=6.5, floor=5.0), None, "rest").run(13.0, tol=0.1, hint=7.1)
+    assert halved.status.name == "START_INFEASIBLE"  # no seeds: halving from 6.9 kg, all below 5 kg
 
 
 def test_a_capped_upper_end_is_tried_again_from_the_bracket(start_13):

@@ -16,7 +16,7 @@ import pytest
 from cable_robot.solvers.bvp.budget import Meter
 from cable_robot.solvers.bvp.outcome import BVPOutcome, BVPStatus
 from cable_robot.solvers.guesses import thin
-from cable_robot.solvers.tension_stages import NO_BARRIER, TensionStages
+from cable_robot.solvers.tension_stages import NO_BARRIER, STRONG_BARRIER, TensionStages
 from cable_robot.solvers.tpbvp_options import TPBVPOptions
 
 OK, NOT_MET, WORK = BVPStatus.SUCCESS, BVPStatus.TOLERANCE_NOT_MET, BVPStatus.WORK_LIMIT
@@ -126,18 +126,34 @@ def test_a_barrier_solution_below_its_bound_is_tightened_by_tenfold_smaller_delt
 
 
 def test_tightening_stops_after_barrier_tighten_stages():
+    """Two tightened stages (barrier_tighten = 2) still dip below the bound: one stage of the
+    stronger barrier follows, from the last of them, and is kept because it dips less."""
     host = Host([_sol(-0.1, 1), _sol(-0.05, 2), _sol(-0.01, 3)], barrier_tighten=2)
     sol, barrier, completed = host.stages(_sol(-0.2, 0), barrier=FINAL)
-    assert len(host.runs) == 2 and sol.y[1, 0] == 2.0 and completed
-    assert barrier == pytest.approx((0.01, 0.001))
+    assert [r[0] for r in host.runs] == [pytest.approx((0.01, 0.01)), pytest.approx((0.01, 0.001)), STRONG_BARRIER]
+    assert host.runs[2][1] == 2.0 and sol.y[1, 0] == 3.0 and completed and barrier == STRONG_BARRIER
 
 
 @pytest.mark.parametrize("status, completed", [(NOT_MET, True), (WORK, False)])
 def test_a_failed_tightening_keeps_the_converged_solution(status, completed):
+    """A tightened stage that fails leaves the converged solution; the stronger barrier's stage
+    after it (none after a cap) is kept only if it converges with a larger slack."""
     start = _sol(-0.2, 0)
-    host = Host([_sol(-0.1, 1, status=status), _sol(0.0, 2)])
-    assert host.stages(start, barrier=FINAL) == (start, FINAL, completed)
-    assert len(host.runs) == 1
+    host = Host([_sol(-0.1, 1, status=status), _sol(-0.3, 2)])
+    sol, barrier, done = host.stages(start, barrier=FINAL)
+    assert sol is start and barrier == FINAL and done == completed
+    assert len(host.runs) == (2 if status == NOT_MET else 1)
+
+
+def test_the_stronger_barrier_keeps_a_tension_the_tightening_could_not():
+    """K = 50 at tf = 0.6 s, 6.0 kg: the tightened stage did not converge and the path kept a
+    cable 0.235 N below its bound; the stronger barrier's stage from it converged inside."""
+    start = _sol(-0.235, 0)
+    host = Host([_sol(-0.1, 1, status=NOT_MET), _sol(0.096, 2)])
+    sol, barrier, completed = host.stages(start, barrier=FINAL)
+    assert sol.y[1, 0] == 2.0 and barrier == STRONG_BARRIER and completed
+    assert host.runs[1][:2] == (STRONG_BARRIER, 0.0)  # from the converged solution
+    assert any("stronger barrier" in line for line in host.said)
 
 
 def test_a_stage_starts_from_the_solution_thinned_like_a_warm_start():
