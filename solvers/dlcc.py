@@ -135,6 +135,7 @@ class PayloadSearch:
         self.tries: list[PayloadTry] = []
         self._best, self._hi, self._current = None, float("nan"), None  # what an interrupt keeps
         self._guesses: dict[float, float] = {}  # payload -> the payload of its warm start
+        self._seed: Callable[[float], TrajectoryResult | None] | None = None  # the running search's hint_seed
         K = "" if stiffness is None or solver.kind == "rigid" else f" K={float(np.atleast_1d(stiffness)[0]):g}"
         self._label = f"{solver.kind}{K} {boundary}"
         self.static_capacity = solver.robot.static_capacity() if boundary == "hold" else float("inf")
@@ -178,19 +179,29 @@ class PayloadSearch:
         A chain of warm starts can follow a branch of extremals that ends below the capacity:
         at tf = 0.8 s the rigid chain from 13 kg stopped at 15.69 kg (15.75 kg reached the
         work cap on 7,596 nodes) while the solve from the quintic converged at every payload
-        up to 19.4 kg, on another branch (min tension 8 N against 3 N at 15.75 kg). Only for
-        the rigid model, and only when the search's first try held. A flexible model's own
-        start is its rigid path lifted, which near the capacity of a soft drive does not
-        converge: every such retry ran to the work cap (K = 20 at tf = 0.8 s at 15.5 and
-        15.44 kg; on an optimised geometry at 19.5 and 20 kg, each spending the cap on the
-        rigid solve and leaving the flexible one its 51-node first mesh)."""
+        up to 19.4 kg, on another branch (min tension 8 N against 3 N at 15.75 kg). For the
+        rigid model only when the search's first try held. A flexible model's own start is its
+        rigid path lifted, which near the capacity of a soft drive does not converge: every
+        such retry ran to the work cap (K = 20 at tf = 0.8 s at 15.5 and 15.44 kg; on an
+        optimised geometry at 19.5 and 20 kg, each spending the cap on the rigid solve and
+        leaving the flexible one its 51-node first mesh). A flexible try is solved once more
+        from the hint's seed at its payload instead (the direct minimum-effort path there),
+        if the search has one: at tf = 0.6 s and K = 20 N m/rad the warm tries from 4.986 kg
+        stalled at every payload up to 5.986 kg, and the seeded ones carried the search to
+        6.361 kg (the direct value 7.102 kg)."""
         res = self._try(payload, best)
-        if (expected is not None and payload < expected - 1e-9 and best is not None and res is not None
-                and not res.success and not self._timed_out() and self.tries[0].feasible
-                and self.solver.kind == "rigid"):
+        if (expected is None or not payload < expected - 1e-9 or best is None or res is None or res.success
+                or self._timed_out()):
+            return res
+        if self.solver.kind == "rigid" and self.tries[0].feasible:
             self.progress(f"[dlcc {self._label}] {payload:.4g} kg failed from {best.payload:.4g} kg, below the "
                           f"hint's {expected:.4g} kg: once more from the solver's own start")
-            res = self._try(payload, None, adaptive=False)  # a cold solve: the start's work says little
+            return self._try(payload, None, adaptive=False)  # a cold solve: the start's work says little
+        seed = self._seed(payload) if self.solver.kind == "flexible" and self._seed is not None else None
+        if seed is not None:
+            self.progress(f"[dlcc {self._label}] {payload:.4g} kg failed from {best.payload:.4g} kg, below the "
+                          f"hint's {expected:.4g} kg: once more from the hint's seed there")
+            return self._try(payload, seed, adaptive=False)
         return res
 
     def _capped(self, payload: float) -> bool:
@@ -319,6 +330,7 @@ class PayloadSearch:
     def _search(self, m0, step, method, tol, max_payload, start, guess, hinted, t_start) -> DLCCResult:
         """The body of :meth:`run` (``hinted``: hint, hint_margin, hint_seed)."""
         hint, hint_margin, hint_seed = hinted
+        self._seed = hint_seed
         if start is not None:
             if start.payload != m0 or start.model != self.solver.kind or start.boundary != self.boundary:
                 raise ParameterError(f"start is a {start.model} {start.boundary} result at {start.payload} kg; "

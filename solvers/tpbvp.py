@@ -287,7 +287,11 @@ class TPBVPSolver(TensionStages):
                                 barrier=barrier, machinery="hold")
         if guess is None and self.kind == "flexible":
             if self._rigid is None:
-                self._rigid = TPBVPSolver(self.robot, "rigid", dataclasses.replace(o), self.progress)
+                # the seed without the tension bounds: the flexible solve keeps the tensions
+                # with its own barrier, and a rigid seed that must hold them fails first where
+                # they bind (tf = 0.6 s, 6 kg: the rigid tightening stage ran to its work cap
+                # twice, and the flexible solve had no seed; torque-only it converges)
+                self._rigid = TPBVPSolver(self.robot, "rigid", dataclasses.replace(o, tension=False), self.progress)
             self.progress(f"[{label} m_p={payload:g} kg] seeding from the rigid model")
             guess = self._rigid._solve(payload, None, "rest", None, meter, tf=tf)
             stats["newton_iterations"] += guess.stats["newton_iterations"]

@@ -479,6 +479,32 @@ def test_a_warm_try_that_fails_below_the_hint_is_solved_once_more_cold(start_13)
     assert first._try_below(16.0, start_13, 19.5).success is False and all(g is not None for _, g in solver.calls)
 
 
+def test_a_flexible_warm_try_that_fails_below_the_hint_is_solved_once_more_from_the_hints_seed(start_13):
+    """A flexible model's retry below the hint's jump starts from the hint's seed there (the
+    direct minimum-effort path), not from its own start: at tf = 0.6 s and K = 20 N m/rad the
+    warm tries from 4.986 kg failed at every payload up to 5.986 kg, the seeded one held there
+    and the search reached 6.361 kg. Above the jump payload nothing is retried."""
+    from cable_robot.solvers.dlcc import PayloadSearch
+
+    flexible = dataclasses.replace(start_13, model="flexible", stiffness=20.0)
+    soft = _Fold(flexible, capacity=19.45, fold=15.7)
+    seeds = []
+
+    def seed(m):
+        seeds.append(float(m))
+        return dataclasses.replace(flexible, payload=float(m), stats=dict(flexible.stats, branch=2))
+
+    res = PayloadSearch(soft, 20.0, "rest").run(13.0, step=1.0, tol=0.1, start=flexible, hint=19.7, hint_seed=seed)
+    assert seeds == pytest.approx([19.5, 16.0])  # the jump's seed, then the retry's at 16 kg
+    assert [t.feasible for t in res.tries if t.payload == 16.0] == [False, True]
+    assert res.success and 19.35 <= res.dlcc <= 19.45 < res.upper, res.tries
+    assert all(g is not None for _, g in soft.calls)  # never from the solver's own start
+    # without the seed the warm chain stops at the fold, as before
+    plain = PayloadSearch(_Fold(flexible, capacity=19.45, fold=15.7), 20.0, "rest").run(
+        13.0, step=1.0, tol=0.1, start=flexible, hint=19.7)
+    assert plain.dlcc <= 15.7
+
+
 class _Window(_Threshold):
     """Feasible from ``floor`` to ``capacity`` [kg]: below ``floor`` a cable goes slack (a short
     move's lighter payloads keep the cables less taut), above ``capacity`` the motors give out."""
