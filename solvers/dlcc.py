@@ -465,8 +465,8 @@ class PayloadSearch:
         DLCC is 7.0 kg against the 13 kg start) then still gets its capacity. With ``seed``
         (the hint's seeds, after a start at the hint's jump) the steps are by
         :data:`HINTED_DESCENT` instead, each from ``seed`` there (or ``guess`` if it gives
-        None). Returns the last payload tried and its result (None or unsuccessful if none
-        was feasible)."""
+        None), and if none of those holds, halvings from the last one. Returns the last
+        payload tried and its result (None or unsuccessful if none was feasible)."""
         factor = 0.5 if seed is None else HINTED_DESCENT
         m, best = m0, None
         for _ in range(DESCENT_HALVINGS if m0 > 0 else 0):
@@ -475,7 +475,12 @@ class PayloadSearch:
             s = seed(m) if seed is not None else None
             best = self._try(m, guess if s is None else s)
             if self._timed_out() or best.success:
-                break
+                return m, best
+        if seed is not None and m > 0:
+            # the hinted steps end at 0.52 m0; below it, halve as without seeds (K = 200 N m/rad
+            # at tf = 0.6 s: every hinted step down to 3.61 kg failed, and halving from the jump
+            # had found 1.177 kg)
+            return self._descend(m, guess)
         return m, best
 
     def _stopped(self, method, lo, best, t_start, hi: float = float("nan")) -> DLCCResult:

@@ -130,7 +130,8 @@ class MinTimeResult:
 def min_time(robot, kind: str, payload: float, *, stiffness=None, boundary: str = "rest", tf0: float | None = None,
              tol: float = 0.005, options: TPBVPOptions | None = None,
              progress: Callable[[str], None] | None = None, adaptive_limit: float | None = 10.0,
-             min_evaluations: int = 100_000, solve: Callable | None = None) -> MinTimeResult:
+             min_evaluations: int = 100_000, solve: Callable | None = None,
+             seed: Callable[[float], TrajectoryResult | None] | None = None) -> MinTimeResult:
     """The shortest duration of the robot's move at ``payload``, by bisection on tf (indirect).
 
     Args:
@@ -150,6 +151,11 @@ def min_time(robot, kind: str, payload: float, *, stiffness=None, boundary: str 
         solve: ``solve(tf, guess, max_evaluations) -> TrajectoryResult``, a stand-in for the
             TPBVP solve at duration tf (tests); default the solver of ``kind`` on
             ``robot.with_duration(tf)``.
+        seed: ``tf [s] -> warm start`` (or None) for a try that failed from its neighbour and
+            from the quintic: solved once more from it, e.g. the direct minimum-effort path at
+            that duration (:func:`direct_seeder`), whose costates come from its multipliers. Near
+            the minimum time of a soft drive the stretched neighbours and the quintic do not
+            converge where the move is feasible (K = 20 N m/rad at 13 kg).
 
     Returns:
         A :class:`MinTimeResult`.
@@ -171,6 +177,8 @@ def min_time(robot, kind: str, payload: float, *, stiffness=None, boundary: str 
 
     def default_solve(tf, guess, limit):
         solver = TPBVPSolver(robot.with_duration(tf), kind, options)
+        if guess is not None and guess.method == "direct" and np.isclose(guess.t[-1], tf, rtol=1e-12):  # a seed: as it is
+            return solver.solve(payload, K, boundary, guess, max_evaluations=limit)
         warm = None if guess is None or boundary == "hold" else rescaled(guess, tf, m)
         res = solver.solve(payload, K, boundary, warm, max_evaluations=limit)
         if not res.success and warm is not None:  # the stretched neighbour did not serve: from the quintic
@@ -193,6 +201,11 @@ def min_time(robot, kind: str, payload: float, *, stiffness=None, boundary: str 
         t0 = time.perf_counter()
         res = solve(tf, feasible.get(near), work_limit())
         ok, status, message = feasibility(res, options.tension)
+        start = seed(tf) if not ok and seed is not None else None
+        if start is not None:
+            say(f"[mintime {label}] tf = {tf:.4g} s failed ({status}): once more from the seed there")
+            res = solve(tf, start, options.max_evaluations)  # the seed's own cap: its neighbour's work says little
+            ok, status, message = feasibility(res, options.tension)
         tries.append(DurationTry(tf=float(tf), feasible=ok, status=status, message=message, nodes=int(res.t.size),
                                  evaluations=int(res.stats.get("node_evaluations", 0)),
                                  wall_time_s=time.perf_counter() - t0))
@@ -242,6 +255,39 @@ def min_time(robot, kind: str, payload: float, *, stiffness=None, boundary: str 
                                  f"({next(t for t in tries if t.tf == lo).status})",
                          tries=tuple(tries), best=feasible[hi], wall_time_s=time.perf_counter() - t_start,
                          require_tension=options.tension)
+
+
+def direct_seeder(robot, kind: str, payload: float, optimum: TrajectoryResult, *, stiffness=None,
+                  boundary: str = "rest", N: int = 40, require_tension: bool = True,
+                  progress: Callable[[str], None] | None = None) -> Callable[[float], TrajectoryResult | None]:
+    """Seeds of the indirect search (:func:`min_time`'s ``seed``) from the direct minimum time.
+
+    Args:
+        robot, kind, payload, stiffness, boundary, N, require_tension: As in :func:`direct_min_time`.
+        optimum: The direct minimum-time path (:attr:`MinTimeResult.best` of :func:`direct_min_time`).
+        progress: Message sink, or None.
+
+    Returns:
+        ``seed(tf [s]) -> TrajectoryResult | None``: the direct minimum-effort path at duration
+        tf, started from ``optimum`` stretched to tf (:func:`.guesses.rescaled`), with its
+        multipliers' costates; None below the direct minimum (no path exists there for the
+        NLP) or where IPOPT fails.
+    """
+    from .direct import solve_direct
+
+    say = progress or (lambda msg: None)
+    shortest = float(optimum.t[-1])
+    m = robot.kinematics.nx
+
+    def seed(tf: float) -> TrajectoryResult | None:
+        if tf < shortest:
+            return None
+        s = solve_direct(robot.with_duration(tf), kind, payload=payload, stiffness=stiffness, boundary=boundary, N=N,
+                         guess=rescaled(optimum, tf, m), require_tension=require_tension)
+        say(f"[direct {kind} {boundary}] seed at tf = {tf:.4g} s: {s.status.name} ({s.stats['wall_time_s']:.1f} s)")
+        return s if s.success else None
+
+    return seed
 
 
 def direct_min_time(robot, kind: str, payload: float, *, stiffness=None, boundary: str = "rest", N: int = 40,

@@ -541,6 +541,12 @@ def test_a_failed_start_at_a_hint_below_it_descends_in_small_steps_from_the_hint
     assert res.success and 6.4 <= res.dlcc <= 6.5 < res.upper
     halved = PayloadSearch(_Window(start_13, capacity=6.5, floor=5.0), None, "rest").run(13.0, tol=0.1, hint=7.1)
     assert halved.status.name == "START_INFEASIBLE"  # no seeds: halving from 6.9 kg, all below 5 kg
+    # a capacity below every hinted step: after them the descent halves (from 3.60 kg to 1.80 kg)
+    low = PayloadSearch(_Window(start_13, capacity=2.0, floor=1.0), None, "rest").run(
+        13.0, tol=0.1, hint=7.1, hint_seed=seed)
+    pay = [t.payload for t in low.tries]
+    assert pay[:6] == pytest.approx([6.9 * HINTED_DESCENT**k for k in range(5)] + [0.5 * 6.9 * HINTED_DESCENT**4])
+    assert low.success and 1.9 <= low.dlcc <= 2.0 < low.upper
 
 
 def test_a_capped_upper_end_is_tried_again_from_the_bracket(start_13):

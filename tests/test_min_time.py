@@ -45,6 +45,34 @@ def test_the_bisection_brackets_a_known_threshold(robot, threshold):
     assert all(c[1] is not None for c in calls[firsts + 1:])
 
 
+def test_a_failed_try_is_solved_once_more_from_the_seed(robot):
+    """Feasible from 0.7 s, but from a neighbour or the quintic only from 0.75 s (a soft drive
+    near its minimum time): a seed at the failed duration (the direct minimum-effort path there)
+    carries the bisection down to 0.7 s; without seeds it stops at 0.75 s."""
+    import dataclasses
+
+    base = _stand_in(0.7, [])
+
+    def solve(tf, guess, limit):
+        res = base(tf, guess, limit)
+        seeded = guess is not None and guess.stats.get("seed")
+        if res.success and tf < 0.75 and not seeded:
+            return dataclasses.replace(res, success=False, status=SolveStatus.TOLERANCE_NOT_MET, message="stalled")
+        return res
+
+    seeds = []
+
+    def seed(tf):
+        seeds.append(tf)
+        return dataclasses.replace(base(tf, None, None), stats={"seed": True, "node_evaluations": 1})
+
+    res = min_time(robot, "rigid", 13.0, tol=0.002, solve=solve, seed=seed)
+    assert res.success and 0.7 <= res.tf <= 0.702 and res.lower < 0.7
+    assert seeds and all(t < 0.75 for t in seeds)  # only failed tries are seeded
+    plain = min_time(robot, "rigid", 13.0, tol=0.002, solve=solve)
+    assert plain.success and 0.75 <= plain.tf <= 0.752
+
+
 def test_no_feasible_duration_is_named(robot):
     res = min_time(robot, "rigid", 13.0, solve=_stand_in(1e9, []))
     assert not res.success and res.status is MinTimeStatus.NO_FEASIBLE_DURATION and np.isnan(res.tf)

@@ -89,24 +89,25 @@ def fig_mintime(indirect, direct, robot_name: str):
 
 
 def cmd_mintime(args) -> int:
-    from ..solvers.min_time import direct_min_time, min_time
+    from ..solvers.min_time import direct_min_time, direct_seeder, min_time
     from ..solvers.tpbvp import TPBVPOptions
 
     say, robot = begin(args)
     tension = args.tension == "on"
     indirect = direct = None
+    if args.method in ("direct", "both"):  # first: its path seeds the bisection's failed tries
+        say(f"cable-robot: direct NLP with tf free for {args.payload:g} kg ({args.model}, N = {args.intervals}) ...")
+        direct = direct_min_time(robot, args.model, args.payload, stiffness=args.stiffness, boundary=args.boundary,
+                                 N=args.intervals, require_tension=tension, progress=say)
     if args.method in ("bisect", "both"):
         say(f"cable-robot: bisection on tf for {args.payload:g} kg ({args.model}) ...")
+        seed = (direct_seeder(robot, args.model, args.payload, direct.best, stiffness=args.stiffness,
+                              boundary=args.boundary, N=args.intervals, require_tension=tension, progress=say)
+                if direct is not None and direct.success else None)
         indirect = min_time(robot, args.model, args.payload, stiffness=args.stiffness, boundary=args.boundary,
-                            tol=args.tol, progress=say,
+                            tol=args.tol, progress=say, seed=seed,
                             options=TPBVPOptions(max_evaluations=args.max_evaluations, time_limit=args.time_limit,
                                                  tension=tension))
-    if args.method in ("direct", "both"):
-        say(f"cable-robot: direct NLP with tf free for {args.payload:g} kg ({args.model}, N = {args.intervals}) ...")
-        start = robot.with_duration(indirect.tf) if indirect is not None and indirect.success else robot
-        direct = direct_min_time(start, args.model, args.payload, stiffness=args.stiffness, boundary=args.boundary,
-                                 N=args.intervals, require_tension=tension, progress=say,
-                                 guess=indirect.best if indirect is not None and indirect.success else None)
     data = mintime_data(indirect, direct)
     if args.json:
         print(dumps(data))
