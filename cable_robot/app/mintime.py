@@ -108,6 +108,15 @@ def cmd_mintime(args) -> int:
                             tol=args.tol, progress=say, seed=seed,
                             options=TPBVPOptions(max_evaluations=args.max_evaluations, time_limit=args.time_limit,
                                                  tension=tension))
+    if direct is not None and indirect is not None and indirect.success:
+        # the NLP is not convex: once more from the indirect path, and the shorter optimum stands
+        # (rigid at 13 kg with tensions: 0.6716 s from the task's duration, 0.6649 s from it)
+        say("cable-robot: direct NLP with tf free again, from the indirect path ...")
+        again = direct_min_time(robot.with_duration(indirect.tf), args.model, args.payload, stiffness=args.stiffness,
+                                boundary=args.boundary, N=args.intervals, require_tension=tension, progress=say,
+                                guess=indirect.best)
+        if again.success and (not direct.success or again.tf < direct.tf):
+            direct = again
     data = mintime_data(indirect, direct)
     if args.json:
         print(dumps(data))
