@@ -96,7 +96,8 @@ def test_bad_arguments_are_parameter_errors(robot, kw):
 def test_both_methods_agree_on_the_point_mass(point_mass_robot):
     """Rigid, torque-only (with the tensions required, tests/test_mintime.py has the default robot):
     the bisection and the NLP with tf free within 1 %; and the inverse of the DLCC: at the 1 s
-    move's DLCC (14.46 kg, tests/test_cable_count.py) the minimum time is 1 s."""
+    move's DLCC (14.46 kg, tests/test_cable_count.py) the minimum time is 1 s; and the seeds
+    the direct minimum gives the bisection (direct_seeder)."""
     opts = TPBVPOptions(tension=False)
     ind = min_time(point_mass_robot, "rigid", 9.0, tol=0.005, options=opts)
     direct = direct_min_time(point_mass_robot.with_duration(ind.tf), "rigid", 9.0, require_tension=False,
@@ -106,21 +107,16 @@ def test_both_methods_agree_on_the_point_mass(point_mass_robot):
     assert ind.tf < 1.0  # 9 kg is well under the 1 s capacity
     at_dlcc = direct_min_time(point_mass_robot, "rigid", 14.46, require_tension=False)
     assert at_dlcc.tf == pytest.approx(1.0, abs=0.01)
-
-
-def test_the_direct_seeder_gives_the_minimum_effort_path_at_a_duration(point_mass_robot):
-    """direct_seeder: at a duration above the direct minimum, the direct minimum-effort path of
-    that duration (its last node at tf, costates from its multipliers), which the TPBVP at tf
-    solves from; below the minimum none (no path exists there for the NLP)."""
+    # direct_seeder: above the direct minimum, the direct minimum-effort path of that duration
+    # (last node at tf, costates from its multipliers), which the TPBVP at tf solves from;
+    # below it none (no path exists there for the NLP)
     from cable_robot.solvers.min_time import direct_seeder
     from cable_robot.solvers.tpbvp import TPBVPSolver
 
-    fast = direct_min_time(point_mass_robot, "rigid", 9.0, require_tension=False)
-    assert fast.success
-    seed = direct_seeder(point_mass_robot, "rigid", 9.0, fast.best, require_tension=False)
-    assert seed(0.9 * fast.tf) is None
-    tf = 1.1 * fast.tf
+    seed = direct_seeder(point_mass_robot, "rigid", 9.0, direct.best, require_tension=False)
+    assert seed(0.9 * direct.tf) is None
+    tf = 1.1 * direct.tf
     s = seed(tf)
     assert s is not None and s.method == "direct" and s.t[-1] == pytest.approx(tf) and np.any(s.psi != 0)
-    res = TPBVPSolver(point_mass_robot.with_duration(tf), "rigid", TPBVPOptions(tension=False)).solve(9.0, guess=s)
-    assert res.success
+    assert TPBVPSolver(point_mass_robot.with_duration(tf), "rigid", opts).solve(9.0, guess=s).success
+
