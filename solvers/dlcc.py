@@ -275,10 +275,10 @@ class PayloadSearch:
                 If that jump fails it bounds nothing (a far warm start that does not
                 converge says nothing about the payload): the search goes on with its
                 increments of ``step`` from m0, as without a hint.
-                Below the jump's payload, a rigid try that fails from its warm start is
-                solved once more from the solver's own start (:meth:`_try_below`): the
-                direct method carries more there, and a chain of warm starts can end on
-                its branch.
+                Below the jump's payload, a try that fails from its warm start is solved
+                once more (:meth:`_try_below`): a rigid one from the solver's own start, a
+                flexible one from ``hint_seed`` there. The direct method carries more there,
+                and a chain of warm starts can end on its branch.
                 A wrong hint costs tries, never correctness: every bracket end is a
                 solved TPBVP (or, for `hold`, a payload above the static capacity,
                 which no trajectory can carry).

@@ -61,6 +61,10 @@ class TensionStages:
         c = ev.control(sol.y, self._params(params, 1.0 if o.bounds else 0.0, self._width(boundary, params), barrier))
         return self._tensions(sol.y, c["tau"], params)
 
+    def _min_slack(self, sol, params, boundary: str, barrier) -> float:
+        """The smallest slack [N] of a collocation solution's tensions at its nodes (< 0: a cable outside its bounds)."""
+        return float(np.min(self._slack(self._mesh_tension(sol, params, boundary, barrier))))
+
     def _guess_barrier(self, guess: TrajectoryResult | None) -> tuple[float, float]:
         """The (mu, delta) to start from a warm start with: the one it was solved with, the final
         one for a direct path solved with the tension bounds (its tensions are already inside
@@ -83,7 +87,7 @@ class TensionStages:
         if barrier[0] > 0:  # warm-started with the barrier on: only tighten it if needed
             return self._tighten(sol, x0, xf, params, barrier, boundary=boundary, stats=stats, label=label,
                                  payload=payload, meter=meter)
-        slack = float(np.min(self._slack(self._mesh_tension(sol, params, boundary, barrier))))
+        slack = self._min_slack(sol, params, boundary, barrier)
         if slack >= o.barrier_final[1]:
             return sol, barrier, True  # the tension bounds are inactive: this is the constrained optimum
         where = (f"a tension leaves its bounds by {-slack:.3g} N" if slack < 0 else
@@ -139,8 +143,8 @@ class TensionStages:
         every strictly feasible problem's optimum inside. If a tension is still outside after
         that, one stage of :data:`STRONG_BARRIER` from the last converged solution, kept if it
         converges with a larger slack. Returns (solution, barrier, completed)."""
+        slack = self._min_slack(sol, params, boundary, barrier)
         for _ in range(self.options.barrier_tighten):
-            slack = float(np.min(self._slack(self._mesh_tension(sol, params, boundary, barrier))))
             if slack >= 0:
                 break
             if meter.exhausted:
@@ -154,15 +158,14 @@ class TensionStages:
             if new.status != 0:
                 break  # keep the converged solution: it is judged as it is
             sol, barrier = new, (mu, delta)
-        slack = float(np.min(self._slack(self._mesh_tension(sol, params, boundary, barrier))))
+            slack = self._min_slack(sol, params, boundary, barrier)
         if slack < 0 and not meter.exhausted and barrier != STRONG_BARRIER:
             new = self._barrier_stage(sol, x0, xf, params, STRONG_BARRIER, boundary=boundary, stats=stats, meter=meter,
                                       say=f"[{label} m_p={payload:g} kg] tension still {-slack:.3g} N below its "
                                           "bound: a stronger barrier")
             if new.status.abandoned:
                 return sol, barrier, False
-            if new.status == 0 and float(np.min(self._slack(self._mesh_tension(new, params, boundary,
-                                                                              STRONG_BARRIER)))) > slack:
+            if new.status == 0 and self._min_slack(new, params, boundary, STRONG_BARRIER) > slack:
                 sol, barrier = new, STRONG_BARRIER
         return sol, barrier, True
 
