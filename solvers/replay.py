@@ -20,7 +20,8 @@ of the trajectory is one call of a CasADi ``mapaccum`` of the step function, so 
 integration runs in CasADi, not in a Python loop. Each substep's local error estimate
 (the 4th-order companion) is held to ``atol + rtol |x|`` in the root-mean-square norm over
 the states, as ``solve_ivp`` measures it; intervals above it get twice the substeps and
-the trajectory is integrated again. A general-purpose integrator that steps across the
+the trajectory is integrated again from the first of them (the substeps before it are the
+same). The ``mapaccum`` is built once, for chunks of :data:`CHUNK` substeps. A general-purpose integrator that steps across the
 nodes (``solve_ivp``'s DOP853 at rtol = atol = 1e-10, the earlier replay) loses accuracy
 at the slope jumps: on the 13 kg K = 20 path its terminal state was 1.7e-5 off, against
 3.5e-6 here at 1e-7, and the replay took 2.2x less time there and 30x less on the rigid
@@ -199,14 +200,18 @@ def replay(model, x0: np.ndarray, params: dict, t: np.ndarray, tau: np.ndarray, 
     h = np.diff(torque.t)
     subs = np.ones(h.size, dtype=int)
     nfev = 0
+    X = err = None
+    start = 0  # the first substep that changed since the last pass (the ones before it are kept)
     while True:
         k = np.repeat(np.arange(h.size), subs)              # interval of each substep
         j = np.arange(k.size) - np.repeat(np.cumsum(subs) - subs, subs)  # its index in the interval
         dt = h[k] / subs[k]
-        taus = np.concatenate([torque.on_intervals(k, (j + c) / subs[k]) for c in _C])  # (6 n, M)
-        X, err = step.mapaccum(k.size)(x0, taus, dt[None, :], *p)
-        X = np.column_stack([x0, np.asarray(X)])
-        nfev += 7 * k.size
+        new = slice(start, k.size)
+        taus = np.concatenate([torque.on_intervals(k[new], (j[new] + c) / subs[k[new]]) for c in _C])  # (6 n, M)
+        Xn, errn = _accumulate(step, x0 if X is None else X[:, start], taus, dt[new], p)
+        X = np.column_stack([x0, Xn]) if X is None else np.column_stack([X[:, :start + 1], Xn])
+        err = errn if err is None else np.column_stack([err[:, :start], errn])
+        nfev += 7 * (k.size - start)
         scale = atol + rtol * np.maximum(np.abs(X[:, :-1]), np.abs(X[:, 1:]))
         with np.errstate(over="ignore", invalid="ignore"):  # a diverging replay: inf, refined below
             norm = np.sqrt(np.mean((np.asarray(err) / scale) ** 2, axis=0))
@@ -225,6 +230,7 @@ def replay(model, x0: np.ndarray, params: dict, t: np.ndarray, tau: np.ndarray, 
                        f"{torque.t[capped[0]]:.6g} s (local error {float(np.nanmax(norm[bad])):.3g} of the "
                        "tolerance, or non-finite states)")
             break
+        start = int(np.sum(subs[:worse[0]]))  # the substeps before the first refined interval stay
         subs[worse] *= 2
     ts = torque.t[k] + j * dt
     ts = np.r_[ts, torque.t[-1]]
@@ -234,6 +240,42 @@ def replay(model, x0: np.ndarray, params: dict, t: np.ndarray, tau: np.ndarray, 
     last = X.shape[1] if ok.all() else int(np.argmin(ok))
     return SimulationResult(t=ts[:last], x=X[:, :last], tau=torque.on_intervals(kk, uu)[:, :last],
                             success=success, message=message, nfev=nfev)
+
+
+#: Substeps per call of the replay's ``mapaccum``: one Function of this length is built per
+#: step Function and reused (building one of each trajectory's own length cost 0.33 s per
+#: pass at K = 10,000 N m/rad, 77 s of a 108 s replay that refined its substeps 232 times).
+CHUNK = 512
+_ACCUMULATORS: dict[int, tuple] = {}
+
+
+def _accumulate(step, x, taus: np.ndarray, dt: np.ndarray, p: list) -> tuple[np.ndarray, np.ndarray]:
+    """The substeps of ``step`` from the state x (nx,) with the stage torques ``taus`` (6 n, M)
+    and lengths ``dt`` (M,) [s]: their end states and local error estimates, each (nx, M).
+    Chunks of :data:`CHUNK` substeps, the last padded with steps of length 0 (which leave
+    the state as it is); the same arithmetic as one ``mapaccum`` over all M."""
+    hit = _ACCUMULATORS.get(id(step))
+    if hit is None or hit[0] is not step:
+        hit = (step, step.mapaccum(CHUNK))
+        _ACCUMULATORS[id(step)] = hit
+    acc = hit[1]
+    M = dt.size
+    Xs, errs = [], []
+    x = np.asarray(x, dtype=float)
+    for a in range(0, M, CHUNK):
+        b = min(a + CHUNK, M)
+        tc, dc = taus[:, a:b], dt[None, a:b]
+        if b - a < CHUNK:
+            tc = np.pad(tc, ((0, 0), (0, CHUNK - (b - a))), mode="edge")
+            dc = np.pad(dc, ((0, 0), (0, CHUNK - (b - a))))
+        Xc, ec = acc(x, tc, dc, *p)
+        Xc, ec = np.asarray(Xc)[:, :b - a], np.asarray(ec)[:, :b - a]
+        Xs.append(Xc)
+        errs.append(ec)
+        x = Xc[:, -1]
+    if not Xs:
+        return np.zeros((x.size, 0)), np.zeros((x.size, 0))
+    return np.hstack(Xs), np.hstack(errs)
 
 
 def terminal_error(rep: SimulationResult, xf: np.ndarray) -> float:

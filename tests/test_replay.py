@@ -47,6 +47,31 @@ def test_a_fast_oscillator_on_a_coarse_mesh_is_refined_to_the_closed_form():
     assert abs(rep.x[0, -1] - np.cos(w)) < 1e-5
 
 
+def test_chunks_and_resumed_passes_integrate_as_one_accumulation_from_the_start(monkeypatch):
+    """The refinement passes resume at the first refined interval and run in chunks of CHUNK
+    substeps: bit for bit what one mapaccum over every substep from x0 gives."""
+    from cable_robot.solvers import replay as rp
+
+    w = 80.0
+    t = np.linspace(0.0, 1.0, 9)
+    tau, tau_mid = _sampled(lambda s: np.sin(3 * s), t)
+    model = _model(lambda x, u: ca.vertcat(x[1], -w**2 * x[0] + u))
+    x0 = np.array([1.0, 0.0])
+    monkeypatch.setattr(rp, "CHUNK", 5)  # many chunks, a padded last one
+    rep = replay(model, x0, PARAMS, t, tau, tau_mid)
+    assert rep.success and rep.t.size > 10 * t.size
+    step = rp._step_function(model)
+    dt = np.diff(rep.t)
+    subs = np.round(np.diff(t) / np.array([dt[np.searchsorted(rep.t, ti, side="right") - 1] for ti in t[:-1]]))
+    k = np.repeat(np.arange(t.size - 1), subs.astype(int))
+    j = np.arange(k.size) - np.repeat(np.cumsum(subs.astype(int)) - subs.astype(int), subs.astype(int))
+    torque = rp.TorqueInterpolant(t, tau, tau_mid)
+    taus = np.concatenate([torque.on_intervals(k, (j + c) / subs[k]) for c in rp._C])
+    p = [np.asarray(PARAMS[name], dtype=float) for name in ("m_p", "K", "beta0", "q0")]
+    X, _ = step.mapaccum(k.size)(x0, taus, (np.diff(t)[k] / subs[k])[None, :], *p)
+    np.testing.assert_array_equal(rep.x[:, 1:], np.asarray(X))
+
+
 def test_the_replay_of_a_solved_path_matches_an_independent_integrator(robot):
     """The 13 kg rigid path, replayed, against solve_ivp's DOP853 at 1e-12 run interval by
     interval (so that it never steps across a node either)."""
