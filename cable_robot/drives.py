@@ -44,6 +44,34 @@ from .names import drive_kind
 
 
 @dataclasses.dataclass(frozen=True)
+class SpringCoordinates:
+    """The flexible model in spring coordinates (docs/model.md §4.2), for a stiff drive's direct NLP.
+
+    z = [X, Xd, sigma, nu] replaces the motor angle and speed by the spring torque
+    sigma = K (beta' - beta(X)) and its scaled rate nu = (K / omega) (beta'd - betad(X, Xd)),
+    both [N m], with omega = sqrt(K / j') the drive's natural frequency. Then
+    sigma' = omega nu and nu' = (K / omega) (beta'dd - betadd), betadd = -(J Xdd + Jd Xd) / r
+    (the exact rate of betad(X, Xd), whether or not the model keeps Jd Xd): every term scales
+    with omega, where the motor coordinates' scale with omega^2 = K / j'.
+
+    Attributes:
+        to_x: ``(z, K, beta0, q0) -> x``: the model states of spring coordinates.
+        to_z: ``(x, K, beta0, q0) -> z``: the spring coordinates of model states.
+        ode_tension: ``(z, tau, m_p, K, beta0, q0) -> (zdot, T, w)``: the state equation, the
+            tensions [N] and the motor speeds [rad/s] in spring coordinates (the motor speed,
+            a state of the motor coordinates, is a function of z here).
+        motor_line: ``(w, pull_only) -> (upper, lower)`` [N m]: the torque bounds at the motor
+            speeds w (as ``DriveModel.bounds``).
+    All but ``motor_line`` take the model's ``theta`` last when it has one.
+    """
+
+    to_x: ca.Function
+    to_z: ca.Function
+    ode_tension: ca.Function
+    motor_line: ca.Function
+
+
+@dataclasses.dataclass(frozen=True)
 class DriveModel:
     """Named CasADi Functions of one drive model.
 
@@ -73,6 +101,7 @@ class DriveModel:
         twist_rate: ``twist_rate(x) -> d[n]`` [rad/s]: the rate of the spring's twist,
             beta'd - betad (flexible; the rigid model has no spring and returns 0). The
             drive-mode damping of the indirect method's cost weighs it (docs/model.md §4.2).
+        spring: The flexible model in :class:`SpringCoordinates` (None for the rigid model).
     """
 
     kind: str
@@ -89,6 +118,7 @@ class DriveModel:
     ode_tension: ca.Function | None = None
     tension_depends_on_tau: bool = True
     twist_rate: ca.Function | None = None
+    spring: SpringCoordinates | None = None
 
     PARAMS = ("m_p", "K", "beta0", "q0")
 
@@ -267,6 +297,9 @@ def _drive_model(kind: str, dyn, kin, values: dict, extra: list, *, gravity: boo
         twist_rate = bmd - betad
 
     energy = kinetic + spring
+    spring_coordinates = None if kind == "rigid" else _spring_coordinates(
+        x, tau, m_p, K, beta0, q0, extra, extra_names, [xdot, T, w], kin, values, kind,
+        _motor_line(n, tau_s, w_m, pull_only, extra, extra_names))
     upper = tau_s - tau_s / w_m * w
     u_minus = -tau_s - tau_s / w_m * w
     lower = pull_only * ca.fmax(u_minus, 0) + (1 - pull_only) * u_minus
@@ -286,4 +319,43 @@ def _drive_model(kind: str, dyn, kin, values: dict, extra: list, *, gravity: boo
         ode_tension=ca.Function(f"{kind}_ode_tension", args, [xdot, T], names, ["xdot", "T"]),
         tension_depends_on_tau=bool(ca.depends_on(T, tau)),
         twist_rate=ca.Function(f"{kind}_twist_rate", [x, *extra], [twist_rate], ["x", *extra_names], ["d"]),
+        spring=spring_coordinates,
     )
+
+
+def _motor_line(n: int, tau_s, w_m, pull_only, extra, extra_names) -> ca.Function:
+    """``(w, pull_only[, theta]) -> (upper, lower)``: the torque bounds [N m] at the motor speeds w [rad/s]."""
+    w = ca.SX.sym("w", n)
+    upper = tau_s - tau_s / w_m * w
+    u_minus = -tau_s - tau_s / w_m * w
+    lower = pull_only * ca.fmax(u_minus, 0) + (1 - pull_only) * u_minus
+    return ca.Function("motor_line", [w, pull_only, *extra], [upper, lower], ["w", "pull_only", *extra_names],
+                       ["upper", "lower"])
+
+
+def _spring_coordinates(x, tau, m_p, K, beta0, q0, extra, extra_names, outputs, kin, values,
+                        kind: str, motor_line: ca.Function) -> SpringCoordinates:
+    """The flexible model's :class:`SpringCoordinates` from its symbols, its (xdot, T, w) in x
+    and its motor line."""
+    n, m = kin.n, kin.nx
+    r, jm = values["r"], values["jm"]
+    omega = ca.sqrt(K / jm)
+    scale = ca.sqrt(K * jm)  # K / omega [N m s]
+    z = ca.SX.sym("z", x.numel())
+    Xz, Xdz, sigma, nu = z[:m], z[m:2 * m], z[2 * m:2 * m + n], z[2 * m + n:]
+    x_of_z = ca.vertcat(Xz, Xdz, kin.drum_angles(Xz, beta0, q0) + sigma / K,
+                        kin.drum_speeds(Xz, Xdz) + omega * nu / K)
+    X, Xd = x[:m], x[m:2 * m]
+    z_of_x = ca.vertcat(X, Xd, K * (x[2 * m:2 * m + n] - kin.drum_angles(X, beta0, q0)),
+                        scale * (x[2 * m + n:] - kin.drum_speeds(X, Xd)))
+    f = ca.Function("f", [x, tau, m_p, K, beta0, q0, *extra], outputs)
+    xdot, T, w = f.call([x_of_z, tau, m_p, K, beta0, q0, *extra])
+    betadd = -(ca.mtimes(kin.jacobian(Xz), xdot[m:2 * m]) + kin.jdot_xdot(Xz, Xdz)) / r
+    zdot = ca.vertcat(xdot[:2 * m], omega * nu, scale * (xdot[2 * m + n:] - betadd))
+    coords = ["K", "beta0", "q0", *extra_names]
+    return SpringCoordinates(
+        to_x=ca.Function(f"{kind}_spring_to_x", [z, K, beta0, q0, *extra], [x_of_z], ["z", *coords], ["x"]),
+        to_z=ca.Function(f"{kind}_spring_to_z", [x, K, beta0, q0, *extra], [z_of_x], ["x", *coords], ["z"]),
+        ode_tension=ca.Function(f"{kind}_spring_ode_tension", [z, tau, m_p, K, beta0, q0, *extra], [zdot, T, w],
+                                ["z", "tau", "m_p", "K", "beta0", "q0", *extra_names], ["zdot", "T", "w"]),
+        motor_line=motor_line)

@@ -39,38 +39,47 @@ import casadi as ca
 from .hamiltonian_c import compiled_library
 
 #: The inputs of the node function that carry derivatives (the others are fixed numbers of a solve).
-DIFFERENTIABLE = ("x", "tau", "m_p", "beta0")
+DIFFERENTIABLE = ("x", "z", "tau", "m_p", "beta0")
 
 
-def node_functions(model) -> list[ca.Function]:
+def node_name(model, spring: bool = False) -> str:
+    """The node function's name: ``direct_node_<kind>``, ``_spring`` appended in spring coordinates."""
+    return f"direct_node_{model.kind}" + ("_spring" if spring else "")
+
+
+def node_functions(model, spring: bool = False) -> list[ca.Function]:
     """``[f, jac_f, adj1_f, jac_adj1_f]`` of the drive model's ``ode_tension`` (see the module docstring).
 
     Args:
         model: A :class:`cable_robot.drives.DriveModel` (the parametric one, for a library
             that serves every robot of its topology).
+        spring: The flexible model in spring coordinates instead
+            (:class:`cable_robot.drives.SpringCoordinates`, for a stiff drive).
 
     Returns:
-        The node Function ``direct_node_<kind>: (x, tau, m_p, K, beta0, q0[, theta]) ->
-        (xdot, T)`` and the three derivative Functions, named as CasADi's loader expects.
+        The node Function ``direct_node_<kind>[_spring]: (x or z, tau, m_p, K, beta0, q0[, theta]) ->
+        (xdot or zdot, T)`` and the three derivative Functions, named as CasADi's loader expects.
     """
-    f = model.ode_tension
+    f = model.spring.ode_tension if spring else model.ode_tension
     ins = f.sx_in()
     diff = [name in DIFFERENTIABLE for name in f.name_in()]
-    F = ca.Function(f"direct_node_{model.kind}", ins, f.call(ins), f.name_in(), f.name_out(),
+    F = ca.Function(node_name(model, spring), ins, f.call(ins), f.name_in(), f.name_out(),
                     {"is_diff_in": diff})
     adjoint = F.reverse(1)
     return [F, F.jacobian(), adjoint, adjoint.jacobian()]
 
 
-def compiled_node_function(model, *, cache: Path | None = None, progress=None) -> ca.Function | None:
+def compiled_node_function(model, *, spring: bool = False, cache: Path | None = None,
+                           progress=None) -> ca.Function | None:
     """The compiled node function of ``model`` (with its derivatives in the same library),
-    or None (with a warning) when there is no compiler and no cached library.
+    or None (with a warning) when there is no compiler and no cached library; ``spring``:
+    in spring coordinates (:func:`node_functions`).
 
     Loaded once per model, cache directory and process.
 
     Raises:
         BuildError: Compilation failed, or the rebuilt library does not load either.
     """
-    funcs = compiled_library(model, lambda: node_functions(model), f"direct_node_{model.kind}",
+    funcs = compiled_library(model, lambda: node_functions(model, spring), node_name(model, spring),
                              what="compiled direct node function", cache=cache, progress=progress)
     return None if funcs is None else funcs[0]

@@ -47,6 +47,7 @@ from ..names import boundary as parse_boundary
 from .drive_mode import drive_mode, graded_nodes
 from .guesses import quintic_guess
 from .replay import compiled_step, replay, terminal_error
+from .spring_coordinates import spring_nlp
 from .result import SolveStatus, TrajectoryResult
 
 #: Eq. 18 threshold of a verified direct result: the TPBVP's epsilon (``TPBVPOptions.accuracy``), so
@@ -129,7 +130,7 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
                  ipopt_options: dict | None = None, guess=None, backend: str = "c",
                  progress=None, distribution_payload: float | None = None,
                  duration_bounds: tuple[float, float] = (0.05, 20.0), design=None, design_start=None,
-                 _passes: int = 1) -> TrajectoryResult:
+                 coordinates: str = "auto", _passes: int = 1) -> TrajectoryResult:
     """Solve the direct collocation problem.
 
     Args:
@@ -171,6 +172,11 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
             are then CasADi's (the compiled node function has no derivatives in the geometry). The result is the optimised robot's
             (``stats["design"]``: the parameters, by name).
         design_start: The design's first parameters (default: ``design.initial``).
+        coordinates: The flexible NLP's states: ``"motor"`` (the model's, with the motor
+            angle and speed), ``"spring"`` (the spring torque and its rate instead,
+            :mod:`.spring_coordinates`: well scaled for a stiff spring), or ``"auto"``
+            (spring coordinates for a stiff drive, docs/model.md §4.2; ``stats["coordinates"]``
+            says which).
 
     Returns:
         A :class:`~cable_robot.solvers.result.TrajectoryResult` on the N + 1 nodes;
@@ -193,6 +199,9 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         raise ParameterError(f"a design NLP solves max_payload for n = k cables, got problem={problem!r} and "
                              f"{robot.n} cables for {robot.kinematics.nx} coordinates; use the derivative-free "
                              "search (cable-robot design --optimiser cmaes)", value=problem, name="design")
+    if coordinates not in ("auto", "motor", "spring"):
+        raise ParameterError(f"coordinates must be 'auto', 'motor' or 'spring', got {coordinates!r}",
+                             value=coordinates, name="coordinates")
     if backend not in ("c", "vm"):
         raise ParameterError(f"backend must be 'c' (generated C) or 'vm' (CasADi virtual machine), got {backend!r}",
                              value=backend, name="backend")
@@ -212,14 +221,20 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
     r = robot.drives.array("pulley_radius")
     Rw = np.ones(n) if R is None else np.asarray(R, float)
 
+    mode = drive_mode(kind, K, robot.drives.array("motor_inertia"), tf, None)
+    spring = None  # the spring coordinates of a stiff drive's NLP (:mod:`.spring_coordinates`)
+    if kind == "flexible" and design is None and (coordinates == "spring" or (coordinates == "auto" and mode.stiff)):
+        spring = spring_nlp(robot, backend, progress)
+
     opti = ca.Opti()
     tfv = None
     if problem == "minimum_time":  # the duration is an unknown: the grid keeps its shape, scaled by tf / tf_0
         tfv = opti.variable()
         H = tfv * ca.DM(hv / tf).T
     mp = opti.variable() if problem == "max_payload" else ca.MX(float(payload))
-    x = opti.variable(nx, N + 1)
+    x = opti.variable(nx, N + 1)  # the NLP's states: the model's, or its spring coordinates
     xm = opti.variable(nx, N)
+    zs, zm = x, xm
     u = opti.variable(n, N + 1)
     um = opti.variable(n, N)
 
@@ -268,22 +283,32 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         x0 = ca.DM(np.r_[X0, np.zeros(m)])
         xf = ca.DM(np.r_[Xf, np.zeros(m)])
     params = [mp, ca.DM(K), beta0, q0 if design is not None else ca.DM(q0)]
+    z0, zf = x0, xf
+    if spring is not None:  # the model's states are expressions in the spring coordinates
+        x = spring.to_x.map(N + 1)(zs, params[1], beta0, params[3])
+        xm = spring.to_x.map(N)(zm, params[1], beta0, params[3])
+        z0, zf = spring.to_z(x0, params[1], beta0, params[3]), spring.to_z(xf, params[1], beta0, params[3])
+        node, extra = spring.node, spring.extra
 
+    used = "vm" if node is model.ode_tension or node is getattr(model.spring, "ode_tension", None) \
+        or design is not None else "c"  # the node function's back end
     # the state equation and the tensions of every node and midpoint, from one call each
-    F, T_nodes = node.map(N + 1)(x, u, *params, *extra)
-    Fm, T_mids = node.map(N)(xm, um, *params, *extra)
+    F, T_nodes, *W_nodes = node.map(N + 1)(zs, u, *params, *extra)
+    Fm, T_mids, *W_mids = node.map(N)(zm, um, *params, *extra)
     Hx = ca.repmat(H, nx, 1)
-    defects = ca.vec(x[:, 1:] - x[:, :-1] - Hx / 6 * (F[:, :-1] + 4 * Fm + F[:, 1:])) == 0
+    defects = ca.vec(zs[:, 1:] - zs[:, :-1] - Hx / 6 * (F[:, :-1] + 4 * Fm + F[:, 1:])) == 0
     opti.subject_to(defects)
-    opti.subject_to(ca.vec(xm - 0.5 * (x[:, :-1] + x[:, 1:]) - Hx / 8 * (F[:, :-1] - F[:, 1:])) == 0)
-    opti.subject_to(x[:, 0] == x0)
-    opti.subject_to(x[:, -1] == xf)
+    opti.subject_to(ca.vec(zm - 0.5 * (zs[:, :-1] + zs[:, 1:]) - Hx / 8 * (F[:, :-1] - F[:, 1:])) == 0)
+    opti.subject_to(zs[:, 0] == z0)
+    opti.subject_to(zs[:, -1] == zf)
     if boundary == "hold":
         opti.subject_to(u[:, 0] == r * Ts0)
         opti.subject_to(u[:, -1] == r * Tsf)
-    bN, bM = model.bounds.map(N + 1), model.bounds.map(N)
-    for xs, us, b in ((x, u, bN), (xm, um, bM)):
-        upper, lower = b(xs, 1.0)
+    for xs, us, W, cols in ((x, u, W_nodes, N + 1), (xm, um, W_mids, N)):
+        if spring is not None:  # the motor line at the motor speeds the node function returns
+            upper, lower = spring.motor_line.map(cols)(W[0], 1.0)
+        else:
+            upper, lower = model.bounds.map(cols)(xs, 1.0)
         opti.subject_to(ca.vec(us) <= ca.vec(upper))
         opti.subject_to(ca.vec(us) >= ca.vec(lower))
     if require_tension:  # T_min <= T (<= T_max where one is set) at every node and midpoint
@@ -317,16 +342,21 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         def interp(tq, arr):
             return np.vstack([np.interp(tq, guess.t * scale, row) for row in arr])
         gx = guess.x[:nx]
-        opti.set_initial(x, interp(tg, gx))
-        opti.set_initial(xm, interp(tm, gx))
+        if spring is not None:  # the guess's spring torques and rates, at its own payload's drum angles
+            b0 = -r * robot.static_tensions(X0, guess.payload, check_sign=False) / K
+            gx = np.asarray(spring.to_z.map(gx.shape[1])(gx, K, b0, q0))
+        opti.set_initial(zs, interp(tg, gx))
+        opti.set_initial(zm, interp(tm, gx))
         torque = guess.torque()  # the one torque interpolant: node, midpoint, node
         opti.set_initial(u, torque.at(tg / scale))
         opti.set_initial(um, torque.at(tm / scale))
     else:
         hold = r * robot.static_tensions(X0, m_ref, check_sign=False)
-        for tq, var, uvar in ((tg, x, u), (tm, xm, um)):
+        for tq, var, uvar in ((tg, zs, u), (tm, zm, um)):
             g = np.zeros((nx, tq.size))
             g[:2 * m] = quintic_guess(X0, Xf, m, tq, tf)
+            if spring is not None:  # the springs at the holding torques (the motor states' guess is 0: at rest)
+                g[2 * m:2 * m + n] = hold[:, None]
             opti.set_initial(var, g)
             opti.set_initial(uvar, np.tile(hold[:, None], (1, tq.size)))
 
@@ -355,6 +385,8 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
     status = str(stats.get("return_status", "unknown"))
     xv, uv, umv = np.asarray(val(x)), np.asarray(val(u)), np.asarray(val(um)).reshape(n, N)
     nu = np.asarray(val(opti.dual(defects))).reshape((nx, N), order="F")
+    if spring is not None:  # the multipliers of the spring coordinates' defects, as the model states' costates
+        nu = spring.costates(np.asarray(val(xm)).reshape(nx, N), nu, K, np.asarray(val(beta0)).ravel(), q0)
     mpv = float(val(mp)) if problem == "max_payload" else float(payload)
     tf_opt = float(val(tfv)) if tfv is not None else tf
     design_stats = None
@@ -399,12 +431,13 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
                            cost=float(val(effort)), success=ok, status=code, message=f"IPOPT: {status}",
                            max_residual=float(inf_pr[-1]) if inf_pr else float("nan"),
                            stats={"method": "direct", "end_distribution_error_N": dist_err,
-                                  "backend": "vm" if node is model.ode_tension else "c"})
+                                  "backend": used})
         nxt = solve_direct(robot, kind, problem=problem, payload=mpv + DISTRIBUTION_STEP, stiffness=stiffness,
                            boundary=boundary, N=N_grid, require_tension=require_tension, R=R,
                            payload_bounds=payload_bounds, effort_weight=effort_weight, ipopt_options=ipopt_options,
                            guess=here, backend=backend, progress=progress,
-                           distribution_payload=mpv + DISTRIBUTION_STEP, _passes=_passes + 1)
+                           distribution_payload=mpv + DISTRIBUTION_STEP, coordinates=coordinates,
+                           _passes=_passes + 1)
         nxt_ok = nxt.success and (nxt.stats.get("end_distribution_error_N") or 0.0) <= DISTRIBUTION_TOL
         if nxt_ok and (not (ok and dist_err <= DISTRIBUTION_TOL) or nxt.payload > mpv):
             return nxt
@@ -414,12 +447,13 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
                        max_residual=float(inf_pr[-1]) if inf_pr else float("nan"),
                        stats={"method": "direct", "problem": problem, "N": N_grid, "intervals": N,
                               "grid": "uniform" if N == N_grid else "graded",
+                              "coordinates": "spring" if spring is not None else "motor",
                               "tension": {"required": bool(require_tension),
                                           "min_tension_N": robot.drives.min_tension,
                                           "max_tension_N": robot.drives.max_tension,
                                           "min_slack_N": slack if np.isfinite(slack) else None},
                               "iterations": int(stats.get("iter_count", -1)), "ipopt_status": status,
-                              "backend": "vm" if node is model.ode_tension or design is not None else "c",
+                              "backend": used,
                               "end_distribution_error_N": dist_err, "distribution_passes": _passes,
                               "tf_s": tf_opt, "design": design_stats,
                               "design_iterates_kg": iterates if design is not None else None,

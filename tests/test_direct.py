@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from cable_robot.errors import ParameterError
 from cable_robot.solvers.direct import solve_direct
 from cable_robot.solvers.result import SolveStatus, TrajectoryResult, load_result
 from cable_robot.solvers.dlcc import dlcc
@@ -143,6 +144,34 @@ def test_generated_c_node_function_gives_the_virtual_machine_optimum(robot, kind
     assert c.cost == pytest.approx(vm.cost, rel=1e-6)
     assert np.max(np.abs(c.tau - vm.tau)) < 1e-4 * np.max(np.abs(vm.tau))
     assert c.accuracy == pytest.approx(vm.accuracy, rel=1e-6, abs=1e-12)
+
+
+def test_spring_coordinates_give_the_motor_coordinates_capacity(robot):
+    """The NLP in spring coordinates (solvers/spring_coordinates.py) is the same problem in other
+    states: at a soft drive both give one DLCC (the discretisations differ by O(h^4)), and the
+    result is in the model's states."""
+    kw = dict(problem="max_payload", stiffness=20.0, N=10, require_tension=True, backend="vm")
+    motor = solve_direct(robot, "flexible", coordinates="auto", **kw)
+    spring = solve_direct(robot, "flexible", coordinates="spring", **kw)
+    assert motor.stats["coordinates"] == "motor" and spring.stats["coordinates"] == "spring"
+    assert motor.success and spring.success, (motor.message, spring.message)
+    assert spring.payload == pytest.approx(motor.payload, rel=1e-3)
+    assert spring.x.shape == motor.x.shape and np.min(spring.tension) > -1e-4
+    with pytest.raises(ParameterError, match="coordinates must be"):
+        solve_direct(robot, "flexible", coordinates="motors", **kw)
+
+
+@pytest.mark.slow
+def test_a_very_stiff_drive_converges_in_spring_coordinates_to_the_rigid_capacity(robot):
+    """K = 10,000 N m/rad: in the motor coordinates IPOPT needed 1,459 iterations; in the spring
+    coordinates (chosen for a stiff drive) a few dozen, to within 0.5 % of the rigid DLCC,
+    the model's K -> infinity limit (docs/model.md §4.2)."""
+    rigid = solve_direct(robot, "rigid", problem="max_payload", require_tension=True)
+    stiff = solve_direct(robot, "flexible", problem="max_payload", stiffness=1e4, require_tension=True)
+    assert stiff.success and stiff.stats["coordinates"] == "spring", stiff.message
+    assert stiff.stats["iterations"] < 100
+    assert abs(stiff.payload - rigid.payload) < 0.005 * rigid.payload
+    assert np.min(stiff.tension) > -1e-4
 
 
 def test_an_unknown_backend_is_refused(robot):

@@ -41,6 +41,40 @@ def test_flexible_model_rests_with_the_springs_at_equilibrium(robot):
                                    robot.static_tensions(X, 13.0), rtol=1e-8)
 
 
+@pytest.mark.parametrize("parametric", [False, True])
+def test_spring_coordinates_invert_and_carry_the_same_state_equation(robot, parametric):
+    """z = [X, Xd, sigma, nu] (docs/model.md §4.2): x -> z -> x is the identity, the spring torque
+    at rest is the holding one, and dz/dt is the chain rule (dz/dx) dx/dt of the model's own
+    state equation, with the same tensions and motor speeds (K = 10,000 N m/rad)."""
+    m = robot.parametric_drive_model("flexible") if parametric else robot.drive_model("flexible")
+    sc = m.spring
+    assert robot.drive_model("rigid").spring is None
+    extra = [robot.theta()] if parametric else []
+    K = np.full(robot.n, 1e4)
+    x0, _, params = robot.boundary_states("flexible", 13.0, K)
+    b0, q0 = params["beta0"], params["q0"]
+    rng = np.random.default_rng(7)
+    x = np.asarray(x0, float) + 1e-3 * rng.standard_normal(m.nx)
+    tau = robot.holding_torques(robot.task.x0, 13.0) + 0.1 * rng.standard_normal(robot.n)
+    z = np.asarray(sc.to_z(x, K, b0, q0, *extra)).ravel()
+    np.testing.assert_allclose(np.asarray(sc.to_x(z, K, b0, q0, *extra)).ravel(), x, rtol=0, atol=1e-12)
+    z_rest = np.asarray(sc.to_z(x0, K, b0, q0, *extra)).ravel()
+    np.testing.assert_allclose(z_rest[12:18], robot.holding_torques(robot.task.x0, 13.0), rtol=1e-9)
+    np.testing.assert_allclose(z_rest[18:], 0.0, atol=1e-12)
+    xs = ca.SX.sym("x", m.nx)
+    dz_dx = ca.Function("d", [xs], [ca.jacobian(sc.to_z(xs, K, b0, q0, *extra), xs)])
+    xdot, T = (np.asarray(v).ravel() for v in m.ode_tension(x, tau, params["m_p"], K, b0, q0, *extra))
+    zdot, Tz, w = (np.asarray(v).ravel() for v in sc.ode_tension(z, tau, params["m_p"], K, b0, q0, *extra))
+    chain = np.asarray(dz_dx(x)) @ xdot
+    np.testing.assert_allclose(zdot, chain, rtol=1e-7, atol=1e-7 * np.max(np.abs(chain)))
+    np.testing.assert_allclose(Tz, T, rtol=1e-8)
+    np.testing.assert_allclose(w, np.asarray(m.motor_speed(x, *extra)).ravel(), rtol=1e-12, atol=1e-12)
+    upper, lower = (np.asarray(v).ravel() for v in m.bounds(x, 1.0, *extra))
+    line = [np.asarray(v).ravel() for v in sc.motor_line(w, 1.0, *extra)]
+    np.testing.assert_allclose(line[0], upper, atol=1e-12)
+    np.testing.assert_allclose(line[1], lower, atol=1e-12)
+
+
 def test_bounds_follow_the_motor_line(robot):
     """U+ = tau_s - (tau_s/omega_m) w, U- = -tau_s - ..., and pull-only clips U- at 0."""
     m = robot.drive_model("flexible")

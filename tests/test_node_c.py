@@ -18,20 +18,25 @@ def _point(robot, kind, rng):
     return model, [ca.DM(np.atleast_1d(np.asarray(a, float))) for a in args]
 
 
-@pytest.mark.parametrize("kind", ["rigid", "flexible"])
-def test_values_jacobian_and_hessian_match_the_model(robot, kind):
+@pytest.mark.parametrize("kind, spring", [("rigid", False), ("flexible", False),
+                                         pytest.param("flexible", True, marks=pytest.mark.slow)])
+def test_values_jacobian_and_hessian_match_the_model(robot, kind, spring):
+    """The compiled node function (in spring coordinates too, for a stiff drive; a compile of
+    about 80 s, so marked slow) against the model's own SX Function."""
     rng = np.random.default_rng(3)
     model, args = _point(robot, kind, rng)
-    node = compiled_node_function(model)
+    if spring:  # the state in spring coordinates
+        args[0] = model.spring.to_z(args[0], args[3], args[4], args[5], args[6])
+    node = compiled_node_function(model, spring=spring)
     assert node is not None and node.is_a("External")
-    ref = model.ode_tension
+    ref = model.spring.ode_tension if spring else model.ode_tension
     for a, b in zip(node(*args), ref(*args)):
         assert np.allclose(np.asarray(a), np.asarray(b), rtol=1e-12, atol=1e-12)
     # the Jacobian and the Hessian of a weighted sum, both through CasADi's AD on MX calls:
     # of the external (its generated jac_ and jac_adj1_ code) and of the SX model
     sym = [ca.MX.sym(ref.name_in(i), ref.sparsity_in(i)) for i in range(ref.n_in())]
     z = ca.vertcat(*[s for s, name in zip(sym, ref.name_in()) if name in DIFFERENTIABLE])
-    w = ca.DM(rng.standard_normal(model.nx + robot.n))
+    w = ca.DM(rng.standard_normal(sum(ref.numel_out(i) for i in range(ref.n_out()))))
     fns = []
     for f in (node, ref):
         out = ca.vertcat(*f.call(sym))
