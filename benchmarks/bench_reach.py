@@ -10,9 +10,9 @@ the study's settings: the direct max-payload NLP, then the indirect TPBVP bisect
 next to it, cable tensions required) on a local Dask cluster, one worker per core. It
 reports per point the indirect DLCC and its bracket, the direct DLCC, their relative
 difference, the sweep's status (``ok`` / ``disagree`` / ``unconverged`` / ``failed``), the
-indirect search's tries and final mesh, and the work and wall time; then, per duration,
-how far the stiffest drive's DLCC lies from the rigid one (it should tend to it as K
-grows). With ``--out`` the points are kept (a rerun skips those done), so a long grid can
+indirect search's tries and final mesh, and the work and wall time; then, per duration and
+method, how far the stiffest drive's DLCC lies from the rigid one (it should tend to it as K
+grows: the check of a stiff drive's value against the model's K -> infinity limit). With ``--out`` the points are kept (a rerun skips those done), so a long grid can
 be run in parts. Statuses and values are decided by convergence criteria and work counts,
 not by time: the same on every machine; only the wall times are this machine's.
 """
@@ -64,13 +64,14 @@ def main(argv=None) -> int:
     for tf in sorted({r["tf"] for r in rows}):
         same = [r for r in rows if r["tf"] == tf and r["boundary"] == "rest"]
         rigid = next((r for r in same if r["stiffness"] is None), None)
-        # the stiffest drive the indirect method reached (a stiffer one without a value is in the rows)
-        stiff = max((r for r in same if r["stiffness"] is not None and r["indirect_kg"] is not None),
-                    key=lambda r: r["stiffness"], default=None)
-        if rigid and stiff and rigid["indirect_kg"]:
-            limits[str(tf)] = {"stiffness": stiff["stiffness"], "indirect_kg": stiff["indirect_kg"],
-                               "rigid_kg": rigid["indirect_kg"],
-                               "relative_to_rigid": stiff["indirect_kg"] / rigid["indirect_kg"] - 1.0}
+        for method in ("indirect", "direct"):  # each method's stiffest value against its own rigid one
+            key = f"{method}_kg"
+            stiff = max((r for r in same if r["stiffness"] is not None and r[key] is not None),
+                        key=lambda r: r["stiffness"], default=None)
+            if rigid and stiff and rigid[key]:
+                limits.setdefault(str(tf), {})[method] = {
+                    "stiffness": stiff["stiffness"], "value_kg": stiff[key], "rigid_kg": rigid[key],
+                    "relative_to_rigid": stiff[key] / rigid[key] - 1.0}
     counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "disagree", "unconverged", "failed")}
     out = {"points": len(points), "done": len(rows), "statuses": counts, "all_ok": counts["ok"] == len(points),
            "stiffest_against_rigid": limits, "wall_s": wall, "interrupted": res.interrupted,
@@ -87,9 +88,10 @@ def main(argv=None) -> int:
             diff = "-" if r["relative_difference"] is None else f"{100 * r['relative_difference']:+.2f}%"
             print(f"{k:>8} {r['tf']:>5g} {r['boundary']:<8} {ind:>9} {dire:>9} {diff:>8} {r['status']:<11} "
                   f"{r['indirect_tries'] or 0:>5} {r['indirect_nodes'] or 0:>6} {r['wall_s'] or 0:>6.0f}s")
-        for tf, lim in limits.items():
-            print(f"tf = {tf} s: K = {lim['stiffness']:g} carries {lim['indirect_kg']:.3f} kg, "
-                  f"{100 * lim['relative_to_rigid']:+.2f}% of the rigid {lim['rigid_kg']:.3f} kg")
+        for tf, both in limits.items():
+            for method, lim in both.items():
+                print(f"tf = {tf} s, {method}: K = {lim['stiffness']:g} carries {lim['value_kg']:.3f} kg, "
+                      f"{100 * lim['relative_to_rigid']:+.2f}% of the rigid {lim['rigid_kg']:.3f} kg")
         print(f"{counts}; {len(rows)} of {len(points)} points in {wall:.0f} s")
     return 0 if out["all_ok"] else 1
 

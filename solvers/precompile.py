@@ -21,7 +21,8 @@ from .hamiltonian import build_hamiltonian, build_hold_hamiltonian
 
 
 def precompile(robot, variants: Iterable[tuple[str, str]], *, costate: str = "minimized", jobs: int | None = None,
-               progress: Callable[[str], None] | None = None, direct: bool = False, by_kind: bool = False) -> int:
+               progress: Callable[[str], None] | None = None, direct: bool = False, by_kind: bool = False,
+               spring: bool = False) -> int:
     """Compile (or find cached) the Hamiltonian library of every ``(kind, boundary)`` in ``variants``,
     and the replay step of every kind (:func:`cable_robot.solvers.replay.compiled_step`).
 
@@ -33,6 +34,8 @@ def precompile(robot, variants: Iterable[tuple[str, str]], *, costate: str = "mi
         progress: Message sink of the compiles.
         direct: Also the direct method's node function of every kind
             (:mod:`cable_robot.codegen.node_c`).
+        spring: Also the flexible node function in spring coordinates, which a stiff drive's
+            direct NLP uses (docs/model.md §4.2; with ``direct`` and a flexible variant only).
         by_kind: Start the compiles kind by kind (the first kind's Hamiltonians, node function
             and replay step, then the next kind's), so that the first kind is complete early;
             default: the Hamiltonians of every kind first, the largest, so that the compiles end
@@ -63,6 +66,9 @@ def precompile(robot, variants: Iterable[tuple[str, str]], *, costate: str = "mi
         kinds = list(dict.fromkeys(k for k, _ in wanted))
         if direct:
             tasks += [(k, lambda k=k: compiled_node_function(model(k), progress=progress)) for k in kinds]
+            if spring and "flexible" in kinds:
+                tasks += [("flexible", lambda: compiled_node_function(model("flexible"), spring=True,
+                                                                     progress=progress))]
         theta = robot.theta()
         tasks += [(k, lambda k=k: compiled_step(model(k), theta, progress=progress)) for k in kinds]
     if by_kind:

@@ -80,3 +80,20 @@ def test_the_compiles_start_largest_first_or_kind_by_kind(robot, monkeypatch, by
     monkeypatch.setattr(replay, "compiled_step", lambda model, theta, **kw: started.append(f"step {model.kind}"))
     precompile(robot, [("rigid", "rest"), ("flexible", "rest")], jobs=1, direct=True, by_kind=by_kind)
     assert started == expected
+
+
+def test_a_stiff_sweep_also_compiles_the_spring_coordinates_node(robot, monkeypatch):
+    """``spring``: the flexible node function in spring coordinates (a stiff drive's direct NLP), once."""
+    import cable_robot.codegen.node_c as node_c
+    import cable_robot.solvers.replay as replay
+
+    started = []
+    monkeypatch.setattr(hamiltonian_c, "compiled_functions", lambda system, **kw: None)
+    monkeypatch.setattr(node_c, "compiled_node_function",
+                        lambda model, spring=False, **kw: started.append((model.kind, spring)))
+    monkeypatch.setattr(replay, "compiled_step", lambda model, theta, **kw: None)
+    precompile(robot, [("rigid", "rest"), ("flexible", "rest")], jobs=1, direct=True, spring=True)
+    assert started == [("rigid", False), ("flexible", False), ("flexible", True)]
+    started.clear()
+    precompile(robot, [("rigid", "rest")], jobs=1, direct=True, spring=True)  # no flexible variant: none
+    assert started == [("rigid", False)]

@@ -79,6 +79,15 @@ def test_soft_drives_rank_first():
     assert ranks == sorted(ranks, reverse=True)
 
 
+def test_a_point_knows_whether_its_drive_is_stiff(robot):
+    """omega tf > 200 rad (docs/model.md §4.2; omega = sqrt(K / j'), j' = 8e-4 kg m^2 on the bundled robot)."""
+    a = RobotSpec.read()
+    assert not SweepPoint(a, None, 1.0, "rest").stiff(robot)
+    assert not SweepPoint(a, 20.0, 1.0, "rest").stiff(robot)  # 158 rad
+    assert SweepPoint(a, 200.0, 1.0, "rest").stiff(robot)  # 500 rad
+    assert not SweepPoint(a, 200.0, 0.3, "rest").stiff(robot)  # 150 rad
+
+
 def test_the_key_follows_the_robot_contents(tmp_path):
     src = bundled_robot_path("default_robot")
     toml, _, urdf = robot_files(src)

@@ -128,14 +128,15 @@ def node_cap(args) -> dict:
     return {} if args.max_nodes is None else {"max_nodes": args.max_nodes}
 
 
-def precompile_for(robot, kinds, boundaries, say, direct: bool = False) -> None:
+def precompile_for(robot, kinds, boundaries, say, direct: bool = False, spring: bool = False) -> None:
     """Compile the libraries the command needs, one per core, before the work starts: the
     Hamiltonians (`hold` searches start from a `rest` path, so `rest` is always among them),
-    the replay steps and, with ``direct``, the direct method's node functions."""
+    the replay steps and, with ``direct``, the direct method's node functions (with ``spring``
+    also the one of a stiff drive, in spring coordinates)."""
     from ..solvers.precompile import precompile
 
     variants = [(k, b) for k in dict.fromkeys(kinds) for b in dict.fromkeys(("rest", *boundaries))]
-    precompile(robot, variants, progress=say, direct=direct)
+    precompile(robot, variants, progress=say, direct=direct, spring=spring)
 
 
 def begin(args):

@@ -112,7 +112,8 @@ def run_grid(args, robots, points, report: GridReport, *, loaded=None) -> int:
     if todo and args.scheduler is None:  # the local workers share this machine's cache
         for spec in robots:
             robot = (loaded or {}).get(spec.path) or load_robot(spec.path, progress=say)
-            precompile_for(robot, [p.kind for p in points], [p.boundary for p in points], say, direct=True)
+            precompile_for(robot, [p.kind for p in points], [p.boundary for p in points], say, direct=True,
+                           spring=any(p.stiff(robot) for p in points))
     result = run_sweep(points, args.scheduler, settings=settings, out=args.out, workers=args.workers,
                        progress=not args.quiet, say=say, stop=args.stop_requested, retry_failed=args.retry_failed)
     records = result.table.to_pylist()

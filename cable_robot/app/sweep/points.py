@@ -72,6 +72,16 @@ class SweepPoint:
         """``rigid`` or ``flexible``."""
         return "rigid" if self.stiffness is None else "flexible"
 
+    def stiff(self, robot) -> bool:
+        """Whether this point's drive is stiff on ``robot`` (docs/model.md §4.2: its mode swings
+        more than about 32 times in the move), so that its direct NLP runs in spring coordinates."""
+        if self.stiffness is None:
+            return False
+        from ...solvers.drive_mode import drive_mode
+
+        K = [self.stiffness] * robot.n
+        return drive_mode("flexible", K, robot.drives.array("motor_inertia"), self.tf, None).stiff
+
     @property
     def model(self) -> str:
         """The model's label: ``rigid`` or ``K=<K>``."""
