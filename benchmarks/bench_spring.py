@@ -10,7 +10,7 @@ DLCC; and the ratios motor / spring of the iterations and the times.
 
     python -P benchmarks/bench_spring.py [--stiffness 200,1000,10000] [--N 40] [--repeat 1] [--json]
 
-The motor coordinates at K = 10,000 N m/rad stop at IPOPT's 500 iterations (about 250 s).
+The motor coordinates at K = 10,000 N m/rad stop at IPOPT's 500 iterations (about 150 s).
 """
 
 from __future__ import annotations
