@@ -62,7 +62,7 @@ class SpringCoordinates:
             a state of the motor coordinates, is a function of z here).
         motor_line: ``(w, pull_only) -> (upper, lower)`` [N m]: the torque bounds at the motor
             speeds w (as ``DriveModel.bounds``).
-    All but ``motor_line`` take the model's ``theta`` last when it has one.
+    All four take the model's ``theta`` last when it has one.
     """
 
     to_x: ca.Function
