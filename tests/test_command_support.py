@@ -177,12 +177,12 @@ def test_precompile_for_compiles_each_variant_once_with_rest_always_among_them(m
     import cable_robot.solvers.precompile as pre
 
     calls = []
-    monkeypatch.setattr(pre, "precompile", lambda robot, variants, progress=None, direct=False:
-                        calls.append((robot, variants, progress, direct)))
+    monkeypatch.setattr(pre, "precompile", lambda robot, variants, progress=None, direct=False, spring=False:
+                        calls.append((robot, variants, progress, direct, spring)))
     say = print
-    precompile_for("R", ["flexible", "rigid", "flexible"], ["hold", "hold"], say, direct=True)
+    precompile_for("R", ["flexible", "rigid", "flexible"], ["hold", "hold"], say, direct=True, spring=True)
     precompile_for("R", ["rigid"], ["rest", "rest"], say)
     assert calls == [
-        ("R", [("flexible", "rest"), ("flexible", "hold"), ("rigid", "rest"), ("rigid", "hold")], say, True),
-        ("R", [("rigid", "rest")], say, False),
+        ("R", [("flexible", "rest"), ("flexible", "hold"), ("rigid", "rest"), ("rigid", "hold")], say, True, True),
+        ("R", [("rigid", "rest")], say, False, False),
     ]

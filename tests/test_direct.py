@@ -150,9 +150,9 @@ def test_spring_coordinates_give_the_motor_coordinates_capacity(robot):
     """The NLP in spring coordinates (solvers/spring_coordinates.py) is the same problem in other
     states: at a soft drive both give one DLCC (the discretisations differ by O(h^4)), and the
     result is in the model's states."""
-    kw = dict(problem="max_payload", stiffness=20.0, N=10, require_tension=True, backend="vm")
+    kw = dict(problem="max_payload", stiffness=20.0, N=10, require_tension=True)
     motor = solve_direct(robot, "flexible", coordinates="auto", **kw)
-    spring = solve_direct(robot, "flexible", coordinates="spring", **kw)
+    spring = solve_direct(robot, "flexible", coordinates="spring", backend="vm", **kw)  # no 80 s compile
     assert motor.stats["coordinates"] == "motor" and spring.stats["coordinates"] == "spring"
     assert motor.success and spring.success, (motor.message, spring.message)
     assert spring.payload == pytest.approx(motor.payload, rel=1e-3)

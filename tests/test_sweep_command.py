@@ -172,8 +172,8 @@ def test_a_local_sweep_compiles_what_its_points_need_unless_all_are_done(capsys,
     compiles, loads = [], []
     monkeypatch.setattr(loader, "load_robot", lambda path, progress=None: loads.append(path) or f"robot:{path}")
     monkeypatch.setattr(command, "precompile_for",
-                        lambda robot, kinds, boundaries, say, direct=False: compiles.append(
-                            (robot, set(kinds), set(boundaries), direct)))
+                        lambda robot, kinds, boundaries, say, direct=False, spring=False: compiles.append(
+                            (robot, set(kinds), set(boundaries), direct, spring)))
     seen = stand_in()
     argv = ["sweep", "--stiffness", "rigid", "--tf", "1", "--boundary", "hold", "--workers", "1", "--no-figures",
             "--no-rerun", "--out", "s"]
@@ -181,7 +181,7 @@ def test_a_local_sweep_compiles_what_its_points_need_unless_all_are_done(capsys,
     err = capsys.readouterr().err
     assert "cable-robot sweep: 1 point (1 robot) on a local Dask cluster of 1 worker; results go to s/" in err
     spec = RobotSpec.read()
-    assert loads == [spec.path] and compiles == [(f"robot:{spec.path}", {"rigid"}, {"hold"}, True)]
+    assert loads == [spec.path] and compiles == [(f"robot:{spec.path}", {"rigid"}, {"hold"}, True, False)]
     assert seen["workers"] == 1 and seen["executor"] is None
     store = PointStore(tmp_path / "s", seen["settings"])  # the point is done: the rerun compiles nothing
     for p in seen["points"]:
