@@ -24,6 +24,7 @@ def test_a_rest_hint_only_above_the_static_capacity():
 
 def test_a_pushing_cable_is_warned_about_once_and_a_taut_one_not_at_all():
     assert tension_warnings("flexible", 0.0) == [] and tension_warnings("flexible", None) == []
+    assert tension_warnings("flexible", -6.5e-7) == []  # a solver's tolerance on a path held taut: no push
     (w,) = tension_warnings("flexible", -2.85)
     assert "-2.85 N" in w and "--tension on" in w
 

@@ -34,14 +34,20 @@ def capacity_hint(model: str, boundary: str, payload: float, capacity: float) ->
             f"`cable-robot dlcc --model {model}`")
 
 
+#: A tension this far below 0 [N] or less is a solver's tolerance, not a pushing cable: a direct
+#: path solved with the tension bounds ends within IPOPT's tolerance of them (-6.5e-7 N at
+#: K = 1,000 N m/rad), and a TPBVP path passes its check within ``TPBVPOptions.tension_tol``.
+TENSION_NOISE = 1e-4
+
+
 def tension_warnings(model: str, min_tension: float | None) -> list[str]:
     """What a converged torque-only path (``--tension off``) with a cable tension below 0 [N]
-    should tell its user (else nothing).
+    (by more than :data:`TENSION_NOISE`) should tell its user (else nothing).
 
     The motor bounds (the pull-only bound on the torque included) do not keep the tension
     of the flexible model, which goes through the spring, >= 0; the tension bounds do.
     """
-    if min_tension is None or not min_tension < 0:
+    if min_tension is None or not min_tension < -TENSION_NOISE:
         return []
     return [f"the cable tension of this {model} path falls to {min_tension:.3g} N: a cable would have to push; the "
             f"torque bounds do not keep it >= 0 (`--tension on`, the default, requires it)"]
