@@ -298,8 +298,8 @@ def _drive_model(kind: str, dyn, kin, values: dict, extra: list, *, gravity: boo
 
     energy = kinetic + spring
     spring_coordinates = None if kind == "rigid" else _spring_coordinates(
-        x, tau, m_p, K, beta0, q0, extra, extra_names, [xdot, T, w], kin, values, kind,
-        _motor_line(n, tau_s, w_m, pull_only, extra, extra_names))
+        x, tau, m_p, K, beta0, q0, extra, extra_names, dyn, kin, values, kind,
+        _motor_line(n, tau_s, w_m, pull_only, extra, extra_names), gravity=gravity, include_jdot=include_jdot)
     upper = tau_s - tau_s / w_m * w
     u_minus = -tau_s - tau_s / w_m * w
     lower = pull_only * ca.fmax(u_minus, 0) + (1 - pull_only) * u_minus
@@ -333,25 +333,37 @@ def _motor_line(n: int, tau_s, w_m, pull_only, extra, extra_names) -> ca.Functio
                        ["upper", "lower"])
 
 
-def _spring_coordinates(x, tau, m_p, K, beta0, q0, extra, extra_names, outputs, kin, values,
-                        kind: str, motor_line: ca.Function) -> SpringCoordinates:
-    """The flexible model's :class:`SpringCoordinates` from its symbols, its (xdot, T, w) in x
-    and its motor line."""
+def _spring_coordinates(x, tau, m_p, K, beta0, q0, extra, extra_names, dyn, kin, values, kind: str,
+                        motor_line: ca.Function, *, gravity: bool, include_jdot: bool) -> SpringCoordinates:
+    """The flexible model's :class:`SpringCoordinates` from its symbols, its dynamics ``dyn(X, Xd,
+    m_p)``, kinematics, drive values and motor line.
+
+    The state equation is written in z itself, with the spring torque sigma where the motor
+    coordinates have K (beta' - beta(X)): the same equations, but without the drum angle, so
+    beta0 and q0 drop out, and without the difference of two angles that a stiff spring
+    multiplies by K."""
     n, m = kin.n, kin.nx
-    r, jm = values["r"], values["jm"]
+    r, jp, jm = values["r"], values["jp"], values["jm"]
     omega = ca.sqrt(K / jm)
     scale = ca.sqrt(K * jm)  # K / omega [N m s]
     z = ca.SX.sym("z", x.numel())
     Xz, Xdz, sigma, nu = z[:m], z[m:2 * m], z[2 * m:2 * m + n], z[2 * m + n:]
-    x_of_z = ca.vertcat(Xz, Xdz, kin.drum_angles(Xz, beta0, q0) + sigma / K,
-                        kin.drum_speeds(Xz, Xdz) + omega * nu / K)
+    betad = kin.drum_speeds(Xz, Xdz)
+    x_of_z = ca.vertcat(Xz, Xdz, kin.drum_angles(Xz, beta0, q0) + sigma / K, betad + omega * nu / K)
     X, Xd = x[:m], x[m:2 * m]
     z_of_x = ca.vertcat(X, Xd, K * (x[2 * m:2 * m + n] - kin.drum_angles(X, beta0, q0)),
                         scale * (x[2 * m + n:] - kin.drum_speeds(X, Xd)))
-    f = ca.Function("f", [x, tau, m_p, K, beta0, q0, *extra], outputs)
-    xdot, T, w = f.call([x_of_z, tau, m_p, K, beta0, q0, *extra])
-    betadd = -(ca.mtimes(kin.jacobian(Xz), xdot[m:2 * m]) + kin.jdot_xdot(Xz, Xdz)) / r
-    zdot = ca.vertcat(xdot[:2 * m], omega * nu, scale * (xdot[2 * m + n:] - betadd))
+    out = dyn(Xz, Xdz, m_p)
+    nle = out["nle"] if gravity else out["nle"] - out["G"]
+    J = kin.jacobian(Xz)
+    jdxd_exact = kin.jdot_xdot(Xz, Xdz)
+    jdxd = jdxd_exact if include_jdot else ca.SX.zeros(n)
+    A = out["D"] + ca.mtimes([J.T, ca.diag(jp / r**2), J])
+    Xdd = spd_solve(A, -ca.mtimes(J.T, sigma / r) - nle - ca.mtimes(J.T, jp / r**2 * jdxd))
+    T = (sigma + jp * (ca.mtimes(J, Xdd) + jdxd) / r) / r  # (K (beta' - beta) - j betadd) / r
+    betadd = -(ca.mtimes(J, Xdd) + jdxd_exact) / r  # the exact rate of betad(X, Xd)
+    zdot = ca.vertcat(Xdz, Xdd, omega * nu, scale * ((tau - sigma) / jm - betadd))
+    w = betad + omega * nu / K
     coords = ["K", "beta0", "q0", *extra_names]
     return SpringCoordinates(
         to_x=ca.Function(f"{kind}_spring_to_x", [z, K, beta0, q0, *extra], [x_of_z], ["z", *coords], ["x"]),

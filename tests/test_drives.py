@@ -49,6 +49,10 @@ def test_spring_coordinates_invert_and_carry_the_same_state_equation(robot, para
     m = robot.parametric_drive_model("flexible") if parametric else robot.drive_model("flexible")
     sc = m.spring
     assert robot.drive_model("rigid").spring is None
+    f = sc.ode_tension  # written in z: the drum angle's reference (beta0, q0) drops out
+    ins = f.sx_in()
+    for name in ("beta0", "q0"):
+        assert not any(ca.depends_on(o, ins[f.index_in(name)]) for o in f.call(ins)), name
     extra = [robot.theta()] if parametric else []
     K = np.full(robot.n, 1e4)
     x0, _, params = robot.boundary_states("flexible", 13.0, K)
