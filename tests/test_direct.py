@@ -152,7 +152,7 @@ def test_spring_coordinates_give_the_motor_coordinates_capacity(robot):
     result is in the model's states."""
     kw = dict(problem="max_payload", stiffness=20.0, N=10, require_tension=True)
     motor = solve_direct(robot, "flexible", coordinates="auto", **kw)
-    spring = solve_direct(robot, "flexible", coordinates="spring", backend="vm", **kw)  # no 80 s compile
+    spring = solve_direct(robot, "flexible", coordinates="spring", backend="vm", **kw)  # no 33 s compile in the suite
     assert motor.stats["coordinates"] == "motor" and spring.stats["coordinates"] == "spring"
     assert motor.success and spring.success, (motor.message, spring.message)
     assert spring.payload == pytest.approx(motor.payload, rel=1e-3)

@@ -22,7 +22,7 @@ def _point(robot, kind, rng):
                                          pytest.param("flexible", True, marks=pytest.mark.slow)])
 def test_values_jacobian_and_hessian_match_the_model(robot, kind, spring):
     """The compiled node function (in spring coordinates too, for a stiff drive; a compile of
-    about 80 s, so marked slow) against the model's own SX Function."""
+    about 33 s, so marked slow) against the model's own SX Function."""
     rng = np.random.default_rng(3)
     model, args = _point(robot, kind, rng)
     if spring:  # the state in spring coordinates
