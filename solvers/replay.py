@@ -15,19 +15,18 @@ answer one question one way.
 
 The integrator steps along the torque's own mesh: the Dormand-Prince 5(4) pair (the
 scheme of MATLAB's ode45 and scipy's RK45) with a whole number of equal substeps per mesh
-interval, so that no step straddles a node, where the torque's slope jumps. Every substep
-of the trajectory is one call of a CasADi ``mapaccum`` of the step function, so the
+interval, so that no step straddles a node, where the torque's slope jumps. The substeps
+run in chunks of :data:`CHUNK` through one CasADi ``mapaccum`` of the step function, so the
 integration runs in CasADi, not in a Python loop. Each substep's local error estimate
 (the 4th-order companion) is held to ``atol + rtol |x|`` in the root-mean-square norm over
 the states, as ``solve_ivp`` measures it; intervals above it get twice the substeps and
 the trajectory is integrated again from the first of them (the substeps before it are the
-same). The ``mapaccum`` is built once, for chunks of :data:`CHUNK` substeps. A general-purpose integrator that steps across the
-nodes (``solve_ivp``'s DOP853 at rtol = atol = 1e-10, the earlier replay) loses accuracy
-at the slope jumps: on the 13 kg K = 20 path its terminal state was 1.7e-5 off, against
-3.5e-6 here at 1e-7, and the replay took 2.2x less time there and 30x less on the rigid
-paths (``python -P benchmarks/bench_replay.py --json``, against an interval-by-interval
-DOP853 at 1e-12). ``tests/test_replay.py`` checks it against closed forms and that
-reference.
+same). A general-purpose integrator that steps across the nodes (``solve_ivp``'s DOP853 at
+rtol = atol = 1e-10, the earlier replay) loses accuracy at the slope jumps: on the 13 kg
+K = 20 path its terminal state was 1.7e-5 off, against 3.5e-6 here at 1e-7, and the replay
+took 2.2x less time there and 30x less on the rigid paths (``python -P
+benchmarks/bench_replay.py --json``, against an interval-by-interval DOP853 at 1e-12).
+``tests/test_replay.py`` checks it against closed forms and that reference.
 """
 
 from __future__ import annotations

@@ -49,10 +49,8 @@ class SpringNLP:
     def costates(self, x: np.ndarray, psi_z: np.ndarray, K, beta0, q0) -> np.ndarray:
         """psi_x = (dz/dx)^T psi_z at the model states x (nx, k), of the costates psi_z (nx, k)."""
         nx, k = x.shape
-        out = np.empty_like(psi_z)
-        for i in range(k):  # k is the NLP's interval count (tens): a loop of small products
-            out[:, i] = np.asarray(self.dz_dx(x[:, i], K, beta0, q0)).T @ psi_z[:, i]
-        return out
+        J = np.asarray(self.dz_dx.map(k)(x, K, beta0, q0)).reshape(nx, k, nx)  # J[r, i, c]: dz_r/dx_c at x[:, i]
+        return np.einsum("ric,ri->ci", J, psi_z)
 
 
 def spring_nlp(robot, backend: str, progress=None) -> SpringNLP:
