@@ -16,8 +16,8 @@ answer one question one way.
 The integrator steps along the torque's own mesh: the Dormand-Prince 5(4) pair (the
 scheme of MATLAB's ode45 and scipy's RK45) with a whole number of equal substeps per mesh
 interval, so that no step straddles a node, where the torque's slope jumps. The substeps
-run in chunks of :data:`CHUNK` through one CasADi ``mapaccum`` of the step function, so the
-integration runs in CasADi, not in a Python loop. Each substep's local error estimate
+run in chunks (:data:`CHUNKS`, at most 512) through CasADi ``mapaccum`` Functions of the
+step, so the integration runs in CasADi, not in a Python loop. Each substep's local error estimate
 (the 4th-order companion) is held to ``atol + rtol |x|`` in the root-mean-square norm over
 the states, as ``solve_ivp`` measures it; intervals above it get twice the substeps and
 the trajectory is integrated again from the first of them (the substeps before it are the
@@ -241,37 +241,40 @@ def replay(model, x0: np.ndarray, params: dict, t: np.ndarray, tau: np.ndarray, 
                             success=success, message=message, nfev=nfev)
 
 
-#: Substeps per call of the replay's ``mapaccum``: one Function of this length is built per
-#: step Function and reused (building one of each trajectory's own length cost 0.33 s per
-#: pass at K = 10,000 N m/rad, 77 s of a 108 s replay that refined its substeps 232 times).
-CHUNK = 512
-_ACCUMULATORS: dict[int, tuple] = {}
+#: Substeps per call of the replay's ``mapaccum``: one Function of each of these lengths is built
+#: per step Function and reused, the longest that fits first (building one of each trajectory's
+#: own length cost 0.33 s per pass at K = 10,000 N m/rad, 77 s of a 108 s replay that refined
+#: its substeps 232 times), so a short path wastes no steps on padding.
+CHUNKS = (512, 128, 32, 8, 1)  # decreasing, ending at 1
+_ACCUMULATORS: dict[tuple[int, int], tuple] = {}
+
+
+def _accumulator(step, size: int):
+    """``step.mapaccum(size)``, built once per step Function and size."""
+    hit = _ACCUMULATORS.get((id(step), size))
+    if hit is None or hit[0] is not step:
+        hit = (step, step.mapaccum(size))
+        _ACCUMULATORS[(id(step), size)] = hit
+    return hit[1]
 
 
 def _accumulate(step, x, taus: np.ndarray, dt: np.ndarray, p: list) -> tuple[np.ndarray, np.ndarray]:
     """The substeps of ``step`` from the state x (nx,) with the stage torques ``taus`` (6 n, M)
     and lengths ``dt`` (M,) [s]: their end states and local error estimates, each (nx, M).
-    Chunks of :data:`CHUNK` substeps, the last padded with steps of length 0 (which leave
-    the state as it is); the same arithmetic as one ``mapaccum`` over all M."""
-    hit = _ACCUMULATORS.get(id(step))
-    if hit is None or hit[0] is not step:
-        hit = (step, step.mapaccum(CHUNK))
-        _ACCUMULATORS[id(step)] = hit
-    acc = hit[1]
+    In runs of the lengths :data:`CHUNKS`, the longest that fits first; the same arithmetic as
+    one ``mapaccum`` over all M."""
     M = dt.size
     Xs, errs = [], []
     x = np.asarray(x, dtype=float)
-    for a in range(0, M, CHUNK):
-        b = min(a + CHUNK, M)
-        tc, dc = taus[:, a:b], dt[None, a:b]
-        if b - a < CHUNK:
-            tc = np.pad(tc, ((0, 0), (0, CHUNK - (b - a))), mode="edge")
-            dc = np.pad(dc, ((0, 0), (0, CHUNK - (b - a))))
-        Xc, ec = acc(x, tc, dc, *p)
-        Xc, ec = np.asarray(Xc)[:, :b - a], np.asarray(ec)[:, :b - a]
+    a = 0
+    while a < M:
+        size = next(c for c in CHUNKS if c <= M - a)
+        Xc, ec = _accumulator(step, size)(x, taus[:, a:a + size], dt[None, a:a + size], *p)
+        Xc, ec = np.asarray(Xc), np.asarray(ec)
         Xs.append(Xc)
         errs.append(ec)
         x = Xc[:, -1]
+        a += size
     if not Xs:
         return np.zeros((x.size, 0)), np.zeros((x.size, 0))
     return np.hstack(Xs), np.hstack(errs)

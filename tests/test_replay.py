@@ -48,8 +48,8 @@ def test_a_fast_oscillator_on_a_coarse_mesh_is_refined_to_the_closed_form():
 
 
 def test_chunks_and_resumed_passes_integrate_as_one_accumulation_from_the_start(monkeypatch):
-    """The refinement passes resume at the first refined interval and run in chunks of CHUNK
-    substeps: bit for bit what one mapaccum over every substep from x0 gives."""
+    """The refinement passes resume at the first refined interval and run in chunks of the
+    lengths CHUNKS: bit for bit what one mapaccum over every substep from x0 gives."""
     from cable_robot.solvers import replay as rp
 
     w = 80.0
@@ -57,7 +57,7 @@ def test_chunks_and_resumed_passes_integrate_as_one_accumulation_from_the_start(
     tau, tau_mid = _sampled(lambda s: np.sin(3 * s), t)
     model = _model(lambda x, u: ca.vertcat(x[1], -w**2 * x[0] + u))
     x0 = np.array([1.0, 0.0])
-    monkeypatch.setattr(rp, "CHUNK", 5)  # many chunks, a padded last one
+    monkeypatch.setattr(rp, "CHUNKS", (5, 2, 1))  # many chunks of each length
     rep = replay(model, x0, PARAMS, t, tau, tau_mid)
     assert rep.success and rep.t.size > 10 * t.size
     step = rp._step_function(model)
