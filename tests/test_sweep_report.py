@@ -33,6 +33,16 @@ def test_the_side_by_side_figure_has_each_robots_bars():
     assert [t.get_text() for t in ax.get_xticklabels()] == ["K=20", "rigid"]
 
 
+def test_the_stiffness_figure_draws_both_rigid_limits():
+    """Each method's flexible values tend to its own rigid value: both are drawn, the direct one dotted."""
+    one = [r | ({"direct_kg": 24.0} if r["stiffness"] is None else {}) for r in _records() if r["robot_id"] == "a1"]
+    ax = report.fig_dlcc_vs_stiffness(one, "t").axes[0]
+    lines = {ln.get_label(): ln for ln in ax.get_lines()}
+    assert lines["tf = 1 s, rest: rigid (indirect)"].get_ydata()[0] == 23.9
+    assert lines["tf = 1 s, rest: rigid (direct)"].get_ydata()[0] == 24.0
+    assert lines["tf = 1 s, rest: rigid (direct)"].get_linestyle() == ":"
+
+
 def test_one_geometry_has_no_side_by_side_figure(tmp_path):
     one = [r for r in _records() if r["robot_id"] == "a1"]
     assert "capacity_robots.png" not in [p.name for p in report.write_figures(one, tmp_path)]

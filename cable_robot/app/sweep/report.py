@@ -7,7 +7,8 @@ so they draw the points done in earlier runs as well as this run's. Files
 
 - ``figures/dlcc_vs_stiffness_<robot>.png``: DLCC against K on a log axis, one line per
   duration and boundary (indirect: filled circles on a line; direct: crosses), and the
-  rigid value of the same duration and boundary as a dashed horizontal asymptote;
+  rigid values of the same duration and boundary as horizontal asymptotes (indirect dashed,
+  direct dotted: the limit each method's flexible values tend to as K grows);
 - ``figures/dlcc_vs_tf_<robot>.png``: DLCC against the move duration, one line per model
   and boundary;
 - ``figures/capacity_<robot>.png``: one bar chart per geometry (indirect and direct, per
@@ -61,7 +62,7 @@ def _finish(fig, ax, title: str):
 
 
 def fig_dlcc_vs_stiffness(records: Sequence[dict], title: str):
-    """DLCC [kg] against K [N m/rad] (log axis); rigid values dashed (see the module docstring).
+    """DLCC [kg] against K [N m/rad] (log axis); rigid values as asymptotes (see the module docstring).
 
     Args:
         records: One geometry's records.
@@ -81,8 +82,10 @@ def fig_dlcc_vs_stiffness(records: Sequence[dict], title: str):
         if flex:
             _plot_methods(ax, [r["stiffness"] for r in flex], flex, b, colour, label)
         rigid = [r for r in records if r["tf"] == tf and r["boundary"] == b and r["stiffness"] is None]
-        for r in rigid:
+        for r in rigid:  # the K -> infinity limit each method's flexible values tend to
             ax.axhline(_value(r, "indirect_kg"), ls="--", lw=1.0, color=colour, label=f"{label}: rigid (indirect)")
+            if r.get("direct_kg") is not None:
+                ax.axhline(_value(r, "direct_kg"), ls=":", lw=1.0, color=colour, label=f"{label}: rigid (direct)")
     ax.set_xscale("log")
     ax.set_xlabel("drive stiffness K [N m/rad]")
     ax.set_ylabel("DLCC [kg]")
