@@ -79,8 +79,7 @@ class SweepPoint:
             return False
         from ...solvers.drive_mode import drive_mode
 
-        K = [self.stiffness] * robot.n
-        return drive_mode("flexible", K, robot.drives.array("motor_inertia"), self.tf, None).stiff
+        return drive_mode("flexible", self.stiffness, robot.drives.array("motor_inertia"), self.tf, None).stiff
 
     @property
     def model(self) -> str:
