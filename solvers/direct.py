@@ -175,7 +175,8 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
         coordinates: The flexible NLP's states: ``"motor"`` (the model's, with the motor
             angle and speed), ``"spring"`` (the spring torque and its rate instead,
             :mod:`.spring_coordinates`: well scaled for a stiff spring), or ``"auto"``
-            (spring coordinates for a stiff drive, docs/model.md §4.2; ``stats["coordinates"]``
+            (spring coordinates for a stiff drive and for ``minimum_time``, motor
+            coordinates otherwise, docs/model.md §4.2; ``stats["coordinates"]``
             says which).
 
     Returns:
@@ -223,7 +224,10 @@ def solve_direct(robot, kind: str, *, problem: str = "minimum_effort", payload: 
 
     mode = drive_mode(kind, K, robot.drives.array("motor_inertia"), tf, None)
     spring = None  # the spring coordinates of a stiff drive's NLP (:mod:`.spring_coordinates`)
-    if kind == "flexible" and design is None and (coordinates == "spring" or (coordinates == "auto" and mode.stiff)):
+    # "auto": spring coordinates for a stiff drive, and for every minimum-time NLP (at K = 20 and
+    # 13 kg 35 IPOPT iterations instead of 433, the same tf to 1e-4 s; benchmarks/bench_spring.py)
+    if kind == "flexible" and design is None and (coordinates == "spring" or (
+            coordinates == "auto" and (mode.stiff or problem == "minimum_time"))):
         spring = spring_nlp(robot, backend, progress)
 
     opti = ca.Opti()

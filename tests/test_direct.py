@@ -161,6 +161,19 @@ def test_spring_coordinates_give_the_motor_coordinates_capacity(robot):
         solve_direct(robot, "flexible", coordinates="motors", **kw)
 
 
+def test_a_minimum_time_nlp_runs_in_spring_coordinates_and_finds_the_motor_coordinates_time(robot):
+    """"auto" takes the spring coordinates for every minimum-time NLP (at K = 20, 13 kg and
+    N = 40: 35 IPOPT iterations instead of 433, benchmarks/bench_spring.py): the same problem,
+    so the same minimum time up to the discretisation's difference."""
+    kw = dict(problem="minimum_time", payload=13.0, stiffness=20.0, N=10, require_tension=True)
+    motor = solve_direct(robot, "flexible", coordinates="motor", **kw)
+    auto = solve_direct(robot, "flexible", coordinates="auto", backend="vm", **kw)  # no 33 s compile in the suite
+    assert motor.stats["coordinates"] == "motor" and auto.stats["coordinates"] == "spring"
+    assert motor.success and auto.success, (motor.message, auto.message)
+    assert auto.stats["tf_s"] == pytest.approx(motor.stats["tf_s"], rel=2e-3)
+    assert auto.t[-1] == pytest.approx(auto.stats["tf_s"]) and np.min(auto.tension) > -1e-4
+
+
 @pytest.mark.slow
 def test_a_very_stiff_drive_converges_in_spring_coordinates_to_the_rigid_capacity(robot):
     """K = 10,000 N m/rad: in the motor coordinates IPOPT needed 1,459 iterations; in the spring

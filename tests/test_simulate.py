@@ -62,17 +62,18 @@ def test_flexible_tends_to_rigid_as_stiffness_grows(robot):
 
     t_eval = np.linspace(0.0, 0.2, 21)
     x0r, _, p = robot.boundary_states("rigid", m_p)
-    rigid = simulate(robot.drive_model("rigid"), x0r, profile, p, (0.0, 0.2), t_eval=t_eval)
+    rigid = simulate(robot.drive_model("rigid"), x0r, profile, p, (0.0, 0.2), t_eval=t_eval, method="LSODA")
     assert rigid.success
     assert np.max(np.abs(rigid.x[:6, -1] - x0r[:6])) > 1e-3  # the profile really moves the platform
     errors = []
     for K in (20.0, 200.0, 2000.0):
         x0f, _, pf = robot.boundary_states("flexible", m_p, K)
-        flex = simulate(robot.drive_model("flexible"), x0f, profile, pf, (0.0, 0.2), t_eval=t_eval)
+        flex = simulate(robot.drive_model("flexible"), x0f, profile, pf, (0.0, 0.2), t_eval=t_eval, method="LSODA")
         assert flex.success
         errors.append(np.max(np.abs(flex.x[:6] - rigid.x[:6])))
     # the spring's deflection, hence the difference, falls like 1/K (measured: 5.0e-4, 5.4e-5, 5.1e-6 m);
-    # the default tolerances (rtol 1e-8) give the rtol 1e-10 errors to 5 digits at a third of the time
+    # the default tolerances (rtol 1e-8) give the rtol 1e-10 errors to 5 digits at a third of the time;
+    # LSODA the same errors to 3 digits as the default Radau, in 1.5 s instead of 15 s (K = 2,000: 0.9 s, 8.6 s)
     assert errors[0] > 5 * errors[1] > 25 * errors[2], errors
     assert errors[2] < 2e-5
 
