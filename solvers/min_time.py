@@ -155,7 +155,9 @@ def min_time(robot, kind: str, payload: float, *, stiffness=None, boundary: str 
             from the quintic: solved once more from it, e.g. the direct minimum-effort path at
             that duration (:func:`direct_seeder`), whose costates come from its multipliers. Near
             the minimum time of a soft drive the stretched neighbours and the quintic do not
-            converge where the move is feasible (K = 20 N m/rad at 13 kg).
+            converge where the move is feasible (K = 20 N m/rad at 13 kg). After a try that
+            only its seed made feasible, the next try starts from its seed, and from its
+            neighbour (and the quintic) only if that fails: the same starts, cheaper in that order.
 
     Returns:
         A :class:`MinTimeResult`.
@@ -195,17 +197,34 @@ def min_time(robot, kind: str, payload: float, *, stiffness=None, boundary: str 
     solve = solve or default_solve
     tries: list[DurationTry] = []
     feasible: dict[float, TrajectoryResult] = {}
+    seeded: list[bool] = []  # per feasible try: whether only its seed made it so
 
     def attempt(tf: float) -> bool:
         near = min(feasible, key=lambda t: abs(t - tf), default=None)
         t0 = time.perf_counter()
-        res = solve(tf, feasible.get(near), work_limit())
-        ok, status, message = feasibility(res, options.tension)
-        start = seed(tf) if not ok and seed is not None else None
-        if start is not None:
-            say(f"[mintime {label}] tf = {tf:.4g} s failed ({status}): once more from the seed there")
-            res = solve(tf, start, options.max_evaluations)  # the seed's own cap: its neighbour's work says little
+        # once the neighbour and the quintic have failed where the seed served, the next try
+        # starts from its seed (the same three starts, in another order: the same outcome
+        # whichever certifies the try; K = 20 at 13 kg needed the seed at every try below 0.72 s)
+        seed_first = seed is not None and bool(seeded) and seeded[-1]
+        first = seed(tf) if seed_first else None  # (None below the direct minimum: no seed there)
+        res = ok = None
+        if first is not None:
+            res = solve(tf, first, options.max_evaluations)
             ok, status, message = feasibility(res, options.tension)
+            if ok:
+                say(f"[mintime {label}] tf = {tf:.4g} s from the seed there first (the last try needed it)")
+        if not ok:
+            res = solve(tf, feasible.get(near), work_limit())
+            ok, status, message = feasibility(res, options.tension)
+            from_seed = False
+            start = seed(tf) if not ok and seed is not None and not seed_first else None
+            if start is not None:
+                say(f"[mintime {label}] tf = {tf:.4g} s failed ({status}): once more from the seed there")
+                res = solve(tf, start, options.max_evaluations)  # the seed's own cap: its neighbour's work says little
+                ok, status, message = feasibility(res, options.tension)
+                from_seed = True
+        else:
+            from_seed = True
         tries.append(DurationTry(tf=float(tf), feasible=ok, status=status, message=message, nodes=int(res.t.size),
                                  evaluations=int(res.stats.get("node_evaluations", 0)),
                                  wall_time_s=time.perf_counter() - t0))
@@ -213,6 +232,7 @@ def min_time(robot, kind: str, payload: float, *, stiffness=None, boundary: str 
             f" ({res.t.size} nodes)")
         if ok:
             feasible[float(tf)] = res
+            seeded.append(from_seed)
         return ok
 
     tf = float(robot.task.tf if tf0 is None else tf0)

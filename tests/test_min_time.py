@@ -60,15 +60,24 @@ def test_a_failed_try_is_solved_once_more_from_the_seed(robot):
             return dataclasses.replace(res, success=False, status=SolveStatus.TOLERANCE_NOT_MET, message="stalled")
         return res
 
-    seeds = []
+    seeds, starts = [], []
 
     def seed(tf):
         seeds.append(tf)
         return dataclasses.replace(base(tf, None, None), stats={"seed": True, "node_evaluations": 1})
 
-    res = min_time(robot, "rigid", 13.0, tol=0.002, solve=solve, seed=seed)
+    def logged(tf, guess, limit):
+        starts.append((tf, bool(guess is not None and guess.stats.get("seed"))))
+        return solve(tf, guess, limit)
+
+    res = min_time(robot, "rigid", 13.0, tol=0.002, solve=logged, seed=seed)
     assert res.success and 0.7 <= res.tf <= 0.702 and res.lower < 0.7
-    assert seeds and all(t < 0.75 for t in seeds)  # only failed tries are seeded
+    assert seeds and all(t < 0.75 for t in seeds)  # only tries below the neighbours' reach are seeded
+    # after a try that only its seed made feasible, the next starts from its seed: one solve, not two
+    by_try = [[s for t, s in starts if t == tr.tf] for tr in res.tries]
+    needed = [i for i, (tr, st) in enumerate(zip(res.tries, by_try)) if tr.feasible and st == [False, True]]
+    assert needed and all(by_try[i + 1][0] for i in needed if i + 1 < len(by_try))
+    assert any(st == [True] for st in by_try)
     plain = min_time(robot, "rigid", 13.0, tol=0.002, solve=solve)
     assert plain.success and 0.75 <= plain.tf <= 0.752
 
