@@ -25,7 +25,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import time
-from typing import Callable
+from typing import Callable, Iterator
 
 import numpy as np
 
@@ -151,8 +151,9 @@ def min_time(robot, kind: str, payload: float, *, stiffness=None, boundary: str 
         solve: ``solve(tf, guess, max_evaluations) -> TrajectoryResult``, a stand-in for the
             TPBVP solve at duration tf (tests); default the solver of ``kind`` on
             ``robot.with_duration(tf)``.
-        seed: ``tf [s] -> warm start`` (or None) for a try that failed from its neighbour and
-            from the quintic: solved once more from it, e.g. the direct minimum-effort path at
+        seed: ``tf [s] -> warm start`` (None, one, or an iterable of them, asked for one at a
+            time) for a try that failed from its neighbour and from the quintic: solved once
+            more from each until one is feasible, e.g. the direct minimum-effort path at
             that duration (:func:`direct_seeder`), whose costates come from its multipliers. Near
             the minimum time of a soft drive the stretched neighbours and the quintic do not
             converge where the move is feasible (K = 20 N m/rad at 13 kg). After a try that
@@ -206,25 +207,27 @@ def min_time(robot, kind: str, payload: float, *, stiffness=None, boundary: str 
         # starts from its seed (the same three starts, in another order: the same outcome
         # whichever certifies the try; K = 20 at 13 kg needed the seed at every try below 0.72 s)
         seed_first = seed is not None and bool(seeded) and seeded[-1]
-        first = seed(tf) if seed_first else None  # (None below the direct minimum: no seed there)
+        starts = _starts(seed(tf)) if seed_first else None  # (none below the direct minimum)
+        first = next(starts, None) if starts is not None else None
         res = ok = None
         if first is not None:
             res = solve(tf, first, options.max_evaluations)
             ok, status, message = feasibility(res, options.tension)
             if ok:
                 say(f"[mintime {label}] tf = {tf:.4g} s from the seed there first (the last try needed it)")
+        from_seed = bool(ok)
         if not ok:
             res = solve(tf, feasible.get(near), work_limit())
             ok, status, message = feasibility(res, options.tension)
-            from_seed = False
-            start = seed(tf) if not ok and seed is not None and not seed_first else None
-            if start is not None:
-                say(f"[mintime {label}] tf = {tf:.4g} s failed ({status}): once more from the seed there")
-                res = solve(tf, start, options.max_evaluations)  # the seed's own cap: its neighbour's work says little
-                ok, status, message = feasibility(res, options.tension)
-                from_seed = True
-        else:
-            from_seed = True
+            if not ok and seed is not None:
+                for k, start in enumerate(_starts(seed(tf)) if starts is None else starts):
+                    say(f"[mintime {label}] tf = {tf:.4g} s failed ({status}): once more from "
+                        f"{'a' if k or first is not None else 'the'} seed there")
+                    res = solve(tf, start, options.max_evaluations)  # its own cap: the neighbour's work says little
+                    ok, status, message = feasibility(res, options.tension)
+                    if ok:
+                        from_seed = True
+                        break
         tries.append(DurationTry(tf=float(tf), feasible=ok, status=status, message=message, nodes=int(res.t.size),
                                  evaluations=int(res.stats.get("node_evaluations", 0)),
                                  wall_time_s=time.perf_counter() - t0))
@@ -277,9 +280,19 @@ def min_time(robot, kind: str, payload: float, *, stiffness=None, boundary: str 
                          require_tension=options.tension)
 
 
+def _starts(seeds) -> Iterator[TrajectoryResult]:
+    """The warm starts a ``seed`` callable gave: None (none), one result, or an iterable of them
+    (consumed lazily, so that a later one is computed only if the earlier ones fail)."""
+    if seeds is None:
+        return iter(())
+    if isinstance(seeds, TrajectoryResult):
+        return iter((seeds,))
+    return iter(seeds)
+
+
 def direct_seeder(robot, kind: str, payload: float, optimum: TrajectoryResult, *, stiffness=None,
                   boundary: str = "rest", N: int = 40, require_tension: bool = True,
-                  progress: Callable[[str], None] | None = None) -> Callable[[float], TrajectoryResult | None]:
+                  progress: Callable[[str], None] | None = None) -> Callable[[float], Iterator[TrajectoryResult]]:
     """Seeds of the indirect search (:func:`min_time`'s ``seed``) from the direct minimum time.
 
     Args:
@@ -288,10 +301,13 @@ def direct_seeder(robot, kind: str, payload: float, optimum: TrajectoryResult, *
         progress: Message sink, or None.
 
     Returns:
-        ``seed(tf [s]) -> TrajectoryResult | None``: the direct minimum-effort path at duration
-        tf, started from ``optimum`` stretched to tf (:func:`.guesses.rescaled`), with its
-        multipliers' costates; None below the direct minimum (no path exists there for the
-        NLP) or where IPOPT fails.
+        ``seed(tf [s])``: an iterator of the direct minimum-effort paths at duration tf, with
+        their multipliers' costates, computed as they are asked for: started from ``optimum``
+        stretched to tf (:func:`.guesses.rescaled`), then from the NLP's own default guess
+        (the NLP is not convex, and the TPBVP from its two optima can differ: at K = 20,
+        13 kg and 0.68 s the first left a cable 0.41 N below its bound, the second converged
+        with every tension in bounds). Empty below the direct minimum (no path exists there
+        for the NLP); a start where IPOPT fails is left out.
     """
     from .direct import solve_direct
 
@@ -299,13 +315,16 @@ def direct_seeder(robot, kind: str, payload: float, optimum: TrajectoryResult, *
     shortest = float(optimum.t[-1])
     m = robot.kinematics.nx
 
-    def seed(tf: float) -> TrajectoryResult | None:
+    def seed(tf: float) -> Iterator[TrajectoryResult]:
         if tf < shortest:
-            return None
-        s = solve_direct(robot.with_duration(tf), kind, payload=payload, stiffness=stiffness, boundary=boundary, N=N,
-                         guess=rescaled(optimum, tf, m), require_tension=require_tension)
-        say(f"[direct {kind} {boundary}] seed at tf = {tf:.4g} s: {s.status.name} ({s.stats['wall_time_s']:.1f} s)")
-        return s if s.success else None
+            return
+        for guess, what in ((rescaled(optimum, tf, m), "from the stretched minimum"), (None, "from its default guess")):
+            s = solve_direct(robot.with_duration(tf), kind, payload=payload, stiffness=stiffness, boundary=boundary,
+                             N=N, guess=guess, require_tension=require_tension)
+            say(f"[direct {kind} {boundary}] seed at tf = {tf:.4g} s {what}: {s.status.name} "
+                f"({s.stats['wall_time_s']:.1f} s)")
+            if s.success:
+                yield s
 
     return seed
 

@@ -82,6 +82,34 @@ def test_a_failed_try_is_solved_once_more_from_the_seed(robot):
     assert plain.success and 0.75 <= plain.tf <= 0.752
 
 
+def test_a_second_seed_is_asked_for_only_when_the_first_fails(robot):
+    """A seed callable may give several starts (direct_seeder: from the stretched minimum, then
+    from the NLP's default guess), computed lazily: below 0.75 s only the second serves here, so
+    each such try asks for both; a try its neighbour solves asks for none."""
+    import dataclasses
+
+    base = _stand_in(0.7, [])
+    asked = []
+
+    def solve(tf, guess, limit):
+        res = base(tf, guess, limit)
+        good = guess is not None and guess.stats.get("seed") == "second"
+        if res.success and tf < 0.75 and not good:
+            return dataclasses.replace(res, success=False, status=SolveStatus.TOLERANCE_NOT_MET, message="stalled")
+        return res
+
+    def seed(tf):
+        for which in ("first", "second"):
+            asked.append((tf, which))
+            yield dataclasses.replace(base(tf, None, None), stats={"seed": which, "node_evaluations": 1})
+
+    res = min_time(robot, "rigid", 13.0, tol=0.002, solve=solve, seed=seed)
+    assert res.success and 0.7 <= res.tf <= 0.702
+    feasible_below = [t.tf for t in res.tries if t.feasible and t.tf < 0.75]
+    assert feasible_below and all((tf, "second") in asked for tf in feasible_below)
+    assert not any(tf >= 0.75 for tf, _ in asked)
+
+
 def test_no_feasible_duration_is_named(robot):
     res = min_time(robot, "rigid", 13.0, solve=_stand_in(1e9, []))
     assert not res.success and res.status is MinTimeStatus.NO_FEASIBLE_DURATION and np.isnan(res.tf)
@@ -123,9 +151,9 @@ def test_both_methods_agree_on_the_point_mass(point_mass_robot):
     from cable_robot.solvers.tpbvp import TPBVPSolver
 
     seed = direct_seeder(point_mass_robot, "rigid", 9.0, direct.best, require_tension=False)
-    assert seed(0.9 * direct.tf) is None
+    assert list(seed(0.9 * direct.tf)) == []
     tf = 1.1 * direct.tf
-    s = seed(tf)
+    s = next(iter(seed(tf)), None)  # the first (from the stretched minimum); the second only if asked
     assert s is not None and s.method == "direct" and s.t[-1] == pytest.approx(tf) and np.any(s.psi != 0)
     assert TPBVPSolver(point_mass_robot.with_duration(tf), "rigid", opts).solve(9.0, guess=s).success
 
