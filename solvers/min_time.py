@@ -204,30 +204,31 @@ def min_time(robot, kind: str, payload: float, *, stiffness=None, boundary: str 
         near = min(feasible, key=lambda t: abs(t - tf), default=None)
         t0 = time.perf_counter()
         # once the neighbour and the quintic have failed where the seed served, the next try
-        # starts from its seed (the same three starts, in another order: the same outcome
-        # whichever certifies the try; K = 20 at 13 kg needed the seed at every try below 0.72 s)
+        # starts from its seed (the same starts, in another order: the same outcome whichever
+        # certifies the try; K = 20 at 13 kg needed the seed at every try below 0.72 s)
         seed_first = seed is not None and bool(seeded) and seeded[-1]
-        starts = _starts(seed(tf)) if seed_first else None  # (none below the direct minimum)
-        first = next(starts, None) if starts is not None else None
-        res = ok = None
-        if first is not None:
-            res = solve(tf, first, options.max_evaluations)
+
+        def candidates():
+            """(warm start, work cap, is a seed), in the order they are tried, computed lazily."""
+            seeds = _starts(seed(tf)) if seed_first else None  # (none below the direct minimum)
+            if seeds is not None:
+                first = next(seeds, None)
+                if first is not None:
+                    yield first, options.max_evaluations, True
+            yield feasible.get(near), work_limit(), False
+            if seed is not None:  # a seed's own cap: its neighbour's work says little
+                yield from ((s, options.max_evaluations, True) for s in (seeds or _starts(seed(tf))))
+
+        status = ""
+        for k, (guess, cap, from_seed) in enumerate(candidates()):
+            if k:
+                say(f"[mintime {label}] tf = {tf:.4g} s failed ({status}): once more from a seed there")
+            elif from_seed:
+                say(f"[mintime {label}] tf = {tf:.4g} s from a seed first (the last try needed one)")
+            res = solve(tf, guess, cap)
             ok, status, message = feasibility(res, options.tension)
             if ok:
-                say(f"[mintime {label}] tf = {tf:.4g} s from the seed there first (the last try needed it)")
-        from_seed = bool(ok)
-        if not ok:
-            res = solve(tf, feasible.get(near), work_limit())
-            ok, status, message = feasibility(res, options.tension)
-            if not ok and seed is not None:
-                for k, start in enumerate(_starts(seed(tf)) if starts is None else starts):
-                    say(f"[mintime {label}] tf = {tf:.4g} s failed ({status}): once more from "
-                        f"{'a' if k or first is not None else 'the'} seed there")
-                    res = solve(tf, start, options.max_evaluations)  # its own cap: the neighbour's work says little
-                    ok, status, message = feasibility(res, options.tension)
-                    if ok:
-                        from_seed = True
-                        break
+                break
         tries.append(DurationTry(tf=float(tf), feasible=ok, status=status, message=message, nodes=int(res.t.size),
                                  evaluations=int(res.stats.get("node_evaluations", 0)),
                                  wall_time_s=time.perf_counter() - t0))
