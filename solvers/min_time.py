@@ -198,15 +198,16 @@ def min_time(robot, kind: str, payload: float, *, stiffness=None, boundary: str 
     solve = solve or default_solve
     tries: list[DurationTry] = []
     feasible: dict[float, TrajectoryResult] = {}
-    seeded: list[bool] = []  # per feasible try: whether only its seed made it so
+    last_seeded = False  # whether only its seed made the last feasible try so
 
     def attempt(tf: float) -> bool:
+        nonlocal last_seeded
         near = min(feasible, key=lambda t: abs(t - tf), default=None)
         t0 = time.perf_counter()
         # once the neighbour and the quintic have failed where the seed served, the next try
         # starts from its seed (the same starts, in another order: the same outcome whichever
         # certifies the try; K = 20 at 13 kg needed the seed at every try below 0.72 s)
-        seed_first = seed is not None and bool(seeded) and seeded[-1]
+        seed_first = seed is not None and last_seeded
 
         def candidates():
             """(warm start, work cap, is a seed), in the order they are tried, computed lazily."""
@@ -236,7 +237,7 @@ def min_time(robot, kind: str, payload: float, *, stiffness=None, boundary: str 
             f" ({res.t.size} nodes)")
         if ok:
             feasible[float(tf)] = res
-            seeded.append(from_seed)
+            last_seeded = from_seed
         return ok
 
     tf = float(robot.task.tf if tf0 is None else tf0)
@@ -305,9 +306,9 @@ def direct_seeder(robot, kind: str, payload: float, optimum: TrajectoryResult, *
         ``seed(tf [s])``: an iterator of the direct minimum-effort paths at duration tf, with
         their multipliers' costates, computed as they are asked for: started from ``optimum``
         stretched to tf (:func:`.guesses.rescaled`), then from the NLP's own default guess
-        (the NLP is not convex, and the TPBVP from its two optima can differ: at K = 20,
-        13 kg and 0.68 s the first left a cable 0.41 N below its bound, the second converged
-        with every tension in bounds). Empty below the direct minimum (no path exists there
+        (the NLP is not convex, and the TPBVP does not end alike from the two: at K = 20,
+        13 kg and 0.68 s from the first a cable stayed 0.41 N below its bound, from the
+        second it converged with every tension in bounds). Empty below the direct minimum (no path exists there
         for the NLP); a start where IPOPT fails is left out.
     """
     from .direct import solve_direct
