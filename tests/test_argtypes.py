@@ -38,12 +38,15 @@ def test_a_coarse_direct_grid_is_warned_about_and_a_fine_one_is_not():
 
 
 def _dlcc(**kw):
-    base = dict(method="bisect", refine=False, from_direct=False, m0=None, step=None, tol=None)
+    base = dict(method="bisect", refine=False, from_direct=False, climb=False, m0=None, step=None, tol=None)
     return types.SimpleNamespace(**{**base, **kw})
 
 
-@pytest.mark.parametrize("args, name", [(_dlcc(refine=True), "refine"),
+@pytest.mark.parametrize("args, name", [(_dlcc(refine=True, climb=True), "refine"),
+                                        (_dlcc(method="increment", refine=True), "refine"),
                                         (_dlcc(method="increment", from_direct=True), "from_direct"),
+                                        (_dlcc(method="increment", climb=True), "climb"),
+                                        (_dlcc(climb=True, from_direct=True), "climb"),
                                         (_dlcc(method="direct", tol=0.1), "method")])
 def test_dlcc_options_the_method_does_not_take_are_refused(args, name):
     with pytest.raises(ParameterError) as exc:
@@ -51,6 +54,9 @@ def test_dlcc_options_the_method_does_not_take_are_refused(args, name):
     assert exc.value.name == name
 
 
-def test_dlcc_options_that_fit_pass():
-    for args in (_dlcc(), _dlcc(method="direct", refine=True), _dlcc(from_direct=True, refine=True, tol=0.1)):
-        check_dlcc_options(args)
+def test_dlcc_options_that_fit_pass_and_say_whether_the_direct_nlp_runs():
+    # the bisection starts from the direct DLCC unless told to climb; increment never solves the NLP
+    for args, direct in ((_dlcc(), True), (_dlcc(refine=True), True), (_dlcc(method="direct", refine=True), True),
+                         (_dlcc(from_direct=True, refine=True, tol=0.1), True), (_dlcc(climb=True, m0=13.0), False),
+                         (_dlcc(method="increment", step=2.0), False)):
+        assert check_dlcc_options(args) is direct

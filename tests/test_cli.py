@@ -112,7 +112,7 @@ def test_solve_hold_json(capsys):
 
 
 def test_dlcc_json(capsys, tmp_path):
-    rc = main(["dlcc", "--model", "rigid", "--method", "bisect", "--m0", "20", "--step", "4",
+    rc = main(["dlcc", "--model", "rigid", "--method", "bisect", "--climb", "--m0", "20", "--step", "4",
                "--tol", "1.0", "--max-nodes", "1500", "--json", "--quiet", "--out", str(tmp_path)])
     d = json.loads(capsys.readouterr().out)
     assert rc == 0 and d["success"] is True
@@ -198,7 +198,7 @@ def test_paper_command(capsys, tmp_path, small_study, monkeypatch):
     (["solve", "--model", "rigid", "--payload", "13", "--tf", "0", "--no-rerun"], "--tf"),
     (["dlcc", "--model", "rigid", "--tf", "-1", "--no-rerun"], "--tf"),
     (["paper", "--max-nodes", "1", "--no-rerun"], "--max-nodes"),
-    (["dlcc", "--model", "rigid", "--refine", "--no-rerun"], "--method direct"),
+    (["dlcc", "--model", "rigid", "--refine", "--climb", "--no-rerun"], "--method direct"),
     (["dlcc", "--model", "rigid", "--method", "direct", "--tol", "0.1", "--no-rerun"], "--tol"),
     (["dlcc", "--model", "rigid", "--method", "direct", "--m0", "3", "--step", "2", "--no-rerun"], "--m0 --step"),
 ])
@@ -268,8 +268,8 @@ def test_direct_dlcc_writes_its_json(capsys, tmp_path):
     assert (tmp_path / "dlcc_path.npz").is_file() and (tmp_path / "dlcc.rrd").is_file()
 
 
-def test_dlcc_from_direct_jumps_next_to_the_direct_optimum(capsys):
-    rc = main(["dlcc", "--model", "rigid", "--from-direct", "--intervals", "20", "--tol", "0.2", "--json",
+def test_dlcc_jumps_next_to_the_direct_optimum_by_default(capsys):
+    rc = main(["dlcc", "--model", "rigid", "--intervals", "20", "--tol", "0.2", "--json",
                "--no-rerun", "--max-evaluations", "40000", "--max-nodes", "1500"])
     cap = capsys.readouterr()
     d = json.loads(cap.out)

@@ -96,7 +96,7 @@ RIGID = ["--model", "rigid"]
     (["dlcc", *RIGID, "--method", "direct", "--intervals", "0"], ("--intervals", "'0'", ">= 4")),
     (["dlcc", *RIGID, "--method", "direct", "--intervals", "-3"], ("--intervals", "'-3'", ">= 4")),
     (["dlcc", *RIGID, "--method", "direct", "--intervals", "3"], ("--intervals", "'3'", ">= 4")),
-    (["dlcc", *RIGID, "--refine"], ("--refine", "--method direct")),
+    (["dlcc", *RIGID, "--refine", "--climb"], ("--refine", "--climb skips it")),
     (["dlcc", "--model", "stiff"], ("--model", "invalid choice")),
     (["paper", "--jobs", "0"], ("--jobs", "'0'", ">= 1")),
     (["paper", "--stiffness", "20", "-5"], ("--stiffness", "'-5'", "> 0")),
@@ -105,7 +105,9 @@ RIGID = ["--model", "rigid"]
     (["solve", *RIGID, "--payload", "13", "--stiffness", "20"], ("--stiffness", "'20'", "rigid", "--model flexible")),
     (["dlcc", *RIGID, "--stiffness", "5"], ("--stiffness", "'5'", "rigid", "--model flexible")),
     (["dlcc", "--model", "rigid", "--method", "increment", "--from-direct"], ("--from-direct", "--method bisect")),
-    (["dlcc", "--model", "rigid", "--refine"], ("--refine", "--method direct")),
+    (["dlcc", "--model", "rigid", "--method", "increment", "--refine"], ("--refine", "--method direct")),
+    (["dlcc", *RIGID, "--climb", "--from-direct"], ("--climb and --from-direct", "give one")),
+    (["dlcc", *RIGID, "--method", "increment", "--climb"], ("--climb", "--method bisect")),
 ])
 def test_misuse_exits_2_in_one_line_before_the_robot_is_built(capsys, no_robot, argv, names):
     assert main(argv + ["--quiet"]) == exitcodes.USAGE
@@ -211,7 +213,7 @@ def test_a_failed_dlcc_write_exits_3_with_the_search_printed(capsys, tmp_path, m
 
     monkeypatch.setattr(atomic, "write_json_atomic", _deny)
     out = tmp_path / "o"
-    rc = main(["dlcc", *RIGID, "--max-nodes", "2", "--json", "--quiet", "--no-rerun", "--out", str(out)])
+    rc = main(["dlcc", *RIGID, "--climb", "--max-nodes", "2", "--json", "--quiet", "--no-rerun", "--out", str(out)])
     cap = capsys.readouterr()
     assert rc == exitcodes.NOT_SAVED and strict_loads(cap.out)["search_status"] == "START_INFEASIBLE"
     verdict, line = cap.err.strip().splitlines()  # the search's verdict, then what could not be written
@@ -252,7 +254,7 @@ def test_an_interrupted_dlcc_prints_and_saves_the_partial_search(capsys, tmp_pat
     """Ctrl-C in the 2nd try: the 1st try is printed and written (incomplete), exit 130."""
     interrupt_solve(2)
     out = tmp_path / "o"
-    rc = main(["dlcc", *RIGID, "--m0", "13", "--step", "3", "--json", "--quiet", "--out", str(out)])
+    rc = main(["dlcc", *RIGID, "--climb", "--m0", "13", "--step", "3", "--json", "--quiet", "--out", str(out)])
     cap = capsys.readouterr()
     assert rc == exitcodes.INTERRUPTED
     d = strict_loads(cap.out)
@@ -278,7 +280,7 @@ def test_sigterm_is_an_interrupt_and_the_handlers_are_restored(capsys, monkeypat
         return real(self, *args, **kwargs)
 
     monkeypatch.setattr(TPBVPSolver, "solve", solve)
-    rc = main(["dlcc", *RIGID, "--m0", "13", "--step", "3", "--quiet", "--no-rerun"])
+    rc = main(["dlcc", *RIGID, "--climb", "--m0", "13", "--step", "3", "--quiet", "--no-rerun"])
     cap = capsys.readouterr()
     assert rc == exitcodes.INTERRUPTED and "(interrupted: partial)" in cap.out
     assert one_line(cap.err).startswith("cable-robot dlcc: interrupted")
@@ -376,7 +378,7 @@ def test_an_interrupt_that_left_code_run_from_a_string_still_exits_130_under_pyt
 
 
 def test_ctrl_c_of_a_dlcc_subprocess(tmp_path):
-    rc, out, err = run_and_signal(["dlcc", *RIGID, "--m0", "20", "--step", "1", "--no-rerun", "--out", "o"],
+    rc, out, err = run_and_signal(["dlcc", *RIGID, "--climb", "--m0", "20", "--step", "1", "--no-rerun", "--out", "o"],
                                    "try 1:", tmp_path, delay=0.5)
     assert rc == exitcodes.INTERRUPTED and "Traceback" not in err
     mine = [x for x in err.splitlines() if x.startswith("cable-robot")]
@@ -415,7 +417,7 @@ def test_a_failed_solve_is_strict_json_on_stdout_and_on_disk(capsys, tmp_path):
 
 def test_an_infeasible_dlcc_is_strict_json(capsys, tmp_path):
     out = tmp_path / "o"
-    rc = main(["dlcc", *RIGID, "--max-nodes", "2", "--json", "--quiet", "--no-rerun", "--out", str(out)])
+    rc = main(["dlcc", *RIGID, "--climb", "--max-nodes", "2", "--json", "--quiet", "--no-rerun", "--out", str(out)])
     cap = capsys.readouterr()
     assert rc == exitcodes.FAILED
     d = strict_loads(cap.out)
@@ -424,7 +426,7 @@ def test_an_infeasible_dlcc_is_strict_json(capsys, tmp_path):
 
 
 def test_a_hold_dlcc_start_above_the_static_capacity_is_strict_json(capsys):
-    assert main(["dlcc", *RIGID, "--boundary", "hold", "--m0", "20", "--json", "--quiet", "--no-rerun"]) == 1
+    assert main(["dlcc", *RIGID, "--climb", "--boundary", "hold", "--m0", "20", "--json", "--quiet", "--no-rerun"]) == 1
     d = strict_loads(capsys.readouterr().out)
     assert d["tries"][0]["status"] == "STATIC_CAPACITY" and d["dlcc_kg"] is None
 

@@ -114,22 +114,41 @@ def resolution_warnings(n: int) -> list[str]:
             f"{DEFAULT_INTERVALS} (the default) or more"]
 
 
-def check_dlcc_options(args: argparse.Namespace) -> None:
-    """Refuse ``cable-robot dlcc`` options that the chosen method does not take.
+def check_dlcc_options(args: argparse.Namespace) -> bool:
+    """Refuse ``cable-robot dlcc`` options that the chosen method does not take, and say
+    whether the command solves the direct max-payload NLP.
+
+    The bisection starts next to the direct DLCC by default (``--from-direct`` says so
+    explicitly); ``--climb`` makes it climb from ``--m0`` in ``--step`` increments without
+    the NLP, as ``--method increment`` (the paper's algorithm) always does.
+
+    Returns:
+        True if the direct NLP runs: ``--method direct``, or ``bisect`` without ``--climb``.
 
     Raises:
-        ParameterError: ``--refine`` without the direct method, ``--from-direct`` without
-            bisection, or a payload-search option (``--m0``, ``--step``, ``--tol``) with
-            ``--method direct``, which maximises the payload in one NLP.
+        ParameterError: ``--climb`` with ``--from-direct`` or without bisection,
+            ``--from-direct`` without bisection, ``--refine`` without the direct NLP, or a
+            payload-search option (``--m0``, ``--step``, ``--tol``) with ``--method direct``,
+            which maximises the payload in one NLP.
     """
-    if args.refine and not (args.method == "direct" or args.from_direct):
-        raise ParameterError(f"--refine refines the direct method's grid; it needs --method direct or --from-direct, "
-                             f"got --method {args.method}", value=args.method, name="refine")
+    climb = getattr(args, "climb", False)
+    if climb and args.method != "bisect":
+        raise ParameterError(f"--climb is how the bisection starts without the direct NLP; it needs --method bisect, "
+                             f"got --method {args.method} (which never solves the NLP)", value=args.method, name="climb")
+    if climb and args.from_direct:
+        raise ParameterError("--climb and --from-direct are the two ways the bisection starts: give one of them "
+                             "(the default is --from-direct)", value="--climb --from-direct", name="climb")
     if args.from_direct and args.method != "bisect":
         raise ParameterError(f"--from-direct starts the bisection next to the direct DLCC; it needs --method bisect, "
                              f"got --method {args.method}", value=args.method, name="from_direct")
+    uses_direct = args.method == "direct" or (args.method == "bisect" and not climb)
+    if args.refine and not uses_direct:
+        how = "--climb skips it" if climb else f"--method {args.method} has none"
+        raise ParameterError(f"--refine refines the direct method's grid; {how}: use --method direct or bisect "
+                             "without --climb", value=args.method, name="refine")
     search = [f"--{name}" for name in ("m0", "step", "tol") if getattr(args, name) is not None]
     if args.method == "direct" and search:
         raise ParameterError(f"{' '.join(search)}: options of the TPBVP payload search; --method direct maximises the "
                              f"payload in one NLP and takes none of them (its accuracy: --intervals, --refine)",
                              value=search, name="method")
+    return uses_direct

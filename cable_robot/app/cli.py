@@ -171,8 +171,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--refine", action="store_true",
                    help="direct method: double the intervals, warm-started, until the DLCC changes by < 0.1%%")
     p.add_argument("--from-direct", action="store_true",
-                   help="bisect: solve the direct NLP first, then jump next to its DLCC, the TPBVP seeded by the "
-                        "direct path there (states and multiplier costates), instead of climbing from --m0")
+                   help="bisect (the default way it starts): solve the direct NLP first, then jump next to its "
+                        "DLCC, the TPBVP seeded by the direct path there (states and multiplier costates)")
+    p.add_argument("--climb", action="store_true",
+                   help="bisect: climb from --m0 in --step increments without the direct NLP (slower; a short "
+                        "move of a flexible drive may find no payload this way)")
     p.add_argument("--out", type=Path, default=None, help="directory for dlcc.json and the best path")
     _add_rerun(p, "dlcc.rrd")
     p = sub.add_parser("mintime", help="shortest duration of the task's move at a payload (indirect bisection "

@@ -80,9 +80,8 @@ def cmd_dlcc(args) -> int:
     from ..solvers.method import IndirectSolver
     from ..solvers.tpbvp import TPBVPOptions
 
-    check_dlcc_options(args)
+    uses_direct = check_dlcc_options(args)
     step, tol = (1.0 if args.step is None else args.step), (0.01 if args.tol is None else args.tol)
-    uses_direct = args.method == "direct" or args.from_direct
     args.warnings = warn("dlcc", resolution_warnings(args.intervals)) if uses_direct else []
     say, robot = begin(args)
     from ..atomic import write_json_atomic
