@@ -330,7 +330,7 @@ def load_urdf(path: str | Path, *, base_frame: str = "base", platform_frame: str
         if missing:
             raise _err(path, f"joint '{j.name}'", f"a {j.type} joint needs {missing}: the URDF format requires "
                        "it, and Pinocchio refuses the file without",
-                       f'give it <limit lower="-5" upper="5" effort="0" velocity="0"/> (lower and upper bound '
+                       'give it <limit lower="-5" upper="5" effort="0" velocity="0"/> (lower and upper bound '
                        "the task poses)")
         axis = None if j.axis is None else np.asarray(j.axis, dtype=float).tolist()
         if axis is None or not np.linalg.norm(axis) > 1e-9:

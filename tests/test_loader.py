@@ -9,7 +9,6 @@ bridge itself is tested in tests/test_dynamics.py and tests/test_cache_faults.py
 from __future__ import annotations
 
 import re
-import shutil
 from pathlib import Path
 
 import numpy as np

@@ -9,7 +9,6 @@ capacity). The helpers every command shares are :mod:`cable_robot.app.command_su
 from __future__ import annotations
 
 import math
-import os
 import sys
 
 from ..atomic import dumps
