@@ -131,10 +131,10 @@ def check_dlcc_options(args: argparse.Namespace) -> bool:
             payload-search option (``--m0``, ``--step``, ``--tol``) with ``--method direct``,
             which maximises the payload in one NLP.
     """
-    climb = getattr(args, "climb", False)
+    climb = args.climb
     if climb and args.method != "bisect":
         raise ParameterError(f"--climb is how the bisection starts without the direct NLP; it needs --method bisect, "
-                             f"got --method {args.method} (which never solves the NLP)", value=args.method, name="climb")
+                             f"got --method {args.method}", value=args.method, name="climb")
     if climb and args.from_direct:
         raise ParameterError("--climb and --from-direct are the two ways the bisection starts: give one of them "
                              "(the default is --from-direct)", value="--climb --from-direct", name="climb")
@@ -143,7 +143,7 @@ def check_dlcc_options(args: argparse.Namespace) -> bool:
                              f"got --method {args.method}", value=args.method, name="from_direct")
     uses_direct = args.method == "direct" or (args.method == "bisect" and not climb)
     if args.refine and not uses_direct:
-        how = "--climb skips it" if climb else f"--method {args.method} has none"
+        how = "--climb skips it" if climb else f"--method {args.method} solves none"
         raise ParameterError(f"--refine refines the direct method's grid; {how}: use --method direct or bisect "
                              "without --climb", value=args.method, name="refine")
     search = [f"--{name}" for name in ("m0", "step", "tol") if getattr(args, name) is not None]
