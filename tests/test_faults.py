@@ -689,7 +689,10 @@ def test_a_move_too_short_is_named_and_its_diverged_iterate_is_no_result(capsys,
 
 
 def test_a_search_whose_start_cannot_succeed_names_the_duration(capsys, tmp_path):  # not in the table
-    rc = main(["dlcc", "--robot", str(_short_move_robot(tmp_path)), *RIGID, "--json", "--quiet", "--no-rerun"])
+    # the default search: the direct NLP first (N = 20, the coarsest grid without a warning), which fails, then
+    # the climb from m0, whose every try fails
+    rc = main(["dlcc", "--robot", str(_short_move_robot(tmp_path)), *RIGID, "--intervals", "20", "--json", "--quiet",
+               "--no-rerun"])
     cap = capsys.readouterr()
     d = strict_loads(cap.out)
     assert rc == exitcodes.FAILED and d["search_status"] == "START_INFEASIBLE"
