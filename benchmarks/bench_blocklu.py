@@ -61,7 +61,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     args = ap.parse_args(argv)
     from cable_robot.solvers.bvp.kernels import block_sweeps
-    from cable_robot.solvers import blocklu  # noqa: F401 - loads LAPACK before the thread limit is set
+    from cable_robot.solvers.bvp import blocklu  # noqa: F401 - loads LAPACK before the thread limit is set
 
     if block_sweeps() is None:
         print("warning: no C compiler: solve falls back to the LAPACK loop, the ratio is 1", file=sys.stderr)

@@ -86,6 +86,7 @@ import pstats
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import cable_robot  # installed: pip install .
 
@@ -562,8 +563,11 @@ def run(quick: bool = False, a_time_limit: float = A_TIME_LIMIT_S, profile: bool
         t0 = time.perf_counter()
         solver, ev = S["solver"], S["evaluators"]["c"]  # an EvaluatorAt: parameters bound
         tau = ev.control(sol_c.y)["tau"]
-        acc = solver._accuracy(sol_c.x, tau, solver._midpoint_torques(sol_c, ev.p, ev.evaluator), S["x0"],
-                               S["xf"], S["params"])
+        # scipy's result names its interpolant ``sol``; the solver reads ``interpolant``
+        mesh_sol = SimpleNamespace(x=sol_c.x, y=sol_c.y, interpolant=sol_c.sol)
+        acc, _replay = solver._accuracy(sol_c.x, tau, solver._midpoint_torques(mesh_sol, ev.p, ev.evaluator),
+                                        S["x0"], S["xf"], S["params"])
+        acc = float(acc)
         out["accuracy_check"] = {"wall_s": time.perf_counter() - t0, "accuracy": acc}
     if profile and not quick:
         log("profiling (c) ...")
