@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import sys
 import time
 
 from cable_robot import load_robot
+from cable_robot.atomic import dumps as strict_dumps
 from cable_robot.solvers.direct import solve_direct
 from cable_robot.solvers.dlcc import dlcc
 from cable_robot.solvers.tpbvp import DEFAULT_MAX_EVALUATIONS, TPBVPOptions
@@ -53,7 +53,7 @@ def main(argv=None) -> int:
         d = solve_direct(robot, kind, problem="max_payload", payload=args.m0, stiffness=K,
                          boundary=args.boundary, N=args.intervals)
         row["direct"] = {"dlcc_kg": d.payload, "wall_s": time.perf_counter() - t0, "success": d.success,
-                         "status": d.status}
+                         "status": d.status.name}
         # what `cable-robot paper` does: the direct value brackets the bisection (wall includes the NLP)
         t0 = time.perf_counter()
         res = dlcc(robot, kind, K, args.boundary, method="bisect", m0=args.m0, tol=args.tol,
@@ -64,7 +64,7 @@ def main(argv=None) -> int:
                               "success": res.success}
         rows.append(row)
     if args.json:
-        print(json.dumps({"boundary": args.boundary, "rows": rows}))
+        print(strict_dumps({"boundary": args.boundary, "rows": rows}))  # NaN (no bracket end) -> null
         return 0
     print(f"DLCC on {robot.name}, boundary {args.boundary}, m0 {args.m0} kg, step {args.step} kg, "
           f"bisection tol {args.tol} kg, max_nodes {args.max_nodes}, direct N = {args.intervals}")

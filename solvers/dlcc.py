@@ -14,8 +14,10 @@ one:
   below converges: K = 5 with the tension bounds, 23 kg from 22 kg), and the search goes
   on above it if it converges. A width within 1e-9 (relative) of ``tol`` counts as done, so the
   rounding of the last digit of a hint cannot decide whether one more try is made. Given
-  a ``hint`` (the direct method's DLCC), it jumps to just below it and climbs in steps
-  of ``tol``, so that one infeasible try ends the search.
+  a ``hint`` (the direct method's DLCC), it jumps to just below it and climbs from there
+  in steps of ``tol`` that double after every feasible try up to a quarter of the jump's
+  margin below the hint (so with the default margin of 2 tol they stay ``tol``, and one
+  infeasible try ends the search), and double freely above the hint.
 
 For ``hold`` a payload above the static capacity (:meth:`cable_robot.robot.Robot.static_capacity`)
 is infeasible without a solve: the motors must hold the load at both ends.
@@ -267,11 +269,13 @@ class PayloadSearch:
                 trajectory of this model and boundary; None: the solver's own guess).
             hint: An estimate of the DLCC [kg] (e.g. the direct method's), ``bisect`` only.
                 The search jumps from m0 to ``hint - hint_margin`` (with payload
-                continuation if the warm start fails) and then steps up by ``tol``
-                until a payload fails, the step doubling once past ``hint + hint_margin``.
-                A good hint thus brackets the limit with one infeasible try, the
-                expensive kind near the capacity (it runs to a cap), where bisecting a
-                bracket of ``2 hint_margin`` costs about two.
+                continuation if the warm start fails) and then steps up from ``tol``
+                until a payload fails, the step doubling after each feasible try up to
+                ``max(tol, hint_margin / 4)``, and without a bound once past ``hint +
+                hint_margin``. A good hint with the default margin thus brackets the limit
+                with one infeasible try, the expensive kind near the capacity (it runs to a
+                cap), where bisecting a bracket of ``2 hint_margin`` costs about two; a
+                wide margin (a stiff drive's 3 %) is climbed in a few tries.
                 If that jump fails it bounds nothing (a far warm start that does not
                 converge says nothing about the payload): the search goes on with its
                 increments of ``step`` from m0, as without a hint.
@@ -387,7 +391,11 @@ class PayloadSearch:
                               f"{why.message}){down}; {advice}", DLCCStatus.START_INFEASIBLE)
         lo, hi = m0, float("nan")
         climb = None  # above this payload the step doubles after every feasible try
-        if below and m0 == first:  # started at the hint jump, and it held: climb from it in steps of tol
+        # below it the step doubles up to this [kg]: a margin of many tol (3 % below the direct value
+        # for a stiff drive) took 31 tries of 0.01 kg at K = 200 N m/rad and tf = 0.8 s; a quarter of
+        # the margin keeps each step small against it (and is tol itself when the margin is 2 tol)
+        grow = None if margin is None else max(tol, margin / 4)
+        if below and m0 == first:  # started at the hint jump, and it held: climb from it
             step, climb = tol, hint + margin
         elif hint is not None and not below:
             a = hint - margin
@@ -421,6 +429,8 @@ class PayloadSearch:
                 lo, best = lo + step, res
                 if climb is not None and lo >= climb - 1e-9 * tol:
                     step *= 2  # far above the hint: bracket the limit in fewer tries
+                elif grow is not None:  # below it (or climbing from a retried cap): tol, 2 tol, ... up to
+                    step = max(step, min(2 * step, grow))  # a quarter of the margin; a larger step stays
             if np.isnan(hi):
                 return self._done(method, lo, hi, best, t_start, f"no infeasible payload up to {max_payload:g} kg",
                                   DLCCStatus.NO_INFEASIBLE_PAYLOAD)

@@ -56,6 +56,8 @@ CONVERGED = frozenset({SolveStatus.SUCCESS, SolveStatus.ACCURACY_NOT_MET, SolveS
                        SolveStatus.TENSION_VIOLATED})
 
 ARRAYS = ("t", "x", "psi", "tau", "tau_mid", "upper", "lower", "tension", "cable_lengths", "motor_speed")
+#: The prefix of the saved arrays of a solve that did not succeed (:meth:`TrajectoryResult.save`).
+LAST_ITERATE = "last_iterate_"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -178,10 +180,20 @@ class TrajectoryResult:
             out.update({k: None for k in path}, last_iterate=path)
         return out
 
-    def save(self, directory: str | Path, stem: str = "result") -> Path:
+    def save(self, directory: str | Path, stem: str = "result", extra: dict | None = None) -> Path:
         """Write ``<stem>.npz`` and ``<stem>.json`` into ``directory`` as one set: both or
         neither replace the files there (the JSON, committed last, names the arrays'
         sha256).
+
+        The arrays of a solve that did not succeed are the last iterate's, which may have
+        diverged (tensions of -3e12 N): as the summary keeps its numbers under
+        ``last_iterate``, the .npz keeps them under ``last_iterate_<name>``
+        (:data:`LAST_ITERATE`), so that no reader of the arrays alone takes them for a path.
+
+        Args:
+            directory: Where to write [path].
+            stem: The files' name without suffix.
+            extra: More keys for the JSON (e.g. the command's hint), next to :meth:`summary`'s.
 
         Returns:
             The JSON path.
@@ -191,7 +203,9 @@ class TrajectoryResult:
         arrays = {k: getattr(self, k) for k in ARRAYS}
         if self.torque_state is not None:
             arrays["torque_state"] = self.torque_state
-        meta = self.summary()
+        if not self.success:
+            arrays = {LAST_ITERATE + k: v for k, v in arrays.items()}
+        meta = dict(self.summary(), **(extra or {}))
         dumps(meta)  # fail before writing anything: strict JSON (no NaN)
         _atomic_write_pair(directory, stem, lambda f: np.savez(f, **arrays), meta)
         return directory / f"{stem}.json"
@@ -229,7 +243,8 @@ def load_result(path: str | Path) -> TrajectoryResult:
                               "the two files come from different saves; save the result again", value=str(npz),
                               name="path")
     with np.load(npz) as data:
-        arrays = {k: np.array(data[k]) for k in (*ARRAYS, "torque_state") if k in data}
+        arrays = {k: np.array(data[k if k in data else LAST_ITERATE + k]) for k in (*ARRAYS, "torque_state")
+                  if k in data or LAST_ITERATE + k in data}
     if "tau_mid" not in arrays:  # saved before midpoint torques were kept
         arrays["tau_mid"] = midpoint_linear(arrays["tau"])
     return TrajectoryResult(model=meta["model"], payload=meta["payload_kg"], stiffness=meta["stiffness"],

@@ -40,8 +40,9 @@ from ..names import boundary as parse_boundary
 from ..robot import Robot
 from .bvp import native as bvp_native, scipy_backend as bvp_scipy
 from .bvp.budget import Meter
+from .bvp.outcome import BVPOutcome, BVPStatus
 from .evaluator import MeshEvaluator
-from .drive_mode import MAX_PHASE_STEP, DriveMode, drive_mode
+from .drive_mode import MAX_PHASE_STEP, DriveMode, drive_mode, graded_nodes
 from .duration_continuation import NOT_CONVERGED, continue_in_duration
 from .guesses import coarse, flexible_from_rigid, graded, quintic_guess, thin
 from .hamiltonian import HamiltonianSystem, build_hamiltonian, build_hold_hamiltonian, inverse_smooth_clip
@@ -261,6 +262,9 @@ class TPBVPSolver(TensionStages):
         quintic (a flexible one: from the rigid path) that does not converge continues from
         longer durations
         (:func:`.duration_continuation.continue_in_duration`, ``TPBVPOptions.duration_rungs``)."""
+        blocked = self._unresolvable(payload, stiffness, boundary, meter, tf)
+        if blocked is not None:
+            return blocked
         if boundary == "hold":
             return self._solve_hold(payload, stiffness, guess, meter)
         res = self._solve_rest(payload, stiffness, guess, meter, tf)
@@ -268,6 +272,47 @@ class TPBVPSolver(TensionStages):
                 and not meter.exhausted):
             res = continue_in_duration(self, payload, res, meter, stiffness)
         return res
+
+    def _unresolvable(self, payload: float, stiffness, boundary: str, meter: Meter,
+                      tf: float | None = None) -> TrajectoryResult | None:
+        """A failed result, without a solve, for a drive whose mode no mesh within the node cap
+        resolves; None for every other drive.
+
+        A stiff drive's mesh keeps omega h <= :data:`~.drive_mode.MAX_PHASE_STEP` (docs/model.md
+        §4.2), so its first mesh has about omega tf / 2 nodes: 559,026 at K = 1e9 N m/rad on the
+        default drives, whose solve allocated them all and ran out of memory, and 55,910 at
+        K = 1e7, which ran for 4 minutes to its work cap. Such a drive is rigid for this move
+        (the rigid model is the limit K -> infinity), which the message says, with the ways on.
+        The result has the status MAX_NODES, the end states on a two-node mesh and zero work.
+        """
+        K, x0, xf, params, stats, label = self._prologue(payload, stiffness, "rest")
+        mode = self._mode(params)
+        o = self.options
+        duration = self.robot.task.tf if tf is None else float(tf)
+        if not mode.stiff:
+            return None
+        need = int(graded_nodes(duration, o.initial_nodes, mode.fastest).size)
+        if need <= o.max_nodes:
+            return None
+        t_start, cpu_start = time.perf_counter(), time.process_time()
+        k = float(np.max(np.atleast_1d(K)))
+        message = (f"not solved: the drive mode of K = {k:g} N m/rad (omega = {mode.fastest:.4g} rad/s, "
+                   f"{mode.phase:.3g} rad over the {duration:g} s move) needs a first mesh of {need:,} nodes "
+                   f"(omega h <= {MAX_PHASE_STEP:g}), more than the node cap max_nodes = {o.max_nodes:,}. A drive this "
+                   "stiff moves as a rigid one (the rigid model is the limit K -> infinity): use the rigid model, or "
+                   "the direct method (its spring coordinates stay accurate at any K), or raise the node cap (max_nodes, "
+                   "--max-nodes)")
+        self.progress(f"[{label} m_p={payload:g} kg] {message}")
+        nx = self.nx
+        t = np.array([0.0, duration])
+        y = np.zeros((2 * nx, 2))
+        y[:nx] = np.column_stack([x0, xf])
+        sol = BVPOutcome(x=t, y=y, status=BVPStatus.MAX_NODES, niter=0, rms_residuals=np.full(1, np.inf),
+                         message=message)
+        stats["first_mesh_nodes"] = need
+        self._account(stats, sol, meter, t_start, cpu_start, self.evaluator)
+        res = self._result(sol, payload, K, "rest", x0, xf, params, stats, completed=False, meter=meter)
+        return res if boundary == "rest" else dataclasses.replace(res, boundary=boundary)
 
     def _solve_rest(self, payload: float, stiffness, guess: TrajectoryResult | None, meter: Meter,
                     tf: float | None = None) -> TrajectoryResult:

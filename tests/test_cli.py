@@ -277,3 +277,7 @@ def test_dlcc_jumps_next_to_the_direct_optimum_by_default(capsys):
     assert "seed at" in cap.err and "[direct rigid" in cap.err and "direct max-payload NLP" in cap.err
     assert d["tries"][1]["feasible"] and d["tries"][1]["payload"] > 22.0  # the seeded jump, not 1 kg steps
     assert d["upper_kg"] - d["dlcc_kg"] <= 0.2 + 1e-9 and len(d["tries"]) <= 7
+    check = d["direct"]  # the direct value the search started from, and the cross-check
+    assert check["success"] and check["status"] == "OPTIMUM" and check["dlcc_kg"] > 22.0
+    assert check["relative_difference"] == pytest.approx((check["dlcc_kg"] - d["dlcc_kg"]) / check["dlcc_kg"])
+    assert "cable-robot: direct DLCC" in cap.err

@@ -22,6 +22,20 @@ def test_a_rest_hint_only_above_the_static_capacity():
     assert "above the static capacity" in hint and "cable-robot dlcc --model flexible" in hint
 
 
+def test_the_suggested_dlcc_command_keeps_the_requests_settings():
+    """A hint that drops the user's K and tf sends them to the default robot's K = 20 at tf = 1 s."""
+    from cable_robot.app.diagnosis import dlcc_command
+
+    assert dlcc_command("rigid") == "cable-robot dlcc --model rigid"
+    assert dlcc_command("rigid", stiffness=200.0) == "cable-robot dlcc --model rigid"  # no spring to set
+    cmd = dlcc_command("flexible", "hold", robot="my robots/r.toml", stiffness=200.0, tf=0.8)
+    assert cmd == "cable-robot dlcc --model flexible --robot 'my robots/r.toml' --stiffness 200 --tf 0.8 --boundary hold"
+    hint = capacity_hint("flexible", "rest", 200.0, 18.629, dlcc_command("flexible", stiffness=200.0, tf=0.8))
+    assert "`cable-robot dlcc --model flexible --stiffness 200 --tf 0.8`" in hint
+    assert hold_infeasible("flexible", 20.0, 18.629, "cable-robot dlcc --model flexible --tf 2 --boundary hold") \
+        .endswith("`cable-robot dlcc --model flexible --tf 2 --boundary hold`")
+
+
 def test_a_pushing_cable_is_warned_about_once_and_a_taut_one_not_at_all():
     assert tension_warnings("flexible", 0.0) == [] and tension_warnings("flexible", None) == []
     assert tension_warnings("flexible", -6.5e-7) == []  # a solver's tolerance on a path held taut: no push

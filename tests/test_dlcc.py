@@ -367,6 +367,21 @@ def test_far_above_the_hint_the_climb_doubles_its_step(start_13):
     assert sum(not t.feasible for t in res.tries) <= 4  # bisecting 1.6 kg to 0.1 kg
 
 
+def test_a_wide_margin_is_climbed_in_doubling_steps_up_to_a_quarter_of_it(start_13):
+    """A stiff drive's jump lands 3 % below the direct value: from there the step doubles after
+    every feasible try, up to margin / 4, instead of climbing the margin in steps of tol (31
+    tries of 0.01 kg at K = 200 N m/rad, tf = 0.8 s); bisection then closes the bracket to tol."""
+    from cable_robot.solvers.dlcc import PayloadSearch
+
+    solver = _Threshold(start_13, capacity=19.33)
+    res = PayloadSearch(solver, None, "rest").run(13.0, tol=0.01, start=start_13, hint=19.72, hint_margin=0.6)
+    pay = np.array([t.payload for t in res.tries])
+    up = np.diff(pay[1:next(i for i, t in enumerate(res.tries) if not t.feasible) + 1])
+    assert up == pytest.approx([0.01, 0.02, 0.04, 0.08, 0.15][:up.size])  # capped at 0.6 / 4
+    assert res.success and res.dlcc <= 19.33 < res.upper and res.upper - res.dlcc <= 0.01 + 1e-9
+    assert len(res.tries) <= 12  # was 1 + 30 climbing tries of 0.01 kg
+
+
 def test_the_hint_jump_gets_the_solvers_whole_work_cap(start_13):
     """The adaptive cap follows the work of the feasible tries so far, here the start's; the
     jump next to the hint is far from it, so it gets the solver's own cap (at K = 200 a

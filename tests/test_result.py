@@ -178,6 +178,24 @@ def test_a_failed_result_saves_strict_json_and_loads_back(tmp_path):
     assert back.accuracy == float("inf") and np.isnan(back.max_residual) and back.cost == res.cost
 
 
+def test_a_failed_results_arrays_are_saved_as_its_last_iterate(tmp_path):
+    """A diverged solve's arrays (tensions of -3e12 N) are no path: the .npz names them
+    ``last_iterate_*``, as the JSON keeps its numbers under ``last_iterate``; they load back."""
+    from cable_robot.solvers.result import ARRAYS, LAST_ITERATE, SolveStatus
+
+    res = make_result(success=False, status=SolveStatus.SINGULAR_JACOBIAN, accuracy=float("inf"))
+    path = res.save(tmp_path, extra={"hint": "lengthen the move"})
+    with np.load(tmp_path / "result.npz") as data:
+        assert sorted(data.files) == sorted(LAST_ITERATE + k for k in ARRAYS)
+    assert json.loads(path.read_text())["hint"] == "lengthen the move"
+    back = load_result(path)
+    assert not back.success and np.array_equal(back.tension, res.tension) and np.array_equal(back.t, res.t)
+    ok = make_result(success=True, status=SolveStatus.SUCCESS, accuracy=1e-9)
+    ok.save(tmp_path / "ok")
+    with np.load(tmp_path / "ok" / "result.npz") as data:
+        assert "tension" in data.files and not any(f.startswith(LAST_ITERATE) for f in data.files)
+
+
 def test_a_pair_from_two_saves_is_refused(tmp_path):
     """The JSON names its arrays' sha256: an .npz of another save beside it is an error, not
     a result with another path's arrays."""

@@ -344,3 +344,19 @@ def test_a_stiff_drives_warm_start_is_thinned_only_where_its_mode_stays_resolved
     h_max = 2.0 / np.sqrt(200.0 / 8e-4)  # omega h <= 2
     assert np.max(np.diff(ts)) <= h_max and ts.size < t.size and ts[0] == 0.0 and ts[-1] == 1.0
     np.testing.assert_array_equal(ys[0], ts)  # the values of the nodes kept
+
+
+@pytest.mark.parametrize("boundary", ["rest", "hold"])
+def test_a_drive_too_stiff_for_the_node_cap_is_not_solved_and_says_rigid(robot, boundary):
+    """K = 1e9 N m/rad needs a first mesh of 559,026 nodes to resolve its mode (omega h <= 2):
+    the solve allocated them and was killed for memory; K = 1e7 (55,910) ran 4 minutes to its
+    work cap. Now it ends at once with MAX_NODES, no work, and the way on named."""
+    solver = TPBVPSolver(robot, "flexible")
+    res = solver.solve(13.0, 1e9, boundary)
+    assert res.status is SolveStatus.MAX_NODES and not res.success and res.boundary == boundary
+    assert res.stats["node_evaluations"] == 0 and res.stats["first_mesh_nodes"] == 559_026
+    assert "559,026 nodes" in res.message and "rigid" in res.message and "max_nodes" in res.message
+    assert res.summary()["min_tension_N"] is None  # no numbers of a path that was never solved
+    big = TPBVPSolver(robot, "flexible", TPBVPOptions(max_nodes=600_000))
+    assert big._unresolvable(13.0, 1e9, boundary, big.options.meter(None, None)) is None  # a cap that fits: solved
+    assert solver._unresolvable(13.0, 200.0, boundary, solver.options.meter(None, None)) is None  # stiff, resolvable

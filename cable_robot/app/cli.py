@@ -147,6 +147,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="generated C (default) or the CasADi virtual machine")
     p.add_argument("--costate", choices=("minimized", "paper"), default="minimized",
                    help="differentiate H* (default) or H at fixed tau (the paper)")
+    p.add_argument("--max-nodes", type=int_at_least(2, "mesh nodes"), default=None,
+                   help="node cap of the collocation mesh (default: the solver's, 20000)")
     _add_bvp(p)
     _add_tension(p)
     _add_rerun(p, "solve.rrd")

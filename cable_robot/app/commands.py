@@ -74,6 +74,17 @@ def _direct_optimum(args, robot, say):
     return optimum
 
 
+def _direct_check(d, res) -> dict | None:
+    """The direct DLCC an indirect search started from, and how far the two are apart (None
+    for a ``--climb`` search, which solves no NLP): the cross-check of the two methods."""
+    if d is None:
+        return None
+    found = res.dlcc is not None and math.isfinite(res.dlcc)
+    diff = (d.dlcc - res.dlcc) / d.dlcc if d.success and found and d.dlcc else None
+    return {"dlcc_kg": d.dlcc if d.success else None, "success": bool(d.success), "status": d.status.name,
+            "message": d.message, "relative_difference": diff}
+
+
 def cmd_dlcc(args) -> int:
     from ..solvers.dlcc import DLCCStatus
     from ..solvers.method import IndirectSolver
@@ -91,6 +102,8 @@ def cmd_dlcc(args) -> int:
     else:
         if d is not None and not d.success:
             say(f"cable-robot: the direct method failed ({d.message}); the search climbs from m0 without it")
+        elif d is not None:
+            say(f"cable-robot: direct DLCC {d.dlcc:.4g} kg ({d.status.name}); the indirect search brackets around it")
         method = IndirectSolver(robot, args.model, TPBVPOptions(max_evaluations=args.max_evaluations,
                                                                 time_limit=args.time_limit, bvp=args.bvp,
                                                                 **node_cap(args)),
@@ -101,6 +114,8 @@ def cmd_dlcc(args) -> int:
     # one output path for both methods: print, then save, then record
     interrupted = res.status is DLCCStatus.INTERRUPTED
     out = _dlcc_summary(res, args.warnings)
+    if args.method != "direct":
+        out["direct"] = _direct_check(d, res)
     out["hint"] = None
     if res.status is DLCCStatus.START_INFEASIBLE:
         from .diagnosis import duration_hint
@@ -110,6 +125,12 @@ def cmd_dlcc(args) -> int:
         print(dumps(out), flush=True)
     else:
         _print_dlcc(res)
+        check = out.get("direct")
+        if check is not None:
+            print(f"  direct NLP (N = {args.intervals}): "
+                  + (f"{check['dlcc_kg']:.4g} kg" if check["success"] else f"failed ({check['message']})")
+                  + ("" if check["relative_difference"] is None
+                     else f"; the indirect DLCC is {100 * check['relative_difference']:.2f} % below it"))
     sys.stdout.flush()
     unsaved = None
     if args.out is not None:  # after printing: a failed write loses nothing
@@ -198,11 +219,19 @@ def _above_static_capacity(args, robot, cap: float) -> int:
 
     K = None if args.model == "rigid" else float(
         args.stiffness if args.stiffness is not None else robot.drives.array("stiffness")[0])
-    msg = hold_infeasible(args.model, args.payload, cap)
+    msg = hold_infeasible(args.model, args.payload, cap, _dlcc_command(args))
     _print_solve(args, {"model": args.model, "stiffness": K, "payload_kg": args.payload, "boundary": "hold",
                         "success": False, "status": "STATIC_CAPACITY", "message": msg})
     print(f"cable-robot solve: infeasible (STATIC_CAPACITY): {msg}", file=sys.stderr)
     return exitcodes.FAILED
+
+
+def _dlcc_command(args) -> str:
+    """The `dlcc` command of the same robot, model, K, duration and boundary as a `solve` request."""
+    from .diagnosis import dlcc_command
+
+    return dlcc_command(args.model, args.boundary, robot=args.robot, stiffness=args.stiffness,
+                        tf=getattr(args, "tf", None))
 
 
 def cmd_solve(args) -> int:
@@ -214,14 +243,16 @@ def cmd_solve(args) -> int:
     cap = robot.static_capacity()
     if args.boundary == "hold" and args.payload > cap:
         return _above_static_capacity(args, robot, cap)
-    options = TPBVPOptions(backend=args.backend, costate=args.costate, bvp=args.bvp, tension=args.tension == "on")
+    options = TPBVPOptions(backend=args.backend, costate=args.costate, bvp=args.bvp, tension=args.tension == "on",
+                           **node_cap(args))
     solver = TPBVPSolver(robot, args.model, options, progress=say)
     say(f"cable-robot: solving the {args.model} TPBVP for {args.payload:g} kg on {robot.name} ...")
     result = solver.solve(args.payload, stiffness=args.stiffness, boundary=args.boundary)
     s = result.summary()
     s["tension"] = result.stats.get("tension")  # the bounds, the barrier and the slack on mesh and replay
     s["drive_mode"] = result.stats.get("drive_mode")  # stiff or not, its damping and what it cost (docs/model.md §4.2)
-    s["hint"] = None if result.success else (capacity_hint(args.model, args.boundary, args.payload, cap)
+    s["hint"] = None if result.success else (capacity_hint(args.model, args.boundary, args.payload, cap,
+                                                           _dlcc_command(args))
                                              or duration_hint(robot, args.payload))
     _print_solve(args, s)
     warn("solve", tension_warnings(args.model, s.get("min_tension_N")) if result.success else [])
@@ -229,7 +260,7 @@ def cmd_solve(args) -> int:
 
     unsaved = None
     if args.out is not None:  # after printing: a failed write loses nothing
-        unsaved = deferred(lambda: save(f"the result into {args.out}", lambda: result.save(args.out)))
+        unsaved = deferred(lambda: save(f"the result into {args.out}", lambda: result.save(args.out, extra={"hint": s["hint"]})))
         if unsaved is None:
             say(f"cable-robot: wrote {args.out / 'result.json'} and {args.out / 'result.npz'}")
     # the recording too when the files failed: every failure is reported, in one line

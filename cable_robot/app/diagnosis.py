@@ -10,14 +10,32 @@ DLCC is 22.9 kg), so a failed `rest` solve above it gets a hint, not a verdict.
 from __future__ import annotations
 
 import math
+import shlex
 
 
-def hold_infeasible(model: str, payload: float, capacity: float) -> str:
-    """Why a `hold` payload above the static capacity has no trajectory (the solve's message)."""
+def dlcc_command(model: str, boundary: str = "rest", *, robot=None, stiffness: float | None = None,
+                 tf: float | None = None) -> str:
+    """The `cable-robot dlcc` command line of the same robot, model, K, duration and boundary as
+    the request a hint is for (only the options that request set)."""
+    parts = ["cable-robot dlcc", f"--model {model}"]
+    if robot is not None:
+        parts.append(f"--robot {shlex.quote(str(robot))}")
+    if stiffness is not None and model != "rigid":
+        parts.append(f"--stiffness {stiffness:g}")
+    if tf is not None:
+        parts.append(f"--tf {tf:g}")
+    if boundary != "rest":
+        parts.append(f"--boundary {boundary}")
+    return " ".join(parts)
+
+
+def hold_infeasible(model: str, payload: float, capacity: float, command: str | None = None) -> str:
+    """Why a `hold` payload above the static capacity has no trajectory (the solve's message);
+    ``command``: the `dlcc` command line to suggest (default: :func:`dlcc_command` of ``model``)."""
+    command = command or dlcc_command(model, "hold")
     return (f"{payload:g} kg exceeds the static capacity {capacity:.4g} kg by {payload - capacity:.3g} kg: the "
             "motors cannot hold the load at the ends, so no `hold` trajectory exists (docs/model.md section 5); "
-            f"not solved. The `hold` DLCC is at most {capacity:.4g} kg: `cable-robot dlcc --model {model} "
-            "--boundary hold`")
+            f"not solved. The `hold` DLCC is at most {capacity:.4g} kg: `{command}`")
 
 
 def _kg(value: float) -> str:
@@ -25,13 +43,14 @@ def _kg(value: float) -> str:
     return f"{value:.4g}" if abs(value) < 1e4 else f"{value:,.0f}"
 
 
-def capacity_hint(model: str, boundary: str, payload: float, capacity: float) -> str | None:
-    """A hint for a failed solve: None unless a `rest` payload is above the static capacity."""
+def capacity_hint(model: str, boundary: str, payload: float, capacity: float, command: str | None = None) -> str | None:
+    """A hint for a failed solve: None unless a `rest` payload is above the static capacity;
+    ``command``: the `dlcc` command line to suggest (default: :func:`dlcc_command` of ``model``)."""
     if boundary != "rest" or not math.isfinite(capacity) or not payload > capacity:
         return None
     return (f"{_kg(payload)} kg is {_kg(payload - capacity)} kg above the static capacity {capacity:.4g} kg (the most "
             "the motors can hold at rest at the ends): the payload is likely beyond the capacity; find it with "
-            f"`cable-robot dlcc --model {model}`")
+            f"`{command or dlcc_command(model)}`")
 
 
 #: A tension this far below 0 [N] or less is a solver's tolerance, not a pushing cable: a direct
