@@ -246,7 +246,7 @@ def test_a_failed_write_after_the_solve_keeps_the_printed_result(capsys, tmp_pat
     """--out that breaks only at write time: the result is on stdout, one line says what failed."""
     import cable_robot.solvers.result as result_mod
 
-    def fail(self, directory, stem="result"):
+    def fail(self, directory, stem="result", extra=None):
         raise PermissionError(13, "Permission denied", str(directory))
 
     monkeypatch.setattr(result_mod.TrajectoryResult, "save", fail)
