@@ -285,16 +285,16 @@ class TPBVPSolver(TensionStages):
         (the rigid model is the limit K -> infinity), which the message says, with the ways on.
         The result has the status MAX_NODES, the end states on a two-node mesh and zero work.
         """
-        K, x0, xf, params, stats, label = self._prologue(payload, stiffness, "rest")
-        mode = self._mode(params)
+        mode = self.mode_at(stiffness)
+        if not mode.stiff:  # every soft drive's solve: nothing to compute
+            return None
         o = self.options
         duration = self.robot.task.tf if tf is None else float(tf)
-        if not mode.stiff:
-            return None
         need = int(graded_nodes(duration, o.initial_nodes, mode.fastest).size)
         if need <= o.max_nodes:
             return None
         t_start, cpu_start = time.perf_counter(), time.process_time()
+        K, x0, xf, params, stats, label = self._prologue(payload, stiffness, "rest")
         k = float(np.max(np.atleast_1d(K)))
         message = (f"not solved: the drive mode of K = {k:g} N m/rad (omega = {mode.fastest:.4g} rad/s, "
                    f"{mode.phase:.3g} rad over the {duration:g} s move) needs a first mesh of {need:,} nodes "
