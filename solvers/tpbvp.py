@@ -283,7 +283,9 @@ class TPBVPSolver(TensionStages):
         default drives, whose solve allocated them all and ran out of memory, and 55,910 at
         K = 1e7, which ran for 4 minutes to its work cap. Such a drive is rigid for this move
         (the rigid model is the limit K -> infinity), which the message says, with the ways on.
-        The result has the status MAX_NODES, the end states on a two-node mesh and zero work.
+        The result has the status MAX_NODES, the end states on a two-node mesh and zero work
+        (for ``hold`` the same result relabelled: the model's states only, without the
+        commanded-torque rows a solved `hold` path has).
         """
         mode = self.mode_at(stiffness)
         if not mode.stiff:  # every soft drive's solve: nothing to compute
