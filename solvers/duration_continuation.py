@@ -7,10 +7,10 @@ included, where the same solve at tf = 0.8 s converges. The optimum itself chang
 smoothly with the duration, so :func:`continue_in_duration`
 
 1. solves from the quintic at longer durations, ``duration_growth`` times longer each
-   (at most ``duration_rungs`` of them), until one converges; or at shorter ones, as many
-   times shorter, when the failed solve's first stage was the unconstrained one: the
-   motor bounds did not stop it, a long move did (the rigid 13 kg solve at tf = 20 s
-   diverged on its first mesh, from the quintic and at 30, 45 and 67.5 s);
+   (at most ``duration_rungs`` of them), until one converges; if none does and the failed
+   solve's first stage was the unconstrained one, then at as many shorter ones: a long move
+   fails there too (the rigid 13 kg solve at tf = 20 s diverged on its first mesh, from the
+   quintic and at 30, 45 and 67.5 s, and converges from 13.3 s);
 2. walks back to the move's own duration, each solve warm-started by its neighbour
    stretched in time (:func:`.guesses.rescaled`): the whole way at once, and where a step
    fails, half of it (in log tf), at most :data:`MAX_FAILED_STEPS` failures in all.
@@ -55,9 +55,9 @@ def _share(meter: Meter, share: float) -> Meter:
 
 def _unconstrained_failed(first: TrajectoryResult) -> bool:
     """Whether the failed solve's first stage was the one without the bounds (from the
-    quintic): then the motors are not what stops it, and a long move is (the rigid solve at
-    tf = 20 s diverged on its 51 nodes, where tf = 12 s converges), so the continuation
-    comes from shorter durations instead of longer ones."""
+    quintic): then a long move may be what stops it (the rigid solve at tf = 20 s diverged
+    on its 51 nodes, where tf = 12 s converges), so shorter durations are tried after the
+    longer ones."""
     stages = first.stats.get("stages") or []
     return bool(stages) and stages[0].get("bounds_on") == 0.0 and stages[0].get("status") != 0
 
@@ -103,14 +103,20 @@ def continue_in_duration(solver, payload: float, first: TrajectoryResult, meter:
             meter.evaluations += sub.evaluations
 
     anchor = None
-    sign = -1 if _unconstrained_failed(first) else 1
-    for k in range(1, o.duration_rungs + 1):
-        if meter.exhausted:
-            break
-        duration = tf * o.duration_growth ** (sign * k)
-        res = record(step(None, duration), duration, True)
-        if res.converged:
-            anchor = res
+    # longer durations first; shorter ones only after them, and only where the unconstrained
+    # stage failed (deciding the direction by that alone sent the rigid seed of a K = 200,
+    # tf = 0.8 s search at 19.04 kg the wrong way: its unconstrained stage fails too)
+    signs = (1, -1) if _unconstrained_failed(first) else (1,)
+    for sign in signs:
+        for k in range(1, o.duration_rungs + 1):
+            if meter.exhausted:
+                break
+            duration = tf * o.duration_growth ** (sign * k)
+            res = record(step(None, duration), duration, True)
+            if res.converged:
+                anchor = res
+                break
+        if anchor is not None:
             break
     out = first
     if anchor is not None:

@@ -66,15 +66,17 @@ def test_a_short_move_is_reached_from_a_longer_one(robot):
 
 
 def test_a_long_move_is_reached_from_a_shorter_one(robot):
-    """At tf = 20 s the unconstrained first stage diverges on its first mesh: the motors are not
-    the trouble, the length is, and longer durations failed too (30, 45, 67.5 s). The
-    continuation comes from 20 / 1.5 = 13.3 s instead, and the path replays to the goal."""
+    """At tf = 20 s the unconstrained first stage diverges on its first mesh: the length is the
+    trouble, and the longer durations fail too (30, 45, 67.5 s). The continuation then comes
+    from 20 / 1.5 = 13.3 s, and the path replays to the goal."""
     from cable_robot.solvers.tpbvp import TPBVPSolver
 
     res = TPBVPSolver(robot.with_duration(20.0), "rigid").solve(13.0)
     steps = res.stats["duration_continuation"]
     assert res.success and res.verified and res.t[-1] == pytest.approx(20.0)
-    assert steps[0] == {**steps[0], "tf_s": pytest.approx(20.0 / 1.5), "cold": True, "status": "SUCCESS"}
+    assert [s["tf_s"] for s in steps[:3]] == pytest.approx([30.0, 45.0, 67.5])
+    assert all(s["cold"] and s["status"] != "SUCCESS" for s in steps[:3])
+    assert steps[3] == {**steps[3], "tf_s": pytest.approx(20.0 / 1.5), "cold": True, "status": "SUCCESS"}
     assert steps[-1]["tf_s"] == pytest.approx(20.0) and not steps[-1]["cold"]
 
 
