@@ -386,7 +386,9 @@ class PayloadSearch:
                           "and the direct method estimates it")
             else:
                 advice = "no payload converged: the move may be too short for the motors (lengthen tf)"
-            return self._done(method, float("nan"), first, None, t_start,
+            # the smallest payload that failed, as a bracket's upper end is (after a descent, the last)
+            lowest = min(t.payload for t in self.tries if not t.feasible)
+            return self._done(method, float("nan"), lowest, None, t_start,
                               f"the starting payload {first:g} kg is already infeasible ({why.status}: "
                               f"{why.message}){down}; {advice}", DLCCStatus.START_INFEASIBLE)
         lo, hi = m0, float("nan")

@@ -62,3 +62,8 @@ def test_a_move_too_short_for_the_motors_is_named_and_a_feasible_one_is_not(robo
     hint = duration_hint(robot.with_duration(0.05), 13.0)
     assert hint is not None and "too short for the motors" in hint and "tf = 0.05 s" in hint
     assert "times the stall torque" in hint and "lengthen the move (--tf" in hint
+    # at 0.05 s the empty platform alone asks too much: a lighter payload is not advised
+    assert "lower the payload" not in hint and "even with no payload it needs" in hint
+    # at 0.3 s the 13 kg move is out of reach but the empty one is not: a lighter payload may help
+    short = duration_hint(robot.with_duration(0.3), 13.0)
+    assert short is not None and short.endswith("or lower the payload")

@@ -89,6 +89,7 @@ def test_a_start_with_no_feasible_payload_below_it_is_reported(start_13):
     assert [t.payload for t in res.tries] == [13.0 / 2**k for k in range(DESCENT_HALVINGS + 1)]
     assert "already infeasible" in res.message and "down to 0.812 kg" in res.message
     assert "start lower" not in res.message and "too short" in res.message  # it did start lower
+    assert res.upper == min(t.payload for t in res.tries)  # the smallest failed payload, not the start
 
 
 def test_bad_arguments(robot):
@@ -217,6 +218,7 @@ def test_a_hold_start_above_the_static_capacity_is_reported(robot):
 def test_a_start_stopped_by_the_node_cap_says_which_cap(robot):
     res = dlcc(robot, "rigid", m0=13.0, options=dataclasses.replace(FAST, max_nodes=60))
     assert res.status is DLCCStatus.START_INFEASIBLE and res.tries[0].status == "MAX_NODES"
+    assert res.upper == 13.0  # no descent after a node cap: the one try
     assert "--max-nodes" in res.message and "start lower" not in res.message
 
 

@@ -114,7 +114,8 @@ def smooth_move_demand(robot, payload: float, samples: int = 101) -> tuple[float
 def duration_hint(robot, payload: float) -> str | None:
     """A hint for a failed solve whose move is too short for the motors (else None): when the
     smooth move over tf needs more than :data:`DEMAND_LIMIT` times the stall torque or the
-    no-load speed (:func:`smooth_move_demand`)."""
+    no-load speed (:func:`smooth_move_demand`). It advises a lighter payload only if the move
+    without one is within that limit."""
     try:
         torque, speed = smooth_move_demand(robot, payload)
     except Exception:  # noqa: BLE001 - a hint must never hide the solver's own answer
@@ -125,6 +126,14 @@ def duration_hint(robot, payload: float) -> str | None:
     need = " and ".join(what for what, ok in ((f"{torque:.3g} times the stall torque tau_s", torque > DEMAND_LIMIT),
                                               (f"{speed:.3g} times the no-load speed omega_m", speed > DEMAND_LIMIT))
                         if ok)
+    # the speed does not depend on the payload, and the platform's own inertia stays: with no
+    # payload the demand can still be out of reach, and then a lighter payload cannot help
+    try:
+        empty = max(smooth_move_demand(robot, 0.0)) if payload > 0 else max(torque, speed)
+    except Exception:  # noqa: BLE001
+        empty = 0.0
+    lighter = (f"; even with no payload it needs {empty:.3g} times the motor line, so a lighter payload does not help"
+               if empty > DEMAND_LIMIT else " or lower the payload")
     return (f"the move is likely too short for the motors: a smooth rest-to-rest path over tf = {tf:g} s needs "
             f"{need} (the motor line, docs/model.md section 3); lengthen the move (--tf, or [task] tf; "
-            "inertial torques fall as 1/tf^2) or lower the payload")
+            f"inertial torques fall as 1/tf^2){lighter}")
