@@ -67,3 +67,24 @@ def test_a_move_too_short_for_the_motors_is_named_and_a_feasible_one_is_not(robo
     # at 0.3 s the 13 kg move is out of reach but the empty one is not: a lighter payload may help
     short = duration_hint(robot.with_duration(0.3), 13.0)
     assert short is not None and short.endswith("or lower the payload")
+
+
+def test_a_duration_the_continuation_reached_is_named():
+    """A failed solve whose duration continuation converged at another duration names the
+    nearest one that carried the payload (K = 0.01 N m/rad at 13 kg: 1.43 s, not 1 s)."""
+    from cable_robot.app.diagnosis import continuation_hint
+
+    tried = [{"tf_s": 1.5, "cold": True, "status": "SUCCESS"}, {"tf_s": 1.0, "cold": False, "status": "SINGULAR_JACOBIAN"},
+             {"tf_s": 1.2247, "cold": False, "status": "TOLERANCE_NOT_MET"},
+             {"tf_s": 1.4262, "cold": False, "status": "SUCCESS"}, {"tf_s": 1.0, "cold": False, "status": "WORK_LIMIT"}]
+    hint = continuation_hint({"duration_continuation": tried}, 1.0)
+    assert hint is not None and "is carried over tf = 1.43 s" in hint and "too short" in hint and "--tf" in hint
+    # converged but refused (a tension check) is named as such, not as carried
+    refused = [{"tf_s": 1.5, "cold": True, "status": "TENSION_VIOLATED"}]
+    assert "converges over tf = 1.5 s (the duration continuation, TENSION_VIOLATED)" in continuation_hint(
+        {"duration_continuation": refused}, 1.0)
+    # a shorter duration that converged (a long move continued from shorter ones)
+    assert "lighter payload" in continuation_hint({"duration_continuation": [
+        {"tf_s": 13.3, "cold": True, "status": "SUCCESS"}]}, 20.0)
+    for nothing in ({}, {"duration_continuation": []}, {"duration_continuation": tried[1:3]}):
+        assert continuation_hint(nothing, 1.0) is None

@@ -237,7 +237,7 @@ def _dlcc_command(args) -> str:
 def cmd_solve(args) -> int:
     from ..solvers.tpbvp import TPBVPOptions, TPBVPSolver
 
-    from .diagnosis import capacity_hint, duration_hint, tension_warnings
+    from .diagnosis import capacity_hint, continuation_hint, duration_hint, tension_warnings
 
     say, robot = begin(args)
     cap = robot.static_capacity()
@@ -253,6 +253,7 @@ def cmd_solve(args) -> int:
     s["drive_mode"] = result.stats.get("drive_mode")  # stiff or not, its damping and what it cost (docs/model.md §4.2)
     s["hint"] = None if result.success else (capacity_hint(args.model, args.boundary, args.payload, cap,
                                                            _dlcc_command(args))
+                                             or continuation_hint(result.stats, robot.task.tf, _dlcc_command(args))
                                              or duration_hint(robot, args.payload))
     _print_solve(args, s)
     warn("solve", tension_warnings(args.model, s.get("min_tension_N")) if result.success else [])

@@ -111,6 +111,36 @@ def smooth_move_demand(robot, payload: float, samples: int = 101) -> tuple[float
     return torque, speed
 
 
+def continuation_hint(stats: dict, tf: float, command: str = "cable-robot dlcc") -> str | None:
+    """A hint for a failed ``rest`` solve whose duration continuation (docs/model.md §6) converged
+    at another duration but not at the move's own ``tf`` [s] (else None): it names the duration
+    nearest to tf that the payload was carried over (or converged at), so the user can take it.
+
+    Args:
+        stats: The failed result's ``stats`` (``stats["duration_continuation"]``: the durations
+            tried [s] and their statuses).
+        tf: The move's duration [s].
+        command: The `cable-robot dlcc` command line of the request (:func:`dlcc_command`).
+    """
+    from ..solvers.result import CONVERGED
+
+    converged = {status.name for status in CONVERGED}
+    tried = [d for d in (stats or {}).get("duration_continuation") or ()
+             if d.get("status") in converged and not math.isclose(float(d["tf_s"]), tf)]
+    if not tried:
+        return None
+    near = min(tried, key=lambda d: abs(math.log(float(d["tf_s"]) / tf)))
+    carried = near["status"] == "SUCCESS"
+    longer = float(near["tf_s"]) > tf
+    return (f"the same payload {'is carried' if carried else 'converges'} over tf = {float(near['tf_s']):.3g} s "
+            f"(the duration continuation{'' if carried else ', ' + near['status']}), but the continuation from it "
+            f"to tf = {tf:g} s did not converge: "
+            + ("the move is likely too short for these drives at this payload; lengthen it (--tf, or [task] tf) "
+               f"or find the capacity at this duration ({command})" if longer else
+               "a shorter move was solved; lengthening this one may make it harder still, so try a lighter payload "
+               f"({command})"))
+
+
 def duration_hint(robot, payload: float) -> str | None:
     """A hint for a failed solve whose move is too short for the motors (else None): when the
     smooth move over tf needs more than :data:`DEMAND_LIMIT` times the stall torque or the
