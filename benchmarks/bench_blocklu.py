@@ -28,6 +28,8 @@ import time
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from cable_robot.app.argtypes import int_at_least
+
 
 def _case(m: int, repeat: int, n: int = 48, na: int = 24) -> dict:
     from cable_robot.solvers.bvp.blocklu import BlockLU
@@ -54,10 +56,27 @@ def _case(m: int, repeat: int, n: int = 48, na: int = 24) -> dict:
             "factor_bytes": int(lu.nbytes)}
 
 
+def _counts(text: str) -> list[int]:
+    """The block counts of ``--blocks``, each a whole number >= 2."""
+    from cable_robot.errors import ParameterError
+
+    out = []
+    for item in (m.strip() for m in text.split(",")):
+        try:
+            m = int(item)
+        except ValueError:
+            m = 0
+        if m < 2:
+            raise ParameterError(f"--blocks: each entry must be a whole number of blocks >= 2, got {item!r}",
+                                 value=item, name="blocks")
+        out.append(m)
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--blocks", default="2400,20000", help="comma-separated block counts (default 2400,20000)")
-    ap.add_argument("--repeat", type=int, default=5, help="calls per way; the minimum is reported (default 5)")
+    ap.add_argument("--repeat", type=int_at_least(1, "calls"), default=5, help="calls per way; the minimum is reported (default 5)")
     ap.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     args = ap.parse_args(argv)
     from cable_robot.solvers.bvp.kernels import block_sweeps
@@ -66,7 +85,7 @@ def main(argv=None) -> int:
     if block_sweeps() is None:
         print("warning: no C compiler: solve falls back to the LAPACK loop, the ratio is 1", file=sys.stderr)
     with threadpool_limits(1):
-        rows = [_case(int(m), args.repeat) for m in args.blocks.split(",") if m.strip()]
+        rows = [_case(m, args.repeat) for m in _counts(args.blocks)]
     if args.json:
         print(json.dumps({"n": 48, "rows": rows}, allow_nan=False))
     else:
@@ -78,4 +97,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from cable_robot.app.exitcodes import run_script
+
+    raise SystemExit(run_script("bench_blocklu.py", main))

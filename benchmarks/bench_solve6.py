@@ -112,4 +112,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from cable_robot.app.exitcodes import run_script
+
+    raise SystemExit(run_script("bench_solve6.py", main))

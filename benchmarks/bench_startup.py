@@ -87,4 +87,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from cable_robot.app.exitcodes import run_script
+
+    raise SystemExit(run_script("bench_startup.py", main))

@@ -74,4 +74,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from cable_robot.app.exitcodes import run_script
+
+    raise SystemExit(run_script("bench_tension.py", main))

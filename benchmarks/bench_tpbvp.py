@@ -684,4 +684,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from cable_robot.app.exitcodes import run_script
+
+    raise SystemExit(run_script("bench_tpbvp.py", main))

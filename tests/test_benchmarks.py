@@ -63,3 +63,48 @@ def test_every_benchmark_builds_its_command_line_and_offers_json(path):
         module.main(["--help"])
     assert stop.value.code == 0
     assert "--json" in out.getvalue(), f"{path.name} has no --json"
+
+
+@pytest.mark.parametrize("path", BENCHMARKS, ids=lambda p: p.name)
+def test_every_benchmark_reports_a_bad_argument_in_one_line(path):
+    """Run as a script, each goes through run_script: a ParameterError is one line, exit 2."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    guard = [n for n in tree.body if isinstance(n, ast.If) and "__main__" in ast.unparse(n.test)]
+    assert guard, f"{path.name} has no __main__ guard"
+    calls = [c for c in ast.walk(guard[0]) if isinstance(c, ast.Call) and getattr(c.func, "id", None) == "run_script"]
+    assert calls and ast.literal_eval(calls[0].args[0]) == path.name, path.name
+
+
+def test_run_script_turns_the_package_errors_into_one_line_and_keeps_defects(capsys):
+    from cable_robot.app.exitcodes import INTERRUPTED, USAGE, run_script
+    from cable_robot.errors import ParameterError
+
+    def bad(argv):
+        raise ParameterError(f"--tol must be > 0 [kg], got {argv[0]!r}", value=argv[0], name="tol")
+
+    assert run_script("bench_x.py", bad, ["0"]) == USAGE
+    assert capsys.readouterr().err == "bench_x.py: error: --tol must be > 0 [kg], got '0'\n"
+
+    def stop(argv):
+        raise KeyboardInterrupt
+
+    assert run_script("bench_x.py", stop, []) == INTERRUPTED
+    assert run_script("bench_x.py", lambda argv: 0, []) == 0
+
+    def defect(argv):
+        raise ZeroDivisionError("float division by zero")
+
+    with pytest.raises(ZeroDivisionError):
+        run_script("bench_x.py", defect, [])
+
+
+def test_bench_blocklu_refuses_a_block_count_below_two():
+    spec = importlib.util.spec_from_file_location("_bench_blocklu_counts", BENCHMARKS[0].parent / "bench_blocklu.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    from cable_robot.errors import ParameterError
+
+    assert module._counts("2400, 20000") == [2400, 20000]
+    for bad in ("0", "2400,1", "x", "2400,"):
+        with pytest.raises(ParameterError, match="--blocks"):
+            module._counts(bad)

@@ -32,3 +32,30 @@ class ResultsNotSaved(CableRobotError):
     Args:
         message: What could not be written, where, and why.
     """
+
+
+def run_script(name: str, main, argv=None) -> int:
+    """``main(argv)`` of a script (the benchmarks) with the package's errors as one line.
+
+    A :class:`~cable_robot.errors.CableRobotError` (a bad argument is a ``ParameterError``)
+    is printed as ``name: error: ...`` and gives :data:`USAGE`, an interrupt one line and
+    :data:`INTERRUPTED`; anything else is a defect and keeps its traceback.
+
+    Args:
+        name: The script's name, the prefix of the line.
+        main: Its ``main(argv) -> int``.
+        argv: Its arguments (None: ``sys.argv[1:]``).
+
+    Returns:
+        The exit status.
+    """
+    import sys
+
+    try:
+        return main(argv)
+    except CableRobotError as exc:
+        print(f"{name}: error: {exc}", file=sys.stderr)
+        return USAGE
+    except KeyboardInterrupt:
+        print(f"{name}: interrupted", file=sys.stderr)
+        return INTERRUPTED
