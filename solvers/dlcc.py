@@ -206,6 +206,11 @@ class PayloadSearch:
             return self._try(payload, seed, adaptive=False)
         return res
 
+    def _lightest_failure_above(self, payload: float) -> float:
+        """The lightest payload above ``payload`` [kg] whose last try failed (nan if none)."""
+        last = {t.payload: t.feasible for t in self.tries}  # a payload's last try decides
+        return min((m for m, ok in last.items() if not ok and m > payload + 1e-12), default=float("nan"))
+
     def _capped(self, payload: float) -> bool:
         """Whether the last try of ``payload`` stopped at a node or work cap."""
         last = [t for t in self.tries if t.payload == payload]
@@ -460,7 +465,11 @@ class PayloadSearch:
                 return self._stopped(method, lo, best, t_start, hi)
             if res is None or not res.success:
                 break
-            lo, best, hi, step, climb = hi, res, float("nan"), tol, None
+            # the retried end held: the bracket's next upper end is the lightest payload above it
+            # that failed before (the climb's first failure, which the bisection had moved below),
+            # else none, and the climb goes on from it
+            lo, best, step, climb = hi, res, tol, None
+            hi = self._hi = self._lightest_failure_above(lo)
         top = next(t for t in self.tries if t.payload == hi and not t.feasible)
         note = ("; that try stopped at a cap, which proves no infeasibility: raise the node cap (max_nodes, "
                 "--max-nodes) or the work cap (max_evaluations, --max-evaluations) to look further"

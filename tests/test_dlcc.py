@@ -582,3 +582,20 @@ def test_a_capped_upper_end_is_tried_again_from_the_bracket(start_13):
     # a truly infeasible upper end is tried once more and no further
     capped = [t for t in far.tries if not t.feasible and t.payload == far.upper]
     assert 1 <= len(capped) <= 2
+
+
+def test_after_a_retried_end_holds_the_search_remembers_the_failures_above_it(start_13):
+    """The climb's first failure (15 kg, capped from 13 kg) stays the bracket's upper end after
+    the bisection's capped 14 kg holds on its retry: the next try is the midpoint 14.5 kg, not
+    a new climb from 14 kg in steps of tol that passes 15 kg again."""
+    from cable_robot.solvers.dlcc import PayloadSearch
+
+    res = PayloadSearch(_FarJumpsCap(start_13, capacity=15.6, reach=0.5), None, "rest").run(
+        13.0, step=2.0, tol=0.1, start=start_13)
+    assert res.success and 15.5 <= res.dlcc <= 15.6 + 1e-9 < res.upper, res.tries
+    pay = [t.payload for t in res.tries]
+    retry = [i for i, t in enumerate(res.tries) if t.payload == 14.0 and t.feasible][0]
+    assert pay[1:3] == [15.0, 14.0] and pay[retry + 1] == pytest.approx(14.5)
+    assert [t.feasible for t in res.tries if t.payload == 15.0] == [False, True]  # retried from 14.94 kg
+    assert not any(14.0 < m < 14.5 for m in pay)  # no climb in tol steps between them
+    assert len(res.tries) == 20  # 25 when the climb forgot 15 kg and went on from 14 kg in 0.1 kg steps
