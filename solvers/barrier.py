@@ -61,3 +61,27 @@ def tension_barrier(T, P):
     lower = ca.sum1(relaxed_log_barrier(T - P["T_min"], d, cap))
     upper = ca.sum1(P["T_max_on"] * relaxed_log_barrier(P["T_max"] - T, d, cap))
     return P["barrier"] * (lower + upper)
+
+
+#: The least lever arm [m] the torque barrier's expressions are built with: with the barrier
+#: off (lever 0) its terms stay finite, and are multiplied by 0.
+_LEVER_FLOOR = 1e-3
+
+
+def torque_barrier(c, lower, upper, P):
+    """mu sum_i [b(c_i - lower_i - s) + b(upper_i - s - c_i)]: the motor line kept by the
+    relaxed barrier on the commanded torque c [N m] of the ``hold`` system (docs/model.md §4.1).
+
+    The widths are the tension barrier's times the lever arm l = ``P["torque_barrier"]`` [m]
+    (about the pulley radius, so that delta N of tension and l delta N m of torque weigh
+    alike): delta_t = l delta, sigma_t = l sigma. The bounds are taken in by s = delta_t, so the
+    relaxed part of the barrier (slacks below delta_t, which an optimum may enter) stays
+    inside the line. Unlike the clip, whose slope is 0 beyond the line, the barrier leaves
+    the tension barrier a lever on every torque (a rigid `rest` path at tf = 0.6 s kept all
+    six clipped at t = 0 and a cable 3.2 N below its bound, whatever the tension barrier's
+    width).
+    """
+    lever = ca.fmax(P["torque_barrier"], _LEVER_FLOOR)
+    d, cap = lever * P["barrier_relax"], lever * P["barrier_cap"]
+    inside = ca.sum1(relaxed_log_barrier(c - lower - d, d, cap) + relaxed_log_barrier(upper - d - c, d, cap))
+    return P["barrier"] * inside

@@ -56,7 +56,7 @@ import numpy as np
 from ..errors import ParameterError
 
 from ..drives import DriveModel
-from .barrier import tension_barrier
+from .barrier import tension_barrier, torque_barrier
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,6 +75,9 @@ class ParamLayout:
     ``twist_damping`` [N^2 m^2 s^2/rad^2] (n, weights w of the drive-mode damping term
     1/2 sum_i w_i (beta'd_i - betad_i)^2 of the running cost, 0 = off; flexible drives only,
     docs/model.md §4.2),
+    ``torque_barrier`` [m] (1, the ``hold`` system only: 0 = the motor line is kept by the
+    clip; a lever arm l > 0 = by the relaxed barrier instead, on the commanded torque, with
+    the tension barrier's weight and widths times l, docs/model.md §4.1),
     ``theta`` (n_theta, the robot's numbers of a parametric drive model; none otherwise).
     """
 
@@ -88,7 +91,8 @@ class ParamLayout:
         n = self.n
         return {"m_p": 1, "K": n, "beta0": n, "q0": n, "W": self.nx, "R": n, "pull_only": 1,
                 "bounds_on": 1, "smoothing": 1, "R_rate": n, "T_min": n, "T_max": n, "T_max_on": n,
-                "barrier": 1, "barrier_relax": 1, "barrier_cap": 1, "twist_damping": n, "theta": self.n_theta}
+                "barrier": 1, "barrier_relax": 1, "barrier_cap": 1, "twist_damping": n, "torque_barrier": 1,
+                "theta": self.n_theta}
 
     @property
     def size(self) -> int:
@@ -105,7 +109,7 @@ class ParamLayout:
 
     def pack(self, *, m_p, K, beta0, q0, W=None, R=None, pull_only=1.0, bounds_on=1.0,
              smoothing=0.0, R_rate=None, T_min=0.0, T_max=np.inf, barrier=0.0, barrier_relax=1.0,
-             barrier_cap=10.0, T_max_on=None, twist_damping=0.0, theta=None) -> np.ndarray:
+             barrier_cap=10.0, T_max_on=None, twist_damping=0.0, torque_barrier=0.0, theta=None) -> np.ndarray:
         """Pack parameters into p (defaults: W = 0, R = I, bounds on, pull-only, exact clip,
         R_rate = 1e-3 I, T_min = 0 N, no T_max, tension barrier off, no drive-mode damping).
 
@@ -126,6 +130,9 @@ class ParamLayout:
         if not (np.isfinite(barrier_relax) and np.isfinite(barrier_cap) and 0 < barrier_relax < barrier_cap):
             raise ParameterError(f"the barrier relaxation width must be > 0 N and below its cap, got "
                                  f"{barrier_relax!r} and {barrier_cap!r}", value=barrier_relax, name="barrier_relax")
+        if not (np.isfinite(torque_barrier) and torque_barrier >= 0):
+            raise ParameterError(f"the torque barrier's lever arm must be >= 0 m (0 = the clip), got {torque_barrier!r}",
+                                 value=torque_barrier, name="torque_barrier")
         T_max = np.broadcast_to(np.asarray(T_max, dtype=float).ravel(), (self.n,))
         if T_max_on is not None:  # a packed vector unpacked again: its flags say which bounds are set
             T_max = np.where(np.broadcast_to(np.asarray(T_max_on, dtype=float).ravel(), (self.n,)) > 0, T_max, np.inf)
@@ -140,7 +147,7 @@ class ParamLayout:
                 "pull_only": pull_only, "bounds_on": bounds_on, "smoothing": smoothing,
                 "R_rate": np.full(self.n, 1e-3) if R_rate is None else R_rate, "T_min": T_min, "T_max": T_max,
                 "T_max_on": T_max_on, "barrier": barrier, "barrier_relax": barrier_relax,
-                "barrier_cap": barrier_cap, "twist_damping": damping, "theta": theta}
+                "barrier_cap": barrier_cap, "twist_damping": damping, "torque_barrier": torque_barrier, "theta": theta}
         p = np.empty(self.size)
         for name, sl in self.slices().items():
             v = np.broadcast_to(np.asarray(vals[name], dtype=float).ravel(), (sl.stop - sl.start,))
@@ -366,11 +373,15 @@ def _build_hold(model: DriveModel) -> HamiltonianSystem:
     upper, lower = model.bounds(x, P["pull_only"], *th)
     eps = P["smoothing"]
     clipped = smooth_clip(c, lower, upper, eps)
-    tau_a = P["bounds_on"] * clipped + (1 - P["bounds_on"]) * c
+    # with the torque barrier on (a lever arm > 0) the motor applies c itself, which the barrier
+    # keeps inside the line; else c clipped to it (off, the expressions are those without it)
+    by_barrier = P["torque_barrier"] > 0
+    tau_a = by_barrier * c + (1 - by_barrier) * (P["bounds_on"] * clipped + (1 - P["bounds_on"]) * c)
     u = -psi_c / P["R_rate"]
     f, T = model.ode_tension(x, tau_a, P["m_p"], P["K"], P["beta0"], P["q0"], *th)
     L = (0.5 * ca.dot(P["W"] * x, x) + 0.5 * ca.dot(P["R"] * tau_a, tau_a)
-         + 0.5 * ca.dot(P["R_rate"] * u, u) + tension_barrier(T, P) + _twist_damping(model, x, P, th))
+         + 0.5 * ca.dot(P["R_rate"] * u, u) + tension_barrier(T, P) + _twist_damping(model, x, P, th)
+         + by_barrier * P["bounds_on"] * torque_barrier(c, lower, upper, P))
     H = L + ca.dot(psi_a, ca.vertcat(f, u))
     ydot = ca.vertcat(f, u, -ca.gradient(H, xa))
     return HamiltonianSystem(

@@ -31,6 +31,15 @@ TORQUE_STATE_TRIGGER = 1.0
 #: width. It pushes a dipping tension back inside where a narrower width (delta / 10) did not
 #: converge: K = 50 at tf = 0.6 s and 6.0 kg, -0.235 N with (0.01, 0.1), +0.096 N with this one.
 STRONG_BARRIER = (0.1, 0.3)
+#: How the torque-state stage tightens its barrier: delta / 2 per stage, at most this many
+#: times (1 N to 4 mN). With the motor line kept by the torque barrier the violation shrinks
+#: steadily with delta (rigid, tf = 0.6 s, 6.806 kg: -3.9, -2.1, -0.96, -0.33, -0.08 N, then
+#: inside at 31 mN), where delta / 10 stalled at once.
+TORQUE_STATE_TIGHTEN = (2.0, 8)
+#: Such a tightening stops at a stage that leaves more than this share of the violation before
+#: it: a bound out of reach does not yield (a T_max below the tension that holds the load at the
+#: start: 21.8, 21.8, 21.9, 22.0 N ... to the work cap; a reachable one shrank by 43-93 %).
+TIGHTEN_SHRINK = 0.9
 
 
 class TensionStages:
@@ -135,21 +144,25 @@ class TensionStages:
         self.progress(f"{say} mu={mu:g} delta={delta:g} N: {new.message} ({new.x.size} nodes, {new.niter} iterations)")
         return new
 
-    def _tighten(self, sol, x0, xf, params, barrier, *, boundary, stats, label, payload, meter: Meter):
+    def _tighten(self, sol, x0, xf, params, barrier, *, boundary, stats, label, payload, meter: Meter,
+                 schedule: tuple[float, int] | None = None):
         """Shrink the relaxation width delta of a converged barrier solution whose tension still
         leaves its bounds (the relaxed barrier's slope at a zero slack is finite, about
         20 mu / delta, so near the capacity its optimum can dip below T_min): delta / 10 per
-        stage, at most ``TPBVPOptions.barrier_tighten`` times. A log barrier (delta -> 0) keeps
+        stage, at most ``TPBVPOptions.barrier_tighten`` times (``schedule``: (factor, times)
+        instead, stopping at a stage that leaves more than :data:`TIGHTEN_SHRINK` of the
+        violation before it). A log barrier (delta -> 0) keeps
         every strictly feasible problem's optimum inside. If a tension is still outside after
         that, one stage of :data:`STRONG_BARRIER` from the last converged solution, kept if it
         converges with a larger slack. Returns (solution, barrier, completed)."""
         slack = self._min_slack(sol, params, boundary, barrier)
-        for _ in range(self.options.barrier_tighten):
+        factor, times = schedule or (10.0, self.options.barrier_tighten)
+        for _ in range(times):
             if slack >= 0:
                 break
             if meter.exhausted:
                 return sol, barrier, False
-            mu, delta = barrier[0], barrier[1] / 10
+            mu, delta = barrier[0], barrier[1] / factor
             new = self._barrier_stage(sol, x0, xf, params, (mu, delta), boundary=boundary, stats=stats, meter=meter,
                                       say=f"[{label} m_p={payload:g} kg] tension {-slack:.3g} N below its bound: "
                                           "barrier")
@@ -158,7 +171,9 @@ class TensionStages:
             if new.status != 0:
                 break  # keep the converged solution: it is judged as it is
             sol, barrier = new, (mu, delta)
-            slack = self._min_slack(sol, params, boundary, barrier)
+            before, slack = slack, self._min_slack(sol, params, boundary, barrier)
+            if schedule is not None and slack < 0 and -slack > TIGHTEN_SHRINK * -before:
+                break  # the violation does not shrink with delta: no taut path near (an unreachable bound)
         if slack < 0 and not meter.exhausted and barrier != STRONG_BARRIER:
             new = self._barrier_stage(sol, x0, xf, params, STRONG_BARRIER, boundary=boundary, stats=stats, meter=meter,
                                       say=f"[{label} m_p={payload:g} kg] tension still {-slack:.3g} N below its "
@@ -181,20 +196,26 @@ class TensionStages:
         R_u, with the tension a function of the state, so the barrier goes into L. Unlike
         ``hold``, c is free at both ends (its costate is zero there: a NaN end condition,
         :func:`cable_robot.solvers.bvp.native.end_conditions`), which leaves the `rest`
-        boundary conditions of the model. Seeded by the converged ``rest`` solution ``sol``
-        (or warm-started from ``warm``, an earlier result of this stage); with the barrier
-        :data:`TORQUE_STATE_BARRIER`, then tightened as the other stages are.
+        boundary conditions of the model. The motor line is kept by the torque barrier
+        (:func:`cable_robot.solvers.barrier.torque_barrier`, its lever arm the mean pulley
+        radius) instead of the clip, whose zero slope beyond the line left the tension barrier
+        no lever where every torque was saturated. Seeded by the converged ``rest`` solution
+        ``sol`` (or warm-started from ``warm``, an earlier result of this stage); with the
+        barrier :data:`TORQUE_STATE_BARRIER`, then tightened by :data:`TORQUE_STATE_TIGHTEN`.
 
         Returns:
             None when the tension bounds do not bind on ``sol`` (its slack is at least
             :data:`TORQUE_STATE_TRIGGER`, or tension is not required, or the model's tension is a function
             of its state, or ``sol`` did not converge); else ``(solution, barrier, completed,
-            x0a, xfa)`` of the torque-state system, whose end states ``x0a``, ``xfa`` hold NaN
-            for the free torques.
+            x0a, xfa, params)`` of the torque-state system, whose end states ``x0a``, ``xfa`` hold NaN
+            for the free torques, and ``params`` are the solve's parameters with its
+            ``torque_barrier`` lever arm [m] (the result's controls are evaluated with them).
         """
         o = self.options
         nx, n = self.nx, self.robot.n
         on = 1.0 if o.bounds else 0.0
+        # the motor line by the torque barrier, its widths scaled by the pulley radius
+        params = {**params, "torque_barrier": float(np.mean(self.robot.drives.array("pulley_radius")))}
         system, ev = self._machinery("hold")
         R_rate = system.layout.unpack(self._params(params, 1.0, 0.0))["R_rate"]
         free = np.full(n, np.nan)
@@ -202,7 +223,8 @@ class TensionStages:
         if warm is not None:
             t, y = self._warm(warm.t, np.vstack([warm.x, warm.torque_state[:n], warm.psi, warm.torque_state[n:]]),
                               params)
-            stats["torque_state"] = {"R_rate": float(np.max(R_rate)), "warm_start_payload_kg": warm.payload}
+            stats["torque_state"] = {"R_rate": float(np.max(R_rate)), "warm_start_payload_kg": warm.payload,
+                                     "torque_barrier_m": params["torque_barrier"]}
         else:
             if not o.tension or self.system.tension_barrier or sol.status != 0 or not np.all(np.isfinite(sol.y)):
                 return None
@@ -215,15 +237,17 @@ class TensionStages:
             self.progress(f"[{label} m_p={payload:g} kg] {where}: on with the torque as a state, through the "
                           "tension barrier")
             t, y = self._torque_state_seed(sol.x, sol.y[:nx], tau, sol.y[nx:], params)
-            stats["torque_state"] = {"R_rate": float(np.max(R_rate)), "seed_min_slack_N": slack}
+            stats["torque_state"] = {"R_rate": float(np.max(R_rate)), "seed_min_slack_N": slack,
+                                     "torque_barrier_m": params["torque_barrier"]}
         barrier = TORQUE_STATE_BARRIER
         new, completed = self._homotopy(t, y, x0a, xfa, params, [(on, self._width("hold", params))], ev=ev,
                                         stats=stats, label=label + " torque-state", payload=payload, meter=meter,
                                         tried_full=True, barrier=barrier)
         if completed and new.status == 0:
             new, barrier, completed = self._tighten(new, x0a, xfa, params, barrier, boundary="hold", stats=stats,
-                                                    label=label, payload=payload, meter=meter)
-        return new, barrier, completed, x0a, xfa
+                                                    label=label, payload=payload, meter=meter,
+                                                    schedule=TORQUE_STATE_TIGHTEN)
+        return new, barrier, completed, x0a, xfa, params
 
     def _torque_state_seed(self, t, x, tau, psi, params):
         """A guess of the torque-state system from a path with the torque as the control: the

@@ -103,7 +103,8 @@ class TPBVPSolver(TensionStages):
                                        bounds_on=bounds_on, smoothing=smoothing, T_min=d.array("min_tension"),
                                        T_max=d.array("max_tension"), barrier=barrier[0],
                                        barrier_relax=barrier[1], barrier_cap=o.barrier_cap,
-                                       twist_damping=self._mode(params).weights, theta=self._theta)
+                                       twist_damping=self._mode(params).weights,
+                                       torque_barrier=params.get("torque_barrier", 0.0), theta=self._theta)
 
     def mode_at(self, stiffness=None) -> DriveMode:
         """The drive mode of a solve at ``stiffness`` [N m/rad] (None: the robot file's;
@@ -328,7 +329,7 @@ class TPBVPSolver(TensionStages):
                 and guess.boundary == "rest"):  # warm-start the torque-state system from its last solution
             taut = self._torque_state_stage(None, x0, xf, params, stats=stats, label=label, payload=payload,
                                             meter=meter, warm=guess)
-            sol, barrier, completed, x0a, xfa = taut
+            sol, barrier, completed, x0a, xfa, params = taut
             self._account(stats, sol, meter, t_start, cpu_start, self._machinery("hold")[1])
             return self._result(sol, payload, K, "rest", x0a, xfa, params, stats, completed=completed, meter=meter,
                                 barrier=barrier, machinery="hold")
@@ -367,7 +368,7 @@ class TPBVPSolver(TensionStages):
         taut = self._torque_state_stage(sol, x0, xf, params, stats=stats, label=label, payload=payload,
                                         meter=meter) if completed else None
         if taut is not None:  # the tensions depend on the torque: solved with the torque as a state
-            sol, barrier, completed, x0, xf = taut
+            sol, barrier, completed, x0, xf, params = taut
             machinery = "hold"
         self._account(stats, sol, meter, t_start, cpu_start, self._machinery(machinery)[1])
         return self._result(sol, payload, K, "rest", x0, xf, params, stats, completed=completed, meter=meter,

@@ -41,3 +41,35 @@ def test_the_casadi_barrier_is_the_numpy_one():
     f = ca.Function("b", [z], [relaxed_log_barrier(z, 0.1, 10.0)])
     s = np.array([-5.0, 0.0, 0.05, 0.1, 3.0, 9.99, 10.0, 40.0])
     np.testing.assert_allclose(np.asarray(f(s.reshape(1, -1))).ravel(), relaxed_log_barrier(s, 0.1, 10.0))
+
+
+def _torque_barrier(c, lower, upper, lever, mu=0.1, delta=1.0, sigma=10.0):
+    import casadi as ca
+
+    from cable_robot.solvers.barrier import torque_barrier
+
+    P = {"torque_barrier": ca.DM(lever), "barrier_relax": ca.DM(delta), "barrier_cap": ca.DM(sigma),
+         "barrier": ca.DM(mu)}
+    return float(torque_barrier(ca.DM(c), ca.DM(lower), ca.DM(upper), P))
+
+
+def test_the_torque_barrier_acts_only_near_the_motor_line_and_inside_it():
+    """Widths are the tension barrier's times the lever arm (0.05 m: delta_t = 0.05 N m,
+    sigma_t = 0.5 N m), and the bounds are taken in by delta_t."""
+    lower, upper = [0.0, 0.0], [3.0, 3.0]
+    assert _torque_barrier([1.5, 1.0], lower, upper, 0.05) == 0.0  # more than sigma_t inside: nothing
+    near = _torque_barrier([1.5, 0.1], lower, upper, 0.05)
+    on_line = _torque_barrier([1.5, 0.0], lower, upper, 0.05)
+    assert 0 < near < on_line  # it grows toward the line
+    # the shifted log singularity: at lower + delta_t the slack of the relaxed barrier is delta_t
+    expected = 0.1 * relaxed_log_barrier(np.array([0.05]), 0.05, 0.5)[0]
+    assert _torque_barrier([1.5, 0.1], lower, upper, 0.05) == pytest.approx(expected)
+    # symmetric at the upper bound; finite (relaxed) beyond the line
+    assert _torque_barrier([1.5, 2.9], lower, upper, 0.05) == pytest.approx(near)
+    assert np.isfinite(_torque_barrier([1.5, -1.0], lower, upper, 0.05))
+
+
+def test_the_torque_barrier_off_is_finite_and_its_weight_carries_it():
+    # lever 0 (off) stays finite beyond the line, so 0 times it is 0 in the generated code
+    assert np.isfinite(_torque_barrier([-5.0, 9.0], [0.0, 0.0], [3.0, 3.0], 0.0))
+    assert _torque_barrier([0.0, 0.0], [0.0, 0.0], [3.0, 3.0], 0.05, mu=0.0) == 0.0

@@ -376,16 +376,19 @@ def test_control_law_without_bounds(robot, systems, reference, kind):
 # ---- parameter layout -----------------------------------------------------------------------
 def test_param_layout_round_trip():
     layout = ParamLayout(nx=24, n=6)
-    # m_p, K/beta0/q0, W, R, 3 switches, R_rate, T_min/T_max/T_max_on, barrier/relax/cap, twist damping
-    assert layout.size == 1 + 6 * 3 + 24 + 6 + 3 + 6 + 6 * 3 + 3 + 6
+    # m_p, K/beta0/q0, W, R, 3 switches, R_rate, T_min/T_max/T_max_on, barrier/relax/cap, twist damping,
+    # the torque barrier's lever arm
+    assert layout.size == 1 + 6 * 3 + 24 + 6 + 3 + 6 + 6 * 3 + 3 + 6 + 1
     sl = layout.slices()
-    assert sl["m_p"] == slice(0, 1) and sl["twist_damping"] == slice(layout.size - 6, layout.size)
+    assert sl["m_p"] == slice(0, 1) and sl["twist_damping"] == slice(layout.size - 7, layout.size - 1)
+    assert sl["torque_barrier"] == slice(layout.size - 1, layout.size)
     rng = np.random.default_rng(0)
     vals = {"m_p": 12.5, "K": rng.uniform(1, 30, 6), "beta0": rng.normal(size=6),
             "q0": rng.uniform(1, 2, 6), "W": rng.uniform(0, 1, 24), "R": rng.uniform(0.1, 3, 6),
             "pull_only": 0.0, "bounds_on": 1.0, "smoothing": 0.25, "R_rate": rng.uniform(1e-4, 1e-2, 6),
             "T_min": rng.uniform(0, 5, 6), "T_max": rng.uniform(100, 200, 6), "T_max_on": np.ones(6),
-            "barrier": 0.01, "barrier_relax": 0.1, "barrier_cap": 10.0, "twist_damping": rng.uniform(0, 1, 6)}
+            "barrier": 0.01, "barrier_relax": 0.1, "barrier_cap": 10.0, "twist_damping": rng.uniform(0, 1, 6),
+            "torque_barrier": 0.05}
     p = layout.pack(**vals)
     assert p.shape == (layout.size,)
     out = layout.unpack(p)

@@ -156,3 +156,21 @@ def test_the_barrier_path_reaches_the_tension_constrained_direct_optimum(robot, 
     assert abs(d.cost - req.cost) <= 2e-4 * req.cost
     assert abs(d.cost - req.cost) < req.stats["tension"]["gap_bound"]
     assert d.cost > free.cost  # the bound is active: taut cables cost effort, in both methods
+
+
+def test_a_short_rigid_move_whose_torques_all_saturate_keeps_its_cables_taut(robot):
+    """tf = 0.6 s at 6.8 kg (the direct DLCC is 7.0 kg): at t = 0 every torque of the
+    torque-state path sat on the motor line, where the clip's slope is 0, so the tension
+    barrier had no lever and cable 3 stayed 3.2 N below its bound whatever its width
+    (TENSION_VIOLATED; the rigid DLCC stopped at 5.42 kg). The torque barrier keeps the
+    commanded torques inside the line, and the halving tightening reaches a taut path."""
+    from cable_robot.solvers.method import DirectSolver
+
+    short = robot.with_duration(0.6)
+    seed = DirectSolver(short, "rigid").solve(6.8)
+    assert seed.success
+    res = TPBVPSolver(short, "rigid", TPBVPOptions()).solve(6.8, guess=seed)
+    assert res.success and res.verified, res.message
+    assert res.torque_state is not None and res.stats["torque_state"]["torque_barrier_m"] == pytest.approx(0.05)
+    assert res.min_tension >= 0.0 and res.stats["tension"]["min_slack_replay_N"] >= 0.0
+    assert np.all(res.tau <= res.upper + 1e-9) and np.all(res.tau >= res.lower - 1e-9)
