@@ -71,8 +71,19 @@ class TensionStages:
         return self._tensions(sol.y, c["tau"], params)
 
     def _min_slack(self, sol, params, boundary: str, barrier) -> float:
-        """The smallest slack [N] of a collocation solution's tensions at its nodes (< 0: a cable outside its bounds)."""
-        return float(np.min(self._slack(self._mesh_tension(sol, params, boundary, barrier))))
+        """The smallest slack [N] of a collocation solution's tensions at its nodes (< 0: a cable
+        outside its bounds); with the torque barrier on (``params["torque_barrier"]``, a lever arm
+        l [m]), also of its torques to the motor line, divided by l (a torque the relaxed barrier
+        let past the line is tightened as a tension is)."""
+        slack = float(np.min(self._slack(self._mesh_tension(sol, params, boundary, barrier))))
+        lever = float(params.get("torque_barrier", 0.0))
+        if lever > 0 and sol.x.size:
+            _, ev = self._machinery(boundary)
+            c = ev.control(sol.y, self._params(params, 1.0 if self.options.bounds else 0.0,
+                                               self._width(boundary, params), barrier))
+            torque = np.minimum(c["tau"] - c["lower"], c["upper"] - c["tau"])
+            slack = min(slack, float(np.min(torque)) / lever)
+        return slack
 
     def _guess_barrier(self, guess: TrajectoryResult | None) -> tuple[float, float]:
         """The (mu, delta) to start from a warm start with: the one it was solved with, the final
@@ -157,6 +168,7 @@ class TensionStages:
         converges with a larger slack. Returns (solution, barrier, completed)."""
         slack = self._min_slack(sol, params, boundary, barrier)
         factor, times = schedule or (10.0, self.options.barrier_tighten)
+        what = "tension" if not params.get("torque_barrier") else "tension (or torque / lever arm)"
         for _ in range(times):
             if slack >= 0:
                 break
@@ -164,7 +176,7 @@ class TensionStages:
                 return sol, barrier, False
             mu, delta = barrier[0], barrier[1] / factor
             new = self._barrier_stage(sol, x0, xf, params, (mu, delta), boundary=boundary, stats=stats, meter=meter,
-                                      say=f"[{label} m_p={payload:g} kg] tension {-slack:.3g} N below its bound: "
+                                      say=f"[{label} m_p={payload:g} kg] {what} {-slack:.3g} N below its bound: "
                                           "barrier")
             if new.status.abandoned:  # a cap stopped it: the solve ends there, as a capped one
                 return sol, barrier, False
@@ -176,7 +188,7 @@ class TensionStages:
                 break  # the violation does not shrink with delta: no taut path near (an unreachable bound)
         if slack < 0 and not meter.exhausted and barrier != STRONG_BARRIER:
             new = self._barrier_stage(sol, x0, xf, params, STRONG_BARRIER, boundary=boundary, stats=stats, meter=meter,
-                                      say=f"[{label} m_p={payload:g} kg] tension still {-slack:.3g} N below its "
+                                      say=f"[{label} m_p={payload:g} kg] {what} still {-slack:.3g} N below its "
                                           "bound: a stronger barrier")
             if new.status.abandoned:
                 return sol, barrier, False
@@ -200,8 +212,9 @@ class TensionStages:
         (:func:`cable_robot.solvers.barrier.torque_barrier`, its lever arm the mean pulley
         radius) instead of the clip, whose zero slope beyond the line left the tension barrier
         no lever where every torque was saturated. Seeded by the converged ``rest`` solution
-        ``sol`` (or warm-started from ``warm``, an earlier result of this stage); with the
-        barrier :data:`TORQUE_STATE_BARRIER`, then tightened by :data:`TORQUE_STATE_TIGHTEN`.
+        ``sol`` (or warm-started from ``warm``, an earlier result of this stage, with its own
+        barrier first); with the barrier :data:`TORQUE_STATE_BARRIER`, then tightened by
+        :data:`TORQUE_STATE_TIGHTEN`.
 
         Returns:
             None when the tension bounds do not bind on ``sol`` (its slack is at least
@@ -239,10 +252,24 @@ class TensionStages:
             t, y = self._torque_state_seed(sol.x, sol.y[:nx], tau, sol.y[nx:], params)
             stats["torque_state"] = {"R_rate": float(np.max(R_rate)), "seed_min_slack_N": slack,
                                      "torque_barrier_m": params["torque_barrier"]}
-        barrier = TORQUE_STATE_BARRIER
-        new, completed = self._homotopy(t, y, x0a, xfa, params, [(on, self._width("hold", params))], ev=ev,
-                                        stats=stats, label=label + " torque-state", payload=payload, meter=meter,
-                                        tried_full=True, barrier=barrier)
+        stage = [(on, self._width("hold", params))]
+
+        def run(barrier):
+            return self._homotopy(t, y, x0a, xfa, params, stage, ev=ev, stats=stats, label=label + " torque-state",
+                                  payload=payload, meter=meter, tried_full=True, barrier=barrier)
+
+        barrier, new = TORQUE_STATE_BARRIER, None
+        near = self._guess_barrier(warm) if warm is not None else NO_BARRIER
+        if 0 < near[0] and near[1] < barrier[1]:
+            # the neighbour's own (tightened) barrier first: each try from 1 N again repeated the
+            # neighbour's halvings (the rigid tf = 0.6 s search: 323k and 905k node evaluations a try)
+            new, completed = run(near)
+            if new.status == 0 or new.status.abandoned:
+                barrier = near
+            else:
+                new = None  # from the stage's own start instead
+        if new is None:
+            new, completed = run(barrier)
         if completed and new.status == 0:
             new, barrier, completed = self._tighten(new, x0a, xfa, params, barrier, boundary="hold", stats=stats,
                                                     label=label, payload=payload, meter=meter,

@@ -174,3 +174,23 @@ def test_a_short_rigid_move_whose_torques_all_saturate_keeps_its_cables_taut(rob
     assert res.torque_state is not None and res.stats["torque_state"]["torque_barrier_m"] == pytest.approx(0.05)
     assert res.min_tension >= 0.0 and res.stats["tension"]["min_slack_replay_N"] >= 0.0
     assert np.all(res.tau <= res.upper + 1e-9) and np.all(res.tau >= res.lower - 1e-9)
+
+
+def test_a_torque_past_the_line_is_tightened_and_the_next_try_starts_at_its_barrier(robot):
+    """tf = 0.8 s at 19.26 kg (the direct DLCC is 19.66 kg), from the direct path: the relaxed
+    torque barrier first lets torques past the motor line (BOUNDS_VIOLATED when only the
+    tensions were tightened; the rigid search stopped at 15.94 kg), and the tightening now
+    takes them back. The next payload's try starts at this one's barrier, not at 1 N again."""
+    from cable_robot.solvers.method import DirectSolver
+
+    short = robot.with_duration(0.8)
+    solver = TPBVPSolver(short, "rigid", TPBVPOptions())
+    res = solver.solve(19.26, guess=DirectSolver(short, "rigid").solve(19.26))
+    assert res.success and res.verified, res.message
+    assert np.all(res.tau <= res.upper + 1e-9) and np.all(res.tau >= res.lower - 1e-9)
+    delta = res.stats["tension"]["barrier_delta"]
+    assert delta < 1.0  # tightened
+    nxt = solver.solve(19.36, guess=res)
+    assert nxt.success and nxt.stats["torque_state"]["warm_start_payload_kg"] == 19.26
+    assert nxt.stats["tension"]["barrier_delta"] <= delta
+    assert nxt.stats["node_evaluations"] < res.stats["node_evaluations"]
