@@ -31,6 +31,12 @@ TORQUE_STATE_TRIGGER = 1.0
 #: width. It pushes a dipping tension back inside where a narrower width (delta / 10) did not
 #: converge: K = 50 at tf = 0.6 s and 6.0 kg, -0.235 N with (0.01, 0.1), +0.096 N with this one.
 STRONG_BARRIER = (0.1, 0.3)
+#: (mu, delta) [N^2 m^2, N] of a flexible `rest` try from a direct path that failed from it with
+#: the final barrier: a wider start, then tightened by :data:`TORQUE_STATE_TIGHTEN`. The direct
+#: path's tensions sit on their bounds, inside the final barrier's relaxed part, and a short move
+#: stalled there (K = 20 N m/rad, tf = 0.6 s, 6.5 kg: TOLERANCE_NOT_MET; from this barrier
+#: -2.9 N, then -0.88, -0.067 and inside at delta = 0.125 N).
+DIRECT_SEED_BARRIER = (0.1, 1.0)
 #: How the torque-state stage tightens its barrier: delta / 2 per stage, at most this many
 #: times (1 N to 4 mN). With the motor line kept by the torque barrier the violation shrinks
 #: steadily with delta (rigid, tf = 0.6 s, 6.806 kg: -3.9, -2.1, -0.96, -0.33, -0.08 N, then
@@ -95,7 +101,8 @@ class TensionStages:
         mu = float(ten.get("barrier_mu") or 0.0)
         return (mu, float(ten.get("barrier_delta") or 1.0)) if mu > 0 else NO_BARRIER
 
-    def _tension_stages(self, sol, x0, xf, params, barrier, *, boundary, stats, label, payload, meter: Meter):
+    def _tension_stages(self, sol, x0, xf, params, barrier, *, boundary, stats, label, payload, meter: Meter,
+                        schedule: tuple[float, int] | None = None):
         """Continue a converged solution through the tension barrier if a tension leaves its
         bounds or comes closer to them than the final barrier width (docs/model.md section 3,
         ``TPBVPOptions.barrier_relax``): the stages of ``TPBVPOptions.barrier`` from it,
@@ -106,7 +113,7 @@ class TensionStages:
             return sol, barrier, True
         if barrier[0] > 0:  # warm-started with the barrier on: only tighten it if needed
             return self._tighten(sol, x0, xf, params, barrier, boundary=boundary, stats=stats, label=label,
-                                 payload=payload, meter=meter)
+                                 payload=payload, meter=meter, schedule=schedule)
         slack = self._min_slack(sol, params, boundary, barrier)
         if slack >= o.barrier_final[1]:
             return sol, barrier, True  # the tension bounds are inactive: this is the constrained optimum

@@ -48,7 +48,7 @@ from .guesses import coarse, flexible_from_rigid, graded, quintic_guess, thin
 from .hamiltonian import HamiltonianSystem, build_hamiltonian, build_hold_hamiltonian, inverse_smooth_clip
 from .result import SolveStatus, TrajectoryResult
 from .replay import compiled_step, midpoint_linear, replay, terminal_error
-from .tension_stages import NO_BARRIER, TensionStages
+from .tension_stages import DIRECT_SEED_BARRIER, NO_BARRIER, TORQUE_STATE_TIGHTEN, TensionStages
 from .tpbvp_outcome import Checks, classify
 from .tpbvp_options import DEFAULT_MAX_EVALUATIONS, TPBVPOptions
 
@@ -361,9 +361,22 @@ class TPBVPSolver(TensionStages):
         sol, completed = self._homotopy(t, y, x0, xf, params, schedule, ev=self.evaluator, stats=stats,
                                         label=label, payload=payload, meter=meter, tried_full=guess is None,
                                         barrier=barrier)
+        halving = None
+        if (not completed and not sol.status.abandoned and not meter.exhausted and guess is not None
+                and guess.method == "direct" and barrier == o.barrier_final and barrier[0] > 0):
+            # a direct path's tensions sit on their bounds, in the final barrier's relaxed part:
+            # once more from it with a wider barrier, tightened by halves
+            barrier, halving = DIRECT_SEED_BARRIER, TORQUE_STATE_TIGHTEN
+            self.progress(f"[{label} m_p={payload:g} kg] once more from the direct path with the barrier "
+                          f"mu={barrier[0]:g} delta={barrier[1]:g} N, tightened by halves")
+            sol, completed = self._homotopy(t, y, x0, xf, params, schedule, ev=self.evaluator, stats=stats,
+                                            label=label, payload=payload, meter=meter, tried_full=True,
+                                            barrier=barrier)
+            stats["direct_seed_retry"] = True
         if completed:
             sol, barrier, completed = self._tension_stages(sol, x0, xf, params, barrier, boundary="rest",
-                                                           stats=stats, label=label, payload=payload, meter=meter)
+                                                           stats=stats, label=label, payload=payload, meter=meter,
+                                                           schedule=halving)
         machinery = "rest"
         taut = self._torque_state_stage(sol, x0, xf, params, stats=stats, label=label, payload=payload,
                                         meter=meter) if completed else None

@@ -194,3 +194,52 @@ def test_a_torque_past_the_line_is_tightened_and_the_next_try_starts_at_its_barr
     assert nxt.success and nxt.stats["torque_state"]["warm_start_payload_kg"] == 19.26
     assert nxt.stats["tension"]["barrier_delta"] <= delta
     assert nxt.stats["node_evaluations"] < res.stats["node_evaluations"]
+
+
+def test_a_failed_start_from_a_direct_path_is_tried_once_more_with_a_wider_barrier(robot, monkeypatch):
+    """A flexible `rest` try from a direct path whose start with the final barrier fails is
+    run once more from the same path with DIRECT_SEED_BARRIER, then tightened by halves (at
+    K = 20 N m/rad, tf = 0.6 s and 6.5 kg: TOLERANCE_NOT_MET before, SUCCESS after, in 19 s;
+    here the first run's failure is staged at 13 kg, tf = 1 s, which converges at once)."""
+    import types
+
+    from cable_robot.solvers.bvp.outcome import BVPStatus
+    from cable_robot.solvers.method import DirectSolver
+    from cable_robot.solvers.tension_stages import DIRECT_SEED_BARRIER, TORQUE_STATE_TIGHTEN
+
+    seed = DirectSolver(robot, "flexible").solve(13.0, 20.0)
+    solver = TPBVPSolver(robot, "flexible", TPBVPOptions())
+    real, calls, schedules = solver._homotopy, [], []
+
+    def homotopy(*args, barrier, tried_full, **kw):
+        calls.append((barrier, tried_full))
+        if len(calls) == 1:  # the start with the final barrier "fails"
+            sol = types.SimpleNamespace(status=BVPStatus.TOLERANCE_NOT_MET, x=args[0], y=args[1], niter=0)
+            return sol, False
+        return real(*args, barrier=barrier, tried_full=tried_full, **kw)
+
+    stages = solver._tension_stages
+
+    def tension_stages(*args, schedule=None, **kw):
+        schedules.append(schedule)
+        return stages(*args, schedule=schedule, **kw)
+
+    monkeypatch.setattr(solver, "_homotopy", homotopy)
+    monkeypatch.setattr(solver, "_tension_stages", tension_stages)
+    res = solver.solve(13.0, 20.0, guess=seed)
+    assert calls == [(TPBVPOptions().barrier_final, False), (DIRECT_SEED_BARRIER, True)]
+    assert schedules == [TORQUE_STATE_TIGHTEN] and res.stats["direct_seed_retry"] is True
+    assert res.success, res.message
+
+
+@pytest.mark.slow
+def test_a_short_flexible_move_from_its_direct_path_reaches_a_taut_path(robot):
+    """The case of the retry above, in full (about 20 s): K = 20 N m/rad, tf = 0.6 s, 6.5 kg
+    (the direct DLCC is 7.1 kg)."""
+    from cable_robot.solvers.method import DirectSolver
+
+    short = robot.with_duration(0.6)
+    seed = DirectSolver(short, "flexible").solve(6.5, 20.0)
+    res = TPBVPSolver(short, "flexible", TPBVPOptions()).solve(6.5, 20.0, guess=seed)
+    assert res.success and res.verified and res.stats["direct_seed_retry"], res.message
+    assert res.min_tension >= 0.0 and res.stats["tension"]["min_slack_replay_N"] >= 0.0
