@@ -358,12 +358,16 @@ class TPBVPSolver(TensionStages):
             schedule = [(1.0 if o.bounds else 0.0, self._width("rest", params))]
         barrier = self._guess_barrier(guess) if (o.tension and self.system.tension_barrier
                                                  and guess is not None and guess.model == self.kind) else NO_BARRIER
+        # a start from a direct path with the final barrier that fails is retried with a wider
+        # barrier (below), not through the smoothing schedule, which diverged or stalled from it
+        # (eps = 1 N m makes a payload near the capacity infeasible) and spent the work cap on it
+        direct = (guess is not None and guess.method == "direct" and barrier == o.barrier_final
+                  and barrier[0] > 0)
         sol, completed = self._homotopy(t, y, x0, xf, params, schedule, ev=self.evaluator, stats=stats,
-                                        label=label, payload=payload, meter=meter, tried_full=guess is None,
-                                        barrier=barrier)
+                                        label=label, payload=payload, meter=meter,
+                                        tried_full=guess is None or direct, barrier=barrier)
         halving = None
-        if (not completed and not sol.status.abandoned and not meter.exhausted and guess is not None
-                and guess.method == "direct" and barrier == o.barrier_final and barrier[0] > 0):
+        if direct and not completed and not sol.status.abandoned and not meter.exhausted:
             # a direct path's tensions sit on their bounds, in the final barrier's relaxed part:
             # once more from it with a wider barrier, tightened by halves
             barrier, halving = DIRECT_SEED_BARRIER, TORQUE_STATE_TIGHTEN

@@ -227,7 +227,8 @@ def test_a_failed_start_from_a_direct_path_is_tried_once_more_with_a_wider_barri
     monkeypatch.setattr(solver, "_homotopy", homotopy)
     monkeypatch.setattr(solver, "_tension_stages", tension_stages)
     res = solver.solve(13.0, 20.0, guess=seed)
-    assert calls == [(TPBVPOptions().barrier_final, False), (DIRECT_SEED_BARRIER, True)]
+    # no smoothing schedule after the first start (it diverged from direct paths): the retry instead
+    assert calls == [(TPBVPOptions().barrier_final, True), (DIRECT_SEED_BARRIER, True)]
     assert schedules == [TORQUE_STATE_TIGHTEN] and res.stats["direct_seed_retry"] is True
     assert res.success, res.message
 
