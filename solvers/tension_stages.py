@@ -32,16 +32,16 @@ TORQUE_STATE_TRIGGER = 1.0
 #: converge: K = 50 at tf = 0.6 s and 6.0 kg, -0.235 N with (0.01, 0.1), +0.096 N with this one.
 STRONG_BARRIER = (0.1, 0.3)
 #: (mu, delta) [N^2 m^2, N] of a flexible `rest` try from a direct path that failed from it with
-#: the final barrier: a wider start, then tightened by :data:`TORQUE_STATE_TIGHTEN`. The direct
+#: the final barrier: a wider start, then tightened by :data:`HALVING_TIGHTEN`. The direct
 #: path's tensions sit on their bounds, inside the final barrier's relaxed part, and a short move
 #: stalled there (K = 20 N m/rad, tf = 0.6 s, 6.5 kg: TOLERANCE_NOT_MET; from this barrier
 #: -2.9 N, then -0.88, -0.067 and inside at delta = 0.125 N).
 DIRECT_SEED_BARRIER = (0.1, 1.0)
-#: How the torque-state stage tightens its barrier: delta / 2 per stage, at most this many
+#: How the torque-state stage (and a direct-seed retry) tightens its barrier: delta / 2 per stage, at most this many
 #: times (1 N to 4 mN). With the motor line kept by the torque barrier the violation shrinks
 #: steadily with delta (rigid, tf = 0.6 s, 6.806 kg: -3.9, -2.1, -0.96, -0.33, -0.08 N, then
 #: inside at 31 mN), where delta / 10 stalled at once.
-TORQUE_STATE_TIGHTEN = (2.0, 8)
+HALVING_TIGHTEN = (2.0, 8)
 #: Such a tightening stops at a stage that leaves more than this share of the violation before
 #: it: a bound out of reach does not yield (a T_max below the tension that holds the load at the
 #: start: 21.8, 21.8, 21.9, 22.0 N ... to the work cap; a reachable one shrank by 43-93 %).
@@ -69,24 +69,17 @@ class TensionStages:
         args = [params[k_] for k_ in ("m_p", "K", "beta0", "q0")]
         return np.asarray(self.model.tension.map(x.shape[1])(x[:self.nx], tau, *args))
 
-    def _mesh_tension(self, sol, params, boundary: str, barrier) -> np.ndarray:
-        """The cable tensions [N] of a collocation solution at its nodes, (n, m)."""
-        _, ev = self._machinery(boundary)
-        o = self.options
-        c = ev.control(sol.y, self._params(params, 1.0 if o.bounds else 0.0, self._width(boundary, params), barrier))
-        return self._tensions(sol.y, c["tau"], params)
-
     def _min_slack(self, sol, params, boundary: str, barrier) -> float:
         """The smallest slack [N] of a collocation solution's tensions at its nodes (< 0: a cable
         outside its bounds); with the torque barrier on (``params["torque_barrier"]``, a lever arm
         l [m]), also of its torques to the motor line, divided by l (a torque the relaxed barrier
         let past the line is tightened as a tension is)."""
-        slack = float(np.min(self._slack(self._mesh_tension(sol, params, boundary, barrier))))
+        _, ev = self._machinery(boundary)
+        c = ev.control(sol.y, self._params(params, 1.0 if self.options.bounds else 0.0, self._width(boundary, params),
+                                           barrier))
+        slack = float(np.min(self._slack(self._tensions(sol.y, c["tau"], params))))
         lever = float(params.get("torque_barrier", 0.0))
         if lever > 0 and sol.x.size:
-            _, ev = self._machinery(boundary)
-            c = ev.control(sol.y, self._params(params, 1.0 if self.options.bounds else 0.0,
-                                               self._width(boundary, params), barrier))
             torque = np.minimum(c["tau"] - c["lower"], c["upper"] - c["tau"])
             slack = min(slack, float(np.min(torque)) / lever)
         return slack
@@ -221,7 +214,7 @@ class TensionStages:
         no lever where every torque was saturated. Seeded by the converged ``rest`` solution
         ``sol`` (or warm-started from ``warm``, an earlier result of this stage, with its own
         barrier first); with the barrier :data:`TORQUE_STATE_BARRIER`, then tightened by
-        :data:`TORQUE_STATE_TIGHTEN`.
+        :data:`HALVING_TIGHTEN`.
 
         Returns:
             None when the tension bounds do not bind on ``sol`` (its slack is at least
@@ -280,7 +273,7 @@ class TensionStages:
         if completed and new.status == 0:
             new, barrier, completed = self._tighten(new, x0a, xfa, params, barrier, boundary="hold", stats=stats,
                                                     label=label, payload=payload, meter=meter,
-                                                    schedule=TORQUE_STATE_TIGHTEN)
+                                                    schedule=HALVING_TIGHTEN)
         return new, barrier, completed, x0a, xfa, params
 
     def _torque_state_seed(self, t, x, tau, psi, params):

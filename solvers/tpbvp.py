@@ -48,7 +48,7 @@ from .guesses import coarse, flexible_from_rigid, graded, quintic_guess, thin
 from .hamiltonian import HamiltonianSystem, build_hamiltonian, build_hold_hamiltonian, inverse_smooth_clip
 from .result import SolveStatus, TrajectoryResult
 from .replay import compiled_step, midpoint_linear, replay, terminal_error
-from .tension_stages import DIRECT_SEED_BARRIER, NO_BARRIER, TORQUE_STATE_TIGHTEN, TensionStages
+from .tension_stages import DIRECT_SEED_BARRIER, NO_BARRIER, HALVING_TIGHTEN, TensionStages
 from .tpbvp_outcome import Checks, classify
 from .tpbvp_options import DEFAULT_MAX_EVALUATIONS, TPBVPOptions
 
@@ -370,7 +370,7 @@ class TPBVPSolver(TensionStages):
         if direct and not completed and not sol.status.abandoned and not meter.exhausted:
             # a direct path's tensions sit on their bounds, in the final barrier's relaxed part:
             # once more from it with a wider barrier, tightened by halves
-            barrier, halving = DIRECT_SEED_BARRIER, TORQUE_STATE_TIGHTEN
+            barrier, halving = DIRECT_SEED_BARRIER, HALVING_TIGHTEN
             self.progress(f"[{label} m_p={payload:g} kg] once more from the direct path with the barrier "
                           f"mu={barrier[0]:g} delta={barrier[1]:g} N, tightened by halves")
             sol, completed = self._homotopy(t, y, x0, xf, params, schedule, ev=self.evaluator, stats=stats,

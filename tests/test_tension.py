@@ -205,7 +205,7 @@ def test_a_failed_start_from_a_direct_path_is_tried_once_more_with_a_wider_barri
 
     from cable_robot.solvers.bvp.outcome import BVPStatus
     from cable_robot.solvers.method import DirectSolver
-    from cable_robot.solvers.tension_stages import DIRECT_SEED_BARRIER, TORQUE_STATE_TIGHTEN
+    from cable_robot.solvers.tension_stages import DIRECT_SEED_BARRIER, HALVING_TIGHTEN
 
     seed = DirectSolver(robot, "flexible").solve(13.0, 20.0)
     solver = TPBVPSolver(robot, "flexible", TPBVPOptions())
@@ -229,7 +229,7 @@ def test_a_failed_start_from_a_direct_path_is_tried_once_more_with_a_wider_barri
     res = solver.solve(13.0, 20.0, guess=seed)
     # no smoothing schedule after the first start (it diverged from direct paths): the retry instead
     assert calls == [(TPBVPOptions().barrier_final, True), (DIRECT_SEED_BARRIER, True)]
-    assert schedules == [TORQUE_STATE_TIGHTEN] and res.stats["direct_seed_retry"] is True
+    assert schedules == [HALVING_TIGHTEN] and res.stats["direct_seed_retry"] is True
     assert res.success, res.message
 
 
