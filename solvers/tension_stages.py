@@ -5,7 +5,8 @@ the cable tensions within their bounds: after a solve without the barrier, a pat
 tension leaves the bounds, or comes within the final barrier width of them, is solved again with the barrier of
 :mod:`cable_robot.solvers.barrier` (the final weight straight away, the whole schedule if that
 fails), and a converged path that still dips below a bound is tightened (delta / 10, at most
-``TPBVPOptions.barrier_tighten`` times). Every stage starts from the thinned solution. Each
+``TPBVPOptions.barrier_tighten`` times; by halves, :data:`HALVING_TIGHTEN`, in the torque-state
+stage and after a retried start from a direct path). Every stage starts from the thinned solution. Each
 decision rests on convergence and work counts, never on time.
 """
 
