@@ -97,7 +97,10 @@ class CollocationOptions:
             away only multiplies the nodes; near the capacity such a try used its whole work
             cap, or doubled its mesh four times with every step damped before its iterate
             overflowed (41 s of a 46 s K = 20 try, when the rule compared only the last two
-            passes). A rule on residuals, so the same on every machine.
+            passes). A rule on residuals, so the same on every machine. 10: of the about
+            1,000 converged runs of the test suite, the paper study and an 8-point sweep,
+            none had a residual above 4.7 times the smallest of the failed passes before
+            it, and 23 failed ones grew 10- to 100-fold (each then refined again, under 100).
         stall_passes: End with ``NOT_CONVERGED`` when this many passes of one run of failed
             passes were stalled: every Newton step damped to :data:`STALL_STEP` or less, the
             line search finding no descent near the full step (None: never). Such an iterate
@@ -117,7 +120,7 @@ class CollocationOptions:
     newton_restarts: int = 3
     midpoint_jacobian: str = "exact"
     remove_ratio: float = 0.02
-    diverge_ratio: float | None = 100.0
+    diverge_ratio: float | None = 10.0
     stall_passes: int | None = 2
 
     def __post_init__(self) -> None:
