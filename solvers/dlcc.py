@@ -8,11 +8,13 @@ one:
 - ``increment`` (the paper): from m0, raise the payload by a step until a payload fails;
   the DLCC is the last feasible payload (resolution: the step).
 - ``bisect``: the same stepping brackets the limit, then bisection narrows the bracket
-  to ``tol`` [kg]. If the bracket's upper end stopped at a node or work cap and was tried
-  from a neighbour farther away than the bracket's feasible end, it is tried once more
-  from that end (a warm start from 1 kg below can run out of work where one from 0.06 kg
-  below converges: K = 5 with the tension bounds, 23 kg from 22 kg), and the search goes
-  on above it if it converges. A width within 1e-9 (relative) of ``tol`` counts as done, so the
+  to ``tol`` [kg]. If the bracket's upper end failed and was never tried from a neighbour
+  as near as the bracket's feasible end (only from a farther one, from its seed, or from
+  the solver's own start), it is tried once more from that end, and the search goes on
+  above it if it converges: a warm start from 1 kg below can run out of work where one
+  from 0.06 kg below converges (K = 5 with the tension bounds, 23 kg from 22 kg), and one
+  from 0.06 kg below stall where one from 0.01 kg below converges (K = 20 N m/rad at
+  tf = 0.6 s, 6.611 kg from 6.486 kg and from its seed, bracket [6.549, 6.611] kg). A width within 1e-9 (relative) of ``tol`` counts as done, so the
   rounding of the last digit of a hint cannot decide whether one more try is made. Given
   a ``hint`` (the direct method's DLCC), it jumps to just below it and climbs from there
   in steps of ``tol`` that double after every feasible try up to a quarter of the jump's
@@ -136,7 +138,8 @@ class PayloadSearch:
         self.progress = progress or (lambda msg: None)
         self.tries: list[PayloadTry] = []
         self._best, self._hi, self._current = None, float("nan"), None  # what an interrupt keeps
-        self._guesses: dict[float, float] = {}  # payload -> the payload of its warm start
+        self._guesses: dict[float, float] = {}  # payload -> the payload of its last try's warm start
+        self._nearest: dict[float, float] = {}  # payload -> the nearest other payload a try of it started from
         self._seed: Callable[[float], TrajectoryResult | None] | None = None  # the running search's hint_seed
         K = "" if stiffness is None or solver.kind == "rigid" else f" K={float(np.atleast_1d(stiffness)[0]):g}"
         self._label = f"{solver.kind}{K} {boundary}"
@@ -162,6 +165,10 @@ class PayloadSearch:
             return None
         self._current = payload  # the try an interrupt cuts short
         self._guesses[float(payload)] = float(guess.payload) if guess is not None else float("nan")
+        if guess is not None and float(guess.payload) != float(payload):  # a neighbour's path, not its seed
+            near = self._nearest.get(float(payload))
+            if near is None or abs(float(guess.payload) - payload) < abs(near - payload):
+                self._nearest[float(payload)] = float(guess.payload)
         limit = self._work_limit() if adaptive else self._full_cap()
         if continued:
             # a long jump: continue in payload if the direct warm start fails; the whole try
@@ -170,7 +177,11 @@ class PayloadSearch:
                                               max_evaluations=None if limit is None else max(1, limit // 2),
                                               work_budget=None if limit is None else int(1.5 * limit))
         else:
-            res = self.solver.solve(payload, self.stiffness, self.boundary, guess, max_evaluations=limit)
+            # no smoothing schedule after a failed warm start from a path of this model: it never
+            # rescued a try (TPBVPSolver.solve)
+            same = guess is not None and guess.model == self.solver.kind
+            res = self.solver.solve(payload, self.stiffness, self.boundary, guess, max_evaluations=limit,
+                                    fallback=not same)
         return self._judge(res, time.perf_counter() - t0, time.process_time() - c0, limit)
 
     def _try_below(self, payload: float, best: TrajectoryResult | None, expected: float | None):
@@ -211,10 +222,9 @@ class PayloadSearch:
         last = {t.payload: t.feasible for t in self.tries}  # a payload's last try decides
         return min((m for m, ok in last.items() if not ok and m > payload + 1e-12), default=float("nan"))
 
-    def _capped(self, payload: float) -> bool:
-        """Whether the last try of ``payload`` stopped at a node or work cap."""
-        last = [t for t in self.tries if t.payload == payload]
-        return bool(last) and last[-1].status in (SolveStatus.WORK_LIMIT.name, SolveStatus.MAX_NODES.name)
+    def _last_try(self, payload: float) -> PayloadTry | None:
+        """The last try of ``payload`` (None if it was never tried)."""
+        return next((t for t in reversed(self.tries) if t.payload == payload), None)
 
     def _full_cap(self) -> int | None:
         """The solver options' ``max_evaluations`` times the solver's ``work_scale`` (larger for a
@@ -452,13 +462,18 @@ class PayloadSearch:
                     lo, best = mid, res
                 else:
                     hi = self._hi = mid
-            # A capped upper end tried from a farther neighbour than the bracket's feasible end
-            # says the warm start was too far, not that the payload is infeasible: try it once
-            # more from that end (a rule on work counts and payloads, the same on every machine)
-            if not (self._capped(hi) and self._guesses.get(hi, lo) < lo - 1e-12 and hi not in retried):
+            # An upper end that failed from a farther neighbour than the bracket's feasible end
+            # (or only from its seed or the solver's own start) says the warm start was too far,
+            # not that the payload is infeasible: try it once more from that end (a rule on
+            # statuses and payloads, the same on every machine)
+            top = self._last_try(hi)
+            near = self._nearest.get(hi)
+            if (top is None or top.status == "STATIC_CAPACITY" or hi in retried
+                    or (near is not None and abs(hi - near) <= hi - lo + 1e-12)):
                 break
             retried.add(hi)
-            self.progress(f"[dlcc {self._label}] {hi:.4g} kg stopped at a cap from {self._guesses[hi]:.4g} kg: "
+            start_of = f"{near:.4g} kg" if near is not None else "its seed or the solver's own start"
+            self.progress(f"[dlcc {self._label}] {hi:.4g} kg failed ({top.status}) from {start_of}: "
                           f"once more from {lo:.4g} kg")
             res = self._try(hi, best)
             if self._timed_out():

@@ -212,7 +212,7 @@ class TPBVPSolver(TensionStages):
     # ------------------------------------------------------------------ solve
     def solve(self, payload: float, stiffness=None, boundary: str = "rest",
               guess: TrajectoryResult | None = None, *, max_evaluations: int | None = None,
-              time_limit: float | None = None) -> TrajectoryResult:
+              time_limit: float | None = None, fallback: bool = True) -> TrajectoryResult:
         """Optimal trajectory for ``payload`` [kg].
 
         Args:
@@ -224,6 +224,11 @@ class TPBVPSolver(TensionStages):
             max_evaluations: Work cap of this solve [node evaluations]; None: the options', times
                 :meth:`work_scale` (a stiff drive's is larger).
             time_limit: Safety-net CPU-time limit of this solve [s]; None: the options'.
+            fallback: After a warm start from ``guess`` (a solution of the same model) whose
+                one stage fails, run the whole smoothing schedule from it (False: the solve
+                ends there). The payload search's tries pass False: of 70 such fallbacks in
+                the test suite, the paper study and a sweep of 8 points, none converged, and
+                each spent the rest of its try's work cap (docs/model.md §6).
 
         Returns:
             A :class:`TrajectoryResult`; check ``success``. ``stats["node_evaluations"]``
@@ -237,7 +242,8 @@ class TPBVPSolver(TensionStages):
             max_evaluations = int(self.options.max_evaluations * self.work_scale(stiffness))
         # one BLAS thread: small-block numerics run faster, and no result depends on the core count
         with threadpool_limits(limits=1):
-            return self._solve(payload, stiffness, boundary, guess, self.options.meter(max_evaluations, time_limit))
+            return self._solve(payload, stiffness, boundary, guess, self.options.meter(max_evaluations, time_limit),
+                               fallback=fallback)
 
     def work_scale(self, stiffness=None) -> float:
         """How much larger than ``options.max_evaluations`` a solve's work cap is at ``stiffness``
@@ -257,18 +263,19 @@ class TPBVPSolver(TensionStages):
         return K, x0, xf, params, stats, label
 
     def _solve(self, payload: float, stiffness, boundary: str, guess: TrajectoryResult | None,
-               meter: Meter, tf: float | None = None) -> TrajectoryResult:
+               meter: Meter, tf: float | None = None, fallback: bool = True) -> TrajectoryResult:
         """:meth:`solve` with the account to charge (shared with a seeding solve); ``tf``: the
         duration [s] of a solve from the quintic (None: the task's). A ``rest`` solve from the
         quintic (a flexible one: from the rigid path) that does not converge continues from
         longer durations
-        (:func:`.duration_continuation.continue_in_duration`, ``TPBVPOptions.duration_rungs``)."""
+        (:func:`.duration_continuation.continue_in_duration`, ``TPBVPOptions.duration_rungs``).
+        ``fallback``: as :meth:`solve`'s."""
         blocked = self._unresolvable(payload, stiffness, boundary, meter, tf)
         if blocked is not None:
             return blocked
         if boundary == "hold":
-            return self._solve_hold(payload, stiffness, guess, meter)
-        res = self._solve_rest(payload, stiffness, guess, meter, tf)
+            return self._solve_hold(payload, stiffness, guess, meter, fallback)
+        res = self._solve_rest(payload, stiffness, guess, meter, tf, fallback)
         if (guess is None and tf is None and self.options.duration_rungs > 0 and res.status in NOT_CONVERGED
                 and not meter.exhausted):
             res = continue_in_duration(self, payload, res, meter, stiffness)
@@ -318,8 +325,9 @@ class TPBVPSolver(TensionStages):
         return res if boundary == "rest" else dataclasses.replace(res, boundary=boundary)
 
     def _solve_rest(self, payload: float, stiffness, guess: TrajectoryResult | None, meter: Meter,
-                    tf: float | None = None) -> TrajectoryResult:
-        """The ``rest`` TPBVP (``tf``: the duration of a start from the quintic, None: the task's)."""
+                    tf: float | None = None, fallback: bool = True) -> TrajectoryResult:
+        """The ``rest`` TPBVP (``tf``: the duration of a start from the quintic, None: the task's;
+        ``fallback``: as :meth:`solve`'s)."""
         t_start, cpu_start = time.perf_counter(), time.process_time()
         o = self.options
         K, x0, xf, params, stats, label = self._prologue(payload, stiffness, "rest")
@@ -365,7 +373,7 @@ class TPBVPSolver(TensionStages):
                   and barrier[0] > 0)
         sol, completed = self._homotopy(t, y, x0, xf, params, schedule, ev=self.evaluator, stats=stats,
                                         label=label, payload=payload, meter=meter,
-                                        tried_full=guess is None or direct, barrier=barrier)
+                                        tried_full=guess is None or direct or not fallback, barrier=barrier)
         halving = None
         if direct and not completed and not sol.status.abandoned and not meter.exhausted:
             # a direct path's tensions sit on their bounds, in the final barrier's relaxed part:
@@ -515,8 +523,9 @@ class TPBVPSolver(TensionStages):
 
     # ------------------------------------------------------------------ hold
     def _solve_hold(self, payload: float, stiffness, guess: TrajectoryResult | None,
-                    meter: Meter) -> TrajectoryResult:
-        """The `hold` TPBVP: commanded torque as a state, fixed to the holding torques."""
+                    meter: Meter, fallback: bool = True) -> TrajectoryResult:
+        """The `hold` TPBVP: commanded torque as a state, fixed to the holding torques
+        (``fallback``: as :meth:`solve`'s)."""
         t_start, cpu_start = time.perf_counter(), time.process_time()
         o = self.options
         K, x0, xf, params, stats, label = self._prologue(payload, stiffness, "hold")
@@ -538,7 +547,7 @@ class TPBVPSolver(TensionStages):
             t, y = self._warm(guess.t, np.vstack([guess.x, guess.psi]), params)
         else:  # seeded by a rest path, or by a direct one (which has no torque states)
             rest = guess if (same and (guess.boundary == "rest" or guess.method == "direct")) \
-                else self._solve(payload, K, "rest", guess, meter)
+                else self._solve(payload, K, "rest", guess, meter, fallback=fallback)
             rest_seed = rest
             stats["newton_iterations"] += rest.stats.get("newton_iterations", 0)
             self.progress(f"[{label} m_p={payload:g} kg] seeded by the rest solution ({rest.status.name})")
@@ -550,7 +559,7 @@ class TPBVPSolver(TensionStages):
             mu = self._guess_barrier(src)[0] if src is not None else 0.0
             barrier = o.barrier_final if mu > 0 else NO_BARRIER
         sol, completed = self._homotopy(t, y, x0a, xfa, params, schedule, ev=ev, stats=stats, label=label,
-                                        payload=payload, meter=meter, tried_full=False, barrier=barrier)
+                                        payload=payload, meter=meter, tried_full=not fallback, barrier=barrier)
         if completed:
             sol, barrier, completed = self._tension_stages(sol, x0a, xfa, params, barrier, boundary="hold",
                                                            stats=stats, label=label, payload=payload, meter=meter)

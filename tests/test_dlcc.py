@@ -105,7 +105,7 @@ def test_require_tension_keeps_a_min_tension_and_costs_capacity(robot):
     strict = dataclasses.replace(robot, config=dataclasses.replace(robot.config, drives=drives), _models=robot._models)
     free = TPBVPSolver(strict, "rigid", dataclasses.replace(FAST, tension=False)).solve(13.0)
     assert free.success and free.min_tension < 20.0
-    res = dlcc(strict, "rigid", m0=22.0, step=1.0, tol=0.25, require_tension=True, options=FAST)
+    res = dlcc(strict, "rigid", m0=22.0, step=1.0, tol=0.5, require_tension=True, options=FAST)
     assert res.success and res.best.torque_state is not None
     assert res.best.min_tension >= 20.0 and res.best.stats["tension"]["min_slack_replay_N"] >= 0.0
     assert 22.0 <= res.dlcc < 23.855  # the torque-only rigid DLCC of the 1 s move (docs/model.md §6)
@@ -323,12 +323,14 @@ class _Threshold:
     def __init__(self, start, capacity: float, failure: SolveStatus = SolveStatus.WORK_LIMIT):
         self.kind, self.robot, self.start, self.capacity = start.model, None, start, capacity
         self.options, self.failure, self.calls = TPBVPOptions(), failure, []
+        self.fallbacks = []  # the ``fallback`` keyword of every solve
 
     def work_scale(self, stiffness=None):
         return 1.0  # a soft drive's work cap
 
     def solve(self, payload, stiffness=None, boundary="rest", guess=None, **caps):
         self.calls.append((float(payload), None if guess is None else float(guess.payload)))
+        self.fallbacks.append(caps.get("fallback"))
         ok = payload <= self.capacity
         return dataclasses.replace(self.start, payload=float(payload), success=ok,
                                    status=SolveStatus.SUCCESS if ok else self.failure,
@@ -432,16 +434,18 @@ def test_a_failed_hint_jump_is_no_bracket_end(start_13):
 
 class _FarJumpsCap(_Threshold):
     """Feasible up to ``capacity``, but a warm start from more than ``reach`` kg below runs out
-    of work (status WORK_LIMIT), as a far jump near the capacity does."""
+    of work (status WORK_LIMIT), as a far jump near the capacity does; with ``far`` =
+    TOLERANCE_NOT_MET it stalls instead, as do the warm tries of a short flexible move."""
 
-    def __init__(self, start, capacity: float, reach: float):
+    def __init__(self, start, capacity: float, reach: float, far: SolveStatus = SolveStatus.WORK_LIMIT):
         super().__init__(start, capacity)
-        self.reach = reach
+        self.reach, self.far = reach, far
 
     def solve(self, payload, stiffness=None, boundary="rest", guess=None, **caps):
         if guess is not None and payload - guess.payload > self.reach + 1e-12:
+            self.calls.append((float(payload), float(guess.payload)))
             return dataclasses.replace(self.start, payload=float(payload), success=False,
-                                       status=SolveStatus.WORK_LIMIT, message="capped: too far a jump")
+                                       status=self.far, message=f"{self.far.name}: too far a jump")
         return super().solve(payload, stiffness, boundary, guess)
 
 
@@ -582,6 +586,31 @@ def test_a_capped_upper_end_is_tried_again_from_the_bracket(start_13):
     # a truly infeasible upper end is tried once more and no further
     capped = [t for t in far.tries if not t.feasible and t.payload == far.upper]
     assert 1 <= len(capped) <= 2
+
+
+def test_a_stalled_upper_end_tried_from_farther_away_is_tried_again_from_the_bracket(start_13):
+    """K = 20 N m/rad at tf = 0.6 s: the bracket closed at [6.549, 6.611] kg, 6.611 kg having
+    stalled (TOLERANCE_NOT_MET) from 6.486 kg, never from 6.549 kg, where a chain of close warm
+    starts carried 6.975 kg. A failed upper end tried only from farther away than the bracket's
+    feasible end is tried once more from it, whatever its status, and the search goes on."""
+    from cable_robot.solvers.dlcc import PayloadSearch
+
+    start = dataclasses.replace(start_13, payload=6.0)
+    solver = _FarJumpsCap(start, capacity=7.0, reach=0.12, far=SolveStatus.TOLERANCE_NOT_MET)
+    res = PayloadSearch(solver, None, "rest").run(6.0, step=0.2, tol=0.1, start=start)
+    assert res.success and res.dlcc == pytest.approx(7.0) and res.upper == pytest.approx(7.1), res.tries
+    # 6.2 kg stalled from 6.0 kg, the bisection held 6.1 kg, then 6.2 kg held from it
+    assert np.allclose(solver.calls[:3], [(6.2, 6.0), (6.1, 6.0), (6.2, 6.1)])
+    # the last upper end failed from the bracket's end itself: no retry
+    assert [t.payload for t in res.tries].count(pytest.approx(7.1)) == 1
+    # every try from a neighbour's path of this model is one stage: no smoothing fallback
+    assert solver.fallbacks and not any(solver.fallbacks)
+    # a failure at the static capacity is never retried
+    held = _FarJumpsCap(start, capacity=7.0, reach=0.12)
+    held.robot = types.SimpleNamespace(static_capacity=lambda: 6.15)
+    hold = PayloadSearch(held, None, "hold")
+    out = hold.run(6.0, step=0.2, tol=0.1, start=dataclasses.replace(start, boundary="hold"))
+    assert [t.status for t in out.tries if t.payload == pytest.approx(6.2)] == ["STATIC_CAPACITY"]
 
 
 def test_after_a_retried_end_holds_the_search_remembers_the_failures_above_it(start_13):

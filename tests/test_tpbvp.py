@@ -360,3 +360,17 @@ def test_a_drive_too_stiff_for_the_node_cap_is_not_solved_and_says_rigid(robot, 
     big = TPBVPSolver(robot, "flexible", TPBVPOptions(max_nodes=600_000))
     assert big._unresolvable(13.0, 1e9, boundary, big.options.meter(None, None)) is None  # a cap that fits: solved
     assert solver._unresolvable(13.0, 200.0, boundary, solver.options.meter(None, None)) is None  # stiff, resolvable
+
+
+def test_a_failed_warm_start_ends_there_without_the_fallback(solutions, robot):
+    """A warm start far from its payload (13 kg -> 30 kg, beyond the rigid capacity of about
+    24 kg) fails its one stage. By default the solver then runs the whole smoothing schedule
+    from the same start; with ``fallback=False`` (what the payload search's tries pass) the
+    solve ends after that stage, with the same failure and less work."""
+    solver = TPBVPSolver(robot, "rigid", TPBVPOptions(tension=False))
+    cap = 150_000
+    plain = solver.solve(30.0, guess=solutions["rigid"], max_evaluations=cap, fallback=False)
+    full = solver.solve(30.0, guess=solutions["rigid"], max_evaluations=cap)
+    assert not plain.success and not full.success
+    assert len(plain.stats["stages"]) == 1 and len(full.stats["stages"]) > 1
+    assert plain.stats["node_evaluations"] < full.stats["node_evaluations"]
