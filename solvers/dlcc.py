@@ -63,6 +63,12 @@ DESCENT_HALVINGS = 4
 #: less taut (their static tension falls with it), so halving goes too far: K = 50 at tf = 0.6 s
 #: failed at 6.92 kg with a cable 0.94 N below its bound, and held at 6.0 kg.
 HINTED_DESCENT = 0.85
+#: A stiff drive's bisection (docs/model.md §4.2) narrows its bracket to ``tol`` divided by
+#: this, and its climb steps grow to twice that at most. Its warm tries reach only short
+#: steps near the capacity: at K = 1,000 N m/rad and tf = 1 s the search's 0.1 kg step from
+#: the jump (23.127 kg) diverged and ended it there, while a chain of 0.05 kg steps, halved
+#: once, carried 23.752 kg (direct 23.842 kg).
+STIFF_TOL_DIVISOR = 4
 
 
 def feasibility(res: TrajectoryResult, require_tension: bool, tension_tol: float = 1e-6) -> tuple[bool, str, str]:
@@ -221,6 +227,11 @@ class PayloadSearch:
         """The lightest payload above ``payload`` [kg] whose last try failed (nan if none)."""
         last = {t.payload: t.feasible for t in self.tries}  # a payload's last try decides
         return min((m for m, ok in last.items() if not ok and m > payload + 1e-12), default=float("nan"))
+
+    def _stiff(self) -> bool:
+        """Whether the search's drive is stiff (docs/model.md §4.2; False for a solver without modes)."""
+        mode_at = getattr(self.solver, "mode_at", None)
+        return bool(self.solver.kind == "flexible" and mode_at is not None and mode_at(self.stiffness).stiff)
 
     def _last_try(self, payload: float) -> PayloadTry | None:
         """The last try of ``payload`` (None if it was never tried)."""
@@ -412,6 +423,11 @@ class PayloadSearch:
         # for a stiff drive) took 31 tries of 0.01 kg at K = 200 N m/rad and tf = 0.8 s; a quarter of
         # the margin keeps each step small against it (and is tol itself when the margin is 2 tol)
         grow = None if margin is None else max(tol, margin / 4)
+        if self._stiff() and method == "bisect":  # short steps near the capacity (STIFF_TOL_DIVISOR)
+            tol = tol / STIFF_TOL_DIVISOR
+            grow = 2 * tol if grow is None else min(grow, 2 * tol)
+            self.progress(f"[dlcc {self._label}] a stiff drive: the bracket narrows to {tol:.4g} kg, "
+                          f"steps of at most {grow:.4g} kg")
         if below and m0 == first:  # started at the hint jump, and it held: climb from it
             step, climb = tol, hint + margin
         elif hint is not None and not below:

@@ -127,7 +127,7 @@ class IndirectSolver:
         """Whether the drive of this search is stiff (docs/model.md §4.2)."""
         return self._tpbvp.mode_at(stiffness).stiff
 
-    def _rigid_hint(self, progress, stop) -> dict:
+    def _rigid_hint(self, progress, stop, stiffness=None) -> dict:
         """The hint of a stiff drive's ``rest`` search without a direct value: the rigid model's
         DLCC (the limit K -> infinity; the same definition), 3 % below it, from the rigid path
         there. Without it the K = 10,000 N m/rad search climbed from 13 kg in 1 kg steps, each
@@ -139,16 +139,28 @@ class IndirectSolver:
             return {}
         if progress is not None:
             progress(f"[{self.kind} rest] the rigid DLCC {res.dlcc:.4g} kg is the hint of this stiff drive's search")
-        return {"hint": res.dlcc, "hint_seed": self._rigid_seed(progress, rigid._tpbvp),
+        return {"hint": res.dlcc, "hint_seed": self._rigid_seed(progress, rigid._tpbvp, stiffness),
                 "hint_margin": max(2 * self.tol, 0.03 * res.dlcc)}
 
-    def _rigid_seed(self, progress, rigid: TPBVPSolver | None = None) -> Callable[[float], TrajectoryResult | None]:
+    def _rigid_seed(self, progress, rigid: TPBVPSolver | None = None,
+                    stiffness=None) -> Callable[[float], TrajectoryResult | None]:
         """``payload -> the rigid TPBVP's path there`` (None if it fails): the hint jump's seed for a
         stiff drive, which the flexible solve lifts with consistent costates (docs/model.md §4.2).
         The direct path does not serve there: it does not replay, and the jump from it failed
         at K = 200 N m/rad (23.42 kg, SINGULAR_JACOBIAN after 647k node evaluations), where the
-        rigid seed converged. ``rigid``: the rigid TPBVP solver to use (None: a new one)."""
+        rigid seed converged. ``rigid``: the rigid TPBVP solver to use (None: a new one).
+
+        A drive whose mode swings more than :data:`LIFT_PHASE` rad in the move (``stiffness``
+        [N m/rad], None: the robot file's) is seeded through softer ones instead: the rigid path
+        lifted to K / 10 (, K / 100, ...: the first below that phase), whose solution there seeds
+        the next stiffer one, up to the last before K. At K = 10,000 N m/rad and tf = 1 s
+        (3,536 rad) the jump to 23.135 kg from the rigid path stalled; from the K = 1,000
+        solution there (1,118 rad) it converged."""
         rigid = rigid or TPBVPSolver(self.robot, "rigid", self._tpbvp.options, progress=None)
+        K = np.atleast_1d(self.robot.drives.array("stiffness") if stiffness is None else stiffness).astype(float)
+        softer = []  # K / 10, K / 100, ... down to the first whose mode swings at most LIFT_PHASE
+        while self._tpbvp.mode_at(K / 10 ** len(softer)).phase > LIFT_PHASE and len(softer) < 4:
+            softer.append(K / 10 ** (len(softer) + 1))
 
         def seed(payload: float) -> TrajectoryResult | None:
             res = rigid.solve(payload)
@@ -156,7 +168,16 @@ class IndirectSolver:
                 progress(f"[{self.kind} rest] rigid seed at {payload:.4g} kg: {res.status.name}")
             # a rigid path whose only fault is a pushing cable (its tensions are checked, not
             # kept: docs/model.md §4.1) still seeds the flexible one, whose barrier keeps them
-            return res if res.converged else None
+            if not res.converged:
+                return None
+            for k in reversed(softer):
+                res = self._tpbvp.solve(payload, float(k[0]) if np.all(k == k[0]) else k, "rest", res)
+                if progress is not None:
+                    progress(f"[{self.kind} rest] seed at {payload:.4g} kg through K = {float(k[0]):.4g} N m/rad: "
+                             f"{res.status.name}")
+                if not res.converged:
+                    return None
+            return res
 
         return seed
 
@@ -210,14 +231,14 @@ class IndirectSolver:
                                      value=self.search, name="direct")
             if direct.success:
                 if self._stiff(stiffness) and boundary == "rest":
-                    seed = self._rigid_seed(progress)
+                    seed = self._rigid_seed(progress, stiffness=stiffness)
                 else:
                     seed = DirectSolver(self.robot, self.kind, require_tension=self.require_tension).seeder(
                         direct.best, stiffness, boundary, progress=progress)
                 hinted = {"hint": direct.dlcc, "hint_seed": seed,
                           "hint_margin": self.hint_margin(direct, boundary, stiffness)}
         if not hinted and self.search == "bisect" and boundary == "rest" and self._stiff(stiffness):
-            hinted = self._rigid_hint(progress, stop)
+            hinted = self._rigid_hint(progress, stop, stiffness)
         return dlcc(self.robot, self.kind, stiffness, boundary, method=self.search, m0=m0, step=self.step,
                     tol=self.tol, require_tension=self.require_tension, progress=progress, start=start,
                     guess=None if start is not None else guess, solver=self._tpbvp,
@@ -232,6 +253,12 @@ class IndirectSolver:
         if self.kind == "flexible" and stiffness is not None:
             return bool(np.isclose(res.stiffness, float(np.atleast_1d(stiffness)[0])))
         return True
+
+
+#: A stiff drive whose mode swings more than this in the move [rad] (omega tf) seeds its hint
+#: jump through softer drives (:meth:`IndirectSolver._rigid_seed`): the rigid path lifted to it
+#: has costates inconsistent by O(K) (docs/model.md §4.2).
+LIFT_PHASE = 2000.0
 
 
 @dataclasses.dataclass(frozen=True)

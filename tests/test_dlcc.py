@@ -613,6 +613,30 @@ def test_a_stalled_upper_end_tried_from_farther_away_is_tried_again_from_the_bra
     assert [t.status for t in out.tries if t.payload == pytest.approx(6.2)] == ["STATIC_CAPACITY"]
 
 
+def test_a_stiff_drives_search_narrows_its_bracket_further(start_13):
+    """A stiff drive's warm tries reach only short steps near the capacity (K = 1,000 N m/rad:
+    0.1 kg from the jump diverged, 0.05 kg steps carried 0.6 kg further): its bisection narrows
+    the bracket to tol / STIFF_TOL_DIVISOR and its climb steps stay within twice that. A soft
+    drive's search is unchanged."""
+    from cable_robot.solvers.dlcc import STIFF_TOL_DIVISOR, PayloadSearch
+
+    start = dataclasses.replace(start_13, model="flexible", stiffness=1000.0)
+    widths = {}
+    for stiff in (True, False):
+        solver = _Threshold(start, capacity=15.63)
+        solver.mode_at = lambda K, stiff=stiff: types.SimpleNamespace(stiff=stiff)
+        said = []
+        res = PayloadSearch(solver, 1000.0, "rest", progress=said.append).run(
+            13.0, tol=0.1, start=start, hint=15.8, hint_margin=0.474)
+        assert res.success and res.dlcc <= 15.63 < res.upper, res.tries
+        widths[stiff] = res.upper - res.dlcc
+        steps = np.diff([t.payload for t in res.tries[1:] if t.feasible])  # the climb from the jump
+        assert any("a stiff drive" in m for m in said) == stiff
+        if stiff:
+            assert np.all(steps <= 2 * 0.1 / STIFF_TOL_DIVISOR + 1e-9)
+    assert widths[True] <= 0.1 / STIFF_TOL_DIVISOR + 1e-9 < widths[False] <= 0.1 + 1e-9
+
+
 def test_after_a_retried_end_holds_the_search_remembers_the_failures_above_it(start_13):
     """The climb's first failure (15 kg, capped from 13 kg) stays the bracket's upper end after
     the bisection's capped 14 kg holds on its retry: the next try is the midpoint 14.5 kg, not

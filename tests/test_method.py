@@ -113,6 +113,35 @@ def test_a_stiff_drive_jumps_further_below_the_direct_value_from_the_rigid_path(
     assert said == ["[flexible rest] rigid seed at 13 kg: SUCCESS"]
 
 
+def test_a_very_stiff_drive_is_seeded_through_softer_ones(robot, monkeypatch):
+    """K = 10,000 N m/rad at tf = 1 s (its mode swings 3,536 rad, above LIFT_PHASE): the rigid
+    path lifted to it stalled at 23.135 kg, so the seed is the K = 1,000 solution there (1,118
+    rad), solved from the rigid path; K = 100,000 goes through 1,000 and 10,000. K = 200 (500
+    rad) takes the rigid path itself. (The flexible solves are stubbed: the rule is checked.)"""
+    import dataclasses
+
+    from cable_robot.solvers.method import LIFT_PHASE
+
+    search = IndirectSolver(robot, "flexible", tol=0.1)
+    assert search._tpbvp.mode_at(10_000.0).phase > LIFT_PHASE >= search._tpbvp.mode_at(1_000.0).phase
+    calls = []
+
+    def solve(payload, stiffness=None, boundary="rest", guess=None, **kw):
+        calls.append((payload, stiffness, guess.model, guess.stiffness))
+        return dataclasses.replace(guess, model="flexible", stiffness=stiffness)
+
+    monkeypatch.setattr(search._tpbvp, "solve", solve)
+    said = []
+    seed = search._rigid_seed(said.append, stiffness=10_000.0)(13.0)
+    assert calls == [(13.0, 1_000.0, "rigid", None)] and seed.stiffness == 1_000.0
+    assert said[-1] == "[flexible rest] seed at 13 kg through K = 1000 N m/rad: SUCCESS"
+    calls.clear()
+    search._rigid_seed(None, stiffness=100_000.0)(13.0)
+    assert [(k, was) for _, k, _, was in calls] == [(1_000.0, None), (10_000.0, 1_000.0)]
+    calls.clear()
+    assert search._rigid_seed(None, stiffness=200.0)(13.0).model == "rigid" and not calls
+
+
 def test_a_stiff_drive_without_a_direct_value_takes_the_rigid_dlcc_as_its_hint(robot, monkeypatch):
     """The rigid model is the limit K -> infinity: a stiff drive's search jumps to 3 % below its
     DLCC from the rigid path; a soft drive's search has no such hint."""
