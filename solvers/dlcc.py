@@ -13,9 +13,11 @@ one:
   the solver's own start), it is tried once more from that end, and the search goes on
   above it if it converges: a warm start from 1 kg below can run out of work where one
   from 0.06 kg below converges (K = 5 with the tension bounds, 23 kg from 22 kg), and one
-  from 0.06 kg below stall where one from 0.01 kg below converges (K = 20 N m/rad at
-  tf = 0.6 s, 6.611 kg from 6.486 kg and from its seed, bracket [6.549, 6.611] kg). A width within 1e-9 (relative) of ``tol`` counts as done, so the
-  rounding of the last digit of a hint cannot decide whether one more try is made. Given
+  from 0.125 kg below stall where one from 0.062 kg below converges (K = 20 N m/rad at
+  tf = 0.6 s: 6.611 kg from 6.486 kg, and from its seed, in the bracket [6.549, 6.611] kg). A
+  width within 1e-9 (relative) of ``tol`` counts as done, so the rounding of the last
+  digit of a hint cannot decide whether one more try is made. A stiff drive's bracket
+  narrows to ``tol / STIFF_TOL_DIVISOR`` (:data:`STIFF_TOL_DIVISOR`). Given
   a ``hint`` (the direct method's DLCC), it jumps to just below it and climbs from there
   in steps of ``tol`` that double after every feasible try up to a quarter of the jump's
   margin below the hint (so with the default margin of 2 tol they stay ``tol``, and one
@@ -144,7 +146,6 @@ class PayloadSearch:
         self.progress = progress or (lambda msg: None)
         self.tries: list[PayloadTry] = []
         self._best, self._hi, self._current = None, float("nan"), None  # what an interrupt keeps
-        self._guesses: dict[float, float] = {}  # payload -> the payload of its last try's warm start
         self._nearest: dict[float, float] = {}  # payload -> the nearest other payload a try of it started from
         self._seed: Callable[[float], TrajectoryResult | None] | None = None  # the running search's hint_seed
         K = "" if stiffness is None or solver.kind == "rigid" else f" K={float(np.atleast_1d(stiffness)[0]):g}"
@@ -170,7 +171,6 @@ class PayloadSearch:
                           "(above the static capacity, not solved)")
             return None
         self._current = payload  # the try an interrupt cuts short
-        self._guesses[float(payload)] = float(guess.payload) if guess is not None else float("nan")
         if guess is not None and float(guess.payload) != float(payload):  # a neighbour's path, not its seed
             near = self._nearest.get(float(payload))
             if near is None or abs(float(guess.payload) - payload) < abs(near - payload):
