@@ -226,9 +226,10 @@ class TPBVPSolver(TensionStages):
             time_limit: Safety-net CPU-time limit of this solve [s]; None: the options'.
             fallback: After a warm start from ``guess`` (a solution of the same model) whose
                 one stage fails, run the whole smoothing schedule from it (False: the solve
-                ends there). The payload search's tries pass False: of 70 such fallbacks in
-                the test suite, the paper study and a sweep of 8 points, none converged, and
-                each spent the rest of its try's work cap (docs/model.md §6).
+                ends there). The payload search's tries pass False: of 105 such fallbacks in
+                the test suite, the paper study and a sweep of 8 points, one converged (a step
+                of a duration continuation, which keeps it), none in a payload search, and each
+                failed one spent the rest of its try's work cap (docs/model.md §6).
 
         Returns:
             A :class:`TrajectoryResult`; check ``success``. ``stats["node_evaluations"]``
