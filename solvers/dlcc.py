@@ -17,7 +17,8 @@ one:
   tf = 0.6 s: 6.611 kg from 6.486 kg, and from its seed, in the bracket [6.549, 6.611] kg). A
   width within 1e-9 (relative) of ``tol`` counts as done, so the rounding of the last
   digit of a hint cannot decide whether one more try is made. A stiff drive's bracket
-  narrows to ``tol / STIFF_TOL_DIVISOR`` (:data:`STIFF_TOL_DIVISOR`). Given
+  narrows to ``tol / STIFF_TOL_DIVISOR`` (:data:`STIFF_TOL_DIVISOR`), and so does, once it
+  has closed, a bracket below the hint's jump payload (:data:`SHORT_TOL_DIVISOR`). Given
   a ``hint`` (the direct method's DLCC), it jumps to just below it and climbs from there
   in steps of ``tol`` that double after every feasible try up to a quarter of the jump's
   margin below the hint (so with the default margin of 2 tol they stay ``tol``, and one
@@ -71,6 +72,15 @@ HINTED_DESCENT = 0.85
 #: the jump (23.127 kg) diverged and ended it there, while a chain of 0.05 kg steps, halved
 #: once, carried 23.752 kg (direct 23.842 kg).
 STIFF_TOL_DIVISOR = 4
+
+#: A bisection whose bracket closes below the hint's jump (its failed end at least tol / 2 below
+#: ``hint - hint_margin``, short of where the direct method puts the capacity) narrows it
+#: further by this factor, once, and its climb steps stay within twice that: a short move's
+#: warm tries reach only short steps near the capacity, as a stiff drive's do (K = 20 N m/rad
+#: at tf = 0.6 s: 6.819 kg failed from 6.736 kg at the work cap and closed the bracket, while a
+#: chain of steps halved to 0.0125 kg carried 6.975 kg; direct 7.102 kg). A search that
+#: reaches the jump's payload, as every search of the paper study does, is unchanged.
+SHORT_TOL_DIVISOR = STIFF_TOL_DIVISOR
 
 
 def feasibility(res: TrajectoryResult, require_tension: bool, tension_tol: float = 1e-6) -> tuple[bool, str, str]:
@@ -287,7 +297,10 @@ class PayloadSearch:
                 starts at the hint's jump payload instead.
             step: Payload step of the increment phase [kg].
             method: ``"increment"`` (the paper) or ``"bisect"``.
-            tol: Bracket width at which bisection stops [kg].
+            tol: Bracket width at which bisection stops [kg]; a stiff drive's search, and
+                (once it has closed) a bracket whose failed end lies tol / 2 or more below
+                the hint's jump, narrow to a quarter of it (:data:`STIFF_TOL_DIVISOR`,
+                :data:`SHORT_TOL_DIVISOR`).
             max_payload: Give up above this payload [kg].
             start: A converged result at ``m0`` of this model and boundary; it is
                 re-checked against the feasibility rule, not re-solved.
@@ -451,6 +464,7 @@ class PayloadSearch:
                 step = 2 * margin
         retried: set[float] = set()
         expected = None if hint is None else hint - margin  # below it, a failed warm try is tried cold
+        fine = self._stiff() and method == "bisect"  # the bracket already narrowed (a stiff drive)
         while True:
             while np.isnan(hi) and lo + step <= max_payload:
                 res = self._try_below(lo + step, best, expected)
@@ -484,23 +498,34 @@ class PayloadSearch:
             # statuses and payloads, the same on every machine)
             top = self._last_try(hi)
             near = self._nearest.get(hi)
-            if (top is None or top.status == "STATIC_CAPACITY" or hi in retried
+            held = False
+            if not (top is None or top.status == "STATIC_CAPACITY" or hi in retried
                     or (near is not None and abs(hi - near) <= hi - lo + 1e-12)):
+                retried.add(hi)
+                start_of = f"{near:.4g} kg" if near is not None else "its seed or the solver's own start"
+                self.progress(f"[dlcc {self._label}] {hi:.4g} kg failed ({top.status}) from {start_of}: "
+                              f"once more from {lo:.4g} kg")
+                res = self._try(hi, best)
+                if self._timed_out():
+                    return self._stopped(method, lo, best, t_start, hi)
+                held = res is not None and res.success
+            if held:
+                # the retried end held: the bracket's next upper end is the lightest payload above it
+                # that failed before (the climb's first failure, which the bisection had moved below),
+                # else none, and the climb goes on from it
+                lo, best, step, climb = hi, res, tol, None
+                hi = self._hi = self._lightest_failure_above(lo)
+                continue
+            if fine or expected is None or not hi < expected - 0.5 * tol or top is None \
+                    or top.status == "STATIC_CAPACITY":
                 break
-            retried.add(hi)
-            start_of = f"{near:.4g} kg" if near is not None else "its seed or the solver's own start"
-            self.progress(f"[dlcc {self._label}] {hi:.4g} kg failed ({top.status}) from {start_of}: "
-                          f"once more from {lo:.4g} kg")
-            res = self._try(hi, best)
-            if self._timed_out():
-                return self._stopped(method, lo, best, t_start, hi)
-            if res is None or not res.success:
-                break
-            # the retried end held: the bracket's next upper end is the lightest payload above it
-            # that failed before (the climb's first failure, which the bisection had moved below),
-            # else none, and the climb goes on from it
-            lo, best, step, climb = hi, res, tol, None
-            hi = self._hi = self._lightest_failure_above(lo)
+            # closed short of the hint's jump (its failed end half a tol or more below it): the warm
+            # tries there reach only short steps, so the bracket narrows as a stiff drive's does,
+            # and the retry rule climbs on from its midpoints
+            fine, tol = True, tol / SHORT_TOL_DIVISOR
+            grow = 2 * tol if grow is None else min(grow, 2 * tol)
+            self.progress(f"[dlcc {self._label}] the bracket [{lo:.4g}, {hi:.4g}] kg closed below the hint's "
+                          f"jump ({expected:.4g} kg): it narrows to {tol:.4g} kg, steps of at most {grow:.4g} kg")
         top = next(t for t in self.tries if t.payload == hi and not t.feasible)
         note = ("; that try stopped at a cap, which proves no infeasibility: raise the node cap (max_nodes, "
                 "--max-nodes) or the work cap (max_evaluations, --max-evaluations) to look further"

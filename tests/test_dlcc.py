@@ -637,6 +637,40 @@ def test_a_stiff_drives_search_narrows_its_bracket_further(start_13):
     assert widths[True] <= 0.1 / STIFF_TOL_DIVISOR + 1e-9 < widths[False] <= 0.1 + 1e-9
 
 
+def test_a_bracket_that_closes_below_the_hints_jump_narrows_and_climbs_on(start_13):
+    """K = 20 N m/rad at tf = 0.6 s: the warm tries reach only short steps near the capacity,
+    so the bracket closed at [6.736, 6.819] kg, below the hint's jump at 6.995 kg, while a chain
+    of steps halved to 0.0125 kg carried 6.975 kg. A bracket whose failed end lies below the
+    jump narrows to tol / SHORT_TOL_DIVISOR, once, and the retry rule climbs on from its
+    midpoints. Without a hint, or when the capacity is at the jump, nothing changes."""
+    from cable_robot.solvers.dlcc import SHORT_TOL_DIVISOR, PayloadSearch
+
+    start = dataclasses.replace(start_13, model="flexible", stiffness=20.0, payload=6.0)
+    fine = 0.1 / SHORT_TOL_DIVISOR
+
+    def search(hint, capacity=7.0, margin=0.1, seed=None):
+        solver = _FarJumpsCap(start, capacity=capacity, reach=0.03, far=SolveStatus.TOLERANCE_NOT_MET)
+        said = []
+        res = PayloadSearch(solver, 20.0, "rest", progress=said.append).run(
+            6.0, step=0.1, tol=0.1, start=start, hint=hint, hint_margin=None if hint is None else margin,
+            hint_seed=seed)
+        return res, said
+
+    res, said = search(hint=7.2)  # the jump to 7.1 kg fails, and so does every 0.1 kg step
+    assert res.success and 7.0 - fine - 1e-9 <= res.dlcc <= 7.0 < res.upper <= res.dlcc + fine + 1e-9, res.tries
+    assert sum("closed below the hint's jump" in m for m in said) == 1  # once
+    steps = np.diff(sorted({t.payload for t in res.tries if t.feasible}))
+    assert np.all(steps <= 2 * fine + 1e-9)  # no climb step above twice the narrowed bracket
+    plain, said = search(hint=None)  # without a hint the first failed step ends it, as before
+    assert plain.dlcc == pytest.approx(6.0) and plain.upper == pytest.approx(6.1)
+    assert not any("closed below" in m for m in said)
+    # a jump that holds (from the hint's seed there), the capacity just above it: the bracket
+    # closes at tol above the jump, as before
+    near, said = search(hint=7.3, capacity=7.25, seed=lambda m: dataclasses.replace(start, payload=m))
+    assert near.dlcc == pytest.approx(7.2) and near.upper == pytest.approx(7.3), near.tries
+    assert not any("closed below" in m for m in said)
+
+
 def test_after_a_retried_end_holds_the_search_remembers_the_failures_above_it(start_13):
     """The climb's first failure (15 kg, capped from 13 kg) stays the bracket's upper end after
     the bisection's capped 14 kg holds on its retry: the next try is the midpoint 14.5 kg, not
