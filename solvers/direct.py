@@ -44,6 +44,7 @@ import numpy as np
 
 from ..errors import ParameterError, PoseError
 from ..names import boundary as parse_boundary
+from .direct_bisection import max_payload_bisected
 from .drive_mode import drive_mode, graded_nodes
 from .guesses import quintic_guess
 from .replay import compiled_step, replay, terminal_error
@@ -528,7 +529,7 @@ REFINED_IPOPT = {"mu_strategy": "adaptive", "max_iter": 1500}
 def max_payload_refined(robot, kind: str, *, stiffness=None, boundary: str = "rest", N: int = 40,
                         rel_tol: float = 1e-3, max_N: int = 320, payload: float | None = None,
                         require_tension: bool = False, guess=None, progress=None,
-                        ipopt_options: dict | None = None) -> TrajectoryResult:
+                        ipopt_options: dict | None = None, refined_by: str = "auto") -> TrajectoryResult:
     """The direct DLCC, refined: N, 2N, 4N, ... intervals, each warm-started from the last,
     until the payload changes by less than ``rel_tol`` (relative) *and* the finest grid's
     torques replay open loop to the goal (``verified``), or N would pass ``max_N``.
@@ -546,10 +547,17 @@ def max_payload_refined(robot, kind: str, *, stiffness=None, boundary: str = "re
         guess: A trajectory to initialise the first grid from.
         progress: Message sink, or None.
         ipopt_options: IPOPT options of every grid. Default: :func:`solve_direct`'s on the
-            first grid, and on the refined ones an adaptive barrier parameter and 1500
-            iterations (:data:`REFINED_IPOPT`; the warm start is the coarser grid's solution
-            interpolated linearly, which IPOPT's default monotone strategy, capped at 500
-            iterations, did not finish from at N = 80 for K = 20).
+            first grid, and on the refined ones solved by the max-payload NLP an adaptive
+            barrier parameter and 1500 iterations (:data:`REFINED_IPOPT`; the warm start is
+            the coarser grid's solution interpolated linearly, which IPOPT's default
+            monotone strategy, capped at 500 iterations, did not finish from at N = 80 for
+            K = 20).
+        refined_by: How the grids after the first are solved: ``"nlp"`` (the max-payload
+            NLP), ``"bisection"`` (minimum-effort NLPs bracketing the payload to
+            ``rel_tol / 2``, :func:`cable_robot.solvers.direct_bisection.max_payload_bisected`),
+            or ``"auto"``: bisection for a flexible drive, whose max-payload NLP crawls on
+            the finer grids (at tf = 0.6 s, K = 20 N m/rad, 1,500 iterations at N = 80
+            without converging), the NLP for the rigid model.
 
     Returns:
         The :class:`~cable_robot.solvers.result.TrajectoryResult` of the finest grid solved, with ``stats["refinement"]``
@@ -566,17 +574,28 @@ def max_payload_refined(robot, kind: str, *, stiffness=None, boundary: str = "re
     if not (isinstance(N, int) and N >= 2 and max_N >= N):
         raise ParameterError(f"need an int N >= 2 and max_N >= N, got N={N!r}, max_N={max_N!r}", value=(N, max_N),
                              name="N")
+    if refined_by not in ("auto", "nlp", "bisection"):
+        raise ParameterError(f"refined_by must be 'auto', 'nlp' or 'bisection', got {refined_by!r}",
+                             value=refined_by, name="refined_by")
+    bisect = refined_by == "bisection" or (refined_by == "auto" and kind == "flexible")
     say = progress or (lambda msg: None)
     history, res, change = [], None, None
     while N <= max_N:
-        new = solve_direct(robot, kind, problem="max_payload", stiffness=stiffness, boundary=boundary, N=N,
-                           payload=payload if res is None else res.payload, require_tension=require_tension,
-                           guess=guess if res is None else res,
-                           ipopt_options=ipopt_options if res is None else (ipopt_options or REFINED_IPOPT),
-                           progress=progress)
+        if res is not None and bisect:
+            new = max_payload_bisected(robot, kind, start=res, N=N, stiffness=stiffness, boundary=boundary,
+                                       require_tension=require_tension, resolution=rel_tol / 2,
+                                       ipopt_options=ipopt_options, progress=progress)
+        else:
+            new = solve_direct(robot, kind, problem="max_payload", stiffness=stiffness, boundary=boundary, N=N,
+                               payload=payload if res is None else res.payload, require_tension=require_tension,
+                               guess=guess if res is None else res,
+                               ipopt_options=ipopt_options if res is None else (ipopt_options or REFINED_IPOPT),
+                               progress=progress)
         history.append({"N": N, "payload_kg": new.payload, "success": new.success,
                         "iterations": new.stats["iterations"], "wall_time_s": new.stats["wall_time_s"],
-                        "accuracy": new.accuracy, "verified": new.verified})
+                        "accuracy": new.accuracy, "verified": new.verified,
+                        "method": new.stats.get("dlcc_method", "nlp"),
+                        "bracket_kg": new.stats.get("dlcc_bracket_kg")})
         say(f"[direct {kind} {boundary}] N = {N}: {new.payload:.4f} kg ({new.message}, "
             f"{new.stats['wall_time_s']:.1f} s)")
         if not new.success:  # keep the last converged grid, if any

@@ -122,13 +122,16 @@ def direct_dlcc(optimum: TrajectoryResult) -> DLCCResult:
 
     Its ``dlcc`` is the optimal payload if IPOPT converged (:attr:`DLCCStatus.OPTIMUM`), nan
     otherwise (:attr:`DLCCStatus.NLP_FAILED`: the last iterate is no DLCC, and ``best`` is
-    None). ``success`` is IPOPT's; whether the torques replay to the goal is the path's
+    None). Its ``upper`` is nan, except for a grid solved by bisection
+    (:mod:`cable_robot.solvers.direct_bisection`): the lightest payload that failed there. ``success`` is IPOPT's; whether the torques replay to the goal is the path's
     ``verified``.
     """
     st = optimum.stats
     ok = bool(optimum.success)
+    bracket = st.get("dlcc_bracket_kg") or (None, None)  # a grid solved by bisection (direct_bisection)
+    upper = float(bracket[1]) if ok and bracket[1] is not None else float("nan")
     return DLCCResult(method="direct", model=optimum.model, stiffness=optimum.stiffness, boundary=optimum.boundary,
-                      dlcc=float(optimum.payload) if ok else float("nan"), upper=float("nan"), success=ok,
+                      dlcc=float(optimum.payload) if ok else float("nan"), upper=upper, success=ok,
                       message=optimum.message, tries=(), best=optimum if ok else None,
                       wall_time_s=float(st.get("wall_time_s", 0.0)),
                       status=DLCCStatus.OPTIMUM if ok else DLCCStatus.NLP_FAILED,
