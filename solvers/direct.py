@@ -531,8 +531,11 @@ def max_payload_refined(robot, kind: str, *, stiffness=None, boundary: str = "re
                         require_tension: bool = False, guess=None, progress=None,
                         ipopt_options: dict | None = None, refined_by: str = "auto") -> TrajectoryResult:
     """The direct DLCC, refined: N, 2N, 4N, ... intervals, each warm-started from the last,
-    until the payload changes by less than ``rel_tol`` (relative) *and* the finest grid's
-    torques replay open loop to the goal (``verified``), or N would pass ``max_N``.
+    until the payload changes by less than ``rel_tol`` (relative) *and*, for the rigid model,
+    the finest grid's torques replay open loop to the goal (``verified``), or N would pass
+    ``max_N``. A flexible optimum's replay is not verified at any N solvable here (the open
+    loop carries the undamped drive mode; docs/model.md section 6), so its refinement ends
+    when the value settles.
 
     N = 40 under-resolves the fast motor mode of the flexible drives (about 158 rad/s on
     the default robot: omega h = 4 at N = 40, tf = 1 s), so one grid is not enough to call
@@ -604,7 +607,10 @@ def max_payload_refined(robot, kind: str, *, stiffness=None, boundary: str = "re
         if res is not None and res.success:
             change = abs(new.payload - res.payload) / max(abs(res.payload), 1e-12)
         res = new
-        if change is not None and change < rel_tol and new.verified:
+        # a flexible optimum's replay is never verified (docs/model.md section 6: the undamped
+        # drive mode), so its refinement ends once the value settles (K = 20, tf = 0.6 s: 7.0815,
+        # 7.0793 kg at N = 80, 160; at N = 320 IPOPT's restoration failed at 7.0793 kg)
+        if change is not None and change < rel_tol and (new.verified or kind == "flexible"):
             break
         N *= 2
     stats = dict(res.stats, refinement=history, last_change=change,

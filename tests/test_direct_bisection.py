@@ -44,8 +44,10 @@ def test_the_bracket_holds_the_max_payload_nlps_optimum(robot, coarse):
 def test_a_flexible_drives_refined_grids_are_bisected(robot, coarse, monkeypatch):
     """``refined_by="auto"``: the grids after the first are bracketed by bisection for a
     flexible drive (its max-payload NLP crawled there), solved by the NLP for the rigid
-    model; the history says which, with the bracket."""
+    model; the history says which, with the bracket. A flexible refinement ends once the
+    value settles, its replay unverified (the undamped drive mode); a rigid one needs both."""
     calls = []
+    gain = {"kg": 0.1}  # what each bisected grid adds to the coarser grid's value
 
     def fake_nlp(robot_, kind, **kw):
         calls.append(("nlp", kw["N"]))
@@ -54,7 +56,7 @@ def test_a_flexible_drives_refined_grids_are_bisected(robot, coarse, monkeypatch
 
     def fake_bisected(robot_, kind, *, start, N, **kw):
         calls.append(("bisection", N, kw["resolution"]))
-        m = start.payload + 0.001
+        m = start.payload + gain["kg"]
         return dataclasses.replace(start, payload=m, stats=dict(start.stats, N=N, dlcc_method="bisection",
                                                                 dlcc_bracket_kg=(m, m + 0.01)))
 
@@ -64,7 +66,12 @@ def test_a_flexible_drives_refined_grids_are_bisected(robot, coarse, monkeypatch
     assert calls == [("nlp", 8), ("bisection", 16, 1e-3), ("bisection", 32, 1e-3)]
     hist = flex.stats["refinement"]
     assert [h["method"] for h in hist] == ["nlp", "bisection", "bisection"]
-    assert hist[1]["bracket_kg"] == pytest.approx((23.009, 23.019))
+    assert hist[1]["bracket_kg"] == pytest.approx((23.108, 23.118))
+    assert not flex.verified and not flex.stats["converged_in_N"]  # +0.43 % a grid: not settled
+    calls.clear()
+    gain["kg"] = 0.001  # +0.004 %: settled after one bisected grid, though not verified
+    flex = max_payload_refined(robot, "flexible", stiffness=20.0, N=8, max_N=32, rel_tol=2e-3)
+    assert calls == [("nlp", 8), ("bisection", 16, 1e-3)] and flex.stats["converged_in_N"]
     calls.clear()
     max_payload_refined(robot, "rigid", N=8, max_N=16, rel_tol=2e-3)
     assert [c[0] for c in calls] == ["nlp", "nlp"]
