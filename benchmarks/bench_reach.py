@@ -3,7 +3,7 @@
 Run with the package installed::
 
     python benchmarks/bench_reach.py [--stiffness 2,5,20,50,200,1000,10000,rigid] [--tf 0.6,1,1.5]
-                                     [--boundary rest] [--out DIR] [--json]
+                                     [--boundary rest] [--refine-direct] [--out DIR] [--json]
 
 Every point is computed by the sweep engine (:func:`cable_robot.app.sweep.run.run_sweep`,
 the study's settings: the direct max-payload NLP, then the indirect TPBVP bisection seeded
@@ -12,8 +12,11 @@ reports per point the indirect DLCC and its bracket, the direct DLCC, their rela
 difference, the sweep's status (``ok`` / ``disagree`` / ``unconverged`` / ``failed``), the
 indirect search's tries and final mesh, and the work and wall time; then, per duration and
 method, how far the stiffest drive's DLCC lies from the rigid one (it should tend to it as K
-grows: the check of a stiff drive's value against the model's K -> infinity limit). With ``--out`` the points are kept (a rerun skips those done), so a long grid can
-be run in parts. Statuses and values are decided by convergence criteria and work counts,
+grows: the check of a stiff drive's value against the model's K -> infinity limit). With
+``--refine-direct`` the direct DLCC of each point is refined in N (a flexible drive's finer
+grids bracketed by minimum-effort NLPs, docs/commands.md), a reference that N = 40 is not for
+short moves; that takes minutes per flexible point. With ``--out`` the points are kept (a
+rerun skips those done), so a long grid can be run in parts. Statuses and values are decided by convergence criteria and work counts,
 not by time: the same on every machine; only the wall times are this machine's.
 """
 
@@ -29,7 +32,7 @@ import time
 def _row(r: dict) -> dict:
     keep = ("model", "stiffness", "tf", "boundary", "status", "indirect_kg", "indirect_upper_kg", "direct_kg",
             "relative_difference", "indirect_status", "indirect_tries", "indirect_nodes", "direct_status",
-            "indirect_min_tension_N", "static_capacity_kg", "wall_s", "error")
+            "indirect_min_tension_N", "static_capacity_kg", "direct_N", "direct_last_change", "wall_s", "error")
     return {k: r.get(k) for k in keep}
 
 
@@ -49,13 +52,16 @@ def main(argv=None) -> int:
     ap.add_argument("--boundary", default="rest", help="rest, hold or both")
     ap.add_argument("--robot", default=None, help="robot TOML (default: the bundled one)")
     ap.add_argument("--workers", type=int, default=None, help="Dask workers (default: one per core)")
+    ap.add_argument("--refine-direct", action="store_true",
+                    help="refine each direct DLCC in N until it changes by < 0.1 %% (slow for flexible drives)")
     ap.add_argument("--out", default=None, help="keep the points here (a rerun skips those done)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
     points = grid([RobotSpec.read(args.robot)], parse_stiffnesses(args.stiffness), parse_durations(args.tf),
                   parse_boundaries(args.boundary))
     t0 = time.perf_counter()
-    res = run_sweep(points, settings=SweepSettings(), out=args.out, workers=args.workers,
+    res = run_sweep(points, settings=SweepSettings(refine_direct=args.refine_direct), out=args.out,
+                    workers=args.workers,
                     say=lambda m: print(m, file=sys.stderr, flush=True))
     wall = time.perf_counter() - t0
     rows = sorted((_row(r) for r in res.table.to_pylist()),
