@@ -529,7 +529,8 @@ REFINED_IPOPT = {"mu_strategy": "adaptive", "max_iter": 1500}
 def max_payload_refined(robot, kind: str, *, stiffness=None, boundary: str = "rest", N: int = 40,
                         rel_tol: float = 1e-3, max_N: int = 320, payload: float | None = None,
                         require_tension: bool = False, guess=None, progress=None,
-                        ipopt_options: dict | None = None, refined_by: str = "auto") -> TrajectoryResult:
+                        ipopt_options: dict | None = None, refined_by: str = "auto",
+                        stop=None) -> TrajectoryResult:
     """The direct DLCC, refined: N, 2N, 4N, ... intervals, each warm-started from the last,
     until the payload changes by less than ``rel_tol`` (relative) *and*, for the rigid model,
     the finest grid's torques replay open loop to the goal (``verified``), or N would pass
@@ -561,6 +562,11 @@ def max_payload_refined(robot, kind: str, *, stiffness=None, boundary: str = "re
             or ``"auto"``: bisection for a flexible drive, whose max-payload NLP crawls on
             the finer grids (at tf = 0.6 s, K = 20 N m/rad, 1,500 iterations at N = 80
             without converging), the NLP for the rigid model.
+        stop: ``() -> bool``, polled after every NLP (None: never): True ends the refinement
+            there, with the last grid solved before it and ``stats["interrupted"]`` True. IPOPT
+            turns a Ctrl-C into a failed solve, which a bisection would otherwise count as an
+            infeasible payload and go on from (a Ctrl-C 20 s into `dlcc --method direct
+            --refine` took 247 s to end).
 
     Returns:
         The :class:`~cable_robot.solvers.result.TrajectoryResult` of the finest grid solved, with ``stats["refinement"]``
@@ -582,18 +588,21 @@ def max_payload_refined(robot, kind: str, *, stiffness=None, boundary: str = "re
                              value=refined_by, name="refined_by")
     bisect = refined_by == "bisection" or (refined_by == "auto" and kind == "flexible")
     say = progress or (lambda msg: None)
-    history, res, change = [], None, None
+    history, res, change, interrupted = [], None, None, False
     while N <= max_N:
         if res is not None and bisect:
             new = max_payload_bisected(robot, kind, start=res, N=N, stiffness=stiffness, boundary=boundary,
                                        require_tension=require_tension, resolution=rel_tol / 2,
-                                       ipopt_options=ipopt_options, progress=progress)
+                                       ipopt_options=ipopt_options, progress=progress, stop=stop)
         else:
             new = solve_direct(robot, kind, problem="max_payload", stiffness=stiffness, boundary=boundary, N=N,
                                payload=payload if res is None else res.payload, require_tension=require_tension,
                                guess=guess if res is None else res,
                                ipopt_options=ipopt_options if res is None else (ipopt_options or REFINED_IPOPT),
                                progress=progress)
+        if stop is not None and stop():  # this grid is unfinished: the last one solved stands
+            interrupted, res = True, res or new
+            break
         history.append({"N": N, "payload_kg": new.payload, "success": new.success,
                         "iterations": new.stats["iterations"], "wall_time_s": new.stats["wall_time_s"],
                         "accuracy": new.accuracy, "verified": new.verified,
@@ -613,7 +622,7 @@ def max_payload_refined(robot, kind: str, *, stiffness=None, boundary: str = "re
         if change is not None and change < rel_tol and (new.verified or kind == "flexible"):
             break
         N *= 2
-    stats = dict(res.stats, refinement=history, last_change=change,
+    stats = dict(res.stats, refinement=history, last_change=change, interrupted=interrupted,
                  converged_in_N=change is not None and change < rel_tol)
     return dataclasses.replace(res, stats=stats)
 

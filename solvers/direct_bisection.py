@@ -39,8 +39,8 @@ MAX_STEPS = 6
 
 def max_payload_bisected(robot, kind: str, *, start: TrajectoryResult, N: int, stiffness=None,
                          boundary: str = "rest", require_tension: bool = False, resolution: float = 5e-4,
-                         ipopt_options: dict | None = None,
-                         progress: Callable[[str], None] | None = None) -> TrajectoryResult:
+                         ipopt_options: dict | None = None, progress: Callable[[str], None] | None = None,
+                         stop: Callable[[], bool] | None = None) -> TrajectoryResult:
     """The direct DLCC on N intervals, bracketed by minimum-effort NLPs.
 
     From ``start.payload`` the payload steps up (or, if that payload fails, down) by
@@ -55,6 +55,9 @@ def max_payload_bisected(robot, kind: str, *, start: TrajectoryResult, N: int, s
         N: Collocation intervals of this grid.
         resolution: The bracket's final width, relative to ``start.payload`` [-] (> 0).
         progress: Message sink, one line per NLP, or None.
+        stop: Polled after every NLP; True ends the bisection there (a Ctrl-C that IPOPT
+            turned into a failed solve is no infeasible payload), with what is known so far
+            and ``stats["interrupted"]`` True.
 
     Returns:
         The minimum-effort path at the bracket's lower end (a :class:`TrajectoryResult`
@@ -64,7 +67,7 @@ def max_payload_bisected(robot, kind: str, *, start: TrajectoryResult, N: int, s
         within :data:`MAX_STEPS` steps), ``stats["bisection"]`` (payload [kg], feasible, IPOPT
         status, iterations, wall time [s] of each NLP), ``stats["iterations"]`` (their sum)
         and ``stats["wall_time_s"]`` (all of them). If no payload converged, the last failed
-        NLP's result with ``success`` False.
+        NLP's result with ``success`` False and the lower end None.
 
     Raises:
         ParameterError: ``resolution`` not > 0, or a ``start`` without a positive payload.
@@ -88,46 +91,70 @@ def max_payload_bisected(robot, kind: str, *, start: TrajectoryResult, N: int, s
                       "iterations": r.stats.get("iterations"), "wall_time_s": r.stats.get("wall_time_s")})
         say(f"[direct {kind} {boundary}] N = {N}: {m:.4f} kg {'carried' if r.success else 'not carried'} "
             f"({r.stats.get('ipopt_status')}, {r.stats.get('iterations')} iterations)")
+        state["last"] = r
+        state["stopped"] = stop is not None and bool(stop())
         return r
 
-    lo = hi = None
-    best = last = None
-    step = FIRST_STEP * start.payload
-    m = float(start.payload)
+    state = {"lo": None, "hi": None, "best": None, "last": None, "stopped": False}
+    _bracket(attempt, start, float(start.payload), FIRST_STEP * start.payload, width, state)
+    interrupted = state["stopped"]
+    lo, hi, best = state["lo"], state["hi"], state["best"]
+    res = best if best is not None else state["last"]
+    ok = best is not None
+    return dataclasses.replace(res, stats=dict(res.stats, problem="max_payload", dlcc_method="bisection",
+                                               dlcc_bracket_kg=(lo, hi), bisection=tries, interrupted=interrupted,
+                                               iterations=sum(t["iterations"] or 0 for t in tries),
+                                               wall_time_s=time.perf_counter() - t0),
+                               success=ok and res.success)
+
+
+def _bracket(attempt: Callable[[float, TrajectoryResult], TrajectoryResult], start: TrajectoryResult, m: float,
+             step: float, width: float, state: dict) -> None:
+    """The steps and the bisection of :func:`max_payload_bisected`, recording the bracket's
+    ends and the heaviest feasible path in ``state`` as they are found, and ending after the
+    first NLP at which ``state["stopped"]`` is set (an interrupted search keeps what it found;
+    the failed NLP of a Ctrl-C bounds nothing)."""
     r = attempt(m, start)
+    if state["stopped"]:
+        if r.success:
+            state.update(lo=m, best=r)
+        return
     if r.success:
-        lo, best = m, r
+        state.update(lo=m, best=r)
         for _ in range(MAX_STEPS):  # up until a payload fails
-            r = attempt(lo + step, best)
+            lo = state["lo"]
+            r = attempt(lo + step, state["best"])
+            if state["stopped"] and not r.success:
+                return
             if not r.success:
-                hi = lo + step
+                state["hi"] = lo + step
                 break
-            lo, best, step = lo + step, r, 2 * step
+            state.update(lo=lo + step, best=r)
+            if state["stopped"]:
+                return
+            step *= 2
     else:
-        hi, last = m, r
+        state["hi"] = m
         for _ in range(MAX_STEPS):  # down until a payload holds
-            m = hi - step
+            m = state["hi"] - step
             if m <= 0:
                 break
             r = attempt(m, start)
+            if state["stopped"] and not r.success:
+                return
             if r.success:
-                lo, best = m, r
+                state.update(lo=m, best=r)
                 break
-            hi, last, step = m, r, 2 * step
-    if best is None:
-        res = last if last is not None else r
-        return dataclasses.replace(res, stats=dict(res.stats, problem="max_payload", dlcc_method="bisection",
-                                                   dlcc_bracket_kg=(None, hi), bisection=tries,
-                                                   iterations=sum(t["iterations"] or 0 for t in tries),
-                                                   wall_time_s=time.perf_counter() - t0))
-    while hi is not None and hi - lo > width:
-        mid = 0.5 * (lo + hi)
-        r = attempt(mid, best)
+            state["hi"] = m
+            step *= 2
+    if state["best"] is None or state["stopped"]:
+        return
+    while state["hi"] is not None and state["hi"] - state["lo"] > width:
+        mid = 0.5 * (state["lo"] + state["hi"])
+        r = attempt(mid, state["best"])
         if r.success:
-            lo, best = mid, r
-        else:
-            hi = mid
-    stats = dict(best.stats, problem="max_payload", dlcc_method="bisection", dlcc_bracket_kg=(lo, hi),
-                 bisection=tries, iterations=sum(t["iterations"] or 0 for t in tries),
-                 wall_time_s=time.perf_counter() - t0)
-    return dataclasses.replace(best, stats=stats)
+            state.update(lo=mid, best=r)
+        elif not state["stopped"]:
+            state["hi"] = mid
+        if state["stopped"]:
+            return

@@ -297,15 +297,17 @@ class DirectSolver:
                             guess=guess)
 
     def max_payload(self, stiffness=None, boundary: str = "rest", guess: TrajectoryResult | None = None, *,
-                    refine: bool = False, progress: Callable[[str], None] | None = None) -> DLCCResult:
+                    refine: bool = False, progress: Callable[[str], None] | None = None,
+                    stop: Callable[[], bool] | None = None) -> DLCCResult:
         """The direct DLCC: the payload is a decision variable; with ``refine``, the grid is
-        doubled until the value changes by < 0.1 % (:func:`.direct.max_payload_refined`). As a
-        :class:`DLCCResult` (:func:`.dlcc_result.direct_dlcc`): no tries, ``best`` the optimal
-        path (None if IPOPT failed)."""
+        doubled until the value changes by < 0.1 % (:func:`.direct.max_payload_refined`, which
+        polls ``stop`` after every NLP). As a :class:`DLCCResult`
+        (:func:`.dlcc_result.direct_dlcc`): no tries, ``best`` the optimal path (None if IPOPT
+        failed)."""
         if refine:
             optimum = max_payload_refined(self.robot, self.kind, stiffness=stiffness, boundary=boundary, N=self.N,
                                           require_tension=self.require_tension, guess=guess, progress=progress,
-                                          ipopt_options=self.ipopt_options)
+                                          ipopt_options=self.ipopt_options, stop=stop)
         else:
             optimum = solve_direct(self.robot, self.kind, problem="max_payload", stiffness=stiffness,
                                    boundary=boundary, N=self.N, require_tension=self.require_tension,

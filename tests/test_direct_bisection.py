@@ -80,6 +80,25 @@ def test_a_flexible_drives_refined_grids_are_bisected(robot, coarse, monkeypatch
     assert [c[0] for c in calls] == ["nlp", "nlp"]
 
 
+def test_a_stop_request_ends_the_bisection_and_the_refinement_at_the_next_nlp(robot, coarse, monkeypatch):
+    """IPOPT turns a Ctrl-C into a failed solve, which the bisection would count as an
+    infeasible payload and go on from (a Ctrl-C 20 s into ``dlcc --method direct --refine``
+    took 247 s to end): the stop flag is polled after every NLP instead."""
+    res = max_payload_bisected(robot, "rigid", start=coarse, N=12, resolution=5e-3, stop=lambda: True)
+    assert res.stats["interrupted"] and len(res.stats["bisection"]) == 1
+    assert res.success and res.stats["dlcc_bracket_kg"] == (coarse.payload, None)  # the one payload tried held
+    grids = []
+
+    def fake_nlp(robot_, kind, **kw):
+        grids.append(kw["N"])
+        return dataclasses.replace(coarse, stats=dict(coarse.stats, N=kw["N"]))
+
+    monkeypatch.setattr(direct, "solve_direct", fake_nlp)
+    out = max_payload_refined(robot, "rigid", N=8, max_N=64, stop=lambda: len(grids) >= 2)
+    assert grids == [8, 16] and out.stats["interrupted"] and out.stats["N"] == 8  # N = 16 unfinished
+    assert [h["N"] for h in out.stats["refinement"]] == [8]
+
+
 @pytest.mark.parametrize("kwargs", [{"resolution": 0.0}, {"resolution": -1e-3}])
 def test_bad_arguments(robot, coarse, kwargs):
     with pytest.raises(ParameterError, match="resolution"):

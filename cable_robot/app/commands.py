@@ -66,10 +66,12 @@ def _direct_optimum(args, robot, say):
 
     say(f"cable-robot: direct max-payload NLP ({args.model}, {args.boundary}, N = {args.intervals}) with IPOPT ...")
     method = DirectSolver(robot, args.model, N=args.intervals, require_tension=args.tension == "on")
-    optimum = method.max_payload(args.stiffness, args.boundary, refine=args.refine, progress=say)
-    if getattr(args, "stop_requested", lambda: False)():
+    stop = getattr(args, "stop_requested", lambda: False)
+    optimum = method.max_payload(args.stiffness, args.boundary, refine=args.refine, progress=say, stop=stop)
+    if stop():
         # IPOPT swallows a Ctrl-C (status NonIpopt_Exception_Thrown) and returns its unfinished
-        # iterate: that is no DLCC to print or save, so the command ends as interrupted
+        # iterate: that is no DLCC to print or save, so the command ends as interrupted (a
+        # refinement stops at the next NLP: solvers.direct.max_payload_refined)
         raise KeyboardInterrupt
     return optimum
 
