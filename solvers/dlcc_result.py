@@ -123,8 +123,8 @@ def direct_dlcc(optimum: TrajectoryResult) -> DLCCResult:
     Its ``dlcc`` is the optimal payload if IPOPT converged (:attr:`DLCCStatus.OPTIMUM`), nan
     otherwise (:attr:`DLCCStatus.NLP_FAILED`: the last iterate is no DLCC, and ``best`` is
     None). Its ``upper`` is nan, except for a grid solved by bisection
-    (:mod:`cable_robot.solvers.direct_bisection`): the lightest payload that failed there. ``success`` is IPOPT's; whether the torques replay to the goal is the path's
-    ``verified``.
+    (:mod:`cable_robot.solvers.direct_bisection`): the lightest payload that failed there.
+    ``success`` is IPOPT's; whether the torques replay to the goal is the path's ``verified``.
     """
     st = optimum.stats
     ok = bool(optimum.success)

@@ -7,6 +7,7 @@ script in its own session and signal it as a terminal would.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import queue
@@ -173,6 +174,37 @@ def test_a_ctrl_c_that_ipopt_swallows_ends_a_direct_dlcc_as_interrupted(capsys, 
     assert rc == exitcodes.INTERRUPTED and cap.out == ""
     assert one_line(cap.err) == "cable-robot dlcc: interrupted"
     assert not (tmp_path / "o" / "dlcc.json").exists()
+
+
+def test_a_ctrl_c_during_a_refinement_prints_the_grids_solved_before_it(capsys, tmp_path, monkeypatch, robot):
+    """``dlcc --method direct --refine``: the refinement stops at the NLP a Ctrl-C interrupts
+    (solvers.direct.max_payload_refined), and the grids solved before it stand. They are
+    printed and saved as a partial result (status INTERRUPTED), not discarded."""
+    from cable_robot.solvers.direct import solve_direct
+    from cable_robot.solvers.dlcc_result import direct_dlcc
+    from cable_robot.solvers.method import DirectSolver
+
+    coarse = direct_dlcc(solve_direct(robot, "rigid", problem="max_payload", N=8))
+    solved = dataclasses.replace(coarse, details=dict(coarse.details, refinement=[{"N": 40, "payload_kg": coarse.dlcc}]))
+
+    def interrupted(self, *args, **kwargs):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5)
+        except KeyboardInterrupt:  # as IPOPT does in the next grid; the refinement then stops
+            return solved
+        raise AssertionError("SIGINT did not arrive")
+
+    monkeypatch.setattr(DirectSolver, "max_payload", interrupted)
+    out = tmp_path / "o"
+    rc = main(["dlcc", *RIGID, "--method", "direct", "--refine", "--json", "--quiet", "--no-rerun", "--out", str(out)])
+    cap = capsys.readouterr()
+    assert rc == exitcodes.INTERRUPTED
+    printed = json.loads(cap.out)
+    assert printed["search_status"] == "INTERRUPTED" and printed["payload_kg"] == pytest.approx(coarse.dlcc)
+    assert "during the grid after N = 40" in printed["message"]
+    assert json.loads((out / "dlcc.json").read_text())["payload_kg"] == pytest.approx(coarse.dlcc)
+    assert "interrupted: partial result" in one_line(cap.err)
 
 
 @pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux /proc")

@@ -8,6 +8,7 @@ capacity). The helpers every command shares are :mod:`cable_robot.app.command_su
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 
@@ -69,9 +70,18 @@ def _direct_optimum(args, robot, say):
     stop = getattr(args, "stop_requested", lambda: False)
     optimum = method.max_payload(args.stiffness, args.boundary, refine=args.refine, progress=say, stop=stop)
     if stop():
+        grids = optimum.details.get("refinement") or []
+        if args.method == "direct" and args.refine and optimum.success and grids:
+            # a refinement stops at the next NLP (solvers.direct.max_payload_refined): the grids
+            # solved before it stand, as a partial result
+            from ..solvers.dlcc import DLCCStatus
+
+            return dataclasses.replace(
+                optimum, success=False, status=DLCCStatus.INTERRUPTED,
+                message=f"partial result: interrupted during the grid after N = {grids[-1]['N']}; the direct DLCC "
+                        f"on N = {grids[-1]['N']} intervals is {optimum.dlcc:.4g} kg")
         # IPOPT swallows a Ctrl-C (status NonIpopt_Exception_Thrown) and returns its unfinished
-        # iterate: that is no DLCC to print or save, so the command ends as interrupted (a
-        # refinement stops at the next NLP: solvers.direct.max_payload_refined)
+        # iterate: that is no DLCC to print or save, so the command ends as interrupted
         raise KeyboardInterrupt
     return optimum
 
