@@ -498,9 +498,8 @@ class PayloadSearch:
             # statuses and payloads, the same on every machine)
             top = self._last_try(hi)
             near = self._nearest.get(hi)
-            held = False
-            if not (top is None or top.status == "STATIC_CAPACITY" or hi in retried
-                    or (near is not None and abs(hi - near) <= hi - lo + 1e-12)):
+            held, unsolved = False, top is None or top.status == "STATIC_CAPACITY"  # no TPBVP failed there
+            if not (unsolved or hi in retried or (near is not None and abs(hi - near) <= hi - lo + 1e-12)):
                 retried.add(hi)
                 start_of = f"{near:.4g} kg" if near is not None else "its seed or the solver's own start"
                 self.progress(f"[dlcc {self._label}] {hi:.4g} kg failed ({top.status}) from {start_of}: "
@@ -516,8 +515,7 @@ class PayloadSearch:
                 lo, best, step, climb = hi, res, tol, None
                 hi = self._hi = self._lightest_failure_above(lo)
                 continue
-            if fine or expected is None or not hi < expected - 0.5 * tol or top is None \
-                    or top.status == "STATIC_CAPACITY":
+            if fine or unsolved or expected is None or not hi < expected - 0.5 * tol:
                 break
             # closed short of the hint's jump (its failed end half a tol or more below it): the warm
             # tries there reach only short steps, so the bracket narrows as a stiff drive's does,
