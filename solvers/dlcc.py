@@ -101,6 +101,50 @@ def feasibility(res: TrajectoryResult, require_tension: bool, tension_tol: float
     return feasible, status, message
 
 
+def start_advice(status: str, *, descended: bool, pushed: bool, lowest: float,
+                 hint: tuple[float, float, str | None] | None = None, mode=None) -> str:
+    """What to do about a search whose starting payload, and every payload it descended to,
+    failed (:attr:`DLCCStatus.START_INFEASIBLE`): the advice that ends its message.
+
+    In this order: a start stopped by the node or work cap needs larger caps; a start that
+    was not descended from needs a lower start; a descent on which every path made a cable
+    push, with the tension barrier, may face tension bounds out of reach at any payload; a
+    descent below the hint's jump, to payloads that the hint's source carries, failed in the
+    indirect method, not in the robot (a move too short would fail the direct method too), and
+    the message names the drive mode where there is one; otherwise no payload converged, and
+    the move may be too short for the motors.
+
+    Args:
+        status: The status of the first try.
+        descended: Whether the search halved the payload after it.
+        pushed: Whether every try failed on a pushing cable (``TENSION_VIOLATED``), solved with
+            the torque as a state and the tension barrier.
+        lowest: The smallest payload that failed [kg].
+        hint: ``(hint [kg], margin [kg], source or None)`` of a hinted search, else None.
+        mode: The :class:`.drive_mode.DriveMode` of a flexible drive, else None.
+    """
+    if status in ("MAX_NODES", "WORK_LIMIT"):
+        return "raise the node cap (max_nodes, --max-nodes) or the work cap (max_evaluations, --max-evaluations)"
+    if not descended:
+        return "start lower"
+    if pushed:
+        return ("every path tried makes a cable push, also solved with the torque as a state and the "
+                "tension barrier (docs/model.md section 4.1): the tension bounds may be out of reach at "
+                "any payload; the torque-only capacity (tension off) bounds the capacity from above, "
+                "and the direct method estimates it")
+    if hint is not None and lowest < hint[0] - hint[1]:
+        value, _, source = hint
+        swing = ""
+        if mode is not None and mode.fastest > 0:
+            swing = (f" (the drive mode swings at {mode.fastest:.4g} rad/s, {mode.phase:.4g} rad over the move; "
+                     "docs/model.md section 4.2)")
+        return (f"{source or 'the hint'} carries {value:.4g} kg over this move, so the payloads tried are likely within "
+                f"the robot's reach: the indirect method does not converge on this drive{swing}; take "
+                f"{source or 'the hint'}'s value as the estimate, or the rigid model's DLCC as the limit of a "
+                "stiff drive")
+    return "no payload converged: the move may be too short for the motors (lengthen tf)"
+
+
 class PayloadSearch:
     """Search the DLCC of one model by TPBVP solves.
 
@@ -240,8 +284,14 @@ class PayloadSearch:
 
     def _stiff(self) -> bool:
         """Whether the search's drive is stiff (docs/model.md §4.2; False for a solver without modes)."""
+        mode = self._mode()
+        return bool(mode is not None and mode.stiff)
+
+    def _mode(self):
+        """The drive mode of the search's solves (:class:`.drive_mode.DriveMode`), or None (a
+        rigid drive, or a solver without modes)."""
         mode_at = getattr(self.solver, "mode_at", None)
-        return bool(self.solver.kind == "flexible" and mode_at is not None and mode_at(self.stiffness).stiff)
+        return mode_at(self.stiffness) if self.solver.kind == "flexible" and mode_at is not None else None
 
     def _last_try(self, payload: float) -> PayloadTry | None:
         """The last try of ``payload`` (None if it was never tried)."""
@@ -286,7 +336,7 @@ class PayloadSearch:
             max_payload: float = 200.0, start: TrajectoryResult | None = None,
             guess: TrajectoryResult | None = None, hint: float | None = None, hint_margin: float | None = None,
             hint_seed: Callable[[float], TrajectoryResult | None] | None = None,
-            partial_on_interrupt: bool = False) -> DLCCResult:
+            partial_on_interrupt: bool = False, hint_source: str | None = None) -> DLCCResult:
         """Run the search.
 
         Args:
@@ -333,6 +383,10 @@ class PayloadSearch:
             partial_on_interrupt: On :class:`KeyboardInterrupt` return the partial result
                 (:attr:`DLCCStatus.INTERRUPTED`: the finished tries, the best feasible payload
                 so far) instead of raising; False (re-raise) for callers that must stop.
+            hint_source: What the hint is, for messages (e.g. ``"the direct method (N = 40)"``,
+                ``"the rigid model"``; None: ``"the hint"``). A search that fails at every
+                payload down to below the hint's jump says that source carries more, so
+                the failure is the indirect method's, not the robot's (:func:`start_advice`).
 
         Returns:
             A :class:`DLCCResult`; its ``status`` says how the search ended.
@@ -357,7 +411,7 @@ class PayloadSearch:
         with threadpool_limits(limits=1):
             try:
                 return self._search(m0, step, method, tol, max_payload, start, guess,
-                                    (hint, hint_margin, hint_seed), t_start)
+                                    (hint, hint_margin, hint_seed, hint_source), t_start)
             except KeyboardInterrupt:
                 if not partial_on_interrupt:
                     raise
@@ -371,8 +425,8 @@ class PayloadSearch:
                 return self._interrupted(method, t_start)
 
     def _search(self, m0, step, method, tol, max_payload, start, guess, hinted, t_start) -> DLCCResult:
-        """The body of :meth:`run` (``hinted``: hint, hint_margin, hint_seed)."""
-        hint, hint_margin, hint_seed = hinted
+        """The body of :meth:`run` (``hinted``: hint, hint_margin, hint_seed, hint_source)."""
+        hint, hint_margin, hint_seed, hint_source = hinted
         self._seed = hint_seed
         if start is not None:
             if start.payload != m0 or start.model != self.solver.kind or start.boundary != self.boundary:
@@ -414,19 +468,12 @@ class PayloadSearch:
         if best is None or not best.success:
             why = next(t for t in self.tries if t.payload == first)
             down = (f", and so is every payload down to {m0:.3g} kg" if m0 < first else "")
-            if why.status in ("MAX_NODES", "WORK_LIMIT"):
-                advice = "raise the node cap (max_nodes, --max-nodes) or the work cap (max_evaluations, --max-evaluations)"
-            elif not down:
-                advice = "start lower"
-            elif all(t.status == "TENSION_VIOLATED" for t in self.tries) and not self.solver.system.tension_barrier:
-                advice = ("every path tried makes a cable push, also solved with the torque as a state and the "
-                          "tension barrier (docs/model.md section 4.1): the tension bounds may be out of reach at "
-                          "any payload; the torque-only capacity (tension off) bounds the capacity from above, "
-                          "and the direct method estimates it")
-            else:
-                advice = "no payload converged: the move may be too short for the motors (lengthen tf)"
-            # the smallest payload that failed, as a bracket's upper end is (after a descent, the last)
             lowest = min(t.payload for t in self.tries if not t.feasible)
+            pushed = all(t.status == "TENSION_VIOLATED" for t in self.tries) and not self.solver.system.tension_barrier
+            advice = start_advice(why.status, descended=bool(down), pushed=pushed, lowest=lowest,
+                                  hint=None if hint is None else (hint, margin, hint_source),
+                                  mode=self._mode())
+            # the smallest payload that failed (lowest), as a bracket's upper end is (after a descent, the last)
             return self._done(method, float("nan"), lowest, None, t_start,
                               f"the starting payload {first:g} kg is already infeasible ({why.status}: "
                               f"{why.message}){down}; {advice}", DLCCStatus.START_INFEASIBLE)
@@ -594,7 +641,8 @@ def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: st
          adaptive_limit: float | None = None, min_evaluations: int = 100_000,
          hint_seed: Callable[[float], TrajectoryResult | None] | None = None,
          partial_on_interrupt: bool = False, stop: Callable[[], bool] | None = None,
-         hint_margin: float | None = None, guess: TrajectoryResult | None = None) -> DLCCResult:
+         hint_margin: float | None = None, guess: TrajectoryResult | None = None,
+         hint_source: str | None = None) -> DLCCResult:
     """The DLCC of one model on one robot (docs/model.md section 6).
 
     Args:
@@ -616,6 +664,7 @@ def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: st
         hint: A DLCC estimate to bracket around (see :meth:`PayloadSearch.run`).
         hint_seed: Warm starts for the hint jump (see :meth:`PayloadSearch.run`).
         hint_margin: How far below the hint the jump lands [kg] (see :meth:`PayloadSearch.run`).
+        hint_source: What the hint is, for messages (see :meth:`PayloadSearch.run`).
         solver: A TPBVP solver of ``kind`` on ``robot`` to reuse (its compiled
             Functions); ``options`` is ignored then.
         adaptive_limit, min_evaluations: Per-try work cap relative to the most work of a
@@ -644,4 +693,4 @@ def dlcc(robot, kind: str, stiffness=None, boundary: str = "rest", *, method: st
                            adaptive_limit=adaptive_limit, min_evaluations=min_evaluations, stop=stop)
     return search.run(robot.task.payload if m0 is None else m0, step, method=method, tol=tol, start=start,
                       guess=guess, hint=hint, hint_margin=hint_margin, hint_seed=hint_seed,
-                      partial_on_interrupt=partial_on_interrupt)
+                      partial_on_interrupt=partial_on_interrupt, hint_source=hint_source)

@@ -139,7 +139,8 @@ class IndirectSolver:
             return {}
         if progress is not None:
             progress(f"[{self.kind} rest] the rigid DLCC {res.dlcc:.4g} kg is the hint of this stiff drive's search")
-        return {"hint": res.dlcc, "hint_seed": self._rigid_seed(progress, rigid._tpbvp, stiffness),
+        return {"hint": res.dlcc, "hint_source": "the rigid model",
+                "hint_seed": self._rigid_seed(progress, rigid._tpbvp, stiffness),
                 "hint_margin": max(2 * self.tol, 0.03 * res.dlcc)}
 
     def _rigid_seed(self, progress, rigid: TPBVPSolver | None = None,
@@ -235,7 +236,9 @@ class IndirectSolver:
                 else:
                     seed = DirectSolver(self.robot, self.kind, require_tension=self.require_tension).seeder(
                         direct.best, stiffness, boundary, progress=progress)
+                N = (direct.details or {}).get("intervals")
                 hinted = {"hint": direct.dlcc, "hint_seed": seed,
+                          "hint_source": "the direct method" + (f" (N = {N})" if N else ""),
                           "hint_margin": self.hint_margin(direct, boundary, stiffness)}
         if not hinted and self.search == "bisect" and boundary == "rest" and self._stiff(stiffness):
             hinted = self._rigid_hint(progress, stop, stiffness)

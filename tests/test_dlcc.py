@@ -92,6 +92,44 @@ def test_a_start_with_no_feasible_payload_below_it_is_reported(start_13):
     assert res.upper == min(t.payload for t in res.tries)  # the smallest failed payload, not the start
 
 
+
+def test_a_start_that_fails_below_the_hint_blames_the_method_not_the_duration(start_13):
+    """A hinted search whose every payload fails down to below the hint's jump: the hint's source
+    carries more, so the advice names the indirect method (and its source), not a short move."""
+    from cable_robot.solvers.dlcc import PayloadSearch
+
+    res = PayloadSearch(_Threshold(start_13, 0.001, SolveStatus.TOLERANCE_NOT_MET), None, "rest").run(
+        13.0, tol=0.1, hint=7.0, hint_source="the direct method (N = 40)")
+    assert res.status is DLCCStatus.START_INFEASIBLE and min(t.payload for t in res.tries) < 6.8
+    assert "too short" not in res.message and "the indirect method does not converge" in res.message
+    assert "the direct method (N = 40) carries 7 kg" in res.message
+    assert "drive mode" not in res.message  # a rigid solver: no mode to name
+    # without a source the hint is named as such; without a hint, the short move is the guess
+    plain = PayloadSearch(_Threshold(start_13, 0.001, SolveStatus.TOLERANCE_NOT_MET), None, "rest").run(
+        13.0, tol=0.1, hint=7.0)
+    assert "the hint carries 7 kg" in plain.message
+
+
+def test_start_advice_names_the_drive_mode_and_keeps_the_other_causes_first():
+    from cable_robot.solvers.dlcc import start_advice
+    from cable_robot.solvers.drive_mode import drive_mode
+
+    mode = drive_mode("flexible", 10_000.0, [1e-3] * 6, 0.6, None)
+    hint = (6.979, 0.2, "the direct method (N = 40)")
+    text = start_advice("TOLERANCE_NOT_MET", descended=True, pushed=False, lowest=0.22,
+                        hint=hint, mode=mode)
+    assert f"{mode.fastest:.4g} rad/s" in text and f"{mode.phase:.4g} rad over the move" in text
+    assert "the direct method (N = 40) carries 6.979 kg" in text
+    # the caps, a start not descended from, and a lowest failure above the jump keep their advice
+    assert "--max-nodes" in start_advice("MAX_NODES", descended=True, pushed=False, lowest=0.22, hint=hint, mode=mode)
+    assert start_advice("TOLERANCE_NOT_MET", descended=False, pushed=False, lowest=6.9,
+                        hint=hint) == "start lower"
+    assert "too short" in start_advice("TOLERANCE_NOT_MET", descended=True, pushed=False,
+                                       lowest=6.85, hint=hint)
+    assert "out of reach at any payload" in start_advice("TENSION_VIOLATED", descended=True, pushed=True,
+                                                         lowest=0.22, hint=hint, mode=mode)
+
+
 def test_bad_arguments(robot):
     with pytest.raises(ValueError, match="method"):
         dlcc(robot, "rigid", method="golden")
