@@ -1,10 +1,11 @@
 """Compile time against run time of the generated code, per optimisation level.
 
 Run with the package installed: ``python benchmarks/bench_compile.py [--levels O1,default,O2]
-[--no-bridge] [--json]``. A level is an optimisation level (``O2``: the flag ``-O2``) or
-``default``, the flags the package picks for this CPU
-(:func:`cable_robot.codegen.hamiltonian_c.default_flags`; the bridge then builds at its own
-default). For each level, in a fresh temporary cache, one after the other in this process:
+[--no-bridge] [--json]``. A level is an optimisation level (``O2``: the flag ``-O2``),
+``default``, the flags the package picks for this CPU for code the solvers spend their time
+in (:func:`cable_robot.codegen.hamiltonian_c.default_flags`; the bridge then builds at its own
+default), or ``light``, its flags for code they call less (``default_flags(hot=False)``: the
+`hold` Hamiltonians and the direct node functions). For each level, in a fresh temporary cache, one after the other in this process:
 
 - the flexible `rest` Hamiltonian of the bundled robot (docs/model.md section 4): the
   compile wall time, and the time of one call of its right-hand side and of its Jacobian
@@ -62,14 +63,15 @@ def _hamiltonian(level: str, robot, nodes: int, tmp: Path) -> dict:
 
 
 def _flags(level: str) -> tuple[str, ...]:
-    """The compiler flags of a level (``default``: the package's own, whatever the environment says)."""
-    if level != "default":
+    """The compiler flags of a level (``default`` and ``light``: the package's own for hot and
+    for other code, whatever the environment says)."""
+    if level not in ("default", "light"):
         return (f"-{level}",)
     from cable_robot.codegen.hamiltonian_c import default_flags
 
     saved = os.environ.pop("CABLE_ROBOT_CFLAGS", None)
     try:
-        return default_flags()
+        return default_flags(hot=level == "default")
     finally:
         if saved is not None:
             os.environ["CABLE_ROBOT_CFLAGS"] = saved
@@ -111,7 +113,7 @@ def _bridge(level: str, robot) -> dict:
     from cable_robot.codegen.compiler import compile_cached
     from cable_robot.codegen.dynamics import bridge_spec
 
-    spec = bridge_spec() if level == "default" else dataclasses.replace(bridge_spec(), flags=(f"-{level}", "-w"))
+    spec = bridge_spec() if level in ("default", "light") else dataclasses.replace(bridge_spec(), flags=(f"-{level}", "-w"))
     with tempfile.TemporaryDirectory(prefix="bench-bridge-") as cache:
         t0 = time.perf_counter()
         exe = compile_cached(spec, cache=Path(cache), progress=lambda m: None, check=lambda p: None)

@@ -46,6 +46,15 @@ from .compiler import BuildSpec, cache_dir, compile_cached
 #: not on the compiler, so that a complete cache needs no compiler to be found.
 AVX_FLAGS: tuple[str, ...] = ("-O2", "-ffp-contract=off", "-mavx")
 
+#: Flags of the generated code that the solvers call less (``hot=False`` in
+#: :func:`default_flags`: the `hold` Hamiltonians and the direct node functions) where the CPU
+#: has AVX: -O1 with AVX, the same numbers bit for bit, compiled in a third less time for a
+#: tenth more time per call. Measured side by side on one core (GCC 12, 2026-12-25): compile
+#: 26.0 s against 33.3 s (flexible `hold` Hamiltonian), 25.1 against 37.3 s (rigid `hold`),
+#: 24.9 against 33.6 s (flexible node function), 20.3 against 40.7 s (rigid); the flexible
+#: `rest` Jacobian over 2,000 nodes 211 ms against 190 ms, its right-hand side the same.
+LIGHT_AVX_FLAGS: tuple[str, ...] = ("-O1", "-ffp-contract=off", "-mavx")
+
 #: First lines of every generated file: GCC (8 or later) skips the two -O2 passes whose
 #: compile time grows worst on CasADi's one long basic block (partial redundancy
 #: elimination and code hoisting took 30 of the 54 s of -O2 on the flexible Hamiltonian);
@@ -71,9 +80,10 @@ def _x86_avx() -> bool:
     return False
 
 
-def default_flags(avx: bool | None = None) -> tuple[str, ...]:
-    """Compiler flags of the generated Hamiltonian C: ``$CABLE_ROBOT_CFLAGS`` if set, else
-    :data:`AVX_FLAGS` on an x86-64 CPU with AVX, else ``-O1``.
+def default_flags(avx: bool | None = None, *, hot: bool = True) -> tuple[str, ...]:
+    """Compiler flags of the generated C: ``$CABLE_ROBOT_CFLAGS`` if set, else on an x86-64 CPU
+    with AVX :data:`AVX_FLAGS` (``hot``: code the solvers spend their time in, the `rest`
+    Hamiltonians and the replay steps) or :data:`LIGHT_AVX_FLAGS` (the rest), else ``-O1``.
 
     On the flexible Hamiltonian (``benchmarks/bench_compile.py``, GCC 12, one AMD EPYC
     core) they evaluate the right-hand side in 0.84x and its Jacobian in 0.80x the time of
@@ -84,11 +94,15 @@ def default_flags(avx: bool | None = None) -> tuple[str, ...]:
 
     Args:
         avx: Whether the CPU has AVX (None: ask this machine).
+        hot: Whether the code is called in the solvers' inner loops (-O2) or less (-O1): a
+            cold start compiles the latter in a third less time, for the same numbers.
     """
     env = os.environ.get("CABLE_ROBOT_CFLAGS")
     if env is not None:
         return tuple(shlex.split(env))
-    return AVX_FLAGS if (_x86_avx() if avx is None else avx) else ("-O1",)
+    if not (_x86_avx() if avx is None else avx):
+        return ("-O1",)
+    return AVX_FLAGS if hot else LIGHT_AVX_FLAGS
 
 
 _CODEGEN_OPTIONS = {"with_header": False, "casadi_real": "double"}
@@ -185,17 +199,18 @@ def generate_c(functions: list[ca.Function], name: str, directory: Path) -> Path
 
 
 def compile_functions(functions: list[ca.Function], name: str, *, cache: Path | None = None,
-                      progress=None, what: str = "compiled Hamiltonian") -> list[ca.Function]:
+                      progress=None, what: str = "compiled Hamiltonian", hot: bool = True) -> list[ca.Function]:
     """Generate, compile (cached, verified) and load ``functions`` as CasADi externals.
 
-    ``what`` names the library in the message of a load that fails.
+    ``what`` names the library in the message of a load that fails; ``hot`` picks its flags
+    (:func:`default_flags`).
 
     Raises:
         CompilerNotFoundError: No C compiler and no cached library.
         BuildError: Compilation failed, or the rebuilt library does not load either.
     """
     cache = Path(cache) if cache is not None else cache_dir()
-    flags = default_flags()
+    flags = default_flags(hot=hot)
     names = [f.name() for f in functions]
     # the index maps the Functions' fingerprint to the C they generate, so that a warm start
     # skips the generation; the C it names is hash-checked, and anything amiss regenerates
@@ -232,7 +247,7 @@ _LIBRARIES: dict = {}
 
 
 def compiled_library(owner, build, name: str, *, what: str, cache: Path | None = None,
-                     progress=None) -> list[ca.Function] | None:
+                     progress=None, hot: bool = True) -> list[ca.Function] | None:
     """The compiled Functions ``build()`` returns, loaded once per ``owner``, name, cache and process.
 
     Args:
@@ -241,7 +256,7 @@ def compiled_library(owner, build, name: str, *, what: str, cache: Path | None =
         build: ``() -> [Function, ...]``, called only when the library is not loaded yet.
         name: The library's base name.
         what: What it is, for messages (``"compiled direct node function"``).
-        cache, progress: As for :func:`compile_functions` (progress default: stderr).
+        cache, progress, hot: As for :func:`compile_functions` (progress default: stderr).
 
     Returns:
         The externals, or None (with a warning) when there is no compiler and no cached
@@ -256,7 +271,7 @@ def compiled_library(owner, build, name: str, *, what: str, cache: Path | None =
         return hit[1]
     say = progress or (lambda m: print(m, file=sys.stderr, flush=True))
     try:
-        funcs = compile_functions(build(), name, cache=cache, progress=say, what=what)
+        funcs = compile_functions(build(), name, cache=cache, progress=say, what=what, hot=hot)
     except CompilerNotFoundError as exc:
         warnings.warn(f"{exc} The {what} falls back to the CasADi virtual machine (slower).", RuntimeWarning)
         funcs = None
@@ -278,8 +293,9 @@ def compiled_functions(system, *, cache: Path | None = None, progress=None):
         said.append(msg)
         (progress or (lambda m: print(m, file=sys.stderr, flush=True)))(msg)
 
+    # the `rest` systems carry the payload searches; the `hold` ones a few tries each
     funcs = compiled_library(system, lambda: [system.rhs, system.jac], name, what="compiled Hamiltonian",
-                             cache=cache, progress=watch)
+                             cache=cache, progress=watch, hot=system.boundary == "rest")
     if funcs is None:
         return None
     if progress is not None and system.model.n_theta and not any("compiling" in m for m in said):

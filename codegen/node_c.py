@@ -80,6 +80,7 @@ def compiled_node_function(model, *, spring: bool = False, cache: Path | None = 
     Raises:
         BuildError: Compilation failed, or the rebuilt library does not load either.
     """
+    # -O1 (default_flags(hot=False)): IPOPT's own linear algebra is more than half of a direct solve
     funcs = compiled_library(model, lambda: node_functions(model, spring), node_name(model, spring),
-                             what="compiled direct node function", cache=cache, progress=progress)
+                             what="compiled direct node function", cache=cache, progress=progress, hot=False)
     return None if funcs is None else funcs[0]

@@ -27,8 +27,15 @@ def test_an_avx_cpu_gets_o2_with_avx_and_without_fused_multiply_adds():
     assert "-mfma" not in flags and "-march=native" not in flags  # the roundings of -O1
 
 
+def test_code_called_less_gets_o1_with_avx_and_the_same_roundings():
+    """The `hold` Hamiltonians and the direct node functions (hot=False): a third less compile
+    time; -O1 with AVX and without contraction, so their numbers are those of -O2 and -O1."""
+    assert hc.default_flags(avx=True, hot=False) == hc.LIGHT_AVX_FLAGS == ("-O1", "-ffp-contract=off", "-mavx")
+    assert hc.default_flags(avx=True, hot=True) == hc.AVX_FLAGS
+
+
 def test_other_cpus_keep_o1():
-    assert hc.default_flags(avx=False) == ("-O1",)
+    assert hc.default_flags(avx=False) == hc.default_flags(avx=False, hot=False) == ("-O1",)
 
 
 def test_the_flags_do_not_ask_the_compiler(monkeypatch):
@@ -37,11 +44,12 @@ def test_the_flags_do_not_ask_the_compiler(monkeypatch):
     monkeypatch.setenv("PATH", "/nonexistent")
     monkeypatch.setenv("CC", "/nonexistent/cc")
     assert hc.default_flags() in (("-O1",), hc.AVX_FLAGS)
+    assert hc.default_flags(hot=False) in (("-O1",), hc.LIGHT_AVX_FLAGS)
 
 
 def test_the_environment_overrides_the_choice(monkeypatch):
     monkeypatch.setenv("CABLE_ROBOT_CFLAGS", "-O0 -g")
-    assert hc.default_flags(avx=True) == ("-O0", "-g")
+    assert hc.default_flags(avx=True) == hc.default_flags(avx=True, hot=False) == ("-O0", "-g")
 
 
 def test_generated_code_starts_with_the_gcc_prelude(tmp_path):
@@ -51,3 +59,24 @@ def test_generated_code_starts_with_the_gcc_prelude(tmp_path):
     assert src.startswith(hc.PRELUDE)
     assert '#pragma GCC optimize ("no-tree-pre", "no-code-hoisting")' in src
     assert "__clang__" in src.splitlines()[2]  # clang, which defines __GNUC__ too, skips the pragma
+
+
+def test_the_rest_systems_are_hot_and_the_hold_systems_and_node_functions_are_not(robot, tmp_path, monkeypatch):
+    """Which flags each library is compiled with (hot: :data:`AVX_FLAGS`; else
+    :data:`LIGHT_AVX_FLAGS`): the payload searches run on the `rest` systems."""
+    from cable_robot.codegen import node_c
+    from cable_robot.solvers.hamiltonian import build_hamiltonian, build_hold_hamiltonian
+
+    seen = {}
+
+    def compile_functions(functions, name, *, hot=True, **kwargs):
+        seen[name] = hot
+        return list(functions)
+
+    monkeypatch.setattr(hc, "compile_functions", compile_functions)
+    model = robot.parametric_drive_model("rigid")
+    hc.compiled_functions(build_hamiltonian(model), cache=tmp_path, progress=lambda m: None)
+    hc.compiled_functions(build_hold_hamiltonian(model), cache=tmp_path, progress=lambda m: None)
+    node_c.compiled_node_function(model, cache=tmp_path, progress=lambda m: None)
+    assert seen == {"hamiltonian_rigid_rest_minimized": True, "hamiltonian_rigid_hold_minimized": False,
+                    "direct_node_rigid": False}
