@@ -7,6 +7,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import json
 import os
+import re
 import subprocess
 import sys
 import threading
@@ -116,11 +117,16 @@ def test_an_interrupted_sweep_resumes_without_recomputing(tmp_path):
     assert "interrupted" in err and "rerun the same command" in err
     first = pq.read_table(tmp_path / "s" / "points.parquet").to_pylist()
     assert len(first) == 1 and first[0]["status"] == "ok" and "rigid" in out
-    r = subprocess.run([*_cli(*argv[1:]), "--json"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    # the rerun with --tries: the worker's tries reach the driver's stderr, named by robot and duration
+    r = subprocess.run([*_cli(*argv[1:]), "--json", "--tries"], cwd=tmp_path, capture_output=True, text=True,
+                       timeout=300)
     assert r.returncode == 0, r.stderr
     summary = strict_loads(r.stdout)
     assert (summary["points"], summary["skipped"], summary["computed"]) == (2, 1, 1)
     assert "1 of 2 points already done" in r.stderr
+    other = "1.5" if first[0]["tf"] == 1.0 else "1"
+    assert re.search(rf"\[default_robot tf={re.escape(other)}s\] \[dlcc rigid hold\] try 1: m_p = ", r.stderr), r.stderr
+    assert "[dlcc rigid hold] try" not in err  # without --tries, the workers' lines are not printed
     rows = {x["key"]: x for x in pq.read_table(tmp_path / "s" / "points.parquet").to_pylist()}
     assert len(rows) == 2 and rows[first[0]["key"]] == first[0]  # not recomputed: the same row, same time
     assert all(x["indirect_kg"] > 15 and x["direct_kg"] >= x["indirect_kg"] for x in rows.values())
@@ -222,3 +228,11 @@ def test_sweep_misuse_is_one_line_and_status_2(args, words, tmp_path, monkeypatc
     for w in words:
         assert w in err, err
     assert not (tmp_path / "sweep").exists()  # nothing started, nothing written
+
+
+def test_a_progress_line_outside_a_dask_worker_is_dropped():
+    """The workers' progress sink (sweep.worker.publisher) never fails a point: outside a Dask
+    worker (a thread pool, this test) it drops the line."""
+    from cable_robot.app.sweep.worker import publisher
+
+    assert publisher("[x] ")("  [dlcc rigid rest] try 1: m_p = 13 kg feasible") is None

@@ -115,7 +115,8 @@ def run_grid(args, robots, points, report: GridReport, *, loaded=None) -> int:
             precompile_for(robot, [p.kind for p in points], [p.boundary for p in points], say, direct=True,
                            spring=any(p.stiff(robot) for p in points))
     result = run_sweep(points, args.scheduler, settings=settings, out=args.out, workers=args.workers,
-                       progress=not args.quiet, say=say, stop=args.stop_requested, retry_failed=args.retry_failed)
+                       progress=not args.quiet, say=say, stop=args.stop_requested, retry_failed=args.retry_failed,
+                       tries=args.tries and not args.quiet)
     records = result.table.to_pylist()
     text = report.table(records)
     print(dumps(result.summary()) if args.json else text, flush=True)  # printed before the report is saved
@@ -205,4 +206,7 @@ def add_engine_options(p, common_caps, add_bvp, add_rerun, types, add_tension=No
     p.add_argument("--no-figures", action="store_true", help="do not write the PNG figures")
     p.add_argument("--json", action="store_true", help="print one JSON summary object on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress bar or messages on stderr")
+    p.add_argument("--tries", action="store_true",
+                   help="also print every TPBVP try, direct NLP and search of every point on stderr, as "
+                        "the workers report them (a long point says what it is doing)")
     add_rerun(p, recording_file)

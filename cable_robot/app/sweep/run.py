@@ -32,7 +32,7 @@ from ...errors import ParameterError
 from ..cluster import Runner, client_for
 from .points import SweepPoint
 from .store import PointStore
-from .worker import SweepSettings, failed_record, run_point
+from .worker import PROGRESS_TOPIC, SweepSettings, failed_record, run_point
 
 #: Attempts per point before it is recorded as failed.
 ATTEMPTS = 2
@@ -105,7 +105,7 @@ def _bar(total: int, initial_failed: int, enabled: bool):
 def run_sweep(points: Sequence[SweepPoint], executor=None, *, settings: SweepSettings | None = None,
               out: str | Path | None = None, workers: int | None = None, progress: bool = False,
               say: Callable[[str], None] | None = None, stop: Callable[[], bool] | None = None,
-              retry_failed: bool = False) -> SweepResult:
+              retry_failed: bool = False, tries: bool = False) -> SweepResult:
     """Compute the DLCC of every point not already in ``out``.
 
     Args:
@@ -121,6 +121,9 @@ def run_sweep(points: Sequence[SweepPoint], executor=None, *, settings: SweepSet
             is no progress bar (with one, those lines go to stderr above the bar).
         stop: Polled about twice a second; when it returns True the sweep stops as on Ctrl-C.
         retry_failed: Recompute the points recorded as failed in ``out``.
+        tries: Also pass on the workers' progress lines (every TPBVP try, direct NLP and
+            search of every point, as :data:`.worker.PROGRESS_TOPIC` events of a Dask
+            cluster; a ``concurrent.futures`` executor has none) as ``say`` does its own.
 
     Returns:
         A :class:`SweepResult`; ``interrupted`` if Ctrl-C or ``stop`` ended it early.
@@ -159,6 +162,9 @@ def run_sweep(points: Sequence[SweepPoint], executor=None, *, settings: SweepSet
                 runner = Runner(ex)
                 futures = {}
                 bar = _bar(len(todo), 0, progress)
+                listening = tries and runner.dask
+                if listening:  # called on the client's event loop thread, one event at a time
+                    ex.subscribe_topic(PROGRESS_TOPIC, lambda event: tell(f"  {event[1]}"))
 
                 def start(p: SweepPoint, attempt: int) -> None:
                     f = runner.submit(run_point, p, settings, attempt, key=f"dlcc-{p.slug}-{attempt}-{time.time_ns()}",
@@ -198,6 +204,8 @@ def run_sweep(points: Sequence[SweepPoint], executor=None, *, settings: SweepSet
                     emit(f"sweep: stopped early ({aborted}); {computed} points finished in this run are kept")
                 finally:
                     runner.cancel(futures)
+                    if listening:
+                        ex.unsubscribe_topic(PROGRESS_TOPIC)
                     if bar is not None:
                         bar.close()
         if interrupted:

@@ -28,6 +28,26 @@ from .points import SweepPoint
 #: Payload [kg] the search starts from when a robot's task has none.
 DEFAULT_START_KG = 13.0
 
+#: The Dask event topic of the workers' progress lines (one per TPBVP try, direct NLP and
+#: search), which ``cable-robot sweep --tries`` prints (:func:`.run.run_sweep` ``tries``).
+PROGRESS_TOPIC = "cable-robot-sweep-progress"
+
+
+def publisher(prefix: str):
+    """A progress sink that sends ``prefix + message`` to :data:`PROGRESS_TOPIC` of the Dask
+    scheduler this process works for, and drops it outside a Dask worker (a thread pool, a
+    test) or when the scheduler cannot take it: progress never fails a point."""
+
+    def say(msg: str) -> None:
+        try:
+            from distributed import get_worker
+
+            get_worker().log_event(PROGRESS_TOPIC, prefix + msg.strip())
+        except Exception:  # noqa: BLE001 - not in a worker, or no scheduler: nobody is listening
+            pass
+
+    return say
+
 
 @dataclasses.dataclass(frozen=True)
 class SweepSettings:
@@ -136,7 +156,8 @@ def _context(point: SweepPoint, settings: SweepSettings):
         payload = robot.task.payload if robot.task.payload > 0 else DEFAULT_START_KG
         while len(_CONTEXTS) >= MAX_CONTEXTS:
             _CONTEXTS.pop(next(iter(_CONTEXTS)))
-        _CONTEXTS[key] = StudyContext(robot, settings.study_config(payload), lambda m: None)
+        where = f"{robot.name} tf={point.tf:g}s" + ("" if point.goal is None else f" goal={list(point.goal)}")
+        _CONTEXTS[key] = StudyContext(robot, settings.study_config(payload), publisher(f"[{where}] "))
     _CONTEXTS[key] = _CONTEXTS.pop(key)  # the most recently used last
     return _CONTEXTS[key]
 
