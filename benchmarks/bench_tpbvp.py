@@ -70,8 +70,9 @@ With ``--quick`` (a) is not solved at all: only its projection is reported (mark
 "projected"), and the cProfile of (c) and the timing of the Eq. 18 accuracy check
 (``solver._accuracy``, which ``TPBVPSolver.solve`` runs after every solve_bvp) are skipped.
 
-Targets (issue): the native solver (d) at least 30x faster than (a); a warm solve from the
-12 kg neighbour under 1 s; 20,000 nodes without MemoryError.
+Targets (issues): the native solver (d) at least 30x faster than (a); (c warm) under 1 s; the
+warm native solve from the 12 kg neighbour (d warm) at most 0.3 s (issue 31; it was 1 s);
+20,000 nodes without MemoryError.
 """
 
 from __future__ import annotations
@@ -110,6 +111,8 @@ PAYLOAD = 13.0
 STIFFNESS = 20.0
 TARGET_SPEEDUP = 30.0
 TARGET_WARM_S = 1.0
+#: The warm native solve's target [s] (issue 31: "the warm flexible solve from 12 kg at most 0.3 s").
+TARGET_WARM_NATIVE_S = 0.3
 #: Runs of the warm native solve; its row reports their median and every wall time.
 WARM_RUNS = 5
 X_TOL = 1e-3
@@ -534,8 +537,9 @@ def run(quick: bool = False, a_time_limit: float = A_TIME_LIMIT_S, profile: bool
                                 "met": (wall_a / rows_d[0]["wall_s"] >= TARGET_SPEEDUP)
                                 if not a["row"].get("projected") else None},
         "speedup_native_vs_c": {"value": wall_c / rows_d[0]["wall_s"]},
-        "warm_native_solve_from_12kg": {"target": f"< {TARGET_WARM_S:g} s", "value": rows_d[1]["wall_s"],
-                                        "met": rows_d[1]["wall_s"] < TARGET_WARM_S},
+        "warm_native_solve_from_12kg": {"target": f"<= {TARGET_WARM_NATIVE_S:g} s", "value": rows_d[1]["wall_s"],
+                                        "met": rows_d[1]["wall_s"] <= TARGET_WARM_NATIVE_S,
+                                        "missed_by_factor": max(1.0, rows_d[1]["wall_s"] / TARGET_WARM_NATIVE_S)},
         "native_20000_nodes": {"target": "no MemoryError", **extra_d["nodes_20000"],
                                "met": not extra_d["nodes_20000"].get("memory_error", True)},
     }
@@ -640,6 +644,9 @@ def print_report(res: dict) -> None:
              f"missed by a factor {t1['missed_by_factor']:.2f}"))
     print(f"target 2: warm flexible 13 kg solve {t2['target']}: {t2['value']:.2f} s -> "
           f"{'MET' if t2['met'] else 'NOT MET'}" + ("" if t2["met"] else f", missed by a factor {t2['missed_by_factor']:.1f}"))
+    t3 = res["targets"]["warm_native_solve_from_12kg"]
+    print(f"target 3: warm native 13 kg solve from 12 kg {t3['target']}: {t3['value']:.2f} s -> "
+          f"{'MET' if t3['met'] else 'NOT MET'}" + ("" if t3["met"] else f", missed by a factor {t3['missed_by_factor']:.1f}"))
     b = res["c_bound"]
     print(f"bound: solve_bvp's own time in (c) is {b['c_internal_s']:.2f} s, so even with free fun/fun_jac "
           f"the ratio (a)/(c) is at most {b['max_ratio_with_free_fun']:.1f}x")

@@ -138,10 +138,11 @@ def start_advice(status: str, *, descended: bool, pushed: bool, lowest: float,
         if mode is not None and mode.fastest > 0:
             swing = (f" (the drive mode swings at {mode.fastest:.4g} rad/s, {mode.phase:.4g} rad over the move; "
                      "docs/model.md section 4.2)")
-        return (f"{source or 'the hint'} carries {value:.4g} kg over this move, so the payloads tried are likely within "
-                f"the robot's reach: the indirect method does not converge on this drive{swing}; take "
-                f"{source or 'the hint'}'s value as the estimate, or the rigid model's DLCC as the limit of a "
-                "stiff drive")
+        source = source or "the hint"
+        rigid = "" if "rigid" in source else ", or the rigid model's DLCC as the limit of a stiff drive"
+        return (f"{source} carries {value:.4g} kg over this move, so the payloads tried are likely within the "
+                f"robot's reach: the indirect method does not converge on this drive{swing}; take {source}'s "
+                f"value as the estimate{rigid}")
     return "no payload converged: the move may be too short for the motors (lengthen tf)"
 
 

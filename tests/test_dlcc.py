@@ -126,6 +126,9 @@ def test_start_advice_names_the_drive_mode_and_keeps_the_other_causes_first():
                         hint=hint) == "start lower"
     assert "too short" in start_advice("TOLERANCE_NOT_MET", descended=True, pushed=False,
                                        lowest=6.85, hint=hint)
+    rigid = start_advice("TOLERANCE_NOT_MET", descended=True, pushed=False, lowest=0.22,
+                         hint=(23.855, 0.7, "the rigid model"), mode=mode)
+    assert "the rigid model carries 23.86 kg" in rigid and rigid.count("rigid model") == 2  # no second rigid clause
     assert "out of reach at any payload" in start_advice("TENSION_VIOLATED", descended=True, pushed=True,
                                                          lowest=0.22, hint=hint, mode=mode)
 
