@@ -5,11 +5,14 @@ Run with the package installed: ``python benchmarks/bench_compile.py [--levels O
 ``default``, the flags the package picks for this CPU for code the solvers spend their time
 in (:func:`cable_robot.codegen.hamiltonian_c.default_flags`; the bridge then builds at its own
 default), or ``light``, its flags for code they call less (``default_flags(hot=False)``: the
-`hold` Hamiltonians and the direct node functions). For each level, in a fresh temporary cache, one after the other in this process:
+`hold` Hamiltonians and the direct node functions). ``+nocse`` after a level (``default+nocse``)
+generates that build's code without CasADi's common subexpression elimination
+(:func:`cable_robot.codegen.hamiltonian_c._deduplicated`), for a side-by-side comparison. For each level, in a fresh temporary cache, one after the other in this process:
 
-- the flexible `rest` Hamiltonian of the bundled robot (docs/model.md section 4): the
-  compile wall time, and the time of one call of its right-hand side and of its Jacobian
-  mapped over ``--nodes`` mesh nodes, called through ``Function.buffer()`` as the solver
+- the flexible `rest` Hamiltonian of the bundled robot (docs/model.md section 4; the
+  parametric one, as the solvers compile it): the compile wall time, and the time of one call
+  of its right-hand side and of its Jacobian mapped over ``--nodes`` points of the converged
+  13 kg K = 20 path (with the parameters of its solve), called through ``Function.buffer()`` as the solver
   calls them (minimum of ``--repeat`` calls, the levels' calls
   alternated after every build is done, so that drift hits them alike), and the largest
   difference of their values from the -O1 build's on the same inputs
@@ -17,7 +20,7 @@ default), or ``light``, its flags for code they call less (``default_flags(hot=F
 - the Pinocchio-CasADi bridge (C++): the compile wall time, and the time of one run on the
   bundled URDF (the bridge runs once per URDF, so its speed barely matters).
 
-The ratios are against -O1. The machine's other load moves the
+The ratios are against -O1 (or, without it, the first level). The machine's other load moves the
 numbers; compare the levels of one run.
 """
 
@@ -37,29 +40,54 @@ import numpy as np
 
 
 def _hamiltonian(level: str, robot, nodes: int, tmp: Path) -> dict:
-    """Compile the flexible `rest` Hamiltonian at one level; its compile time and mapped calls."""
-    from cable_robot.codegen.hamiltonian_c import compile_functions
+    """Compile the flexible `rest` Hamiltonian at one level (``<level>+nocse``: its code generated
+    without the common subexpression elimination); its compile time and mapped calls."""
+    from cable_robot.codegen import hamiltonian_c
     from cable_robot.solvers.hamiltonian import build_hamiltonian
 
-    system = build_hamiltonian(robot.drive_model("flexible"))
+    level, _, variant = level.partition("+")
+    system = build_hamiltonian(robot.parametric_drive_model("flexible"))  # as the solvers build it
     old = os.environ.pop("CABLE_ROBOT_CFLAGS", None)
     os.environ["CABLE_ROBOT_CFLAGS"] = " ".join(_flags(level))
+    dedup = hamiltonian_c._deduplicated
+    if variant == "nocse":
+        hamiltonian_c._deduplicated = lambda f: f
     try:
         t0 = time.perf_counter()
-        rhs, jac = compile_functions([system.rhs, system.jac], f"bench_{level}", cache=tmp / level,
-                                     progress=lambda m: None)
+        rhs, jac = hamiltonian_c.compile_functions([system.rhs, system.jac], f"bench_{level}_{variant or 'cse'}",
+                                                   cache=tmp / f"{level}_{variant}", progress=lambda m: None)
         compile_s = time.perf_counter() - t0
     finally:
+        hamiltonian_c._deduplicated = dedup
         if old is None:
             os.environ.pop("CABLE_ROBOT_CFLAGS", None)
         else:
             os.environ["CABLE_ROBOT_CFLAGS"] = old
-    rng = np.random.default_rng(0)
-    y = rng.normal(scale=0.01, size=(system.ny, nodes))
-    y[:6] += np.array(robot.task.x0)[:, None]
-    p = system.layout.pack(**robot.flexible_parameters(13.0, 20.0))
+    y, p = _inputs(robot, nodes)
     maps = {name: f.map(f"{f.name()}_map", "serial", nodes, [1], []) for name, f in (("rhs", rhs), ("jac", jac))}
-    return {"compile_s": compile_s, "flags": " ".join(_flags(level)), "maps": maps, "y": y, "p": p}
+    return {"compile_s": compile_s, "flags": " ".join(_flags(level)), "cse": variant != "nocse", "maps": maps,
+            "y": y, "p": p}
+
+
+_INPUTS: dict = {}
+
+
+def _inputs(robot, nodes: int):
+    """The converged 13 kg K = 20 `rest` path (states and costates at ``nodes`` times) and the
+    parameters of its solve: the values the solver evaluates the code at (computed once)."""
+    if nodes not in _INPUTS:
+        from cable_robot.solvers.tpbvp import TPBVPSolver
+
+        solver = TPBVPSolver(robot, "flexible")
+        res = solver.solve(13.0, 20.0)
+        if not res.success:
+            raise RuntimeError(f"the 13 kg path did not converge: {res.message}")
+        t = np.linspace(res.t[0], res.t[-1], nodes)
+        y = np.vstack([np.array([np.interp(t, res.t, row) for row in res.x]),
+                       np.array([np.interp(t, res.t, row) for row in res.psi])])
+        _, _, params = robot.boundary_states("flexible", 13.0, 20.0)
+        _INPUTS[nodes] = (y, solver._params(params, 1.0, 0.0))
+    return _INPUTS[nodes]
 
 
 def _flags(level: str) -> tuple[str, ...]:
@@ -146,28 +174,30 @@ def main(argv=None) -> int:
         for lv in levels:
             builds[lv] = _hamiltonian(lv, robot, args.nodes, Path(tmp))
             print(f"hamiltonian -{lv}: compiled in {builds[lv]['compile_s']:.1f} s", file=sys.stderr, flush=True)
-            if not args.no_bridge:
+            if not args.no_bridge and "+" not in lv:  # the bridge has no generated code
                 res["bridge"][lv] = _bridge(lv, robot)
                 print(f"bridge -{lv}: {res['bridge'][lv]}", file=sys.stderr, flush=True)
         values = _time_alternated(builds, args.repeat)
     for lv, b in builds.items():
         res["hamiltonian"][lv] = {k: v for k, v in b.items() if k not in ("maps", "y", "p")}
-    if "O1" in values:  # the same inputs through every build: are the numbers the same?
-        for lv, v in values.items():
-            res["hamiltonian"][lv]["max_abs_difference_vs_O1"] = max(
-                float(np.max(np.abs(v[k] - values["O1"][k]))) for k in v)
+    base = "O1" if "O1" in values else levels[0]  # the reference build: -O1, else the first level
+    res["reference"] = base
+    for lv, v in values.items():  # the same inputs through every build: are the numbers the same?
+        res["hamiltonian"][lv][f"max_abs_difference_vs_{base}"] = max(
+            float(np.max(np.abs(v[k] - values[base][k]))) for k in v)
     for part in ("hamiltonian", "bridge"):
-        ref = res[part].get("O1")
+        ref = res[part].get(base)
         if ref:
             for lv, r in res[part].items():
-                r["vs_O1"] = {k: r[k] / ref[k] for k in r if k in ref and isinstance(r[k], float) and ref[k] > 0}
+                r[f"vs_{base}"] = {k: r[k] / ref[k] for k in r if k in ref and isinstance(r[k], float) and ref[k] > 0}
     if args.json:
         print(json.dumps(res, allow_nan=False))
     else:
         for part in ("hamiltonian", "bridge"):
             for lv, r in res[part].items():
                 print(f"{part:12s} -{lv}: " + ", ".join(f"{k} {v:.3g}" for k, v in r.items() if isinstance(v, float))
-                      + "  (vs -O1: " + ", ".join(f"{k} {v:.2f}x" for k, v in r.get("vs_O1", {}).items()) + ")")
+                      + f"  (vs -{base}: " + ", ".join(f"{k} {v:.2f}x" for k, v in r.get(f"vs_{base}", {}).items())
+                      + ")")
     return 0
 
 

@@ -11,6 +11,7 @@ machine.
 from __future__ import annotations
 
 import casadi as ca
+import numpy as np
 import pytest
 
 from cable_robot.codegen import hamiltonian_c as hc
@@ -80,3 +81,34 @@ def test_the_rest_systems_are_hot_and_the_hold_systems_and_node_functions_are_no
     node_c.compiled_node_function(model, cache=tmp_path, progress=lambda m: None)
     assert seen == {"hamiltonian_rigid_rest_minimized": True, "hamiltonian_rigid_hold_minimized": False,
                     "direct_node_rigid": False}
+
+
+def test_deduplicated_code_computes_each_subexpression_once_with_the_same_numbers(tmp_path):
+    x = ca.SX.sym("x", 2)
+    f = ca.Function("dup", [x], [ca.sin(x[0]) * x[1] + ca.sin(x[0]) * x[1]], ["x"], ["y"])
+    d = hc._deduplicated(f)
+    assert (d.name(), d.name_in(), d.name_out()) == ("dup", ["x"], ["y"])
+    assert d.n_instructions() < f.n_instructions()
+    assert hc._generate([f], "dup", tmp_path, cse=True).read_text().count("sin(") \
+        < hc._generate([f], "dup2", tmp_path, cse=False).read_text().count("sin(")
+    v = np.array([0.3, -1.7])
+    assert np.array_equal(np.asarray(d(v)), np.asarray(f(v)))
+    # the fingerprint tells deduplicated code from the same code without it
+    assert hc._fingerprint([f], "dup", cse=True) != hc._fingerprint([f], "dup", cse=False)
+
+
+def test_the_compiled_rest_hamiltonian_is_the_vm_bit_for_bit_on_a_converged_path(robot):
+    """The `rest` libraries are compiled from deduplicated code with -O2 and no contraction:
+    their numbers are the virtual machine's exactly, at the nodes of a converged path."""
+    from cable_robot.solvers.tpbvp import TPBVPSolver
+
+    solver = TPBVPSolver(robot, "rigid")
+    res = solver.solve(13.0)
+    assert res.success
+    y = np.vstack([res.x, res.psi])
+    _, _, params = robot.boundary_states("rigid", 13.0)
+    p = solver._params(params, 1.0, 0.0)
+    rhs, jac = hc.compiled_functions(solver.system, progress=lambda m: None)
+    for compiled, vm in ((rhs, solver.system.rhs), (jac, solver.system.jac)):
+        n = y.shape[1]
+        assert np.array_equal(np.asarray(compiled.map(n)(y, p)), np.asarray(vm.map(n)(y, p)))
