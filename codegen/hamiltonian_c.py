@@ -126,11 +126,10 @@ def _deduplicated(f: ca.Function) -> ca.Function:
     ``Function.buffer()`` (``benchmarks/bench_compile.py --levels default+nocse,default``),
     the Jacobian 1.02x there and 0.88-0.89x called through ``map`` with NumPy inputs; the
     warm native solve from 12 kg (median of 5) 0.85-0.94x in three alternated pairs. Building
-    it takes 2.4-3 s per
-    Hamiltonian, paid only when the code is generated (a cache miss); 21 s for all eight
-    libraries of the paper study, so only the hot ones (``hot`` in :func:`compile_functions`:
-    the `rest` Hamiltonians and the replay steps, 6.5 s of it) are deduplicated. A Function
-    that is not an SX graph is returned as it is.
+    it takes 2.4-3 s per Hamiltonian, paid only when the code is generated (a cache miss);
+    21 s for all eight libraries of the paper study, so only the hot ones (``hot`` in
+    :func:`compile_functions`: the `rest` Hamiltonians and the replay steps, 6.5 s of it) are
+    deduplicated. A Function that is not an SX graph is returned as it is.
     """
     if not f.is_a("SXFunction"):
         return f
