@@ -107,46 +107,45 @@ def default_flags(avx: bool | None = None, *, hot: bool = True) -> tuple[str, ..
 
 _CODEGEN_OPTIONS = {"with_header": False, "casadi_real": "double"}
 
-#: The marker of generated code of the Functions after CasADi's common subexpression
-#: elimination (:func:`_deduplicated`; hot code only): part of the fingerprint, so a cache of
-#: the same code without it regenerates.
-CSE = "cse"
+#: Functions of at most this many operations are generated after CasADi's common
+#: subexpression elimination (:func:`_deduplicated`): the right-hand sides (about 14k on the
+#: bundled robot), the replay steps (26-29k) and the small node functions, not the Jacobians
+#: (206-284k). Part of every fingerprint.
+DEDUPLICATE_MAX_OPS = 100_000
 
 
 def _deduplicated(f: ca.Function) -> ca.Function:
-    """``f`` with every repeated subexpression computed once (``casadi.cse``), for code generation.
+    """``f`` with every repeated subexpression computed once (``casadi.cse``) if it has at most
+    :data:`DEDUPLICATE_MAX_OPS` operations, for code generation; else ``f`` itself.
 
     The graph is the same operations on the same operands, only without duplicates, so the
     numbers are the same bit for bit (no algebra is rewritten): every new library's test
     checks them against the VM to 1e-6 (:data:`.children.EXTERNAL_VM_TEST`), and
-    tests/test_hamiltonian_c.py bit for bit on a converged path. On the flexible `rest`
-    Hamiltonian it removes 8 % of the Jacobian's operations and 17 % of the right-hand
-    side's; GCC compiles it in the same time (it finds most duplicates itself). Measured on
-    the converged 13 kg K = 20 path, 2026-12-25: the right-hand side 0.82x the time through
-    ``Function.buffer()`` (``benchmarks/bench_compile.py --levels default+nocse,default``),
-    the Jacobian 1.02x there and 0.88-0.89x called through ``map`` with NumPy inputs; the
-    warm native solve from 12 kg (median of 5) 0.85-0.94x in three alternated pairs. Building
-    it takes 2.4-3 s per Hamiltonian, paid only when the code is generated (a cache miss);
-    21 s for all eight libraries of the paper study, so only the hot ones (``hot`` in
-    :func:`compile_functions`: the `rest` Hamiltonians and the replay steps, 6.5 s of it) are
-    deduplicated. A Function that is not an SX graph is returned as it is.
+    tests/test_hamiltonian_c.py bit for bit on a converged path. Measured on the flexible
+    `rest` Hamiltonian (2026-12-25, the converged 13 kg K = 20 path): its right-hand side
+    loses 17 % of its operations and runs in 0.82x the time through ``Function.buffer()``
+    (``benchmarks/bench_compile.py --levels default+nocse,default``), for 0.08 s of
+    elimination; the replay steps lose 26-29 %. The Jacobians lose 8 %, but the elimination
+    takes 1.7-1.9 s each (21 s for all eight libraries of the paper study, every time the
+    code is generated) and the compiled Jacobian ran in 1.02x the time through the buffer,
+    so they are generated as they are. A Function that is not an SX graph is returned as it is.
     """
-    if not f.is_a("SXFunction"):
+    if not f.is_a("SXFunction") or f.n_instructions() > DEDUPLICATE_MAX_OPS:
         return f
     ins = f.sx_in()
     return ca.Function(f.name(), ins, ca.cse(f.call(ins)), f.name_in(), f.name_out())
 
 
-def _fingerprint(functions: list[ca.Function], name: str, cse: bool = False) -> str:
+def _fingerprint(functions: list[ca.Function], name: str) -> str:
     """What the generated code is a function of: the serialised Functions (their exact
-    expression graphs), the generator's options, :data:`PRELUDE`, whether they are
-    deduplicated (``cse``, :data:`CSE`) and the CasADi version.
+    expression graphs), the generator's options, :data:`PRELUDE`, which of them are
+    deduplicated (:data:`DEDUPLICATE_MAX_OPS`) and the CasADi version.
 
     Serialising (0.3-0.5 s for a Hamiltonian and its Jacobian) is about 5 times cheaper
     than generating the C (about 2 s), so a cached library is found without generating.
     """
     h = hashlib.sha256(f"{name}\0{ca.__version__}\0{sorted(_CODEGEN_OPTIONS.items())}\0{PRELUDE}"
-                       f"{chr(0) + CSE if cse else ''}".encode())
+                       f"\0cse<={DEDUPLICATE_MAX_OPS}".encode())
     for f in functions:
         h.update(b"\0")
         h.update(f.serialize().encode())
@@ -165,12 +164,11 @@ def _indexed_source(index: Path, name: str) -> Path | None:
         return None
 
 
-def _generate(functions: list[ca.Function], name: str, directory: Path, cse: bool = False) -> Path:
-    """Write the C code of ``functions`` (``cse``: :func:`_deduplicated` first) to
-    ``directory/<name>-<sha256 prefix>.c``."""
+def _generate(functions: list[ca.Function], name: str, directory: Path) -> Path:
+    """Write the C code of ``functions`` (:func:`_deduplicated`) to ``directory/<name>-<sha256 prefix>.c``."""
     cg = ca.CodeGenerator(f"{name}.c", dict(_CODEGEN_OPTIONS))
     for f in functions:
-        cg.add(_deduplicated(f) if cse else f)
+        cg.add(_deduplicated(f))
     cg.generate(str(directory) + os.sep)
     src = directory / f"{name}.c"
     src.write_text(PRELUDE + src.read_text())
@@ -235,7 +233,7 @@ def compile_functions(functions: list[ca.Function], name: str, *, cache: Path | 
     """Generate, compile (cached, verified) and load ``functions`` as CasADi externals.
 
     ``what`` names the library in the message of a load that fails; ``hot`` picks its flags
-    (:func:`default_flags`) and deduplicates its code (:func:`_deduplicated`).
+    (:func:`default_flags`).
 
     Raises:
         CompilerNotFoundError: No C compiler and no cached library.
@@ -246,11 +244,11 @@ def compile_functions(functions: list[ca.Function], name: str, *, cache: Path | 
     names = [f.name() for f in functions]
     # the index maps the Functions' fingerprint to the C they generate, so that a warm start
     # skips the generation; the C it names is hash-checked, and anything amiss regenerates
-    index = cache / "generated" / f"{name}-{_fingerprint(functions, name, cse=hot)[:16]}.source"
+    index = cache / "generated" / f"{name}-{_fingerprint(functions, name)[:16]}.source"
     with tempfile.TemporaryDirectory(prefix="cable_robot-gen-") as tmp:
         src = _indexed_source(index, name)
         if src is None:
-            fresh = _generate(functions, name, Path(tmp), cse=hot)
+            fresh = _generate(functions, name, Path(tmp))
             src = _keep_copy(fresh, cache / "generated") or fresh
             if src is not fresh and writable(index.parent):
                 try:
