@@ -5,9 +5,7 @@ Run with the package installed: ``python benchmarks/bench_compile.py [--levels O
 ``default``, the flags the package picks for this CPU for code the solvers spend their time
 in (:func:`cable_robot.codegen.hamiltonian_c.default_flags`; the bridge then builds at its own
 default), or ``light``, its flags for code they call less (``default_flags(hot=False)``: the
-`hold` Hamiltonians and the direct node functions). ``+nocse`` after a level (``default+nocse``)
-generates that build's code without CasADi's common subexpression elimination
-(:func:`cable_robot.codegen.hamiltonian_c._deduplicated`), for a side-by-side comparison. For each level, in a fresh temporary cache, one after the other in this process:
+`hold` Hamiltonians and the direct node functions). For each level, in a fresh temporary cache, one after the other in this process:
 
 - the flexible `rest` Hamiltonian of the bundled robot (docs/model.md section 4; the
   parametric one, as the solvers compile it): the compile wall time, and the time of one call
@@ -40,33 +38,26 @@ import numpy as np
 
 
 def _hamiltonian(level: str, robot, nodes: int, tmp: Path) -> dict:
-    """Compile the flexible `rest` Hamiltonian at one level (``<level>+nocse``: its code generated
-    without the common subexpression elimination); its compile time and mapped calls."""
+    """Compile the flexible `rest` Hamiltonian at one level; its compile time and mapped calls."""
     from cable_robot.codegen import hamiltonian_c
     from cable_robot.solvers.hamiltonian import build_hamiltonian
 
-    level, _, variant = level.partition("+")
     system = build_hamiltonian(robot.parametric_drive_model("flexible"))  # as the solvers build it
     old = os.environ.pop("CABLE_ROBOT_CFLAGS", None)
     os.environ["CABLE_ROBOT_CFLAGS"] = " ".join(_flags(level))
-    dedup = hamiltonian_c._deduplicated
-    if variant == "nocse":
-        hamiltonian_c._deduplicated = lambda f: f
     try:
         t0 = time.perf_counter()
-        rhs, jac = hamiltonian_c.compile_functions([system.rhs, system.jac], f"bench_{level}_{variant or 'cse'}",
-                                                   cache=tmp / f"{level}_{variant}", progress=lambda m: None)
+        rhs, jac = hamiltonian_c.compile_functions([system.rhs, system.jac], f"bench_{level}", cache=tmp / level,
+                                                   progress=lambda m: None)
         compile_s = time.perf_counter() - t0
     finally:
-        hamiltonian_c._deduplicated = dedup
         if old is None:
             os.environ.pop("CABLE_ROBOT_CFLAGS", None)
         else:
             os.environ["CABLE_ROBOT_CFLAGS"] = old
     y, p = _inputs(robot, nodes)
     maps = {name: f.map(f"{f.name()}_map", "serial", nodes, [1], []) for name, f in (("rhs", rhs), ("jac", jac))}
-    return {"compile_s": compile_s, "flags": " ".join(_flags(level)), "cse": variant != "nocse", "maps": maps,
-            "y": y, "p": p}
+    return {"compile_s": compile_s, "flags": " ".join(_flags(level)), "maps": maps, "y": y, "p": p}
 
 
 _INPUTS: dict = {}
@@ -174,7 +165,7 @@ def main(argv=None) -> int:
         for lv in levels:
             builds[lv] = _hamiltonian(lv, robot, args.nodes, Path(tmp))
             print(f"hamiltonian -{lv}: compiled in {builds[lv]['compile_s']:.1f} s", file=sys.stderr, flush=True)
-            if not args.no_bridge and "+" not in lv:  # the bridge has no generated code
+            if not args.no_bridge:
                 res["bridge"][lv] = _bridge(lv, robot)
                 print(f"bridge -{lv}: {res['bridge'][lv]}", file=sys.stderr, flush=True)
         values = _time_alternated(builds, args.repeat)

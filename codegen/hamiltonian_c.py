@@ -107,45 +107,15 @@ def default_flags(avx: bool | None = None, *, hot: bool = True) -> tuple[str, ..
 
 _CODEGEN_OPTIONS = {"with_header": False, "casadi_real": "double"}
 
-#: Functions of at most this many operations are generated after CasADi's common
-#: subexpression elimination (:func:`_deduplicated`): the right-hand sides (about 14k on the
-#: bundled robot), the replay steps (26-29k) and the small node functions, not the Jacobians
-#: (206-284k). Part of every fingerprint.
-DEDUPLICATE_MAX_OPS = 100_000
-
-
-def _deduplicated(f: ca.Function) -> ca.Function:
-    """``f`` with every repeated subexpression computed once (``casadi.cse``) if it has at most
-    :data:`DEDUPLICATE_MAX_OPS` operations, for code generation; else ``f`` itself.
-
-    The graph is the same operations on the same operands, only without duplicates, so the
-    numbers are the same bit for bit (no algebra is rewritten): every new library's test
-    checks them against the VM to 1e-6 (:data:`.children.EXTERNAL_VM_TEST`), and
-    tests/test_hamiltonian_c.py bit for bit on a converged path. Measured on the flexible
-    `rest` Hamiltonian (2026-12-25, the converged 13 kg K = 20 path): its right-hand side
-    loses 17 % of its operations and runs in 0.82x the time through ``Function.buffer()``
-    (``benchmarks/bench_compile.py --levels default+nocse,default``), for 0.08 s of
-    elimination; the replay steps lose 26-29 %. The Jacobians lose 8 %, but the elimination
-    takes 1.7-1.9 s each (21 s for all eight libraries of the paper study, every time the
-    code is generated) and the compiled Jacobian ran in 1.02x the time through the buffer,
-    so they are generated as they are. A Function that is not an SX graph is returned as it is.
-    """
-    if not f.is_a("SXFunction") or f.n_instructions() > DEDUPLICATE_MAX_OPS:
-        return f
-    ins = f.sx_in()
-    return ca.Function(f.name(), ins, ca.cse(f.call(ins)), f.name_in(), f.name_out())
-
 
 def _fingerprint(functions: list[ca.Function], name: str) -> str:
     """What the generated code is a function of: the serialised Functions (their exact
-    expression graphs), the generator's options, :data:`PRELUDE`, which of them are
-    deduplicated (:data:`DEDUPLICATE_MAX_OPS`) and the CasADi version.
+    expression graphs), the generator's options, :data:`PRELUDE` and the CasADi version.
 
     Serialising (0.3-0.5 s for a Hamiltonian and its Jacobian) is about 5 times cheaper
     than generating the C (about 2 s), so a cached library is found without generating.
     """
-    h = hashlib.sha256(f"{name}\0{ca.__version__}\0{sorted(_CODEGEN_OPTIONS.items())}\0{PRELUDE}"
-                       f"\0cse<={DEDUPLICATE_MAX_OPS}".encode())
+    h = hashlib.sha256(f"{name}\0{ca.__version__}\0{sorted(_CODEGEN_OPTIONS.items())}\0{PRELUDE}".encode())
     for f in functions:
         h.update(b"\0")
         h.update(f.serialize().encode())
@@ -165,10 +135,10 @@ def _indexed_source(index: Path, name: str) -> Path | None:
 
 
 def _generate(functions: list[ca.Function], name: str, directory: Path) -> Path:
-    """Write the C code of ``functions`` (:func:`_deduplicated`) to ``directory/<name>-<sha256 prefix>.c``."""
+    """Write the C code of ``functions`` to ``directory/<name>-<sha256 prefix>.c``."""
     cg = ca.CodeGenerator(f"{name}.c", dict(_CODEGEN_OPTIONS))
     for f in functions:
-        cg.add(_deduplicated(f))
+        cg.add(f)
     cg.generate(str(directory) + os.sep)
     src = directory / f"{name}.c"
     src.write_text(PRELUDE + src.read_text())

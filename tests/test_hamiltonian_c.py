@@ -83,26 +83,9 @@ def test_the_rest_systems_are_hot_and_the_hold_systems_and_node_functions_are_no
                     "direct_node_rigid": False}
 
 
-def test_deduplicated_code_computes_each_subexpression_once_with_the_same_numbers(tmp_path, monkeypatch):
-    x = ca.SX.sym("x", 2)
-    f = ca.Function("dup", [x], [ca.sin(x[0]) * x[1] + ca.sin(x[0]) * x[1]], ["x"], ["y"])
-    d = hc._deduplicated(f)
-    assert (d.name(), d.name_in(), d.name_out()) == ("dup", ["x"], ["y"])
-    assert d.n_instructions() < f.n_instructions()
-    v = np.array([0.3, -1.7])
-    assert np.array_equal(np.asarray(d(v)), np.asarray(f(v)))
-    deduplicated = hc._generate([f], "dup", tmp_path).read_text().count("sin(")
-    fingerprint = hc._fingerprint([f], "dup")
-    # above the size limit a Function is generated as it is, and the fingerprint says which rule made the code
-    monkeypatch.setattr(hc, "DEDUPLICATE_MAX_OPS", 1)
-    assert hc._deduplicated(f) is f
-    assert hc._generate([f], "dup2", tmp_path).read_text().count("sin(") > deduplicated
-    assert hc._fingerprint([f], "dup") != fingerprint
-
-
 def test_the_compiled_rest_hamiltonian_is_the_vm_bit_for_bit_on_a_converged_path(robot):
-    """The `rest` library (its right-hand side deduplicated, -O2, no contraction) gives the
-    virtual machine's numbers exactly at the nodes of a converged path."""
+    """The `rest` library (-O2 with AVX, no contraction) gives the virtual machine's numbers
+    exactly at the nodes of a converged path."""
     from cable_robot.solvers.tpbvp import TPBVPSolver
 
     solver = TPBVPSolver(robot, "rigid")
