@@ -35,6 +35,14 @@ except ModuleNotFoundError as exc:  # pragma: no cover - a setup error, reported
                 "sys.path; plain `pytest` works too)", returncode=4)
 
 
+def pytest_configure(config):
+    """The test processes run under the allocator policy the command runs under
+    (:mod:`cable_robot.app.allocator`): the same numbers, less time faulting in memory."""
+    from cable_robot.app import allocator
+
+    allocator.tune()
+
+
 def _persistent_cache() -> Path:
     xdg = os.environ.get("XDG_CACHE_HOME")
     return (Path(xdg) if xdg else Path.home() / ".cache") / "cable_robot"

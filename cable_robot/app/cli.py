@@ -49,7 +49,7 @@ from pathlib import Path
 from typing import Sequence
 
 from ..errors import CableRobotError
-from . import argtypes, exitcodes
+from . import allocator, argtypes, exitcodes
 from .argtypes import DEFAULT_INTERVALS, int_at_least, intervals, nonneg_float, positive_float
 from .commands import cmd_dlcc, cmd_paper, cmd_solve
 from .mintime import cmd_mintime
@@ -289,6 +289,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:  # --help (0) or a usage error, already reported in one line
         return exc.code if isinstance(exc.code, int) else exitcodes.USAGE
+    allocator.tune()  # freed memory is reused, not mapped again (cable_robot.app.allocator)
     handlers = {"info": cmd_info, "solve": cmd_solve, "dlcc": cmd_dlcc, "paper": cmd_paper,
                 "sweep": cmd_sweep, "view": cmd_view, "mintime": cmd_mintime, "frontier": cmd_frontier,
                 "workspace": cmd_workspace, "design": cmd_design}

@@ -27,9 +27,17 @@ import threading
 from typing import Callable, Iterator
 
 from ..errors import ClusterError, MissingDependencyError
+from . import allocator
 
 #: Environment of the local workers: small-block numerics want one BLAS thread.
 WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def worker_environment() -> dict[str, str]:
+    """:data:`WORKER_ENV` and the allocator policy (:func:`cable_robot.app.allocator.environment`):
+    the environment the fork server of the local workers starts with, so that glibc reads
+    the policy when it starts and every worker forked from it inherits it."""
+    return {**WORKER_ENV, **allocator.environment()}
 
 
 def _distributed():
@@ -101,7 +109,7 @@ def _environ(values: dict) -> Iterator[None]:
 
 def start_forkserver() -> None:
     """Start multiprocessing's fork server, the parent of the local workers (Dask's
-    ``forkserver`` method), with SIGINT blocked and :data:`WORKER_ENV`.
+    ``forkserver`` method), with SIGINT blocked and :func:`worker_environment`.
 
     The server inherits the blocked SIGINT and hands it to every process it forks, so
     the workers (and a nanny's restart of a dead one) never see a Ctrl-C in the
@@ -121,7 +129,7 @@ def start_forkserver() -> None:
     # the resource tracker first: the server's start would start it otherwise, and the
     # tracker's start unblocks SIGINT after its own spawn, before the server's
     resource_tracker.ensure_running()
-    with _sigint_deferred(), _sigint_blocked(), _environ(WORKER_ENV):
+    with _sigint_deferred(), _sigint_blocked(), _environ(worker_environment()):
         forkserver.ensure_running()
 
 
@@ -173,7 +181,7 @@ def open_client(scheduler: str | None = None, workers: int | None = None, *,
                 try:
                     cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                                        dashboard_address=":0", silence_logs=logging.CRITICAL,
-                                                       env=dict(WORKER_ENV))
+                                                       env=worker_environment())
                     client = distributed.Client(cluster)
                 except Exception as exc:
                     raise ClusterError(f"cannot start a local Dask cluster of {n} workers ({exc})", value=n,
