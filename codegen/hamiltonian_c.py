@@ -39,6 +39,7 @@ from ..errors import BuildError, CompilerNotFoundError
 from .artefacts import heal_on_load_failure, notice, quarantine, sha256_file, writable
 from .children import EXTERNAL_VM_TEST, smoke_test
 from .compiler import BuildSpec, cache_dir, compile_cached
+from .simd import LANES, SIMD_VM_TEST, VERSION, UnsupportedCode, check_shape, load_kernels, vectorized_source
 
 #: Flags of the generated code where the CPU has AVX: -O2 with AVX's three-operand
 #: instructions, without contraction to fused multiply-adds, so that the numbers are bit
@@ -66,7 +67,7 @@ PRELUDE = ("/* cable_robot: GCC's partial redundancy elimination and code hoisti
            "#endif\n")
 
 
-def _x86_avx() -> bool:
+def x86_avx() -> bool:
     """Whether this is an x86-64 machine whose kernel reports AVX (Linux's /proc/cpuinfo)."""
     if platform.machine().lower() not in ("x86_64", "amd64"):
         return False
@@ -100,7 +101,7 @@ def default_flags(avx: bool | None = None, *, hot: bool = True) -> tuple[str, ..
     env = os.environ.get("CABLE_ROBOT_CFLAGS")
     if env is not None:
         return tuple(shlex.split(env))
-    if not (_x86_avx() if avx is None else avx):
+    if not (x86_avx() if avx is None else avx):
         return ("-O1",)
     return AVX_FLAGS if hot else LIGHT_AVX_FLAGS
 
@@ -108,14 +109,15 @@ def default_flags(avx: bool | None = None, *, hot: bool = True) -> tuple[str, ..
 _CODEGEN_OPTIONS = {"with_header": False, "casadi_real": "double"}
 
 
-def _fingerprint(functions: list[ca.Function], name: str) -> str:
+def _fingerprint(functions: list[ca.Function], name: str, salt: str = "") -> str:
     """What the generated code is a function of: the serialised Functions (their exact
-    expression graphs), the generator's options, :data:`PRELUDE` and the CasADi version.
+    expression graphs), the generator's options, :data:`PRELUDE`, the CasADi version and
+    ``salt`` (the version of a rewrite of the generated code, :data:`cable_robot.codegen.simd.VERSION`).
 
     Serialising (0.3-0.5 s for a Hamiltonian and its Jacobian) is about 5 times cheaper
     than generating the C (about 2 s), so a cached library is found without generating.
     """
-    h = hashlib.sha256(f"{name}\0{ca.__version__}\0{sorted(_CODEGEN_OPTIONS.items())}\0{PRELUDE}".encode())
+    h = hashlib.sha256(f"{name}\0{ca.__version__}\0{sorted(_CODEGEN_OPTIONS.items())}\0{PRELUDE}\0{salt}".encode())
     for f in functions:
         h.update(b"\0")
         h.update(f.serialize().encode())
@@ -144,6 +146,21 @@ def _generate(functions: list[ca.Function], name: str, directory: Path) -> Path:
     src.write_text(PRELUDE + src.read_text())
     out = directory / f"{name}-{sha256_file(src)[:16]}.c"
     os.replace(src, out)
+    return out
+
+
+def _vectorize(fresh: Path, functions: list[ca.Function], name: str, directory: Path) -> Path:
+    """The SIMD C (:func:`cable_robot.codegen.simd.vectorized_source`) of the scalar C ``fresh``
+    of ``functions``, written to ``directory/<name>-<sha256 prefix>.c`` after :data:`PRELUDE`.
+
+    Raises:
+        UnsupportedCode: The scalar code has what the rewrite does not know.
+    """
+    code = PRELUDE + vectorized_source(fresh.read_text(), functions)
+    tmp = directory / f"{name}.c"
+    tmp.write_text(code)
+    out = directory / f"{name}-{sha256_file(tmp)[:16]}.c"
+    os.replace(tmp, out)
     return out
 
 
@@ -199,46 +216,63 @@ def generate_c(functions: list[ca.Function], name: str, directory: Path) -> Path
 
 
 def compile_functions(functions: list[ca.Function], name: str, *, cache: Path | None = None,
-                      progress=None, what: str = "compiled Hamiltonian", hot: bool = True) -> list[ca.Function]:
-    """Generate, compile (cached, verified) and load ``functions`` as CasADi externals.
+                      progress=None, what: str = "compiled Hamiltonian", hot: bool = True,
+                      vectorized: bool = False) -> list:
+    """Generate, compile (cached, verified) and load ``functions`` as CasADi externals, or
+    (``vectorized``) as :class:`~cable_robot.codegen.simd.NodeKernel` s that evaluate each at four
+    mesh nodes at once (:mod:`cable_robot.codegen.simd`; the library is ``<name>_x4``).
 
     ``what`` names the library in the message of a load that fails; ``hot`` picks its flags
-    (:func:`default_flags`).
+    (:func:`default_flags`; a vectorised library gets the light ones either way).
 
     Raises:
         CompilerNotFoundError: No C compiler and no cached library.
         BuildError: Compilation failed, or the rebuilt library does not load either.
+        UnsupportedCode: ``vectorized``, and the generated code has what the rewrite does not know.
     """
     cache = Path(cache) if cache is not None else cache_dir()
-    flags = default_flags(hot=hot)
+    # vectorised code at the light flags, hot or not: its Jacobian took 26.3 us per node at
+    # -O1 against 27.5 us at -O2 (the flexible `rest` Hamiltonian), and compiled in 24-31 s
+    # against 42 s, with the same numbers
+    flags = default_flags(hot=hot and not vectorized)
     names = [f.name() for f in functions]
+    lib_name = f"{name}_x{LANES}" if vectorized else name
+    if vectorized:
+        for f in functions:
+            check_shape(f)
+        if "-ffp-contract=off" not in flags:  # every lane's numbers are the scalar code's
+            flags = tuple(flags) + ("-ffp-contract=off",)
     # the index maps the Functions' fingerprint to the C they generate, so that a warm start
     # skips the generation; the C it names is hash-checked, and anything amiss regenerates
-    index = cache / "generated" / f"{name}-{_fingerprint(functions, name)[:16]}.source"
+    index = cache / "generated" / f"{lib_name}-{_fingerprint(functions, name, VERSION if vectorized else '')[:16]}.source"
     with tempfile.TemporaryDirectory(prefix="cable_robot-gen-") as tmp:
-        src = _indexed_source(index, name)
+        src = _indexed_source(index, lib_name)
         if src is None:
             fresh = _generate(functions, name, Path(tmp))
+            if vectorized:
+                fresh = _vectorize(fresh, functions, lib_name, Path(tmp))
             src = _keep_copy(fresh, cache / "generated") or fresh
             if src is not fresh and writable(index.parent):
                 try:
                     write_text_atomic(index, src.name + "\n")
                 except OSError:  # a read-only cache: generate again next time
                     pass
-        spec = BuildSpec(name=name, sources=(src,), kind="shared", language="c", flags=flags)
+        spec = BuildSpec(name=lib_name, sources=(src,), kind="shared", language="c", flags=flags)
 
         def check(lib: Path) -> str | None:
             # in a child: loaded, and evaluated against the Functions it was generated from
             with tempfile.TemporaryDirectory(prefix="cable_robot-ref-") as ref:
                 for f in functions:
                     f.save(str(Path(ref) / f"{f.name()}.casadi"))
-                return smoke_test(EXTERNAL_VM_TEST, str(lib), ref, *names)
+                return smoke_test(SIMD_VM_TEST if vectorized else EXTERNAL_VM_TEST, str(lib), ref, *names)
 
         def obtain(root: Path | None) -> Path:
             return compile_cached(spec, cache=root or cache, progress=progress, check=check)
 
-        return heal_on_load_failure(obtain, lambda lib: [ca.external(n, str(lib)) for n in names],
-                                    what)
+        def load(lib: Path) -> list:
+            return load_kernels(lib, functions) if vectorized else [ca.external(n, str(lib)) for n in names]
+
+        return heal_on_load_failure(obtain, load, what)
 
 
 #: Libraries loaded in this process (:func:`compiled_library`): (name, id(owner), cache) -> (owner,
@@ -247,7 +281,7 @@ _LIBRARIES: dict = {}
 
 
 def compiled_library(owner, build, name: str, *, what: str, cache: Path | None = None,
-                     progress=None, hot: bool = True) -> list[ca.Function] | None:
+                     progress=None, hot: bool = True, vectorized: bool = False) -> list | None:
     """The compiled Functions ``build()`` returns, loaded once per ``owner``, name, cache and process.
 
     Args:
@@ -256,7 +290,7 @@ def compiled_library(owner, build, name: str, *, what: str, cache: Path | None =
         build: ``() -> [Function, ...]``, called only when the library is not loaded yet.
         name: The library's base name.
         what: What it is, for messages (``"compiled direct node function"``).
-        cache, progress, hot: As for :func:`compile_functions` (progress default: stderr).
+        cache, progress, hot, vectorized: As for :func:`compile_functions` (progress default: stderr).
 
     Returns:
         The externals, or None (with a warning) when there is no compiler and no cached
@@ -265,13 +299,13 @@ def compiled_library(owner, build, name: str, *, what: str, cache: Path | None =
     Raises:
         BuildError: Compilation failed, or the rebuilt library does not load either.
     """
-    key = (name, id(owner), str(Path(cache) if cache is not None else cache_dir()))
+    key = (name, id(owner), str(Path(cache) if cache is not None else cache_dir()), vectorized)
     hit = _LIBRARIES.get(key)
     if hit is not None and hit[0] is owner:
         return hit[1]
     say = progress or (lambda m: print(m, file=sys.stderr, flush=True))
     try:
-        funcs = compile_functions(build(), name, cache=cache, progress=say, what=what, hot=hot)
+        funcs = compile_functions(build(), name, cache=cache, progress=say, what=what, hot=hot, vectorized=vectorized)
     except CompilerNotFoundError as exc:
         warnings.warn(f"{exc} The {what} falls back to the CasADi virtual machine (slower).", RuntimeWarning)
         funcs = None
@@ -279,8 +313,23 @@ def compiled_library(owner, build, name: str, *, what: str, cache: Path | None =
     return funcs
 
 
-def compiled_functions(system, *, cache: Path | None = None, progress=None):
+#: ``CABLE_ROBOT_SIMD=off`` evaluates the Hamiltonians node by node (the scalar externals), for
+#: comparisons (``benchmarks/bench_simd.py``); unset or ``on``, four nodes at once.
+SIMD_ENV = "CABLE_ROBOT_SIMD"
+
+
+def simd_enabled() -> bool:
+    """Whether the Hamiltonians are evaluated four nodes at once (:data:`SIMD_ENV`)."""
+    return os.environ.get(SIMD_ENV, "on").strip().lower() not in ("off", "0", "no", "false")
+
+
+def compiled_functions(system, *, cache: Path | None = None, progress=None, vectorized: bool | None = None):
     """Compiled (rhs, jac) of a Hamiltonian system, or None (with a warning) without a compiler.
+
+    ``vectorized`` (None: :func:`simd_enabled`, by default True): :class:`~cable_robot.codegen.simd.NodeKernel` s that evaluate
+    four nodes at once with the scalar code's numbers (:mod:`cable_robot.codegen.simd`); where
+    the rewrite does not know the generated code (a drive model with an operation it lacks),
+    the CasADi externals of the scalar code instead, with a progress line saying so.
 
     Loaded once per system, cache directory and process (:func:`compiled_library`): a
     second solver of the same system reuses the loaded library. Without a compile, a
@@ -294,8 +343,15 @@ def compiled_functions(system, *, cache: Path | None = None, progress=None):
         (progress or (lambda m: print(m, file=sys.stderr, flush=True)))(msg)
 
     # the `rest` systems carry the payload searches; the `hold` ones a few tries each
-    funcs = compiled_library(system, lambda: [system.rhs, system.jac], name, what="compiled Hamiltonian",
-                             cache=cache, progress=watch, hot=system.boundary == "rest")
+    def library(simd: bool):
+        return compiled_library(system, lambda: [system.rhs, system.jac], name, what="compiled Hamiltonian",
+                                cache=cache, progress=watch, hot=system.boundary == "rest", vectorized=simd)
+
+    try:
+        funcs = library(simd_enabled() if vectorized is None else vectorized)
+    except UnsupportedCode as exc:
+        watch(f"cable-robot: {name}: evaluated node by node ({exc})")
+        funcs = library(False)
     if funcs is None:
         return None
     if progress is not None and system.model.n_theta and not any("compiling" in m for m in said):

@@ -85,7 +85,8 @@ def test_the_rest_systems_are_hot_and_the_hold_systems_and_node_functions_are_no
 
 def test_the_compiled_rest_hamiltonian_is_the_vm_bit_for_bit_on_a_converged_path(robot):
     """The `rest` library (-O2 with AVX, no contraction) gives the virtual machine's numbers
-    exactly at the nodes of a converged path."""
+    exactly at the nodes of a converged path, four nodes at once (tests/test_simd.py holds the
+    vectorised code to the scalar code's numbers)."""
     from cable_robot.solvers.tpbvp import TPBVPSolver
 
     solver = TPBVPSolver(robot, "rigid")
@@ -94,7 +95,13 @@ def test_the_compiled_rest_hamiltonian_is_the_vm_bit_for_bit_on_a_converged_path
     y = np.vstack([res.x, res.psi])
     _, _, params = robot.boundary_states("rigid", 13.0)
     p = solver._params(params, 1.0, 0.0)
+    from cable_robot.codegen.simd import NodeKernel
+
     rhs, jac = hc.compiled_functions(solver.system, progress=lambda m: None)
-    for compiled, vm in ((rhs, solver.system.rhs), (jac, solver.system.jac)):
-        n = y.shape[1]
-        assert np.array_equal(np.asarray(compiled.map(n)(y, p)), np.asarray(vm.map(n)(y, p)))
+    assert isinstance(rhs, NodeKernel) and isinstance(jac, NodeKernel)
+    n = y.shape[1]
+    for kernel, vm in ((rhs, solver.system.rhs), (jac, solver.system.jac)):
+        dense = np.asarray(ca.densify(vm.map(n)(y, p)))  # (rows, columns * n)
+        rows, cols = kernel.shape
+        assert np.array_equal(kernel(y, p), dense.reshape(rows, n, cols).transpose(1, 0, 2))
+

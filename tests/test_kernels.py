@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
 
@@ -77,3 +78,32 @@ def test_without_a_compiler_the_block_solve_falls_back_to_the_lapack_loop(fresh,
         assert kernels.block_sweeps() is None
     lu, args = _staircase(np.random.default_rng(5))
     np.testing.assert_array_equal(lu.solve(*args), lu.solve_lapack(*args))
+
+
+@pytest.mark.skipif(not kernels.x86_avx(), reason="an x86-64 CPU with AVX")
+def test_the_avx_build_computes_the_plain_builds_numbers_bit_for_bit(tmp_path):
+    """AVX_FLAGS vectorise the sweeps and the blocks wider, with the same operations in the
+    same order: the factors and the solution of a flexible-sized Newton matrix are identical."""
+    from cable_robot.codegen.compiler import compile_cached
+
+    rng = np.random.default_rng(11)
+    n, na, m = 48, 24, 200
+    J = rng.normal(size=(m, n, n)) * (rng.random((n, n)) < 0.25)
+    Jm = rng.normal(size=(m - 1, n, n)) * (J[0] != 0)
+    from cable_robot.solvers.bvp.collocation_system import sparsity_pattern
+
+    pattern = sparsity_pattern(J, Jm)
+    h = np.full(m - 1, 1.0 / m)
+    Ba = np.eye(n)[:na]
+    r, ra = rng.normal(size=(m - 1, n)), rng.normal(size=na)
+    out = []
+    for flags in (kernels.AVX_FLAGS, ("-O3",)):
+        spec = dataclasses.replace(kernels.kernel_spec(avx=True), flags=flags)
+        lib = kernels._load(compile_cached(spec, cache=tmp_path, progress=lambda msg: None))
+        lu, piv, F, E = lib.factor_jacobians(Ba, J, Jm, h, pattern)
+        g, e = lib.forward(lu, piv, ra, r)
+        out.append((lu, piv, F, E, g, e, lib.backward(lu, F, g, np.ones(n))))
+    assert kernels.kernel_spec(avx=True).flags == kernels.AVX_FLAGS
+    assert kernels.kernel_spec(avx=False).flags == kernels.PLAIN_FLAGS
+    for a, b in zip(*out):
+        np.testing.assert_array_equal(a, b)

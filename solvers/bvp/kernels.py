@@ -26,11 +26,20 @@ import numpy as np
 from ...errors import CompilerNotFoundError
 from ...codegen.artefacts import heal_on_load_failure
 from ...codegen.compiler import BuildSpec, cache_dir, compile_cached
+from ...codegen.hamiltonian_c import x86_avx
 
 #: Source of the block LU sweeps.
 SWEEPS_SOURCE = Path(__file__).with_name("blocklu_sweeps.c")
 #: Source of the interval blocks of the Newton matrix.
 BLOCKS_SOURCE = Path(__file__).with_name("collocation_blocks.c")
+
+#: Compiler flags of the kernels on an x86-64 CPU with AVX: the same arithmetic as ``-O3`` alone
+#: (AVX has no fused multiply-add, and contraction is off anyway), in 256-bit vectors: the
+#: backward sweep of a 2,529-interval solve took 7.8 ms against 10.5 ms, with the same factors
+#: and solutions bit for bit (``tests/test_kernels.py``).
+AVX_FLAGS = ("-O3", "-ffp-contract=off", "-mavx")
+#: Elsewhere: no AVX, and no contraction (so an FMA machine computes what x86-64 does).
+PLAIN_FLAGS = ("-O3", "-ffp-contract=off")
 
 _LOCK = threading.Lock()
 _LOADED: dict[str, "BlockSweeps | None"] = {}
@@ -192,6 +201,15 @@ def _load(path: Path) -> BlockSweeps:
     return BlockSweeps(path=path, _lib=lib)
 
 
+def kernel_spec(avx: bool | None = None) -> BuildSpec:
+    """The build of the kernels' library: :data:`AVX_FLAGS` where the CPU has AVX (None: ask
+    this machine, :func:`cable_robot.codegen.hamiltonian_c.x86_avx`), else :data:`PLAIN_FLAGS`.
+    The flags are part of the cache key."""
+    flags = AVX_FLAGS if (x86_avx() if avx is None else avx) else PLAIN_FLAGS
+    return BuildSpec(name="newton_kernels", sources=(SWEEPS_SOURCE, BLOCKS_SOURCE), kind="shared", language="c",
+                     flags=flags)
+
+
 def block_sweeps(cache: Path | None = None, progress=None) -> BlockSweeps | None:
     """The compiled kernels of the Newton matrix, compiled into ``cache`` on first use (once per process).
 
@@ -210,8 +228,7 @@ def block_sweeps(cache: Path | None = None, progress=None) -> BlockSweeps | None
     with _LOCK:
         if str(root) in _LOADED:
             return _LOADED[str(root)]
-        spec = BuildSpec(name="newton_kernels", sources=(SWEEPS_SOURCE, BLOCKS_SOURCE), kind="shared",
-                         language="c", flags=("-O3",))
+        spec = kernel_spec()
         try:
             sweeps = heal_on_load_failure(lambda r: compile_cached(spec, cache=r or root, progress=progress), _load,
                                           "block LU sweeps")
