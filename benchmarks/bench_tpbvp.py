@@ -680,6 +680,9 @@ def main(argv=None) -> int:
                     help=f"time cap of (a) [s] when its projection exceeds {PROJECTION_CAP_S / 60:g} min")
     ap.add_argument("--no-profile", action="store_true", help="skip the cProfile of (c)")
     args = ap.parse_args(argv)
+    from cable_robot.app import allocator
+
+    allocator.tune()  # the allocator policy the command runs with (cable_robot/app/allocator.py)
     with threadpool_limits(limits=1):  # every way with one BLAS thread, as the solvers run
         res = run(quick=args.quick, a_time_limit=args.a_time_limit, profile=not args.no_profile,
                   log=lambda msg: print(msg, file=sys.stderr, flush=True))
