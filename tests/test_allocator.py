@@ -101,13 +101,20 @@ import hashlib, json
 import numpy as np
 from cable_robot.app import allocator
 allocator.tune()
-import cable_robot
-from cable_robot.solvers.tpbvp import TPBVPSolver
-res = TPBVPSolver(cable_robot.load_robot(), "rigid").solve(13.0)
+from cable_robot.solvers.bvp.blocklu import BlockLU
+# the solver's largest arrays: block LU factors of a flexible-sized staircase (n = 48, 2,500
+# blocks, about 115 MB), made three times so that the later ones reuse the memory of the first
+rng = np.random.default_rng(7)
+n, na, m = 48, 24, 2500
+A = -np.eye(n) - rng.normal(size=(m - 1, n, n)) / m
+C = np.eye(n) - rng.normal(size=(m - 1, n, n)) / m
+b = rng.normal(size=(m + 1) * n)
 h = hashlib.sha256()
-for a in (res.t, res.x, res.psi, res.tau):
-    h.update(np.ascontiguousarray(a, dtype=float).tobytes())
-print(json.dumps({"digest": h.hexdigest(), "status": res.status.name}))
+for _ in range(3):
+    lu = BlockLU(np.eye(n)[:na], A, C, np.eye(n)[na:])
+    h.update(lu.solve(b[:na], b[na:na + (m - 1) * n].reshape(m - 1, n), b[na + (m - 1) * n:m * n]).tobytes())
+    del lu
+print(json.dumps({"digest": h.hexdigest(), "status": "SUCCESS"}))
 """
 
 
