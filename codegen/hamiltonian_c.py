@@ -275,7 +275,7 @@ def compile_functions(functions: list[ca.Function], name: str, *, cache: Path | 
         return heal_on_load_failure(obtain, load, what)
 
 
-#: Libraries loaded in this process (:func:`compiled_library`): (name, id(owner), cache) -> (owner,
+#: Libraries loaded in this process (:func:`compiled_library`): (name, id(owner), cache, vectorised) -> (owner,
 #: Functions, or None where there was no compiler).
 _LIBRARIES: dict = {}
 
@@ -293,8 +293,8 @@ def compiled_library(owner, build, name: str, *, what: str, cache: Path | None =
         cache, progress, hot, vectorized: As for :func:`compile_functions` (progress default: stderr).
 
     Returns:
-        The externals, or None (with a warning) when there is no compiler and no cached
-        library: the caller falls back to the CasADi virtual machine.
+        The externals (the kernels, ``vectorized``), or None (with a warning) when there is no
+        compiler and no cached library: the caller falls back to the CasADi virtual machine.
 
     Raises:
         BuildError: Compilation failed, or the rebuilt library does not load either.
