@@ -313,23 +313,32 @@ def compiled_library(owner, build, name: str, *, what: str, cache: Path | None =
     return funcs
 
 
-#: ``CABLE_ROBOT_SIMD=off`` evaluates the Hamiltonians node by node (the scalar externals), for
-#: comparisons (``benchmarks/bench_simd.py``); unset or ``on``, four nodes at once.
+#: ``CABLE_ROBOT_SIMD``: ``on`` (default) vectorises every Hamiltonian, ``rest`` only the `rest`
+#: ones (the `hold` ones node by node at the light flags: 25-26 s of compile against 35.6 and
+#: 37.6 s), ``off`` none (the scalar externals, for comparisons: ``benchmarks/bench_simd.py``).
 SIMD_ENV = "CABLE_ROBOT_SIMD"
 
 
-def simd_enabled() -> bool:
-    """Whether the Hamiltonians are evaluated four nodes at once (:data:`SIMD_ENV`)."""
-    return os.environ.get(SIMD_ENV, "on").strip().lower() not in ("off", "0", "no", "false")
+def simd_mode() -> str:
+    """``"on"``, ``"rest"`` or ``"off"`` (:data:`SIMD_ENV`; anything else reads as ``"on"``)."""
+    raw = os.environ.get(SIMD_ENV, "on").strip().lower()
+    return "off" if raw in ("off", "0", "no", "false") else "rest" if raw == "rest" else "on"
+
+
+def simd_enabled(hot: bool = True) -> bool:
+    """Whether a `rest` (``hot``) or `hold` system is evaluated four nodes at once (:data:`SIMD_ENV`)."""
+    mode = simd_mode()
+    return mode == "on" or (mode == "rest" and hot)
 
 
 def compiled_functions(system, *, cache: Path | None = None, progress=None, vectorized: bool | None = None):
     """Compiled (rhs, jac) of a Hamiltonian system, or None (with a warning) without a compiler.
 
-    ``vectorized`` (None: :func:`simd_enabled`, by default True): :class:`~cable_robot.codegen.simd.NodeKernel` s that evaluate
-    four nodes at once with the scalar code's numbers (:mod:`cable_robot.codegen.simd`); where
-    the rewrite does not know the generated code (a drive model with an operation it lacks),
-    the CasADi externals of the scalar code instead, with a progress line saying so.
+    ``vectorized`` (None: :func:`simd_enabled`, by default True):
+    :class:`~cable_robot.codegen.simd.NodeKernel` s that evaluate four nodes at once with the
+    scalar code's numbers (:mod:`cable_robot.codegen.simd`); where the rewrite does not know
+    the generated code (a drive model with an operation it lacks), the CasADi externals of the
+    scalar code instead, with a progress line saying so.
 
     Loaded once per system, cache directory and process (:func:`compiled_library`): a
     second solver of the same system reuses the loaded library. Without a compile, a
@@ -342,13 +351,17 @@ def compiled_functions(system, *, cache: Path | None = None, progress=None, vect
         said.append(msg)
         (progress or (lambda m: print(m, file=sys.stderr, flush=True)))(msg)
 
-    # the `rest` systems carry the payload searches; the `hold` ones a few tries each
+    # the `rest` systems carry the payload searches; the `hold` ones carry the torque-state stage
+    # of every tension-bounded `rest` try and the `hold` searches (the study with them node by
+    # node: 43.0-45.7 s in four runs, against 38.9-43.8 s in three vectorised, in noisy hours)
+    hot = system.boundary == "rest"
+
     def library(simd: bool):
         return compiled_library(system, lambda: [system.rhs, system.jac], name, what="compiled Hamiltonian",
-                                cache=cache, progress=watch, hot=system.boundary == "rest", vectorized=simd)
+                                cache=cache, progress=watch, hot=hot, vectorized=simd)
 
     try:
-        funcs = library(simd_enabled() if vectorized is None else vectorized)
+        funcs = library(simd_enabled(hot) if vectorized is None else vectorized)
     except UnsupportedCode as exc:
         watch(f"cable-robot: {name}: evaluated node by node ({exc})")
         funcs = library(False)

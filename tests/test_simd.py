@@ -91,7 +91,7 @@ def test_a_statement_it_does_not_know_is_refused_not_guessed():
 def test_generated_code_the_rewrite_cannot_read_compiles_node_by_node(monkeypatch, robot):
     """compiled_functions keeps the scalar library where the rewrite gives up (a drive model
     with an operation it lacks), and says so."""
-    from cable_robot.solvers.hamiltonian import build_hamiltonian
+    from cable_robot.solvers.hamiltonian import build_hamiltonian, build_hold_hamiltonian
 
     calls, said = [], []
 
@@ -106,6 +106,11 @@ def test_generated_code_the_rewrite_cannot_read_compiles_node_by_node(monkeypatc
     assert hc.compiled_functions(system, progress=said.append) == ("rhs", "jac")
     assert calls == [True, False]
     assert any("node by node" in m and "erfinv" in m for m in said)
+    calls.clear()
+    hold = build_hold_hamiltonian(robot.parametric_drive_model("rigid"))
+    monkeypatch.setenv(hc.SIMD_ENV, "rest")  # the `hold` systems node by node
+    assert hc.compiled_functions(hold, progress=said.append) == ("rhs", "jac")
+    assert calls == [False]
     calls.clear()
     monkeypatch.setenv(hc.SIMD_ENV, "off")
     assert hc.compiled_functions(system, progress=said.append) == ("rhs", "jac")
