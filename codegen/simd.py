@@ -108,77 +108,58 @@ def _v(operand: str) -> str:
     return operand if re.fullmatch(_A, operand) else f"VB({operand})"
 
 
+def _logical(m) -> str:
+    op = "&" if m[3] == "&&" else "|"
+    return f"{m[1]}=vbool(({_v(m[2])}!=0.0){op}({_v(m[4])}!=0.0));"
+
+
+#: (statement pattern, its vector form) for every statement CasADi emits in an SX function body.
+_RULES = (
+    (rf"({_A})=arg\[([01])\]\? arg\[\2\]\[(\d+)\] : 0;", lambda m: f"{m[1]}={'yb' if m[2] == '0' else 'pb'}[{m[3]}];"),
+    (rf"({_A})=({_NUM});", lambda m: f"{m[1]}=VB({m[2]});"),
+    (rf"({_A})=\(({_OP})([-+*/])({_OP})\);", lambda m: f"{m[1]}=({_v(m[2])}{m[3]}{_v(m[4])});"),
+    (rf"({_A})=\(({_OP})(<=|<|==|!=)({_OP})\);", lambda m: f"{m[1]}=vbool({_v(m[2])}{m[3]}{_v(m[4])});"),
+    (rf"({_A})=\(({_OP})(&&|\|\|)({_OP})\);", _logical),
+    (rf"({_A})=\(!({_OP})\);", lambda m: f"{m[1]}=vbool({_v(m[2])}==0.0);"),
+    (rf"({_A})=\(-({_A})\);", lambda m: f"{m[1]}=(-{m[2]});"),
+    (rf"({_A})=\(({_OP})\?({_OP}):({_OP})\);", lambda m: f"{m[1]}=vsel({_v(m[2])},{_v(m[3])},{_v(m[4])});"),
+    (rf"({_A})=casadi_sq\(({_OP})\);", lambda m: f"{m[1]}=vsq({_v(m[2])});"),
+    (rf"({_A})=casadi_sign\(({_OP})\);", lambda m: f"{m[1]}=LANES1(sign1,{_v(m[2])});"),
+    # casadi_fabs is fabs; casadi_fmax and casadi_fmin are fmax and fmin
+    (rf"({_A})=(?:casadi_(?=fabs))?({'|'.join(UNARY)})\(({_OP})\);", lambda m: f"{m[1]}=LANES1({m[2]},{_v(m[3])});"),
+    (rf"({_A})=(?:casadi_)?({'|'.join(BINARY)})\(({_OP}),({_OP})\);",
+     lambda m: f"{m[1]}=LANES2({m[2]},{_v(m[3])},{_v(m[4])});"),
+    (r"if \(res\[0\]!=0\) res\[0\]\[(\d+)\]=(" + _OP + r");", lambda m: f"ob[{m[1]}]={_v(m[2])};"),
+)
+_COMPILED_RULES = tuple((re.compile(pattern), form) for pattern, form in _RULES)
+
+
 def _statement(s: str) -> str:
     """The vector form of one statement of a CasADi function body (raises :class:`UnsupportedCode`)."""
-    m = re.fullmatch(rf"({_A})=arg\[([01])\]\? arg\[\2\]\[(\d+)\] : 0;", s)
-    if m:
-        return f"{m[1]}={'yb' if m[2] == '0' else 'pb'}[{m[3]}];"
-    m = re.fullmatch(rf"({_A})=({_NUM});", s)
-    if m:
-        return f"{m[1]}=VB({m[2]});"
-    m = re.fullmatch(rf"({_A})=\(({_OP})([-+*/])({_OP})\);", s)
-    if m:
-        return f"{m[1]}=({_v(m[2])}{m[3]}{_v(m[4])});"
-    m = re.fullmatch(rf"({_A})=\(({_OP})(<=|<|==|!=)({_OP})\);", s)
-    if m:
-        return f"{m[1]}=vbool({_v(m[2])}{m[3]}{_v(m[4])});"
-    m = re.fullmatch(rf"({_A})=\(({_OP})(&&|\|\|)({_OP})\);", s)
-    if m:
-        op = "&" if m[3] == "&&" else "|"
-        return f"{m[1]}=vbool(({_v(m[2])}!=0.0){op}({_v(m[4])}!=0.0));"
-    m = re.fullmatch(rf"({_A})=\(!({_OP})\);", s)
-    if m:
-        return f"{m[1]}=vbool({_v(m[2])}==0.0);"
-    m = re.fullmatch(rf"({_A})=\(-({_A})\);", s)
-    if m:
-        return f"{m[1]}=(-{m[2]});"
-    m = re.fullmatch(rf"({_A})=\(({_OP})\?({_OP}):({_OP})\);", s)
-    if m:
-        return f"{m[1]}=vsel({_v(m[2])},{_v(m[3])},{_v(m[4])});"
-    m = re.fullmatch(rf"({_A})=casadi_sq\(({_OP})\);", s)
-    if m:
-        return f"{m[1]}=vsq({_v(m[2])});"
-    m = re.fullmatch(rf"({_A})=casadi_sign\(({_OP})\);", s)
-    if m:
-        return f"{m[1]}=LANES1(sign1,{_v(m[2])});"
-    m = re.fullmatch(rf"({_A})=(?:casadi_(?=fabs))?({'|'.join(UNARY)})\(({_OP})\);", s)  # casadi_fabs is fabs
-    if m:
-        return f"{m[1]}=LANES1({m[2]},{_v(m[3])});"
-    m = re.fullmatch(rf"({_A})=(?:casadi_)?({'|'.join(BINARY)})\(({_OP}),({_OP})\);", s)
-    if m:
-        return f"{m[1]}=LANES2({m[2]},{_v(m[3])},{_v(m[4])});"
-    m = re.fullmatch(rf"if \(res\[0\]!=0\) res\[0\]\[(\d+)\]=({_OP});", s)
-    if m:
-        return f"ob[{m[1]}]={_v(m[2])};"
+    for pattern, form in _COMPILED_RULES:
+        m = pattern.fullmatch(s)
+        if m:
+            return form(m)
     raise UnsupportedCode(f"a statement the SIMD rewrite does not know: {s[:120]!r}", value=s[:120])
 
 
-def _body(src: str, name: str) -> list[str]:
-    """The statements of the CasADi function that the exported ``name`` calls."""
+def _function_lines(src: str, name: str) -> list[str]:
+    """The stripped lines of the body of the CasADi function that the exported ``name`` calls."""
     m = re.search(rf"CASADI_SYMBOL_EXPORT int {re.escape(name)}\(const casadi_real\*\* arg[^{{]*\{{\s*"
                   rf"return (casadi_f\d+)\(", src)
     if m is None:
         raise UnsupportedCode(f"no exported {name} in the generated code", value=name)
     start = src.index(f"static int {m[1]}(")
     end = src.index("\n}\n", start)
-    lines = src[start:end].splitlines()[1:]
-    out = []
-    for line in lines:
-        s = line.strip()
-        if not s or s.startswith("casadi_real ") or s == "return 0;":
-            continue
-        out.append(s)
-    return out
+    return [line.strip() for line in src[start:end].splitlines()[1:]]
 
 
-def _declarations(src: str, name: str) -> str:
-    """The local variables of that function, as vectors."""
-    m = re.search(rf"CASADI_SYMBOL_EXPORT int {re.escape(name)}\(const casadi_real\*\* arg[^{{]*\{{\s*"
-                  rf"return (casadi_f\d+)\(", src)
-    start = src.index(f"static int {m[1]}(")
-    end = src.index("\n}\n", start)
-    decls = [ln.strip() for ln in src[start:end].splitlines()[1:] if ln.strip().startswith("casadi_real ")]
-    return "\n".join("  v4 " + d[len("casadi_real "):] for d in decls)
+def _function(src: str, name: str) -> tuple[str, list[str]]:
+    """(the local variables as vectors, the statements) of the function the exported ``name`` calls."""
+    lines = _function_lines(src, name)
+    decls = [ln for ln in lines if ln.startswith("casadi_real ")]
+    statements = [ln for ln in lines if ln and not ln.startswith("casadi_real ") and ln != "return 0;"]
+    return "\n".join("  v4 " + d[len("casadi_real "):] for d in decls), statements
 
 
 def check_shape(f: ca.Function) -> tuple[int, int, int]:
@@ -208,9 +189,9 @@ def vectorized_source(scalar_src: str, functions: list[ca.Function]) -> str:
     for f in functions:
         ny, n_p, nnz = check_shape(f)
         name = f.name()
-        body = "\n".join("  " + _statement(s) for s in _body(scalar_src, name))
-        parts.append(f"static void {name}_v4(const v4 *yb, const v4 *pb, v4 *ob) {{\n"
-                     f"{_declarations(scalar_src, name)}\n{body}\n}}\n")
+        declarations, statements = _function(scalar_src, name)
+        body = "\n".join("  " + _statement(s) for s in statements)
+        parts.append(f"static void {name}_v4(const v4 *yb, const v4 *pb, v4 *ob) {{\n{declarations}\n{body}\n}}\n")
         parts.append(DRIVER.replace("NAME", name).replace("NNZ", str(nnz)).replace("NY", str(ny))
                      .replace("NP", str(n_p)))
     return "\n".join(parts)
