@@ -35,7 +35,7 @@ from pathlib import Path
 import casadi as ca
 
 from ..atomic import write_bytes_atomic, write_text_atomic
-from ..errors import BuildError, CompilerNotFoundError
+from ..errors import BuildError, CompilerNotFoundError, ParameterError
 from .artefacts import heal_on_load_failure, notice, quarantine, sha256_file, writable
 from .children import EXTERNAL_VM_TEST, smoke_test
 from .compiler import BuildSpec, cache_dir, compile_cached
@@ -320,9 +320,17 @@ SIMD_ENV = "CABLE_ROBOT_SIMD"
 
 
 def simd_mode() -> str:
-    """``"on"``, ``"rest"`` or ``"off"`` (:data:`SIMD_ENV`; anything else reads as ``"on"``)."""
-    raw = os.environ.get(SIMD_ENV, "on").strip().lower()
-    return "off" if raw in ("off", "0", "no", "false") else "rest" if raw == "rest" else "on"
+    """``"on"`` (also when unset or empty), ``"rest"`` or ``"off"`` (:data:`SIMD_ENV`).
+
+    Raises:
+        ParameterError: Any other value.
+    """
+    raw = os.environ.get(SIMD_ENV, "").strip().lower() or "on"
+    if raw not in ("on", "rest", "off"):
+        raise ParameterError(f"{SIMD_ENV} must be 'on' (every Hamiltonian four nodes at once, the default), 'rest' "
+                             f"(the `rest` ones only) or 'off' (node by node), got {raw!r}; unset it for the default",
+                             value=raw, name=SIMD_ENV)
+    return raw
 
 
 def simd_enabled(hot: bool = True) -> bool:

@@ -123,3 +123,13 @@ def test_the_policy_changes_no_number(cable_robot_cache):
     tuned, default = _child(_SOLVE, "reuse"), _child(_SOLVE, "system")
     assert tuned["status"] == "SUCCESS"
     assert tuned == default
+
+
+def test_a_policy_value_it_does_not_know_is_one_line_and_exit_2(monkeypatch, capsys):
+    monkeypatch.setattr(allocator, "_APPLIED", None)
+    monkeypatch.setenv(allocator.POLICY_ENV, "maybe")
+    with pytest.raises(ValueError, match="'reuse'.*'system'.*got 'maybe'"):
+        allocator.environment()
+    assert cli.main(["info"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "CABLE_ROBOT_ALLOCATOR" in err[0] and "maybe" in err[0], err

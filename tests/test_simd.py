@@ -130,3 +130,15 @@ def test_the_mesh_evaluator_runs_the_hamiltonian_four_nodes_at_once(robot):
     y = np.random.default_rng(2).uniform(-1.0, 1.0, (solver.system.ny, 11))
     np.testing.assert_array_equal(ev.fun(None, y, p), vm.fun(None, y, p))
     np.testing.assert_array_equal(ev.fun_jac(None, y, p), vm.fun_jac(None, y, p))
+
+
+def test_a_mode_it_does_not_know_is_refused(monkeypatch):
+    monkeypatch.setenv(hc.SIMD_ENV, "maybe")
+    with pytest.raises(ParameterError, match="'on'.*'rest'.*'off'.*got 'maybe'"):
+        hc.simd_mode()
+    for raw, mode in (("", "on"), ("ON", "on"), (" rest ", "rest"), ("off", "off")):
+        monkeypatch.setenv(hc.SIMD_ENV, raw)
+        assert hc.simd_mode() == mode
+    assert not hc.simd_enabled(hot=True)  # off
+    monkeypatch.setenv(hc.SIMD_ENV, "rest")
+    assert hc.simd_enabled(hot=True) and not hc.simd_enabled(hot=False)

@@ -32,6 +32,8 @@ import os
 import platform
 import threading
 
+from ..errors import ParameterError
+
 #: ``CABLE_ROBOT_ALLOCATOR``: ``system`` leaves the allocator as it is; unset or ``reuse``, the policy.
 POLICY_ENV = "CABLE_ROBOT_ALLOCATOR"
 
@@ -66,7 +68,17 @@ class AllocatorPolicy:
 
 
 def _enabled() -> bool:
-    return os.environ.get(POLICY_ENV, "reuse").strip().lower() != "system"
+    """Whether the policy is on (``CABLE_ROBOT_ALLOCATOR`` unset, empty or ``reuse``).
+
+    Raises:
+        ParameterError: Any other value than ``reuse`` or ``system``.
+    """
+    raw = os.environ.get(POLICY_ENV, "").strip().lower()
+    if raw not in ("", "reuse", "system"):
+        raise ParameterError(f"{POLICY_ENV} must be 'reuse' (keep and reuse freed memory, the default) or 'system' "
+                             f"(glibc's own policy), got {raw!r}; unset it for the default", value=raw,
+                             name=POLICY_ENV)
+    return raw != "system"
 
 
 def _glibc() -> bool:
@@ -75,7 +87,11 @@ def _glibc() -> bool:
 
 def environment() -> dict[str, str]:
     """The policy as environment variables for a process about to start: empty when it is
-    off (``CABLE_ROBOT_ALLOCATOR=system``) or not glibc; without the variables the user has set."""
+    off (``CABLE_ROBOT_ALLOCATOR=system``) or not glibc; without the variables the user has set.
+
+    Raises:
+        ParameterError: ``CABLE_ROBOT_ALLOCATOR`` is neither ``reuse`` nor ``system``.
+    """
     if not (_enabled() and _glibc()):
         return {}
     return {name: str(value) for name, _, value in SETTINGS if name not in os.environ}
@@ -84,7 +100,11 @@ def environment() -> dict[str, str]:
 def tune() -> AllocatorPolicy:
     """Apply the policy to this process by glibc ``mallopt`` (once; later calls return the
     first call's outcome). Settings whose environment variable the user has set are skipped
-    (glibc already read it at start)."""
+    (glibc already read it at start).
+
+    Raises:
+        ParameterError: ``CABLE_ROBOT_ALLOCATOR`` is neither ``reuse`` nor ``system``.
+    """
     global _APPLIED
     with _LOCK:
         if _APPLIED is not None:

@@ -289,7 +289,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:  # --help (0) or a usage error, already reported in one line
         return exc.code if isinstance(exc.code, int) else exitcodes.USAGE
-    allocator.tune()  # freed memory is reused, not mapped again (cable_robot.app.allocator)
+    try:
+        allocator.tune()  # freed memory is reused, not mapped again (cable_robot.app.allocator)
+    except CableRobotError as exc:  # a bad CABLE_ROBOT_ALLOCATOR: one line, before any work
+        print(f"cable-robot {args.command}: error: {exc}", file=sys.stderr)
+        return exitcodes.USAGE
     handlers = {"info": cmd_info, "solve": cmd_solve, "dlcc": cmd_dlcc, "paper": cmd_paper,
                 "sweep": cmd_sweep, "view": cmd_view, "mintime": cmd_mintime, "frontier": cmd_frontier,
                 "workspace": cmd_workspace, "design": cmd_design}
