@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import platform
 import shlex
 import sys
 import tempfile
@@ -39,6 +38,7 @@ from ..errors import BuildError, CompilerNotFoundError, ParameterError
 from .artefacts import heal_on_load_failure, notice, quarantine, sha256_file, writable
 from .children import EXTERNAL_VM_TEST, smoke_test
 from .compiler import BuildSpec, cache_dir, compile_cached
+from .toolchain import x86_avx
 from .simd import LANES, SIMD_VM_TEST, VERSION, UnsupportedCode, check_shape, load_kernels, vectorized_source
 
 #: Flags of the generated code where the CPU has AVX: -O2 with AVX's three-operand
@@ -65,20 +65,6 @@ PRELUDE = ("/* cable_robot: GCC's partial redundancy elimination and code hoisti
            "#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 8\n"
            "#pragma GCC optimize (\"no-tree-pre\", \"no-code-hoisting\")\n"
            "#endif\n")
-
-
-def x86_avx() -> bool:
-    """Whether this is an x86-64 machine whose kernel reports AVX (Linux's /proc/cpuinfo)."""
-    if platform.machine().lower() not in ("x86_64", "amd64"):
-        return False
-    try:
-        with open("/proc/cpuinfo", encoding="ascii", errors="replace") as fh:
-            for line in fh:
-                if line.startswith("flags"):
-                    return "avx" in line.split(":", 1)[1].split()
-    except OSError:
-        pass
-    return False
 
 
 def default_flags(avx: bool | None = None, *, hot: bool = True) -> tuple[str, ...]:

@@ -26,7 +26,7 @@ import numpy as np
 from ...errors import CompilerNotFoundError
 from ...codegen.artefacts import heal_on_load_failure
 from ...codegen.compiler import BuildSpec, cache_dir, compile_cached
-from ...codegen.hamiltonian_c import x86_avx
+from ...codegen.toolchain import x86_avx
 
 #: Source of the block LU sweeps.
 SWEEPS_SOURCE = Path(__file__).with_name("blocklu_sweeps.c")
@@ -203,7 +203,7 @@ def _load(path: Path) -> BlockSweeps:
 
 def kernel_spec(avx: bool | None = None) -> BuildSpec:
     """The build of the kernels' library: :data:`AVX_FLAGS` where the CPU has AVX (None: ask
-    this machine, :func:`cable_robot.codegen.hamiltonian_c.x86_avx`), else :data:`PLAIN_FLAGS`.
+    this machine, :func:`cable_robot.codegen.toolchain.x86_avx`), else :data:`PLAIN_FLAGS`.
     The flags are part of the cache key."""
     flags = AVX_FLAGS if (x86_avx() if avx is None else avx) else PLAIN_FLAGS
     return BuildSpec(name="newton_kernels", sources=(SWEEPS_SOURCE, BLOCKS_SOURCE), kind="shared", language="c",
