@@ -107,3 +107,36 @@ def test_the_avx_build_computes_the_plain_builds_numbers_bit_for_bit(tmp_path):
     assert kernels.kernel_spec(avx=False).flags == kernels.PLAIN_FLAGS
     for a, b in zip(*out):
         np.testing.assert_array_equal(a, b)
+
+
+def test_the_blocks_formed_in_place_give_the_copied_blocks_factors_bit_for_bit(fresh):
+    """blocklu_factor_jacobians forms each interval's blocks straight into the rows of its
+    factors (column-major, factored in place); blocklu_factor copies blocks formed row-major
+    by the same collocation_block. The factors, the carried rows and a solve are identical."""
+    import ctypes
+
+    from cable_robot.solvers.bvp.collocation_system import sparsity_pattern
+
+    rng = np.random.default_rng(12)
+    n, na, m = 48, 24, 60
+    J = rng.normal(size=(m, n, n)) * (rng.random((n, n)) < 0.25)
+    Jm = rng.normal(size=(m - 1, n, n)) * (J[0] != 0)
+    h = rng.uniform(0.5, 1.5, m - 1) / m
+    ptr, cols = sparsity_pattern(J, Jm)
+    lib = kernels.block_sweeps(fresh, progress=lambda msg: None)
+    block = lib._lib.collocation_block
+    block.argtypes = [ctypes.c_long] + [ctypes.c_void_p] * 3 + [ctypes.c_double] + [ctypes.c_void_p] * 4 \
+        + [ctypes.c_long] * 2
+    block.restype = None
+    A, C = np.empty((m - 1, n, n)), np.empty((m - 1, n, n))
+    for i in range(m - 1):  # row-major: entry (r, q) at r * n + q
+        block(n, J[i].ctypes.data, J[i + 1].ctypes.data, Jm[i].ctypes.data, h[i], ptr.ctypes.data,
+              cols.ctypes.data, A[i].ctypes.data, C[i].ctypes.data, n, 1)
+    Ba = np.eye(n)[:na] + 0.1 * rng.normal(size=(na, n))
+    copied = lib.factor(Ba, A, C)
+    in_place = lib.factor_jacobians(Ba, J, Jm, h, (ptr, cols))
+    for a, b in zip(copied, in_place):
+        np.testing.assert_array_equal(a, b)
+    r, ra = rng.normal(size=(m - 1, n)), rng.normal(size=na)
+    np.testing.assert_array_equal(lib.forward(copied[0], copied[1], ra, r)[0],
+                                  lib.forward(in_place[0], in_place[1], ra, r)[0])

@@ -23,21 +23,18 @@ typedef void (*dtrsm_t)(char *side, char *uplo, char *transa, char *diag, int *m
 typedef void (*dgemm_t)(char *transa, char *transb, int *m, int *n, int *k, double *alpha, double *a, int *lda,
                         double *b, int *ldb, double *beta, double *c, int *ldc);
 
-/* One step of the factorisation: block i from the carried rows E and the interval's
- * blocks Ai, Ci (row-major n x n). Returns 0, or 1 for a zero pivot. */
-static long factor_step(long i, long n, long na, const double *Ai, const double *Ci, double *lu, int *piv,
-                        double *F, double *E, double *M, double *Z, int *ipiv, dgetrf_t dgetrf, dtrsm_t dtrsm,
-                        dgemm_t dgemm)
+/* The elimination of step i: M (rows x n, column-major, leading dimension rows) holds the
+ * carried rows E over the interval's block A_i, Z the same rows of [0; C_i]. M is factored
+ * in place by dgetrf, the same interchanges are applied to Z, then Z_top = L1^-1 Z_top is the
+ * coupling F_i and Z_bot - L2 Z_top the rows E carried to step i + 1. Returns 0, or 1 for a
+ * zero pivot. */
+static long eliminate(long i, long n, long na, double *M, double *Z, int *piv, double *F, double *E, int *ipiv,
+                      dgetrf_t dgetrf, dtrsm_t dtrsm, dgemm_t dgemm)
 {
     long rows = na + n;
     int m_ = (int)rows, n_ = (int)n, na_ = (int)na, lda = (int)rows, info = 0;
     double one = 1.0, minus_one = -1.0;
     char L = 'L', N = 'N', U = 'U';
-    for (long c = 0; c < n; ++c) {
-        double *Mc = M + c * rows, *Zc = Z + c * rows;
-        for (long r = 0; r < na; ++r) { Mc[r] = E[c * na + r]; Zc[r] = 0.0; }
-        for (long r = 0; r < n; ++r) { Mc[na + r] = Ai[r * n + c]; Zc[na + r] = Ci[r * n + c]; }
-    }
     dgetrf(&m_, &n_, M, &lda, ipiv, &info);
     if (info > 0) return 1;
     for (long j = 0; j < n; ++j) {  /* LAPACK's interchanges on Z, in order */
@@ -50,12 +47,36 @@ static long factor_step(long i, long n, long na, const double *Ai, const double 
     }
     dtrsm(&L, &L, &N, &U, &n_, &n_, &one, M, &lda, Z, &lda);            /* Z_top = L1^-1 Z_top */
     dgemm(&N, &N, &na_, &n_, &n_, &minus_one, M + n, &lda, Z, &lda, &one, Z + n, &lda);  /* Z_bot -= L2 Z_top */
-    double *lui = lu + i * rows * n, *Fi = F + i * n * n;
-    for (long e = 0; e < rows * n; ++e) lui[e] = M[e];
+    double *Fi = F + i * n * n;
     for (long c = 0; c < n; ++c) {
         for (long r = 0; r < n; ++r) Fi[c * n + r] = Z[c * rows + r];
         for (long r = 0; r < na; ++r) E[c * na + r] = Z[c * rows + n + r];
     }
+    return 0;
+}
+
+/* The carried rows E (column-major na x n) on top of M, zeros on top of Z. */
+static void carry(long n, long na, const double *E, double *M, double *Z)
+{
+    long rows = na + n;
+    for (long c = 0; c < n; ++c)
+        for (long r = 0; r < na; ++r) { M[c * rows + r] = E[c * na + r]; Z[c * rows + r] = 0.0; }
+}
+
+/* One step of the factorisation: block i from the carried rows E and the interval's
+ * blocks Ai, Ci (row-major n x n), factored in the workspace M and copied to lu. Returns 0,
+ * or 1 for a zero pivot. */
+static long factor_step(long i, long n, long na, const double *Ai, const double *Ci, double *lu, int *piv,
+                        double *F, double *E, double *M, double *Z, int *ipiv, dgetrf_t dgetrf, dtrsm_t dtrsm,
+                        dgemm_t dgemm)
+{
+    long rows = na + n;
+    carry(n, na, E, M, Z);
+    for (long c = 0; c < n; ++c)
+        for (long r = 0; r < n; ++r) { M[c * rows + na + r] = Ai[r * n + c]; Z[c * rows + na + r] = Ci[r * n + c]; }
+    if (eliminate(i, n, na, M, Z, piv, F, E, ipiv, dgetrf, dtrsm, dgemm)) return 1;
+    double *lui = lu + i * rows * n;
+    for (long e = 0; e < rows * n; ++e) lui[e] = M[e];
     return 0;
 }
 
@@ -85,26 +106,28 @@ long blocklu_factor(long k, long n, long na, const double *Ba, const double *A, 
 }
 
 void collocation_block(long n, const double *L, const double *R, const double *M, double h, const long *ptr,
-                       const long *cols, double *a, double *c);  /* collocation_blocks.c */
+                       const long *cols, double *a, double *c, long rs, long cs);  /* collocation_blocks.c */
 
 /* blocklu_factor of a collocation Newton matrix given by its Jacobians: the blocks of each
- * interval are formed (collocation_block) just before their step, into the workspaces
- * Ab, Cb (n * n), so the blocks of all intervals are never held at once (at 20,000 nodes of
- * n = 48 they took 0.74 GB).
+ * interval are formed (collocation_block) just before their step, straight into the rows of
+ * the block's factors (lu, factored there in place) and of the workspace Z, so neither the
+ * blocks of all intervals (at 20,000 nodes of n = 48 they took 0.74 GB) nor a copy of one are
+ * ever made. The same numbers as blocklu_factor of the same blocks (tests/test_kernels.py).
  *   J: (k + 1, n, n) node Jacobians, Jm: (k, n, n) midpoint Jacobians, h: (k) lengths,
- *   ptr, cols: their common CSR pattern; the rest as blocklu_factor.
+ *   ptr, cols: their common CSR pattern; the rest as blocklu_factor (M unused).
  */
 long blocklu_factor_jacobians(long k, long n, long na, const double *Ba, const double *J, const double *Jm,
                               const double *h, const long *ptr, const long *cols, double *lu, int *piv, double *F,
-                              double *E, double *M, double *Z, int *ipiv, double *Ab, double *Cb,
-                              void *dgetrf_p, void *dtrsm_p, void *dgemm_p)
+                              double *E, double *M, double *Z, int *ipiv, void *dgetrf_p, void *dtrsm_p, void *dgemm_p)
 {
-    long nn = n * n;
+    long nn = n * n, rows = na + n;
+    (void)M;
     carry_in(n, na, Ba, E);
     for (long i = 0; i < k; ++i) {
-        collocation_block(n, J + i * nn, J + (i + 1) * nn, Jm + i * nn, h[i], ptr, cols, Ab, Cb);
-        if (factor_step(i, n, na, Ab, Cb, lu, piv, F, E, M, Z, ipiv, (dgetrf_t)dgetrf_p, (dtrsm_t)dtrsm_p,
-                        (dgemm_t)dgemm_p))
+        double *Mi = lu + i * rows * n;
+        carry(n, na, E, Mi, Z);
+        collocation_block(n, J + i * nn, J + (i + 1) * nn, Jm + i * nn, h[i], ptr, cols, Mi + na, Z + na, 1, rows);
+        if (eliminate(i, n, na, Mi, Z, piv, F, E, ipiv, (dgetrf_t)dgetrf_p, (dtrsm_t)dtrsm_p, (dgemm_t)dgemm_p))
             return i + 1;
     }
     return 0;

@@ -16,31 +16,37 @@
  * interval, just before each elimination step.
  */
 
-/* The blocks a, c (n x n, row-major) of one interval of length h from its node Jacobians
- * L, R and midpoint Jacobian M, over the CSR pattern (ptr, cols) of their nonzeros. */
+/* The blocks a, c (n x n) of one interval of length h from its node Jacobians L, R and
+ * midpoint Jacobian M, over the CSR pattern (ptr, cols) of their nonzeros. Entry (r, q) of
+ * a block goes to a[r * rs + q * cs]: rs = n, cs = 1 writes it row-major, rs = 1, cs = ld
+ * column-major with leading dimension ld (into the rows of a LAPACK matrix, as
+ * blocklu_factor_jacobians does); each entry's operations are the same either way. */
 void collocation_block(long n, const double *L, const double *R, const double *M, double h, const long *ptr,
-                       const long *cols, double *a, double *c)
+                       const long *cols, double *a, double *c, long rs, long cs)
 {
-    long nn = n * n;
     double c6 = h / 6.0, c3 = h / 3.0, c12 = h * h / 12.0;
-    for (long e = 0; e < nn; ++e) {
-        a[e] = -c6 * L[e] - c3 * M[e];
-        c[e] = -c6 * R[e] - c3 * M[e];
+    for (long r = 0; r < n; ++r) {
+        const double *Lr = L + r * n, *Rr = R + r * n, *Mr = M + r * n;
+        double *ar = a + r * rs, *cr = c + r * rs;
+        for (long q = 0; q < n; ++q) {
+            ar[q * cs] = -c6 * Lr[q] - c3 * Mr[q];
+            cr[q * cs] = -c6 * Rr[q] - c3 * Mr[q];
+        }
     }
     for (long d = 0; d < n; ++d) {
-        a[d * n + d] -= 1.0;
-        c[d * n + d] += 1.0;
+        a[d * rs + d * cs] -= 1.0;
+        c[d * rs + d * cs] += 1.0;
     }
     for (long r = 0; r < n; ++r) {  /* row r of h^2/12 Jm J: Jm[r, q] times row q of J */
-        double *ar = a + r * n, *cr = c + r * n;
+        double *ar = a + r * rs, *cr = c + r * rs;
         for (long p = ptr[r]; p < ptr[r + 1]; ++p) {
             long q = cols[p];
             double v = c12 * M[r * n + q];
             const double *Lq = L + q * n, *Rq = R + q * n;
             for (long s = ptr[q]; s < ptr[q + 1]; ++s) {
                 long col = cols[s];
-                ar[col] -= v * Lq[col];
-                cr[col] += v * Rq[col];
+                ar[col * cs] -= v * Lq[col];
+                cr[col * cs] += v * Rq[col];
             }
         }
     }

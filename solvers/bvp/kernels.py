@@ -96,15 +96,13 @@ class BlockSweeps:
         n = J.shape[1]
         ptr, cols = pattern
         h = np.ascontiguousarray(h, dtype=float)
-        work = np.empty(2 * n * n)
         return self._factor("blocklu_factor_jacobians", Ba, Jm.shape[0], n,
-                            (_pointer(J), _pointer(Jm), _pointer(h), _pointer(ptr), _pointer(cols)),
-                            (_pointer(work), _pointer(work[n * n:])))
+                            (_pointer(J), _pointer(Jm), _pointer(h), _pointer(ptr), _pointer(cols)))
 
-    def _factor(self, name: str, Ba: np.ndarray, k: int, n: int, inputs: tuple, extra: tuple = ()):
+    def _factor(self, name: str, Ba: np.ndarray, k: int, n: int, inputs: tuple):
         """Call the factorisation ``name`` (k blocks of n) with the pointers ``inputs`` after
-        Ba, its outputs and workspaces, and the pointers ``extra`` before LAPACK's (the
-        caller holds the arrays they point into)."""
+        Ba, then its outputs, workspaces and LAPACK's routines (the caller holds the arrays
+        ``inputs`` point into)."""
         Ba = np.ascontiguousarray(Ba, dtype=float)
         na = Ba.shape[0]
         rows = na + n
@@ -113,7 +111,7 @@ class BlockSweeps:
         M, Z, ipiv = np.empty(rows * n), np.empty(rows * n), np.empty(n, dtype=np.int32)
         dgetrf, dtrsm, dgemm = _lapack_pointers()
         bad = getattr(self._lib, name)(k, n, na, _pointer(Ba), *inputs, _pointer(lu), _pointer(piv), _pointer(F),
-                                       _pointer(E), _pointer(M), _pointer(Z), _pointer(ipiv), *extra,
+                                       _pointer(E), _pointer(M), _pointer(Z), _pointer(ipiv),
                                        dgetrf, dtrsm, dgemm)
         if bad:
             return (bad - 1,)
@@ -190,7 +188,7 @@ def _load(path: Path) -> BlockSweeps:
     long_, ptr = ctypes.c_long, ctypes.c_void_p
     lib.blocklu_factor.argtypes = [long_, long_, long_, *[ptr] * 13]
     lib.blocklu_factor.restype = long_
-    lib.blocklu_factor_jacobians.argtypes = [long_, long_, long_, *[ptr] * 18]
+    lib.blocklu_factor_jacobians.argtypes = [long_, long_, long_, *[ptr] * 16]
     lib.blocklu_factor_jacobians.restype = long_
     lib.blocklu_forward.argtypes = [long_, long_, long_, ptr, ptr, ptr, ptr, ptr, ptr]
     lib.blocklu_forward.restype = None
