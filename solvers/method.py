@@ -306,7 +306,23 @@ class DirectSolver:
         doubled until the value changes by < 0.1 % (:func:`.direct.max_payload_refined`, which
         polls ``stop`` after every NLP). As a :class:`DLCCResult`
         (:func:`.dlcc_result.direct_dlcc`): no tries, ``best`` the optimal path (None if IPOPT
-        failed)."""
+        failed).
+
+        With the tension bounds and no ``guess``, the torque-only optimum is solved first and
+        the bounded NLP starts from it, as the paper study and the sweep start theirs: at
+        t_f = 0.6 s and K = 2 N m/rad the bounded NLP from the default start stopped at a local
+        optimum of 4.917 kg, from the torque-only optimum it found 6.144 kg (the indirect
+        DLCC there is 6.039 kg, a verified path). A torque-only optimum whose tensions stay
+        inside the bounds at every node and midpoint is the bounded one too (its KKT point),
+        and is returned as it is unless ``refine``."""
+        if self.require_tension and guess is None:
+            free = dataclasses.replace(self, require_tension=False).max_payload(stiffness, boundary, progress=progress)
+            if free.success and not (stop is not None and stop()):
+                slack = (free.best.stats.get("tension") or {}).get("min_slack_N")
+                if slack is not None and slack > 0.0 and not refine:
+                    return dataclasses.replace(free, require_tension=True,
+                                               details=dict(free.details, tension_inactive=True))
+                guess = free.best
         if refine:
             optimum = max_payload_refined(self.robot, self.kind, stiffness=stiffness, boundary=boundary, N=self.N,
                                           require_tension=self.require_tension, guess=guess, progress=progress,

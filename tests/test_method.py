@@ -165,3 +165,32 @@ def test_a_stiff_drive_without_a_direct_value_takes_the_rigid_dlcc_as_its_hint(r
     calls.clear()
     assert search.max_payload(20.0) == "flexible search"  # K = 20 at tf = 1 s: not stiff
     assert len(calls) == 1 and "hint" not in calls[0][2]
+
+
+def test_a_tension_bounded_direct_dlcc_starts_from_the_torque_only_optimum(robot, monkeypatch):
+    """Without a guess, DirectSolver.max_payload with the tension bounds solves the torque-only
+    NLP first: at tf = 1 s its optimum keeps every cable taut and is returned as the bounded
+    one; at 0.6 s a cable goes slack there, and the bounded NLP starts from that optimum."""
+    import cable_robot.solvers.method as method
+
+    calls = []
+    real = method.solve_direct
+
+    def spy(*args, **kwargs):
+        res = real(*args, **kwargs)
+        calls.append((kwargs["require_tension"], kwargs.get("guess"), res))
+        return res
+
+    monkeypatch.setattr(method, "solve_direct", spy)
+    taut = DirectSolver(robot, "rigid", N=12).max_payload()
+    assert [c[0] for c in calls] == [False] and taut.require_tension and taut.details["tension_inactive"]
+    assert taut.dlcc == calls[0][2].payload and calls[0][2].stats["tension"]["min_slack_N"] > 0
+    calls.clear()
+    short = DirectSolver(robot.with_task(tf=0.6), "rigid", N=12).max_payload()
+    assert [c[0] for c in calls] == [False, True] and calls[1][1] is calls[0][2]
+    assert calls[0][2].stats["tension"]["min_slack_N"] < -1.0  # slack cables at the torque-only optimum
+    assert short.success and short.require_tension and short.dlcc < calls[0][2].payload
+    assert short.best.stats["tension"]["min_slack_N"] > -1e-5 and "tension_inactive" not in short.details
+    calls.clear()
+    DirectSolver(robot.with_task(tf=0.6), "rigid", N=12).max_payload(guess=short.best)
+    assert [c[0] for c in calls] == [True]  # a caller's guess is used as it is
