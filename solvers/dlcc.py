@@ -22,7 +22,11 @@ one:
   a ``hint`` (the direct method's DLCC), it jumps to just below it and climbs from there
   in steps of ``tol`` that double after every feasible try up to a quarter of the jump's
   margin below the hint (so with the default margin of 2 tol they stay ``tol``, and one
-  infeasible try ends the search), and double freely above the hint.
+  infeasible try ends the search), and double freely above the hint. A bracket that closes
+  more than :data:`PROBE_GAP` below the hint is probed above its failed end (two payloads,
+  each from its feasible end; at most :data:`MAX_PROBES` in a search), and the search goes on
+  from a probe that holds: near a short move's capacity a warm try converges or diverges by
+  the payload's last digits.
 
 For ``hold`` a payload above the static capacity (:meth:`cable_robot.robot.Robot.static_capacity`)
 is infeasible without a solve: the motors must hold the load at both ends.
@@ -81,6 +85,20 @@ STIFF_TOL_DIVISOR = 4
 #: chain of steps halved to 0.0125 kg carried 6.975 kg; direct 7.102 kg). A search that
 #: reaches the jump's payload, as every search of the paper study does, is unchanged.
 SHORT_TOL_DIVISOR = STIFF_TOL_DIVISOR
+
+#: A bisection whose bracket has closed more than this fraction below the hint (the direct
+#: DLCC, the sweep's agreement of 1 %) tries payloads above its failed end (:data:`PROBES`):
+#: near a short move's capacity a warm try converges or not by the payload's last digits, not
+#: by how far it is from its neighbour. K = 50 N m/rad at tf = 0.6 s: from the 6.6025 kg path,
+#: 6.61685 kg diverged (and closed the bracket, 7.8 % below the direct 7.119 kg) while 6.605,
+#: 6.61, 6.617, 6.65 and 6.70 kg converged, and a climb of 0.05 kg steps, halved on a failure,
+#: carried 7.109 kg. A search that closes within it, as every search of the paper study does,
+#: is unchanged.
+PROBE_GAP = 0.01
+#: Probes per closed bracket (at ``hi + j * step``, j = 1, 2, each from the bracket's feasible
+#: end), and in one search at most :data:`MAX_PROBES`.
+PROBES = 2
+MAX_PROBES = 6
 
 
 def feasibility(res: TrajectoryResult, require_tension: bool, tension_tol: float = 1e-6) -> tuple[bool, str, str]:
@@ -511,6 +529,7 @@ class PayloadSearch:
             else:
                 step = 2 * margin
         retried: set[float] = set()
+        probes = 0  # payloads tried above closed brackets (PROBES, MAX_PROBES)
         expected = None if hint is None else hint - margin  # below it, a failed warm try is tried cold
         fine = self._stiff() and method == "bisect"  # the bracket already narrowed (a stiff drive)
         while True:
@@ -564,7 +583,18 @@ class PayloadSearch:
                 hi = self._hi = self._lightest_failure_above(lo)
                 continue
             if fine or unsolved or expected is None or not hi < expected - 0.5 * tol:
-                break
+                probed = None
+                if hint is not None and not unsolved and hi < hint * (1.0 - PROBE_GAP) and probes < MAX_PROBES:
+                    probed, probes = self._probe_above(lo, hi, best, hint, grow or tol, max_payload, probes)
+                if self._timed_out():
+                    return self._stopped(method, lo, best, t_start, hi)
+                if probed is None:
+                    break
+                # a payload above the failed end held: the climb goes on from it, the bracket's
+                # next upper end the lightest payload above it that failed before (else none)
+                lo, best, step, climb = float(probed.payload), probed, tol, None
+                hi = self._hi = self._lightest_failure_above(lo)
+                continue
             # closed short of the hint's jump (its failed end half a tol or more below it): the warm
             # tries there reach only short steps, so the bracket narrows as a stiff drive's does,
             # and the retry rule climbs on from its midpoints
@@ -578,6 +608,31 @@ class PayloadSearch:
                 if top.status in ("MAX_NODES", "WORK_LIMIT") else "")
         return self._done(method, lo, hi, best, t_start,
                           f"DLCC {lo:.4g} kg: {hi:.4g} kg is infeasible ({top.message}){note}", DLCCStatus.BRACKETED)
+
+    def _probe_above(self, lo: float, hi: float, best: TrajectoryResult, hint: float, step: float,
+                     max_payload: float, probes: int) -> tuple[TrajectoryResult | None, int]:
+        """Try up to :data:`PROBES` payloads above a closed bracket's failed end ``hi`` [kg],
+        ``hi + j * step`` (j = 1, 2, ...), each from ``best``, the path at its feasible end
+        ``lo``; the first that holds ends the probe (:data:`PROBE_GAP`). ``probes``: those made
+        so far in the search (at most :data:`MAX_PROBES`).
+
+        Returns:
+            (the feasible result, or None, the probes made so far).
+        """
+        for j in range(1, PROBES + 1):
+            m = hi + j * step
+            if m > max_payload or probes >= MAX_PROBES:
+                break
+            probes += 1
+            self.progress(f"[dlcc {self._label}] the bracket [{lo:.4g}, {hi:.4g}] kg closed "
+                          f"{100 * (1 - hi / hint):.1f}% below the hint's {hint:.4g} kg: probing {m:.4g} kg "
+                          f"from {lo:.4g} kg")
+            res = self._try(m, best)
+            if self._timed_out():
+                break
+            if res is not None and res.success:
+                return res, probes
+        return None, probes
 
     def _descend(self, m0: float, guess: TrajectoryResult | None,
                  seed: Callable[[float], TrajectoryResult | None] | None = None

@@ -424,7 +424,13 @@ def test_a_wide_margin_is_climbed_in_doubling_steps_up_to_a_quarter_of_it(start_
     up = np.diff(pay[1:next(i for i, t in enumerate(res.tries) if not t.feasible) + 1])
     assert up == pytest.approx([0.01, 0.02, 0.04, 0.08, 0.15][:up.size])  # capped at 0.6 / 4
     assert res.success and res.dlcc <= 19.33 < res.upper and res.upper - res.dlcc <= 0.01 + 1e-9
-    assert len(res.tries) <= 12  # was 1 + 30 climbing tries of 0.01 kg
+    # was 1 + 30 climbing tries of 0.01 kg; the hint lies 2 % above the capacity, so the closed
+    # bracket is probed above twice (PROBE_GAP), each probe infeasible
+    from cable_robot.solvers.dlcc import PROBES
+
+    probes = res.tries[-PROBES:]
+    assert [t.feasible for t in probes] == [False] * PROBES and all(t.payload > res.upper for t in probes)
+    assert len(res.tries) <= 12 + PROBES
 
 
 def test_the_hint_jump_gets_the_solvers_whole_work_cap(start_13):
@@ -727,3 +733,44 @@ def test_after_a_retried_end_holds_the_search_remembers_the_failures_above_it(st
     assert [t.feasible for t in res.tries if t.payload == 15.0] == [False, True]  # retried from 14.94 kg
     assert not any(14.0 < m < 14.5 for m in pay)  # no climb in tol steps between them
     assert len(res.tries) == 20  # 25 when the climb forgot 15 kg and went on from 14 kg in 0.1 kg steps
+
+
+class _Erratic(_Threshold):
+    """A stand-in whose tries also fail at the payloads ``spurious`` below its capacity, as a
+    warm try near a short move's capacity diverges or not by the payload's last digits."""
+
+    def __init__(self, start, capacity: float, spurious: tuple[float, ...]):
+        super().__init__(start, capacity, failure=SolveStatus.TOLERANCE_NOT_MET)
+        self.spurious = spurious
+
+    def solve(self, payload, stiffness=None, boundary="rest", guess=None, **caps):
+        res = super().solve(payload, stiffness, boundary, guess, **caps)
+        if any(abs(payload - m) < 1e-9 for m in self.spurious):
+            return dataclasses.replace(res, success=False, status=SolveStatus.TOLERANCE_NOT_MET, message="diverging")
+        return res
+
+
+def test_a_bracket_closed_below_the_hint_is_probed_above_and_the_search_goes_on(start_13):
+    """A bracket whose failed end lies more than PROBE_GAP below the hint is probed above it
+    (from its feasible end): a probe that holds reopens the search, which then brackets the
+    capacity past every spurious failure; at the capacity the probes fail and the search
+    ends. A bracket that closes within PROBE_GAP of the hint is not probed."""
+    from cable_robot.solvers.dlcc import PROBE_GAP, PROBES, PayloadSearch
+
+    spurious = (23.5, 23.25)  # payloads the bisection meets, failing below the capacity
+    solver = _Erratic(start_13, capacity=23.85, spurious=spurious)
+    said: list[str] = []
+    res = PayloadSearch(solver, None, "rest", progress=said.append).run(13.0, tol=0.1, start=start_13, hint=24.2)
+    tried = [(round(t.payload, 4), t.feasible) for t in res.tries]
+    assert res.success and 23.85 - 0.025 - 1e-9 <= res.dlcc <= 23.85 < res.upper, tried
+    assert all((m, False) in tried for m in spurious), tried
+    # each spurious failure closed a bracket, and the probe above it held
+    for m in spurious:
+        probe = next(i for i, line in enumerate(said) if "closed" in line and f"{m:.4g}] kg" in line)
+        assert "feasible" in said[probe + 1] and "infeasible" not in said[probe + 1], said[probe:probe + 2]
+    # the capacity is closer than PROBE_GAP below the hint's 24.2 kg: its last tries are failed probes
+    assert [ok for _, ok in tried[-PROBES:]] == [False] * PROBES and all(m > res.upper for m, _ in tried[-PROBES:])
+    # the same search, the hint within PROBE_GAP of the capacity and no spurious failure: no probe
+    near = PayloadSearch(_Threshold(start_13, capacity=23.85), None, "rest").run(13.0, tol=0.1, start=start_13,
+                                                                                  hint=23.9)
+    assert near.upper > 23.9 * (1 - PROBE_GAP) and not any(t.payload > near.upper + 1e-9 for t in near.tries)
