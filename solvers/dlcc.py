@@ -627,7 +627,10 @@ class PayloadSearch:
             self.progress(f"[dlcc {self._label}] the bracket [{lo:.4g}, {hi:.4g}] kg closed "
                           f"{100 * (1 - hi / hint):.1f}% below the hint's {hint:.4g} kg: probing {m:.4g} kg "
                           f"from {lo:.4g} kg")
-            res = self._try(m, best)
+            # continued in payload if the warm start fails (at most 6 solves of half a cap each,
+            # 1.5 caps in all): at K = 50 N m/rad and tf = 0.6 s the probe 6.667 kg diverged from
+            # 6.6025 kg and held through 6.635 kg
+            res = self._try(m, best, continued=True)
             if self._timed_out():
                 break
             if res is not None and res.success:
