@@ -24,7 +24,8 @@ one:
   margin below the hint (so with the default margin of 2 tol they stay ``tol``, and one
   infeasible try ends the search), and double freely above the hint. A bracket that closes
   more than :data:`PROBE_GAP` below the hint is probed above its failed end (two payloads,
-  each from its feasible end; at most :data:`MAX_PROBES` in a search), and the search goes on
+  each from its feasible end, continued in payload if that warm start fails; at most
+  :data:`MAX_PROBES` in a search), and the search goes on
   from a probe that holds: near a short move's capacity a warm try converges or diverges by
   the payload's last digits.
 
@@ -96,7 +97,7 @@ SHORT_TOL_DIVISOR = STIFF_TOL_DIVISOR
 #: is unchanged.
 PROBE_GAP = 0.01
 #: Probes per closed bracket (at ``hi + j * step``, j = 1, 2, each from the bracket's feasible
-#: end), and in one search at most :data:`MAX_PROBES`.
+#: end, continued in payload if that warm start fails), and in one search at most :data:`MAX_PROBES`.
 PROBES = 2
 MAX_PROBES = 6
 
@@ -613,8 +614,9 @@ class PayloadSearch:
                      max_payload: float, probes: int) -> tuple[TrajectoryResult | None, int]:
         """Try up to :data:`PROBES` payloads above a closed bracket's failed end ``hi`` [kg],
         ``hi + j * step`` (j = 1, 2, ...), each from ``best``, the path at its feasible end
-        ``lo``; the first that holds ends the probe (:data:`PROBE_GAP`). ``probes``: those made
-        so far in the search (at most :data:`MAX_PROBES`).
+        ``lo``, and continued in payload if that warm start fails; the first that holds ends
+        the probe (:data:`PROBE_GAP`). ``probes``: those made so far in the search (at most
+        :data:`MAX_PROBES`).
 
         Returns:
             (the feasible result, or None, the probes made so far).
