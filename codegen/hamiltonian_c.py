@@ -56,14 +56,18 @@ AVX_FLAGS: tuple[str, ...] = ("-O2", "-ffp-contract=off", "-mavx")
 #: `rest` Jacobian over 2,000 nodes 211 ms against 190 ms, its right-hand side the same.
 LIGHT_AVX_FLAGS: tuple[str, ...] = ("-O1", "-ffp-contract=off", "-mavx")
 
-#: First lines of every generated file: GCC (8 or later) skips the two -O2 passes whose
-#: compile time grows worst on CasADi's one long basic block (partial redundancy
-#: elimination and code hoisting took 30 of the 54 s of -O2 on the flexible Hamiltonian);
-#: other compilers ignore it.
-PRELUDE = ("/* cable_robot: GCC's partial redundancy elimination and code hoisting cost most of -O2's\n"
-           "   compile time on this straight-line code, for no speed */\n"
+#: First lines of every generated file: GCC (8 or later) skips the passes whose compile
+#: time grows worst on CasADi's one long basic block, for no speed: partial redundancy
+#: elimination and code hoisting (30 of the 54 s of -O2 on the flexible Hamiltonian), and the
+#: RTL dead store elimination (13 % of -O1's time by ``-ftime-report``: the flexible `rest`
+#: Hamiltonian 26.2 s against 33.0 s, the flexible node function 27.9 against 31.4, the
+#: rigid `hold` Hamiltonian 32.6 against 39.6, one compile at a time, GCC 12, 2026-12-25,
+#: with the same machine code instruction for instruction: the pass finds nothing to delete
+#: in CasADi's code). Other compilers ignore it.
+PRELUDE = ("/* cable_robot: GCC's partial redundancy elimination, code hoisting and RTL dead store\n"
+           "   elimination cost most of the compile time of this straight-line code, for no speed */\n"
            "#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 8\n"
-           "#pragma GCC optimize (\"no-tree-pre\", \"no-code-hoisting\")\n"
+           "#pragma GCC optimize (\"no-tree-pre\", \"no-code-hoisting\", \"no-dse\")\n"
            "#endif\n")
 
 

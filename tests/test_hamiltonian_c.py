@@ -58,7 +58,7 @@ def test_generated_code_starts_with_the_gcc_prelude(tmp_path):
     f = ca.Function("tiny_rhs", [x], [x * x])
     src = hc._generate([f], "tiny", tmp_path).read_text()
     assert src.startswith(hc.PRELUDE)
-    assert '#pragma GCC optimize ("no-tree-pre", "no-code-hoisting")' in src
+    assert '#pragma GCC optimize ("no-tree-pre", "no-code-hoisting", "no-dse")' in src
     assert "__clang__" in src.splitlines()[2]  # clang, which defines __GNUC__ too, skips the pragma
 
 
