@@ -223,7 +223,8 @@ def compile_functions(functions: list[ca.Function], name: str, *, cache: Path | 
     cache = Path(cache) if cache is not None else cache_dir()
     # vectorised code at the light flags, hot or not: its Jacobian took 26.3 us per node at
     # -O1 against 27.5 us at -O2 (the flexible `rest` Hamiltonian), and compiled in 24-31 s
-    # against 42 s, with the same numbers
+    # against 42 s, with the same numbers; the right-hand side is as fast as at -O2 only with
+    # the pragma of SIMD_PRELUDE (``vzeroupper`` before the libm calls)
     flags = default_flags(hot=hot and not vectorized)
     names = [f.name() for f in functions]
     lib_name = f"{name}_x{LANES}" if vectorized else name

@@ -53,8 +53,18 @@ UNARY = ("sin", "cos", "tan", "asin", "acos", "atan", "sinh", "cosh", "tanh", "e
 #: is ``sign1`` of :data:`SIMD_PRELUDE`).
 BINARY = ("fmax", "fmin", "pow", "atan2", "fmod", "copysign", "hypot")
 
-#: Everything the vectorised code needs before the rewritten functions.
+#: Everything the vectorised code needs before the rewritten functions. The pragma turns on
+#: GCC's "expensive optimizations" at every level, for the one thing in them this code needs:
+#: the pass that puts ``vzeroupper`` before a call (GCC runs it only with them, that is from
+#: -O2 on). Without it, -O1 code calls libm (``sqrt``, ``fmax``, ``sincos``, ...) with the
+#: upper halves of the AVX registers dirty: on the flexible `rest` Hamiltonian (AMD EPYC, GCC
+#: 12, 2026-12-25) the right-hand side took 6.4-6.8 us per node against 1.04 us with the
+#: pragma (1.11 us at -O2), and the Jacobian 26.6-29.3 us against 20.5 us (22 us at -O2); the
+#: compile 33.3 s against 26-27 s, the numbers the same bit for bit. Other compilers ignore it.
 SIMD_PRELUDE = r"""
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC optimize ("expensive-optimizations")
+#endif
 #include <math.h>
 typedef double v4 __attribute__((vector_size(32)));
 typedef long long vl4 __attribute__((vector_size(32)));
@@ -90,7 +100,7 @@ void NAME_nodes(long m, const double *y, const double *p, double *out, const lon
 """
 
 #: A version of the rewrite, part of every fingerprint of a vectorised library.
-VERSION = "simd-1"
+VERSION = "simd-2"
 
 
 class UnsupportedCode(BuildError):

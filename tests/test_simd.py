@@ -142,3 +142,25 @@ def test_a_mode_it_does_not_know_is_refused(monkeypatch):
     assert not hc.simd_enabled(hot=True)  # off
     monkeypatch.setenv(hc.SIMD_ENV, "rest")
     assert hc.simd_enabled(hot=True) and not hc.simd_enabled(hot=False)
+
+
+def test_the_vectorised_code_clears_the_upper_avx_halves_before_it_calls_libm(tmp_path):
+    """GCC puts ``vzeroupper`` before a call only with its expensive optimizations (from -O2 on);
+    the prelude's pragma turns them on at -O1 too. Without it the right-hand side of the flexible
+    Hamiltonian ran 6x slower, calling ``sqrt`` and ``fmax`` with dirty AVX registers."""
+    import shutil
+    import subprocess
+
+    from cable_robot.codegen.toolchain import x86_avx
+
+    assert '#pragma GCC optimize ("expensive-optimizations")' in simd.SIMD_PRELUDE
+    assert "!defined(__clang__)" in simd.SIMD_PRELUDE.split("#pragma")[0]
+    if not x86_avx() or shutil.which("objdump") is None:
+        pytest.skip("needs an x86-64 CPU with AVX and objdump")
+    y = ca.SX.sym("y", 3)
+    f = ca.Function("libm_rhs", [y], [ca.vertcat(ca.sqrt(1.0 + y[0] * y[0]) * y[1], ca.fmax(y[1], y[2]))])
+    hc.compile_functions([f], "libm", cache=tmp_path, progress=lambda m: None, vectorized=True)
+    (lib,) = tmp_path.glob("libm_x4-*.so")
+    asm = subprocess.run(["objdump", "-d", str(lib)], capture_output=True, text=True, check=True).stdout
+    body = asm.split("<libm_rhs_nodes>:", 1)[1].split("\n\n", 1)[0]  # the rewritten function inlined
+    assert "call" in body and "vzeroupper" in body
