@@ -113,3 +113,30 @@ def test_the_fork_server_blocks_sigint_and_a_ctrl_c_during_its_start_is_not_lost
     assert p.returncode == 0, p.stderr
     handled, blocked_in_server, blocked_in_driver = map(int, p.stdout.split())
     assert (handled, blocked_in_server, blocked_in_driver) == (1, 1, 0)
+
+
+def test_a_close_that_fails_is_said_in_one_line_and_does_not_replace_the_result():
+    """An interrupt can leave a local cluster half gone; closing it then raises. The sweep's
+    points are kept by then, so the error is said, not raised (a flaky interrupt test lost its
+    'rerun the same command' line to it)."""
+    from cable_robot.app.cluster import _close
+
+    class Broken:
+        closed = False
+
+        def close(self):
+            Broken.closed = True
+            raise RuntimeError("the scheduler is gone")
+
+    said: list[str] = []
+    _close(Broken(), "local cluster", said.append)
+    _close(None, "client", said.append)
+    assert Broken.closed and len(said) == 1
+    assert said[0].startswith("dask: closing the local cluster failed (RuntimeError: the scheduler is gone)")
+
+    class Interrupted:
+        def close(self):
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):  # an interrupt is not an error of the close
+        _close(Interrupted(), "client", said.append)

@@ -190,10 +190,20 @@ def open_client(scheduler: str | None = None, workers: int | None = None, *,
             yield client
         finally:
             with _sigint_deferred():
-                if client is not None:
-                    client.close()
-                if cluster is not None:
-                    cluster.close()
+                _close(client, "client", say)
+                _close(cluster, "local cluster", say)
+
+
+def _close(thing, what: str, say: Callable[[str], None]) -> None:
+    """Close a Dask client or cluster (None: nothing to close). The work is done and kept by
+    then: an error of the close (a cluster whose workers an interrupt left half gone) is said
+    in one line instead of replacing the caller's result."""
+    if thing is None:
+        return
+    try:
+        thing.close()
+    except Exception as exc:  # noqa: BLE001 - see the docstring
+        say(f"dask: closing the {what} failed ({type(exc).__name__}: {exc}); its processes end with this one")
 
 
 @contextlib.contextmanager

@@ -208,9 +208,10 @@ def run_sweep(points: Sequence[SweepPoint], executor=None, *, settings: SweepSet
                         ex.unsubscribe_topic(PROGRESS_TOPIC)
                     if bar is not None:
                         bar.close()
-        if interrupted:
-            emit(f"sweep: interrupted; {computed} points finished in this run are kept"
-                 + (f" in {store.table_path}" if store.out is not None else "") + "; rerun the same command to go on")
+                if interrupted:  # said before the cluster closes, which an interrupt can make fail
+                    emit(f"sweep: interrupted; {computed} points finished in this run are kept"
+                         + (f" in {store.table_path}" if store.out is not None else "")
+                         + "; rerun the same command to go on")
     finally:
         store.close()
     return SweepResult(table=store.table(p.key for p in points), total=len(points), computed=computed,
