@@ -60,7 +60,8 @@ BINARY = ("fmax", "fmin", "pow", "atan2", "fmod", "copysign", "hypot")
 #: upper halves of the AVX registers dirty: on the flexible `rest` Hamiltonian (AMD EPYC, GCC
 #: 12, 2026-12-25) the right-hand side took 6.4-6.8 us per node against 1.04 us with the
 #: pragma (1.11 us at -O2), and the Jacobian 26.6-29.3 us against 20.5 us (22 us at -O2); the
-#: compile 33.3 s against 26-27 s, the numbers the same bit for bit. Other compilers ignore it.
+#: compile 29.6-34.1 s against 26.2-27.6 s, the numbers the same bit for bit. Other compilers
+#: ignore it.
 SIMD_PRELUDE = r"""
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC optimize ("expensive-optimizations")
