@@ -1,7 +1,7 @@
 """Compile time against run time of the generated code, per optimisation level.
 
 Run with the package installed: ``python benchmarks/bench_compile.py [--levels O1,default,O2]
-[--no-bridge] [--json]``. A level is an optimisation level (``O2``: the flag ``-O2``),
+[--vectorized] [--no-bridge] [--json]``. A level is an optimisation level (``O2``: the flag ``-O2``),
 ``default``, the flags the package picks for this CPU for code the solvers spend their time
 in (:func:`cable_robot.codegen.hamiltonian_c.default_flags`; the bridge then builds at its own
 default), or ``light``, its flags for code they call less (``default_flags(hot=False)``: the
@@ -14,7 +14,12 @@ default), or ``light``, its flags for code they call less (``default_flags(hot=F
   calls them (minimum of ``--repeat`` calls, the levels' calls
   alternated after every build is done, so that drift hits them alike), and the largest
   difference of their values from the -O1 build's on the same inputs
-  (``max_abs_difference_vs_O1``; 0 means bit for bit the same numbers);
+  (``max_abs_difference_vs_O1``; 0 means bit for bit the same numbers). With ``--vectorized``
+  the four-node library the solvers load (:mod:`cable_robot.codegen.simd`), called through
+  its :class:`~cable_robot.codegen.simd.NodeKernel` s as the mesh evaluator calls them: the
+  right-hand side and the Jacobian can respond to a level differently (at -O1 without the
+  ``vzeroupper`` pass the vectorised right-hand side ran 6x slower while its Jacobian did
+  not);
 - the Pinocchio-CasADi bridge (C++): the compile wall time, and the time of one run on the
   bundled URDF (the bridge runs once per URDF, so its speed barely matters).
 
@@ -37,8 +42,9 @@ from pathlib import Path
 import numpy as np
 
 
-def _hamiltonian(level: str, robot, nodes: int, tmp: Path) -> dict:
-    """Compile the flexible `rest` Hamiltonian at one level; its compile time and mapped calls."""
+def _hamiltonian(level: str, robot, nodes: int, tmp: Path, vectorized: bool = False) -> dict:
+    """Compile the flexible `rest` Hamiltonian at one level; its compile time and its calls
+    (mapped Functions, or the vectorised library's kernels)."""
     from cable_robot.codegen import hamiltonian_c
     from cable_robot.solvers.hamiltonian import build_hamiltonian
 
@@ -48,7 +54,7 @@ def _hamiltonian(level: str, robot, nodes: int, tmp: Path) -> dict:
     try:
         t0 = time.perf_counter()
         rhs, jac = hamiltonian_c.compile_functions([system.rhs, system.jac], f"bench_{level}", cache=tmp / level,
-                                                   progress=lambda m: None)
+                                                   progress=lambda m: None, vectorized=vectorized)
         compile_s = time.perf_counter() - t0
     finally:
         if old is None:
@@ -56,8 +62,23 @@ def _hamiltonian(level: str, robot, nodes: int, tmp: Path) -> dict:
         else:
             os.environ["CABLE_ROBOT_CFLAGS"] = old
     y, p = _inputs(robot, nodes)
-    maps = {name: f.map(f"{f.name()}_map", "serial", nodes, [1], []) for name, f in (("rhs", rhs), ("jac", jac))}
-    return {"compile_s": compile_s, "flags": " ".join(_flags(level)), "maps": maps, "y": y, "p": p}
+    if vectorized:
+        calls = {name: _kernel_call(k, y, p) for name, k in (("rhs", rhs), ("jac", jac))}
+    else:
+        calls = {name: _buffered(f.map(f"{f.name()}_map", "serial", nodes, [1], []), y, p)
+                 for name, f in (("rhs", rhs), ("jac", jac))}
+    return {"compile_s": compile_s, "flags": " ".join(_flags(level)), "calls": calls}
+
+
+def _kernel_call(kernel, y: np.ndarray, p: np.ndarray):
+    """A call of a vectorised kernel on every node, as the mesh evaluator makes it: (trigger,
+    the values of the last call, what must stay alive)."""
+    last: dict = {}
+
+    def trigger() -> None:
+        last["out"] = kernel(y, p)
+
+    return trigger, lambda: np.ravel(last["out"]), (y, p)
 
 
 _INPUTS: dict = {}
@@ -98,26 +119,26 @@ def _flags(level: str) -> tuple[str, ...]:
 
 def _buffered(fm, y: np.ndarray, p: np.ndarray):
     """A call of the mapped Function fm through ``Function.buffer()`` (NumPy arrays bound once,
-    no DM conversion, as the solver's evaluator calls it): (trigger, output, what must stay
-    alive while it is called: the buffer and the inputs)."""
+    no DM conversion, as the solver's evaluator calls it): (trigger, the values of the last
+    call, what must stay alive while it is called: the buffer and the inputs)."""
     buf, trigger = fm.buffer()
     args = [np.asfortranarray(y).ravel(order="F").copy(), np.array(p, dtype=float)]
     for k, a in enumerate(args):
         buf.set_arg(k, memoryview(a))
     out = np.zeros(fm.sparsity_out(0).nnz())
     buf.set_res(0, memoryview(out))
-    return trigger, out, (buf, args)
+    return trigger, lambda: out, (buf, args)
 
 
 def _time_alternated(builds: dict, repeat: int) -> dict:
-    """The mapped calls of every level, alternated call by call (the machine's drift hits all
+    """The calls of every level, alternated call by call (the machine's drift hits all
     alike); the minimum per call [ms] and the values of the first call."""
     times = {(lv, name): [] for lv in builds for name in ("rhs", "jac")}
-    calls = {(lv, name): _buffered(fm, b["y"], b["p"]) for lv, b in builds.items() for name, fm in b["maps"].items()}
+    calls = {(lv, name): call for lv, b in builds.items() for name, call in b["calls"].items()}
     values = {}
     for (lv, name), (trigger, out, _) in calls.items():
         trigger()
-        values.setdefault(lv, {})[name] = out.copy()
+        values.setdefault(lv, {})[name] = np.array(out(), copy=True)
     for _ in range(repeat):
         for key, (trigger, _, _) in calls.items():
             t = time.perf_counter()
@@ -152,6 +173,8 @@ def main(argv=None) -> int:
     ap.add_argument("--levels", default="O1,default,O2", help="optimisation levels (or 'default'), comma-separated")
     ap.add_argument("--nodes", type=int, default=2000, help="mesh nodes of one mapped evaluation")
     ap.add_argument("--repeat", type=int, default=20)
+    ap.add_argument("--vectorized", action="store_true",
+                    help="the four-node library the solvers load, called through its kernels")
     ap.add_argument("--no-bridge", action="store_true", help="skip the bridge (its compiles take minutes)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
@@ -159,18 +182,18 @@ def main(argv=None) -> int:
 
     robot = load_robot(progress=lambda m: print(m, file=sys.stderr))
     levels = [lv.strip().lstrip("-") for lv in args.levels.split(",") if lv.strip()]
-    res: dict = {"nodes": args.nodes, "hamiltonian": {}, "bridge": {}}
+    res: dict = {"nodes": args.nodes, "vectorized": args.vectorized, "hamiltonian": {}, "bridge": {}}
     with tempfile.TemporaryDirectory(prefix="bench-compile-") as tmp:
         builds = {}
         for lv in levels:
-            builds[lv] = _hamiltonian(lv, robot, args.nodes, Path(tmp))
+            builds[lv] = _hamiltonian(lv, robot, args.nodes, Path(tmp), args.vectorized)
             print(f"hamiltonian -{lv}: compiled in {builds[lv]['compile_s']:.1f} s", file=sys.stderr, flush=True)
             if not args.no_bridge:
                 res["bridge"][lv] = _bridge(lv, robot)
                 print(f"bridge -{lv}: {res['bridge'][lv]}", file=sys.stderr, flush=True)
         values = _time_alternated(builds, args.repeat)
     for lv, b in builds.items():
-        res["hamiltonian"][lv] = {k: v for k, v in b.items() if k not in ("maps", "y", "p")}
+        res["hamiltonian"][lv] = {k: v for k, v in b.items() if k != "calls"}
     base = "O1" if "O1" in values else levels[0]  # the reference build: -O1, else the first level
     res["reference"] = base
     for lv, v in values.items():  # the same inputs through every build: are the numbers the same?
