@@ -139,3 +139,15 @@ def direct_dlcc(optimum: TrajectoryResult) -> DLCCResult:
                       details={"intervals": st.get("N"), "iterations": st.get("iterations"),
                                "ipopt_status": st.get("ipopt_status"), "refinement": st.get("refinement"),
                                "last_change": st.get("last_change"), "nlp_status": optimum.status.name})
+
+
+def tension_inactive(free: DLCCResult) -> DLCCResult | None:
+    """The torque-only direct DLCC ``free`` as the DLCC with the tension bounds, when it is one:
+    its path keeps every cable strictly inside the bounds at every node and midpoint (the points
+    where the NLP imposes them), so it is the bounded optimum too (its KKT point, with zero
+    multipliers on the inactive bounds). Marked ``details["tension_inactive"]``; None when it
+    failed or a tension touches a bound (the bounded NLP must be solved)."""
+    slack = (free.best.stats.get("tension") or {}).get("min_slack_N") if free.success and free.best else None
+    if slack is None or not slack > 0.0:
+        return None
+    return dataclasses.replace(free, require_tension=True, details=dict(free.details, tension_inactive=True))

@@ -23,7 +23,7 @@ import numpy as np
 from ..errors import ParameterError
 from .direct import max_payload_refined, seeder, solve_direct
 from .dlcc import dlcc
-from .dlcc_result import DLCCResult, direct_dlcc
+from .dlcc_result import DLCCResult, direct_dlcc, tension_inactive
 from .result import TrajectoryResult
 from .tpbvp import TPBVPOptions, TPBVPSolver
 
@@ -318,10 +318,9 @@ class DirectSolver:
         if self.require_tension and guess is None:
             free = dataclasses.replace(self, require_tension=False).max_payload(stiffness, boundary, progress=progress)
             if free.success and not (stop is not None and stop()):
-                slack = (free.best.stats.get("tension") or {}).get("min_slack_N")
-                if slack is not None and slack > 0.0 and not refine:
-                    return dataclasses.replace(free, require_tension=True,
-                                               details=dict(free.details, tension_inactive=True))
+                bounded = None if refine else tension_inactive(free)
+                if bounded is not None:
+                    return bounded
                 guess = free.best
         if refine:
             optimum = max_payload_refined(self.robot, self.kind, stiffness=stiffness, boundary=boundary, N=self.N,

@@ -7,7 +7,7 @@ import pytest
 
 from cable_robot.atomic import dumps
 from cable_robot.solvers.direct import solve_direct
-from cable_robot.solvers.dlcc_result import DLCCStatus, direct_dlcc
+from cable_robot.solvers.dlcc_result import DLCCStatus, direct_dlcc, tension_inactive
 
 
 @pytest.fixture(scope="module")
@@ -31,3 +31,21 @@ def test_a_failed_nlp_is_no_dlcc(robot):
     assert not failed.success and not res.success and res.status is DLCCStatus.NLP_FAILED
     assert math.isnan(res.dlcc) and res.best is None  # IPOPT's last iterate is not a capacity
     assert res.details["nlp_status"] == failed.status.name and "IPOPT" in res.message
+
+
+def test_a_torque_only_optimum_is_the_bounded_one_only_with_every_cable_strictly_inside(optimum, robot):
+    import dataclasses
+
+    res = direct_dlcc(optimum)
+
+    def with_slack(value):
+        stats = dict(res.best.stats, tension=dict(res.best.stats["tension"], min_slack_N=value))
+        return dataclasses.replace(res, best=dataclasses.replace(res.best, stats=stats))
+
+    inside = tension_inactive(with_slack(1.0))
+    assert inside.require_tension and inside.details["tension_inactive"] and inside.dlcc == res.dlcc
+    assert inside.tension_definition != res.tension_definition
+    assert tension_inactive(with_slack(0.0)) is None  # on a bound: the bounded NLP must be solved
+    assert tension_inactive(with_slack(None)) is None
+    failed = solve_direct(robot, "rigid", problem="max_payload", payload=13.0, N=8, ipopt_options={"max_iter": 2})
+    assert tension_inactive(direct_dlcc(failed)) is None

@@ -23,12 +23,11 @@ rigid >= K = 20 >= K = 5 as found, not as forced) and a JSON summary.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from typing import Callable
 
 from ...errors import ParameterError
-from ...solvers.dlcc_result import DLCCResult
+from ...solvers.dlcc_result import DLCCResult, tension_inactive
 from ...solvers.method import DirectSolver, IndirectSolver
 from ...solvers.result import TrajectoryResult
 from ...solvers.verify import Verification, verify
@@ -90,12 +89,8 @@ class StudyContext:
         d = self._direct(label, kind, K, boundary, False, guess)
         dt = None
         if cfg.tension or (cfg.tension_rows and boundary == "rest"):  # the direct DLCC with the tension bounds
-            slack = (d.best.stats.get("tension") or {}).get("min_slack_N") if d.success else None
-            if slack is not None and slack > 0.0:
-                # every node and midpoint of the torque-only optimum, the points where the NLP imposes
-                # the bounds, keeps its cables strictly inside them: it is the constrained optimum too
-                # (its KKT point, with zero multipliers on the inactive bounds)
-                dt = dataclasses.replace(d, require_tension=True, details=dict(d.details, tension_inactive=True))
+            dt = tension_inactive(d)
+            if dt is not None:
                 say(f"  [{label} {boundary}] direct with the tension bounds: {dt.dlcc:.3f} kg (the bounds "
                     "inactive at the torque-only optimum)")
             else:
