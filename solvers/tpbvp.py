@@ -304,7 +304,7 @@ class TPBVPSolver(TensionStages):
         need = int(graded_nodes(duration, o.initial_nodes, mode.fastest).size)
         if need <= o.max_nodes:
             return None
-        t_start, cpu_start = time.perf_counter(), time.process_time()
+        t_start, cpu_start, calls = time.perf_counter(), time.process_time(), self._calls()
         K, x0, xf, params, stats, label = self._prologue(payload, stiffness, "rest")
         k = float(np.max(np.atleast_1d(K)))
         message = (f"not solved: the drive mode of K = {k:g} N m/rad (omega = {mode.fastest:.4g} rad/s, "
@@ -321,7 +321,7 @@ class TPBVPSolver(TensionStages):
         sol = BVPOutcome(x=t, y=y, status=BVPStatus.MAX_NODES, niter=0, rms_residuals=np.full(1, np.inf),
                          message=message)
         stats["first_mesh_nodes"] = need
-        self._account(stats, sol, meter, t_start, cpu_start, self.evaluator)
+        self._account(stats, sol, meter, t_start, cpu_start, calls)
         res = self._result(sol, payload, K, "rest", x0, xf, params, stats, completed=False, meter=meter)
         return res if boundary == "rest" else dataclasses.replace(res, boundary=boundary)
 
@@ -329,7 +329,7 @@ class TPBVPSolver(TensionStages):
                     tf: float | None = None, fallback: bool = True) -> TrajectoryResult:
         """The ``rest`` TPBVP (``tf``: the duration of a start from the quintic, None: the task's;
         ``fallback``: as :meth:`solve`'s)."""
-        t_start, cpu_start = time.perf_counter(), time.process_time()
+        t_start, cpu_start, calls = time.perf_counter(), time.process_time(), self._calls()
         o = self.options
         K, x0, xf, params, stats, label = self._prologue(payload, stiffness, "rest")
         nx = self.nx
@@ -339,7 +339,7 @@ class TPBVPSolver(TensionStages):
             taut = self._torque_state_stage(None, x0, xf, params, stats=stats, label=label, payload=payload,
                                             meter=meter, warm=guess)
             sol, barrier, completed, x0a, xfa, params = taut
-            self._account(stats, sol, meter, t_start, cpu_start, self._machinery("hold")[1])
+            self._account(stats, sol, meter, t_start, cpu_start, calls)
             return self._result(sol, payload, K, "rest", x0a, xfa, params, stats, completed=completed, meter=meter,
                                 barrier=barrier, machinery="hold")
         if guess is None and self.kind == "flexible":
@@ -396,19 +396,28 @@ class TPBVPSolver(TensionStages):
         if taut is not None:  # the tensions depend on the torque: solved with the torque as a state
             sol, barrier, completed, x0, xf, params = taut
             machinery = "hold"
-        self._account(stats, sol, meter, t_start, cpu_start, self._machinery(machinery)[1])
+        self._account(stats, sol, meter, t_start, cpu_start, calls)
         return self._result(sol, payload, K, "rest", x0, xf, params, stats, completed=completed, meter=meter,
                             barrier=barrier, machinery=machinery)
 
-    @staticmethod
-    def _account(stats: dict, sol, meter: Meter, t_start: float, cpu_start: float, ev: MeshEvaluator) -> None:
-        """Record what a solve cost: the deterministic work, and the (informative) times."""
+    def _calls(self) -> tuple[int, int]:
+        """Right-hand side and Jacobian calls made so far on this solver's evaluators (`rest`, and
+        `hold` once built)."""
+        evs = [self.evaluator] + ([self._hold[1]] if self._hold is not None else [])
+        return sum(e.n_rhs_calls for e in evs), sum(e.n_jac_calls for e in evs)
+
+    def _account(self, stats: dict, sol, meter: Meter, t_start: float, cpu_start: float,
+                 calls: tuple[int, int]) -> None:
+        """Record what a solve cost: the deterministic work, the evaluator calls since ``calls``
+        (:meth:`_calls` at its start: the calls of this solve on either system, not of the
+        solver's earlier solves), and the (informative) times."""
         stats["wall_time_s"] = time.perf_counter() - t_start
         stats["cpu_time_s"] = time.process_time() - cpu_start
         stats["node_evaluations"] = int(meter.evaluations)
         stats["max_evaluations"] = meter.max_evaluations
         stats["nodes"] = int(sol.x.size) if sol is not None else 0
-        stats["n_rhs_calls"], stats["n_jac_calls"] = ev.n_rhs_calls, ev.n_jac_calls
+        now = self._calls()
+        stats["n_rhs_calls"], stats["n_jac_calls"] = now[0] - calls[0], now[1] - calls[1]
 
     # ------------------------------------------------------------------ post-process
     def _result(self, sol, payload, K, boundary, x0, xf, params, stats, completed,
@@ -527,7 +536,7 @@ class TPBVPSolver(TensionStages):
                     meter: Meter, fallback: bool = True) -> TrajectoryResult:
         """The `hold` TPBVP: commanded torque as a state, fixed to the holding torques
         (``fallback``: as :meth:`solve`'s)."""
-        t_start, cpu_start = time.perf_counter(), time.process_time()
+        t_start, cpu_start, calls = time.perf_counter(), time.process_time(), self._calls()
         o = self.options
         K, x0, xf, params, stats, label = self._prologue(payload, stiffness, "hold")
         X0, Xf = x0[:self.robot.kinematics.nx], xf[:self.robot.kinematics.nx]
@@ -564,7 +573,7 @@ class TPBVPSolver(TensionStages):
         if completed:
             sol, barrier, completed = self._tension_stages(sol, x0a, xfa, params, barrier, boundary="hold",
                                                            stats=stats, label=label, payload=payload, meter=meter)
-        self._account(stats, sol, meter, t_start, cpu_start, ev)
+        self._account(stats, sol, meter, t_start, cpu_start, calls)
         return self._result(sol, payload, K, "hold", x0a, xfa, params, stats, completed=completed, meter=meter,
                             holding=holding, barrier=barrier)
 

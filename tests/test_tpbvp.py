@@ -164,6 +164,10 @@ def test_work_cap_stops_the_solve_the_same_way_every_time(robot):
         assert 3000 < res.stats["node_evaluations"] <= 3000 + 2 * opts.max_nodes
     assert a.stats["node_evaluations"] == b.stats["node_evaluations"]
     assert a.stats["stages"] == b.stats["stages"]
+    # the evaluator calls are this solve's, not the solver's since it was built (a study
+    # worker's path stats depended on which jobs it had run before)
+    assert (a.stats["n_rhs_calls"], a.stats["n_jac_calls"]) == (b.stats["n_rhs_calls"], b.stats["n_jac_calls"])
+    assert a.stats["n_rhs_calls"] > 0 and a.stats["n_jac_calls"] > 0
     # a cap passed to solve() overrides the options' for that solve only
     assert solver.solve(13.0, max_evaluations=10**7).success and solver.options.max_evaluations == 3000
 
